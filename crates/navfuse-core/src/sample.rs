@@ -1,0 +1,152 @@
+//! The one sample type every source produces and the filter consumes, live or replay.
+//!
+//! Samples are normalised: SI units, body FRD, one time base (seconds, the source's own clock).
+
+use nalgebra::Vector3;
+
+/// One IMU record as increments over the interval `(t_s - dt_s, t_s]`.
+///
+/// Sources that deliver rates convert with [`ImuSample::from_rates`]; increments are the
+/// integrated quantities strapdown algorithms want, and a rate held over `dt` is exactly an
+/// increment of `rate * dt`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ImuSample {
+    /// End of the interval (s).
+    pub t_s: f64,
+    /// Interval length (s).
+    pub dt_s: f64,
+    /// Angle increment of the body w.r.t. inertial space (rad).
+    pub dtheta_b: Vector3<f64>,
+    /// Specific-force velocity increment (m/s).
+    pub dvel_b: Vector3<f64>,
+}
+
+impl ImuSample {
+    /// Build from rates held constant over `(t_s - dt_s, t_s]`.
+    pub fn from_rates(t_s: f64, dt_s: f64, omega_ib_b: Vector3<f64>, f_b: Vector3<f64>) -> Self {
+        Self {
+            t_s,
+            dt_s,
+            dtheta_b: omega_ib_b * dt_s,
+            dvel_b: f_b * dt_s,
+        }
+    }
+
+    /// Mean angular rate over the interval (rad/s).
+    pub fn omega_ib_b(&self) -> Vector3<f64> {
+        self.dtheta_b / self.dt_s
+    }
+
+    /// Mean specific force over the interval (m/s^2).
+    pub fn f_b(&self) -> Vector3<f64> {
+        self.dvel_b / self.dt_s
+    }
+
+    /// True when every field is finite and the interval positive.
+    pub fn is_finite(&self) -> bool {
+        self.t_s.is_finite()
+            && self.dt_s.is_finite()
+            && self.dt_s > 0.0
+            && self.dtheta_b.iter().all(|x| x.is_finite())
+            && self.dvel_b.iter().all(|x| x.is_finite())
+    }
+
+    /// Split into the part up to `t` and the rest, assuming constant rates over the interval
+    /// (the first-order split used at GNSS epochs that fall inside an IMU interval).
+    pub fn split_at(&self, t: f64) -> (ImuSample, ImuSample) {
+        let t0 = self.t_s - self.dt_s;
+        let a = ((t - t0) / self.dt_s).clamp(0.0, 1.0);
+        let first = ImuSample {
+            t_s: t,
+            dt_s: self.dt_s * a,
+            dtheta_b: self.dtheta_b * a,
+            dvel_b: self.dvel_b * a,
+        };
+        let second = ImuSample {
+            t_s: self.t_s,
+            dt_s: self.dt_s - first.dt_s,
+            dtheta_b: self.dtheta_b - first.dtheta_b,
+            dvel_b: self.dvel_b - first.dvel_b,
+        };
+        (first, second)
+    }
+}
+
+/// Receiver fix quality, when the data carries it.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct GnssFix {
+    /// 0 none, 1 dead reckoning, 2 2D, 3 3D, 4 GNSS+DR, 5 time only, 6 DGPS, 7 RTK float,
+    /// 8 RTK fixed (the UBX/MAVLink-style scale, mapped by each source).
+    pub fix_type: Option<u8>,
+    pub num_sats: Option<u8>,
+    pub hdop: Option<f64>,
+}
+
+/// One GNSS epoch: antenna position, optional NED velocity, optional per-epoch std.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GnssSample {
+    /// Time of validity (s), in the same time base as the IMU.
+    pub t_s: f64,
+    pub lat_rad: f64,
+    pub lon_rad: f64,
+    pub height_m: f64,
+    /// Position std north, east, down (m), if the data has it.
+    pub pos_std_m: Option<Vector3<f64>>,
+    /// Antenna velocity in NED (m/s), if the data has it.
+    pub vel_n_mps: Option<Vector3<f64>>,
+    /// Velocity std north, east, down (m/s), if the data has it.
+    pub vel_std_mps: Option<Vector3<f64>>,
+    pub fix: GnssFix,
+}
+
+impl GnssSample {
+    /// True when every present field is finite.
+    pub fn is_finite(&self) -> bool {
+        let ok = |v: &Option<Vector3<f64>>| v.is_none_or(|v| v.iter().all(|x| x.is_finite()));
+        self.t_s.is_finite()
+            && self.lat_rad.is_finite()
+            && self.lon_rad.is_finite()
+            && self.height_m.is_finite()
+            && ok(&self.pos_std_m)
+            && ok(&self.vel_n_mps)
+            && ok(&self.vel_std_mps)
+    }
+}
+
+/// Any normalised sample. New aiding sources add a variant here.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Sample {
+    Imu(ImuSample),
+    Gnss(GnssSample),
+}
+
+impl Sample {
+    pub fn t_s(&self) -> f64 {
+        match self {
+            Sample::Imu(s) => s.t_s,
+            Sample::Gnss(s) => s.t_s,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn split_preserves_totals() {
+        let s = ImuSample {
+            t_s: 1.0,
+            dt_s: 0.01,
+            dtheta_b: Vector3::new(1e-3, 2e-3, 3e-3),
+            dvel_b: Vector3::new(0.1, 0.2, -0.098),
+        };
+        let (a, b) = s.split_at(0.9925);
+        assert!((a.dt_s - 0.0025).abs() < 1e-15);
+        assert!((a.dt_s + b.dt_s - s.dt_s).abs() < 1e-15);
+        assert!((a.dtheta_b + b.dtheta_b - s.dtheta_b).norm() < 1e-18);
+        assert!((a.dvel_b + b.dvel_b - s.dvel_b).norm() < 1e-16);
+        assert_eq!(a.t_s, 0.9925);
+        assert_eq!(b.t_s, 1.0);
+    }
+}
