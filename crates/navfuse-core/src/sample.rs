@@ -113,11 +113,29 @@ impl GnssSample {
     }
 }
 
+/// Magnetometer field in body FRD (tesla).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MagSample {
+    pub t_s: f64,
+    pub field_b_t: Vector3<f64>,
+}
+
+/// Barometer: static pressure (Pa) and, when the device reports one, its altitude (m).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BaroSample {
+    pub t_s: f64,
+    pub pressure_pa: Option<f64>,
+    pub altitude_m: Option<f64>,
+    pub temperature_k: Option<f64>,
+}
+
 /// Any normalised sample. New aiding sources add a variant here.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Sample {
     Imu(ImuSample),
     Gnss(GnssSample),
+    Mag(MagSample),
+    Baro(BaroSample),
 }
 
 impl Sample {
@@ -125,6 +143,8 @@ impl Sample {
         match self {
             Sample::Imu(s) => s.t_s,
             Sample::Gnss(s) => s.t_s,
+            Sample::Mag(s) => s.t_s,
+            Sample::Baro(s) => s.t_s,
         }
     }
 }
