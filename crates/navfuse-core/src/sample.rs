@@ -42,11 +42,11 @@ impl ImuSample {
         self.dvel_b / self.dt_s
     }
 
-    /// True when every field is finite and the interval positive.
+    /// True when every field is finite and the interval not negative.
     pub fn is_finite(&self) -> bool {
         self.t_s.is_finite()
             && self.dt_s.is_finite()
-            && self.dt_s > 0.0
+            && self.dt_s >= 0.0
             && self.dtheta_b.iter().all(|x| x.is_finite())
             && self.dvel_b.iter().all(|x| x.is_finite())
     }

@@ -145,6 +145,11 @@ impl Strapdown {
         self.prev = None;
     }
 
+    /// The previous increment, if any.
+    pub fn previous(&self) -> Option<&Increment> {
+        self.prev.as_ref()
+    }
+
     /// Advance the state by one increment.
     pub fn step(&mut self, s: &mut NavState, cur: &Increment) {
         *s = mechanise(s, self.prev.as_ref(), cur);

@@ -1,0 +1,467 @@
+//! TOML sensor setups. Keys carry their units; unknown keys are errors; every value is
+//! converted to SI exactly once, here, into `navfuse_filter` parameters.
+//!
+//! Errors name the key, its line and the accepted range.
+
+use nalgebra::{UnitQuaternion, Vector3};
+use navfuse_core::rotation::quat_from_euler;
+use navfuse_core::units::{DEG, DEG_PER_H, DEG_PER_SQRT_H, MGAL, MPS_PER_SQRT_H, PPM};
+use navfuse_core::NavState;
+use navfuse_filter::{Drift, GnssParams, ImuNoise, Initial};
+use serde::Deserialize;
+use std::path::Path;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("{path}: {source}")]
+    Read {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{path}: {msg}")]
+    Syntax { path: String, msg: String },
+    #[error("{path}:{line}: `{key}` = {value}: {msg}")]
+    Invalid {
+        path: String,
+        line: usize,
+        key: String,
+        value: String,
+        msg: String,
+    },
+    #[error("{path}: {msg}")]
+    Missing { path: String, msg: String },
+}
+
+/// The file as written. Every section and key is optional unless stated.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConfigFile {
+    #[serde(default)]
+    pub imu: ImuSection,
+    pub initial: Option<InitialSection>,
+    #[serde(default)]
+    pub gnss: GnssSection,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImuSection {
+    pub gyro_arw_deg_per_sqrt_h: f64,
+    pub accel_vrw_mps_per_sqrt_h: f64,
+    pub gyro_bias_std_dph: f64,
+    /// Gauss-Markov correlation time; absent means a random walk (then the `_rw_` key is needed).
+    pub gyro_bias_corr_time_s: Option<f64>,
+    pub gyro_bias_rw_dph_per_sqrt_h: Option<f64>,
+    pub accel_bias_std_mgal: Option<f64>,
+    pub accel_bias_std_mps2: Option<f64>,
+    pub accel_bias_corr_time_s: Option<f64>,
+    pub accel_bias_rw_mps2_per_sqrt_h: Option<f64>,
+    /// Scale-factor states (21-state filter) when both stds are given.
+    pub gyro_scale_std_ppm: Option<f64>,
+    pub gyro_scale_corr_time_s: Option<f64>,
+    pub accel_scale_std_ppm: Option<f64>,
+    pub accel_scale_corr_time_s: Option<f64>,
+    /// Nominal sample rate, used only to sanity-check the data.
+    pub rate_hz: Option<f64>,
+    /// Rotation from the sensor frame to the body frame, ZYX Euler (roll, pitch, yaw).
+    pub mounting_rpy_deg: Option<[f64; 3]>,
+}
+
+impl Default for ImuSection {
+    /// A consumer MEMS unit, for when a config gives no `[imu]` section.
+    fn default() -> Self {
+        ImuSection {
+            gyro_arw_deg_per_sqrt_h: 0.3,
+            accel_vrw_mps_per_sqrt_h: 0.1,
+            gyro_bias_std_dph: 10.0,
+            gyro_bias_corr_time_s: Some(100.0),
+            gyro_bias_rw_dph_per_sqrt_h: None,
+            accel_bias_std_mgal: None,
+            accel_bias_std_mps2: Some(0.05),
+            accel_bias_corr_time_s: Some(100.0),
+            accel_bias_rw_mps2_per_sqrt_h: None,
+            gyro_scale_std_ppm: None,
+            gyro_scale_corr_time_s: None,
+            accel_scale_std_ppm: None,
+            accel_scale_corr_time_s: None,
+            rate_hz: None,
+            mounting_rpy_deg: None,
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialSection {
+    /// Time the state applies at; the replay starts here unless `--start` says otherwise.
+    pub time_s: Option<f64>,
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    pub height_m: f64,
+    #[serde(default)]
+    pub vel_ned_mps: [f64; 3],
+    pub roll_deg: f64,
+    pub pitch_deg: f64,
+    pub yaw_deg: f64,
+    pub pos_std_m: Option<[f64; 3]>,
+    pub vel_std_mps: Option<[f64; 3]>,
+    pub att_std_deg: Option<[f64; 3]>,
+    pub gyro_bias_dph: Option<[f64; 3]>,
+    pub accel_bias_mps2: Option<[f64; 3]>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GnssSection {
+    /// IMU -> antenna, body FRD.
+    pub lever_arm_m: Option<[f64; 3]>,
+    /// Fallback std when an epoch has none (N, E, D).
+    pub pos_std_m: Option<[f64; 3]>,
+    pub vel_std_mps: Option<[f64; 3]>,
+    pub use_velocity: Option<bool>,
+    /// Chi-square gate probability for innovations, (0.5, 1).
+    pub gate_probability: Option<f64>,
+}
+
+/// Everything the replay needs from a config, in SI.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    pub imu: ImuNoise,
+    /// Sensor -> body rotation applied to every IMU sample.
+    pub mounting: Option<UnitQuaternion<f64>>,
+    pub initial: Option<(Option<f64>, Initial)>,
+    pub gnss: GnssParams,
+    pub imu_rate_hz: Option<f64>,
+}
+
+/// Load, parse and validate a config file.
+pub fn load(path: &Path) -> Result<Plan, ConfigError> {
+    let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Read {
+        path: path.display().to_string(),
+        source: e,
+    })?;
+    parse(&text, &path.display().to_string())
+}
+
+/// Parse and validate config text; `path` is used in messages.
+pub fn parse(text: &str, path: &str) -> Result<Plan, ConfigError> {
+    let file: ConfigFile = toml::from_str(text).map_err(|e| ConfigError::Syntax {
+        path: path.to_string(),
+        msg: e.to_string().trim_end().to_string(),
+    })?;
+    Validator { text, path }.plan(&file)
+}
+
+struct Validator<'a> {
+    text: &'a str,
+    path: &'a str,
+}
+
+impl Validator<'_> {
+    /// Line (1-based) where `key` is assigned, for messages.
+    fn line_of(&self, key: &str) -> usize {
+        self.text
+            .lines()
+            .position(|l| {
+                let l = l.trim_start();
+                l.starts_with(key) && l[key.len()..].trim_start().starts_with('=')
+            })
+            .map_or(0, |i| i + 1)
+    }
+
+    fn invalid(&self, key: &str, value: impl std::fmt::Debug, msg: &str) -> ConfigError {
+        ConfigError::Invalid {
+            path: self.path.to_string(),
+            line: self.line_of(key),
+            key: key.to_string(),
+            value: format!("{value:?}"),
+            msg: msg.to_string(),
+        }
+    }
+
+    /// A finite value inside `[lo, hi]`.
+    fn range(&self, key: &str, v: f64, lo: f64, hi: f64) -> Result<f64, ConfigError> {
+        if v.is_finite() && v >= lo && v <= hi {
+            Ok(v)
+        } else {
+            Err(self.invalid(key, v, &format!("accepted range is [{lo}, {hi}]")))
+        }
+    }
+
+    fn positive(&self, key: &str, v: f64, hi: f64) -> Result<f64, ConfigError> {
+        if v.is_finite() && v > 0.0 && v <= hi {
+            Ok(v)
+        } else {
+            Err(self.invalid(key, v, &format!("accepted range is (0, {hi}]")))
+        }
+    }
+
+    fn vec3(&self, key: &str, v: [f64; 3], lo: f64, hi: f64) -> Result<Vector3<f64>, ConfigError> {
+        for x in v {
+            if !(x.is_finite() && x >= lo && x <= hi) {
+                return Err(self.invalid(key, v, &format!("each element must be in [{lo}, {hi}]")));
+            }
+        }
+        Ok(Vector3::from(v))
+    }
+
+    /// A drift model from its std, optional correlation time and optional random-walk density.
+    #[allow(clippy::too_many_arguments)]
+    fn drift(
+        &self,
+        std_key: &str,
+        std: f64,
+        tau_key: &str,
+        tau: Option<f64>,
+        rw_key: &str,
+        rw: Option<f64>,
+        rw_scale: f64,
+    ) -> Result<Drift, ConfigError> {
+        match (tau, rw) {
+            (Some(_), Some(v)) => Err(self.invalid(rw_key, v, &format!("give either `{tau_key}` (Gauss-Markov) or `{rw_key}` (random walk), not both"))),
+            (Some(t), None) => Ok(Drift::GaussMarkov { std, tau_s: self.positive(tau_key, t, 1e9)? }),
+            (None, Some(v)) => Ok(Drift::RandomWalk { density: self.range(rw_key, v, 0.0, 1e6)? * rw_scale, std }),
+            (None, None) => Err(ConfigError::Missing {
+                path: self.path.to_string(),
+                msg: format!("`{std_key}` needs `{tau_key}` (Gauss-Markov correlation time, s) or `{rw_key}` (random walk)"),
+            }),
+        }
+    }
+
+    fn plan(&self, f: &ConfigFile) -> Result<Plan, ConfigError> {
+        let i = &f.imu;
+        let arw = self.range(
+            "gyro_arw_deg_per_sqrt_h",
+            i.gyro_arw_deg_per_sqrt_h,
+            0.0,
+            100.0,
+        )? * DEG_PER_SQRT_H;
+        let vrw = self.range(
+            "accel_vrw_mps_per_sqrt_h",
+            i.accel_vrw_mps_per_sqrt_h,
+            0.0,
+            100.0,
+        )? * MPS_PER_SQRT_H;
+        let bg_std = self.range("gyro_bias_std_dph", i.gyro_bias_std_dph, 0.0, 1e5)? * DEG_PER_H;
+        let gyro_bias = self.drift(
+            "gyro_bias_std_dph",
+            bg_std,
+            "gyro_bias_corr_time_s",
+            i.gyro_bias_corr_time_s,
+            "gyro_bias_rw_dph_per_sqrt_h",
+            i.gyro_bias_rw_dph_per_sqrt_h,
+            DEG_PER_H / 60.0,
+        )?;
+        let ba_std = match (i.accel_bias_std_mgal, i.accel_bias_std_mps2) {
+            (Some(m), None) => self.range("accel_bias_std_mgal", m, 0.0, 1e6)? * MGAL,
+            (None, Some(v)) => self.range("accel_bias_std_mps2", v, 0.0, 10.0)?,
+            (Some(m), Some(_)) => {
+                return Err(self.invalid(
+                    "accel_bias_std_mgal",
+                    m,
+                    "give either `accel_bias_std_mgal` or `accel_bias_std_mps2`, not both",
+                ))
+            }
+            (None, None) => {
+                return Err(ConfigError::Missing {
+                    path: self.path.to_string(),
+                    msg: "[imu] needs `accel_bias_std_mgal` or `accel_bias_std_mps2`".into(),
+                })
+            }
+        };
+        let accel_bias = self.drift(
+            "accel_bias_std_mps2",
+            ba_std,
+            "accel_bias_corr_time_s",
+            i.accel_bias_corr_time_s,
+            "accel_bias_rw_mps2_per_sqrt_h",
+            i.accel_bias_rw_mps2_per_sqrt_h,
+            1.0 / 60.0,
+        )?;
+        let scale = |std_key: &str,
+                     std: Option<f64>,
+                     tau_key: &str,
+                     tau: Option<f64>|
+         -> Result<Option<Drift>, ConfigError> {
+            let Some(s) = std else { return Ok(None) };
+            let s = self.range(std_key, s, 0.0, 1e5)? * PPM;
+            let tau = self.positive(tau_key, tau.unwrap_or(1e9), 1e12)?;
+            Ok(Some(Drift::GaussMarkov { std: s, tau_s: tau }))
+        };
+        let gyro_scale = scale(
+            "gyro_scale_std_ppm",
+            i.gyro_scale_std_ppm,
+            "gyro_scale_corr_time_s",
+            i.gyro_scale_corr_time_s,
+        )?;
+        let accel_scale = scale(
+            "accel_scale_std_ppm",
+            i.accel_scale_std_ppm,
+            "accel_scale_corr_time_s",
+            i.accel_scale_corr_time_s,
+        )?;
+        // The 21-state filter carries both scale blocks; one given alone gets a zero-std twin.
+        let (gyro_scale, accel_scale) = match (gyro_scale, accel_scale) {
+            (Some(g), None) => (
+                Some(g),
+                Some(Drift::GaussMarkov {
+                    std: 0.0,
+                    tau_s: 1e9,
+                }),
+            ),
+            (None, Some(a)) => (
+                Some(Drift::GaussMarkov {
+                    std: 0.0,
+                    tau_s: 1e9,
+                }),
+                Some(a),
+            ),
+            other => other,
+        };
+        let imu_rate_hz = i
+            .rate_hz
+            .map(|r| self.positive("rate_hz", r, 100_000.0))
+            .transpose()?;
+        let mounting = i
+            .mounting_rpy_deg
+            .map(|v| self.vec3("mounting_rpy_deg", v, -360.0, 360.0))
+            .transpose()?
+            .map(|v| quat_from_euler(v.x * DEG, v.y * DEG, v.z * DEG));
+
+        let initial = f.initial.as_ref().map(|s| self.initial(s)).transpose()?;
+
+        let g = &f.gnss;
+        let mut gnss = GnssParams::default();
+        if let Some(l) = g.lever_arm_m {
+            gnss.lever_arm_b = self.vec3("lever_arm_m", l, -100.0, 100.0)?;
+        }
+        if let Some(s) = g.pos_std_m {
+            gnss.pos_std_m = self.vec3("pos_std_m", s, 1e-4, 1e4)?;
+        }
+        if let Some(s) = g.vel_std_mps {
+            gnss.vel_std_mps = self.vec3("vel_std_mps", s, 1e-4, 1e3)?;
+        }
+        if let Some(u) = g.use_velocity {
+            gnss.use_velocity = u;
+        }
+        if let Some(p) = g.gate_probability {
+            if !(p > 0.5 && p < 1.0) {
+                return Err(self.invalid("gate_probability", p, "accepted range is (0.5, 1)"));
+            }
+            gnss.gate_probability = p;
+        }
+        Ok(Plan {
+            imu: ImuNoise {
+                gyro_arw: arw,
+                accel_vrw: vrw,
+                gyro_bias,
+                accel_bias,
+                gyro_scale,
+                accel_scale,
+            },
+            mounting,
+            initial,
+            gnss,
+            imu_rate_hz,
+        })
+    }
+
+    fn initial(&self, s: &InitialSection) -> Result<(Option<f64>, Initial), ConfigError> {
+        let lat = self.range("lat_deg", s.lat_deg, -90.0, 90.0)? * DEG;
+        let lon = self.range("lon_deg", s.lon_deg, -180.0, 360.0)? * DEG;
+        let h = self.range("height_m", s.height_m, -12_000.0, 1e6)?;
+        let v = self.vec3("vel_ned_mps", s.vel_ned_mps, -1e4, 1e4)?;
+        let roll = self.range("roll_deg", s.roll_deg, -180.0, 180.0)? * DEG;
+        let pitch = self.range("pitch_deg", s.pitch_deg, -90.0, 90.0)? * DEG;
+        let yaw = self.range("yaw_deg", s.yaw_deg, -360.0, 360.0)? * DEG;
+        let std3 = |key: &str,
+                    v: Option<[f64; 3]>,
+                    default: [f64; 3],
+                    scale: f64|
+         -> Result<Vector3<f64>, ConfigError> {
+            Ok(self.vec3(key, v.unwrap_or(default), 0.0, 1e7)? * scale)
+        };
+        let t = s
+            .time_s
+            .map(|t| self.range("time_s", t, -1e12, 1e12))
+            .transpose()?;
+        Ok((
+            t,
+            Initial {
+                nav: NavState {
+                    lat_rad: lat,
+                    lon_rad: navfuse_core::wgs84::wrap_pi(lon),
+                    height_m: h,
+                    v_n: v,
+                    q_nb: quat_from_euler(roll, pitch, yaw),
+                },
+                gyro_bias: s.gyro_bias_dph.map_or(Ok(Vector3::zeros()), |b| {
+                    self.vec3("gyro_bias_dph", b, -1e5, 1e5)
+                        .map(|v| v * DEG_PER_H)
+                })?,
+                accel_bias: s.accel_bias_mps2.map_or(Ok(Vector3::zeros()), |b| {
+                    self.vec3("accel_bias_mps2", b, -10.0, 10.0)
+                })?,
+                gyro_scale: Vector3::zeros(),
+                accel_scale: Vector3::zeros(),
+                pos_std_m: std3("pos_std_m", s.pos_std_m, [1.0, 1.0, 1.0], 1.0)?,
+                vel_std_mps: std3("vel_std_mps", s.vel_std_mps, [0.1, 0.1, 0.1], 1.0)?,
+                att_std_rad: std3("att_std_deg", s.att_std_deg, [1.0, 1.0, 5.0], DEG)?,
+                gyro_bias_std: None,
+                accel_bias_std: None,
+                gyro_scale_std: None,
+                accel_scale_std: None,
+            },
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MIN: &str = "[imu]\ngyro_arw_deg_per_sqrt_h = 0.1\naccel_vrw_mps_per_sqrt_h = 0.05\ngyro_bias_std_dph = 10\ngyro_bias_corr_time_s = 100\naccel_bias_std_mps2 = 0.01\naccel_bias_corr_time_s = 100\n";
+
+    #[test]
+    fn minimal_config_parses_to_si() {
+        let p = parse(MIN, "t.toml").unwrap();
+        assert!((p.imu.gyro_arw - 0.1 * DEG / 60.0).abs() < 1e-15);
+        assert_eq!(p.imu.state_count(), 15);
+        assert!(p.initial.is_none());
+    }
+
+    #[test]
+    fn unknown_key_names_key_and_line() {
+        let e = parse(&format!("{MIN}gyro_arv = 3\n"), "t.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("gyro_arv") && e.contains("line 8"), "{e}");
+    }
+
+    #[test]
+    fn negative_std_names_key_line_and_range() {
+        let text = MIN.replace("gyro_bias_std_dph = 10", "gyro_bias_std_dph = -1");
+        let e = parse(&text, "t.toml").unwrap_err().to_string();
+        assert!(
+            e.contains("t.toml:4") && e.contains("gyro_bias_std_dph") && e.contains("range"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn wrong_type_is_a_syntax_error_with_line() {
+        let text = MIN.replace("= 0.05", "= \"fast\"");
+        let e = parse(&text, "t.toml").unwrap_err().to_string();
+        assert!(e.contains("line 3"), "{e}");
+    }
+
+    #[test]
+    fn bias_model_must_be_chosen() {
+        let text = MIN.replace("gyro_bias_corr_time_s = 100\n", "");
+        let e = parse(&text, "t.toml").unwrap_err().to_string();
+        assert!(
+            e.contains("gyro_bias_corr_time_s") && e.contains("gyro_bias_rw_dph_per_sqrt_h"),
+            "{e}"
+        );
+    }
+}

@@ -1,0 +1,220 @@
+//! The error-state extended Kalman filter: nominal state, covariance, prediction on IMU
+//! increments, Joseph-form updates, closed-loop feedback and reset.
+
+use crate::layout::{has_scale, ATT, BA, BG, POS, SA, SG, VEL};
+use crate::model::{Decay, NoiseDensity, Transition};
+use crate::params::{ImuNoise, Initial};
+use nalgebra::{Cholesky, SMatrix, SVector, Vector3};
+use navfuse_core::strapdown::{mechanise, Increment, Strapdown};
+use navfuse_core::{rotation, wgs84, ImuSample, NavState};
+
+/// Filter construction and numerical errors.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum FilterError {
+    #[error("the IMU model needs {wanted} error states but the filter was built with {built}")]
+    StateCount { wanted: usize, built: usize },
+    #[error("innovation covariance is not positive definite")]
+    NotPositiveDefinite,
+    #[error("initial covariance has a non-finite or negative std")]
+    BadInitialStd,
+}
+
+/// The innovation of one measurement, before it is accepted or rejected.
+#[derive(Clone, Copy, Debug)]
+pub struct Innovation<const M: usize> {
+    pub y: SVector<f64, M>,
+    pub s: SMatrix<f64, M, M>,
+    /// Normalised innovation squared, `y^T S^-1 y`.
+    pub nis: f64,
+}
+
+/// Error-state EKF over `N` error states (15, or 21 with scale factors).
+#[derive(Clone, Debug)]
+pub struct Eskf<const N: usize> {
+    pub nav: NavState,
+    pub gyro_bias: Vector3<f64>,
+    pub accel_bias: Vector3<f64>,
+    pub gyro_scale: Vector3<f64>,
+    pub accel_scale: Vector3<f64>,
+    pub p: SMatrix<f64, N, N>,
+    /// Time of the nominal state (s).
+    pub t_s: f64,
+    /// Last corrected body rate and specific force (for lever-arm terms and detectors).
+    pub omega_ib_b: Vector3<f64>,
+    pub f_b: Vector3<f64>,
+    scratch: SMatrix<f64, N, N>,
+    strapdown: Strapdown,
+    noise: NoiseDensity,
+    decay: Decay,
+}
+
+impl<const N: usize> Eskf<N> {
+    pub fn new(init: &Initial, imu: &ImuNoise, t_s: f64) -> Result<Self, FilterError> {
+        if imu.state_count() != N {
+            return Err(FilterError::StateCount {
+                wanted: imu.state_count(),
+                built: N,
+            });
+        }
+        let mut p = SMatrix::<f64, N, N>::zeros();
+        let mut set = |r: std::ops::Range<usize>, std: Vector3<f64>| -> Result<(), FilterError> {
+            for (i, s) in r.zip(std.iter()) {
+                if !s.is_finite() || *s < 0.0 {
+                    return Err(FilterError::BadInitialStd);
+                }
+                p[(i, i)] = s * s;
+            }
+            Ok(())
+        };
+        let or_drift = |v: Option<Vector3<f64>>, d: f64| v.unwrap_or(Vector3::repeat(d));
+        set(POS, init.pos_std_m)?;
+        set(VEL, init.vel_std_mps)?;
+        set(ATT, init.att_std_rad)?;
+        set(BG, or_drift(init.gyro_bias_std, imu.gyro_bias.std()))?;
+        set(BA, or_drift(init.accel_bias_std, imu.accel_bias.std()))?;
+        let (sg, sa) = (
+            imu.gyro_scale.unwrap_or(imu.gyro_bias),
+            imu.accel_scale.unwrap_or(imu.accel_bias),
+        );
+        if has_scale(N) {
+            let sg_std = imu.gyro_scale.map_or(0.0, |d| d.std());
+            let sa_std = imu.accel_scale.map_or(0.0, |d| d.std());
+            set(SG, or_drift(init.gyro_scale_std, sg_std))?;
+            set(SA, or_drift(init.accel_scale_std, sa_std))?;
+        }
+        let scale_psd = |d: Option<crate::params::Drift>| d.map_or(0.0, |d| d.psd());
+        Ok(Eskf {
+            nav: init.nav,
+            gyro_bias: init.gyro_bias,
+            accel_bias: init.accel_bias,
+            gyro_scale: init.gyro_scale,
+            accel_scale: init.accel_scale,
+            p,
+            t_s,
+            omega_ib_b: Vector3::zeros(),
+            f_b: Vector3::zeros(),
+            scratch: SMatrix::zeros(),
+            strapdown: Strapdown::new(),
+            noise: NoiseDensity {
+                vel: imu.accel_vrw * imu.accel_vrw,
+                att: imu.gyro_arw * imu.gyro_arw,
+                bg: imu.gyro_bias.psd(),
+                ba: imu.accel_bias.psd(),
+                sg: scale_psd(imu.gyro_scale),
+                sa: scale_psd(imu.accel_scale),
+            },
+            decay: Decay {
+                bg: imu.gyro_bias.beta(),
+                ba: imu.accel_bias.beta(),
+                sg: sg.beta(),
+                sa: sa.beta(),
+            },
+        })
+    }
+
+    /// Correct raw increments for the estimated biases and scale factors.
+    #[inline]
+    pub fn corrected(&self, s: &ImuSample) -> Increment {
+        let dt = s.dt_s;
+        let one = Vector3::repeat(1.0);
+        Increment {
+            dtheta_b: (s.dtheta_b - self.gyro_bias * dt).component_div(&(one + self.gyro_scale)),
+            dvel_b: (s.dvel_b - self.accel_bias * dt).component_div(&(one + self.accel_scale)),
+            dt_s: dt,
+        }
+    }
+
+    /// Propagate the nominal state and covariance over one IMU interval ending at `s.t_s`.
+    pub fn predict(&mut self, s: &ImuSample) {
+        let inc = self.corrected(s);
+        let dt = inc.dt_s;
+        self.f_b = inc.dvel_b / dt;
+        self.omega_ib_b = inc.dtheta_b / dt;
+        let phi = Transition::new(&self.nav, &self.f_b, &self.omega_ib_b, &self.decay, dt);
+        phi.propagate(&mut self.p, &mut self.scratch, &self.noise, dt);
+        self.strapdown.step(&mut self.nav, &inc);
+        self.t_s = s.t_s;
+    }
+
+    /// The nominal state advanced over a partial interval without touching the filter (for
+    /// output rows at exact epochs inside an IMU interval).
+    pub fn peek(&self, s: &ImuSample) -> NavState {
+        mechanise(&self.nav, self.strapdown.previous(), &self.corrected(s))
+    }
+
+    /// Forget the two-sample history (after a gap).
+    pub fn restart_strapdown(&mut self) {
+        self.strapdown.reset();
+    }
+
+    /// Innovation of measurement residual `y = h(x_est) - z` with Jacobian `h` and noise `r`.
+    /// `None` when the innovation covariance is not positive definite.
+    pub fn innovation<const M: usize>(
+        &self,
+        y: SVector<f64, M>,
+        h: &SMatrix<f64, M, N>,
+        r: &SMatrix<f64, M, M>,
+    ) -> Option<Innovation<M>> {
+        let s = h * self.p * h.transpose() + r;
+        let chol = Cholesky::new(s)?;
+        let nis = y.dot(&chol.solve(&y));
+        if !nis.is_finite() {
+            return None;
+        }
+        Some(Innovation { y, s, nis })
+    }
+
+    /// Apply an accepted measurement: Joseph-form covariance update, then feedback and reset.
+    pub fn apply<const M: usize>(
+        &mut self,
+        inn: &Innovation<M>,
+        h: &SMatrix<f64, M, N>,
+        r: &SMatrix<f64, M, M>,
+    ) -> Result<(), FilterError> {
+        let chol = Cholesky::new(inn.s).ok_or(FilterError::NotPositiveDefinite)?;
+        // K = P H^T S^-1, computed as (S^-1 H P)^T since S and P are symmetric.
+        let k: SMatrix<f64, N, M> = chol.solve(&(h * self.p)).transpose();
+        let dx = k * inn.y;
+        let ikh = SMatrix::<f64, N, N>::identity() - k * h;
+        self.p = ikh * self.p * ikh.transpose() + k * r * k.transpose();
+        self.p = (self.p + self.p.transpose()) * 0.5;
+        self.feedback(&dx);
+        Ok(())
+    }
+
+    /// Closed-loop correction of the nominal state; the error state is zero afterwards.
+    fn feedback(&mut self, dx: &SVector<f64, N>) {
+        let v3 =
+            |r: std::ops::Range<usize>| Vector3::new(dx[r.start], dx[r.start + 1], dx[r.start + 2]);
+        let dr = v3(POS);
+        let (rm, rn) = wgs84::radii(self.nav.lat_rad);
+        let h = self.nav.height_m;
+        self.nav.lat_rad -= dr.x / (rm + h);
+        self.nav.lon_rad -= dr.y / ((rn + h) * self.nav.lat_rad.cos());
+        self.nav.height_m += dr.z;
+        self.nav.v_n -= v3(VEL);
+        self.nav.q_nb = rotation::quat_exp(&v3(ATT)) * self.nav.q_nb;
+        self.gyro_bias += v3(BG);
+        self.accel_bias += v3(BA);
+        if has_scale(N) {
+            self.gyro_scale += v3(SG);
+            self.accel_scale += v3(SA);
+        }
+    }
+
+    /// Standard deviations of one 3-state block.
+    pub fn std3(&self, r: std::ops::Range<usize>) -> Vector3<f64> {
+        Vector3::new(
+            self.p[(r.start, r.start)].max(0.0).sqrt(),
+            self.p[(r.start + 1, r.start + 1)].max(0.0).sqrt(),
+            self.p[(r.start + 2, r.start + 2)].max(0.0).sqrt(),
+        )
+    }
+
+    /// Whether state and covariance are finite and the covariance diagonal is non-negative.
+    pub fn is_healthy(&self) -> bool {
+        self.nav.is_finite()
+            && self.p.iter().all(|x| x.is_finite())
+            && (0..N).all(|i| self.p[(i, i)] >= 0.0)
+    }
+}

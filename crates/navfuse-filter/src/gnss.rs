@@ -1,0 +1,70 @@
+//! GNSS position and velocity aiding, with the antenna lever arm.
+//!
+//! Like every aiding module it builds residual, Jacobian and noise, forms the innovation,
+//! gates it and fills one [`AidingStatus`].
+
+use crate::aiding::{gate_and_apply, AidingStatus};
+use crate::eskf::Eskf;
+use crate::layout::{ATT, BG, POS, VEL};
+use crate::params::GnssParams;
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use navfuse_core::rotation::skew;
+use navfuse_core::strapdown::Environment;
+use navfuse_core::GnssSample;
+
+/// Position update: residual is the predicted antenna position minus the fix, in NED metres.
+pub fn update_position<const N: usize>(
+    f: &mut Eskf<N>,
+    g: &GnssSample,
+    p: &GnssParams,
+    gate: f64,
+) -> AidingStatus<3> {
+    let env = Environment::at(f.nav.lat_rad, f.nav.height_m, &f.nav.v_n);
+    let c_nb = f.nav.c_nb();
+    let lever_n = c_nb * p.lever_arm_b;
+    let h = f.nav.height_m;
+    let y = Vector3::new(
+        (f.nav.lat_rad - g.lat_rad) * (env.rm + h),
+        navfuse_core::wgs84::wrap_pi(f.nav.lon_rad - g.lon_rad)
+            * (env.rn + h)
+            * f.nav.lat_rad.cos(),
+        g.height_m - h,
+    ) + lever_n;
+    let mut hm = SMatrix::<f64, 3, N>::zeros();
+    hm.fixed_view_mut::<3, 3>(0, POS.start)
+        .copy_from(&Matrix3::identity());
+    hm.fixed_view_mut::<3, 3>(0, ATT.start)
+        .copy_from(&skew(&lever_n));
+    let std = g.pos_std_m.unwrap_or(p.pos_std_m);
+    let r = Matrix3::from_diagonal(&std.component_mul(&std));
+    gate_and_apply(f, SVector::from(y), &hm, &r, gate)
+}
+
+/// Velocity update with the lever-arm rotation term `c_nb (omega_ib_b x l) - omega_in_n x (c_nb l)`.
+/// Returns `None` when the epoch carries no velocity.
+pub fn update_velocity<const N: usize>(
+    f: &mut Eskf<N>,
+    g: &GnssSample,
+    p: &GnssParams,
+    gate: f64,
+) -> Option<AidingStatus<3>> {
+    let v_gnss = g.vel_n_mps?;
+    let env = Environment::at(f.nav.lat_rad, f.nav.height_m, &f.nav.v_n);
+    let c_nb = f.nav.c_nb();
+    let l = p.lever_arm_b;
+    let omega_in_n = env.omega_ie_n + env.omega_en_n;
+    let lever_n = c_nb * l;
+    let rot_b = c_nb * f.omega_ib_b.cross(&l);
+    let v_ant = f.nav.v_n + rot_b - omega_in_n.cross(&lever_n);
+    let y = v_ant - v_gnss;
+    let mut hm = SMatrix::<f64, 3, N>::zeros();
+    hm.fixed_view_mut::<3, 3>(0, VEL.start)
+        .copy_from(&Matrix3::identity());
+    hm.fixed_view_mut::<3, 3>(0, ATT.start)
+        .copy_from(&(skew(&rot_b) - skew(&omega_in_n) * skew(&lever_n)));
+    hm.fixed_view_mut::<3, 3>(0, BG.start)
+        .copy_from(&(-c_nb * skew(&l)));
+    let std = g.vel_std_mps.unwrap_or(p.vel_std_mps);
+    let r = Matrix3::from_diagonal(&std.component_mul(&std));
+    Some(gate_and_apply(f, SVector::from(y), &hm, &r, gate))
+}

@@ -1,0 +1,21 @@
+//! navfuse filter: the error-state EKF and its aiding modules. It sees normalised samples
+//! (`navfuse_core::Sample`), never bytes, and knows nothing of files or clocks.
+//!
+//! Error-state convention (Shin 2005, as in KF-GINS): position and velocity errors are
+//! estimate minus truth in NED; the attitude error `phi` satisfies
+//! `c_nb_est = (I - [phi x]) c_nb_true`; bias and scale-factor errors are truth minus
+//! estimate. Feedback therefore subtracts position/velocity, rotates attitude by `exp(phi)`
+//! on the navigation side, and adds to the sensor-error estimates.
+
+pub mod aiding;
+pub mod chi2;
+pub mod eskf;
+pub mod gnss;
+pub mod layout;
+pub mod model;
+pub mod navigator;
+pub mod params;
+
+pub use eskf::{Eskf, FilterError};
+pub use navigator::{Navigator, OutputRate, SolutionRow, Stats};
+pub use params::{Drift, GnssParams, ImuNoise, Initial};

@@ -1,0 +1,368 @@
+//! The generic CSV formats, columns found by header name (extra columns are ignored):
+//! - `imu.csv`: `t_s, gyro_x, gyro_y, gyro_z` (rad/s), `accel_x, accel_y, accel_z` (m/s^2);
+//!   rates, by default each row holding over `[t_k, t_k+1)` (see [`RateHold`]);
+//! - `gnss.csv`: `t_s, lat_deg, lon_deg, height_m`, optional `vel_n, vel_e, vel_d` (m/s),
+//!   `std_n, std_e, std_d` (m), `std_vn, std_ve, std_vd` (m/s), `fix_type, num_sats, hdop`;
+//! - `truth.csv` / reference: `t_s, lat_deg, lon_deg, height_m`, optional velocity,
+//!   `roll_deg, pitch_deg, yaw_deg`, `accel_bias_x..z` (m/s^2), `gyro_bias_x..z` (rad/s).
+
+use crate::error::{ReadError, SkipLog};
+use crate::trajectory::TrajectoryRow;
+use nalgebra::Vector3;
+use navfuse_core::units::DEG;
+use navfuse_core::{GnssFix, GnssSample, ImuSample};
+use std::path::{Path, PathBuf};
+
+/// Which interval a rate row describes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum RateHold {
+    /// Row k holds over `[t_k, t_k+1)` (simulators such as gnss-ins-sim).
+    #[default]
+    Forward,
+    /// Row k is the mean over `(t_k-1, t_k]` (autopilot logs, integrating IMUs).
+    Backward,
+}
+
+/// Column lookup by header name.
+struct Columns {
+    idx: Vec<Option<usize>>,
+}
+
+impl Columns {
+    fn new(headers: &csv::StringRecord, names: &[&str]) -> Self {
+        let idx = names
+            .iter()
+            .map(|n| {
+                headers
+                    .iter()
+                    .position(|h| h.trim().eq_ignore_ascii_case(n))
+            })
+            .collect();
+        Columns { idx }
+    }
+
+    fn require(&self, names: &[&str], upto: usize, path: &Path) -> Result<(), ReadError> {
+        let missing: Vec<&str> = (0..upto)
+            .filter(|&i| self.idx[i].is_none())
+            .map(|i| names[i])
+            .collect();
+        if missing.is_empty() {
+            Ok(())
+        } else {
+            Err(ReadError::Format {
+                path: path.to_path_buf(),
+                msg: format!("missing column(s) {}", missing.join(", ")),
+            })
+        }
+    }
+
+    /// Value of column `i`; `Ok(None)` when the column is absent or the cell empty.
+    fn get(&self, rec: &csv::ByteRecord, i: usize) -> Result<Option<f64>, String> {
+        let Some(c) = self.idx[i] else {
+            return Ok(None);
+        };
+        let Some(cell) = rec.get(c) else {
+            return Err(format!("row has no column {}", c + 1));
+        };
+        let s = std::str::from_utf8(cell)
+            .map_err(|_| "not UTF-8".to_string())?
+            .trim();
+        if s.is_empty() {
+            return Ok(None);
+        }
+        s.parse::<f64>()
+            .map(Some)
+            .map_err(|_| format!("column {} is not a number: {s:?}", c + 1))
+    }
+
+    fn vec3(&self, rec: &csv::ByteRecord, i: usize) -> Result<Option<Vector3<f64>>, String> {
+        match (
+            self.get(rec, i)?,
+            self.get(rec, i + 1)?,
+            self.get(rec, i + 2)?,
+        ) {
+            (Some(a), Some(b), Some(c)) => Ok(Some(Vector3::new(a, b, c))),
+            _ => Ok(None),
+        }
+    }
+}
+
+fn open_csv(
+    path: &Path,
+) -> Result<
+    (
+        csv::Reader<Box<dyn std::io::BufRead + Send>>,
+        csv::StringRecord,
+    ),
+    ReadError,
+> {
+    let inner = crate::text::open(path)?;
+    let mut rdr = csv::ReaderBuilder::new()
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .comment(Some(b'#'))
+        .from_reader(inner);
+    let headers = rdr
+        .headers()
+        .map_err(|e| ReadError::Format {
+            path: path.to_path_buf(),
+            msg: format!("cannot read the header row: {e}"),
+        })?
+        .clone();
+    Ok((rdr, headers))
+}
+
+const IMU_COLS: [&str; 7] = [
+    "t_s", "gyro_x", "gyro_y", "gyro_z", "accel_x", "accel_y", "accel_z",
+];
+
+/// Streams IMU rows from a CSV as increments. The first sample only fixes the start time.
+pub struct ImuCsvReader {
+    rdr: csv::Reader<Box<dyn std::io::BufRead + Send>>,
+    cols: Columns,
+    path: PathBuf,
+    hold: RateHold,
+    prev: Option<(f64, Vector3<f64>, Vector3<f64>)>,
+    rec: csv::ByteRecord,
+    pub skipped: SkipLog,
+}
+
+impl ImuCsvReader {
+    pub fn open(path: &Path, hold: RateHold) -> Result<Self, ReadError> {
+        let (rdr, headers) = open_csv(path)?;
+        let cols = Columns::new(&headers, &IMU_COLS);
+        cols.require(&IMU_COLS, 7, path)?;
+        Ok(ImuCsvReader {
+            rdr,
+            cols,
+            path: path.to_path_buf(),
+            hold,
+            prev: None,
+            rec: csv::ByteRecord::new(),
+            skipped: SkipLog::default(),
+        })
+    }
+
+    fn parse(&self) -> Result<(f64, Vector3<f64>, Vector3<f64>), String> {
+        let t = self.cols.get(&self.rec, 0)?.ok_or("empty t_s")?;
+        let w = self.cols.vec3(&self.rec, 1)?.ok_or("empty gyro cell")?;
+        let f = self.cols.vec3(&self.rec, 4)?.ok_or("empty accel cell")?;
+        Ok((t, w, f))
+    }
+}
+
+impl Iterator for ImuCsvReader {
+    type Item = Result<ImuSample, ReadError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        loop {
+            match self.rdr.read_byte_record(&mut self.rec) {
+                Ok(true) => {}
+                Ok(false) => return None,
+                Err(e) => {
+                    let line = e.position().map_or(0, |p| p.line());
+                    return Some(Err(ReadError::Parse {
+                        path: self.path.clone(),
+                        line,
+                        msg: e.to_string(),
+                    }));
+                }
+            }
+            let line = self.rec.position().map_or(0, |p| p.line());
+            let (t, w, f) = match self.parse() {
+                Ok(v) => v,
+                Err(msg) => {
+                    let p = &self.path;
+                    self.skipped
+                        .push(|| format!("{}:{line}: {msg}", p.display()));
+                    continue;
+                }
+            };
+            let Some((t0, w0, f0)) = self.prev else {
+                self.prev = Some((t, w, f));
+                return Some(Ok(ImuSample {
+                    t_s: t,
+                    dt_s: 0.0,
+                    dtheta_b: Vector3::zeros(),
+                    dvel_b: Vector3::zeros(),
+                }));
+            };
+            if !(t > t0) {
+                // Let the navigator see and count the time fault; do not move our reference.
+                return Some(Ok(ImuSample {
+                    t_s: t,
+                    dt_s: 0.0,
+                    dtheta_b: w * 0.0,
+                    dvel_b: f * 0.0,
+                }));
+            }
+            self.prev = Some((t, w, f));
+            let dt = t - t0;
+            let (w, f) = match self.hold {
+                RateHold::Forward => (w0, f0),
+                RateHold::Backward => (w, f),
+            };
+            return Some(Ok(ImuSample::from_rates(t, dt, w, f)));
+        }
+    }
+}
+
+const GNSS_COLS: [&str; 16] = [
+    "t_s", "lat_deg", "lon_deg", "height_m", "vel_n", "vel_e", "vel_d", "std_n", "std_e", "std_d",
+    "std_vn", "std_ve", "std_vd", "fix_type", "num_sats", "hdop",
+];
+
+/// Read a whole GNSS CSV.
+pub fn read_gnss(path: &Path) -> Result<(Vec<GnssSample>, SkipLog), ReadError> {
+    let (mut rdr, headers) = open_csv(path)?;
+    let cols = Columns::new(&headers, &GNSS_COLS);
+    cols.require(&GNSS_COLS, 4, path)?;
+    let mut out = Vec::new();
+    let mut skipped = SkipLog::default();
+    let mut rec = csv::ByteRecord::new();
+    loop {
+        match rdr.read_byte_record(&mut rec) {
+            Ok(true) => {}
+            Ok(false) => break,
+            Err(e) => {
+                let line = e.position().map_or(0, |p| p.line());
+                return Err(ReadError::Parse {
+                    path: path.to_path_buf(),
+                    line,
+                    msg: e.to_string(),
+                });
+            }
+        }
+        let line = rec.position().map_or(0, |p| p.line());
+        let row = (|| -> Result<GnssSample, String> {
+            let req = |i| {
+                cols.get(&rec, i)
+                    .and_then(|v| v.ok_or_else(|| format!("empty {}", GNSS_COLS[i])))
+            };
+            let small = |i| {
+                cols.get(&rec, i).map(|v| {
+                    v.filter(|x| x.is_finite() && *x >= 0.0 && *x < 256.0)
+                        .map(|x| x as u8)
+                })
+            };
+            Ok(GnssSample {
+                t_s: req(0)?,
+                lat_rad: req(1)? * DEG,
+                lon_rad: req(2)? * DEG,
+                height_m: req(3)?,
+                vel_n_mps: cols.vec3(&rec, 4)?,
+                pos_std_m: cols.vec3(&rec, 7)?,
+                vel_std_mps: cols.vec3(&rec, 10)?,
+                fix: GnssFix {
+                    fix_type: small(13)?,
+                    num_sats: small(14)?,
+                    hdop: cols.get(&rec, 15)?,
+                },
+            })
+        })();
+        match row {
+            Ok(g) => out.push(g),
+            Err(msg) => skipped.push(|| format!("{}:{line}: {msg}", path.display())),
+        }
+    }
+    Ok((out, skipped))
+}
+
+/// Column names of a trajectory CSV, by role, with the scale of each block to SI.
+pub struct TrajectorySchema {
+    /// t, lat_deg, lon_deg, height; then triples: velocity, roll/pitch/yaw (deg), accel bias,
+    /// gyro bias, position std, velocity std, attitude std (deg).
+    pub names: [&'static str; 25],
+    /// Multiplier taking the gyro-bias columns to rad/s.
+    pub gyro_bias_to_si: f64,
+}
+
+/// The reference / truth CSV schema (as in the gnss-ins-sim sets).
+pub const TRUTH_SCHEMA: TrajectorySchema = TrajectorySchema {
+    names: [
+        "t_s",
+        "lat_deg",
+        "lon_deg",
+        "height_m",
+        "vel_n",
+        "vel_e",
+        "vel_d",
+        "roll_deg",
+        "pitch_deg",
+        "yaw_deg",
+        "accel_bias_x",
+        "accel_bias_y",
+        "accel_bias_z",
+        "gyro_bias_x",
+        "gyro_bias_y",
+        "gyro_bias_z",
+        "std_n",
+        "std_e",
+        "std_d",
+        "std_vn",
+        "std_ve",
+        "std_vd",
+        "roll_std_deg",
+        "pitch_std_deg",
+        "yaw_std_deg",
+    ],
+    gyro_bias_to_si: 1.0,
+};
+
+/// Read a reference trajectory CSV (truth or an exported onboard estimate).
+pub fn read_truth(path: &Path) -> Result<(Vec<TrajectoryRow>, SkipLog), ReadError> {
+    read_trajectory(path, &TRUTH_SCHEMA)
+}
+
+/// Read any trajectory CSV described by `schema`; only the first four columns are required.
+pub fn read_trajectory(
+    path: &Path,
+    schema: &TrajectorySchema,
+) -> Result<(Vec<TrajectoryRow>, SkipLog), ReadError> {
+    let names = &schema.names;
+    let (mut rdr, headers) = open_csv(path)?;
+    let cols = Columns::new(&headers, names);
+    cols.require(names, 4, path)?;
+    let mut out = Vec::new();
+    let mut skipped = SkipLog::default();
+    let mut rec = csv::ByteRecord::new();
+    loop {
+        match rdr.read_byte_record(&mut rec) {
+            Ok(true) => {}
+            Ok(false) => break,
+            Err(e) => {
+                let line = e.position().map_or(0, |p| p.line());
+                return Err(ReadError::Parse {
+                    path: path.to_path_buf(),
+                    line,
+                    msg: e.to_string(),
+                });
+            }
+        }
+        let line = rec.position().map_or(0, |p| p.line());
+        let row = (|| -> Result<TrajectoryRow, String> {
+            let req = |i| {
+                cols.get(&rec, i)
+                    .and_then(|v| v.ok_or_else(|| format!("empty {}", names[i])))
+            };
+            Ok(TrajectoryRow {
+                t_s: req(0)?,
+                lat_rad: req(1)? * DEG,
+                lon_rad: req(2)? * DEG,
+                height_m: req(3)?,
+                vel_n_mps: cols.vec3(&rec, 4)?,
+                rpy_rad: cols.vec3(&rec, 7)?.map(|v| v * DEG),
+                accel_bias_mps2: cols.vec3(&rec, 10)?,
+                gyro_bias_radps: cols.vec3(&rec, 13)?.map(|v| v * schema.gyro_bias_to_si),
+                pos_std_m: cols.vec3(&rec, 16)?,
+                vel_std_mps: cols.vec3(&rec, 19)?,
+                att_std_rad: cols.vec3(&rec, 22)?.map(|v| v * DEG),
+            })
+        })();
+        match row {
+            Ok(r) => out.push(r),
+            Err(msg) => skipped.push(|| format!("{}:{line}: {msg}", path.display())),
+        }
+    }
+    Ok((out, skipped))
+}

@@ -1,0 +1,145 @@
+//! The KF-GINS text formats (space separated, optionally gzipped):
+//! - IMU: `t gyro_dx gyro_dy gyro_dz accel_dx accel_dy accel_dz` with increments (rad, m/s)
+//!   over the interval ending at `t`;
+//! - GNSS: `t lat_deg lon_deg height_m std_n std_e std_d` optionally followed by
+//!   `vel_n vel_e vel_d std_vn std_ve std_vd`;
+//! - truth `.nav`: `week t lat_deg lon_deg height_m vn ve vd roll_deg pitch_deg yaw_deg`.
+//!
+//! Parsed by hand: the files are whitespace-aligned, not CSV (runs of spaces), and this is
+//! the hot input path of long replays.
+
+use crate::error::{ReadError, SkipLog};
+use crate::text::{parse_fields, Lines};
+use crate::trajectory::TrajectoryRow;
+use nalgebra::Vector3;
+use navfuse_core::units::DEG;
+use navfuse_core::{GnssSample, ImuSample};
+use std::path::{Path, PathBuf};
+
+/// Streams IMU increments. The first row only fixes the start time (`dt_s = 0`).
+pub struct ImuReader {
+    lines: Lines,
+    path: PathBuf,
+    prev_t: Option<f64>,
+    pub skipped: SkipLog,
+}
+
+impl ImuReader {
+    pub fn open(path: &Path) -> Result<Self, ReadError> {
+        Ok(ImuReader {
+            lines: Lines::open(path)?,
+            path: path.to_path_buf(),
+            prev_t: None,
+            skipped: SkipLog::default(),
+        })
+    }
+}
+
+impl Iterator for ImuReader {
+    type Item = Result<ImuSample, ReadError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        let mut v = [0.0f64; 7];
+        loop {
+            let (l, line) = match self.lines.next_line() {
+                Ok(Some(l)) => l,
+                Ok(None) => return None,
+                Err(e) => return Some(Err(ReadError::io(&self.path, e))),
+            };
+            if line.iter().all(|b| b.is_ascii_whitespace()) || line.first() == Some(&b'#') {
+                continue;
+            }
+            match parse_fields(line, &mut v) {
+                Ok(7) => {}
+                Ok(n) => {
+                    let p = &self.path;
+                    self.skipped
+                        .push(|| format!("{}:{l}: expected 7 columns, found {n}", p.display()));
+                    continue;
+                }
+                Err(msg) => {
+                    let p = &self.path;
+                    self.skipped.push(|| format!("{}:{l}: {msg}", p.display()));
+                    continue;
+                }
+            }
+            let t = v[0];
+            let dt = self.prev_t.map_or(0.0, |p| t - p);
+            if t.is_finite() && self.prev_t.is_none_or(|p| t > p) {
+                self.prev_t = Some(t);
+            }
+            return Some(Ok(ImuSample {
+                t_s: t,
+                dt_s: dt,
+                dtheta_b: Vector3::new(v[1], v[2], v[3]),
+                dvel_b: Vector3::new(v[4], v[5], v[6]),
+            }));
+        }
+    }
+}
+
+/// Read a whole KF-GINS GNSS file (small: one row per epoch).
+pub fn read_gnss(path: &Path) -> Result<(Vec<GnssSample>, SkipLog), ReadError> {
+    let mut lines = Lines::open(path)?;
+    let mut out = Vec::new();
+    let mut skipped = SkipLog::default();
+    let mut v = [0.0f64; 13];
+    while let Some((l, line)) = lines.next_line().map_err(|e| ReadError::io(path, e))? {
+        if line.iter().all(|b| b.is_ascii_whitespace()) || line.first() == Some(&b'#') {
+            continue;
+        }
+        match parse_fields(line, &mut v) {
+            Ok(n @ (7 | 13)) => {
+                let vel = (n == 13).then(|| Vector3::new(v[7], v[8], v[9]));
+                let vel_std = (n == 13).then(|| Vector3::new(v[10], v[11], v[12]));
+                out.push(GnssSample {
+                    t_s: v[0],
+                    lat_rad: v[1] * DEG,
+                    lon_rad: v[2] * DEG,
+                    height_m: v[3],
+                    pos_std_m: Some(Vector3::new(v[4], v[5], v[6])),
+                    vel_n_mps: vel,
+                    vel_std_mps: vel_std,
+                    fix: Default::default(),
+                })
+            }
+            Ok(n) => skipped.push(|| {
+                format!(
+                    "{}:{l}: expected 7 or 13 columns, found {n}",
+                    path.display()
+                )
+            }),
+            Err(msg) => skipped.push(|| format!("{}:{l}: {msg}", path.display())),
+        }
+    }
+    Ok((out, skipped))
+}
+
+/// Read a KF-GINS truth `.nav` file.
+pub fn read_truth(path: &Path) -> Result<(Vec<TrajectoryRow>, SkipLog), ReadError> {
+    let mut lines = Lines::open(path)?;
+    let mut out = Vec::new();
+    let mut skipped = SkipLog::default();
+    let mut v = [0.0f64; 11];
+    while let Some((l, line)) = lines.next_line().map_err(|e| ReadError::io(path, e))? {
+        if line.iter().all(|b| b.is_ascii_whitespace()) || line.first() == Some(&b'#') {
+            continue;
+        }
+        match parse_fields(line, &mut v) {
+            Ok(11) => out.push(TrajectoryRow {
+                t_s: v[1],
+                lat_rad: v[2] * DEG,
+                lon_rad: v[3] * DEG,
+                height_m: v[4],
+                vel_n_mps: Some(Vector3::new(v[5], v[6], v[7])),
+                rpy_rad: Some(Vector3::new(v[8], v[9], v[10]) * DEG),
+                ..TrajectoryRow::default()
+            }),
+            Ok(n) => {
+                skipped.push(|| format!("{}:{l}: expected 11 columns, found {n}", path.display()))
+            }
+            Err(msg) => skipped.push(|| format!("{}:{l}: {msg}", path.display())),
+        }
+    }
+    Ok((out, skipped))
+}

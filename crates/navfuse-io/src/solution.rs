@@ -1,0 +1,165 @@
+//! The solution CSV: the documented columns, in this order, then extra columns.
+//! Values are SI except where the column name carries another unit. A value that does not
+//! exist yet (a test ratio before the first GNSS epoch) is an empty cell, never `NaN`.
+
+use crate::csvfmt;
+use crate::error::{ReadError, SkipLog};
+use crate::trajectory::TrajectoryRow;
+use nalgebra::Vector3;
+use navfuse_core::rotation::euler_from_quat;
+use navfuse_core::units::{DEG, DEG_PER_H};
+use std::io::Write;
+use std::path::Path;
+
+/// Column names, in file order.
+pub const COLUMNS: [&str; 27] = [
+    "time_s",
+    "lat_deg",
+    "lon_deg",
+    "height_m",
+    "vel_n_mps",
+    "vel_e_mps",
+    "vel_d_mps",
+    "roll_deg",
+    "pitch_deg",
+    "yaw_deg",
+    "accel_bias_x_mps2",
+    "accel_bias_y_mps2",
+    "accel_bias_z_mps2",
+    "gyro_bias_x_dph",
+    "gyro_bias_y_dph",
+    "gyro_bias_z_dph",
+    "pos_std_n_m",
+    "pos_std_e_m",
+    "pos_std_d_m",
+    "vel_std_n_mps",
+    "vel_std_e_mps",
+    "vel_std_d_mps",
+    "roll_std_deg",
+    "pitch_std_deg",
+    "yaw_std_deg",
+    "gnss_pos_test_ratio",
+    "gnss_vel_test_ratio",
+];
+
+/// One row as the writer takes it (the filter's row, flattened to output units here).
+#[derive(Clone, Copy, Debug)]
+pub struct OutRow {
+    pub t_s: f64,
+    pub lat_rad: f64,
+    pub lon_rad: f64,
+    pub height_m: f64,
+    pub v_n: Vector3<f64>,
+    pub q_nb: navfuse_core::UnitQuaternion<f64>,
+    pub accel_bias: Vector3<f64>,
+    pub gyro_bias: Vector3<f64>,
+    pub pos_std_m: Vector3<f64>,
+    pub vel_std_mps: Vector3<f64>,
+    pub att_std_rad: Vector3<f64>,
+    pub gnss_pos_test_ratio: f64,
+    pub gnss_vel_test_ratio: f64,
+}
+
+/// Writes solution rows with shortest round-trip float formatting (ryu).
+pub struct SolutionWriter<W: Write> {
+    out: W,
+    line: Vec<u8>,
+    fmt: ryu::Buffer,
+}
+
+impl<W: Write> SolutionWriter<W> {
+    pub fn new(mut out: W) -> std::io::Result<Self> {
+        out.write_all(COLUMNS.join(",").as_bytes())?;
+        out.write_all(b"\n")?;
+        Ok(SolutionWriter {
+            out,
+            line: Vec::with_capacity(512),
+            fmt: ryu::Buffer::new(),
+        })
+    }
+
+    #[inline]
+    fn num(&mut self, x: f64) {
+        if x.is_finite() {
+            // Round away float noise below the output's meaningful resolution is not done:
+            // ryu prints the shortest string that reads back to the same f64.
+            self.line
+                .extend_from_slice(self.fmt.format_finite(x).as_bytes());
+        }
+        self.line.push(b',');
+    }
+
+    pub fn write(&mut self, r: &OutRow) -> std::io::Result<()> {
+        self.line.clear();
+        let (roll, pitch, yaw) = euler_from_quat(&r.q_nb);
+        self.num(r.t_s);
+        self.num(r.lat_rad / DEG);
+        self.num(r.lon_rad / DEG);
+        self.num(r.height_m);
+        for x in r.v_n.iter() {
+            self.num(*x);
+        }
+        for x in [roll, pitch, yaw] {
+            self.num(x / DEG);
+        }
+        for x in r.accel_bias.iter() {
+            self.num(*x);
+        }
+        for x in r.gyro_bias.iter() {
+            self.num(*x / DEG_PER_H);
+        }
+        for x in r.pos_std_m.iter().chain(r.vel_std_mps.iter()) {
+            self.num(*x);
+        }
+        for x in r.att_std_rad.iter() {
+            self.num(*x / DEG);
+        }
+        self.num(r.gnss_pos_test_ratio);
+        self.num(r.gnss_vel_test_ratio);
+        self.line.pop();
+        self.line.push(b'\n');
+        self.out.write_all(&self.line)
+    }
+
+    pub fn finish(mut self) -> std::io::Result<W> {
+        self.out.flush()?;
+        Ok(self.out)
+    }
+}
+
+/// Read a solution CSV back (for evaluate and report).
+pub fn read(path: &Path) -> Result<(Vec<TrajectoryRow>, SkipLog), ReadError> {
+    csvfmt::read_trajectory(path, &SCHEMA)
+}
+
+/// The solution columns by role, for [`csvfmt::read_trajectory`].
+pub const SCHEMA: csvfmt::TrajectorySchema = csvfmt::TrajectorySchema {
+    names: [
+        COLUMNS[0],
+        COLUMNS[1],
+        COLUMNS[2],
+        COLUMNS[3],
+        COLUMNS[4],
+        COLUMNS[5],
+        COLUMNS[6],
+        COLUMNS[7],
+        COLUMNS[8],
+        COLUMNS[9],
+        COLUMNS[10],
+        COLUMNS[11],
+        COLUMNS[12],
+        COLUMNS[13],
+        COLUMNS[14],
+        COLUMNS[15],
+        COLUMNS[16],
+        COLUMNS[17],
+        COLUMNS[18],
+        COLUMNS[19],
+        COLUMNS[20],
+        COLUMNS[21],
+        COLUMNS[22],
+        COLUMNS[23],
+        COLUMNS[24],
+    ],
+    gyro_bias_to_si: DEG_PER_H,
+};

@@ -1,0 +1,133 @@
+//! Command-line interface (clap). Raw arguments become validated options in each command.
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "navfuse",
+    version,
+    about = "GPS/INS fusion: strapdown + error-state EKF with drifting bias states"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Replay recorded IMU and GNSS files through the filter and write the solution CSV.
+    Replay(ReplayArgs),
+    /// Score a solution CSV against a reference trajectory.
+    Evaluate(EvaluateArgs),
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum InputFormat {
+    /// KF-GINS text: IMU increments + GNSS position file (.gz accepted).
+    KfGins,
+    /// Generic CSV with named columns (imu.csv / gnss.csv).
+    Csv,
+}
+
+/// A `START:DURATION` window in the input's time base (s).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Window {
+    pub start: f64,
+    pub duration: f64,
+}
+
+impl Window {
+    pub fn contains(&self, t: f64) -> bool {
+        t >= self.start && t < self.start + self.duration
+    }
+}
+
+impl std::str::FromStr for Window {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let (a, b) = s
+            .split_once(':')
+            .ok_or_else(|| format!("expected START:DURATION, got {s:?}"))?;
+        let start: f64 = a
+            .trim()
+            .parse()
+            .map_err(|_| format!("START is not a number: {a:?}"))?;
+        let duration: f64 = b
+            .trim()
+            .parse()
+            .map_err(|_| format!("DURATION is not a number: {b:?}"))?;
+        if !start.is_finite() || !(duration.is_finite() && duration > 0.0) {
+            return Err(format!(
+                "need a finite START and a positive DURATION, got {s:?}"
+            ));
+        }
+        Ok(Window { start, duration })
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    /// Sensor setup (TOML).
+    #[arg(long)]
+    pub config: PathBuf,
+    /// IMU file.
+    #[arg(long)]
+    pub imu: PathBuf,
+    /// GNSS file.
+    #[arg(long)]
+    pub gnss: PathBuf,
+    /// Input format; guessed from the file contents when omitted.
+    #[arg(long, value_enum)]
+    pub format: Option<InputFormat>,
+    /// Solution CSV to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Output rate (Hz); rows at every IMU sample when omitted.
+    #[arg(long)]
+    pub out_rate: Option<f64>,
+    /// Start time in the input's time base (default: the config's initial time, else the first sample).
+    #[arg(long)]
+    pub start: Option<f64>,
+    /// End time in the input's time base.
+    #[arg(long)]
+    pub end: Option<f64>,
+    /// Drop GNSS epochs in [START, START+DURATION); repeatable.
+    #[arg(long = "gnss-outage", value_name = "START:DURATION")]
+    pub gnss_outage: Vec<Window>,
+    /// No progress bar.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum TruthFormat {
+    /// KF-GINS `.nav` truth.
+    KfGins,
+    /// CSV with named columns (truth.csv).
+    Csv,
+}
+
+#[derive(Debug, Args)]
+pub struct EvaluateArgs {
+    /// Solution CSV written by `navfuse replay`.
+    #[arg(long)]
+    pub solution: PathBuf,
+    /// Reference trajectory.
+    #[arg(long)]
+    pub truth: PathBuf,
+    #[arg(long, value_enum)]
+    pub truth_format: Option<TruthFormat>,
+    /// Score only reference epochs at or after this time.
+    #[arg(long)]
+    pub start: Option<f64>,
+    /// Score only reference epochs before this time.
+    #[arg(long)]
+    pub end: Option<f64>,
+    /// Report the maximum horizontal error inside each window; repeatable.
+    #[arg(long = "gaps", value_name = "START:DURATION")]
+    pub gaps: Vec<Window>,
+    /// Machine-readable output.
+    #[arg(long)]
+    pub json: bool,
+}

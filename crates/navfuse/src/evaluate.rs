@@ -1,0 +1,273 @@
+//! `navfuse evaluate`: a solution against a reference, scored as ../README describes: the
+//! solution is linearly interpolated onto each reference epoch inside its span (yaw unwrapped),
+//! position errors in NED metres with the radii at the reference point, attitude errors wrapped.
+
+use crate::cli::{EvaluateArgs, TruthFormat, Window};
+use anyhow::{bail, Result};
+use nalgebra::Vector3;
+use navfuse_core::units::DEG;
+use navfuse_core::wgs84::{ned_offset, wrap_pi};
+use navfuse_io::TrajectoryRow;
+use serde::Serialize;
+use std::path::Path;
+
+#[derive(Debug, Default, Serialize, Clone, Copy)]
+pub struct RmsMax {
+    pub rms: f64,
+    pub max: f64,
+}
+
+fn rms_max(v: &[f64]) -> RmsMax {
+    if v.is_empty() {
+        return RmsMax {
+            rms: f64::NAN,
+            max: f64::NAN,
+        };
+    }
+    let rms = (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+    let max = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    RmsMax { rms, max }
+}
+
+#[derive(Debug, Default, Serialize)]
+pub struct GapScore {
+    pub start_s: f64,
+    pub duration_s: f64,
+    pub max_horizontal_m: f64,
+    pub epochs: usize,
+}
+
+#[derive(Debug, Default, Serialize)]
+pub struct Score {
+    pub epochs: usize,
+    pub horizontal_m: RmsMax,
+    pub vertical_m: RmsMax,
+    /// 3-D velocity error norm (m/s).
+    pub velocity_mps: Option<RmsMax>,
+    /// Roll, pitch, yaw errors (deg).
+    pub roll_deg: Option<RmsMax>,
+    pub pitch_deg: Option<RmsMax>,
+    pub yaw_deg: Option<RmsMax>,
+    /// Accelerometer-bias error per axis (m/s^2), when the reference carries the injected bias.
+    pub accel_bias_mps2: Option<[RmsMax; 3]>,
+    pub gaps: Vec<GapScore>,
+}
+
+/// Linear interpolation of the solution at `t`; `None` outside its span.
+fn interp(
+    sol: &[TrajectoryRow],
+    yaw_unwrapped: &[f64],
+    t: f64,
+    k: &mut usize,
+) -> Option<(TrajectoryRow, f64)> {
+    if sol.len() < 2 || t < sol[0].t_s || t > sol[sol.len() - 1].t_s {
+        return None;
+    }
+    while *k + 2 < sol.len() && sol[*k + 1].t_s < t {
+        *k += 1;
+    }
+    while *k > 0 && sol[*k].t_s > t {
+        *k -= 1;
+    }
+    let (a, b) = (&sol[*k], &sol[*k + 1]);
+    let span = b.t_s - a.t_s;
+    let w = if span > 0.0 { (t - a.t_s) / span } else { 0.0 };
+    let lerp = |x: f64, y: f64| x + (y - x) * w;
+    let lerp3 = |x: Option<Vector3<f64>>, y: Option<Vector3<f64>>| match (x, y) {
+        (Some(x), Some(y)) => Some(x + (y - x) * w),
+        _ => None,
+    };
+    let yaw = lerp(yaw_unwrapped[*k], yaw_unwrapped[*k + 1]);
+    Some((
+        TrajectoryRow {
+            t_s: t,
+            lat_rad: lerp(a.lat_rad, b.lat_rad),
+            lon_rad: a.lon_rad + wrap_pi(b.lon_rad - a.lon_rad) * w,
+            height_m: lerp(a.height_m, b.height_m),
+            vel_n_mps: lerp3(a.vel_n_mps, b.vel_n_mps),
+            rpy_rad: lerp3(a.rpy_rad, b.rpy_rad),
+            accel_bias_mps2: lerp3(a.accel_bias_mps2, b.accel_bias_mps2),
+            ..TrajectoryRow::default()
+        },
+        yaw,
+    ))
+}
+
+/// Score `sol` against `truth` over reference epochs in [start, end).
+pub fn score(
+    sol: &[TrajectoryRow],
+    truth: &[TrajectoryRow],
+    start: Option<f64>,
+    end: Option<f64>,
+    gaps: &[Window],
+) -> Score {
+    let mut yaw_unwrapped = Vec::with_capacity(sol.len());
+    let mut prev = f64::NAN;
+    for r in sol {
+        let y = r.rpy_rad.map_or(0.0, |v| v.z);
+        let y = if prev.is_nan() {
+            y
+        } else {
+            prev + wrap_pi(y - prev)
+        };
+        yaw_unwrapped.push(y);
+        prev = y;
+    }
+    let (mut hor, mut ver, mut vel) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut roll, mut pitch, mut yaw) = (Vec::new(), Vec::new(), Vec::new());
+    let mut ab: [Vec<f64>; 3] = Default::default();
+    let mut gap_scores: Vec<GapScore> = gaps
+        .iter()
+        .map(|g| GapScore {
+            start_s: g.start,
+            duration_s: g.duration,
+            ..GapScore::default()
+        })
+        .collect();
+    let mut k = 0;
+    for tr in truth {
+        let t = tr.t_s;
+        let in_gap: Vec<usize> = gaps
+            .iter()
+            .enumerate()
+            .filter(|(_, g)| g.contains(t))
+            .map(|(i, _)| i)
+            .collect();
+        let scored = start.is_none_or(|s| t >= s) && end.is_none_or(|e| t < e);
+        if !scored && in_gap.is_empty() {
+            continue;
+        }
+        let Some((s, yaw_s)) = interp(sol, &yaw_unwrapped, t, &mut k) else {
+            continue;
+        };
+        let d = ned_offset(
+            tr.lat_rad,
+            tr.lon_rad,
+            tr.height_m,
+            s.lat_rad,
+            s.lon_rad,
+            s.height_m,
+        );
+        let h = d.x.hypot(d.y);
+        for i in in_gap {
+            gap_scores[i].max_horizontal_m = gap_scores[i].max_horizontal_m.max(h);
+            gap_scores[i].epochs += 1;
+        }
+        if !scored {
+            continue;
+        }
+        hor.push(h);
+        ver.push(d.z);
+        if let (Some(a), Some(b)) = (s.vel_n_mps, tr.vel_n_mps) {
+            vel.push((a - b).norm());
+        }
+        if let (Some(a), Some(b)) = (s.rpy_rad, tr.rpy_rad) {
+            roll.push(wrap_pi(a.x - b.x) / DEG);
+            pitch.push(wrap_pi(a.y - b.y) / DEG);
+            yaw.push(wrap_pi(yaw_s - b.z) / DEG);
+        }
+        if let (Some(a), Some(b)) = (s.accel_bias_mps2, tr.accel_bias_mps2) {
+            for i in 0..3 {
+                ab[i].push(a[i] - b[i]);
+            }
+        }
+    }
+    let opt = |v: &Vec<f64>| (!v.is_empty()).then(|| rms_max(v));
+    Score {
+        epochs: hor.len(),
+        horizontal_m: rms_max(&hor),
+        vertical_m: rms_max(&ver),
+        velocity_mps: opt(&vel),
+        roll_deg: opt(&roll),
+        pitch_deg: opt(&pitch),
+        yaw_deg: opt(&yaw),
+        accel_bias_mps2: (!ab[0].is_empty())
+            .then(|| [rms_max(&ab[0]), rms_max(&ab[1]), rms_max(&ab[2])]),
+        gaps: gap_scores,
+    }
+}
+
+/// Read a reference in either format (guessed from the content when not given).
+pub fn read_reference(path: &Path, format: Option<TruthFormat>) -> Result<Vec<TrajectoryRow>> {
+    let format = match format {
+        Some(f) => f,
+        None => {
+            let mut lines = navfuse_io::text::Lines::open(path)?;
+            let first = lines
+                .next_line()?
+                .map(|(_, l)| String::from_utf8_lossy(l).trim().to_string())
+                .unwrap_or_default();
+            if first
+                .chars()
+                .next()
+                .is_some_and(|c| c.is_ascii_alphabetic())
+            {
+                TruthFormat::Csv
+            } else {
+                TruthFormat::KfGins
+            }
+        }
+    };
+    let (rows, _) = match format {
+        TruthFormat::KfGins => navfuse_io::kfgins::read_truth(path)?,
+        TruthFormat::Csv => navfuse_io::csvfmt::read_truth(path)?,
+    };
+    if rows.is_empty() {
+        bail!("{}: no reference rows", path.display());
+    }
+    Ok(rows)
+}
+
+pub fn evaluate(args: &EvaluateArgs) -> Result<Score> {
+    let (sol, _) = navfuse_io::solution::read(&args.solution)?;
+    if sol.len() < 2 {
+        bail!("{}: fewer than two solution rows", args.solution.display());
+    }
+    let truth = read_reference(&args.truth, args.truth_format)?;
+    let s = score(&sol, &truth, args.start, args.end, &args.gaps);
+    if s.epochs == 0 && s.gaps.iter().all(|g| g.epochs == 0) {
+        bail!("the solution and the reference do not overlap in time (after --start/--end)");
+    }
+    Ok(s)
+}
+
+pub fn print(s: &Score, out: &mut impl std::io::Write) -> std::io::Result<()> {
+    writeln!(out, "epochs scored: {}", s.epochs)?;
+    writeln!(
+        out,
+        "horizontal position: rms {:.4} m, max {:.4} m",
+        s.horizontal_m.rms, s.horizontal_m.max
+    )?;
+    writeln!(
+        out,
+        "vertical position: rms {:.4} m, max {:.4} m",
+        s.vertical_m.rms, s.vertical_m.max
+    )?;
+    if let Some(v) = s.velocity_mps {
+        writeln!(out, "velocity: rms {:.4} m/s, max {:.4} m/s", v.rms, v.max)?;
+    }
+    for (name, v) in [
+        ("roll", s.roll_deg),
+        ("pitch", s.pitch_deg),
+        ("yaw", s.yaw_deg),
+    ] {
+        if let Some(v) = v {
+            writeln!(out, "{name}: rms {:.4} deg, max {:.4} deg", v.rms, v.max)?;
+        }
+    }
+    if let Some(ab) = &s.accel_bias_mps2 {
+        writeln!(
+            out,
+            "accel bias error rms: x {:.2e} y {:.2e} z {:.2e} m/s^2",
+            ab[0].rms, ab[1].rms, ab[2].rms
+        )?;
+    }
+    for g in &s.gaps {
+        writeln!(
+            out,
+            "gap {}:{}: max horizontal {:.4} m over {} epochs",
+            g.start_s, g.duration_s, g.max_horizontal_m, g.epochs
+        )?;
+    }
+    Ok(())
+}

@@ -1,0 +1,30 @@
+//! The navfuse application: command wiring from sources to the filter to sinks. `main` is a
+//! thin shell around [`run`].
+
+pub mod cli;
+pub mod evaluate;
+pub mod output;
+pub mod replay;
+
+use anyhow::Result;
+use cli::{Cli, Command};
+use std::process::ExitCode;
+
+/// Run one command; errors become exit code 1 in `main`.
+pub fn run(cli: Cli) -> Result<ExitCode> {
+    match cli.command {
+        Command::Replay(args) => {
+            let summary = replay::replay(&args)?;
+            summary.print(&mut std::io::stdout().lock())?;
+        }
+        Command::Evaluate(args) => {
+            let score = evaluate::evaluate(&args)?;
+            if args.json {
+                println!("{}", serde_json::to_string_pretty(&score)?);
+            } else {
+                evaluate::print(&score, &mut std::io::stdout().lock())?;
+            }
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,338 @@
+//! `navfuse replay`: sources -> time-ordered merge -> navigator -> solution CSV.
+
+use crate::cli::{InputFormat, ReplayArgs, Window};
+use crate::output::AtomicFile;
+use anyhow::{bail, Context, Result};
+use navfuse_config::Plan;
+use navfuse_core::{GnssSample, ImuSample, Sample};
+use navfuse_filter::{Navigator, OutputRate, SolutionRow, Stats};
+use navfuse_io::csvfmt::{self, RateHold};
+use navfuse_io::solution::{OutRow, SolutionWriter};
+use navfuse_io::{kfgins, Merged, ReadError, SkipLog};
+use std::io::{BufWriter, IsTerminal, Write};
+use std::path::Path;
+use std::time::Instant;
+
+/// What a replay did, for the closing summary.
+#[derive(Debug, Default)]
+pub struct Summary {
+    pub stats: Stats,
+    pub rows: u64,
+    pub gnss_in_file: usize,
+    pub gnss_excluded: usize,
+    pub skipped: Vec<(String, SkipLog)>,
+    pub wall_s: f64,
+    pub t_first: f64,
+    pub t_last: f64,
+    pub states: usize,
+}
+
+impl Summary {
+    pub fn print(&self, out: &mut impl Write) -> std::io::Result<()> {
+        let s = &self.stats;
+        writeln!(out, "error states: {}", self.states)?;
+        writeln!(
+            out,
+            "time span: {:.3} .. {:.3} s ({:.1} s)",
+            self.t_first,
+            self.t_last,
+            self.t_last - self.t_first
+        )?;
+        writeln!(out, "imu samples: {}", s.imu_samples)?;
+        writeln!(
+            out,
+            "imu skipped: {} non-finite, {} out of order, {} gaps coasted",
+            s.imu_nonfinite, s.imu_out_of_order, s.imu_gaps
+        )?;
+        writeln!(
+            out,
+            "gnss epochs: {} in file, {} excluded by --gnss-outage/--start/--end, {} bad, {} stale",
+            self.gnss_in_file, self.gnss_excluded, s.gnss_bad, s.gnss_stale
+        )?;
+        writeln!(
+            out,
+            "gnss position: {} used, {} rejected",
+            s.gnss_pos_used, s.gnss_pos_rejected
+        )?;
+        writeln!(
+            out,
+            "gnss velocity: {} used, {} rejected",
+            s.gnss_vel_used, s.gnss_vel_rejected
+        )?;
+        for (file, log) in &self.skipped {
+            if log.count > 0 {
+                writeln!(out, "skipped lines in {file}: {}", log.count)?;
+                for l in &log.first {
+                    writeln!(out, "  {l}")?;
+                }
+            }
+        }
+        writeln!(out, "solution rows: {}", self.rows)?;
+        let rate = s.imu_samples as f64 / self.wall_s.max(1e-9);
+        writeln!(
+            out,
+            "wall time: {:.3} s ({:.0} samples/s)",
+            self.wall_s, rate
+        )
+    }
+}
+
+/// Guess the input format: CSV files start with a header row of names.
+fn detect_format(imu: &Path) -> Result<InputFormat> {
+    let mut lines = navfuse_io::text::Lines::open(imu)?;
+    while let Some((_, line)) = lines
+        .next_line()
+        .with_context(|| format!("reading {}", imu.display()))?
+    {
+        let l = String::from_utf8_lossy(line);
+        let l = l.trim();
+        if l.is_empty() || l.starts_with('#') {
+            continue;
+        }
+        return Ok(
+            if l.chars().next().is_some_and(|c| c.is_ascii_alphabetic()) {
+                InputFormat::Csv
+            } else {
+                InputFormat::KfGins
+            },
+        );
+    }
+    bail!("{}: the IMU file is empty", imu.display())
+}
+
+type ImuIter = Box<dyn Iterator<Item = Result<ImuSample, ReadError>> + Send>;
+
+/// Open the IMU and GNSS inputs of one format.
+fn open_inputs(
+    args: &ReplayArgs,
+) -> Result<(
+    ImuIter,
+    Vec<GnssSample>,
+    SkipLog,
+    std::sync::Arc<std::sync::Mutex<SkipLog>>,
+)> {
+    let format = match args.format {
+        Some(f) => f,
+        None => detect_format(&args.imu)?,
+    };
+    let imu_skips = std::sync::Arc::new(std::sync::Mutex::new(SkipLog::default()));
+    let (imu, (gnss, gskip)): (ImuIter, _) = match format {
+        InputFormat::KfGins => {
+            let r = kfgins::ImuReader::open(&args.imu)?;
+            (
+                Box::new(SkipTracking::new(r, imu_skips.clone(), |r| &r.skipped)),
+                kfgins::read_gnss(&args.gnss)?,
+            )
+        }
+        InputFormat::Csv => {
+            let r = csvfmt::ImuCsvReader::open(&args.imu, RateHold::Forward)?;
+            (
+                Box::new(SkipTracking::new(r, imu_skips.clone(), |r| &r.skipped)),
+                csvfmt::read_gnss(&args.gnss)?,
+            )
+        }
+    };
+    Ok((imu, gnss, gskip, imu_skips))
+}
+
+/// Copies a reader's skip log out when the reader finishes, so the summary can report it.
+struct SkipTracking<R, F> {
+    inner: R,
+    sink: std::sync::Arc<std::sync::Mutex<SkipLog>>,
+    get: F,
+}
+
+impl<R, F: Fn(&R) -> &SkipLog> SkipTracking<R, F> {
+    fn new(inner: R, sink: std::sync::Arc<std::sync::Mutex<SkipLog>>, get: F) -> Self {
+        SkipTracking { inner, sink, get }
+    }
+}
+
+impl<R: Iterator<Item = Result<ImuSample, ReadError>>, F: Fn(&R) -> &SkipLog> Iterator
+    for SkipTracking<R, F>
+{
+    type Item = Result<ImuSample, ReadError>;
+    fn next(&mut self) -> Option<Self::Item> {
+        let item = self.inner.next();
+        if item.is_none() {
+            if let Ok(mut s) = self.sink.lock() {
+                *s = (self.get)(&self.inner).clone();
+            }
+        }
+        item
+    }
+}
+
+fn to_out(r: &SolutionRow) -> OutRow {
+    OutRow {
+        t_s: r.t_s,
+        lat_rad: r.nav.lat_rad,
+        lon_rad: r.nav.lon_rad,
+        height_m: r.nav.height_m,
+        v_n: r.nav.v_n,
+        q_nb: r.nav.q_nb,
+        accel_bias: r.accel_bias,
+        gyro_bias: r.gyro_bias,
+        pos_std_m: r.pos_std_m,
+        vel_std_mps: r.vel_std_mps,
+        att_std_rad: r.att_std_rad,
+        gnss_pos_test_ratio: r.gnss_pos_test_ratio,
+        gnss_vel_test_ratio: r.gnss_vel_test_ratio,
+    }
+}
+
+/// Run a replay and write the solution; returns the summary.
+pub fn replay(args: &ReplayArgs) -> Result<Summary> {
+    let plan = navfuse_config::load(&args.config)?;
+    if let Some(hz) = args.out_rate {
+        if !(hz.is_finite() && hz > 0.0) {
+            bail!("--out-rate must be a positive number of Hz, got {hz}");
+        }
+    }
+    let wall = Instant::now();
+    let (imu, gnss_all, gskip, imu_skips) = open_inputs(args)?;
+    let start = args.start.or(plan.initial.as_ref().and_then(|(t, _)| *t));
+    let end = args.end;
+    let gnss_in_file = gnss_all.len();
+    let keep = |t: f64| {
+        start.is_none_or(|s| t >= s)
+            && end.is_none_or(|e| t <= e)
+            && !args.gnss_outage.iter().any(|w: &Window| w.contains(t))
+    };
+    let gnss: Vec<GnssSample> = gnss_all.into_iter().filter(|g| keep(g.t_s)).collect();
+    let gnss_excluded = gnss_in_file - gnss.len();
+
+    let mounting = plan.mounting;
+    let imu = imu.filter(move |s| match s {
+        Ok(s) => start.is_none_or(|t0| s.t_s >= t0 - 1e-9) && end.is_none_or(|t1| s.t_s <= t1),
+        Err(_) => true,
+    });
+    let imu = imu.map(move |s| {
+        s.map(|mut s| {
+            if let Some(q_bs) = mounting {
+                s.dtheta_b = q_bs * s.dtheta_b;
+                s.dvel_b = q_bs * s.dvel_b;
+            }
+            s
+        })
+    });
+    let samples = Merged::new(imu, gnss);
+
+    let tmp = AtomicFile::create(&args.out)?;
+    let mut writer = SolutionWriter::new(BufWriter::with_capacity(1 << 20, tmp.file()?))
+        .with_context(|| format!("writing {}", args.out.display()))?;
+    let rate = args.out_rate.map_or(OutputRate::Imu, OutputRate::Hz);
+    let progress = (!args.quiet && std::io::stderr().is_terminal()).then(|| {
+        let pb = indicatif::ProgressBar::new_spinner();
+        pb.set_style(
+            indicatif::ProgressStyle::with_template("{spinner} {elapsed} {msg}")
+                .expect("static template"),
+        );
+        pb
+    });
+
+    let mut summary = Summary {
+        gnss_in_file,
+        gnss_excluded,
+        ..Summary::default()
+    };
+    let n = plan.imu.state_count();
+    let result = match n {
+        15 => drive::<15>(
+            &plan,
+            rate,
+            samples,
+            &mut writer,
+            &mut summary,
+            progress.as_ref(),
+        ),
+        21 => drive::<21>(
+            &plan,
+            rate,
+            samples,
+            &mut writer,
+            &mut summary,
+            progress.as_ref(),
+        ),
+        _ => bail!("unsupported error-state count {n}"),
+    };
+    if let Some(pb) = &progress {
+        pb.finish_and_clear();
+    }
+    result?;
+    let file = writer
+        .finish()
+        .and_then(|w| w.into_inner().map_err(|e| e.into_error()))
+        .with_context(|| format!("writing {}", args.out.display()))?;
+    tmp.commit(file)?;
+    summary.states = n;
+    summary.wall_s = wall.elapsed().as_secs_f64();
+    summary
+        .skipped
+        .push((args.gnss.display().to_string(), gskip));
+    let imu_log = imu_skips.lock().map(|s| s.clone()).unwrap_or_default();
+    summary
+        .skipped
+        .push((args.imu.display().to_string(), imu_log));
+    if summary.stats.imu_samples == 0 {
+        bail!(
+            "{}: no usable IMU samples in the selected time span",
+            args.imu.display()
+        );
+    }
+    Ok(summary)
+}
+
+fn drive<const N: usize>(
+    plan: &Plan,
+    rate: OutputRate,
+    samples: impl Iterator<Item = Result<Sample, ReadError>>,
+    writer: &mut SolutionWriter<BufWriter<std::fs::File>>,
+    summary: &mut Summary,
+    progress: Option<&indicatif::ProgressBar>,
+) -> Result<()> {
+    let Some((_, init)) = plan.initial else {
+        bail!("the config has no [initial] section: give the initial position and attitude");
+    };
+    let mut nav = Navigator::<N>::new(&init, &plan.imu, plan.gnss, rate)?;
+    let mut io_err: Option<std::io::Error> = None;
+    let mut rows = 0u64;
+    let mut first_t = f64::NAN;
+    let mut last_t = f64::NAN;
+    let mut emit = |r: &SolutionRow| {
+        if io_err.is_none() {
+            if let Err(e) = writer.write(&to_out(r)) {
+                io_err = Some(e);
+            }
+        }
+        rows += 1;
+        if first_t.is_nan() {
+            first_t = r.t_s;
+        }
+        last_t = r.t_s;
+    };
+    let mut count = 0u64;
+    for s in samples {
+        match s? {
+            Sample::Imu(s) => {
+                nav.push_imu(s, &mut emit);
+                count += 1;
+                if count % 65_536 == 0 {
+                    if let Some(pb) = progress {
+                        pb.set_message(format!("t = {:.1} s, {} samples", s.t_s, count));
+                    }
+                }
+            }
+            Sample::Gnss(g) => nav.push_gnss(g),
+            Sample::Mag(_) | Sample::Baro(_) => {}
+        }
+    }
+    if let Some(e) = io_err {
+        return Err(e).context("writing the solution");
+    }
+    summary.stats = nav.stats;
+    summary.rows = rows;
+    summary.t_first = first_t;
+    summary.t_last = last_t;
+    Ok(())
+}
