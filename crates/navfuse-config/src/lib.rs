@@ -7,7 +7,10 @@ use nalgebra::{UnitQuaternion, Vector3};
 use navfuse_core::rotation::quat_from_euler;
 use navfuse_core::units::{DEG, DEG_PER_H, DEG_PER_SQRT_H, MGAL, MPS_PER_SQRT_H, PPM};
 use navfuse_core::NavState;
-use navfuse_filter::{Drift, GnssParams, ImuNoise, Initial};
+use navfuse_filter::{
+    AlignParams, Drift, FaultParams, GnssParams, ImuNoise, Initial, NavigatorParams, QualityParams,
+    ZuptParams,
+};
 use serde::Deserialize;
 use std::path::Path;
 
@@ -41,6 +44,30 @@ pub struct ConfigFile {
     pub initial: Option<InitialSection>,
     #[serde(default)]
     pub gnss: GnssSection,
+    #[serde(default)]
+    pub zupt: ZuptSection,
+    #[serde(default)]
+    pub align: AlignSection,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ZuptSection {
+    pub enabled: Option<bool>,
+    pub window_s: Option<f64>,
+    pub accel_std_mps2: Option<f64>,
+    pub gyro_rate_dps: Option<f64>,
+    pub max_speed_mps: Option<f64>,
+    pub vel_std_mps: Option<f64>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AlignSection {
+    pub min_static_s: Option<f64>,
+    pub gyrocompass_max_yaw_std_deg: Option<f64>,
+    pub yaw_hypotheses: Option<usize>,
+    pub max_bank_s: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -56,6 +83,12 @@ pub struct ImuSection {
     pub accel_bias_std_mps2: Option<f64>,
     pub accel_bias_corr_time_s: Option<f64>,
     pub accel_bias_rw_mps2_per_sqrt_h: Option<f64>,
+    /// Turn-on bias uncertainty (initial std) when it exceeds the in-run drift.
+    pub gyro_bias_initial_std_dph: Option<f64>,
+    pub accel_bias_initial_std_mps2: Option<f64>,
+    /// Sensor full-scale ranges, for saturation detection.
+    pub gyro_range_dps: Option<f64>,
+    pub accel_range_mps2: Option<f64>,
     /// Scale-factor states (21-state filter) when both stds are given.
     pub gyro_scale_std_ppm: Option<f64>,
     pub gyro_scale_corr_time_s: Option<f64>,
@@ -80,6 +113,10 @@ impl Default for ImuSection {
             accel_bias_std_mps2: Some(0.05),
             accel_bias_corr_time_s: Some(100.0),
             accel_bias_rw_mps2_per_sqrt_h: None,
+            gyro_bias_initial_std_dph: None,
+            accel_bias_initial_std_mps2: None,
+            gyro_range_dps: None,
+            accel_range_mps2: None,
             gyro_scale_std_ppm: None,
             gyro_scale_corr_time_s: None,
             accel_scale_std_ppm: None,
@@ -121,16 +158,24 @@ pub struct GnssSection {
     pub use_velocity: Option<bool>,
     /// Chi-square gate probability for innovations, (0.5, 1).
     pub gate_probability: Option<f64>,
+    /// Receiver latency: fixes are valid this long before their timestamp.
+    pub delay_s: Option<f64>,
+    pub min_fix_type: Option<u8>,
+    pub min_sats: Option<u8>,
+    pub max_hdop: Option<f64>,
+    pub max_pos_std_m: Option<f64>,
+    /// Reset to GNSS after this long with every fix rejected.
+    pub reset_after_s: Option<f64>,
 }
 
 /// Everything the replay needs from a config, in SI.
 #[derive(Clone, Debug)]
 pub struct Plan {
-    pub imu: ImuNoise,
+    pub nav: NavigatorParams,
+    pub align: AlignParams,
     /// Sensor -> body rotation applied to every IMU sample.
     pub mounting: Option<UnitQuaternion<f64>>,
     pub initial: Option<(Option<f64>, Initial)>,
-    pub gnss: GnssParams,
     pub imu_rate_hz: Option<f64>,
 }
 
@@ -350,18 +395,106 @@ impl Validator<'_> {
             }
             gnss.gate_probability = p;
         }
+        if let Some(d) = g.delay_s {
+            gnss.delay_s = self.range("delay_s", d, 0.0, 2.0)?;
+        }
+        let mut quality = QualityParams::default();
+        if let Some(v) = g.min_fix_type {
+            quality.min_fix_type = v;
+        }
+        if let Some(v) = g.min_sats {
+            quality.min_sats = v;
+        }
+        if let Some(v) = g.max_hdop {
+            quality.max_hdop = self.positive("max_hdop", v, 100.0)?;
+        }
+        if let Some(v) = g.max_pos_std_m {
+            quality.max_pos_std_m = self.positive("max_pos_std_m", v, 1e6)?;
+        }
+        let mut faults = FaultParams::default();
+        if let Some(v) = g.reset_after_s {
+            faults.reset_after_s = self.positive("reset_after_s", v, 1e6)?;
+        }
+        faults.gyro_range_radps = i
+            .gyro_range_dps
+            .map(|v| self.positive("gyro_range_dps", v, 1e5))
+            .transpose()?
+            .map(|v| v * DEG);
+        faults.accel_range_mps2 = i
+            .accel_range_mps2
+            .map(|v| self.positive("accel_range_mps2", v, 1e5))
+            .transpose()?;
+
+        let z = &f.zupt;
+        let mut zupt = ZuptParams::default();
+        if let Some(v) = z.enabled {
+            zupt.enabled = v;
+        }
+        if let Some(v) = z.window_s {
+            zupt.window_s = self.positive("window_s", v, 60.0)?;
+        }
+        if let Some(v) = z.accel_std_mps2 {
+            zupt.accel_std_mps2 = self.positive("accel_std_mps2", v, 10.0)?;
+        }
+        if let Some(v) = z.gyro_rate_dps {
+            zupt.gyro_rate_radps = self.positive("gyro_rate_dps", v, 100.0)? * DEG;
+        }
+        if let Some(v) = z.max_speed_mps {
+            zupt.max_speed_mps = self.positive("max_speed_mps", v, 10.0)?;
+        }
+        if let Some(v) = z.vel_std_mps {
+            zupt.vel_std_mps = self.positive("vel_std_mps", v, 10.0)?;
+        }
+
+        let a = &f.align;
+        let mut align = AlignParams::default();
+        if let Some(v) = a.min_static_s {
+            align.min_static_s = self.positive("min_static_s", v, 3600.0)?;
+        }
+        if let Some(v) = a.gyrocompass_max_yaw_std_deg {
+            align.gyrocompass_max_yaw_std_rad =
+                self.range("gyrocompass_max_yaw_std_deg", v, 0.0, 180.0)? * DEG;
+        }
+        if let Some(v) = a.yaw_hypotheses {
+            if !(1..=72).contains(&v) {
+                return Err(self.invalid("yaw_hypotheses", v, "accepted range is [1, 72]"));
+            }
+            align.hypotheses = v;
+        }
+        if let Some(v) = a.max_bank_s {
+            align.max_bank_s = self.positive("max_bank_s", v, 1e5)?;
+        }
+
+        let gyro_bias_initial_std = i
+            .gyro_bias_initial_std_dph
+            .map(|v| self.range("gyro_bias_initial_std_dph", v, 0.0, 1e5))
+            .transpose()?
+            .map(|v| v * DEG_PER_H);
+        let accel_bias_initial_std = i
+            .accel_bias_initial_std_mps2
+            .map(|v| self.range("accel_bias_initial_std_mps2", v, 0.0, 10.0))
+            .transpose()?;
+        let imu = ImuNoise {
+            gyro_arw: arw,
+            accel_vrw: vrw,
+            gyro_bias,
+            accel_bias,
+            gyro_bias_initial_std,
+            accel_bias_initial_std,
+            gyro_scale,
+            accel_scale,
+        };
         Ok(Plan {
-            imu: ImuNoise {
-                gyro_arw: arw,
-                accel_vrw: vrw,
-                gyro_bias,
-                accel_bias,
-                gyro_scale,
-                accel_scale,
+            nav: NavigatorParams {
+                imu,
+                gnss,
+                zupt,
+                quality,
+                faults,
             },
+            align,
             mounting,
             initial,
-            gnss,
             imu_rate_hz,
         })
     }
@@ -425,8 +558,8 @@ mod tests {
     #[test]
     fn minimal_config_parses_to_si() {
         let p = parse(MIN, "t.toml").unwrap();
-        assert!((p.imu.gyro_arw - 0.1 * DEG / 60.0).abs() < 1e-15);
-        assert_eq!(p.imu.state_count(), 15);
+        assert!((p.nav.imu.gyro_arw - 0.1 * DEG / 60.0).abs() < 1e-15);
+        assert_eq!(p.nav.imu.state_count(), 15);
         assert!(p.initial.is_none());
     }
 

@@ -24,6 +24,8 @@ pub struct AidingStatus<const M: usize> {
     /// NIS divided by the gate threshold: above 1 is rejected.
     pub test_ratio: f64,
     pub nis: f64,
+    /// ln det S, for likelihoods (yaw-hypothesis weights).
+    pub log_det_s: f64,
     pub rejected: Option<Rejection>,
 }
 
@@ -38,7 +40,19 @@ impl<const M: usize> AidingStatus<M> {
             innovation_var: SVector::repeat(f64::NAN),
             test_ratio: f64::INFINITY,
             nis: f64::INFINITY,
+            log_det_s: f64::INFINITY,
             rejected: Some(reason),
+        }
+    }
+}
+
+/// Log-likelihood of the innovation, up to a constant: `-(NIS + ln det S) / 2`.
+impl<const M: usize> AidingStatus<M> {
+    pub fn log_likelihood(&self) -> f64 {
+        if self.nis.is_finite() && self.log_det_s.is_finite() {
+            -0.5 * (self.nis + self.log_det_s)
+        } else {
+            f64::NEG_INFINITY
         }
     }
 }
@@ -64,6 +78,7 @@ pub fn gate_and_apply<const N: usize, const M: usize>(
         innovation_var: inn.s.diagonal(),
         test_ratio,
         nis: inn.nis,
+        log_det_s: inn.log_det_s,
         rejected: None,
     };
     if test_ratio > 1.0 {

@@ -26,6 +26,8 @@ pub struct Innovation<const M: usize> {
     pub s: SMatrix<f64, M, M>,
     /// Normalised innovation squared, `y^T S^-1 y`.
     pub nis: f64,
+    /// ln det S.
+    pub log_det_s: f64,
 }
 
 /// Error-state EKF over `N` error states (15, or 21 with scale factors).
@@ -70,8 +72,8 @@ impl<const N: usize> Eskf<N> {
         set(POS, init.pos_std_m)?;
         set(VEL, init.vel_std_mps)?;
         set(ATT, init.att_std_rad)?;
-        set(BG, or_drift(init.gyro_bias_std, imu.gyro_bias.std()))?;
-        set(BA, or_drift(init.accel_bias_std, imu.accel_bias.std()))?;
+        set(BG, or_drift(init.gyro_bias_std, imu.gyro_bias_p0()))?;
+        set(BA, or_drift(init.accel_bias_std, imu.accel_bias_p0()))?;
         let (sg, sa) = (
             imu.gyro_scale.unwrap_or(imu.gyro_bias),
             imu.accel_scale.unwrap_or(imu.accel_bias),
@@ -104,8 +106,8 @@ impl<const N: usize> Eskf<N> {
                 sa: scale_psd(imu.accel_scale),
             },
             decay: Decay {
-                bg: imu.gyro_bias.beta(),
-                ba: imu.accel_bias.beta(),
+                bg: imu.gyro_bias_beta(),
+                ba: imu.accel_bias_beta(),
                 sg: sg.beta(),
                 sa: sa.beta(),
             },
@@ -158,10 +160,22 @@ impl<const N: usize> Eskf<N> {
         let s = h * self.p * h.transpose() + r;
         let chol = Cholesky::new(s)?;
         let nis = y.dot(&chol.solve(&y));
+        let log_det_s = 2.0
+            * chol
+                .l_dirty()
+                .diagonal()
+                .iter()
+                .map(|d| d.ln())
+                .sum::<f64>();
         if !nis.is_finite() {
             return None;
         }
-        Some(Innovation { y, s, nis })
+        Some(Innovation {
+            y,
+            s,
+            nis,
+            log_det_s,
+        })
     }
 
     /// Apply an accepted measurement: Joseph-form covariance update, then feedback and reset.

@@ -68,3 +68,34 @@ pub fn update_velocity<const N: usize>(
     let r = Matrix3::from_diagonal(&std.component_mul(&std));
     Some(gate_and_apply(f, SVector::from(y), &hm, &r, gate))
 }
+
+/// Horizontal speed over ground and its std (m/s): from the epoch's velocity when it has one,
+/// else from the displacement since `prev` (its std from both fixes' position std, so a noisy
+/// receiver gives an honest, large std rather than a false motion).
+pub fn ground_speed(
+    prev: Option<&GnssSample>,
+    g: &GnssSample,
+    p: &GnssParams,
+) -> Option<(f64, f64)> {
+    if let Some(v) = g.vel_n_mps {
+        let s = g.vel_std_mps.unwrap_or(p.vel_std_mps);
+        return Some((v.x.hypot(v.y), s.x.hypot(s.y) / std::f64::consts::SQRT_2));
+    }
+    let prev = prev?;
+    let dt = g.t_s - prev.t_s;
+    if !(dt > 0.0 && dt < 5.0) {
+        return None;
+    }
+    let d = navfuse_core::wgs84::ned_offset(
+        prev.lat_rad,
+        prev.lon_rad,
+        prev.height_m,
+        g.lat_rad,
+        g.lon_rad,
+        g.height_m,
+    );
+    let s0 = prev.pos_std_m.unwrap_or(p.pos_std_m);
+    let s1 = g.pos_std_m.unwrap_or(p.pos_std_m);
+    let var = (s0.x * s0.x + s0.y * s0.y + s1.x * s1.x + s1.y * s1.y) / 2.0;
+    Some((d.x.hypot(d.y) / dt, var.sqrt() / dt))
+}

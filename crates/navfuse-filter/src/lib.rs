@@ -8,6 +8,7 @@
 //! on the navigation side, and adds to the sensor-error estimates.
 
 pub mod aiding;
+pub mod align;
 pub mod chi2;
 pub mod eskf;
 pub mod gnss;
@@ -15,7 +16,11 @@ pub mod layout;
 pub mod model;
 pub mod navigator;
 pub mod params;
+pub mod zupt;
 
+pub use align::{AlignMethod, AlignParams, Alignment, Engine};
 pub use eskf::{Eskf, FilterError};
-pub use navigator::{Navigator, OutputRate, SolutionRow, Stats};
-pub use params::{Drift, GnssParams, ImuNoise, Initial};
+pub use navigator::{Event, Navigator, OutputRate, SolutionRow, Stats, Status};
+pub use params::{
+    Drift, FaultParams, GnssParams, ImuNoise, Initial, NavigatorParams, QualityParams, ZuptParams,
+};

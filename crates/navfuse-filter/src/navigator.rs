@@ -1,16 +1,46 @@
-//! The navigator drives the filter from a time-ordered stream of samples: it predicts on IMU
-//! intervals, splits an interval at each GNSS epoch so the update lands at its exact time, and
-//! emits solution rows at IMU rate or at exact output epochs.
+//! The navigator drives one filter from a time-ordered stream of samples: it predicts on IMU
+//! intervals, splits an interval at each GNSS epoch so the update lands at its exact time of
+//! validity, applies zero-velocity updates when stationary, checks and gates every
+//! measurement, handles time faults, and emits solution rows at IMU rate or at exact epochs.
+//!
+//! Receiver latency is handled with a delayed horizon: IMU samples wait `delay_s` in a small
+//! queue before they reach the filter, so a fix stamped `t` (valid at `t - delay_s`) is
+//! always in the filter's future when it arrives.
 
 use crate::aiding::{AidingStatus, Rejection};
 use crate::chi2::chi2_quantile;
 use crate::eskf::{Eskf, FilterError};
 use crate::gnss;
-use crate::layout::{ATT, POS, VEL};
-use crate::params::{GnssParams, ImuNoise, Initial};
+use crate::layout::{ATT, BA, BG, POS, VEL};
+use crate::params::{Initial, NavigatorParams};
+use crate::zupt::{self, StillDetector};
 use nalgebra::Vector3;
-use navfuse_core::{GnssSample, ImuSample, NavState};
+use navfuse_core::{wgs84, GnssSample, ImuSample, NavState};
 use std::collections::VecDeque;
+
+/// What the solution can be trusted for, per row.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Status {
+    /// The initial attitude is still being determined.
+    Aligning,
+    /// Aided and healthy.
+    Nominal,
+    /// No accepted GNSS for a while: inertial only.
+    DeadReckoning,
+    /// Aided, but something limits it (saturated IMU, poor heading, low IMU rate).
+    Degraded,
+}
+
+impl Status {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Status::Aligning => "aligning",
+            Status::Nominal => "nominal",
+            Status::DeadReckoning => "dead_reckoning",
+            Status::Degraded => "degraded",
+        }
+    }
+}
 
 /// One output row of the solution.
 #[derive(Clone, Copy, Debug)]
@@ -25,8 +55,11 @@ pub struct SolutionRow {
     pub vel_std_mps: Vector3<f64>,
     /// Attitude-error std about N, E, D (rad): roll/pitch/yaw std for small tilts.
     pub att_std_rad: Vector3<f64>,
+    pub accel_bias_std: Vector3<f64>,
+    pub gyro_bias_std: Vector3<f64>,
     pub gnss_pos_test_ratio: f64,
     pub gnss_vel_test_ratio: f64,
+    pub status: Status,
 }
 
 /// Counters reported in the closing summary.
@@ -34,16 +67,29 @@ pub struct SolutionRow {
 pub struct Stats {
     pub imu_samples: u64,
     pub imu_nonfinite: u64,
-    pub imu_out_of_order: u64,
+    pub imu_duplicates: u64,
+    pub imu_backwards: u64,
     pub imu_gaps: u64,
+    pub imu_saturated: u64,
     pub gnss_epochs: u64,
     pub gnss_pos_used: u64,
     pub gnss_pos_rejected: u64,
     pub gnss_vel_used: u64,
     pub gnss_vel_rejected: u64,
     pub gnss_bad: u64,
+    pub gnss_quality: u64,
     pub gnss_stale: u64,
+    pub gnss_resets: u64,
+    pub zupt_updates: u64,
     pub numerical_rejections: u64,
+    pub covariance_resets: u64,
+}
+
+/// A fault or notable event, with its time, for the summary.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Event {
+    pub t_s: f64,
+    pub what: String,
 }
 
 /// Output schedule.
@@ -61,18 +107,41 @@ const MAX_GNSS_AGE_S: f64 = 1.0;
 const GAP_PERIODS: f64 = 2.5;
 /// Gaps longer than this are not coasted: the strapdown restarts at the new sample (s).
 const MAX_COAST_S: f64 = 10.0;
+/// Events kept verbatim (the counters keep counting past this).
+const MAX_EVENTS: usize = 200;
+/// Heading std above which an aided solution is reported degraded (rad).
+const DEGRADED_YAW_STD: f64 = 5.0 * navfuse_core::units::DEG;
 
 /// Generic over the error-state size `N` (15 or 21).
 pub struct Navigator<const N: usize> {
     pub eskf: Eskf<N>,
-    gnss: GnssParams,
+    params: NavigatorParams,
+    init: Initial,
     gate3: f64,
+    delayed: VecDeque<ImuSample>,
     pending: VecDeque<GnssSample>,
     rate: OutputRate,
     next_out_t: f64,
     started: bool,
     nominal_dt: f64,
+    last_t: f64,
+    still: StillDetector,
+    last_zupt_t: f64,
+    /// Time, ground speed and its std of the latest GNSS epoch.
+    gnss_speed: Option<(f64, f64, f64)>,
+    last_gnss: Option<GnssSample>,
+    last_pos_accept_t: f64,
+    saturated_until: f64,
+    last_good: Option<(f64, NavState)>,
+    /// Rows before this time report `aligning` (set by the alignment stage).
+    pub aligned_at: f64,
+    /// Gate and reset measurements (off inside a yaw-hypothesis bank, where every member must
+    /// see every measurement for its likelihood).
+    pub gating: bool,
+    /// Sum of GNSS innovation log-likelihoods (yaw-hypothesis weights).
+    pub log_likelihood: f64,
     pub stats: Stats,
+    pub events: Vec<Event>,
     last_pos_ratio: f64,
     last_vel_ratio: f64,
 }
@@ -81,38 +150,74 @@ impl<const N: usize> Navigator<N> {
     /// `init` applies at the time of the first IMU sample pushed.
     pub fn new(
         init: &Initial,
-        imu: &ImuNoise,
-        gnss: GnssParams,
+        params: &NavigatorParams,
         rate: OutputRate,
     ) -> Result<Self, FilterError> {
         Ok(Navigator {
-            eskf: Eskf::new(init, imu, f64::NAN)?,
-            gate3: chi2_quantile(gnss.gate_probability, 3),
-            gnss,
+            eskf: Eskf::new(init, &params.imu, f64::NAN)?,
+            gate3: chi2_quantile(params.gnss.gate_probability, 3),
+            params: *params,
+            init: *init,
+            delayed: VecDeque::new(),
             pending: VecDeque::new(),
             rate,
             next_out_t: f64::NAN,
             started: false,
             nominal_dt: f64::NAN,
+            last_t: f64::NAN,
+            still: StillDetector::new(params.zupt.window_s),
+            last_zupt_t: f64::NEG_INFINITY,
+            gnss_speed: None,
+            last_gnss: None,
+            last_pos_accept_t: f64::NAN,
+            saturated_until: f64::NEG_INFINITY,
+            last_good: None,
+            aligned_at: f64::NEG_INFINITY,
+            gating: true,
+            log_likelihood: 0.0,
             stats: Stats::default(),
+            events: Vec::new(),
             last_pos_ratio: f64::NAN,
             last_vel_ratio: f64::NAN,
         })
     }
 
-    /// Queue a GNSS epoch; it is applied when the IMU reaches its time.
+    fn event(&mut self, t_s: f64, what: impl FnOnce() -> String) {
+        if self.events.len() < MAX_EVENTS {
+            self.events.push(Event { t_s, what: what() });
+        }
+    }
+
+    /// Queue a GNSS epoch; it is applied when the filter reaches its time of validity.
     pub fn push_gnss(&mut self, g: GnssSample) {
         self.stats.gnss_epochs += 1;
         if !g.is_finite() || g.lat_rad.abs() > std::f64::consts::FRAC_PI_2 {
             self.stats.gnss_bad += 1;
             return;
         }
+        let q = &self.params.quality;
+        let f = &g.fix;
+        let poor = f.fix_type.is_some_and(|x| x < q.min_fix_type)
+            || f.num_sats.is_some_and(|x| x < q.min_sats)
+            || f.hdop.is_some_and(|x| x > q.max_hdop)
+            || g.pos_std_m
+                .is_some_and(|s| s.x.hypot(s.y) > q.max_pos_std_m || s.iter().any(|v| *v <= 0.0));
+        if poor {
+            self.stats.gnss_quality += 1;
+            return;
+        }
+        let mut g = g;
+        g.t_s -= self.params.gnss.delay_s;
         if let Some(last) = self.pending.back() {
             if g.t_s <= last.t_s {
                 self.stats.gnss_bad += 1;
                 return;
             }
         }
+        if let Some((v, sd)) = gnss::ground_speed(self.last_gnss.as_ref(), &g, &self.params.gnss) {
+            self.gnss_speed = Some((g.t_s, v, sd));
+        }
+        self.last_gnss = Some(g);
         self.pending.push_back(g);
     }
 
@@ -122,41 +227,117 @@ impl<const N: usize> Navigator<N> {
             self.stats.imu_nonfinite += 1;
             return;
         }
-        if !self.started {
-            self.start(s.t_s, s.dt_s);
-            emit_if_due(self, s.t_s, emit);
+        let delay = self.params.gnss.delay_s;
+        if delay <= 0.0 {
+            self.process_imu(s, emit);
             return;
         }
-        let t_prev = self.eskf.t_s;
+        self.delayed.push_back(s);
+        while let Some(front) = self.delayed.front() {
+            if front.t_s > s.t_s - delay {
+                break;
+            }
+            let f = self.delayed.pop_front().expect("front exists");
+            self.process_imu(f, emit);
+        }
+    }
+
+    /// Drain the delayed horizon at the end of the stream.
+    pub fn finish(&mut self, emit: &mut impl FnMut(&SolutionRow)) {
+        while let Some(s) = self.delayed.pop_front() {
+            self.process_imu(s, emit);
+        }
+    }
+
+    fn process_imu(&mut self, s: ImuSample, emit: &mut impl FnMut(&SolutionRow)) {
+        if !self.started {
+            self.start(s.t_s, s.dt_s);
+            self.emit_if_due(s.t_s, emit);
+            return;
+        }
+        let t_prev = self.last_t;
         if s.t_s <= t_prev {
-            self.stats.imu_out_of_order += 1;
+            if s.t_s == t_prev {
+                self.stats.imu_duplicates += 1;
+                if self.stats.imu_duplicates == 1 {
+                    self.event(s.t_s, || {
+                        format!(
+                            "duplicate IMU timestamp {:.6} s (duplicates are skipped)",
+                            s.t_s
+                        )
+                    });
+                }
+            } else {
+                self.stats.imu_backwards += 1;
+                self.event(s.t_s, || {
+                    format!(
+                        "IMU time went back from {t_prev:.6} to {:.6} s: sample skipped",
+                        s.t_s
+                    )
+                });
+            }
             return;
         }
         self.stats.imu_samples += 1;
+        self.last_t = s.t_s;
         let span = s.t_s - t_prev;
         let mut s = s;
-        if span > GAP_PERIODS * self.nominal_dt.max(s.dt_s) {
+        if self.nominal_dt.is_nan() {
+            self.nominal_dt = span;
+        }
+        if span > GAP_PERIODS * self.nominal_dt {
             self.stats.imu_gaps += 1;
-            let hole = span - s.dt_s;
-            if hole > MAX_COAST_S || hole <= 0.0 {
+            let hole = span - self.nominal_dt;
+            s.dt_s = self.nominal_dt.min(span);
+            if hole > MAX_COAST_S {
+                self.event(t_prev, || format!("IMU gap of {span:.3} s after {t_prev:.6} s: too long to coast, strapdown restarted"));
                 self.eskf.restart_strapdown();
                 self.eskf.t_s = s.t_s - s.dt_s;
                 self.drop_stale();
             } else {
+                self.event(t_prev, || {
+                    format!("IMU gap of {span:.3} s after {t_prev:.6} s: coasted on the last rates")
+                });
                 self.coast(s.t_s - s.dt_s, emit);
             }
+            self.still.clear();
         } else {
             // Increments are defined over (t_prev, t]: trust the timestamps over a stored dt.
             s.dt_s = span;
             self.nominal_dt = 0.99 * self.nominal_dt + 0.01 * span;
         }
+        self.check_saturation(&s);
+        let (f_raw, w_raw) = (s.dvel_b / s.dt_s, s.dtheta_b / s.dt_s);
+        self.still.push(s.t_s, &f_raw, &w_raw);
         self.advance(s, emit);
+    }
+
+    fn check_saturation(&mut self, s: &ImuSample) {
+        let f = &self.params.faults;
+        let w = s.dtheta_b / s.dt_s;
+        let a = s.dvel_b / s.dt_s;
+        let sat = f.gyro_range_radps.is_some_and(|r| w.amax() >= r)
+            || f.accel_range_mps2.is_some_and(|r| a.amax() >= r);
+        if sat {
+            self.stats.imu_saturated += 1;
+            if self.stats.imu_saturated == 1 {
+                self.event(s.t_s, || {
+                    format!(
+                        "IMU at its range limit at {:.3} s (saturation): solution degraded",
+                        s.t_s
+                    )
+                });
+            }
+            self.saturated_until = s.t_s + 1.0;
+        }
     }
 
     fn start(&mut self, t: f64, dt: f64) {
         self.started = true;
         self.eskf.t_s = t;
-        self.nominal_dt = dt;
+        self.last_t = t;
+        self.last_pos_accept_t = t;
+        self.nominal_dt = if dt > 0.0 { dt } else { f64::NAN };
         self.next_out_t = match self.rate {
             OutputRate::Imu => f64::NAN,
             OutputRate::Hz(hz) => (t * hz).ceil() / hz,
@@ -168,7 +349,7 @@ impl<const N: usize> Navigator<N> {
     fn coast(&mut self, until: f64, emit: &mut impl FnMut(&SolutionRow)) {
         let (omega, f) = (self.eskf.omega_ib_b, self.eskf.f_b);
         let dt = self.nominal_dt;
-        // Raw increments that correct back to the held rates.
+        // Raw rates that correct back to the held rates.
         let one = Vector3::repeat(1.0);
         let raw_w = omega.component_mul(&(one + self.eskf.gyro_scale)) + self.eskf.gyro_bias;
         let raw_f = f.component_mul(&(one + self.eskf.accel_scale)) + self.eskf.accel_bias;
@@ -190,14 +371,15 @@ impl<const N: usize> Navigator<N> {
                         let (a, b) = s.split_at(g.t_s);
                         self.predict_piece(&a, emit);
                         self.update_gnss(&g);
-                        emit_if_due(self, a.t_s, emit);
+                        self.emit_if_due(a.t_s, emit);
                         s = b;
                         continue;
                     }
                     if g.t_s >= s.t_s - 1e-9 {
                         self.predict_piece(&s, emit);
                         self.update_gnss(&g);
-                        emit_if_due(self, s.t_s, emit);
+                        self.after_predict(s.t_s);
+                        self.emit_if_due(s.t_s, emit);
                         return;
                     }
                     // Older than this interval: the update is late.
@@ -210,7 +392,8 @@ impl<const N: usize> Navigator<N> {
                 }
                 _ => {
                     self.predict_piece(&s, emit);
-                    emit_if_due(self, s.t_s, emit);
+                    self.after_predict(s.t_s);
+                    self.emit_if_due(s.t_s, emit);
                     return;
                 }
             }
@@ -230,16 +413,102 @@ impl<const N: usize> Navigator<N> {
         }
         self.eskf.predict(s);
         if !self.eskf.is_healthy() {
-            // Never let NaN reach the output: fall back to the last finite covariance diagonal.
-            self.stats.numerical_rejections += 1;
+            self.recover(s.t_s);
         }
     }
 
+    /// Stationary updates and health checks after a full IMU interval.
+    fn after_predict(&mut self, t: f64) {
+        let z = self.params.zupt;
+        if z.enabled && t - self.last_zupt_t >= z.interval_s && self.is_stationary(t) {
+            self.last_zupt_t = t;
+            let gate = self.gate3;
+            let v = zupt::update_zero_velocity(&mut self.eskf, z.vel_std_mps, gate);
+            if v.accepted() {
+                self.stats.zupt_updates += 1;
+                let mean_w = self.still.mean_rate();
+                let std = self.params.imu.gyro_arw / z.interval_s.sqrt();
+                let _ = zupt::update_zero_rate(&mut self.eskf, &mean_w, std, gate);
+            }
+        }
+    }
+
+    /// IMU steady over the window, and GNSS and filter speed both small.
+    fn is_stationary(&self, t: f64) -> bool {
+        let z = &self.params.zupt;
+        if !self.still.full()
+            || self.still.accel_std() > z.accel_std_mps2
+            || self.still.mean_rate().norm() > z.gyro_rate_radps
+        {
+            return false;
+        }
+        // GNSS speed must be recent to vouch for a stop: a hovering drone or a car creeping
+        // through an outage looks still to the IMU. Without GNSS velocity in the data the
+        // filter's own speed has to do.
+        let gnss_slow = match self.gnss_speed {
+            Some((tg, v, sd)) => t - tg <= 2.0 && v < z.max_speed_mps + 2.0 * sd,
+            None => true,
+        };
+        gnss_slow && self.eskf.nav.v_n.norm() < 2.0 * z.max_speed_mps
+    }
+
+    /// Non-finite state or covariance: restore the last good state and a fresh covariance.
+    fn recover(&mut self, t: f64) {
+        self.stats.covariance_resets += 1;
+        self.event(t, || {
+            format!("filter diverged at {t:.3} s: state and covariance reset")
+        });
+        let fresh = Eskf::<N>::new(&self.init, &self.params.imu, t)
+            .expect("state count checked at construction");
+        if let Some((_, nav)) = self.last_good {
+            self.eskf.nav = nav;
+        } else {
+            self.eskf.nav = self.init.nav;
+        }
+        if !self
+            .eskf
+            .gyro_bias
+            .iter()
+            .chain(self.eskf.accel_bias.iter())
+            .all(|x| x.is_finite())
+        {
+            self.eskf.gyro_bias = self.init.gyro_bias;
+            self.eskf.accel_bias = self.init.accel_bias;
+        }
+        if !self
+            .eskf
+            .gyro_scale
+            .iter()
+            .chain(self.eskf.accel_scale.iter())
+            .all(|x| x.is_finite())
+        {
+            self.eskf.gyro_scale = self.init.gyro_scale;
+            self.eskf.accel_scale = self.init.accel_scale;
+        }
+        self.eskf.p = fresh.p;
+        self.eskf.restart_strapdown();
+    }
+
     fn update_gnss(&mut self, g: &GnssSample) {
-        let pos = gnss::update_position(&mut self.eskf, g, &self.gnss, self.gate3);
+        let t = g.t_s;
+        let gate = if self.gating {
+            self.gate3
+        } else {
+            f64::INFINITY
+        };
+        let pos = gnss::update_position(&mut self.eskf, g, &self.params.gnss, gate);
+        self.log_likelihood += pos.log_likelihood().max(-1e6);
         self.count_pos(&pos);
-        if self.gnss.use_velocity {
-            if let Some(vel) = gnss::update_velocity(&mut self.eskf, g, &self.gnss, self.gate3) {
+        if pos.accepted() {
+            self.last_pos_accept_t = t;
+            self.last_good = Some((t, self.eskf.nav));
+        } else if self.gating && t - self.last_pos_accept_t > self.params.faults.reset_after_s {
+            self.reset_to_gnss(g);
+            return;
+        }
+        if self.params.gnss.use_velocity {
+            if let Some(vel) = gnss::update_velocity(&mut self.eskf, g, &self.params.gnss, gate) {
+                self.log_likelihood += vel.log_likelihood().max(-1e6);
                 self.last_vel_ratio = vel.test_ratio;
                 match vel.rejected {
                     None => self.stats.gnss_vel_used += 1,
@@ -251,6 +520,41 @@ impl<const N: usize> Navigator<N> {
                 }
             }
         }
+    }
+
+    /// Persistent rejection: trust the receiver again, as PX4 and ArduPilot do.
+    fn reset_to_gnss(&mut self, g: &GnssSample) {
+        self.stats.gnss_resets += 1;
+        let since = self.last_pos_accept_t;
+        self.event(g.t_s, || {
+            format!(
+                "GNSS rejected since {since:.3} s: position/velocity reset to GNSS at {:.3} s",
+                g.t_s
+            )
+        });
+        let f = &mut self.eskf;
+        let lever_n = f.nav.c_nb() * self.params.gnss.lever_arm_b;
+        let (rm, rn) = wgs84::radii(g.lat_rad);
+        f.nav.lat_rad = g.lat_rad - lever_n.x / (rm + g.height_m);
+        f.nav.lon_rad = g.lon_rad - lever_n.y / ((rn + g.height_m) * g.lat_rad.cos());
+        f.nav.height_m = g.height_m + lever_n.z;
+        let pos_std = g.pos_std_m.unwrap_or(self.params.gnss.pos_std_m);
+        let mut reset = |r: std::ops::Range<usize>, std: Vector3<f64>| {
+            for (k, i) in r.enumerate() {
+                for j in 0..N {
+                    f.p[(i, j)] = 0.0;
+                    f.p[(j, i)] = 0.0;
+                }
+                f.p[(i, i)] = std[k] * std[k];
+            }
+        };
+        reset(POS, pos_std);
+        if let Some(v) = g.vel_n_mps {
+            f.nav.v_n = v;
+            reset(VEL, g.vel_std_mps.unwrap_or(self.params.gnss.vel_std_mps));
+        }
+        f.restart_strapdown();
+        self.last_pos_accept_t = g.t_s;
     }
 
     fn count_pos(&mut self, pos: &AidingStatus<3>) {
@@ -277,6 +581,18 @@ impl<const N: usize> Navigator<N> {
         }
     }
 
+    fn status(&self, t: f64) -> Status {
+        if t < self.aligned_at {
+            Status::Aligning
+        } else if t - self.last_pos_accept_t > self.params.faults.dead_reckoning_after_s {
+            Status::DeadReckoning
+        } else if t < self.saturated_until || self.eskf.std3(ATT).z > DEGRADED_YAW_STD {
+            Status::Degraded
+        } else {
+            Status::Nominal
+        }
+    }
+
     fn row(&self, t_s: f64, nav: NavState) -> SolutionRow {
         let f = &self.eskf;
         SolutionRow {
@@ -289,8 +605,11 @@ impl<const N: usize> Navigator<N> {
             pos_std_m: f.std3(POS),
             vel_std_mps: f.std3(VEL),
             att_std_rad: f.std3(ATT),
+            accel_bias_std: f.std3(BA),
+            gyro_bias_std: f.std3(BG),
             gnss_pos_test_ratio: self.last_pos_ratio,
             gnss_vel_test_ratio: self.last_vel_ratio,
+            status: self.status(t_s),
         }
     }
 
@@ -298,24 +617,16 @@ impl<const N: usize> Navigator<N> {
     pub fn current(&self) -> SolutionRow {
         self.row(self.eskf.t_s, self.eskf.nav)
     }
-}
 
-/// Emit the row at `t` if the schedule wants one there.
-fn emit_if_due<const N: usize>(
-    nav: &mut Navigator<N>,
-    t: f64,
-    emit: &mut impl FnMut(&SolutionRow),
-) {
-    match nav.rate {
-        OutputRate::Imu => {
-            let row = nav.current();
-            emit(&row);
-        }
-        OutputRate::Hz(hz) => {
-            if (nav.next_out_t - t).abs() <= 1e-9 {
-                let row = nav.current();
-                emit(&row);
-                nav.next_out_t = ((nav.next_out_t * hz).round() + 1.0) / hz;
+    /// Emit the row at `t` if the schedule wants one there.
+    fn emit_if_due(&mut self, t: f64, emit: &mut impl FnMut(&SolutionRow)) {
+        match self.rate {
+            OutputRate::Imu => emit(&self.current()),
+            OutputRate::Hz(hz) => {
+                if (self.next_out_t - t).abs() <= 1e-9 {
+                    emit(&self.current());
+                    self.next_out_t = ((self.next_out_t * hz).round() + 1.0) / hz;
+                }
             }
         }
     }

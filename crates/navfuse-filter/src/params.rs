@@ -49,12 +49,52 @@ pub struct ImuNoise {
     pub accel_vrw: f64,
     pub gyro_bias: Drift,
     pub accel_bias: Drift,
+    /// Turn-on bias uncertainty, when larger than the in-run drift (initial std).
+    pub gyro_bias_initial_std: Option<f64>,
+    pub accel_bias_initial_std: Option<f64>,
     /// Scale-factor states are carried only when both are set (21-state filter).
     pub gyro_scale: Option<Drift>,
     pub accel_scale: Option<Drift>,
 }
 
 impl ImuNoise {
+    /// Decay rate of the gyro-bias state. A Gauss-Markov drift on top of a larger unknown
+    /// turn-on bias is carried as a random walk with the drift's driving noise: decaying the
+    /// state would forget the turn-on uncertainty within a correlation time and leave the
+    /// filter confident in a bias it has not observed.
+    pub fn gyro_bias_beta(&self) -> f64 {
+        if self
+            .gyro_bias_initial_std
+            .is_some_and(|s| s > self.gyro_bias.std())
+        {
+            0.0
+        } else {
+            self.gyro_bias.beta()
+        }
+    }
+
+    /// Decay rate of the accelerometer-bias state (see [`ImuNoise::gyro_bias_beta`]).
+    pub fn accel_bias_beta(&self) -> f64 {
+        if self
+            .accel_bias_initial_std
+            .is_some_and(|s| s > self.accel_bias.std())
+        {
+            0.0
+        } else {
+            self.accel_bias.beta()
+        }
+    }
+
+    /// Initial gyro-bias std: the turn-on uncertainty when given, else the drift's std.
+    pub fn gyro_bias_p0(&self) -> f64 {
+        self.gyro_bias_initial_std.unwrap_or(self.gyro_bias.std())
+    }
+
+    /// Initial accelerometer-bias std: the turn-on uncertainty when given, else the drift's std.
+    pub fn accel_bias_p0(&self) -> f64 {
+        self.accel_bias_initial_std.unwrap_or(self.accel_bias.std())
+    }
+
     /// Error-state size this model asks for.
     pub fn state_count(&self) -> usize {
         if self.gyro_scale.is_some() || self.accel_scale.is_some() {
@@ -94,8 +134,10 @@ pub struct GnssParams {
     pub vel_std_mps: Vector3<f64>,
     /// Whether to use the velocity when present.
     pub use_velocity: bool,
-    /// Innovation gate as a chi-square test-ratio limit (1.0 = at the threshold below).
+    /// Innovation gate: chi-square probability of the NIS threshold.
     pub gate_probability: f64,
+    /// Receiver latency: a fix stamped `t` is valid at `t - delay_s` (s).
+    pub delay_s: f64,
 }
 
 impl Default for GnssParams {
@@ -106,6 +148,94 @@ impl Default for GnssParams {
             vel_std_mps: Vector3::new(0.1, 0.1, 0.2),
             use_velocity: true,
             gate_probability: 0.9999,
+            delay_s: 0.0,
         }
     }
+}
+
+/// Zero-velocity update settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ZuptParams {
+    pub enabled: bool,
+    /// Detector window (s).
+    pub window_s: f64,
+    /// Largest std of the specific-force magnitude over the window for "stationary" (m/s^2).
+    pub accel_std_mps2: f64,
+    /// Largest mean angular-rate magnitude over the window (rad/s).
+    pub gyro_rate_radps: f64,
+    /// Largest GNSS (and filter) speed for "stationary" (m/s).
+    pub max_speed_mps: f64,
+    /// Pseudo-measurement std of the zero velocity (m/s).
+    pub vel_std_mps: f64,
+    /// Minimum spacing of zero-velocity updates (s): they are not independent sample to sample.
+    pub interval_s: f64,
+}
+
+impl Default for ZuptParams {
+    fn default() -> Self {
+        ZuptParams {
+            enabled: true,
+            window_s: 1.0,
+            accel_std_mps2: 0.05,
+            gyro_rate_radps: 0.5 * navfuse_core::units::DEG,
+            max_speed_mps: 0.3,
+            vel_std_mps: 0.02,
+            interval_s: 0.1,
+        }
+    }
+}
+
+/// GNSS quality checks applied before an epoch reaches the filter.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct QualityParams {
+    /// Minimum fix type (3 = 3-D fix) when the data carries one.
+    pub min_fix_type: u8,
+    pub min_sats: u8,
+    pub max_hdop: f64,
+    /// Epochs claiming a worse horizontal std than this are not used (m).
+    pub max_pos_std_m: f64,
+}
+
+impl Default for QualityParams {
+    fn default() -> Self {
+        QualityParams {
+            min_fix_type: 3,
+            min_sats: 5,
+            max_hdop: 5.0,
+            max_pos_std_m: 50.0,
+        }
+    }
+}
+
+/// Fault handling thresholds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FaultParams {
+    /// After this long with every GNSS position rejected, reset position/velocity to GNSS (s).
+    pub reset_after_s: f64,
+    /// Without an accepted GNSS position for this long the status is dead reckoning (s).
+    pub dead_reckoning_after_s: f64,
+    /// Sensor ranges; samples at or beyond them are counted as saturated.
+    pub gyro_range_radps: Option<f64>,
+    pub accel_range_mps2: Option<f64>,
+}
+
+impl Default for FaultParams {
+    fn default() -> Self {
+        FaultParams {
+            reset_after_s: 15.0,
+            dead_reckoning_after_s: 3.0,
+            gyro_range_radps: None,
+            accel_range_mps2: None,
+        }
+    }
+}
+
+/// Everything the navigator needs besides the initial state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NavigatorParams {
+    pub imu: ImuNoise,
+    pub gnss: GnssParams,
+    pub zupt: ZuptParams,
+    pub quality: QualityParams,
+    pub faults: FaultParams,
 }

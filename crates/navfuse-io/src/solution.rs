@@ -12,7 +12,7 @@ use std::io::Write;
 use std::path::Path;
 
 /// Column names, in file order.
-pub const COLUMNS: [&str; 27] = [
+pub const COLUMNS: [&str; 34] = [
     "time_s",
     "lat_deg",
     "lon_deg",
@@ -40,6 +40,13 @@ pub const COLUMNS: [&str; 27] = [
     "yaw_std_deg",
     "gnss_pos_test_ratio",
     "gnss_vel_test_ratio",
+    "status",
+    "accel_bias_std_x_mps2",
+    "accel_bias_std_y_mps2",
+    "accel_bias_std_z_mps2",
+    "gyro_bias_std_x_dph",
+    "gyro_bias_std_y_dph",
+    "gyro_bias_std_z_dph",
 ];
 
 /// One row as the writer takes it (the filter's row, flattened to output units here).
@@ -56,8 +63,12 @@ pub struct OutRow {
     pub pos_std_m: Vector3<f64>,
     pub vel_std_mps: Vector3<f64>,
     pub att_std_rad: Vector3<f64>,
+    pub accel_bias_std: Vector3<f64>,
+    pub gyro_bias_std: Vector3<f64>,
     pub gnss_pos_test_ratio: f64,
     pub gnss_vel_test_ratio: f64,
+    /// aligning / nominal / dead_reckoning / degraded.
+    pub status: &'static str,
 }
 
 /// Writes solution rows with shortest round-trip float formatting (ryu).
@@ -116,6 +127,14 @@ impl<W: Write> SolutionWriter<W> {
         }
         self.num(r.gnss_pos_test_ratio);
         self.num(r.gnss_vel_test_ratio);
+        self.line.extend_from_slice(r.status.as_bytes());
+        self.line.push(b',');
+        for x in r.accel_bias_std.iter() {
+            self.num(*x);
+        }
+        for x in r.gyro_bias_std.iter() {
+            self.num(*x / DEG_PER_H);
+        }
         self.line.pop();
         self.line.push(b'\n');
         self.out.write_all(&self.line)

@@ -4,8 +4,9 @@ use crate::cli::{InputFormat, ReplayArgs, Window};
 use crate::output::AtomicFile;
 use anyhow::{bail, Context, Result};
 use navfuse_config::Plan;
+use navfuse_core::units::DEG;
 use navfuse_core::{GnssSample, ImuSample, Sample};
-use navfuse_filter::{Navigator, OutputRate, SolutionRow, Stats};
+use navfuse_filter::{AlignMethod, Alignment, Engine, Event, OutputRate, SolutionRow, Stats};
 use navfuse_io::csvfmt::{self, RateHold};
 use navfuse_io::solution::{OutRow, SolutionWriter};
 use navfuse_io::{kfgins, Merged, ReadError, SkipLog};
@@ -25,12 +26,38 @@ pub struct Summary {
     pub t_first: f64,
     pub t_last: f64,
     pub states: usize,
+    pub alignment: Option<Alignment>,
+    pub events: Vec<Event>,
 }
 
 impl Summary {
     pub fn print(&self, out: &mut impl Write) -> std::io::Result<()> {
         let s = &self.stats;
         writeln!(out, "error states: {}", self.states)?;
+        if let Some(a) = &self.alignment {
+            let (r, p, y) = (a.rpy_rad.x / DEG, a.rpy_rad.y / DEG, a.rpy_rad.z / DEG);
+            let std = a.att_std_rad / DEG;
+            let method = match a.method {
+                AlignMethod::Given => "initial attitude from the config".to_string(),
+                AlignMethod::Gyrocompass { static_s } => {
+                    format!("static levelling and gyrocompass over {static_s:.1} s")
+                }
+                AlignMethod::YawBank {
+                    static_s,
+                    hypotheses,
+                } => {
+                    format!("levelling ({static_s:.1} s at rest) and a bank of {hypotheses} yaw hypotheses on GNSS")
+                }
+            };
+            writeln!(out, "alignment: {method}")?;
+            if a.t_s.is_finite() {
+                writeln!(
+                    out,
+                    "alignment done at {:.3} s: roll {r:.3} pitch {p:.3} yaw {y:.3} deg, std {:.3} {:.3} {:.3} deg",
+                    a.t_s, std.x, std.y, std.z
+                )?;
+            }
+        }
         writeln!(
             out,
             "time span: {:.3} .. {:.3} s ({:.1} s)",
@@ -41,13 +68,13 @@ impl Summary {
         writeln!(out, "imu samples: {}", s.imu_samples)?;
         writeln!(
             out,
-            "imu skipped: {} non-finite, {} out of order, {} gaps coasted",
-            s.imu_nonfinite, s.imu_out_of_order, s.imu_gaps
+            "imu faults: {} non-finite, {} duplicate, {} backwards, {} gaps coasted, {} saturated",
+            s.imu_nonfinite, s.imu_duplicates, s.imu_backwards, s.imu_gaps, s.imu_saturated
         )?;
         writeln!(
             out,
-            "gnss epochs: {} in file, {} excluded by --gnss-outage/--start/--end, {} bad, {} stale",
-            self.gnss_in_file, self.gnss_excluded, s.gnss_bad, s.gnss_stale
+            "gnss epochs: {} in file, {} excluded by --gnss-outage/--start/--end, {} bad, {} failed quality checks, {} stale",
+            self.gnss_in_file, self.gnss_excluded, s.gnss_bad, s.gnss_quality, s.gnss_stale
         )?;
         writeln!(
             out,
@@ -59,6 +86,15 @@ impl Summary {
             "gnss velocity: {} used, {} rejected",
             s.gnss_vel_used, s.gnss_vel_rejected
         )?;
+        writeln!(out, "gnss resets: {}", s.gnss_resets)?;
+        writeln!(out, "zero-velocity updates: {}", s.zupt_updates)?;
+        if s.covariance_resets > 0 || s.numerical_rejections > 0 {
+            writeln!(
+                out,
+                "numerical: {} covariance resets, {} rejected updates",
+                s.covariance_resets, s.numerical_rejections
+            )?;
+        }
         for (file, log) in &self.skipped {
             if log.count > 0 {
                 writeln!(out, "skipped lines in {file}: {}", log.count)?;
@@ -66,6 +102,9 @@ impl Summary {
                     writeln!(out, "  {l}")?;
                 }
             }
+        }
+        for e in &self.events {
+            writeln!(out, "warning: {}", e.what)?;
         }
         writeln!(out, "solution rows: {}", self.rows)?;
         let rate = s.imu_samples as f64 / self.wall_s.max(1e-9);
@@ -176,8 +215,11 @@ fn to_out(r: &SolutionRow) -> OutRow {
         pos_std_m: r.pos_std_m,
         vel_std_mps: r.vel_std_mps,
         att_std_rad: r.att_std_rad,
+        accel_bias_std: r.accel_bias_std,
+        gyro_bias_std: r.gyro_bias_std,
         gnss_pos_test_ratio: r.gnss_pos_test_ratio,
         gnss_vel_test_ratio: r.gnss_vel_test_ratio,
+        status: r.status.as_str(),
     }
 }
 
@@ -236,7 +278,7 @@ pub fn replay(args: &ReplayArgs) -> Result<Summary> {
         gnss_excluded,
         ..Summary::default()
     };
-    let n = plan.imu.state_count();
+    let n = plan.nav.imu.state_count();
     let result = match n {
         15 => drive::<15>(
             &plan,
@@ -291,10 +333,8 @@ fn drive<const N: usize>(
     summary: &mut Summary,
     progress: Option<&indicatif::ProgressBar>,
 ) -> Result<()> {
-    let Some((_, init)) = plan.initial else {
-        bail!("the config has no [initial] section: give the initial position and attitude");
-    };
-    let mut nav = Navigator::<N>::new(&init, &plan.imu, plan.gnss, rate)?;
+    let init = plan.initial.as_ref().map(|(_, i)| *i);
+    let mut nav = Engine::<N>::new(&plan.nav, plan.align, init.as_ref(), rate)?;
     let mut io_err: Option<std::io::Error> = None;
     let mut rows = 0u64;
     let mut first_t = f64::NAN;
@@ -313,24 +353,24 @@ fn drive<const N: usize>(
     };
     let mut count = 0u64;
     for s in samples {
-        match s? {
-            Sample::Imu(s) => {
-                nav.push_imu(s, &mut emit);
-                count += 1;
-                if count % 65_536 == 0 {
-                    if let Some(pb) = progress {
-                        pb.set_message(format!("t = {:.1} s, {} samples", s.t_s, count));
-                    }
+        let s = s?;
+        nav.push(s, &mut emit);
+        if let Sample::Imu(imu) = s {
+            count += 1;
+            if count % 65_536 == 0 {
+                if let Some(pb) = progress {
+                    pb.set_message(format!("t = {:.1} s, {} samples", imu.t_s, count));
                 }
             }
-            Sample::Gnss(g) => nav.push_gnss(g),
-            Sample::Mag(_) | Sample::Baro(_) => {}
         }
     }
+    nav.finish(&mut emit);
     if let Some(e) = io_err {
         return Err(e).context("writing the solution");
     }
-    summary.stats = nav.stats;
+    summary.stats = nav.stats();
+    summary.alignment = nav.alignment;
+    summary.events = nav.events().to_vec();
     summary.rows = rows;
     summary.t_first = first_t;
     summary.t_last = last_t;

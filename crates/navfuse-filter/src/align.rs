@@ -1,0 +1,542 @@
+//! Self-starting: initial alignment when the config gives no attitude, then the navigator.
+//!
+//! * At rest: roll and pitch from the mean specific force, the gyro bias from the mean rate,
+//!   and yaw by gyrocompassing when the gyro noise and bias make it meaningful.
+//! * Otherwise yaw comes from a bank of full filters started at evenly spaced headings and
+//!   weighted by the likelihood of their GNSS innovations (the idea of the autopilots' yaw
+//!   estimators); once one dominates with a small heading std, the winner is re-run from the
+//!   start of the buffered data so that every row comes from one filter.
+
+use crate::navigator::{Event, Navigator, OutputRate, SolutionRow, Stats};
+use crate::params::{Initial, NavigatorParams};
+use crate::zupt::StillDetector;
+use crate::FilterError;
+use nalgebra::Vector3;
+use navfuse_core::rotation::{euler_from_quat, quat_from_euler};
+use navfuse_core::units::DEG;
+use navfuse_core::{wgs84, GnssSample, NavState, Sample};
+
+/// Alignment settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AlignParams {
+    /// Shortest rest that counts as a static alignment (s).
+    pub min_static_s: f64,
+    /// Align at the latest after this long at rest (s).
+    pub max_static_s: f64,
+    /// Gyrocompass only when its predicted yaw std is below this (rad).
+    pub gyrocompass_max_yaw_std_rad: f64,
+    /// Number of yaw hypotheses in the bank.
+    pub hypotheses: usize,
+    /// Collapse the bank when one member holds this much weight...
+    pub collapse_weight: f64,
+    /// ...and its yaw std is below this (rad).
+    pub collapse_yaw_std_rad: f64,
+    /// Collapse on the best member after this long in the bank whatever the weights (s).
+    pub max_bank_s: f64,
+    /// Most samples buffered while aligning.
+    pub max_buffer: usize,
+}
+
+impl Default for AlignParams {
+    fn default() -> Self {
+        AlignParams {
+            min_static_s: 5.0,
+            max_static_s: 300.0,
+            gyrocompass_max_yaw_std_rad: 2.0 * DEG,
+            hypotheses: 12,
+            collapse_weight: 0.99,
+            collapse_yaw_std_rad: 2.0 * DEG,
+            max_bank_s: 300.0,
+            max_buffer: 4_000_000,
+        }
+    }
+}
+
+/// How the initial attitude was found.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum AlignMethod {
+    /// From the config.
+    Given,
+    /// Levelling plus gyrocompassing at rest.
+    Gyrocompass { static_s: f64 },
+    /// Levelling (at rest, or from the first second if never at rest) plus the yaw bank.
+    YawBank { static_s: f64, hypotheses: usize },
+}
+
+/// The alignment result, for the summary.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Alignment {
+    pub method: AlignMethod,
+    /// When the attitude was decided (s).
+    pub t_s: f64,
+    /// Attitude and its std at that time (rad).
+    pub rpy_rad: Vector3<f64>,
+    pub att_std_rad: Vector3<f64>,
+}
+
+/// The span of the current rest.
+#[derive(Clone, Copy, Debug, Default)]
+struct RestMean {
+    t_start: f64,
+    t_end: f64,
+    n: usize,
+}
+
+impl RestMean {
+    fn duration(&self) -> f64 {
+        if self.n == 0 {
+            0.0
+        } else {
+            self.t_end - self.t_start
+        }
+    }
+}
+
+enum Phase<const N: usize> {
+    Collect,
+    Bank(Vec<(Initial, Navigator<N>)>, f64),
+    Run(Box<Navigator<N>>),
+}
+
+/// Alignment, then navigation: what a replay or a live run drives.
+pub struct Engine<const N: usize> {
+    params: NavigatorParams,
+    align: AlignParams,
+    rate: OutputRate,
+    phase: Phase<N>,
+    buffer: Vec<Sample>,
+    first_fix: Option<GnssSample>,
+    still: StillDetector,
+    rest: RestMean,
+    last_window: (Vector3<f64>, Vector3<f64>, usize),
+    moving_since: Option<f64>,
+    last_fix: Option<GnssSample>,
+    pub alignment: Option<Alignment>,
+}
+
+impl<const N: usize> Engine<N> {
+    /// With an initial state the filter runs at once; without one it aligns first.
+    pub fn new(
+        params: &NavigatorParams,
+        align: AlignParams,
+        initial: Option<&Initial>,
+        rate: OutputRate,
+    ) -> Result<Self, FilterError> {
+        let mut e = Engine {
+            params: *params,
+            align,
+            rate,
+            phase: Phase::Collect,
+            buffer: Vec::new(),
+            first_fix: None,
+            still: StillDetector::new(params.zupt.window_s),
+            rest: RestMean::default(),
+            last_window: (Vector3::zeros(), Vector3::zeros(), 0),
+            moving_since: None,
+            last_fix: None,
+            alignment: None,
+        };
+        if let Some(init) = initial {
+            let nav = Navigator::new(init, params, rate)?;
+            let (r, p, y) = euler_from_quat(&init.nav.q_nb);
+            e.alignment = Some(Alignment {
+                method: AlignMethod::Given,
+                t_s: f64::NAN,
+                rpy_rad: Vector3::new(r, p, y),
+                att_std_rad: init.att_std_rad,
+            });
+            e.phase = Phase::Run(Box::new(nav));
+        } else {
+            // Validate the state count now rather than at the end of alignment.
+            Eskf::<N>::check(params)?;
+        }
+        Ok(e)
+    }
+
+    /// Feed one sample in time order.
+    pub fn push(&mut self, s: Sample, emit: &mut impl FnMut(&SolutionRow)) {
+        match &mut self.phase {
+            Phase::Run(nav) => feed(nav, s, emit),
+            Phase::Collect => {
+                self.buffer.push(s);
+                self.observe(&s);
+                if let Some(decision) = self.decide(s.t_s()) {
+                    self.begin(decision, emit);
+                }
+            }
+            Phase::Bank(members, t0) => {
+                self.buffer.push(s);
+                let t0 = *t0;
+                for (_, nav) in members.iter_mut() {
+                    feed(nav, s, &mut |_| {});
+                }
+                if matches!(s, Sample::Gnss(_)) || self.buffer.len() >= self.align.max_buffer {
+                    if let Some(best) = self.bank_winner(s.t_s() - t0) {
+                        self.collapse(best, s.t_s(), emit);
+                    }
+                }
+            }
+        }
+    }
+
+    /// End of stream: flush the delayed horizon; a bank still undecided runs on its best member.
+    pub fn finish(&mut self, emit: &mut impl FnMut(&SolutionRow)) {
+        if let Phase::Bank(members, _) = &self.phase {
+            if !members.is_empty() {
+                let best = best_member(members).0;
+                let t = self.buffer.last().map_or(f64::NAN, |s| s.t_s());
+                self.collapse(best, t, emit);
+            }
+        }
+        if let Phase::Collect = self.phase {
+            if self.first_fix.is_some() {
+                let t = self.buffer.last().map_or(f64::NAN, |s| s.t_s());
+                let d = self.level_decision(t);
+                self.begin(d, emit);
+            }
+        }
+        if let Phase::Run(nav) = &mut self.phase {
+            nav.finish(emit);
+        }
+    }
+
+    /// The running navigator, once there is one.
+    pub fn navigator(&self) -> Option<&Navigator<N>> {
+        match &self.phase {
+            Phase::Run(n) => Some(n),
+            _ => None,
+        }
+    }
+
+    pub fn stats(&self) -> Stats {
+        self.navigator().map(|n| n.stats).unwrap_or_default()
+    }
+
+    pub fn events(&self) -> &[Event] {
+        self.navigator().map_or(&[], |n| &n.events)
+    }
+
+    /// True while no navigator has started (no usable GNSS fix yet, or still deciding).
+    pub fn is_aligning(&self) -> bool {
+        !matches!(self.phase, Phase::Run(_))
+    }
+
+    fn observe(&mut self, s: &Sample) {
+        match s {
+            Sample::Imu(imu) if imu.is_finite() && imu.dt_s > 0.0 => {
+                let f = imu.dvel_b / imu.dt_s;
+                let w = imu.dtheta_b / imu.dt_s;
+                self.still.push(imu.t_s, &f, &w);
+                let (sf, sw, n) = &mut self.last_window;
+                *sf += f;
+                *sw += w;
+                *n += 1;
+                if *n > 200 {
+                    *sf *= 200.0 / *n as f64;
+                    *sw *= 200.0 / *n as f64;
+                    *n = 200;
+                }
+                if !self.still.full() {
+                    return;
+                }
+                let z = &self.params.zupt;
+                let at_rest = self.still.accel_std() <= z.accel_std_mps2
+                    && self.still.mean_rate().norm() <= z.gyro_rate_radps;
+                if at_rest && self.moving_since.is_none() {
+                    if self.rest.n == 0 {
+                        self.rest.t_start = imu.t_s;
+                    }
+                    self.rest.t_end = imu.t_s;
+                    self.rest.n += 1;
+                } else if !at_rest && self.moving_since.is_none() {
+                    self.moving_since = Some(imu.t_s);
+                }
+            }
+            Sample::Gnss(g) if g.is_finite() => {
+                if self.first_fix.is_none() {
+                    self.first_fix = Some(*g);
+                }
+                // Moving when the ground speed is significantly above a walking pace.
+                let speed = crate::gnss::ground_speed(self.last_fix.as_ref(), g, &self.params.gnss);
+                if speed.is_some_and(|(v, sd)| v - 3.0 * sd > 0.1) && self.moving_since.is_none() {
+                    self.moving_since = Some(g.t_s);
+                }
+                self.last_fix = Some(*g);
+            }
+            _ => {}
+        }
+    }
+
+    /// Decide whether enough is known to start, and how.
+    fn decide(&self, t: f64) -> Option<Decision> {
+        self.first_fix?;
+        let rest = self.rest.duration();
+        let moving = self.moving_since.is_some();
+        if !(moving
+            || rest >= self.align.max_static_s
+            || self.buffer.len() >= self.align.max_buffer)
+        {
+            return None;
+        }
+        Some(self.level_decision(t))
+    }
+
+    fn level_decision(&self, t: f64) -> Decision {
+        // The detector sees motion only once it shows in a whole window, and a vehicle that
+        // eases away moves before that: the rest ends a margin before motion was detected.
+        let trim = 2.0 * self.params.zupt.window_s + 1.0;
+        let end = self
+            .moving_since
+            .map_or(self.rest.t_end, |m| (m - trim).min(self.rest.t_end));
+        let (mut sum_f, mut sum_w, mut n) = (Vector3::zeros(), Vector3::zeros(), 0usize);
+        if self.rest.n > 0 {
+            for s in &self.buffer {
+                if let Sample::Imu(i) = s {
+                    if i.t_s >= self.rest.t_start && i.t_s <= end && i.is_finite() && i.dt_s > 0.0 {
+                        sum_f += i.dvel_b / i.dt_s;
+                        sum_w += i.dtheta_b / i.dt_s;
+                        n += 1;
+                    }
+                }
+            }
+        }
+        let rest = if n > 0 { end - self.rest.t_start } else { 0.0 };
+        let (f, w, static_s) = if rest >= self.align.min_static_s {
+            (sum_f / n as f64, Some(sum_w / n as f64), rest)
+        } else {
+            let (sf, _, n) = self.last_window;
+            (sf / (n.max(1) as f64), None, 0.0)
+        };
+        // Levelling: the specific force at rest points up in the body frame.
+        let roll = (-f.y).atan2(-f.z);
+        let pitch = f.x.atan2(f.y.hypot(f.z));
+        let g = f.norm().max(1.0);
+        let ba_std = self.params.imu.accel_bias_p0();
+        let tilt_std = if static_s > 0.0 {
+            (ba_std / g).max(0.01 * DEG)
+        } else {
+            5.0 * DEG
+        };
+        let mut d = Decision {
+            t,
+            roll,
+            pitch,
+            yaw: None,
+            tilt_std,
+            yaw_std: f64::NAN,
+            mean_rate: w,
+            static_s,
+        };
+        if let Some(w) = w {
+            // Gyrocompass: the levelled horizontal rate points north.
+            let q_level = quat_from_euler(roll, pitch, 0.0);
+            let w_h = q_level * w;
+            let lat = self.first_fix.map_or(0.0, |g| g.lat_rad);
+            let horiz = wgs84::OMEGA_IE * lat.cos();
+            let bg = self.params.imu.gyro_bias_p0();
+            let arw = self.params.imu.gyro_arw;
+            let yaw_std = (bg * bg + arw * arw / static_s).sqrt() / horiz.max(1e-12);
+            if yaw_std <= self.align.gyrocompass_max_yaw_std_rad {
+                d.yaw = Some((-w_h.y).atan2(w_h.x));
+                d.yaw_std = yaw_std;
+            }
+        }
+        d
+    }
+
+    fn initial_for(&self, d: &Decision, yaw: f64, yaw_std: f64) -> Initial {
+        let fix = self.first_fix.expect("decided only with a fix");
+        let q_nb = quat_from_euler(d.roll, d.pitch, yaw);
+        let lever_n = q_nb * self.params.gnss.lever_arm_b;
+        let (rm, rn) = wgs84::radii(fix.lat_rad);
+        let nav = NavState {
+            lat_rad: fix.lat_rad - lever_n.x / (rm + fix.height_m),
+            lon_rad: fix.lon_rad - lever_n.y / ((rn + fix.height_m) * fix.lat_rad.cos()),
+            height_m: fix.height_m + lever_n.z,
+            v_n: fix.vel_n_mps.unwrap_or_else(Vector3::zeros),
+            q_nb,
+        };
+        let at_rest = d.static_s > 0.0;
+        let vel_std = match (fix.vel_n_mps, fix.vel_std_mps) {
+            (Some(_), Some(s)) => s,
+            (Some(_), None) => self.params.gnss.vel_std_mps,
+            (None, _) if at_rest => Vector3::repeat(0.1),
+            (None, _) => Vector3::repeat(3.0),
+        };
+        // Gyro bias from the mean rate at rest, less the Earth rate seen at this attitude.
+        let gyro_bias = d.mean_rate.map_or(Vector3::zeros(), |w| {
+            w - q_nb.inverse() * wgs84::omega_ie_n(fix.lat_rad)
+        });
+        let bg_std = self.params.imu.gyro_bias_p0();
+        let gyro_bias_std = d.mean_rate.map(|_| {
+            let arw = self.params.imu.gyro_arw;
+            // Uncertain by the noise over the rest and, when yaw is unknown, the horizontal Earth rate.
+            let earth = if yaw_std.is_finite() {
+                wgs84::OMEGA_IE * yaw_std.min(1.0)
+            } else {
+                wgs84::OMEGA_IE
+            };
+            Vector3::repeat(
+                (arw * arw / d.static_s + earth * earth)
+                    .sqrt()
+                    .min(bg_std.max(1e-9))
+                    .max(1e-9),
+            )
+        });
+        Initial {
+            nav,
+            gyro_bias,
+            accel_bias: Vector3::zeros(),
+            gyro_scale: Vector3::zeros(),
+            accel_scale: Vector3::zeros(),
+            pos_std_m: fix.pos_std_m.unwrap_or(self.params.gnss.pos_std_m),
+            vel_std_mps: vel_std,
+            att_std_rad: Vector3::new(d.tilt_std, d.tilt_std, yaw_std),
+            gyro_bias_std,
+            accel_bias_std: None,
+            gyro_scale_std: None,
+            accel_scale_std: None,
+        }
+    }
+
+    fn begin(&mut self, d: Decision, emit: &mut impl FnMut(&SolutionRow)) {
+        if let Some(yaw) = d.yaw {
+            let init = self.initial_for(&d, yaw, d.yaw_std);
+            self.alignment = Some(Alignment {
+                method: AlignMethod::Gyrocompass {
+                    static_s: d.static_s,
+                },
+                t_s: d.t,
+                rpy_rad: Vector3::new(d.roll, d.pitch, yaw),
+                att_std_rad: init.att_std_rad,
+            });
+            self.run_from_buffer(&init, d.t, emit);
+            return;
+        }
+        let k = self.align.hypotheses.max(1);
+        let spacing = 2.0 * std::f64::consts::PI / k as f64;
+        let mut members = Vec::with_capacity(k);
+        for i in 0..k {
+            let yaw = wgs84::wrap_pi(i as f64 * spacing);
+            let init = self.initial_for(&d, yaw, 0.5 * spacing);
+            let Ok(mut nav) = Navigator::new(&init, &self.params, OutputRate::Hz(1.0)) else {
+                return;
+            };
+            nav.gating = false;
+            for s in &self.buffer {
+                feed(&mut nav, *s, &mut |_| {});
+            }
+            members.push((init, nav));
+        }
+        self.alignment = Some(Alignment {
+            method: AlignMethod::YawBank {
+                static_s: d.static_s,
+                hypotheses: k,
+            },
+            t_s: f64::NAN,
+            rpy_rad: Vector3::new(d.roll, d.pitch, f64::NAN),
+            att_std_rad: Vector3::new(d.tilt_std, d.tilt_std, 0.5 * spacing),
+        });
+        let t0 = self.moving_since.unwrap_or(d.t);
+        self.phase = Phase::Bank(members, t0);
+    }
+
+    fn bank_winner(&self, elapsed: f64) -> Option<usize> {
+        let Phase::Bank(members, _) = &self.phase else {
+            return None;
+        };
+        let (best, weight) = best_member(members);
+        let yaw_std = members[best].1.eskf.std3(crate::layout::ATT).z;
+        let decided =
+            weight >= self.align.collapse_weight && yaw_std <= self.align.collapse_yaw_std_rad;
+        (decided || elapsed >= self.align.max_bank_s || self.buffer.len() >= self.align.max_buffer)
+            .then_some(best)
+    }
+
+    fn collapse(&mut self, best: usize, t: f64, emit: &mut impl FnMut(&SolutionRow)) {
+        let Phase::Bank(members, _) = &self.phase else {
+            return;
+        };
+        let init = members[best].0;
+        let nav = &members[best].1;
+        let (r, p, y) = euler_from_quat(&nav.eskf.nav.q_nb);
+        if let Some(a) = &mut self.alignment {
+            a.t_s = t;
+            a.rpy_rad = Vector3::new(r, p, y);
+            a.att_std_rad = nav.eskf.std3(crate::layout::ATT);
+        }
+        self.run_from_buffer(&init, t, emit);
+    }
+
+    /// Start the one navigator at the beginning of the buffered data and replay it.
+    fn run_from_buffer(
+        &mut self,
+        init: &Initial,
+        aligned_at: f64,
+        emit: &mut impl FnMut(&SolutionRow),
+    ) {
+        let Ok(mut nav) = Navigator::new(init, &self.params, self.rate) else {
+            return;
+        };
+        nav.aligned_at = aligned_at;
+        let t0 = self.first_fix.map_or(f64::NEG_INFINITY, |g| g.t_s);
+        for s in std::mem::take(&mut self.buffer) {
+            if matches!(s, Sample::Imu(_)) && s.t_s() < t0 {
+                continue;
+            }
+            feed(&mut nav, s, emit);
+        }
+        self.phase = Phase::Run(Box::new(nav));
+    }
+}
+
+/// The member with the highest likelihood, and its normalised weight.
+fn best_member<const N: usize>(members: &[(Initial, Navigator<N>)]) -> (usize, f64) {
+    let ll: Vec<f64> = members
+        .iter()
+        .map(|(_, n)| {
+            if n.eskf.is_healthy() {
+                n.log_likelihood
+            } else {
+                f64::NEG_INFINITY
+            }
+        })
+        .collect();
+    let max = ll.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let best = ll.iter().position(|&l| l == max).unwrap_or(0);
+    let sum: f64 = ll.iter().map(|l| (l - max).exp()).sum();
+    (best, 1.0 / sum.max(1.0))
+}
+
+fn feed<const N: usize>(nav: &mut Navigator<N>, s: Sample, emit: &mut impl FnMut(&SolutionRow)) {
+    match s {
+        Sample::Imu(i) => nav.push_imu(i, emit),
+        Sample::Gnss(g) => nav.push_gnss(g),
+        Sample::Mag(_) | Sample::Baro(_) => {}
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Decision {
+    t: f64,
+    roll: f64,
+    pitch: f64,
+    yaw: Option<f64>,
+    tilt_std: f64,
+    yaw_std: f64,
+    mean_rate: Option<Vector3<f64>>,
+    static_s: f64,
+}
+
+use crate::eskf::Eskf;
+
+impl<const N: usize> Eskf<N> {
+    /// Check that the IMU model asks for `N` states.
+    pub fn check(params: &NavigatorParams) -> Result<(), FilterError> {
+        let wanted = params.imu.state_count();
+        if wanted != N {
+            return Err(FilterError::StateCount { wanted, built: N });
+        }
+        Ok(())
+    }
+}

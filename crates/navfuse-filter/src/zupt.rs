@@ -1,0 +1,111 @@
+//! Zero-velocity and zero-angular-rate updates while the vehicle is stationary, with the
+//! detector that decides when it is.
+
+use crate::aiding::{gate_and_apply, AidingStatus};
+use crate::eskf::Eskf;
+use crate::layout::{BG, VEL};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use std::collections::VecDeque;
+
+/// Sliding-window stationarity detector on the raw IMU: the specific-force magnitude must be
+/// steady and the rotation rate small over the whole window.
+#[derive(Clone, Debug, Default)]
+pub struct StillDetector {
+    window_s: f64,
+    samples: VecDeque<(f64, f64, Vector3<f64>)>,
+    sum_f: f64,
+    sum_f2: f64,
+    sum_w: Vector3<f64>,
+}
+
+impl StillDetector {
+    pub fn new(window_s: f64) -> Self {
+        StillDetector {
+            window_s,
+            ..Default::default()
+        }
+    }
+
+    pub fn push(&mut self, t: f64, f_b: &Vector3<f64>, omega_b: &Vector3<f64>) {
+        let fm = f_b.norm();
+        self.samples.push_back((t, fm, *omega_b));
+        self.sum_f += fm;
+        self.sum_f2 += fm * fm;
+        self.sum_w += omega_b;
+        while let Some(&(t0, f0, w0)) = self.samples.front() {
+            if t - t0 <= self.window_s {
+                break;
+            }
+            self.samples.pop_front();
+            self.sum_f -= f0;
+            self.sum_f2 -= f0 * f0;
+            self.sum_w -= w0;
+        }
+    }
+
+    pub fn clear(&mut self) {
+        *self = StillDetector::new(self.window_s);
+    }
+
+    /// Whether the window spans (most of) its length.
+    pub fn full(&self) -> bool {
+        match (self.samples.front(), self.samples.back()) {
+            (Some(a), Some(b)) => b.0 - a.0 >= 0.9 * self.window_s,
+            _ => false,
+        }
+    }
+
+    /// Std of the specific-force magnitude over the window (m/s^2).
+    pub fn accel_std(&self) -> f64 {
+        let n = self.samples.len() as f64;
+        if n < 2.0 {
+            return f64::INFINITY;
+        }
+        let mean = self.sum_f / n;
+        ((self.sum_f2 / n - mean * mean).max(0.0) * n / (n - 1.0)).sqrt()
+    }
+
+    /// Mean raw angular rate over the window (rad/s).
+    pub fn mean_rate(&self) -> Vector3<f64> {
+        self.sum_w / (self.samples.len().max(1) as f64)
+    }
+
+    /// Mean specific-force magnitude over the window (m/s^2).
+    pub fn mean_accel(&self) -> f64 {
+        self.sum_f / (self.samples.len().max(1) as f64)
+    }
+}
+
+/// Zero velocity: residual is the estimated velocity itself.
+pub fn update_zero_velocity<const N: usize>(
+    f: &mut Eskf<N>,
+    std: f64,
+    gate: f64,
+) -> AidingStatus<3> {
+    let mut h = SMatrix::<f64, 3, N>::zeros();
+    h.fixed_view_mut::<3, 3>(0, VEL.start)
+        .copy_from(&Matrix3::identity());
+    let r = Matrix3::identity() * (std * std);
+    gate_and_apply(f, SVector::from(f.nav.v_n), &h, &r, gate)
+}
+
+/// Zero angular rate relative to the Earth: the corrected gyro mean over the window must equal
+/// the Earth rate seen in the body frame; the residual is the gyro-bias error.
+pub fn update_zero_rate<const N: usize>(
+    f: &mut Eskf<N>,
+    mean_raw_rate_b: &Vector3<f64>,
+    std: f64,
+    gate: f64,
+) -> AidingStatus<3> {
+    let one = Vector3::repeat(1.0);
+    let corrected = (mean_raw_rate_b - f.gyro_bias).component_div(&(one + f.gyro_scale));
+    let earth_b = f.nav.q_nb.inverse() * navfuse_core::wgs84::omega_ie_n(f.nav.lat_rad);
+    // corrected = true rate + (bias truth - estimate), so the residual is the bias error
+    // state itself: H = I on the gyro-bias block.
+    let y = corrected - earth_b;
+    let mut h = SMatrix::<f64, 3, N>::zeros();
+    h.fixed_view_mut::<3, 3>(0, BG.start)
+        .copy_from(&Matrix3::identity());
+    let r = Matrix3::identity() * (std * std);
+    gate_and_apply(f, SVector::from(y), &h, &r, gate)
+}
