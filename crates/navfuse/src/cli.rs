@@ -20,6 +20,8 @@ pub enum Command {
     Replay(ReplayArgs),
     /// Score a solution CSV against a reference trajectory.
     Evaluate(EvaluateArgs),
+    /// Run the founding study's 1-D Kalman filter baselines (seed-kf) on speed, IMU or GNSS data.
+    Baseline(crate::baseline::BaselineArgs),
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]

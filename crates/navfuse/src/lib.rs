@@ -1,6 +1,7 @@
 //! The navfuse application: command wiring from sources to the filter to sinks. `main` is a
 //! thin shell around [`run`].
 
+pub mod baseline;
 pub mod cli;
 pub mod evaluate;
 pub mod output;
@@ -17,6 +18,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             let summary = replay::replay(&args)?;
             summary.print(&mut std::io::stdout().lock())?;
         }
+        Command::Baseline(args) => baseline::baseline(&args)?,
         Command::Evaluate(args) => {
             let score = evaluate::evaluate(&args)?;
             if args.json {
