@@ -85,6 +85,32 @@ pub struct Stats {
     pub covariance_resets: u64,
 }
 
+impl Stats {
+    /// Counter-wise sum (for totals over segments).
+    pub fn merged(&self, o: &Stats) -> Stats {
+        Stats {
+            imu_samples: self.imu_samples + o.imu_samples,
+            imu_nonfinite: self.imu_nonfinite + o.imu_nonfinite,
+            imu_duplicates: self.imu_duplicates + o.imu_duplicates,
+            imu_backwards: self.imu_backwards + o.imu_backwards,
+            imu_gaps: self.imu_gaps + o.imu_gaps,
+            imu_saturated: self.imu_saturated + o.imu_saturated,
+            gnss_epochs: self.gnss_epochs + o.gnss_epochs,
+            gnss_pos_used: self.gnss_pos_used + o.gnss_pos_used,
+            gnss_pos_rejected: self.gnss_pos_rejected + o.gnss_pos_rejected,
+            gnss_vel_used: self.gnss_vel_used + o.gnss_vel_used,
+            gnss_vel_rejected: self.gnss_vel_rejected + o.gnss_vel_rejected,
+            gnss_bad: self.gnss_bad + o.gnss_bad,
+            gnss_quality: self.gnss_quality + o.gnss_quality,
+            gnss_stale: self.gnss_stale + o.gnss_stale,
+            gnss_resets: self.gnss_resets + o.gnss_resets,
+            zupt_updates: self.zupt_updates + o.zupt_updates,
+            numerical_rejections: self.numerical_rejections + o.numerical_rejections,
+            covariance_resets: self.covariance_resets + o.covariance_resets,
+        }
+    }
+}
+
 /// A fault or notable event, with its time, for the summary.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Event {
@@ -125,6 +151,7 @@ pub struct Navigator<const N: usize> {
     started: bool,
     nominal_dt: f64,
     last_t: f64,
+    out_of_order: bool,
     still: StillDetector,
     last_zupt_t: f64,
     /// Time, ground speed and its std of the latest GNSS epoch.
@@ -165,6 +192,7 @@ impl<const N: usize> Navigator<N> {
             started: false,
             nominal_dt: f64::NAN,
             last_t: f64::NAN,
+            out_of_order: false,
             still: StillDetector::new(params.zupt.window_s),
             last_zupt_t: f64::NEG_INFINITY,
             gnss_speed: None,
@@ -257,27 +285,30 @@ impl<const N: usize> Navigator<N> {
         }
         let t_prev = self.last_t;
         if s.t_s <= t_prev {
+            // One warning per run of out-of-order samples, not one per sample.
+            let first = !self.out_of_order;
+            self.out_of_order = true;
             if s.t_s == t_prev {
                 self.stats.imu_duplicates += 1;
-                if self.stats.imu_duplicates == 1 {
+                if first {
                     self.event(s.t_s, || {
                         format!(
-                            "duplicate IMU timestamp {:.6} s (duplicates are skipped)",
+                            "duplicate IMU timestamp {:.6} s: duplicates are skipped",
                             s.t_s
                         )
                     });
                 }
             } else {
                 self.stats.imu_backwards += 1;
-                self.event(s.t_s, || {
-                    format!(
-                        "IMU time went back from {t_prev:.6} to {:.6} s: sample skipped",
-                        s.t_s
-                    )
-                });
+                if first {
+                    self.event(s.t_s, || {
+                        format!("IMU time went back from {t_prev:.6} to {:.6} s: samples are skipped until time passes {t_prev:.6} s", s.t_s)
+                    });
+                }
             }
             return;
         }
+        self.out_of_order = false;
         self.stats.imu_samples += 1;
         self.last_t = s.t_s;
         let span = s.t_s - t_prev;
@@ -442,14 +473,17 @@ impl<const N: usize> Navigator<N> {
         {
             return false;
         }
-        // GNSS speed must be recent to vouch for a stop: a hovering drone or a car creeping
-        // through an outage looks still to the IMU. Without GNSS velocity in the data the
-        // filter's own speed has to do.
-        let gnss_slow = match self.gnss_speed {
-            Some((tg, v, sd)) => t - tg <= 2.0 && v < z.max_speed_mps + 2.0 * sd,
-            None => true,
-        };
-        gnss_slow && self.eskf.nav.v_n.norm() < 2.0 * z.max_speed_mps
+        // A recent GNSS speed vouches for the stop. Without one (an outage, or data without
+        // GNSS velocity) the IMU detector and the filter's own speed must both agree: a car
+        // parked through an outage keeps its zero-velocity updates, a vehicle cruising at a
+        // steady speed does not get them.
+        let speed = self.eskf.nav.v_n.norm();
+        match self.gnss_speed {
+            Some((tg, v, sd)) if t - tg <= 2.0 => {
+                v < z.max_speed_mps + 2.0 * sd && speed < 2.0 * z.max_speed_mps
+            }
+            _ => speed < z.max_speed_mps,
+        }
     }
 
     /// Non-finite state or covariance: restore the last good state and a fresh covariance.

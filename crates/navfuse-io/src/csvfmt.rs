@@ -188,7 +188,11 @@ impl Iterator for ImuCsvReader {
                 }));
             };
             if !(t > t0) {
-                // Let the navigator see and count the time fault; do not move our reference.
+                if t < t0 - crate::NEW_SEGMENT_BACKSTEP_S {
+                    // A clock restart: this row starts a new segment.
+                    self.prev = Some((t, w, f));
+                }
+                // Let the navigator see and count the time fault.
                 return Some(Ok(ImuSample {
                     t_s: t,
                     dt_s: 0.0,

@@ -65,7 +65,11 @@ impl Iterator for ImuReader {
             }
             let t = v[0];
             let dt = self.prev_t.map_or(0.0, |p| t - p);
-            if t.is_finite() && self.prev_t.is_none_or(|p| t > p) {
+            if t.is_finite()
+                && self
+                    .prev_t
+                    .is_none_or(|p| t > p || t < p - crate::NEW_SEGMENT_BACKSTEP_S)
+            {
                 self.prev_t = Some(t);
             }
             return Some(Ok(ImuSample {

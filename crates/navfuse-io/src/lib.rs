@@ -11,5 +11,10 @@ pub mod text;
 pub mod trajectory;
 
 pub use error::{ReadError, SkipLog};
+
+/// Time stepping back by more than this is a restart of the recording clock (an autopilot
+/// reboot): readers restart their interval bookkeeping and the replay starts a new segment.
+/// Smaller steps back are glitches: those samples are skipped and counted.
+pub const NEW_SEGMENT_BACKSTEP_S: f64 = 10.0;
 pub use merge::Merged;
 pub use trajectory::TrajectoryRow;

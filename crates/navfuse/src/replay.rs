@@ -28,9 +28,34 @@ pub struct Summary {
     pub states: usize,
     pub alignment: Option<Alignment>,
     pub events: Vec<Event>,
+    pub segments: Vec<Segment>,
+}
+
+/// One stretch of monotonic time (a new one starts when the recording clock restarts).
+#[derive(Debug, Default, Clone)]
+pub struct Segment {
+    pub t_first: f64,
+    pub t_last: f64,
+    pub stats: Stats,
+    pub alignment: Option<Alignment>,
 }
 
 impl Summary {
+    /// Fold the finished engine's counters into the summary and close the open segment.
+    fn close_segment<const N: usize>(&mut self, nav: &Engine<N>, t_last: f64) {
+        let st = nav.stats();
+        if let Some(seg) = self.segments.last_mut() {
+            seg.t_last = t_last;
+            seg.stats = st;
+            seg.alignment = nav.alignment;
+        }
+        if self.alignment.is_none() {
+            self.alignment = nav.alignment;
+        }
+        self.events.extend(nav.events().iter().cloned());
+        self.stats = self.stats.merged(&st);
+    }
+
     pub fn print(&self, out: &mut impl Write) -> std::io::Result<()> {
         let s = &self.stats;
         writeln!(out, "error states: {}", self.states)?;
@@ -101,6 +126,24 @@ impl Summary {
                 for l in &log.first {
                     writeln!(out, "  {l}")?;
                 }
+            }
+        }
+        if self.segments.len() > 1 {
+            writeln!(
+                out,
+                "segments: {} (the recording clock restarted)",
+                self.segments.len()
+            )?;
+            for (i, g) in self.segments.iter().enumerate() {
+                writeln!(
+                    out,
+                    "  segment {}: {:.3} .. {:.3} s, {} imu samples, {} gnss used",
+                    i + 1,
+                    g.t_first,
+                    g.t_last,
+                    g.stats.imu_samples,
+                    g.stats.gnss_pos_used
+                )?;
             }
         }
         for e in &self.events {
@@ -352,10 +395,30 @@ fn drive<const N: usize>(
         last_t = r.t_s;
     };
     let mut count = 0u64;
+    let mut last_imu_t = f64::NAN;
     for s in samples {
         let s = s?;
-        nav.push(s, &mut emit);
         if let Sample::Imu(imu) = s {
+            if imu.t_s < last_imu_t - navfuse_io::NEW_SEGMENT_BACKSTEP_S {
+                // The recording clock restarted: finish this segment, align afresh for the next.
+                nav.finish(&mut emit);
+                summary.close_segment(&nav, last_imu_t);
+                summary.segments.push(Segment {
+                    t_first: imu.t_s,
+                    ..Segment::default()
+                });
+                nav = Engine::<N>::new(&plan.nav, plan.align, None, rate)?;
+                last_imu_t = imu.t_s;
+            }
+            if summary.segments.is_empty() {
+                summary.segments.push(Segment {
+                    t_first: imu.t_s,
+                    ..Segment::default()
+                });
+            }
+            if imu.t_s.is_finite() && !(imu.t_s < last_imu_t) {
+                last_imu_t = imu.t_s;
+            }
             count += 1;
             if count % 65_536 == 0 {
                 if let Some(pb) = progress {
@@ -363,14 +426,13 @@ fn drive<const N: usize>(
                 }
             }
         }
+        nav.push(s, &mut emit);
     }
     nav.finish(&mut emit);
+    summary.close_segment(&nav, last_imu_t);
     if let Some(e) = io_err {
         return Err(e).context("writing the solution");
     }
-    summary.stats = nav.stats();
-    summary.alignment = nav.alignment;
-    summary.events = nav.events().to_vec();
     summary.rows = rows;
     summary.t_first = first_t;
     summary.t_last = last_t;

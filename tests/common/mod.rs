@@ -1,0 +1,130 @@
+//! Helpers shared by the end-to-end tests of the `navfuse` binary.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// The reference data beside the checkout, or `None` (the caller prints the skip line).
+pub fn shared_data() -> Option<PathBuf> {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
+    if p.is_dir() {
+        Some(p)
+    } else {
+        println!("skipped: ../shared/data not found");
+        None
+    }
+}
+
+/// The repository root.
+pub fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+pub fn config(name: &str) -> PathBuf {
+    repo().join("configs").join(name)
+}
+
+/// A fresh scratch directory for one test (unique even for tests running in parallel).
+pub fn scratch(name: &str) -> PathBuf {
+    static NEXT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let k = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let d = std::env::temp_dir().join(format!("navfuse-test-{}-{k}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("create scratch dir");
+    d
+}
+
+pub struct Output {
+    pub ok: bool,
+    pub code: Option<i32>,
+    pub stdout: String,
+    pub stderr: String,
+}
+
+/// Run the binary with `args`.
+pub fn navfuse(args: &[&str]) -> Output {
+    let out = Command::new(env!("CARGO_BIN_EXE_navfuse"))
+        .args(args)
+        .output()
+        .expect("run navfuse");
+    Output {
+        ok: out.status.success(),
+        code: out.status.code(),
+        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+    }
+}
+
+/// Run and insist on success, printing both streams on failure.
+pub fn navfuse_ok(args: &[&str]) -> String {
+    let o = navfuse(args);
+    assert!(
+        o.ok,
+        "navfuse {args:?} failed ({:?}):\nstdout:\n{}\nstderr:\n{}",
+        o.code, o.stdout, o.stderr
+    );
+    o.stdout
+}
+
+/// `navfuse evaluate --json` on a solution.
+pub fn evaluate(solution: &Path, truth: &Path, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec![
+        "evaluate",
+        "--json",
+        "--solution",
+        solution.to_str().unwrap(),
+        "--truth",
+        truth.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let out = navfuse_ok(&args);
+    serde_json::from_str(&out).expect("evaluate prints JSON")
+}
+
+pub fn num(v: &serde_json::Value, path: &[&str]) -> f64 {
+    let mut x = v;
+    for p in path {
+        x = if let Ok(i) = p.parse::<usize>() {
+            &x[i]
+        } else {
+            &x[*p]
+        };
+    }
+    x.as_f64()
+        .unwrap_or_else(|| panic!("no number at {path:?} in {v}"))
+}
+
+/// The value of a `key: value` summary line.
+pub fn summary_line<'a>(out: &'a str, key: &str) -> &'a str {
+    out.lines()
+        .find_map(|l| l.strip_prefix(key).and_then(|r| r.strip_prefix(": ")))
+        .unwrap_or_else(|| panic!("no `{key}:` line in:\n{out}"))
+}
+
+/// Leading integer of a summary field, e.g. `gnss position: 12 used, 3 rejected` -> [12, 3].
+pub fn numbers(s: &str) -> Vec<f64> {
+    s.split(|c: char| !(c.is_ascii_digit() || c == '.' || c == '-' || c == 'e'))
+        .filter_map(|w| w.parse::<f64>().ok())
+        .collect()
+}
+
+/// Every cell of a solution CSV must be a finite number (or empty, or a status word).
+pub fn assert_no_nan(solution: &Path) {
+    let text = std::fs::read_to_string(solution).expect("read solution");
+    for (i, line) in text.lines().enumerate().skip(1) {
+        for cell in line.split(',') {
+            if cell.is_empty()
+                || cell
+                    .chars()
+                    .next()
+                    .is_some_and(|c| c.is_ascii_alphabetic() && c != 'N' && c != 'i')
+            {
+                continue;
+            }
+            let v: f64 = cell
+                .parse()
+                .unwrap_or_else(|_| panic!("line {}: not a number: {cell:?}", i + 1));
+            assert!(v.is_finite(), "line {}: non-finite value {cell:?}", i + 1);
+        }
+    }
+}

@@ -1,0 +1,93 @@
+//! Every shipped config loads; invalid configs fail with the key, the line and the range.
+
+mod common;
+use common::*;
+
+#[test]
+fn every_shipped_config_loads() {
+    let dir = repo().join("configs");
+    let mut n = 0;
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "toml") {
+            if let Err(err) = navfuse_config::load(&p) {
+                panic!("{}: {err}", p.display());
+            }
+            n += 1;
+        }
+    }
+    assert!(n >= 3, "expected the shipped configs in {}", dir.display());
+}
+
+fn check(text: &str, expect: &[&str]) {
+    let dir = scratch("cfg");
+    let p = dir.join("bad.toml");
+    std::fs::write(&p, text).unwrap();
+    let imu = dir.join("imu.csv");
+    std::fs::write(
+        &imu,
+        "t_s,gyro_x,gyro_y,gyro_z,accel_x,accel_y,accel_z\n0,0,0,0,0,0,-9.8\n",
+    )
+    .unwrap();
+    let o = navfuse(&[
+        "replay",
+        "--config",
+        p.to_str().unwrap(),
+        "--imu",
+        imu.to_str().unwrap(),
+        "--gnss",
+        imu.to_str().unwrap(),
+        "--out",
+        dir.join("o.csv").to_str().unwrap(),
+    ]);
+    assert_eq!(o.code, Some(1), "{}", o.stderr);
+    for e in expect {
+        assert!(o.stderr.contains(e), "expected {e:?} in: {}", o.stderr);
+    }
+    assert!(
+        !dir.join("o.csv").exists(),
+        "no output file on a config error"
+    );
+}
+
+const IMU: &str = "[imu]\ngyro_arw_deg_per_sqrt_h = 0.1\naccel_vrw_mps_per_sqrt_h = 0.05\ngyro_bias_std_dph = 10\ngyro_bias_corr_time_s = 100\naccel_bias_std_mps2 = 0.01\naccel_bias_corr_time_s = 100\n";
+
+#[test]
+fn unknown_key() {
+    check(
+        &format!("{IMU}gyro_noise = 1\n"),
+        &["unknown field `gyro_noise`", "line 8"],
+    );
+}
+
+#[test]
+fn negative_std() {
+    check(
+        &IMU.replace("gyro_bias_std_dph = 10", "gyro_bias_std_dph = -10"),
+        &["bad.toml:4", "gyro_bias_std_dph", "accepted range"],
+    );
+}
+
+#[test]
+fn wrong_unit_type() {
+    check(
+        &IMU.replace("= 0.05", "= \"0.05 m/s/sqrt(h)\""),
+        &["line 3", "accel_vrw_mps_per_sqrt_h"],
+    );
+}
+
+#[test]
+fn impossible_rate() {
+    check(
+        &format!("{IMU}rate_hz = 0\n"),
+        &["rate_hz", "accepted range"],
+    );
+}
+
+#[test]
+fn lever_arm_out_of_range() {
+    check(
+        &format!("{IMU}[gnss]\nlever_arm_m = [0, 0, 1e6]\n"),
+        &["lever_arm_m", "bad.toml:9"],
+    );
+}
