@@ -1,11 +1,14 @@
-//! Side-by-side table of a seed baseline, the full filter and the truth: distance travelled
+//! Side-by-side table of seed baselines, the full filter and the truth: distance travelled
 //! and speed at fixed times into the common span and at its end, with errors against truth.
 //!
-//! All three series share one time base. Each is linearly interpolated; distances are counted
-//! from the start of the span the three have in common (so series that start at different
-//! times still compare distance travelled over the same interval).
+//! All series share one time base. Each is linearly interpolated; distances are counted from
+//! the start of the span they all have in common (so series that start at different times
+//! still compare distance travelled over the same interval).
 
 use crate::error::BaselineError;
+use navfuse_core::wgs84;
+use navfuse_io::TrajectoryRow;
+use std::f64::consts::PI;
 use std::fmt::Write as _;
 
 /// One point of a distance series.
@@ -22,25 +25,38 @@ pub struct TrackPoint {
 /// Times into the common span reported by [`compare_table`] (s), besides its end.
 pub const COMPARE_AT_S: [f64; 1] = [60.0];
 
-/// The table at [`COMPARE_AT_S`] and at the end of the common span.
+/// The table at [`COMPARE_AT_S`] and at the end of the common span: one value and one error
+/// column per named method, in the order given (names are column headers: no spaces).
 pub fn compare_table(
-    seed: &[TrackPoint],
-    full: &[TrackPoint],
+    methods: &[(&str, &[TrackPoint])],
     truth: &[TrackPoint],
 ) -> Result<String, BaselineError> {
-    compare_table_at(seed, full, truth, &COMPARE_AT_S)
+    compare_table_at(methods, truth, &COMPARE_AT_S)
 }
 
 /// The table at `offsets_s` seconds into the common span (those past its end are left out)
 /// and at its end.
 pub fn compare_table_at(
-    seed: &[TrackPoint],
-    full: &[TrackPoint],
+    methods: &[(&str, &[TrackPoint])],
     truth: &[TrackPoint],
     offsets_s: &[f64],
 ) -> Result<String, BaselineError> {
-    let all = [("seed-kf", seed), ("full", full), ("truth", truth)];
-    for (name, s) in all {
+    if methods.is_empty() {
+        return Err(BaselineError::Compare(
+            "no method to compare with the truth".to_string(),
+        ));
+    }
+    for (name, _) in methods {
+        if name.is_empty() || name.contains(char::is_whitespace) || *name == "truth" {
+            return Err(BaselineError::Compare(format!(
+                "method name {name:?} cannot be a column header (empty, spaces or \"truth\")"
+            )));
+        }
+    }
+    let all: Vec<(&str, &[TrackPoint])> = std::iter::once(("truth", truth))
+        .chain(methods.iter().copied())
+        .collect();
+    for &(name, s) in &all {
         check(name, s)?;
     }
     let t_start = all
@@ -63,6 +79,14 @@ pub fn compare_table_at(
         .collect();
     at.push((format!("end {:.1}", t_end - t_start), t_end));
 
+    // Columns: quantity, at_s, truth, then value and error per method.
+    let mut headers: Vec<String> = vec!["truth".to_string()];
+    for (name, _) in methods {
+        headers.push(name.to_string());
+        headers.push(format!("{name}_err"));
+    }
+    let widths: Vec<usize> = headers.iter().map(|h| h.len().max(12)).collect();
+
     let mut out = String::new();
     let w = &mut out;
     // Writing to a String cannot fail.
@@ -72,41 +96,86 @@ pub fn compare_table_at(
          err = value - truth",
         t_end - t_start
     );
-    let _ = writeln!(
-        w,
-        "{:<11} {:>10} {:>12} {:>12} {:>12} {:>12} {:>12}",
-        "quantity", "at_s", "truth", "seed-kf", "seed-kf_err", "full", "full_err"
-    );
+    let _ = write!(w, "{:<11} {:>10}", "quantity", "at_s");
+    for (h, &wd) in headers.iter().zip(&widths) {
+        let _ = write!(w, " {h:>wd$}");
+    }
+    let _ = writeln!(w);
     let cell = |v: Option<f64>| v.map_or_else(|| "n/a".to_string(), |v| format!("{v:.3}"));
+    let mut row = |quantity: &str, label: &str, truth: Option<f64>, values: &[Option<f64>]| {
+        let _ = write!(
+            w,
+            "{quantity:<11} {label:>10} {:>wd$}",
+            cell(truth),
+            wd = widths[0]
+        );
+        for (k, &v) in values.iter().enumerate() {
+            let err = v.zip(truth).map(|(v, t)| v - t);
+            let (wv, we) = (widths[1 + 2 * k], widths[2 + 2 * k]);
+            let _ = write!(w, " {:>wv$} {:>we$}", cell(v), cell(err));
+        }
+        let _ = writeln!(w);
+    };
     for (label, t) in &at {
         let d = |s: &[TrackPoint]| distance(s, *t) - distance(s, t_start);
-        let (dt, ds, df) = (d(truth), d(seed), d(full));
-        let _ = writeln!(
-            w,
-            "{:<11} {:>10} {:>12.3} {:>12.3} {:>12.3} {:>12.3} {:>12.3}",
-            "distance_m",
-            label,
-            dt,
-            ds,
-            ds - dt,
-            df,
-            df - dt
-        );
-        let (vt, vs, vf) = (speed(truth, *t), speed(seed, *t), speed(full, *t));
-        let err = |v: Option<f64>| v.zip(vt).map(|(v, t)| v - t);
-        let _ = writeln!(
-            w,
-            "{:<11} {:>10} {:>12} {:>12} {:>12} {:>12} {:>12}",
-            "speed_mps",
-            label,
-            cell(vt),
-            cell(vs),
-            cell(err(vs)),
-            cell(vf),
-            cell(err(vf))
-        );
+        let ds: Vec<Option<f64>> = methods.iter().map(|(_, s)| Some(d(s))).collect();
+        row("distance_m", label, Some(d(truth)), &ds);
+        let vs: Vec<Option<f64>> = methods.iter().map(|(_, s)| speed(s, *t)).collect();
+        row("speed_mps", label, speed(truth, *t), &vs);
     }
     Ok(out)
+}
+
+/// Along-track distance of a trajectory: the cumulative horizontal distance between
+/// consecutive positions (each step's north and east offsets with the radii of curvature at
+/// its mid-point), with the horizontal speed `hypot(v_north, v_east)` where the row has a
+/// velocity. Rows with a non-finite position are left out.
+pub fn trajectory_track(rows: &[TrajectoryRow]) -> Vec<TrackPoint> {
+    let mut out: Vec<TrackPoint> = Vec::with_capacity(rows.len());
+    let mut prev: Option<&TrajectoryRow> = None;
+    let mut dist = 0.0;
+    for r in rows {
+        if !(r.t_s.is_finite() && r.lat_rad.is_finite() && r.lon_rad.is_finite()) {
+            continue;
+        }
+        let h = if r.height_m.is_finite() {
+            r.height_m
+        } else {
+            0.0
+        };
+        if let Some(p) = prev {
+            let ph = if p.height_m.is_finite() {
+                p.height_m
+            } else {
+                0.0
+            };
+            let lat = 0.5 * (p.lat_rad + r.lat_rad);
+            let hm = 0.5 * (ph + h);
+            let (rm, rn) = wgs84::radii(lat);
+            let d_north = (r.lat_rad - p.lat_rad) * (rm + hm);
+            // Across the antimeridian the step is the short way round.
+            let d_lon = (r.lon_rad - p.lon_rad + PI).rem_euclid(2.0 * PI) - PI;
+            let d_east = d_lon * (rn + hm) * lat.cos();
+            // With velocity, integrate the speed (trapezoid): summing position steps would also
+            // sum the position noise of a vehicle at rest.
+            dist += match (p.vel_n_mps, r.vel_n_mps) {
+                (Some(a), Some(b)) if a.iter().chain(b.iter()).all(|x| x.is_finite()) => {
+                    0.5 * (a.x.hypot(a.y) + b.x.hypot(b.y)) * (r.t_s - p.t_s)
+                }
+                _ => d_north.hypot(d_east),
+            };
+        }
+        out.push(TrackPoint {
+            t_s: r.t_s,
+            distance_m: dist,
+            speed_mps: r
+                .vel_n_mps
+                .map(|v| v.x.hypot(v.y))
+                .filter(|v| v.is_finite()),
+        });
+        prev = Some(r);
+    }
+    out
 }
 
 fn check(name: &str, s: &[TrackPoint]) -> Result<(), BaselineError> {
@@ -170,6 +239,7 @@ fn speed(s: &[TrackPoint], t: f64) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Vector3;
 
     fn line(t0: f64, t1: f64, v: f64, step: f64, with_speed: bool) -> Vec<TrackPoint> {
         let n = ((t1 - t0) / step).round() as usize;
@@ -190,13 +260,26 @@ mod tests {
         let truth = line(0.0, 100.0, 10.0, 0.1, true);
         let seed = line(0.0, 99.0, 9.0, 1.0, true);
         let full = line(-5.0, 120.0, 10.0, 0.5, false);
-        let t = compare_table(&seed, &full, &truth).expect("table");
+        let t = compare_table(&[("seed-kf", &seed), ("full", &full)], &truth).expect("table");
         let rows: Vec<Vec<&str>> = t.lines().map(|l| l.split_whitespace().collect()).collect();
         assert!(
             t.starts_with("common span: 0.000 .. 99.000 s (99.0 s)"),
             "{t}"
         );
         assert_eq!(rows.len(), 6, "{t}");
+        assert_eq!(
+            rows[1],
+            [
+                "quantity",
+                "at_s",
+                "truth",
+                "seed-kf",
+                "seed-kf_err",
+                "full",
+                "full_err"
+            ],
+            "{t}"
+        );
         // distance at 60 s: truth 600, seed 540 (err -60), full 600 (err 0).
         assert_eq!(
             rows[2],
@@ -231,18 +314,139 @@ mod tests {
     }
 
     #[test]
+    fn columns_follow_the_methods_and_stay_aligned() {
+        let truth = line(0.0, 100.0, 10.0, 1.0, true);
+        let a = line(0.0, 100.0, 11.0, 1.0, true);
+        let b = line(0.0, 100.0, 9.0, 1.0, true);
+        let c = line(0.0, 100.0, 10.0, 1.0, false);
+        let t = compare_table(
+            &[("seed-accel", &a), ("seed-speed", &b), ("full", &c)],
+            &truth,
+        )
+        .expect("table");
+        let lines: Vec<&str> = t.lines().collect();
+        let header: Vec<&str> = lines[1].split_whitespace().collect();
+        assert_eq!(
+            header,
+            [
+                "quantity",
+                "at_s",
+                "truth",
+                "seed-accel",
+                "seed-accel_err",
+                "seed-speed",
+                "seed-speed_err",
+                "full",
+                "full_err"
+            ],
+            "{t}"
+        );
+        // Every row right-aligns under the header.
+        assert!(lines[1..].iter().all(|l| l.len() == lines[1].len()), "{t}");
+        let end: Vec<&str> = lines[4].split_whitespace().collect();
+        assert_eq!(
+            end[3..],
+            ["1000.000", "1100.000", "100.000", "900.000", "-100.000", "1000.000", "0.000"],
+            "{t}"
+        );
+    }
+
+    #[test]
     fn short_span_has_only_the_end_row() {
         let a = line(0.0, 30.0, 1.0, 1.0, true);
-        let t = compare_table(&a, &a, &a).expect("table");
+        let t = compare_table(&[("seed-kf", &a), ("full", &a)], &a).expect("table");
         assert_eq!(t.lines().count(), 4, "{t}");
         assert!(!t.contains(" 60.0 "), "{t}");
     }
 
     #[test]
-    fn disjoint_or_empty_series_are_errors() {
+    fn disjoint_or_empty_series_and_bad_names_are_errors() {
         let a = line(0.0, 10.0, 1.0, 1.0, true);
         let b = line(20.0, 30.0, 1.0, 1.0, true);
-        assert!(compare_table(&a, &a, &b).is_err());
-        assert!(compare_table(&a, &[], &a).is_err());
+        assert!(compare_table(&[("seed-kf", &a), ("full", &a)], &b).is_err());
+        assert!(compare_table(&[("seed-kf", &a), ("full", &[])], &a).is_err());
+        assert!(compare_table(&[], &a).is_err());
+        assert!(compare_table(&[("seed kf", &a)], &a).is_err());
+        assert!(compare_table(&[("truth", &a)], &a).is_err());
+    }
+
+    fn row(t_s: f64, lat_deg: f64, lon_deg: f64, vel: Option<Vector3<f64>>) -> TrajectoryRow {
+        TrajectoryRow {
+            t_s,
+            lat_rad: lat_deg.to_radians(),
+            lon_rad: lon_deg.to_radians(),
+            height_m: 0.0,
+            vel_n_mps: vel,
+            ..TrajectoryRow::default()
+        }
+    }
+
+    #[test]
+    fn trajectory_track_integrates_speed_when_there_is_velocity() {
+        // Positions jitter at rest, the velocity says 0 then 5 m/s: the distance follows the speed.
+        let rows = [
+            row(0.0, 45.0, 10.0, Some(Vector3::zeros())),
+            row(1.0, 45.00001, 10.0, Some(Vector3::zeros())),
+            row(2.0, 45.0, 10.0, Some(Vector3::new(3.0, 4.0, 1.0))),
+            row(3.0, 45.0, 10.0, Some(Vector3::new(3.0, 4.0, 1.0))),
+        ];
+        let t = trajectory_track(&rows);
+        assert_eq!(t[1].distance_m, 0.0);
+        assert!((t[2].distance_m - 2.5).abs() < 1e-12, "{t:?}");
+        assert!((t[3].distance_m - 7.5).abs() < 1e-12, "{t:?}");
+    }
+
+    #[test]
+    fn trajectory_track_counts_north_and_east_steps() {
+        // 0.001 deg of latitude at 45 deg: rm * 1e-3 deg; then 0.001 deg of longitude:
+        // rn cos(45 deg) * 1e-3 deg; then back north (distance only grows).
+        let (rm, rn) = wgs84::radii(45.0_f64.to_radians());
+        let step = 1e-3_f64.to_radians();
+        let rows = [
+            row(0.0, 45.0, 10.0, None),
+            row(1.0, 45.001, 10.0, None),
+            row(2.0, 45.001, 10.001, None),
+            row(3.0, 45.0, 10.001, None),
+        ];
+        let t = trajectory_track(&rows);
+        assert_eq!(t.len(), 4);
+        assert_eq!(t[0].distance_m, 0.0);
+        assert!((t[1].distance_m - rm * step).abs() < 1e-3, "{t:?}");
+        let east = rn * 45.001_f64.to_radians().cos() * step;
+        assert!(
+            (t[2].distance_m - t[1].distance_m - east).abs() < 1e-3,
+            "{t:?}"
+        );
+        assert!(
+            (t[3].distance_m - 2.0 * rm * step - east).abs() < 1e-2,
+            "{t:?}"
+        );
+        assert_eq!(t[0].speed_mps, None);
+    }
+
+    #[test]
+    fn trajectory_track_crosses_the_antimeridian_the_short_way() {
+        let rows = [
+            row(0.0, 0.0, 179.9995, None),
+            row(1.0, 0.0, -179.9995, None),
+        ];
+        let t = trajectory_track(&rows);
+        let (_, rn) = wgs84::radii(0.0);
+        assert!(
+            (t[1].distance_m - rn * 1e-3_f64.to_radians()).abs() < 1e-3,
+            "{t:?}"
+        );
+    }
+
+    #[test]
+    fn trajectory_track_skips_non_finite_rows() {
+        let rows = [
+            row(0.0, 45.0, 10.0, None),
+            row(1.0, f64::NAN, 10.0, None),
+            row(2.0, 45.0, 10.0, None),
+        ];
+        let t = trajectory_track(&rows);
+        assert_eq!(t.len(), 2);
+        assert_eq!(t[1].distance_m, 0.0);
     }
 }

@@ -22,7 +22,7 @@ pub mod kf;
 pub mod speed;
 
 pub use accel::{run_accel_baseline, AccelBaselineResult, AccelRow, ACCEL_SERIES_INTERVAL_S};
-pub use compare::{compare_table, compare_table_at, TrackPoint, COMPARE_AT_S};
+pub use compare::{compare_table, compare_table_at, trajectory_track, TrackPoint, COMPARE_AT_S};
 pub use config::{ConfigError, SeedKfConfig};
 pub use error::BaselineError;
 pub use kf::{Innovation, KfError, SeedKf3, SpeedKf2};

@@ -154,6 +154,7 @@ pub struct Navigator<const N: usize> {
     out_of_order: bool,
     still: StillDetector,
     last_zupt_t: f64,
+    last_zaru_t: f64,
     /// Time, ground speed and its std of the latest GNSS epoch.
     gnss_speed: Option<(f64, f64, f64)>,
     last_gnss: Option<GnssSample>,
@@ -195,6 +196,7 @@ impl<const N: usize> Navigator<N> {
             out_of_order: false,
             still: StillDetector::new(params.zupt.window_s),
             last_zupt_t: f64::NEG_INFINITY,
+            last_zaru_t: f64::NEG_INFINITY,
             gnss_speed: None,
             last_gnss: None,
             last_pos_accept_t: f64::NAN,
@@ -457,9 +459,14 @@ impl<const N: usize> Navigator<N> {
             let v = zupt::update_zero_velocity(&mut self.eskf, z.vel_std_mps, gate);
             if v.accepted() {
                 self.stats.zupt_updates += 1;
-                let mean_w = self.still.mean_rate();
-                let std = self.params.imu.gyro_arw / z.interval_s.sqrt();
-                let _ = zupt::update_zero_rate(&mut self.eskf, &mean_w, std, gate);
+                // The zero-rate update uses the window mean, so windows must not overlap or
+                // the same gyro noise is counted several times (an overconfident gyro bias).
+                if t - self.last_zaru_t >= z.window_s {
+                    self.last_zaru_t = t;
+                    let mean_w = self.still.mean_rate();
+                    let std = self.params.imu.gyro_arw / z.window_s.sqrt();
+                    let _ = zupt::update_zero_rate(&mut self.eskf, &mean_w, std, gate);
+                }
             }
         }
     }

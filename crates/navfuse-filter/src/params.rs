@@ -178,7 +178,7 @@ impl Default for ZuptParams {
             window_s: 1.0,
             accel_std_mps2: 0.05,
             gyro_rate_radps: 0.5 * navfuse_core::units::DEG,
-            max_speed_mps: 0.3,
+            max_speed_mps: 0.15,
             vel_std_mps: 0.02,
             interval_s: 0.1,
         }

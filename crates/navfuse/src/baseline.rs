@@ -1,18 +1,22 @@
 //! `navfuse baseline`: the founding study's 1-D Kalman filters on one input, for comparison
-//! with the full filter (see the `navfuse-baseline` crate).
+//! with the full filter (see the `navfuse-baseline` crate); with `--compare`, both seed filters
+//! and the full filter side by side against a truth trajectory.
 
-use crate::cli::InputFormat;
+use crate::cli::{InputFormat, ReplayArgs, Window};
 use anyhow::{bail, Context, Result};
 use clap::{ArgGroup, Args, ValueEnum};
 use navfuse_baseline::{
-    gnss_speed_series, read_speed_csv, run_accel_baseline, run_speed_baseline, AccelBaselineResult,
-    SeedKfConfig, SpeedBaselineResult,
+    compare_table, gnss_speed_series, read_speed_csv, run_accel_baseline, run_speed_baseline,
+    trajectory_track, AccelBaselineResult, SeedKfConfig, SpeedBaselineResult,
 };
 use navfuse_core::{GnssSample, ImuSample};
 use navfuse_io::csvfmt::{self, RateHold};
 use navfuse_io::{kfgins, ReadError};
 use std::io::Write;
 use std::path::{Path, PathBuf};
+
+/// Output rate of the full-filter replay behind `--compare` (Hz).
+pub const COMPARE_OUT_RATE_HZ: f64 = 10.0;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum BaselineMethod {
@@ -22,14 +26,14 @@ pub enum BaselineMethod {
 }
 
 #[derive(Debug, Args)]
-#[command(group(ArgGroup::new("input").required(true).args(["speed", "imu", "gnss"])))]
+#[command(group(ArgGroup::new("input").required(true).multiple(true).args(["speed", "imu", "gnss"])))]
 pub struct BaselineArgs {
     #[arg(long, value_enum, default_value_t = BaselineMethod::SeedKf)]
     pub method: BaselineMethod,
-    /// Filter settings (TOML with only the keys process_noise_var, measurement_noise_var,
-    /// initial_state_var; each optional). Flags below override it.
+    /// Seed filter settings (TOML with only the keys process_noise_var,
+    /// measurement_noise_var, initial_state_var; each optional). Flags below override it.
     #[arg(long)]
-    pub config: Option<PathBuf>,
+    pub seed_config: Option<PathBuf>,
     /// q of Q = q * I, added once per prediction step (default 1e-3).
     #[arg(long)]
     pub process_noise_var: Option<f64>,
@@ -40,7 +44,7 @@ pub struct BaselineArgs {
     #[arg(long)]
     pub initial_state_var: Option<f64>,
     /// Speed CSV (header t_s,speed_mps): run the speed filter.
-    #[arg(long)]
+    #[arg(long, conflicts_with_all = ["imu", "gnss"])]
     pub speed: Option<PathBuf>,
     /// IMU file: run the accelerometer filter per body axis.
     #[arg(long)]
@@ -51,7 +55,23 @@ pub struct BaselineArgs {
     /// Format of --imu / --gnss; guessed from the file contents when omitted.
     #[arg(long, value_enum, conflicts_with = "speed")]
     pub format: Option<InputFormat>,
-    /// Print the resolved filter settings to stderr first.
+    /// Drop GNSS epochs in [START, START+DURATION) (the speed filter predicts through them;
+    /// with --compare the full filter coasts too); repeatable.
+    #[arg(long = "gnss-outage", value_name = "START:DURATION", requires = "gnss")]
+    pub gnss_outage: Vec<Window>,
+    /// Run the seed accel filter on --imu, the seed speed filter on --gnss and the full filter
+    /// (--config) on both, and print distance travelled and speed of each against --truth.
+    #[arg(long, requires_all = ["config", "imu", "gnss", "truth"])]
+    pub compare: bool,
+    /// Full-filter sensor setup (TOML, as for `navfuse replay`); only with --compare. The seed
+    /// filters' settings are --seed-config.
+    #[arg(long, requires = "compare")]
+    pub config: Option<PathBuf>,
+    /// Truth trajectory (CSV with named columns or KF-GINS .nav, guessed); only with --compare.
+    #[arg(long, requires = "compare")]
+    pub truth: Option<PathBuf>,
+    /// Print the resolved filter settings to stderr first (and, with --compare, the full
+    /// filter's replay summary).
     #[arg(long, short)]
     pub verbose: bool,
 }
@@ -67,6 +87,28 @@ pub enum BaselineOutcome {
         source: PathBuf,
         result: AccelBaselineResult,
     },
+    Compare(Box<Comparison>),
+}
+
+/// What `--compare` ran and its table.
+#[derive(Debug)]
+pub struct Comparison {
+    pub imu: PathBuf,
+    pub gnss: PathBuf,
+    pub truth: PathBuf,
+    pub config: PathBuf,
+    pub gnss_outage: Vec<Window>,
+    /// GNSS epochs with a velocity, and how many of them the outages removed.
+    pub gnss_speed_epochs: usize,
+    pub gnss_speed_removed: usize,
+    pub accel: AccelBaselineResult,
+    pub speed: SpeedBaselineResult,
+    /// Error states of the full filter and its solution rows read back.
+    pub full_states: usize,
+    pub full_rows: usize,
+    pub truth_rows: usize,
+    /// The [`compare_table`] text.
+    pub table: String,
 }
 
 /// Run the command and print its summary to stdout.
@@ -78,7 +120,7 @@ pub fn baseline(args: &BaselineArgs) -> Result<()> {
 
 /// Resolve the settings: the config file (if any), then the flags.
 pub fn resolve_config(args: &BaselineArgs) -> Result<SeedKfConfig> {
-    let mut cfg = match &args.config {
+    let mut cfg = match &args.seed_config {
         Some(path) => SeedKfConfig::load(path)?,
         None => SeedKfConfig::default(),
     };
@@ -103,12 +145,18 @@ pub fn run(args: &BaselineArgs) -> Result<BaselineOutcome> {
 }
 
 fn run_seed_kf(args: &BaselineArgs) -> Result<BaselineOutcome> {
+    if !args.compare && args.imu.is_some() && args.gnss.is_some() {
+        bail!("give one of --speed, --imu or --gnss (--imu and --gnss together need --compare)");
+    }
     let cfg = resolve_config(args)?;
     if args.verbose {
         eprintln!(
             "seed-kf: Q = {} * I per step, R = {}, P0 = {} * I",
             cfg.process_noise_var, cfg.measurement_noise_var, cfg.initial_state_var
         );
+    }
+    if args.compare {
+        return run_compare(args, &cfg).map(|c| BaselineOutcome::Compare(Box::new(c)));
     }
     if let Some(path) = &args.speed {
         let speeds = read_speed_csv(path)?;
@@ -120,18 +168,7 @@ fn run_seed_kf(args: &BaselineArgs) -> Result<BaselineOutcome> {
         });
     }
     if let Some(path) = &args.gnss {
-        let gnss = read_gnss(path, args.format)?;
-        let speeds = gnss_speed_series(&gnss);
-        if speeds.is_empty() {
-            bail!(
-                "{}: no GNSS epoch carries a velocity ({} epochs read); the speed baseline \
-                 needs vel_n, vel_e columns (CSV) or the 13-column KF-GINS layout",
-                path.display(),
-                gnss.len()
-            );
-        }
-        let result =
-            run_speed_baseline(&speeds, &cfg).with_context(|| format!("{}", path.display()))?;
+        let (result, _, _) = run_gnss_speed(path, args.format, &args.gnss_outage, &cfg)?;
         return Ok(BaselineOutcome::Speed {
             source: path.clone(),
             result,
@@ -145,6 +182,132 @@ fn run_seed_kf(args: &BaselineArgs) -> Result<BaselineOutcome> {
         });
     }
     bail!("give one of --speed, --imu or --gnss")
+}
+
+/// The speed filter on a GNSS file's horizontal speed, epochs inside `outages` removed (the
+/// filter predicts through them). Returns the run, the epochs with a velocity, and how many of
+/// those the outages removed.
+fn run_gnss_speed(
+    path: &Path,
+    format: Option<InputFormat>,
+    outages: &[Window],
+    cfg: &SeedKfConfig,
+) -> Result<(SpeedBaselineResult, usize, usize)> {
+    let gnss = read_gnss(path, format)?;
+    let all = gnss_speed_series(&gnss);
+    if all.is_empty() {
+        bail!(
+            "{}: no GNSS epoch carries a velocity ({} epochs read); the speed baseline \
+             needs vel_n, vel_e columns (CSV) or the 13-column KF-GINS layout",
+            path.display(),
+            gnss.len()
+        );
+    }
+    let speeds: Vec<(f64, f64)> = all
+        .iter()
+        .copied()
+        .filter(|&(t, _)| !outages.iter().any(|w| w.contains(t)))
+        .collect();
+    if speeds.is_empty() {
+        bail!(
+            "{}: --gnss-outage removes all {} GNSS epochs with a velocity",
+            path.display(),
+            all.len()
+        );
+    }
+    let result = run_speed_baseline(&speeds, cfg).with_context(|| format!("{}", path.display()))?;
+    Ok((result, all.len(), all.len() - speeds.len()))
+}
+
+/// Removes the file when dropped (the full filter's temporary solution).
+struct TempPath(PathBuf);
+
+impl TempPath {
+    /// A fresh name in the system temp directory: process id, time and a counter.
+    fn new(stem: &str) -> Self {
+        static COUNTER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+        let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos());
+        TempPath(
+            std::env::temp_dir().join(format!("{stem}-{}-{nanos}-{n}.csv", std::process::id())),
+        )
+    }
+}
+
+impl Drop for TempPath {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}
+
+fn run_compare(args: &BaselineArgs, cfg: &SeedKfConfig) -> Result<Comparison> {
+    // clap enforces these with --compare; checked again for callers building the args in code.
+    let (Some(imu), Some(gnss), Some(truth), Some(config)) =
+        (&args.imu, &args.gnss, &args.truth, &args.config)
+    else {
+        bail!("--compare needs --config, --imu, --gnss and --truth");
+    };
+    let accel = run_imu(imu, args.format, cfg)?;
+    let (speed, gnss_speed_epochs, gnss_speed_removed) =
+        run_gnss_speed(gnss, args.format, &args.gnss_outage, cfg)?;
+
+    let out = TempPath::new("navfuse-baseline-compare");
+    let replay_args = ReplayArgs {
+        config: config.clone(),
+        imu: imu.clone(),
+        gnss: gnss.clone(),
+        format: args.format,
+        out: out.0.clone(),
+        out_rate: Some(COMPARE_OUT_RATE_HZ),
+        start: None,
+        end: None,
+        gnss_outage: args.gnss_outage.clone(),
+        quiet: true,
+    };
+    let summary = crate::replay::replay(&replay_args)
+        .with_context(|| format!("full filter ({})", config.display()))?;
+    if args.verbose {
+        eprintln!("full filter:");
+        summary.print(&mut std::io::stderr().lock())?;
+    } else {
+        for e in &summary.events {
+            eprintln!("full filter warning: {}", e.what);
+        }
+    }
+    let (solution, _) = navfuse_io::solution::read(&out.0)
+        .with_context(|| "reading back the full filter's solution")?;
+    drop(out);
+    let reference = crate::evaluate::read_reference(truth, None)?;
+
+    let full_track = trajectory_track(&solution);
+    let truth_track = trajectory_track(&reference);
+    let accel_track = accel.track();
+    let speed_track = speed.track();
+    let table = compare_table(
+        &[
+            ("seed-accel", &accel_track),
+            ("seed-speed", &speed_track),
+            ("full", &full_track),
+        ],
+        &truth_track,
+    )?;
+    Ok(Comparison {
+        imu: imu.clone(),
+        gnss: gnss.clone(),
+        truth: truth.clone(),
+        config: config.clone(),
+        gnss_outage: args.gnss_outage.clone(),
+        gnss_speed_epochs,
+        gnss_speed_removed,
+        accel,
+        speed,
+        full_states: summary.states,
+        full_rows: solution.len(),
+        truth_rows: reference.len(),
+        table,
+    })
 }
 
 /// Print the summary; `distance_m:` is the line scripts look for.
@@ -204,7 +367,62 @@ pub fn print(o: &BaselineOutcome, out: &mut impl Write) -> std::io::Result<()> {
                 v.x, v.y, v.z
             )
         }
+        BaselineOutcome::Compare(c) => print_comparison(c, out),
     }
+}
+
+fn print_comparison(c: &Comparison, out: &mut impl Write) -> std::io::Result<()> {
+    writeln!(
+        out,
+        "method: seed-kf compare (seed accel and seed speed filters vs the full filter vs truth)"
+    )?;
+    writeln!(
+        out,
+        "seed-accel: {} ({} samples; along-track = body-x distance of the 3-state filter on \
+         mean-removed specific force)",
+        c.imu.display(),
+        c.accel.samples_used
+    )?;
+    writeln!(
+        out,
+        "seed-speed: {} ({} of {} epochs with velocity; distance state of the 2-state filter on \
+         horizontal GNSS speed)",
+        c.gnss.display(),
+        c.gnss_speed_epochs - c.gnss_speed_removed,
+        c.gnss_speed_epochs
+    )?;
+    writeln!(
+        out,
+        "full: {} ({} error states, {} rows at {} Hz; along-track = cumulative horizontal \
+         distance between consecutive positions)",
+        c.config.display(),
+        c.full_states,
+        c.full_rows,
+        COMPARE_OUT_RATE_HZ
+    )?;
+    writeln!(
+        out,
+        "truth: {} ({} rows; along-track as for full)",
+        c.truth.display(),
+        c.truth_rows
+    )?;
+    if c.gnss_outage.is_empty() {
+        writeln!(out, "gnss_outages: none")?;
+    } else {
+        let w: Vec<String> = c
+            .gnss_outage
+            .iter()
+            .map(|w| format!("{}:{}", w.start, w.duration))
+            .collect();
+        writeln!(
+            out,
+            "gnss_outages: {} ({} speed epochs removed; the seed speed filter predicts through, \
+             the full filter coasts)",
+            w.join(" "),
+            c.gnss_speed_removed
+        )?;
+    }
+    write!(out, "{}", c.table)
 }
 
 /// CSV files start with a header row of names; KF-GINS text with a number.
@@ -338,7 +556,103 @@ mod tests {
     fn inputs_are_exclusive_and_required() {
         assert!(Wrap::try_parse_from(["x"]).is_err());
         assert!(Wrap::try_parse_from(["x", "--speed", "a.csv", "--imu", "b.txt"]).is_err());
+        assert!(Wrap::try_parse_from(["x", "--speed", "a.csv", "--gnss", "b.txt"]).is_err());
         assert!(Wrap::try_parse_from(["x", "--speed", "a.csv", "--format", "csv"]).is_err());
+        // --imu with --gnss parses (for --compare) but runs only with --compare.
+        let w = Wrap::try_parse_from(["x", "--imu", "a.csv", "--gnss", "b.csv"]).expect("args");
+        let e = run(&w.args).expect_err("both inputs").to_string();
+        assert!(e.contains("--compare"), "{e}");
+    }
+
+    #[test]
+    fn compare_needs_its_inputs_and_config_is_the_full_filters() {
+        let full = [
+            "x",
+            "--compare",
+            "--config",
+            "f.toml",
+            "--imu",
+            "i.csv",
+            "--gnss",
+            "g.csv",
+            "--truth",
+            "t.csv",
+            "--gnss-outage",
+            "200:30",
+        ];
+        let w = Wrap::try_parse_from(full).expect("args");
+        assert!(w.args.compare);
+        assert_eq!(w.args.config.as_deref(), Some(Path::new("f.toml")));
+        assert_eq!(w.args.seed_config, None);
+        assert_eq!(
+            w.args.gnss_outage,
+            [Window {
+                start: 200.0,
+                duration: 30.0
+            }]
+        );
+        // Each of --config, --imu, --gnss, --truth is required with --compare.
+        for drop in [2, 4, 6, 8] {
+            let args: Vec<&str> = full
+                .iter()
+                .enumerate()
+                .filter(|&(i, _)| i != drop && i != drop + 1)
+                .map(|(_, a)| *a)
+                .collect();
+            assert!(Wrap::try_parse_from(&args).is_err(), "{args:?}");
+        }
+        // --config and --truth belong to --compare; the seed settings are --seed-config.
+        assert!(Wrap::try_parse_from(["x", "--speed", "a.csv", "--config", "s.toml"]).is_err());
+        assert!(Wrap::try_parse_from(["x", "--imu", "a.csv", "--truth", "t.csv"]).is_err());
+        assert!(Wrap::try_parse_from(["x", "--imu", "a.csv", "--gnss-outage", "1:2"]).is_err());
+        let w = Wrap::try_parse_from(["x", "--speed", "a.csv", "--seed-config", "s.toml"])
+            .expect("args");
+        assert_eq!(w.args.seed_config.as_deref(), Some(Path::new("s.toml")));
+    }
+
+    #[test]
+    fn seed_config_file_is_read() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("seed.toml");
+        std::fs::write(&path, "process_noise_var = 0.25\n").expect("write");
+        let p = path.to_str().expect("utf8 path");
+        let w = Wrap::try_parse_from(["x", "--speed", "a.csv", "--seed-config", p]).expect("args");
+        assert_eq!(
+            resolve_config(&w.args).expect("valid").process_noise_var,
+            0.25
+        );
+        // A full-filter config is not a seed config: its tables are rejected by name.
+        std::fs::write(&path, "[imu]\nrate_hz = 100\n").expect("write");
+        let e = resolve_config(&w.args)
+            .expect_err("full config")
+            .to_string();
+        assert!(e.contains("imu"), "{e}");
+    }
+
+    #[test]
+    fn outages_remove_gnss_speed_epochs() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("gnss.csv");
+        let mut text = String::from("t_s,lat_deg,lon_deg,height_m,vel_n,vel_e,vel_d\n");
+        for k in 0..=20 {
+            text.push_str(&format!("{k}.0,45.0,7.0,100.0,3.0,4.0,0.0\n"));
+        }
+        std::fs::write(&path, text).expect("write");
+        let outage = [Window {
+            start: 5.0,
+            duration: 10.0,
+        }];
+        let (r, all, removed) =
+            run_gnss_speed(&path, None, &outage, &SeedKfConfig::default()).expect("runs");
+        assert_eq!((all, removed), (21, 10));
+        assert_eq!(r.series.len(), 11);
+        // Constant 5 m/s: predicting through the gap keeps distance = speed * time.
+        assert!((r.distance_m() - 100.0).abs() < 1e-9, "{}", r.distance_m());
+        let everything = [Window {
+            start: -1.0,
+            duration: 100.0,
+        }];
+        assert!(run_gnss_speed(&path, None, &everything, &SeedKfConfig::default()).is_err());
     }
 
     #[test]

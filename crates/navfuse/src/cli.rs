@@ -22,6 +22,8 @@ pub enum Command {
     Evaluate(EvaluateArgs),
     /// Run the founding study's 1-D Kalman filter baselines (seed-kf) on speed, IMU or GNSS data.
     Baseline(crate::baseline::BaselineArgs),
+    /// Simulate a seeded IMU/GNSS/truth data set with a matching sensor config.
+    Simulate(crate::simulate::SimulateArgs),
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]

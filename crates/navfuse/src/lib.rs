@@ -6,6 +6,7 @@ pub mod cli;
 pub mod evaluate;
 pub mod output;
 pub mod replay;
+pub mod simulate;
 
 use anyhow::Result;
 use cli::{Cli, Command};
@@ -19,6 +20,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             summary.print(&mut std::io::stdout().lock())?;
         }
         Command::Baseline(args) => baseline::baseline(&args)?,
+        Command::Simulate(args) => simulate::simulate(&args)?,
         Command::Evaluate(args) => {
             let score = evaluate::evaluate(&args)?;
             if args.json {
