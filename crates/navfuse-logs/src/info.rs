@@ -1,0 +1,254 @@
+//! A summary of a log: what it holds, at what rates, and what was wrong with it.
+
+use std::collections::BTreeMap;
+use std::fmt;
+
+use crate::types::{ImuKind, LogData, LogFormat, SkipCount, SkipReason};
+
+/// IMUs slower than this (Hz) are too slow for strapdown integration; [`info`] warns.
+pub const MIN_STRAPDOWN_RATE_HZ: f64 = 50.0;
+
+/// Summary of a [`LogData`], from [`info`]. `Display` prints it for people.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LogInfo {
+    pub format: LogFormat,
+    pub vehicle: Option<String>,
+    pub firmware: Option<String>,
+    pub bytes: u64,
+    /// Sum of the segment durations (s).
+    pub duration_s: f64,
+    /// (index, start, end) of each segment (s).
+    pub segments: Vec<(usize, f64, f64)>,
+    /// Decoded records per message type, with the mean rate over `duration_s`.
+    pub messages: Vec<MessageRate>,
+    pub imu: Vec<ImuInfo>,
+    pub gnss: GnssInfo,
+    pub mag_samples: usize,
+    pub baro_samples: usize,
+    pub onboard_samples: usize,
+    pub skipped: Vec<(SkipReason, SkipCount)>,
+    pub truncated: bool,
+    /// Things a user of this log should know (low IMU rate, damage, reboots).
+    pub warnings: Vec<String>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct MessageRate {
+    pub name: String,
+    pub count: u64,
+    pub rate_hz: f64,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct ImuInfo {
+    pub name: String,
+    pub kind: ImuKind,
+    pub samples: usize,
+    pub nominal_rate_hz: f64,
+    pub gaps: usize,
+    /// Largest interval between consecutive samples of a segment (s).
+    pub max_interval_s: f64,
+}
+
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct GnssInfo {
+    pub samples: usize,
+    pub rate_hz: f64,
+    /// Epochs per fix type (the scale of `navfuse_core::GnssFix::fix_type`; `None` = not given).
+    pub fix_types: BTreeMap<Option<u8>, usize>,
+    /// Epochs with at least a 3D fix.
+    pub fix_3d: usize,
+    pub sats_min: Option<u8>,
+    pub sats_max: Option<u8>,
+    pub hdop_median: Option<f64>,
+    pub with_pos_std: usize,
+    pub with_velocity: usize,
+}
+
+/// Summarise `log`.
+pub fn info(log: &LogData) -> LogInfo {
+    let duration_s = log.duration_s();
+    let rate = |n: usize| {
+        if duration_s > 0.0 {
+            n as f64 / duration_s
+        } else {
+            0.0
+        }
+    };
+    let messages = log
+        .stats
+        .decoded
+        .iter()
+        .map(|(name, &count)| MessageRate {
+            name: name.clone(),
+            count,
+            rate_hz: rate(count as usize),
+        })
+        .collect();
+
+    let imu: Vec<ImuInfo> = log
+        .imu
+        .iter()
+        .enumerate()
+        .map(|(k, inst)| {
+            let mut max_interval_s: f64 = 0.0;
+            for seg in &log.segments {
+                if let Some(s) = seg.imu.get(k).and_then(|r| inst.samples.get(r.clone())) {
+                    for w in s.windows(2) {
+                        max_interval_s = max_interval_s.max(w[1].t_s - w[0].t_s);
+                    }
+                }
+            }
+            ImuInfo {
+                name: inst.name.clone(),
+                kind: inst.kind,
+                samples: inst.samples.len(),
+                nominal_rate_hz: inst.nominal_rate_hz,
+                gaps: inst.gaps,
+                max_interval_s,
+            }
+        })
+        .collect();
+
+    let mut gnss = GnssInfo {
+        samples: log.gnss.len(),
+        rate_hz: rate(log.gnss.len()),
+        ..GnssInfo::default()
+    };
+    let mut hdops = Vec::new();
+    for g in &log.gnss {
+        *gnss.fix_types.entry(g.fix.fix_type).or_default() += 1;
+        if g.fix.fix_type.is_some_and(|f| f >= 3) {
+            gnss.fix_3d += 1;
+        }
+        if let Some(n) = g.fix.num_sats {
+            gnss.sats_min = Some(gnss.sats_min.map_or(n, |m| m.min(n)));
+            gnss.sats_max = Some(gnss.sats_max.map_or(n, |m| m.max(n)));
+        }
+        if let Some(h) = g.fix.hdop.filter(|h| h.is_finite()) {
+            hdops.push(h);
+        }
+        gnss.with_pos_std += usize::from(g.pos_std_m.is_some());
+        gnss.with_velocity += usize::from(g.vel_n_mps.is_some());
+    }
+    hdops.sort_by(f64::total_cmp);
+    gnss.hdop_median = hdops.get(hdops.len() / 2).copied();
+
+    let mut warnings = Vec::new();
+    for i in &imu {
+        if i.nominal_rate_hz < MIN_STRAPDOWN_RATE_HZ {
+            warnings.push(format!(
+                "IMU {} runs at {:.1} Hz: too slow for strapdown integration (needs >= {} Hz); \
+                 a solution from this log is GNSS-dominated",
+                i.name, i.nominal_rate_hz, MIN_STRAPDOWN_RATE_HZ
+            ));
+        }
+    }
+    if log.imu.is_empty() {
+        warnings.push("no IMU data".to_string());
+    }
+    if log.segments.len() > 1 {
+        warnings.push(format!(
+            "{} segments: the autopilot clock restarts (reboots); times overlap between segments",
+            log.segments.len()
+        ));
+    }
+    if log.stats.truncated {
+        warnings.push("the file is cut: its last record is incomplete".to_string());
+    }
+    let lost = log.stats.bytes_skipped();
+    if lost > 0 {
+        warnings.push(format!("{lost} bytes could not be decoded"));
+    }
+
+    LogInfo {
+        format: log.format,
+        vehicle: log.vehicle.clone(),
+        firmware: log.firmware.clone(),
+        bytes: log.stats.bytes_total,
+        duration_s,
+        segments: log
+            .segments
+            .iter()
+            .map(|s| (s.index, s.t_start_s, s.t_end_s))
+            .collect(),
+        messages,
+        imu,
+        gnss,
+        mag_samples: log.mag.len(),
+        baro_samples: log.baro.len(),
+        onboard_samples: log.onboard.len(),
+        skipped: log.stats.skipped.iter().map(|(r, c)| (*r, *c)).collect(),
+        truncated: log.stats.truncated,
+        warnings,
+    }
+}
+
+impl fmt::Display for LogInfo {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let opt = |s: &Option<String>| s.clone().unwrap_or_else(|| "unknown".to_string());
+        writeln!(f, "format:    {}", self.format)?;
+        writeln!(f, "vehicle:   {}", opt(&self.vehicle))?;
+        writeln!(f, "firmware:  {}", opt(&self.firmware))?;
+        writeln!(f, "size:      {} bytes", self.bytes)?;
+        writeln!(
+            f,
+            "duration:  {:.1} s in {} segment(s)",
+            self.duration_s,
+            self.segments.len()
+        )?;
+        for (i, a, b) in &self.segments {
+            writeln!(f, "  segment {i}: t = {a:.3} .. {b:.3} s ({:.1} s)", b - a)?;
+        }
+        writeln!(f, "imu:")?;
+        for i in &self.imu {
+            writeln!(
+                f,
+                "  {:<28} {:>7} samples  {:>7.2} Hz  {:?}  gaps {}  max interval {:.3} s",
+                i.name, i.samples, i.nominal_rate_hz, i.kind, i.gaps, i.max_interval_s
+            )?;
+        }
+        let g = &self.gnss;
+        writeln!(
+            f,
+            "gnss:      {} epochs ({:.2} Hz), {} with a 3D fix, {} with position std, {} with velocity",
+            g.samples, g.rate_hz, g.fix_3d, g.with_pos_std, g.with_velocity
+        )?;
+        let fixes: Vec<String> = g
+            .fix_types
+            .iter()
+            .map(|(k, n)| match k {
+                Some(k) => format!("{k}: {n}"),
+                None => format!("?: {n}"),
+            })
+            .collect();
+        writeln!(f, "  fix types {{{}}}", fixes.join(", "))?;
+        if let (Some(a), Some(b)) = (g.sats_min, g.sats_max) {
+            writeln!(f, "  satellites {a}..{b}")?;
+        }
+        if let Some(h) = g.hdop_median {
+            writeln!(f, "  median hdop {h:.2}")?;
+        }
+        writeln!(f, "mag:       {} samples", self.mag_samples)?;
+        writeln!(f, "baro:      {} samples", self.baro_samples)?;
+        writeln!(f, "onboard:   {} estimates", self.onboard_samples)?;
+        writeln!(f, "messages:")?;
+        for m in &self.messages {
+            writeln!(f, "  {:<36} {:>8}  {:>8.2} Hz", m.name, m.count, m.rate_hz)?;
+        }
+        if !self.skipped.is_empty() {
+            writeln!(f, "skipped:")?;
+            for (r, c) in &self.skipped {
+                write!(f, "  {r}: {} records, {} bytes", c.records, c.bytes)?;
+                match c.first_offset {
+                    Some(o) => writeln!(f, " (first at byte {o})")?,
+                    None => writeln!(f)?,
+                }
+            }
+        }
+        for w in &self.warnings {
+            writeln!(f, "warning: {w}")?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,609 @@
+//! MAVLink telemetry logs (`.tlog`): records of an 8-byte big-endian microsecond Unix stamp
+//! (the ground station's receive time) followed by one MAVLink v1 or v2 frame.
+//!
+//! Framing is done here, not by the `mavlink` crate's stream reader (whose `file:` transport
+//! drops the stamps): each frame is sized from its header, its checksum checked with the
+//! dialect's CRC_EXTRA, and only then its payload handed to `MavMessage::parse`. A record that
+//! does not check out moves the reader on by one byte. Sample times come from the autopilot's
+//! own clock in the messages (`time_usec`, `time_boot_ms`), not from the receive stamps.
+
+use mavlink::dialects::ardupilotmega::MavMessage;
+use mavlink::{calculate_crc, MavlinkVersion, Message};
+use navfuse_core::{BaroSample, GnssFix, GnssSample, MagSample, Vector3};
+
+use crate::assemble::{Collector, ImuRaw, PosRec};
+use crate::convert::{
+    fix_from_mavlink, mav_type_name, packed_version, CDEG, CDEG_C, CELSIUS_ZERO_K, CM, DEG_E7,
+    GAUSS, HPA, MILLI_G, MILLI_GAUSS, MM, MRAD, MS, US,
+};
+use crate::types::{ImuKind, LogData, LogFormat, SkipReason};
+
+const STAMP_LEN: usize = 8;
+const STX_V1: u8 = 0xFE;
+const STX_V2: u8 = 0xFD;
+/// v1: STX, len, seq, sysid, compid, msgid.
+const V1_HEADER: usize = 6;
+/// v2: STX, len, incompat, compat, seq, sysid, compid, msgid (3 bytes).
+const V2_HEADER: usize = 10;
+const CRC_LEN: usize = 2;
+const SIGNATURE_LEN: usize = 13;
+const IFLAG_SIGNED: u8 = 0x01;
+
+const MAV_AUTOPILOT_ARDUPILOTMEGA: u32 = 3;
+const MAV_AUTOPILOT_INVALID: u32 = 8;
+const MAV_AUTOPILOT_PX4: u32 = 12;
+const MAV_TYPE_GCS: u32 = 6;
+
+/// `GPS_RAW_INT` has no vertical velocity. The down component of [`GnssSample::vel_n_mps`] is
+/// then 0 with this std (m/s), i.e. unknown: a filter weighting by the std ignores it.
+pub const VEL_D_UNKNOWN_STD_MPS: f64 = 1.0e3;
+/// Horizontal velocity std (m/s) assumed for `GPS_RAW_INT` when it carries no `vel_acc`
+/// (MAVLink v1 and older autopilots): typical of the u-blox receivers these vehicles fly.
+pub const VEL_H_ASSUMED_STD_MPS: f64 = 0.5;
+
+/// Where a candidate frame stands.
+enum Frame {
+    /// A frame of `len` bytes (after the stamp) whose checksum is good.
+    Good { len: usize, version: MavlinkVersion },
+    /// The header claims more bytes than the file has.
+    PastEnd,
+    /// Not a frame here.
+    Bad,
+}
+
+/// Size and check the frame starting at `f` (which runs to the end of the file).
+fn check_frame(f: &[u8]) -> Frame {
+    let Some(&stx) = f.first() else {
+        return Frame::PastEnd;
+    };
+    let (header, version) = match stx {
+        STX_V1 => (V1_HEADER, MavlinkVersion::V1),
+        STX_V2 => (V2_HEADER, MavlinkVersion::V2),
+        _ => return Frame::Bad,
+    };
+    let Some(&payload_len) = f.get(1) else {
+        return Frame::PastEnd;
+    };
+    let payload_len = payload_len as usize;
+    let mut len = header + payload_len + CRC_LEN;
+    if version == MavlinkVersion::V2 {
+        let Some(&incompat) = f.get(2) else {
+            return Frame::PastEnd;
+        };
+        // pymavlink rejects any incompatibility flag but signing; so do we.
+        if incompat & !IFLAG_SIGNED != 0 {
+            return Frame::Bad;
+        }
+        if incompat & IFLAG_SIGNED != 0 {
+            len += SIGNATURE_LEN;
+        }
+    }
+    if f.len() < len {
+        return Frame::PastEnd;
+    }
+    let msg_id = msg_id(f, version);
+    let crc_at = header + payload_len;
+    let crc = u16::from_le_bytes([f[crc_at], f[crc_at + 1]]);
+    if calculate_crc(&f[1..crc_at], MavMessage::extra_crc(msg_id)) != crc {
+        return Frame::Bad;
+    }
+    Frame::Good { len, version }
+}
+
+fn msg_id(f: &[u8], version: MavlinkVersion) -> u32 {
+    match version {
+        MavlinkVersion::V1 => u32::from(f[5]),
+        MavlinkVersion::V2 => u32::from_le_bytes([f[7], f[8], f[9], 0]),
+    }
+}
+
+/// Does a tlog record start at the beginning of `bytes`? (Used by format detection.)
+pub(crate) fn looks_like_tlog(bytes: &[u8]) -> bool {
+    let Some(&stx) = bytes.get(STAMP_LEN) else {
+        return false;
+    };
+    if stx != STX_V1 && stx != STX_V2 {
+        return false;
+    }
+    if matches!(check_frame(&bytes[STAMP_LEN..]), Frame::Good { .. }) {
+        return true;
+    }
+    // A damaged first frame: accept a plausible receive stamp (years 2000 to 2100).
+    let stamp = u64::from_be_bytes([
+        bytes[0], bytes[1], bytes[2], bytes[3], bytes[4], bytes[5], bytes[6], bytes[7],
+    ]);
+    (946_684_800_000_000..4_102_444_800_000_000).contains(&stamp)
+}
+
+/// Which autopilot the log follows.
+#[derive(Default)]
+struct Autopilot {
+    sysid: Option<u32>,
+    autopilot: Option<u32>,
+    mav_type: Option<u32>,
+}
+
+pub(crate) fn read(bytes: &[u8]) -> LogData {
+    let mut col = Collector::new(LogFormat::Tlog, bytes.len());
+    let mut ap = Autopilot::default();
+    let mut firmware_text: Option<String> = None;
+    let mut frame_text: Option<String> = None;
+    let mut version_number: Option<String> = None;
+    let mut streams = ImuStreams::default();
+
+    let mut pos = 0usize;
+    // Start of the current run of skipped bytes, and where in it a frame first ran past the
+    // end of the file (which makes the run's tail a cut record rather than garbage).
+    let mut skip_from: Option<usize> = None;
+    let mut past_end_at: Option<usize> = None;
+    while pos < bytes.len() {
+        let rest = &bytes[pos..];
+        let frame = if rest.len() <= STAMP_LEN {
+            Frame::PastEnd
+        } else {
+            check_frame(&rest[STAMP_LEN..])
+        };
+        match frame {
+            Frame::Good { len, version } => {
+                flush_skip(&mut col, &mut skip_from, &mut past_end_at, pos);
+                let f = &rest[STAMP_LEN..STAMP_LEN + len];
+                let record_len = STAMP_LEN + len;
+                let (header, sysid) = match version {
+                    MavlinkVersion::V1 => (V1_HEADER, u32::from(f[3])),
+                    MavlinkVersion::V2 => (V2_HEADER, u32::from(f[5])),
+                };
+                let id = msg_id(f, version);
+                let payload = &f[header..header + f[1] as usize];
+                match MavMessage::parse(version, id, payload) {
+                    Ok(msg) => {
+                        col.stats.record(msg.message_name(), record_len);
+                        col.begin_record();
+                        let ctx = Ctx {
+                            sysid,
+                            ap: &mut ap,
+                            firmware_text: &mut firmware_text,
+                            frame_text: &mut frame_text,
+                            version_number: &mut version_number,
+                            streams: &mut streams,
+                        };
+                        handle(&mut col, ctx, &msg);
+                    }
+                    Err(_) => {
+                        // A good checksum frames the record, so move past all of it.
+                        col.stats.skip(
+                            SkipReason::Malformed,
+                            1,
+                            record_len as u64,
+                            Some(pos as u64),
+                        );
+                    }
+                }
+                pos += record_len;
+            }
+            Frame::PastEnd => {
+                skip_from.get_or_insert(pos);
+                past_end_at.get_or_insert(pos);
+                pos += 1;
+            }
+            Frame::Bad => {
+                skip_from.get_or_insert(pos);
+                pos += 1;
+            }
+        }
+    }
+    if let Some(start) = skip_from {
+        match past_end_at {
+            Some(cut) => {
+                if cut > start {
+                    col.stats.skip(
+                        SkipReason::Resync,
+                        0,
+                        (cut - start) as u64,
+                        Some(start as u64),
+                    );
+                }
+                col.stats.skip(
+                    SkipReason::Truncated,
+                    1,
+                    (bytes.len() - cut) as u64,
+                    Some(cut as u64),
+                );
+                col.stats.truncated = true;
+            }
+            None => col.stats.skip(
+                SkipReason::Resync,
+                0,
+                (bytes.len() - start) as u64,
+                Some(start as u64),
+            ),
+        }
+    }
+
+    // Without a version in the log, at least the autopilot family from its HEARTBEAT.
+    let family = ap.autopilot.map(|a| match a {
+        MAV_AUTOPILOT_ARDUPILOTMEGA => "ArduPilot (version not in log)".to_string(),
+        MAV_AUTOPILOT_PX4 => "PX4 (version not in log)".to_string(),
+        other => format!("MAV_AUTOPILOT {other} (version not in log)"),
+    });
+    col.firmware = firmware_text.or(version_number).or(family);
+    col.vehicle = match (ap.mav_type.map(mav_type_name), frame_text) {
+        (Some(t), Some(f)) => Some(format!("{t} ({f})")),
+        (Some(t), None) => Some(t),
+        (None, Some(f)) => Some(f),
+        (None, None) => None,
+    };
+    col.finish()
+}
+
+/// Count a finished run of skipped bytes that ended at a good record at `end`. A frame that
+/// seemed to run past the end of the file inside that run was a false start: all of it is
+/// resync garbage.
+fn flush_skip(
+    col: &mut Collector,
+    from: &mut Option<usize>,
+    past_end: &mut Option<usize>,
+    end: usize,
+) {
+    if let Some(start) = from.take() {
+        col.stats.skip(
+            SkipReason::Resync,
+            0,
+            (end - start) as u64,
+            Some(start as u64),
+        );
+    }
+    *past_end = None;
+}
+
+#[derive(Default)]
+struct ImuStreams {
+    raw: Option<usize>,
+    scaled: [Option<usize>; 3],
+    highres: Vec<(u8, usize)>,
+}
+
+struct Ctx<'a> {
+    sysid: u32,
+    ap: &'a mut Autopilot,
+    firmware_text: &'a mut Option<String>,
+    frame_text: &'a mut Option<String>,
+    version_number: &'a mut Option<String>,
+    streams: &'a mut ImuStreams,
+}
+
+fn handle(col: &mut Collector, ctx: Ctx<'_>, msg: &MavMessage) {
+    if let MavMessage::HEARTBEAT(hb) = msg {
+        let autopilot = hb.autopilot as u32;
+        let mav_type = hb.mavtype as u32;
+        if ctx.ap.sysid.is_none() && autopilot != MAV_AUTOPILOT_INVALID && mav_type != MAV_TYPE_GCS
+        {
+            ctx.ap.sysid = Some(ctx.sysid);
+            ctx.ap.autopilot = Some(autopilot);
+            ctx.ap.mav_type = Some(mav_type);
+        }
+        return;
+    }
+    let sensor = matches!(
+        msg,
+        MavMessage::RAW_IMU(_)
+            | MavMessage::SCALED_IMU(_)
+            | MavMessage::SCALED_IMU2(_)
+            | MavMessage::SCALED_IMU3(_)
+            | MavMessage::HIGHRES_IMU(_)
+            | MavMessage::GPS_RAW_INT(_)
+            | MavMessage::GLOBAL_POSITION_INT(_)
+            | MavMessage::ATTITUDE(_)
+            | MavMessage::SCALED_PRESSURE(_)
+            | MavMessage::SYSTEM_TIME(_)
+            | MavMessage::STATUSTEXT(_)
+            | MavMessage::AUTOPILOT_VERSION(_)
+    );
+    if !sensor {
+        return;
+    }
+    if ctx.ap.sysid.is_some_and(|s| s != ctx.sysid) {
+        col.stats.skip_sample(SkipReason::OtherSystem);
+        return;
+    }
+    match msg {
+        MavMessage::RAW_IMU(m) => {
+            // ArduPilot fills RAW_IMU with scaled values (milli-g, milli-rad/s, milligauss),
+            // the same as SCALED_IMU; other autopilots send raw sensor counts.
+            if ctx
+                .ap
+                .autopilot
+                .is_some_and(|a| a != MAV_AUTOPILOT_ARDUPILOTMEGA)
+            {
+                col.stats.skip_sample(SkipReason::UnscaledRawImu);
+                return;
+            }
+            let t = m.time_usec as f64 * US;
+            let s = *ctx
+                .streams
+                .raw
+                .get_or_insert_with(|| col.imu_stream(0, "RAW_IMU", ImuKind::Snapshot));
+            scaled_imu(
+                col,
+                s,
+                t,
+                [m.xacc, m.yacc, m.zacc],
+                [m.xgyro, m.ygyro, m.zgyro],
+            );
+            push_mag_mgauss(col, 0, t, [m.xmag, m.ymag, m.zmag]);
+        }
+        MavMessage::SCALED_IMU(m) => scaled(
+            col,
+            ctx.streams,
+            0,
+            m.time_boot_ms,
+            m.xacc,
+            m.yacc,
+            m.zacc,
+            m.xgyro,
+            m.ygyro,
+            m.zgyro,
+            [m.xmag, m.ymag, m.zmag],
+        ),
+        MavMessage::SCALED_IMU2(m) => scaled(
+            col,
+            ctx.streams,
+            1,
+            m.time_boot_ms,
+            m.xacc,
+            m.yacc,
+            m.zacc,
+            m.xgyro,
+            m.ygyro,
+            m.zgyro,
+            [m.xmag, m.ymag, m.zmag],
+        ),
+        MavMessage::SCALED_IMU3(m) => scaled(
+            col,
+            ctx.streams,
+            2,
+            m.time_boot_ms,
+            m.xacc,
+            m.yacc,
+            m.zacc,
+            m.xgyro,
+            m.ygyro,
+            m.zgyro,
+            [m.xmag, m.ymag, m.zmag],
+        ),
+        MavMessage::HIGHRES_IMU(m) => {
+            let t = m.time_usec as f64 * US;
+            let id = m.id;
+            let s = match ctx.streams.highres.iter().find(|(i, _)| *i == id) {
+                Some(&(_, s)) => s,
+                None => {
+                    let s = col.imu_stream(
+                        u32::from(id),
+                        &format!("HIGHRES_IMU[{id}]"),
+                        ImuKind::Snapshot,
+                    );
+                    ctx.streams.highres.push((id, s));
+                    s
+                }
+            };
+            let f = |x: f32| f64::from(x);
+            col.push_imu(
+                s,
+                t,
+                ImuRaw {
+                    omega_ib_b: Vector3::new(f(m.xgyro), f(m.ygyro), f(m.zgyro)),
+                    f_b: Vector3::new(f(m.xacc), f(m.yacc), f(m.zacc)),
+                    dt_log_s: None,
+                },
+            );
+            col.push_mag(
+                10 + u32::from(id),
+                MagSample {
+                    t_s: t,
+                    field_b_t: Vector3::new(f(m.xmag), f(m.ymag), f(m.zmag)) * GAUSS,
+                },
+            );
+            col.push_baro(
+                10 + u32::from(id),
+                BaroSample {
+                    t_s: t,
+                    pressure_pa: Some(f(m.abs_pressure) * HPA),
+                    altitude_m: Some(f(m.pressure_alt)),
+                    temperature_k: Some(f(m.temperature) + CELSIUS_ZERO_K),
+                },
+            );
+        }
+        MavMessage::GPS_RAW_INT(m) => {
+            if m.time_usec == 0 {
+                col.stats.skip_sample(SkipReason::NoTime);
+                return;
+            }
+            col.push_gnss(0, gps_raw_int(m), true);
+        }
+        MavMessage::GLOBAL_POSITION_INT(m) => {
+            let t = f64::from(m.time_boot_ms) * MS;
+            col.push_pos(
+                0,
+                t,
+                PosRec {
+                    lat_rad: f64::from(m.lat) * DEG_E7,
+                    lon_rad: f64::from(m.lon) * DEG_E7,
+                    height_m: f64::from(m.alt) * MM,
+                    vel_n_mps: Some(Vector3::new(
+                        f64::from(m.vx) * CM,
+                        f64::from(m.vy) * CM,
+                        f64::from(m.vz) * CM,
+                    )),
+                },
+            );
+        }
+        MavMessage::ATTITUDE(m) => {
+            let t = f64::from(m.time_boot_ms) * MS;
+            col.push_att(
+                0,
+                t,
+                [f64::from(m.roll), f64::from(m.pitch), f64::from(m.yaw)],
+            );
+        }
+        MavMessage::SCALED_PRESSURE(m) => {
+            let t = f64::from(m.time_boot_ms) * MS;
+            col.push_baro(
+                0,
+                BaroSample {
+                    t_s: t,
+                    pressure_pa: Some(f64::from(m.press_abs) * HPA),
+                    altitude_m: None,
+                    temperature_k: Some(f64::from(m.temperature) * CDEG_C + CELSIUS_ZERO_K),
+                },
+            );
+        }
+        MavMessage::SYSTEM_TIME(m) if m.time_boot_ms != 0 => {
+            col.mark(f64::from(m.time_boot_ms) * MS);
+        }
+        MavMessage::STATUSTEXT(m) => {
+            let text = m.text.to_str().unwrap_or("").trim().to_string();
+            if ctx.firmware_text.is_none()
+                && (text.starts_with("Ardu") || text.starts_with("PX4"))
+                && text.contains(" V")
+            {
+                *ctx.firmware_text = Some(text);
+            } else if let Some(frame) = text.strip_prefix("Frame: ") {
+                ctx.frame_text
+                    .get_or_insert_with(|| frame.trim().to_string());
+            }
+        }
+        MavMessage::AUTOPILOT_VERSION(m) => {
+            let name = match ctx.ap.autopilot {
+                Some(MAV_AUTOPILOT_ARDUPILOTMEGA) => "ArduPilot",
+                Some(MAV_AUTOPILOT_PX4) => "PX4",
+                _ => "autopilot",
+            };
+            let v = packed_version(m.flight_sw_version);
+            ctx.version_number
+                .get_or_insert_with(|| format!("{name} {v}"));
+        }
+        _ => {}
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn scaled(
+    col: &mut Collector,
+    streams: &mut ImuStreams,
+    k: usize,
+    time_boot_ms: u32,
+    xacc: i16,
+    yacc: i16,
+    zacc: i16,
+    xgyro: i16,
+    ygyro: i16,
+    zgyro: i16,
+    mag: [i16; 3],
+) {
+    let t = f64::from(time_boot_ms) * MS;
+    let s = *streams.scaled[k].get_or_insert_with(|| {
+        let name = if k == 0 {
+            "SCALED_IMU".to_string()
+        } else {
+            format!("SCALED_IMU{}", k + 1)
+        };
+        col.imu_stream(k as u32, &name, ImuKind::Snapshot)
+    });
+    scaled_imu(col, s, t, [xacc, yacc, zacc], [xgyro, ygyro, zgyro]);
+    push_mag_mgauss(col, 1 + k as u32, t, mag);
+}
+
+fn scaled_imu(col: &mut Collector, stream: usize, t: f64, acc_mg: [i16; 3], gyro_mrad: [i16; 3]) {
+    let v =
+        |a: [i16; 3], k: f64| Vector3::new(f64::from(a[0]), f64::from(a[1]), f64::from(a[2])) * k;
+    col.push_imu(
+        stream,
+        t,
+        ImuRaw {
+            omega_ib_b: v(gyro_mrad, MRAD),
+            f_b: v(acc_mg, MILLI_G),
+            dt_log_s: None,
+        },
+    );
+}
+
+fn push_mag_mgauss(col: &mut Collector, rank: u32, t: f64, mag: [i16; 3]) {
+    if mag == [0, 0, 0] {
+        return; // no magnetometer on this IMU
+    }
+    col.push_mag(
+        rank,
+        MagSample {
+            t_s: t,
+            field_b_t: Vector3::new(f64::from(mag[0]), f64::from(mag[1]), f64::from(mag[2]))
+                * MILLI_GAUSS,
+        },
+    );
+}
+
+fn gps_raw_int(m: &mavlink::dialects::ardupilotmega::GPS_RAW_INT_DATA) -> GnssSample {
+    const UNKNOWN_U16: u16 = u16::MAX;
+    let vel_n_mps = (m.vel != UNKNOWN_U16 && m.cog != UNKNOWN_U16).then(|| {
+        let v = f64::from(m.vel) * CM;
+        let c = f64::from(m.cog) * CDEG;
+        Vector3::new(v * c.cos(), v * c.sin(), 0.0)
+    });
+    let vel_std_mps = vel_n_mps.map(|_| {
+        let h = if m.vel_acc > 0 {
+            f64::from(m.vel_acc) * MM
+        } else {
+            VEL_H_ASSUMED_STD_MPS
+        };
+        Vector3::new(h, h, VEL_D_UNKNOWN_STD_MPS)
+    });
+    let pos_std_m = (m.h_acc > 0 && m.v_acc > 0).then(|| {
+        let h = f64::from(m.h_acc) * MM;
+        Vector3::new(h, h, f64::from(m.v_acc) * MM)
+    });
+    GnssSample {
+        t_s: m.time_usec as f64 * US,
+        lat_rad: f64::from(m.lat) * DEG_E7,
+        lon_rad: f64::from(m.lon) * DEG_E7,
+        height_m: f64::from(m.alt) * MM,
+        pos_std_m,
+        vel_n_mps,
+        vel_std_mps,
+        fix: GnssFix {
+            fix_type: Some(fix_from_mavlink(m.fix_type as u8)),
+            num_sats: (m.satellites_visible != u8::MAX).then_some(m.satellites_visible),
+            // GPS_RAW_INT.eph is HDOP * 100.
+            hdop: (m.eph != UNKNOWN_U16).then(|| f64::from(m.eph) / 100.0),
+        },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A v1 HEARTBEAT frame from the 2013 tlog.
+    const HB_V1: [u8; 17] = [
+        0xfe, 0x09, 0x21, 0x01, 0x01, 0x00, 0x00, 0x00, 0x00, 0x00, 0x02, 0x03, 0x51, 0x04, 0x03,
+        0x28, 0x06,
+    ];
+
+    #[test]
+    fn v1_frame_sized_and_checked() {
+        match check_frame(&HB_V1) {
+            Frame::Good { len, version } => {
+                assert_eq!(len, 17);
+                assert_eq!(version, MavlinkVersion::V1);
+            }
+            _ => panic!("good frame rejected"),
+        }
+        let mut bad = HB_V1;
+        bad[10] ^= 0x40;
+        assert!(matches!(check_frame(&bad), Frame::Bad));
+        assert!(matches!(check_frame(&HB_V1[..10]), Frame::PastEnd));
+    }
+
+    #[test]
+    fn v2_unknown_incompat_flag_rejected() {
+        let f = [0xfd, 0x09, 0x02, 0, 0, 1, 1, 0, 0, 0];
+        assert!(matches!(check_frame(&f), Frame::Bad));
+    }
+}

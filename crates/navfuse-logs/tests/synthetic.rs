@@ -1,0 +1,175 @@
+//! Paths the reference logs do not exercise, on small logs built here: a PX4 telemetry log
+//! (HIGHRES_IMU, raw-count RAW_IMU) and a ULog without sensor_combined.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use mavlink::dialects::ardupilotmega::{
+    GpsFixType, MavAutopilot, MavMessage, MavType, GPS_RAW_INT_DATA, HEARTBEAT_DATA,
+    HIGHRES_IMU_DATA, RAW_IMU_DATA,
+};
+use mavlink::{write_versioned_msg, MavHeader, MavlinkVersion};
+use navfuse_logs::{read_bytes, ImuKind, LogFormat, SkipReason};
+
+fn tlog(msgs: &[(u64, MavMessage)]) -> Vec<u8> {
+    let mut b = Vec::new();
+    for (k, (stamp_us, m)) in msgs.iter().enumerate() {
+        b.extend_from_slice(&stamp_us.to_be_bytes());
+        let header = MavHeader {
+            system_id: 1,
+            component_id: 1,
+            sequence: k as u8,
+        };
+        write_versioned_msg(&mut b, MavlinkVersion::V2, header, m).unwrap();
+    }
+    b
+}
+
+#[test]
+fn px4_telemetry_uses_highres_imu_and_refuses_raw_counts() {
+    let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        mavtype: MavType::MAV_TYPE_QUADROTOR,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
+        ..Default::default()
+    });
+    let mut msgs = vec![(1_700_000_000_000_000, hb)];
+    for k in 0..50u64 {
+        let t_us = 10_000_000 + k * 20_000; // 50 Hz
+        msgs.push((
+            1_700_000_000_000_000 + t_us,
+            MavMessage::HIGHRES_IMU(HIGHRES_IMU_DATA {
+                time_usec: t_us,
+                xacc: 0.1,
+                yacc: -0.2,
+                zacc: -9.81,
+                xgyro: 0.01,
+                ygyro: 0.02,
+                zgyro: -0.03,
+                xmag: 0.2,
+                ymag: 0.0,
+                zmag: 0.4,
+                abs_pressure: 1013.25,
+                pressure_alt: 12.5,
+                temperature: 25.0,
+                ..Default::default()
+            }),
+        ));
+        msgs.push((
+            1_700_000_000_000_000 + t_us,
+            MavMessage::RAW_IMU(RAW_IMU_DATA {
+                time_usec: t_us,
+                zacc: 4000,
+                ..Default::default()
+            }),
+        ));
+        if k % 10 == 0 {
+            msgs.push((
+                1_700_000_000_000_000 + t_us,
+                MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
+                    time_usec: t_us,
+                    lat: 473_977_420,
+                    lon: 85_455_940,
+                    alt: 488_000,
+                    eph: 120,
+                    vel: 250,
+                    cog: 9_000,
+                    fix_type: GpsFixType::GPS_FIX_TYPE_RTK_FIXED,
+                    satellites_visible: 12,
+                    h_acc: 800,
+                    v_acc: 1_500,
+                    vel_acc: 300,
+                    ..Default::default()
+                }),
+            ));
+        }
+    }
+    let d = read_bytes(&tlog(&msgs)).unwrap();
+    assert_eq!(d.format, LogFormat::Tlog);
+    assert_eq!(d.vehicle.as_deref(), Some("quadrotor"));
+    assert_eq!(d.firmware.as_deref(), Some("PX4 (version not in log)"));
+    assert_eq!(d.imu.len(), 1);
+    let imu = &d.imu[0];
+    assert_eq!(imu.name, "HIGHRES_IMU[0]");
+    assert_eq!(imu.kind, ImuKind::Snapshot);
+    assert_eq!(imu.samples.len(), 50);
+    assert!((imu.nominal_rate_hz - 50.0).abs() < 1e-6);
+    let s = imu.samples[10];
+    assert!((s.t_s - 10.2).abs() < 1e-9);
+    assert!((s.dt_s - 0.02).abs() < 1e-9);
+    assert!((s.f_b().z - -9.81).abs() < 1e-5);
+    assert!((s.omega_ib_b().y - 0.02).abs() < 1e-7);
+    assert_eq!(d.stats.skipped_records(SkipReason::UnscaledRawImu), 50);
+    // Gauss -> tesla, hPa -> Pa, degC -> K.
+    assert!((d.mag[0].field_b_t.z - 0.4e-4).abs() < 1e-9);
+    assert!((d.baro[0].pressure_pa.unwrap() - 101_325.0).abs() < 0.01);
+    assert!((d.baro[0].temperature_k.unwrap() - 298.15).abs() < 1e-4);
+    // GPS_RAW_INT: mm, cm/s, cdeg; fix 6 (RTK fixed) -> 8 on the core scale.
+    assert_eq!(d.gnss.len(), 5);
+    let g = d.gnss[0];
+    assert!((g.lat_rad.to_degrees() - 47.397742).abs() < 1e-9);
+    assert!((g.height_m - 488.0).abs() < 1e-9);
+    let v = g.vel_n_mps.unwrap();
+    assert!(v.x.abs() < 1e-9 && (v.y - 2.5).abs() < 1e-9 && v.z == 0.0);
+    let vs = g.vel_std_mps.unwrap();
+    assert!((vs.x - 0.3).abs() < 1e-12 && vs.z == navfuse_logs::VEL_D_UNKNOWN_STD_MPS);
+    let ps = g.pos_std_m.unwrap();
+    assert!((ps.x - 0.8).abs() < 1e-12 && (ps.z - 1.5).abs() < 1e-12);
+    assert_eq!(g.fix.fix_type, Some(8));
+    assert_eq!(g.fix.hdop, Some(1.2));
+    assert_eq!(d.segments.len(), 1);
+}
+
+fn ulog_record(ty: u8, body: &[u8]) -> Vec<u8> {
+    let mut r = (body.len() as u16).to_le_bytes().to_vec();
+    r.push(ty);
+    r.extend_from_slice(body);
+    r
+}
+
+fn ulog_sample(msg_id: u16, t_us: u64, xyz: [f32; 3]) -> Vec<u8> {
+    let mut body = msg_id.to_le_bytes().to_vec();
+    body.extend_from_slice(&t_us.to_le_bytes());
+    for v in xyz {
+        body.extend_from_slice(&v.to_le_bytes());
+    }
+    ulog_record(b'D', &body)
+}
+
+/// Without sensor_combined, each sensor_gyro sample is paired with the latest sensor_accel of
+/// the same instance.
+#[test]
+fn ulog_without_sensor_combined_pairs_gyro_with_accel() {
+    let mut b = b"ULog\x01\x12\x35\x01".to_vec();
+    b.extend_from_slice(&0u64.to_le_bytes());
+    b.extend(ulog_record(b'B', &[0u8; 40]));
+    b.extend(ulog_record(
+        b'F',
+        b"sensor_gyro:uint64_t timestamp;float x;float y;float z",
+    ));
+    b.extend(ulog_record(
+        b'F',
+        b"sensor_accel:uint64_t timestamp;float x;float y;float z",
+    ));
+    let sub = |id: u16, name: &[u8]| {
+        let mut s = vec![0u8];
+        s.extend_from_slice(&id.to_le_bytes());
+        s.extend_from_slice(name);
+        ulog_record(b'A', &s)
+    };
+    b.extend(sub(0, b"sensor_gyro"));
+    b.extend(sub(1, b"sensor_accel"));
+    for k in 0..100u64 {
+        let t = 5_000_000 + k * 4_000;
+        b.extend(ulog_sample(1, t - 1_000, [0.0, 0.5, -9.8]));
+        b.extend(ulog_sample(0, t, [0.1, 0.0, 0.0]));
+    }
+    let d = read_bytes(&b).unwrap();
+    assert_eq!(d.imu.len(), 1);
+    let imu = &d.imu[0];
+    assert_eq!(imu.name, "sensor_gyro+sensor_accel[0]");
+    assert_eq!(imu.samples.len(), 100);
+    assert!((imu.nominal_rate_hz - 250.0).abs() < 1e-6);
+    let s = imu.samples[50];
+    assert!((s.omega_ib_b().x - 0.1).abs() < 1e-7);
+    assert!((s.f_b().z - -9.8).abs() < 1e-5);
+    assert!(!d.stats.truncated && d.stats.bytes_skipped() == 0);
+}
