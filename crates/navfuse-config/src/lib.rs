@@ -8,8 +8,8 @@ use navfuse_core::rotation::quat_from_euler;
 use navfuse_core::units::{DEG, DEG_PER_H, DEG_PER_SQRT_H, MGAL, MPS_PER_SQRT_H, PPM};
 use navfuse_core::NavState;
 use navfuse_filter::{
-    AlignParams, Drift, FaultParams, GnssParams, ImuNoise, Initial, NavigatorParams, QualityParams,
-    ZuptParams,
+    AlignParams, Drift, FaultParams, GnssParams, ImuNoise, Initial, MagParams, NavigatorParams,
+    QualityParams, ZuptParams,
 };
 use serde::Deserialize;
 use std::path::Path;
@@ -48,6 +48,17 @@ pub struct ConfigFile {
     pub zupt: ZuptSection,
     #[serde(default)]
     pub align: AlignSection,
+    #[serde(default)]
+    pub mag: MagSection,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MagSection {
+    pub enabled: Option<bool>,
+    /// East of true north.
+    pub declination_deg: Option<f64>,
+    pub heading_std_deg: Option<f64>,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -484,8 +495,20 @@ impl Validator<'_> {
             gyro_scale,
             accel_scale,
         };
+        let m = &f.mag;
+        let mut mag = MagParams::default();
+        if let Some(v) = m.enabled {
+            mag.enabled = v;
+        }
+        if let Some(v) = m.declination_deg {
+            mag.declination_rad = self.range("declination_deg", v, -180.0, 180.0)? * DEG;
+        }
+        if let Some(v) = m.heading_std_deg {
+            mag.heading_std_rad = self.positive("heading_std_deg", v, 180.0)? * DEG;
+        }
         Ok(Plan {
             nav: NavigatorParams {
+                mag,
                 imu,
                 gnss,
                 zupt,

@@ -61,6 +61,8 @@ pub enum AlignMethod {
     Gyrocompass { static_s: f64 },
     /// Levelling (at rest, or from the first second if never at rest) plus the yaw bank.
     YawBank { static_s: f64, hypotheses: usize },
+    /// Levelling plus the magnetometer heading.
+    Magnetometer { static_s: f64 },
 }
 
 /// The alignment result, for the summary.
@@ -111,6 +113,11 @@ pub struct Engine<const N: usize> {
     last_window: (Vector3<f64>, Vector3<f64>, usize),
     moving_since: Option<f64>,
     last_fix: Option<GnssSample>,
+    /// Latest magnetometer field (body, T) and the sum over the rest.
+    mag_last: Option<Vector3<f64>>,
+    mag_rest: (Vector3<f64>, usize),
+    /// True when the log had no GNSS fix at all and the start position is arbitrary.
+    pub no_position: bool,
     pub alignment: Option<Alignment>,
 }
 
@@ -134,6 +141,9 @@ impl<const N: usize> Engine<N> {
             last_window: (Vector3::zeros(), Vector3::zeros(), 0),
             moving_since: None,
             last_fix: None,
+            mag_last: None,
+            mag_rest: (Vector3::zeros(), 0),
+            no_position: false,
             alignment: None,
         };
         if let Some(init) = initial {
@@ -189,9 +199,36 @@ impl<const N: usize> Engine<N> {
             }
         }
         if let Phase::Collect = self.phase {
+            if self.first_fix.is_none() {
+                // No GNSS fix in the whole stream: navigate from an arbitrary origin so that
+                // attitude, velocity and biases are still estimated (a bench log).
+                if let Some(t0) = self
+                    .buffer
+                    .iter()
+                    .find(|s| matches!(s, Sample::Imu(_)))
+                    .map(|s| s.t_s())
+                {
+                    self.no_position = true;
+                    self.first_fix = Some(GnssSample {
+                        t_s: t0,
+                        lat_rad: 0.0,
+                        lon_rad: 0.0,
+                        height_m: 0.0,
+                        pos_std_m: Some(Vector3::repeat(1.0e4)),
+                        vel_n_mps: None,
+                        vel_std_mps: None,
+                        fix: Default::default(),
+                    });
+                }
+            }
             if self.first_fix.is_some() {
                 let t = self.buffer.last().map_or(f64::NAN, |s| s.t_s());
-                let d = self.level_decision(t);
+                let mut d = self.level_decision(t);
+                if d.yaw.is_none() && self.no_position {
+                    // Nothing can tell the heading: start at north with an honest std.
+                    d.yaw = Some(0.0);
+                    d.yaw_std = std::f64::consts::PI;
+                }
                 self.begin(d, emit);
             }
         }
@@ -250,6 +287,13 @@ impl<const N: usize> Engine<N> {
                     self.rest.n += 1;
                 } else if !at_rest && self.moving_since.is_none() {
                     self.moving_since = Some(imu.t_s);
+                }
+            }
+            Sample::Mag(m) if m.field_b_t.iter().all(|x| x.is_finite()) => {
+                self.mag_last = Some(m.field_b_t);
+                if self.rest.n > 0 && self.moving_since.is_none() {
+                    self.mag_rest.0 += m.field_b_t;
+                    self.mag_rest.1 += 1;
                 }
             }
             Sample::Gnss(g) if g.is_finite() => {
@@ -326,6 +370,7 @@ impl<const N: usize> Engine<N> {
             yaw_std: f64::NAN,
             mean_rate: w,
             static_s,
+            by_mag: false,
         };
         if let Some(w) = w {
             // Gyrocompass: the levelled horizontal rate points north.
@@ -339,6 +384,20 @@ impl<const N: usize> Engine<N> {
             if yaw_std <= self.align.gyrocompass_max_yaw_std_rad {
                 d.yaw = Some((-w_h.y).atan2(w_h.x));
                 d.yaw_std = yaw_std;
+            }
+        }
+        if d.yaw.is_none() && self.params.mag.enabled {
+            let field = if self.mag_rest.1 > 0 {
+                Some(self.mag_rest.0 / self.mag_rest.1 as f64)
+            } else {
+                self.mag_last
+            };
+            if let Some(yaw) = field.and_then(|m| {
+                crate::mag::yaw_from_field(roll, pitch, &m, self.params.mag.declination_rad)
+            }) {
+                d.yaw = Some(yaw);
+                d.yaw_std = self.params.mag.heading_std_rad;
+                d.by_mag = true;
             }
         }
         d
@@ -402,15 +461,29 @@ impl<const N: usize> Engine<N> {
     fn begin(&mut self, d: Decision, emit: &mut impl FnMut(&SolutionRow)) {
         if let Some(yaw) = d.yaw {
             let init = self.initial_for(&d, yaw, d.yaw_std);
-            self.alignment = Some(Alignment {
-                method: AlignMethod::Gyrocompass {
+            let method = if d.by_mag {
+                AlignMethod::Magnetometer {
                     static_s: d.static_s,
-                },
-                t_s: d.t,
+                }
+            } else {
+                AlignMethod::Gyrocompass {
+                    static_s: d.static_s,
+                }
+            };
+            // An attitude from a mean over a rest holds during that rest: rows are aligned from
+            // the moment the rest was long enough, not only from when motion began.
+            let aligned_at = if d.static_s > 0.0 {
+                d.t.min(self.rest.t_start + self.align.min_static_s)
+            } else {
+                d.t
+            };
+            self.alignment = Some(Alignment {
+                method,
+                t_s: aligned_at,
                 rpy_rad: Vector3::new(d.roll, d.pitch, yaw),
                 att_std_rad: init.att_std_rad,
             });
-            self.run_from_buffer(&init, d.t, emit);
+            self.run_from_buffer(&init, aligned_at, emit);
             return;
         }
         let k = self.align.hypotheses.max(1);
@@ -512,7 +585,8 @@ fn feed<const N: usize>(nav: &mut Navigator<N>, s: Sample, emit: &mut impl FnMut
     match s {
         Sample::Imu(i) => nav.push_imu(i, emit),
         Sample::Gnss(g) => nav.push_gnss(g),
-        Sample::Mag(_) | Sample::Baro(_) => {}
+        Sample::Mag(m) => nav.push_mag(m),
+        Sample::Baro(_) => {}
     }
 }
 
@@ -526,6 +600,7 @@ struct Decision {
     yaw_std: f64,
     mean_rate: Option<Vector3<f64>>,
     static_s: f64,
+    by_mag: bool,
 }
 
 use crate::eskf::Eskf;

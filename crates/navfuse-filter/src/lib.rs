@@ -13,6 +13,7 @@ pub mod chi2;
 pub mod eskf;
 pub mod gnss;
 pub mod layout;
+pub mod mag;
 pub mod model;
 pub mod navigator;
 pub mod params;
@@ -22,5 +23,6 @@ pub use align::{AlignMethod, AlignParams, Alignment, Engine};
 pub use eskf::{Eskf, FilterError};
 pub use navigator::{Event, Navigator, OutputRate, SolutionRow, Stats, Status};
 pub use params::{
-    Drift, FaultParams, GnssParams, ImuNoise, Initial, NavigatorParams, QualityParams, ZuptParams,
+    Drift, FaultParams, GnssParams, ImuNoise, Initial, MagParams, NavigatorParams, QualityParams,
+    ZuptParams,
 };

@@ -83,6 +83,8 @@ pub struct Stats {
     pub zupt_updates: u64,
     pub numerical_rejections: u64,
     pub covariance_resets: u64,
+    pub mag_used: u64,
+    pub mag_rejected: u64,
 }
 
 impl Stats {
@@ -107,6 +109,8 @@ impl Stats {
             zupt_updates: self.zupt_updates + o.zupt_updates,
             numerical_rejections: self.numerical_rejections + o.numerical_rejections,
             covariance_resets: self.covariance_resets + o.covariance_resets,
+            mag_used: self.mag_used + o.mag_used,
+            mag_rejected: self.mag_rejected + o.mag_rejected,
         }
     }
 }
@@ -155,6 +159,7 @@ pub struct Navigator<const N: usize> {
     still: StillDetector,
     last_zupt_t: f64,
     last_zaru_t: f64,
+    last_mag_t: f64,
     /// Time, ground speed and its std of the latest GNSS epoch.
     gnss_speed: Option<(f64, f64, f64)>,
     last_gnss: Option<GnssSample>,
@@ -197,6 +202,7 @@ impl<const N: usize> Navigator<N> {
             still: StillDetector::new(params.zupt.window_s),
             last_zupt_t: f64::NEG_INFINITY,
             last_zaru_t: f64::NEG_INFINITY,
+            last_mag_t: f64::NEG_INFINITY,
             gnss_speed: None,
             last_gnss: None,
             last_pos_accept_t: f64::NAN,
@@ -215,6 +221,37 @@ impl<const N: usize> Navigator<N> {
     fn event(&mut self, t_s: f64, what: impl FnOnce() -> String) {
         if self.events.len() < MAX_EVENTS {
             self.events.push(Event { t_s, what: what() });
+        }
+    }
+
+    /// Magnetometer sample: a heading update at the current state (rate-limited).
+    pub fn push_mag(&mut self, m: navfuse_core::MagSample) {
+        let p = self.params.mag;
+        if !p.enabled
+            || !self.started
+            || !m.field_b_t.iter().all(|x| x.is_finite())
+            || m.t_s - self.last_mag_t < p.interval_s
+        {
+            return;
+        }
+        self.last_mag_t = m.t_s;
+        let gate = if self.gating {
+            chi2_quantile(self.params.gnss.gate_probability, 1)
+        } else {
+            f64::INFINITY
+        };
+        if let Some(st) = crate::mag::update_heading(
+            &mut self.eskf,
+            &m.field_b_t,
+            p.declination_rad,
+            p.heading_std_rad,
+            gate,
+        ) {
+            if st.accepted() {
+                self.stats.mag_used += 1;
+            } else {
+                self.stats.mag_rejected += 1;
+            }
         }
     }
 
@@ -627,7 +664,10 @@ impl<const N: usize> Navigator<N> {
             Status::Aligning
         } else if t - self.last_pos_accept_t > self.params.faults.dead_reckoning_after_s {
             Status::DeadReckoning
-        } else if t < self.saturated_until || self.eskf.std3(ATT).z > DEGRADED_YAW_STD {
+        } else if self.params.faults.low_rate_imu
+            || t < self.saturated_until
+            || self.eskf.std3(ATT).z > DEGRADED_YAW_STD
+        {
             Status::Degraded
         } else {
             Status::Nominal

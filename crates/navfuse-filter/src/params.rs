@@ -217,6 +217,9 @@ pub struct FaultParams {
     /// Sensor ranges; samples at or beyond them are counted as saturated.
     pub gyro_range_radps: Option<f64>,
     pub accel_range_mps2: Option<f64>,
+    /// The IMU is too slow for strapdown integration (telemetry rates): every aided row is
+    /// reported degraded.
+    pub low_rate_imu: bool,
 }
 
 impl Default for FaultParams {
@@ -226,6 +229,31 @@ impl Default for FaultParams {
             dead_reckoning_after_s: 3.0,
             gyro_range_radps: None,
             accel_range_mps2: None,
+            low_rate_imu: false,
+        }
+    }
+}
+
+/// Magnetometer heading settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MagParams {
+    pub enabled: bool,
+    /// Magnetic declination, east of true north (rad). No field model is built in: give it
+    /// for the site (about +3 deg in central Europe, +13 deg in California).
+    pub declination_rad: f64,
+    /// Heading measurement std (rad): soft-iron and motor interference dominate.
+    pub heading_std_rad: f64,
+    /// Minimum spacing of heading updates (s).
+    pub interval_s: f64,
+}
+
+impl Default for MagParams {
+    fn default() -> Self {
+        MagParams {
+            enabled: true,
+            declination_rad: 0.0,
+            heading_std_rad: 5.0 * navfuse_core::units::DEG,
+            interval_s: 0.5,
         }
     }
 }
@@ -238,4 +266,5 @@ pub struct NavigatorParams {
     pub zupt: ZuptParams,
     pub quality: QualityParams,
     pub faults: FaultParams,
+    pub mag: MagParams,
 }

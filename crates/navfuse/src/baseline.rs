@@ -255,9 +255,11 @@ fn run_compare(args: &BaselineArgs, cfg: &SeedKfConfig) -> Result<Comparison> {
 
     let out = TempPath::new("navfuse-baseline-compare");
     let replay_args = ReplayArgs {
-        config: config.clone(),
-        imu: imu.clone(),
-        gnss: gnss.clone(),
+        logs: Vec::new(),
+        config: Some(config.clone()),
+        imu: Some(imu.clone()),
+        gnss: Some(gnss.clone()),
+        imu_instance: None,
         format: args.format,
         out: out.0.clone(),
         out_rate: Some(COMPARE_OUT_RATE_HZ),

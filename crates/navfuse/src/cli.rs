@@ -20,6 +20,10 @@ pub enum Command {
     Replay(ReplayArgs),
     /// Score a solution CSV against a reference trajectory.
     Evaluate(EvaluateArgs),
+    /// Describe a drone log: format, vehicle, messages and rates, IMUs, GNSS, segments.
+    Info(InfoArgs),
+    /// Replay a drone log and compare with the autopilot's own estimate.
+    Compare(CompareArgs),
     /// Run the founding study's 1-D Kalman filter baselines (seed-kf) on speed, IMU or GNSS data.
     Baseline(crate::baseline::BaselineArgs),
     /// Simulate a seeded IMU/GNSS/truth data set with a matching sensor config.
@@ -70,20 +74,26 @@ impl std::str::FromStr for Window {
     }
 }
 
-#[derive(Debug, Args)]
+#[derive(Debug, Args, Clone)]
 pub struct ReplayArgs {
-    /// Sensor setup (TOML).
+    /// A drone log (PX4 ULog, ArduPilot DataFlash .bin, MAVLink .tlog), detected by content.
+    #[arg(value_name = "LOG")]
+    pub logs: Vec<PathBuf>,
+    /// Sensor setup (TOML); for logs, the PX4 or ArduPilot default when omitted.
     #[arg(long)]
-    pub config: PathBuf,
-    /// IMU file.
+    pub config: Option<PathBuf>,
+    /// IMU file (with --gnss, instead of a log).
     #[arg(long)]
-    pub imu: PathBuf,
+    pub imu: Option<PathBuf>,
     /// GNSS file.
     #[arg(long)]
-    pub gnss: PathBuf,
-    /// Input format; guessed from the file contents when omitted.
+    pub gnss: Option<PathBuf>,
+    /// Input format of --imu/--gnss; guessed from the file contents when omitted.
     #[arg(long, value_enum)]
     pub format: Option<InputFormat>,
+    /// Which IMU of a log (its instance number); the fastest one when omitted.
+    #[arg(long)]
+    pub imu_instance: Option<u32>,
     /// Solution CSV to write.
     #[arg(long)]
     pub out: PathBuf,
@@ -131,6 +141,33 @@ pub struct EvaluateArgs {
     /// Report the maximum horizontal error inside each window; repeatable.
     #[arg(long = "gaps", value_name = "START:DURATION")]
     pub gaps: Vec<Window>,
+    /// Machine-readable output.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct InfoArgs {
+    /// The log.
+    pub log: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct CompareArgs {
+    /// The log.
+    pub log: PathBuf,
+    /// Sensor setup; the PX4 or ArduPilot default when omitted.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Which IMU (instance number); the fastest one when omitted.
+    #[arg(long)]
+    pub imu_instance: Option<u32>,
+    /// Also write the replayed solution here.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Write the onboard estimate in the solution CSV columns.
+    #[arg(long)]
+    pub out_onboard: Option<PathBuf>,
     /// Machine-readable output.
     #[arg(long)]
     pub json: bool,

@@ -101,6 +101,19 @@ pub fn score(
     end: Option<f64>,
     gaps: &[Window],
 ) -> Score {
+    score_with(sol, truth, start, end, gaps, false)
+}
+
+/// [`score`], optionally removing the mean vertical offset (for references on another height
+/// datum, such as an autopilot's MSL estimate).
+pub fn score_with(
+    sol: &[TrajectoryRow],
+    truth: &[TrajectoryRow],
+    start: Option<f64>,
+    end: Option<f64>,
+    gaps: &[Window],
+    remove_vertical_mean: bool,
+) -> Score {
     let mut yaw_unwrapped = Vec::with_capacity(sol.len());
     let mut prev = f64::NAN;
     for r in sol {
@@ -172,6 +185,10 @@ pub fn score(
             }
         }
     }
+    if remove_vertical_mean && !ver.is_empty() {
+        let mean = ver.iter().sum::<f64>() / ver.len() as f64;
+        ver.iter_mut().for_each(|v| *v -= mean);
+    }
     let opt = |v: &Vec<f64>| (!v.is_empty()).then(|| rms_max(v));
     Score {
         epochs: hor.len(),
@@ -184,6 +201,42 @@ pub fn score(
         accel_bias_mps2: (!ab[0].is_empty())
             .then(|| [rms_max(&ab[0]), rms_max(&ab[1]), rms_max(&ab[2])]),
         gaps: gap_scores,
+    }
+}
+
+/// Combine scores of disjoint spans (segments): epoch-weighted RMS, overall maxima.
+pub fn combine(scores: &[Score]) -> Score {
+    let n: usize = scores.iter().map(|s| s.epochs).sum();
+    let merge = |get: &dyn Fn(&Score) -> Option<RmsMax>| -> Option<RmsMax> {
+        let parts: Vec<(usize, RmsMax)> = scores
+            .iter()
+            .filter_map(|s| get(s).map(|v| (s.epochs, v)))
+            .collect();
+        let m: usize = parts.iter().map(|p| p.0).sum();
+        (m > 0).then(|| RmsMax {
+            rms: (parts
+                .iter()
+                .map(|(k, v)| *k as f64 * v.rms * v.rms)
+                .sum::<f64>()
+                / m as f64)
+                .sqrt(),
+            max: parts.iter().fold(0.0f64, |a, (_, v)| a.max(v.max)),
+        })
+    };
+    let nan = RmsMax {
+        rms: f64::NAN,
+        max: f64::NAN,
+    };
+    Score {
+        epochs: n,
+        horizontal_m: merge(&|s| Some(s.horizontal_m).filter(|_| s.epochs > 0)).unwrap_or(nan),
+        vertical_m: merge(&|s| Some(s.vertical_m).filter(|_| s.epochs > 0)).unwrap_or(nan),
+        velocity_mps: merge(&|s| s.velocity_mps),
+        roll_deg: merge(&|s| s.roll_deg),
+        pitch_deg: merge(&|s| s.pitch_deg),
+        yaw_deg: merge(&|s| s.yaw_deg),
+        accel_bias_mps2: None,
+        gaps: Vec::new(),
     }
 }
 

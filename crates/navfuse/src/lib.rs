@@ -4,6 +4,7 @@
 pub mod baseline;
 pub mod cli;
 pub mod evaluate;
+pub mod logs;
 pub mod output;
 pub mod replay;
 pub mod simulate;
@@ -21,6 +22,17 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         }
         Command::Baseline(args) => baseline::baseline(&args)?,
         Command::Simulate(args) => simulate::simulate(&args)?,
+        Command::Info(args) => print!("{}", logs::info(&args.log)?),
+        Command::Compare(args) => {
+            let (summary, score, _) = logs::compare(&args)?;
+            if args.json {
+                println!("{}", serde_json::to_string_pretty(&score)?);
+            } else {
+                summary.print(&mut std::io::stdout().lock())?;
+                println!("agreement with the onboard estimate (after alignment, mean vertical offset removed):");
+                evaluate::print(&score, &mut std::io::stdout().lock())?;
+            }
+        }
         Command::Evaluate(args) => {
             let score = evaluate::evaluate(&args)?;
             if args.json {

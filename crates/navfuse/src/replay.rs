@@ -29,6 +29,8 @@ pub struct Summary {
     pub alignment: Option<Alignment>,
     pub events: Vec<Event>,
     pub segments: Vec<Segment>,
+    /// Lines about the source (log format, IMU chosen, degraded mode).
+    pub notes: Vec<String>,
 }
 
 /// One stretch of monotonic time (a new one starts when the recording clock restarts).
@@ -58,6 +60,9 @@ impl Summary {
 
     pub fn print(&self, out: &mut impl Write) -> std::io::Result<()> {
         let s = &self.stats;
+        for n in &self.notes {
+            writeln!(out, "{n}")?;
+        }
         writeln!(out, "error states: {}", self.states)?;
         if let Some(a) = &self.alignment {
             let (r, p, y) = (a.rpy_rad.x / DEG, a.rpy_rad.y / DEG, a.rpy_rad.z / DEG);
@@ -66,6 +71,9 @@ impl Summary {
                 AlignMethod::Given => "initial attitude from the config".to_string(),
                 AlignMethod::Gyrocompass { static_s } => {
                     format!("static levelling and gyrocompass over {static_s:.1} s")
+                }
+                AlignMethod::Magnetometer { static_s } => {
+                    format!("levelling ({static_s:.1} s at rest) and magnetometer heading")
                 }
                 AlignMethod::YawBank {
                     static_s,
@@ -186,31 +194,33 @@ type ImuIter = Box<dyn Iterator<Item = Result<ImuSample, ReadError>> + Send>;
 
 /// Open the IMU and GNSS inputs of one format.
 fn open_inputs(
-    args: &ReplayArgs,
+    format: Option<InputFormat>,
+    imu_path: &Path,
+    gnss_path: &Path,
 ) -> Result<(
     ImuIter,
     Vec<GnssSample>,
     SkipLog,
     std::sync::Arc<std::sync::Mutex<SkipLog>>,
 )> {
-    let format = match args.format {
+    let format = match format {
         Some(f) => f,
-        None => detect_format(&args.imu)?,
+        None => detect_format(imu_path)?,
     };
     let imu_skips = std::sync::Arc::new(std::sync::Mutex::new(SkipLog::default()));
     let (imu, (gnss, gskip)): (ImuIter, _) = match format {
         InputFormat::KfGins => {
-            let r = kfgins::ImuReader::open(&args.imu)?;
+            let r = kfgins::ImuReader::open(imu_path)?;
             (
                 Box::new(SkipTracking::new(r, imu_skips.clone(), |r| &r.skipped)),
-                kfgins::read_gnss(&args.gnss)?,
+                kfgins::read_gnss(gnss_path)?,
             )
         }
         InputFormat::Csv => {
-            let r = csvfmt::ImuCsvReader::open(&args.imu, RateHold::Forward)?;
+            let r = csvfmt::ImuCsvReader::open(imu_path, RateHold::Forward)?;
             (
                 Box::new(SkipTracking::new(r, imu_skips.clone(), |r| &r.skipped)),
-                csvfmt::read_gnss(&args.gnss)?,
+                csvfmt::read_gnss(gnss_path)?,
             )
         }
     };
@@ -268,23 +278,36 @@ fn to_out(r: &SolutionRow) -> OutRow {
 
 /// Run a replay and write the solution; returns the summary.
 pub fn replay(args: &ReplayArgs) -> Result<Summary> {
-    let plan = navfuse_config::load(&args.config)?;
     if let Some(hz) = args.out_rate {
         if !(hz.is_finite() && hz > 0.0) {
             bail!("--out-rate must be a positive number of Hz, got {hz}");
         }
     }
+    match (args.logs.as_slice(), &args.imu, &args.gnss) {
+        ([log], None, None) => crate::logs::replay_log(log, args, &args.out),
+        ([], Some(imu), Some(gnss)) => replay_files(args, imu, gnss),
+        ([], _, _) => bail!("give a log file, or both --imu and --gnss"),
+        ([_, ..], None, None) => bail!("several logs: use `navfuse batch` (or one log per replay)"),
+        _ => bail!("give either a log file or --imu/--gnss files, not both"),
+    }
+}
+
+/// The KF-GINS / CSV file pair path.
+fn replay_files(args: &ReplayArgs, imu_path: &Path, gnss_path: &Path) -> Result<Summary> {
+    let config = args
+        .config
+        .as_ref()
+        .context("--config is required with --imu/--gnss")?;
+    let plan = navfuse_config::load(config)?;
     let wall = Instant::now();
-    let (imu, gnss_all, gskip, imu_skips) = open_inputs(args)?;
+    let (imu, gnss_all, gskip, imu_skips) = open_inputs(args.format, imu_path, gnss_path)?;
     let start = args.start.or(plan.initial.as_ref().and_then(|(t, _)| *t));
     let end = args.end;
     let gnss_in_file = gnss_all.len();
-    let keep = |t: f64| {
-        start.is_none_or(|s| t >= s)
-            && end.is_none_or(|e| t <= e)
-            && !args.gnss_outage.iter().any(|w: &Window| w.contains(t))
-    };
-    let gnss: Vec<GnssSample> = gnss_all.into_iter().filter(|g| keep(g.t_s)).collect();
+    let gnss: Vec<GnssSample> = gnss_all
+        .into_iter()
+        .filter(|g| keep_gnss(args, start, g.t_s))
+        .collect();
     let gnss_excluded = gnss_in_file - gnss.len();
 
     let mounting = plan.mounting;
@@ -292,20 +315,61 @@ pub fn replay(args: &ReplayArgs) -> Result<Summary> {
         Ok(s) => start.is_none_or(|t0| s.t_s >= t0 - 1e-9) && end.is_none_or(|t1| s.t_s <= t1),
         Err(_) => true,
     });
-    let imu = imu.map(move |s| {
-        s.map(|mut s| {
-            if let Some(q_bs) = mounting {
-                s.dtheta_b = q_bs * s.dtheta_b;
-                s.dvel_b = q_bs * s.dvel_b;
-            }
-            s
-        })
-    });
+    let imu = imu.map(move |s| s.map(|s| mount(s, mounting)));
     let samples = Merged::new(imu, gnss);
+    let mut summary = Summary {
+        gnss_in_file,
+        gnss_excluded,
+        ..Summary::default()
+    };
+    run_pipeline(&plan, samples, args, &args.out, &mut summary)?;
+    summary.wall_s = wall.elapsed().as_secs_f64();
+    summary
+        .skipped
+        .push((gnss_path.display().to_string(), gskip));
+    let imu_log = imu_skips.lock().map(|s| s.clone()).unwrap_or_default();
+    summary
+        .skipped
+        .push((imu_path.display().to_string(), imu_log));
+    if summary.stats.imu_samples == 0 {
+        bail!(
+            "{}: no usable IMU samples in the selected time span",
+            imu_path.display()
+        );
+    }
+    Ok(summary)
+}
 
-    let tmp = AtomicFile::create(&args.out)?;
+/// Whether a GNSS epoch survives --start/--end/--gnss-outage.
+pub(crate) fn keep_gnss(args: &ReplayArgs, start: Option<f64>, t: f64) -> bool {
+    start.is_none_or(|s| t >= s)
+        && args.end.is_none_or(|e| t <= e)
+        && !args.gnss_outage.iter().any(|w: &Window| w.contains(t))
+}
+
+/// Rotate a sample from the sensor frame into the body frame.
+pub(crate) fn mount(
+    mut s: ImuSample,
+    q_bs: Option<navfuse_core::UnitQuaternion<f64>>,
+) -> ImuSample {
+    if let Some(q_bs) = q_bs {
+        s.dtheta_b = q_bs * s.dtheta_b;
+        s.dvel_b = q_bs * s.dvel_b;
+    }
+    s
+}
+
+/// Samples -> engine -> solution file (written atomically), for any source.
+pub(crate) fn run_pipeline(
+    plan: &Plan,
+    samples: impl Iterator<Item = Result<Sample, ReadError>>,
+    args: &ReplayArgs,
+    out: &Path,
+    summary: &mut Summary,
+) -> Result<()> {
+    let tmp = AtomicFile::create(out)?;
     let mut writer = SolutionWriter::new(BufWriter::with_capacity(1 << 20, tmp.file()?))
-        .with_context(|| format!("writing {}", args.out.display()))?;
+        .with_context(|| format!("writing {}", out.display()))?;
     let rate = args.out_rate.map_or(OutputRate::Imu, OutputRate::Hz);
     let progress = (!args.quiet && std::io::stderr().is_terminal()).then(|| {
         let pb = indicatif::ProgressBar::new_spinner();
@@ -315,30 +379,10 @@ pub fn replay(args: &ReplayArgs) -> Result<Summary> {
         );
         pb
     });
-
-    let mut summary = Summary {
-        gnss_in_file,
-        gnss_excluded,
-        ..Summary::default()
-    };
     let n = plan.nav.imu.state_count();
     let result = match n {
-        15 => drive::<15>(
-            &plan,
-            rate,
-            samples,
-            &mut writer,
-            &mut summary,
-            progress.as_ref(),
-        ),
-        21 => drive::<21>(
-            &plan,
-            rate,
-            samples,
-            &mut writer,
-            &mut summary,
-            progress.as_ref(),
-        ),
+        15 => drive::<15>(plan, rate, samples, &mut writer, summary, progress.as_ref()),
+        21 => drive::<21>(plan, rate, samples, &mut writer, summary, progress.as_ref()),
         _ => bail!("unsupported error-state count {n}"),
     };
     if let Some(pb) = &progress {
@@ -348,24 +392,10 @@ pub fn replay(args: &ReplayArgs) -> Result<Summary> {
     let file = writer
         .finish()
         .and_then(|w| w.into_inner().map_err(|e| e.into_error()))
-        .with_context(|| format!("writing {}", args.out.display()))?;
+        .with_context(|| format!("writing {}", out.display()))?;
     tmp.commit(file)?;
     summary.states = n;
-    summary.wall_s = wall.elapsed().as_secs_f64();
-    summary
-        .skipped
-        .push((args.gnss.display().to_string(), gskip));
-    let imu_log = imu_skips.lock().map(|s| s.clone()).unwrap_or_default();
-    summary
-        .skipped
-        .push((args.imu.display().to_string(), imu_log));
-    if summary.stats.imu_samples == 0 {
-        bail!(
-            "{}: no usable IMU samples in the selected time span",
-            args.imu.display()
-        );
-    }
-    Ok(summary)
+    Ok(())
 }
 
 fn drive<const N: usize>(

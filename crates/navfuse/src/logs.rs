@@ -1,0 +1,328 @@
+//! Drone logs: `navfuse replay LOG`, `navfuse info LOG`, `navfuse compare LOG`.
+//!
+//! A log is read whole (logs are tens of MB at most), its segments (autopilot boots) are
+//! chained into one time-ordered sample stream, and the same pipeline as the file replay runs
+//! over it: a clock going back starts a new segment there too.
+
+use crate::cli::{CompareArgs, ReplayArgs};
+use crate::evaluate::{self, Score};
+use crate::replay::{self, Summary};
+use anyhow::{bail, Context, Result};
+use navfuse_config::Plan;
+use navfuse_core::{GnssSample, Sample};
+use navfuse_io::{ReadError, TrajectoryRow};
+use navfuse_logs::{LogData, LogFormat};
+use std::path::Path;
+
+/// Below this IMU rate strapdown integration of the dynamics is meaningless (telemetry logs).
+const MIN_STRAPDOWN_RATE_HZ: f64 = 50.0;
+
+const PX4_DEFAULT: &str = include_str!("../../../configs/px4-default.toml");
+const ARDUPILOT_DEFAULT: &str = include_str!("../../../configs/ardupilot-default.toml");
+
+/// The config to use for a log: the user's, else the autopilot family's default.
+fn plan_for(format: LogFormat, config: Option<&Path>) -> Result<Plan> {
+    Ok(match (config, format) {
+        (Some(p), _) => navfuse_config::load(p)?,
+        (None, LogFormat::Ulog) => navfuse_config::parse(PX4_DEFAULT, "configs/px4-default.toml")?,
+        (None, _) => navfuse_config::parse(ARDUPILOT_DEFAULT, "configs/ardupilot-default.toml")?,
+    })
+}
+
+/// Read a log, or fail with one sentence.
+pub fn read(path: &Path) -> Result<LogData> {
+    navfuse_logs::read_log(path).with_context(|| format!("reading {}", path.display()))
+}
+
+/// The IMU instance to use: the requested one, else the fastest.
+fn pick_imu(data: &LogData, instance: Option<u32>, path: &Path) -> Result<usize> {
+    if data.imu.iter().all(|i| i.samples.is_empty()) {
+        bail!(
+            "{}: the log holds no usable IMU data ({})",
+            path.display(),
+            data.format
+        );
+    }
+    match instance {
+        Some(id) => data
+            .imu
+            .iter()
+            .position(|i| i.id == id && !i.samples.is_empty())
+            .with_context(|| {
+                let ids: Vec<String> = data
+                    .imu
+                    .iter()
+                    .map(|i| format!("{} ({})", i.id, i.name))
+                    .collect();
+                format!(
+                    "{}: no IMU instance {id}; the log has {}",
+                    path.display(),
+                    ids.join(", ")
+                )
+            }),
+        None => Ok(data
+            .imu
+            .iter()
+            .enumerate()
+            .filter(|(_, i)| !i.samples.is_empty())
+            .max_by(|a, b| a.1.nominal_rate_hz.total_cmp(&b.1.nominal_rate_hz))
+            .map(|(k, _)| k)
+            .expect("checked non-empty")),
+    }
+}
+
+/// For telemetry-rate IMUs: inflate the process noise so that GNSS dominates position and
+/// velocity, skip the yaw bank (nothing at these rates can resolve it), and say so per row.
+fn degrade(plan: &mut Plan) {
+    let imu = &mut plan.nav.imu;
+    // A snapshot every half second or so misses the dynamics in between: the integrated
+    // specific force is good to metres per second, the attitude to tens of degrees.
+    imu.accel_vrw = imu.accel_vrw.max(3.0);
+    imu.gyro_arw = imu.gyro_arw.max(10.0 * navfuse_core::units::DEG);
+    plan.nav.faults.low_rate_imu = true;
+    plan.nav.zupt.enabled = false;
+    plan.align.hypotheses = 1;
+    plan.align.max_bank_s = 1.0;
+}
+
+/// The samples of every segment, each segment time-ordered, chained. Aiding samples go just
+/// before the IMU sample whose interval reaches them, so the navigator can split there.
+fn samples<'a>(
+    data: &'a LogData,
+    imu_k: usize,
+    keep: impl Fn(&GnssSample) -> bool + 'a,
+    plan: &Plan,
+) -> impl Iterator<Item = Result<Sample, ReadError>> + 'a {
+    let mounting = plan.mounting;
+    data.segments.iter().flat_map(move |seg| {
+        let mut v: Vec<(f64, u8, Sample)> = Vec::new();
+        v.extend(
+            data.imu[imu_k].samples[seg.imu[imu_k].clone()]
+                .iter()
+                .map(|s| (s.t_s, 1, Sample::Imu(replay::mount(*s, mounting)))),
+        );
+        v.extend(
+            data.gnss[seg.gnss.clone()]
+                .iter()
+                .filter(|g| keep(g))
+                .map(|g| (g.t_s, 0, Sample::Gnss(*g))),
+        );
+        v.extend(data.mag[seg.mag.clone()].iter().map(|m| {
+            let mut m = *m;
+            if let Some(q) = mounting {
+                m.field_b_t = q * m.field_b_t;
+            }
+            (m.t_s, 0, Sample::Mag(m))
+        }));
+        v.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        v.into_iter().map(|(_, _, s)| Ok(s))
+    })
+}
+
+/// `navfuse replay LOG`.
+pub fn replay_log(path: &Path, args: &ReplayArgs, out: &Path) -> Result<Summary> {
+    let wall = std::time::Instant::now();
+    let data = read(path)?;
+    let imu_k = pick_imu(&data, args.imu_instance, path)?;
+    let mut plan = plan_for(data.format, args.config.as_deref())?;
+    let rate = data.imu[imu_k].nominal_rate_hz;
+    let mut summary = Summary::default();
+    if rate < MIN_STRAPDOWN_RATE_HZ {
+        degrade(&mut plan);
+        summary.notes.push(format!(
+            "IMU {} at {rate:.1} Hz is too slow for strapdown integration (below {MIN_STRAPDOWN_RATE_HZ} Hz): degraded, GNSS-dominated mode",
+            data.imu[imu_k].name
+        ));
+    } else {
+        summary
+            .notes
+            .push(format!("IMU {} at {rate:.1} Hz", data.imu[imu_k].name));
+    }
+    summary.notes.push(format!(
+        "log: {} with {} segment(s)",
+        data.format,
+        data.segments.len()
+    ));
+    let start = args.start;
+    let keep = |g: &GnssSample| {
+        g.fix.fix_type.is_none_or(|f| f >= 3) && replay::keep_gnss(args, start, g.t_s)
+    };
+    summary.gnss_in_file = data.gnss.len();
+    summary.gnss_excluded = data.gnss.iter().filter(|g| !keep(g)).count();
+    let end = args.end;
+    let stream = samples(&data, imu_k, keep, &plan).filter(move |s| match s {
+        Ok(Sample::Imu(i)) => start.is_none_or(|t| i.t_s >= t) && end.is_none_or(|t| i.t_s <= t),
+        _ => true,
+    });
+    replay::run_pipeline(&plan, stream, args, out, &mut summary)?;
+    summary.wall_s = wall.elapsed().as_secs_f64();
+    if summary.stats.imu_samples == 0 {
+        bail!(
+            "{}: no usable IMU samples in the selected time span",
+            path.display()
+        );
+    }
+    Ok(summary)
+}
+
+/// `navfuse info LOG`.
+pub fn info(path: &Path) -> Result<String> {
+    let data = read(path)?;
+    Ok(navfuse_logs::info(&data).to_string())
+}
+
+/// The onboard estimate as trajectory rows.
+fn onboard_rows(data: &LogData) -> Vec<TrajectoryRow> {
+    data.onboard
+        .iter()
+        .map(|o| TrajectoryRow {
+            t_s: o.t_s,
+            lat_rad: o.lat_rad,
+            lon_rad: o.lon_rad,
+            height_m: o.height_m,
+            vel_n_mps: o.vel_n_mps,
+            rpy_rad: match (o.roll_rad, o.pitch_rad, o.yaw_rad) {
+                (Some(r), Some(p), Some(y)) => Some(navfuse_core::Vector3::new(r, p, y)),
+                _ => None,
+            },
+            ..TrajectoryRow::default()
+        })
+        .collect()
+}
+
+/// Write the onboard estimate in the solution CSV columns (attitude and velocity where known).
+fn write_onboard(rows: &[TrajectoryRow], out: &Path) -> Result<()> {
+    use std::io::Write;
+    let mut f = std::io::BufWriter::new(
+        std::fs::File::create(out).with_context(|| format!("creating {}", out.display()))?,
+    );
+    writeln!(
+        f,
+        "time_s,lat_deg,lon_deg,height_m,vel_n_mps,vel_e_mps,vel_d_mps,roll_deg,pitch_deg,yaw_deg"
+    )?;
+    let deg = navfuse_core::units::DEG;
+    let opt = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x}"));
+    for r in rows {
+        let v = r.vel_n_mps;
+        let a = r.rpy_rad;
+        writeln!(
+            f,
+            "{},{},{},{},{},{},{},{},{},{}",
+            r.t_s,
+            r.lat_rad / deg,
+            r.lon_rad / deg,
+            r.height_m,
+            opt(v.map(|v| v.x)),
+            opt(v.map(|v| v.y)),
+            opt(v.map(|v| v.z)),
+            opt(a.map(|a| a.x / deg)),
+            opt(a.map(|a| a.y / deg)),
+            opt(a.map(|a| a.z / deg)),
+        )?;
+    }
+    f.flush()?;
+    Ok(())
+}
+
+/// `navfuse compare LOG`: replay, then score against the onboard estimate after alignment,
+/// per segment, with the mean vertical offset removed (MSL heights on both sides, but the
+/// autopilot's height reference differs from ours by an offset).
+pub fn compare(args: &CompareArgs) -> Result<(Summary, Score, String)> {
+    let data = read(&args.log)?;
+    let tmp = std::env::temp_dir().join(format!("navfuse-compare-{}.csv", std::process::id()));
+    let out = args.out.clone().unwrap_or_else(|| tmp.clone());
+    let rargs = ReplayArgs {
+        logs: vec![args.log.clone()],
+        config: args.config.clone(),
+        imu: None,
+        gnss: None,
+        format: None,
+        imu_instance: args.imu_instance,
+        out: out.clone(),
+        out_rate: Some(10.0),
+        start: None,
+        end: None,
+        gnss_outage: Vec::new(),
+        quiet: true,
+    };
+    let summary = replay_log(&args.log, &rargs, &out)?;
+    let (sol, _) = navfuse_io::solution::read(&out)?;
+    let status = read_status(&out)?;
+    if args.out.is_none() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    let onboard = onboard_rows(&data);
+    if let Some(p) = &args.out_onboard {
+        write_onboard(&onboard, p)?;
+    }
+    if onboard.is_empty() {
+        bail!(
+            "{}: the log holds no onboard position estimate to compare with",
+            args.log.display()
+        );
+    }
+    // Score only rows after alignment, segment by segment (times overlap across reboots).
+    let mut scores = Vec::new();
+    let mut k0 = 0;
+    for seg in &data.segments {
+        let on = &onboard[seg.onboard.clone()];
+        // Solution rows of this segment: the next run of monotonic time.
+        let mut k1 = k0;
+        while k1 + 1 < sol.len() && sol[k1 + 1].t_s > sol[k1].t_s {
+            k1 += 1;
+        }
+        let rows: Vec<TrajectoryRow> = (k0..=k1.min(sol.len().saturating_sub(1)))
+            .filter(|&k| status[k] != "aligning")
+            .map(|k| sol[k])
+            .collect();
+        k0 = k1 + 1;
+        if rows.len() >= 2 && !on.is_empty() {
+            scores.push(evaluate::score_with(&rows, on, None, None, &[], true));
+        }
+    }
+    let mut score = evaluate::combine(&scores);
+    if score.epochs == 0 {
+        // Never aligned (the heading stayed unobservable): score the whole solution and say so.
+        let mut k0 = 0;
+        let mut all = Vec::new();
+        for seg in &data.segments {
+            let mut k1 = k0;
+            while k1 + 1 < sol.len() && sol[k1 + 1].t_s > sol[k1].t_s {
+                k1 += 1;
+            }
+            let on = &onboard[seg.onboard.clone()];
+            if k1 > k0 && !on.is_empty() {
+                all.push(evaluate::score_with(
+                    &sol[k0..=k1],
+                    on,
+                    None,
+                    None,
+                    &[],
+                    true,
+                ));
+            }
+            k0 = k1 + 1;
+        }
+        score = evaluate::combine(&all);
+    }
+    let mut text = String::new();
+    for n in &summary.notes {
+        text.push_str(&format!("{n}\n"));
+    }
+    Ok((summary, score, text))
+}
+
+/// The `status` column of a solution file.
+fn read_status(path: &Path) -> Result<Vec<String>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut lines = text.lines();
+    let header = lines.next().unwrap_or_default();
+    let col = header
+        .split(',')
+        .position(|h| h == "status")
+        .context("solution has no status column")?;
+    Ok(lines
+        .map(|l| l.split(',').nth(col).unwrap_or_default().to_string())
+        .collect())
+}
