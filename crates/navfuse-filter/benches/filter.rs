@@ -125,6 +125,7 @@ fn params(scale: bool) -> NavigatorParams {
         zupt: Default::default(),
         quality: Default::default(),
         faults: Default::default(),
+        mag: Default::default(),
     }
 }
 
