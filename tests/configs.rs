@@ -91,3 +91,42 @@ fn lever_arm_out_of_range() {
         &["lever_arm_m", "bad.toml:9"],
     );
 }
+
+#[test]
+fn config_init_template_checks_and_documents_every_key() {
+    let dir = scratch("init");
+    let tmpl = navfuse_ok(&["config", "init"]);
+    let p = dir.join("t.toml");
+    std::fs::write(&p, &tmpl).unwrap();
+    assert!(navfuse_ok(&["config", "check", p.to_str().unwrap()]).contains(": ok"));
+    // Uncommenting every line must still be a valid config: the template names real keys.
+    let all: String = tmpl
+        .lines()
+        .filter(|l| !l.starts_with("# navfuse") && !l.starts_with("# `navfuse"))
+        .map(|l| l.strip_prefix("# ").unwrap_or(l))
+        .collect::<Vec<_>>()
+        .join("\n");
+    let q = dir.join("all.toml");
+    std::fs::write(&q, all).unwrap();
+    let out = navfuse_ok(&["config", "check", q.to_str().unwrap()]);
+    assert!(
+        out.contains("error states: 21") && out.contains("initial state: given"),
+        "{out}"
+    );
+}
+
+#[test]
+fn config_check_reports_the_key_and_line() {
+    let dir = scratch("check");
+    let p = dir.join("bad.toml");
+    std::fs::write(&p, format!("{IMU}[gnss]\ndelay_s = 9\n")).unwrap();
+    let o = navfuse(&["config", "check", p.to_str().unwrap()]);
+    assert_eq!(o.code, Some(1));
+    assert!(
+        o.stderr.contains("bad.toml:9")
+            && o.stderr.contains("delay_s")
+            && o.stderr.contains("[0, 2]"),
+        "{}",
+        o.stderr
+    );
+}

@@ -621,3 +621,68 @@ mod tests {
         );
     }
 }
+
+/// The resolved setup echoed back in user units (what `navfuse config check` prints).
+pub fn describe(p: &Plan) -> String {
+    use std::fmt::Write;
+    let i = &p.nav.imu;
+    let mut s = String::new();
+    let drift = |d: &Drift, unit: f64, name: &str| match *d {
+        Drift::GaussMarkov { std, tau_s } => format!(
+            "Gauss-Markov, std {:.4} {name}, correlation time {tau_s} s",
+            std / unit
+        ),
+        Drift::RandomWalk { density, std } => format!(
+            "random walk {:.4} {name}/sqrt(s), initial std {:.4} {name}",
+            density / unit,
+            std / unit
+        ),
+    };
+    let _ = writeln!(s, "error states: {}", i.state_count());
+    let _ = writeln!(
+        s,
+        "gyro ARW {:.4} deg/sqrt(h), accel VRW {:.4} m/s/sqrt(h)",
+        i.gyro_arw / DEG_PER_SQRT_H,
+        i.accel_vrw / MPS_PER_SQRT_H
+    );
+    let _ = writeln!(
+        s,
+        "gyro bias: {}, initial std {:.4} deg/h",
+        drift(&i.gyro_bias, DEG_PER_H, "deg/h"),
+        i.gyro_bias_p0() / DEG_PER_H
+    );
+    let _ = writeln!(
+        s,
+        "accel bias: {}, initial std {:.5} m/s^2",
+        drift(&i.accel_bias, 1.0, "m/s^2"),
+        i.accel_bias_p0()
+    );
+    if let (Some(g), Some(a)) = (i.gyro_scale, i.accel_scale) {
+        let _ = writeln!(s, "gyro scale: {}", drift(&g, PPM, "ppm"));
+        let _ = writeln!(s, "accel scale: {}", drift(&a, PPM, "ppm"));
+    }
+    let g = &p.nav.gnss;
+    let _ = writeln!(
+        s,
+        "gnss lever arm {:?} m (body FRD), fallback std {:?} m, delay {} s, gate probability {}",
+        g.lever_arm_b.as_slice(),
+        g.pos_std_m.as_slice(),
+        g.delay_s,
+        g.gate_probability
+    );
+    let _ = writeln!(
+        s,
+        "initial state: {}",
+        if p.initial.is_some() {
+            "given"
+        } else {
+            "none (the filter aligns itself)"
+        }
+    );
+    let _ = writeln!(
+        s,
+        "zero-velocity updates: {}",
+        if p.nav.zupt.enabled { "on" } else { "off" }
+    );
+    s
+}

@@ -24,6 +24,9 @@ pub enum Command {
     Info(InfoArgs),
     /// Replay a drone log and compare with the autopilot's own estimate.
     Compare(CompareArgs),
+    /// Check a sensor setup, or write an annotated template.
+    #[command(subcommand)]
+    Config(ConfigCommand),
     /// Run the founding study's 1-D Kalman filter baselines (seed-kf) on speed, IMU or GNSS data.
     Baseline(crate::baseline::BaselineArgs),
     /// Simulate a seeded IMU/GNSS/truth data set with a matching sensor config.
@@ -171,4 +174,12 @@ pub struct CompareArgs {
     /// Machine-readable output.
     #[arg(long)]
     pub json: bool,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum ConfigCommand {
+    /// Validate a config: every error names the key, its line and the accepted range.
+    Check { file: PathBuf },
+    /// Print an annotated template with every key (redirect it to a file).
+    Init,
 }

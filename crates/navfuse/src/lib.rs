@@ -22,6 +22,14 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         }
         Command::Baseline(args) => baseline::baseline(&args)?,
         Command::Simulate(args) => simulate::simulate(&args)?,
+        Command::Config(cli::ConfigCommand::Check { file }) => {
+            let plan = navfuse_config::load(&file)?;
+            println!("{}: ok", file.display());
+            println!("{}", navfuse_config::describe(&plan));
+        }
+        Command::Config(cli::ConfigCommand::Init) => {
+            print!("{}", include_str!("../../../configs/template.toml"))
+        }
         Command::Info(args) => print!("{}", logs::info(&args.log)?),
         Command::Compare(args) => {
             let (summary, score, _) = logs::compare(&args)?;
