@@ -142,3 +142,30 @@ fn info_describes_a_log() {
     assert!(out.contains("MAVLink tlog"), "{out}");
     assert!(out.to_lowercase().contains("segment"), "{out}");
 }
+
+#[test]
+fn batch_replays_a_directory_in_parallel() {
+    let Some(data) = shared_data() else { return };
+    let dir = scratch("batch");
+    let out = navfuse_ok(&[
+        "replay",
+        data.join("logs").to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+        "--out-rate",
+        "10",
+    ]);
+    println!("{out}");
+    let rows: Vec<&str> = out.lines().skip(1).collect();
+    assert!(
+        rows.len() >= 6 && rows.iter().all(|l| !l.contains("error")),
+        "{out}"
+    );
+    for l in logs(&data) {
+        let name = l.file_stem().unwrap().to_string_lossy().into_owned();
+        assert!(
+            dir.join(format!("{name}.csv")).is_file(),
+            "{name}.csv written"
+        );
+    }
+}

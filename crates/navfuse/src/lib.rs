@@ -16,6 +16,13 @@ use std::process::ExitCode;
 /// Run one command; errors become exit code 1 in `main`.
 pub fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
+        Command::Replay(args) if args.logs.len() > 1 || args.logs.iter().any(|p| p.is_dir()) => {
+            let rows = logs::batch(&args)?;
+            logs::print_batch(&rows, &mut std::io::stdout().lock())?;
+            if rows.iter().all(|r| r.result.is_err()) {
+                anyhow::bail!("no log replayed");
+            }
+        }
         Command::Replay(args) => {
             let summary = replay::replay(&args)?;
             summary.print(&mut std::io::stdout().lock())?;

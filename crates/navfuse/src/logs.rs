@@ -123,6 +123,14 @@ fn samples<'a>(
 pub fn replay_log(path: &Path, args: &ReplayArgs, out: &Path) -> Result<Summary> {
     let wall = std::time::Instant::now();
     let data = read(path)?;
+    let mut summary = replay_data(path, &data, args, out)?;
+    summary.wall_s = wall.elapsed().as_secs_f64();
+    Ok(summary)
+}
+
+/// Replay a log already read.
+fn replay_data(path: &Path, data: &LogData, args: &ReplayArgs, out: &Path) -> Result<Summary> {
+    let wall = std::time::Instant::now();
     let imu_k = pick_imu(&data, args.imu_instance, path)?;
     let mut plan = plan_for(data.format, args.config.as_deref())?;
     let rate = data.imu[imu_k].nominal_rate_hz;
@@ -245,71 +253,161 @@ pub fn compare(args: &CompareArgs) -> Result<(Summary, Score, String)> {
         gnss_outage: Vec::new(),
         quiet: true,
     };
-    let summary = replay_log(&args.log, &rargs, &out)?;
-    let (sol, _) = navfuse_io::solution::read(&out)?;
-    let status = read_status(&out)?;
+    let summary = replay_data(&args.log, &data, &rargs, &out);
+    let score = summary.as_ref().ok().map(|_| agreement(&data, &out));
     if args.out.is_none() {
         let _ = std::fs::remove_file(&tmp);
     }
-    let onboard = onboard_rows(&data);
+    let summary = summary?;
     if let Some(p) = &args.out_onboard {
-        write_onboard(&onboard, p)?;
+        write_onboard(&onboard_rows(&data), p)?;
     }
-    if onboard.is_empty() {
+    let Some(score) = score.transpose()?.flatten() else {
         bail!(
             "{}: the log holds no onboard position estimate to compare with",
             args.log.display()
         );
+    };
+    let text = summary.notes.iter().map(|n| format!("{n}\n")).collect();
+    Ok((summary, score, text))
+}
+
+/// Agreement of a replayed solution with the log's onboard estimate, segment by segment
+/// (times overlap across reboots), over the rows after alignment (all rows when the heading
+/// never became observable). `None` when the log has no onboard estimate.
+pub fn agreement(data: &LogData, solution: &Path) -> Result<Option<Score>> {
+    let onboard = onboard_rows(data);
+    if onboard.is_empty() {
+        return Ok(None);
     }
-    // Score only rows after alignment, segment by segment (times overlap across reboots).
-    let mut scores = Vec::new();
+    let (sol, _) = navfuse_io::solution::read(solution)?;
+    let status = read_status(solution)?;
+    // Solution rows of each segment: successive runs of increasing time.
+    let mut runs = Vec::new();
     let mut k0 = 0;
-    for seg in &data.segments {
-        let on = &onboard[seg.onboard.clone()];
-        // Solution rows of this segment: the next run of monotonic time.
+    while k0 < sol.len() {
         let mut k1 = k0;
         while k1 + 1 < sol.len() && sol[k1 + 1].t_s > sol[k1].t_s {
             k1 += 1;
         }
-        let rows: Vec<TrajectoryRow> = (k0..=k1.min(sol.len().saturating_sub(1)))
-            .filter(|&k| status[k] != "aligning")
-            .map(|k| sol[k])
-            .collect();
+        runs.push(k0..k1 + 1);
         k0 = k1 + 1;
-        if rows.len() >= 2 && !on.is_empty() {
-            scores.push(evaluate::score_with(&rows, on, None, None, &[], true));
-        }
     }
-    let mut score = evaluate::combine(&scores);
-    if score.epochs == 0 {
-        // Never aligned (the heading stayed unobservable): score the whole solution and say so.
-        let mut k0 = 0;
-        let mut all = Vec::new();
-        for seg in &data.segments {
-            let mut k1 = k0;
-            while k1 + 1 < sol.len() && sol[k1 + 1].t_s > sol[k1].t_s {
-                k1 += 1;
-            }
+    let score_runs = |aligned_only: bool| {
+        let mut scores = Vec::new();
+        for (seg, run) in data.segments.iter().zip(&runs) {
             let on = &onboard[seg.onboard.clone()];
-            if k1 > k0 && !on.is_empty() {
-                all.push(evaluate::score_with(
-                    &sol[k0..=k1],
-                    on,
-                    None,
-                    None,
-                    &[],
-                    true,
-                ));
+            let rows: Vec<TrajectoryRow> = run
+                .clone()
+                .filter(|&k| !aligned_only || status[k] != "aligning")
+                .map(|k| sol[k])
+                .collect();
+            if rows.len() >= 2 && !on.is_empty() {
+                scores.push(evaluate::score_with(&rows, on, None, None, &[], true));
             }
-            k0 = k1 + 1;
         }
-        score = evaluate::combine(&all);
+        evaluate::combine(&scores)
+    };
+    let score = score_runs(true);
+    Ok(Some(if score.epochs > 0 {
+        score
+    } else {
+        score_runs(false)
+    }))
+}
+
+/// One row of the batch table.
+pub struct BatchRow {
+    pub log: String,
+    pub result: Result<(Summary, Option<Score>)>,
+}
+
+/// `navfuse replay LOG... --out DIR`: every log (or every log in a directory) in parallel,
+/// each solution written to DIR/<name>.csv.
+pub fn batch(args: &ReplayArgs) -> Result<Vec<BatchRow>> {
+    use rayon::prelude::*;
+    let mut files = Vec::new();
+    for p in &args.logs {
+        if p.is_dir() {
+            collect_logs(p, &mut files)?;
+        } else {
+            files.push(p.clone());
+        }
     }
-    let mut text = String::new();
-    for n in &summary.notes {
-        text.push_str(&format!("{n}\n"));
+    if files.is_empty() {
+        bail!("no logs found in {:?}", args.logs);
     }
-    Ok((summary, score, text))
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let rows = files
+        .par_iter()
+        .map(|f| {
+            let name = f
+                .file_stem()
+                .map_or_else(|| "log".into(), |s| s.to_string_lossy().into_owned());
+            let out = args.out.join(format!("{name}.csv"));
+            let result = (|| {
+                let data = read(f)?;
+                let mut a = args.clone();
+                a.quiet = true;
+                let summary = replay_data(f, &data, &a, &out)?;
+                let score = agreement(&data, &out)?;
+                Ok((summary, score))
+            })();
+            BatchRow {
+                log: f.display().to_string(),
+                result,
+            }
+        })
+        .collect();
+    Ok(rows)
+}
+
+/// Log files (by content) below `dir`, sorted.
+fn collect_logs(dir: &Path, out: &mut Vec<std::path::PathBuf>) -> Result<()> {
+    let mut entries: Vec<_> = std::fs::read_dir(dir)
+        .with_context(|| format!("reading {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .collect();
+    entries.sort();
+    for p in entries {
+        if p.is_dir() {
+            collect_logs(&p, out)?;
+        } else if navfuse_logs::detect_file(&p).ok().flatten().is_some() {
+            out.push(p);
+        }
+    }
+    Ok(())
+}
+
+/// The batch summary table.
+pub fn print_batch(rows: &[BatchRow], out: &mut impl std::io::Write) -> std::io::Result<()> {
+    writeln!(
+        out,
+        "{:<48} {:>9} {:>9} {:>11} {:>12} {:>14}",
+        "log", "duration_s", "imu", "gnss_used", "gnss_reject", "vs_onboard_m"
+    )?;
+    for r in rows {
+        match &r.result {
+            Ok((s, score)) => {
+                let agree = score
+                    .as_ref()
+                    .map_or("-".to_string(), |c| format!("{:.3}", c.horizontal_m.rms));
+                writeln!(
+                    out,
+                    "{:<48} {:>9.1} {:>9} {:>11} {:>12} {:>14}",
+                    r.log,
+                    s.t_last - s.t_first,
+                    s.stats.imu_samples,
+                    s.stats.gnss_pos_used,
+                    s.stats.gnss_pos_rejected,
+                    agree
+                )?;
+            }
+            Err(e) => writeln!(out, "{:<48} error: {e:#}", r.log)?,
+        }
+    }
+    Ok(())
 }
 
 /// The `status` column of a solution file.

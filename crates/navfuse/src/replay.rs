@@ -284,10 +284,10 @@ pub fn replay(args: &ReplayArgs) -> Result<Summary> {
         }
     }
     match (args.logs.as_slice(), &args.imu, &args.gnss) {
-        ([log], None, None) => crate::logs::replay_log(log, args, &args.out),
+        ([log], None, None) if !log.is_dir() => crate::logs::replay_log(log, args, &args.out),
         ([], Some(imu), Some(gnss)) => replay_files(args, imu, gnss),
         ([], _, _) => bail!("give a log file, or both --imu and --gnss"),
-        ([_, ..], None, None) => bail!("several logs: use `navfuse batch` (or one log per replay)"),
+        ([_, ..], None, None) => bail!("several logs are replayed by `run` as a batch"),
         _ => bail!("give either a log file or --imu/--gnss files, not both"),
     }
 }
