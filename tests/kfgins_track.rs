@@ -134,3 +134,66 @@ fn gyrocompass_without_initial_attitude() {
     println!("kfgins self-aligned: horizontal rms after 456400 {h:.4} m");
     assert!(h <= 0.011, "horizontal rms {h}");
 }
+
+#[test]
+fn smoother_closes_the_outages() {
+    let Some(data) = shared_data() else { return };
+    let d = data.join("kfgins-track");
+    let dir = scratch("kf-smooth");
+    let gaps = [
+        "--start",
+        "456300",
+        "--gaps",
+        "457500:60",
+        "--gaps",
+        "458000:60",
+        "--gaps",
+        "458500:60",
+    ];
+    let run = |gnss: &str, smooth: bool, name: &str| {
+        let sol = dir.join(name);
+        let cfg = config("kfgins-leador-a15.toml");
+        let imu = d.join("IMU-synth.txt.gz");
+        let g = d.join(gnss);
+        let mut args = vec![
+            "replay",
+            "-q",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--imu",
+            imu.to_str().unwrap(),
+            "--gnss",
+            g.to_str().unwrap(),
+            "--out",
+            sol.to_str().unwrap(),
+            "--out-rate",
+            "10",
+        ];
+        if smooth {
+            args.push("--smooth");
+        }
+        navfuse_ok(&args);
+        evaluate(&sol, &d.join("truth-synth-10hz.nav"), &gaps)
+    };
+    let fwd = run("GNSS-synth-outage3x60.txt", false, "f.csv");
+    let sm = run("GNSS-synth-outage3x60.txt", true, "s.csv");
+    for i in 0..3 {
+        let (a, b) = (
+            num(&fwd, &["gaps", &i.to_string(), "max_horizontal_m"]),
+            num(&sm, &["gaps", &i.to_string(), "max_horizontal_m"]),
+        );
+        println!(
+            "gap {i}: forward {a:.3} m, smoothed {b:.3} m ({:.0}%)",
+            100.0 * b / a
+        );
+        assert!(b <= 0.4 * a, "gap {i}: smoothed {b} vs forward {a}");
+    }
+    let full_f = run("GNSS-synth.txt", false, "ff.csv");
+    let full_s = run("GNSS-synth.txt", true, "fs.csv");
+    let (a, b) = (
+        num(&full_f, &["horizontal_m", "rms"]),
+        num(&full_s, &["horizontal_m", "rms"]),
+    );
+    println!("full run horizontal rms: forward {a:.4} m, smoothed {b:.4} m");
+    assert!(b <= a, "smoothed {b} vs forward {a}");
+}

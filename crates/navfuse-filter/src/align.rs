@@ -118,6 +118,7 @@ pub struct Engine<const N: usize> {
     mag_rest: (Vector3<f64>, usize),
     /// True when the log had no GNSS fix at all and the start position is arbitrary.
     pub no_position: bool,
+    smooth_grid_s: Option<f64>,
     pub alignment: Option<Alignment>,
 }
 
@@ -144,6 +145,7 @@ impl<const N: usize> Engine<N> {
             mag_last: None,
             mag_rest: (Vector3::zeros(), 0),
             no_position: false,
+            smooth_grid_s: None,
             alignment: None,
         };
         if let Some(init) = initial {
@@ -234,6 +236,22 @@ impl<const N: usize> Engine<N> {
         }
         if let Phase::Run(nav) = &mut self.phase {
             nav.finish(emit);
+        }
+    }
+
+    /// Record the run for smoothing (snapshots `grid_s` apart).
+    pub fn smooth(&mut self, grid_s: f64) {
+        self.smooth_grid_s = Some(grid_s);
+        if let Phase::Run(nav) = &mut self.phase {
+            nav.smooth(grid_s);
+        }
+    }
+
+    /// Smoothed corrections of the run (call after [`Engine::finish`]).
+    pub fn smoothed(&mut self) -> Vec<crate::smoother::Smoothed<N>> {
+        match &mut self.phase {
+            Phase::Run(nav) => nav.smoothed(),
+            _ => Vec::new(),
         }
     }
 
@@ -552,6 +570,9 @@ impl<const N: usize> Engine<N> {
             return;
         };
         nav.aligned_at = aligned_at;
+        if let Some(g) = self.smooth_grid_s {
+            nav.smooth(g);
+        }
         let t0 = self.first_fix.map_or(f64::NEG_INFINITY, |g| g.t_s);
         for s in std::mem::take(&mut self.buffer) {
             if matches!(s, Sample::Imu(_)) && s.t_s() < t0 {

@@ -45,6 +45,8 @@ pub struct Eskf<const N: usize> {
     pub omega_ib_b: Vector3<f64>,
     pub f_b: Vector3<f64>,
     scratch: SMatrix<f64, N, N>,
+    /// Forward-pass recording for the smoother, when enabled.
+    pub(crate) recorder: Option<Box<crate::smoother::Recorder<N>>>,
     strapdown: Strapdown,
     noise: NoiseDensity,
     decay: Decay,
@@ -96,6 +98,7 @@ impl<const N: usize> Eskf<N> {
             omega_ib_b: Vector3::zeros(),
             f_b: Vector3::zeros(),
             scratch: SMatrix::zeros(),
+            recorder: None,
             strapdown: Strapdown::new(),
             noise: NoiseDensity {
                 vel: imu.accel_vrw * imu.accel_vrw,
@@ -132,10 +135,18 @@ impl<const N: usize> Eskf<N> {
         let dt = inc.dt_s;
         self.f_b = inc.dvel_b / dt;
         self.omega_ib_b = inc.dtheta_b / dt;
+        let mut rec = self.recorder.take();
+        if let Some(r) = &mut rec {
+            r.before_predict(self);
+        }
         let phi = Transition::new(&self.nav, &self.f_b, &self.omega_ib_b, &self.decay, dt);
         phi.propagate(&mut self.p, &mut self.scratch, &self.noise, dt);
         self.strapdown.step(&mut self.nav, &inc);
         self.t_s = s.t_s;
+        if let Some(r) = &mut rec {
+            r.after_predict(&phi, self);
+        }
+        self.recorder = rec;
     }
 
     /// The nominal state advanced over a partial interval without touching the filter (for
@@ -189,6 +200,9 @@ impl<const N: usize> Eskf<N> {
         // K = P H^T S^-1, computed as (S^-1 H P)^T since S and P are symmetric.
         let k: SMatrix<f64, N, M> = chol.solve(&(h * self.p)).transpose();
         let dx = k * inn.y;
+        if let Some(r) = &mut self.recorder {
+            r.on_update(&self.p, &dx);
+        }
         let ikh = SMatrix::<f64, N, N>::identity() - k * h;
         self.p = ikh * self.p * ikh.transpose() + k * r * k.transpose();
         self.p = (self.p + self.p.transpose()) * 0.5;
@@ -198,22 +212,30 @@ impl<const N: usize> Eskf<N> {
 
     /// Closed-loop correction of the nominal state; the error state is zero afterwards.
     fn feedback(&mut self, dx: &SVector<f64, N>) {
-        let v3 =
-            |r: std::ops::Range<usize>| Vector3::new(dx[r.start], dx[r.start + 1], dx[r.start + 2]);
-        let dr = v3(POS);
-        let (rm, rn) = wgs84::radii(self.nav.lat_rad);
-        let h = self.nav.height_m;
-        self.nav.lat_rad -= dr.x / (rm + h);
-        self.nav.lon_rad -= dr.y / ((rn + h) * self.nav.lat_rad.cos());
-        self.nav.height_m += dr.z;
-        self.nav.v_n -= v3(VEL);
-        self.nav.q_nb = rotation::quat_exp(&v3(ATT)) * self.nav.q_nb;
-        self.gyro_bias += v3(BG);
-        self.accel_bias += v3(BA);
-        if has_scale(N) {
-            self.gyro_scale += v3(SG);
-            self.accel_scale += v3(SA);
-        }
+        apply_correction::<N>(
+            &mut self.nav,
+            &mut self.gyro_bias,
+            &mut self.accel_bias,
+            &mut self.gyro_scale,
+            &mut self.accel_scale,
+            dx,
+        );
+    }
+
+    /// Record the forward pass for the smoother (snapshots every `grid_s` and at every update).
+    pub fn record(&mut self, grid_s: f64) {
+        let mut r = Box::new(crate::smoother::Recorder::new(grid_s));
+        r.close(self);
+        self.recorder = Some(r);
+    }
+
+    /// The recorded snapshots, the current epoch closed last.
+    pub fn take_recording(&mut self) -> Vec<crate::smoother::Snapshot<N>> {
+        let Some(mut r) = self.recorder.take() else {
+            return Vec::new();
+        };
+        r.close(self);
+        r.snapshots
     }
 
     /// Standard deviations of one 3-state block.
@@ -230,5 +252,33 @@ impl<const N: usize> Eskf<N> {
         self.nav.is_finite()
             && self.p.iter().all(|x| x.is_finite())
             && (0..N).all(|i| self.p[(i, i)] >= 0.0)
+    }
+}
+
+/// Apply an error-state correction to a nominal state: position and velocity errors are
+/// subtracted, attitude rotated by `exp(phi)` on the navigation side, sensor errors added.
+pub fn apply_correction<const N: usize>(
+    nav: &mut NavState,
+    gyro_bias: &mut Vector3<f64>,
+    accel_bias: &mut Vector3<f64>,
+    gyro_scale: &mut Vector3<f64>,
+    accel_scale: &mut Vector3<f64>,
+    dx: &SVector<f64, N>,
+) {
+    let v3 =
+        |r: std::ops::Range<usize>| Vector3::new(dx[r.start], dx[r.start + 1], dx[r.start + 2]);
+    let dr = v3(POS);
+    let (rm, rn) = wgs84::radii(nav.lat_rad);
+    let h = nav.height_m;
+    nav.lat_rad -= dr.x / (rm + h);
+    nav.lon_rad -= dr.y / ((rn + h) * nav.lat_rad.cos());
+    nav.height_m += dr.z;
+    nav.v_n -= v3(VEL);
+    nav.q_nb = rotation::quat_exp(&v3(ATT)) * nav.q_nb;
+    *gyro_bias += v3(BG);
+    *accel_bias += v3(BA);
+    if has_scale(N) {
+        *gyro_scale += v3(SG);
+        *accel_scale += v3(SA);
     }
 }

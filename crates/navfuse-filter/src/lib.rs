@@ -17,6 +17,7 @@ pub mod mag;
 pub mod model;
 pub mod navigator;
 pub mod params;
+pub mod smoother;
 pub mod zupt;
 
 pub use align::{AlignMethod, AlignParams, Alignment, Engine};

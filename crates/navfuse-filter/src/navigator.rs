@@ -173,6 +173,8 @@ pub struct Navigator<const N: usize> {
     pub gating: bool,
     /// Sum of GNSS innovation log-likelihoods (yaw-hypothesis weights).
     pub log_likelihood: f64,
+    /// Record the forward pass for the smoother, with snapshots this far apart (s).
+    smooth_grid_s: Option<f64>,
     pub stats: Stats,
     pub events: Vec<Event>,
     last_pos_ratio: f64,
@@ -211,6 +213,7 @@ impl<const N: usize> Navigator<N> {
             aligned_at: f64::NEG_INFINITY,
             gating: true,
             log_likelihood: 0.0,
+            smooth_grid_s: None,
             stats: Stats::default(),
             events: Vec::new(),
             last_pos_ratio: f64::NAN,
@@ -402,9 +405,22 @@ impl<const N: usize> Navigator<N> {
         }
     }
 
+    /// Record this run for [`Navigator::smoothed`], with snapshots `grid_s` apart.
+    pub fn smooth(&mut self, grid_s: f64) {
+        self.smooth_grid_s = Some(grid_s);
+    }
+
+    /// The smoothed corrections of the recorded run (empty when not recording).
+    pub fn smoothed(&mut self) -> Vec<crate::smoother::Smoothed<N>> {
+        crate::smoother::rts(&self.eskf.take_recording())
+    }
+
     fn start(&mut self, t: f64, dt: f64) {
         self.started = true;
         self.eskf.t_s = t;
+        if let Some(g) = self.smooth_grid_s {
+            self.eskf.record(g);
+        }
         self.last_t = t;
         self.last_pos_accept_t = t;
         self.nominal_dt = if dt > 0.0 { dt } else { f64::NAN };

@@ -267,6 +267,8 @@ fn run_compare(args: &BaselineArgs, cfg: &SeedKfConfig) -> Result<Comparison> {
         end: None,
         gnss_outage: args.gnss_outage.clone(),
         quiet: true,
+        smooth: false,
+        smooth_grid_s: 1.0,
     };
     let summary = crate::replay::replay(&replay_args)
         .with_context(|| format!("full filter ({})", config.display()))?;

@@ -115,6 +115,13 @@ pub struct ReplayArgs {
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Run a backward Rauch-Tung-Striebel pass and write the smoothed solution.
+    #[arg(long)]
+    pub smooth: bool,
+    /// Spacing of the stored forward-pass snapshots for --smooth (s); measurement epochs are
+    /// always stored.
+    #[arg(long, default_value_t = 1.0)]
+    pub smooth_grid_s: f64,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]

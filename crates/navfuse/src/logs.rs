@@ -252,6 +252,8 @@ pub fn compare(args: &CompareArgs) -> Result<(Summary, Score, String)> {
         end: None,
         gnss_outage: Vec::new(),
         quiet: true,
+        smooth: false,
+        smooth_grid_s: 1.0,
     };
     let summary = replay_data(&args.log, &data, &rargs, &out);
     let score = summary.as_ref().ok().map(|_| agreement(&data, &out));

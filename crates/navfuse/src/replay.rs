@@ -380,9 +380,29 @@ pub(crate) fn run_pipeline(
         pb
     });
     let n = plan.nav.imu.state_count();
+    let smooth = args.smooth.then_some(args.smooth_grid_s);
+    if smooth.is_some_and(|g| !(g.is_finite() && g > 0.0)) {
+        bail!("--smooth-grid-s must be a positive number of seconds");
+    }
     let result = match n {
-        15 => drive::<15>(plan, rate, samples, &mut writer, summary, progress.as_ref()),
-        21 => drive::<21>(plan, rate, samples, &mut writer, summary, progress.as_ref()),
+        15 => drive::<15>(
+            plan,
+            rate,
+            samples,
+            &mut writer,
+            summary,
+            progress.as_ref(),
+            smooth,
+        ),
+        21 => drive::<21>(
+            plan,
+            rate,
+            samples,
+            &mut writer,
+            summary,
+            progress.as_ref(),
+            smooth,
+        ),
         _ => bail!("unsupported error-state count {n}"),
     };
     if let Some(pb) = &progress {
@@ -398,6 +418,51 @@ pub(crate) fn run_pipeline(
     Ok(())
 }
 
+/// Where solution rows go: straight to the writer, or (smoothing) held per segment until the
+/// backward pass has corrected them.
+struct Sink<'w> {
+    writer: &'w mut SolutionWriter<BufWriter<std::fs::File>>,
+    held: Option<Vec<SolutionRow>>,
+    io_err: Option<std::io::Error>,
+    rows: u64,
+    first_t: f64,
+    last_t: f64,
+}
+
+impl Sink<'_> {
+    fn row(&mut self, r: &SolutionRow) {
+        self.rows += 1;
+        if self.first_t.is_nan() {
+            self.first_t = r.t_s;
+        }
+        self.last_t = r.t_s;
+        match &mut self.held {
+            Some(v) => v.push(*r),
+            None => self.write(r),
+        }
+    }
+
+    fn write(&mut self, r: &SolutionRow) {
+        if self.io_err.is_none() {
+            if let Err(e) = self.writer.write(&to_out(r)) {
+                self.io_err = Some(e);
+            }
+        }
+    }
+
+    /// End of a segment: smooth the held rows with the engine's backward pass and write them.
+    fn end_segment<const N: usize>(&mut self, nav: &mut Engine<N>) {
+        if let Some(mut rows) = self.held.take() {
+            let sm = nav.smoothed();
+            navfuse_filter::smoother::smooth_rows(&mut rows, &sm);
+            for r in &rows {
+                self.write(r);
+            }
+            self.held = Some(Vec::new());
+        }
+    }
+}
+
 fn drive<const N: usize>(
     plan: &Plan,
     rate: OutputRate,
@@ -405,25 +470,26 @@ fn drive<const N: usize>(
     writer: &mut SolutionWriter<BufWriter<std::fs::File>>,
     summary: &mut Summary,
     progress: Option<&indicatif::ProgressBar>,
+    smooth: Option<f64>,
 ) -> Result<()> {
     let init = plan.initial.as_ref().map(|(_, i)| *i);
-    let mut nav = Engine::<N>::new(&plan.nav, plan.align, init.as_ref(), rate)?;
-    let mut io_err: Option<std::io::Error> = None;
-    let mut rows = 0u64;
-    let mut first_t = f64::NAN;
-    let mut last_t = f64::NAN;
-    let mut emit = |r: &SolutionRow| {
-        if io_err.is_none() {
-            if let Err(e) = writer.write(&to_out(r)) {
-                io_err = Some(e);
-            }
+    let new_engine = |init: Option<&navfuse_filter::Initial>| -> Result<Engine<N>> {
+        let mut e = Engine::<N>::new(&plan.nav, plan.align, init, rate)?;
+        if let Some(g) = smooth {
+            e.smooth(g);
         }
-        rows += 1;
-        if first_t.is_nan() {
-            first_t = r.t_s;
-        }
-        last_t = r.t_s;
+        Ok(e)
     };
+    let mut nav = new_engine(init.as_ref())?;
+    let sink = std::cell::RefCell::new(Sink {
+        writer,
+        held: smooth.map(|_| Vec::new()),
+        io_err: None,
+        rows: 0,
+        first_t: f64::NAN,
+        last_t: f64::NAN,
+    });
+    let mut emit = |r: &SolutionRow| sink.borrow_mut().row(r);
     let mut count = 0u64;
     let mut last_imu_t = f64::NAN;
     for s in samples {
@@ -432,12 +498,13 @@ fn drive<const N: usize>(
             if imu.t_s < last_imu_t - navfuse_io::NEW_SEGMENT_BACKSTEP_S {
                 // The recording clock restarted: finish this segment, align afresh for the next.
                 nav.finish(&mut emit);
+                sink.borrow_mut().end_segment(&mut nav);
                 summary.close_segment(&nav, last_imu_t);
                 summary.segments.push(Segment {
                     t_first: imu.t_s,
                     ..Segment::default()
                 });
-                nav = Engine::<N>::new(&plan.nav, plan.align, None, rate)?;
+                nav = new_engine(None)?;
                 last_imu_t = imu.t_s;
             }
             if summary.segments.is_empty() {
@@ -459,12 +526,14 @@ fn drive<const N: usize>(
         nav.push(s, &mut emit);
     }
     nav.finish(&mut emit);
+    sink.borrow_mut().end_segment(&mut nav);
     summary.close_segment(&nav, last_imu_t);
-    if let Some(e) = io_err {
+    let sink = sink.into_inner();
+    if let Some(e) = sink.io_err {
         return Err(e).context("writing the solution");
     }
-    summary.rows = rows;
-    summary.t_first = first_t;
-    summary.t_last = last_t;
+    summary.rows = sink.rows;
+    summary.t_first = sink.first_t;
+    summary.t_last = sink.last_t;
     Ok(())
 }
