@@ -686,3 +686,30 @@ pub fn describe(p: &Plan) -> String {
     );
     s
 }
+
+#[cfg(test)]
+mod fuzz {
+    use super::*;
+    use proptest::prelude::*;
+
+    const VALID: &str = include_str!("../../../configs/kfgins-leador-a15.toml");
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 300, .. ProptestConfig::default() })]
+
+        /// Mutated configs give an error or a plan, never a panic; an error names the file.
+        #[test]
+        fn mutated_configs_never_panic(flips in proptest::collection::vec((any::<usize>(), 32u8..127), 0..8), cut in any::<usize>()) {
+            let mut b = VALID.as_bytes().to_vec();
+            for &(i, v) in &flips {
+                let n = b.len();
+                b[i % n] = v;
+            }
+            b.truncate(cut % (b.len() + 1));
+            let text = String::from_utf8_lossy(&b);
+            if let Err(e) = parse(&text, "fuzz.toml") {
+                prop_assert!(e.to_string().contains("fuzz.toml"));
+            }
+        }
+    }
+}

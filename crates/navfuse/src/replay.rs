@@ -205,7 +205,22 @@ fn open_inputs(
 )> {
     let format = match format {
         Some(f) => f,
-        None => detect_format(imu_path)?,
+        None => {
+            let (fi, fg) = (detect_format(imu_path)?, detect_format(gnss_path)?);
+            if fi != fg {
+                let (csv, other) = if fi == InputFormat::Csv {
+                    (imu_path, gnss_path)
+                } else {
+                    (gnss_path, imu_path)
+                };
+                bail!(
+                    "{} has a header row (CSV) but {} has no header row: give --format, or add the CSV header",
+                    csv.display(),
+                    other.display()
+                );
+            }
+            fi
+        }
     };
     let imu_skips = std::sync::Arc::new(std::sync::Mutex::new(SkipLog::default()));
     let (imu, (gnss, gskip)): (ImuIter, _) = match format {
