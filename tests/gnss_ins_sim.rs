@@ -279,3 +279,35 @@ fn drone_mems_gnss_latency() {
         "uncompensated latency should be measurably worse: {without} vs {clean}"
     );
 }
+
+#[test]
+fn car_mems_non_holonomic_constraint_through_outages() {
+    let Some(data) = shared_data() else { return };
+    let d = set(&data, "car_mems");
+    let dir = scratch("car-nhc");
+    let base = std::fs::read_to_string(config("gnss-ins-sim-car-mems.toml")).unwrap();
+    let cfg = dir.join("nhc.toml");
+    std::fs::write(&cfg, format!("{base}\n[nhc]\nenabled = true\n")).unwrap();
+    let sol = dir.join("sol.csv");
+    let out = replay(
+        &cfg,
+        &d.join("imu.csv"),
+        &d.join("gnss.csv"),
+        &sol,
+        &["--gnss-outage", "200:30", "--gnss-outage", "400:30"],
+    );
+    assert!(
+        summary_line(&out, "non-holonomic constraint").contains("used"),
+        "{out}"
+    );
+    let s = evaluate(
+        &sol,
+        &d.join("truth.csv"),
+        &["--start", "120", "--gaps", "200:30", "--gaps", "400:30"],
+    );
+    let g: Vec<f64> = (0..2)
+        .map(|i| num(&s, &["gaps", &i.to_string(), "max_horizontal_m"]))
+        .collect();
+    println!("car_mems with NHC, gap maxima: {g:?} (target 5 m)");
+    assert!(g.iter().all(|x| *x <= 5.0), "{g:?}");
+}

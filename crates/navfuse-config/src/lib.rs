@@ -9,7 +9,7 @@ use navfuse_core::units::{DEG, DEG_PER_H, DEG_PER_SQRT_H, MGAL, MPS_PER_SQRT_H, 
 use navfuse_core::NavState;
 use navfuse_filter::{
     AlignParams, Drift, FaultParams, GnssParams, ImuNoise, Initial, MagParams, NavigatorParams,
-    QualityParams, ZuptParams,
+    NhcParams, QualityParams, ZuptParams,
 };
 use serde::Deserialize;
 use std::path::Path;
@@ -50,6 +50,20 @@ pub struct ConfigFile {
     pub align: AlignSection,
     #[serde(default)]
     pub mag: MagSection,
+    #[serde(default)]
+    pub nhc: NhcSection,
+}
+
+/// Non-holonomic constraint (ground vehicles).
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NhcSection {
+    pub enabled: Option<bool>,
+    /// Body (IMU) to vehicle frame rotation, ZYX Euler.
+    pub mounting_rpy_deg: Option<[f64; 3]>,
+    pub lateral_std_mps: Option<f64>,
+    pub vertical_std_mps: Option<f64>,
+    pub min_speed_mps: Option<f64>,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -495,6 +509,24 @@ impl Validator<'_> {
             gyro_scale,
             accel_scale,
         };
+        let c = &f.nhc;
+        let mut nhc = NhcParams::default();
+        if let Some(v) = c.enabled {
+            nhc.enabled = v;
+        }
+        if let Some(v) = c.mounting_rpy_deg {
+            let v = self.vec3("mounting_rpy_deg", v, -360.0, 360.0)?;
+            nhc.q_vb = quat_from_euler(v.x * DEG, v.y * DEG, v.z * DEG);
+        }
+        if let Some(v) = c.lateral_std_mps {
+            nhc.lateral_std_mps = self.positive("lateral_std_mps", v, 10.0)?;
+        }
+        if let Some(v) = c.vertical_std_mps {
+            nhc.vertical_std_mps = self.positive("vertical_std_mps", v, 10.0)?;
+        }
+        if let Some(v) = c.min_speed_mps {
+            nhc.min_speed_mps = self.range("min_speed_mps", v, 0.0, 100.0)?;
+        }
         let m = &f.mag;
         let mut mag = MagParams::default();
         if let Some(v) = m.enabled {
@@ -508,6 +540,7 @@ impl Validator<'_> {
         }
         Ok(Plan {
             nav: NavigatorParams {
+                nhc,
                 mag,
                 imu,
                 gnss,

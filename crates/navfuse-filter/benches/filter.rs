@@ -126,6 +126,7 @@ fn params(scale: bool) -> NavigatorParams {
         quality: Default::default(),
         faults: Default::default(),
         mag: Default::default(),
+        nhc: Default::default(),
     }
 }
 

@@ -16,6 +16,7 @@ pub mod layout;
 pub mod mag;
 pub mod model;
 pub mod navigator;
+pub mod nhc;
 pub mod params;
 pub mod smoother;
 pub mod zupt;
@@ -24,6 +25,6 @@ pub use align::{AlignMethod, AlignParams, Alignment, Engine};
 pub use eskf::{Eskf, FilterError};
 pub use navigator::{Event, Navigator, OutputRate, SolutionRow, Stats, Status};
 pub use params::{
-    Drift, FaultParams, GnssParams, ImuNoise, Initial, MagParams, NavigatorParams, QualityParams,
-    ZuptParams,
+    Drift, FaultParams, GnssParams, ImuNoise, Initial, MagParams, NavigatorParams, NhcParams,
+    QualityParams, ZuptParams,
 };

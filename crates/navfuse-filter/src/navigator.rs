@@ -85,6 +85,8 @@ pub struct Stats {
     pub covariance_resets: u64,
     pub mag_used: u64,
     pub mag_rejected: u64,
+    pub nhc_used: u64,
+    pub nhc_rejected: u64,
 }
 
 impl Stats {
@@ -111,6 +113,8 @@ impl Stats {
             covariance_resets: self.covariance_resets + o.covariance_resets,
             mag_used: self.mag_used + o.mag_used,
             mag_rejected: self.mag_rejected + o.mag_rejected,
+            nhc_used: self.nhc_used + o.nhc_used,
+            nhc_rejected: self.nhc_rejected + o.nhc_rejected,
         }
     }
 }
@@ -160,6 +164,7 @@ pub struct Navigator<const N: usize> {
     last_zupt_t: f64,
     last_zaru_t: f64,
     last_mag_t: f64,
+    last_nhc_t: f64,
     /// Time, ground speed and its std of the latest GNSS epoch.
     gnss_speed: Option<(f64, f64, f64)>,
     last_gnss: Option<GnssSample>,
@@ -205,6 +210,7 @@ impl<const N: usize> Navigator<N> {
             last_zupt_t: f64::NEG_INFINITY,
             last_zaru_t: f64::NEG_INFINITY,
             last_mag_t: f64::NEG_INFINITY,
+            last_nhc_t: f64::NEG_INFINITY,
             gnss_speed: None,
             last_gnss: None,
             last_pos_accept_t: f64::NAN,
@@ -503,8 +509,32 @@ impl<const N: usize> Navigator<N> {
         }
     }
 
-    /// Stationary updates and health checks after a full IMU interval.
+    /// Stationary and constraint updates after a full IMU interval.
     fn after_predict(&mut self, t: f64) {
+        let c = self.params.nhc;
+        if c.enabled
+            && t - self.last_nhc_t >= c.interval_s
+            && self.eskf.nav.v_n.norm() > c.min_speed_mps
+        {
+            self.last_nhc_t = t;
+            let gate = if self.gating {
+                chi2_quantile(self.params.gnss.gate_probability, 2)
+            } else {
+                f64::INFINITY
+            };
+            let st = crate::nhc::update(
+                &mut self.eskf,
+                &c.q_vb,
+                c.lateral_std_mps,
+                c.vertical_std_mps,
+                gate,
+            );
+            if st.accepted() {
+                self.stats.nhc_used += 1;
+            } else {
+                self.stats.nhc_rejected += 1;
+            }
+        }
         let z = self.params.zupt;
         if z.enabled && t - self.last_zupt_t >= z.interval_s && self.is_stationary(t) {
             self.last_zupt_t = t;

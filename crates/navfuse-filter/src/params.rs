@@ -258,6 +258,34 @@ impl Default for MagParams {
     }
 }
 
+/// Non-holonomic constraint settings (ground vehicles).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NhcParams {
+    pub enabled: bool,
+    /// Rotation from the body (IMU) frame to the vehicle frame (x forward along the wheels).
+    pub q_vb: nalgebra::UnitQuaternion<f64>,
+    /// Pseudo-measurement std of the lateral and vertical vehicle-frame velocity (m/s):
+    /// covers skid, suspension travel and a small mounting error.
+    pub lateral_std_mps: f64,
+    pub vertical_std_mps: f64,
+    /// Applied only above this speed (m/s) and at most this often (s).
+    pub min_speed_mps: f64,
+    pub interval_s: f64,
+}
+
+impl Default for NhcParams {
+    fn default() -> Self {
+        NhcParams {
+            enabled: false,
+            q_vb: nalgebra::UnitQuaternion::identity(),
+            lateral_std_mps: 0.1,
+            vertical_std_mps: 0.1,
+            min_speed_mps: 1.0,
+            interval_s: 0.1,
+        }
+    }
+}
+
 /// Everything the navigator needs besides the initial state.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct NavigatorParams {
@@ -267,4 +295,5 @@ pub struct NavigatorParams {
     pub quality: QualityParams,
     pub faults: FaultParams,
     pub mag: MagParams,
+    pub nhc: NhcParams,
 }

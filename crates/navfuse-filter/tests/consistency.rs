@@ -245,6 +245,7 @@ fn run_one(seed: u64, errors: &ImuErrors, std: &InitialStd) -> RunResult {
         quality: QualityParams::default(),
         faults: FaultParams::default(),
         mag: Default::default(),
+        nhc: Default::default(),
     };
     let mut nav = Navigator::<15>::new(&init, &params, OutputRate::Imu).expect("15-state model");
 

@@ -121,6 +121,20 @@ impl Summary {
         )?;
         writeln!(out, "gnss resets: {}", s.gnss_resets)?;
         writeln!(out, "zero-velocity updates: {}", s.zupt_updates)?;
+        if s.nhc_used + s.nhc_rejected > 0 {
+            writeln!(
+                out,
+                "non-holonomic constraint: {} used, {} rejected",
+                s.nhc_used, s.nhc_rejected
+            )?;
+        }
+        if s.mag_used + s.mag_rejected > 0 {
+            writeln!(
+                out,
+                "magnetometer heading: {} used, {} rejected",
+                s.mag_used, s.mag_rejected
+            )?;
+        }
         if s.covariance_resets > 0 || s.numerical_rejections > 0 {
             writeln!(
                 out,
