@@ -429,33 +429,10 @@ fn print_comparison(c: &Comparison, out: &mut impl Write) -> std::io::Result<()>
     write!(out, "{}", c.table)
 }
 
-/// CSV files start with a header row of names; KF-GINS text with a number.
-fn detect_format(path: &Path) -> Result<InputFormat> {
-    let mut lines = navfuse_io::text::Lines::open(path)?;
-    while let Some((_, line)) = lines
-        .next_line()
-        .with_context(|| format!("reading {}", path.display()))?
-    {
-        let l = String::from_utf8_lossy(line);
-        let l = l.trim();
-        if l.is_empty() || l.starts_with('#') {
-            continue;
-        }
-        return Ok(
-            if l.chars().next().is_some_and(|c| c.is_ascii_alphabetic()) {
-                InputFormat::Csv
-            } else {
-                InputFormat::KfGins
-            },
-        );
-    }
-    bail!("{}: the file is empty", path.display())
-}
-
 fn read_gnss(path: &Path, format: Option<InputFormat>) -> Result<Vec<GnssSample>> {
     let format = match format {
         Some(f) => f,
-        None => detect_format(path)?,
+        None => crate::replay::detect_format(path)?,
     };
     let (gnss, skipped) = match format {
         InputFormat::KfGins => kfgins::read_gnss(path)?,
@@ -472,7 +449,7 @@ fn run_imu(
 ) -> Result<AccelBaselineResult> {
     let format = match format {
         Some(f) => f,
-        None => detect_format(path)?,
+        None => crate::replay::detect_format(path)?,
     };
     // The readers yield `Result`s; stop at the first error and report it after the run.
     let mut err: Option<ReadError> = None;

@@ -181,8 +181,8 @@ impl Summary {
     }
 }
 
-/// Guess the input format: CSV files start with a header row of names.
-fn detect_format(imu: &Path) -> Result<InputFormat> {
+/// Guess a file's format: CSV files start with a header row of names, KF-GINS text with a number.
+pub(crate) fn detect_format(imu: &Path) -> Result<InputFormat> {
     let mut lines = navfuse_io::text::Lines::open(imu)?;
     while let Some((_, line)) = lines
         .next_line()
@@ -201,7 +201,7 @@ fn detect_format(imu: &Path) -> Result<InputFormat> {
             },
         );
     }
-    bail!("{}: the IMU file is empty", imu.display())
+    bail!("{}: the file is empty", imu.display())
 }
 
 type ImuIter = Box<dyn Iterator<Item = Result<ImuSample, ReadError>> + Send>;
