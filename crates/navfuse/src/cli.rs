@@ -31,6 +31,12 @@ pub enum Command {
     Baseline(crate::baseline::BaselineArgs),
     /// Simulate a seeded IMU/GNSS/truth data set with a matching sensor config.
     Simulate(crate::simulate::SimulateArgs),
+    /// Plot a solution CSV (SVG figures and one HTML page), optionally against a reference.
+    Report(crate::report::ReportArgs),
+    /// Write a solution's track as GeoJSON, KML or GPX.
+    Track(crate::report::TrackArgs),
+    /// Allan deviation of a static IMU recording and the [imu] noise keys it gives.
+    Allan(crate::allan::AllanArgs),
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]

@@ -1,12 +1,14 @@
 //! The navfuse application: command wiring from sources to the filter to sinks. `main` is a
 //! thin shell around [`run`].
 
+pub mod allan;
 pub mod baseline;
 pub mod cli;
 pub mod evaluate;
 pub mod logs;
 pub mod output;
 pub mod replay;
+pub mod report;
 pub mod simulate;
 
 use anyhow::Result;
@@ -29,6 +31,9 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         }
         Command::Baseline(args) => baseline::baseline(&args)?,
         Command::Simulate(args) => simulate::simulate(&args)?,
+        Command::Report(args) => report::report(&args)?,
+        Command::Track(args) => report::track(&args)?,
+        Command::Allan(args) => allan::allan(&args)?,
         Command::Config(cli::ConfigCommand::Check { file }) => {
             let plan = navfuse_config::load(&file)?;
             println!("{}: ok", file.display());

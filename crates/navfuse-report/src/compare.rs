@@ -1,0 +1,186 @@
+//! Errors of a trajectory against a reference, at the trajectory's own epochs (so they line
+//! up with its sigma columns): the reference is interpolated linearly (yaw unwrapped) onto
+//! each epoch inside its span, position errors are NED metres with the radii at the reference
+//! point, angles are wrapped to +-180 deg. `navfuse evaluate` goes the other way (solution onto
+//! reference epochs); both agree to interpolation error.
+
+use navfuse_core::units::DEG;
+use navfuse_core::wgs84::{ned_offset, wrap_pi};
+use navfuse_io::TrajectoryRow;
+
+/// Reference epochs further apart than this are not bridged (a gap in the reference).
+pub const MAX_REFERENCE_GAP_S: f64 = 2.0;
+
+/// Per-epoch errors (estimate minus reference); `NaN` where not available.
+#[derive(Clone, Debug, Default)]
+pub struct ErrorSeries {
+    pub t_s: Vec<f64>,
+    /// North, east, down position error (m).
+    pub pos_m: [Vec<f64>; 3],
+    /// NED velocity error (m/s).
+    pub vel_mps: [Vec<f64>; 3],
+    /// Roll, pitch, yaw error (deg).
+    pub att_deg: [Vec<f64>; 3],
+    /// Accelerometer bias error (m/s^2), when the reference carries the injected bias.
+    pub accel_bias_mps2: [Vec<f64>; 3],
+    /// Gyro bias error (deg/h), likewise.
+    pub gyro_bias_dph: [Vec<f64>; 3],
+}
+
+impl ErrorSeries {
+    /// Epochs that have a position error.
+    pub fn epochs(&self) -> usize {
+        self.pos_m[0].iter().filter(|x| x.is_finite()).count()
+    }
+}
+
+/// The reference interpolated at `t`, with its unwrapped yaw; `None` outside its span or
+/// across a gap. `k` is a search hint that only moves forward for increasing `t`.
+pub fn interpolate(
+    reference: &[TrajectoryRow],
+    yaw_unwrapped: &[f64],
+    t: f64,
+    k: &mut usize,
+) -> Option<TrajectoryRow> {
+    let n = reference.len();
+    if n < 2 || !(t >= reference[0].t_s && t <= reference[n - 1].t_s) {
+        return None;
+    }
+    while *k + 2 < n && reference[*k + 1].t_s < t {
+        *k += 1;
+    }
+    while *k > 0 && reference[*k].t_s > t {
+        *k -= 1;
+    }
+    let (a, b) = (&reference[*k], &reference[*k + 1]);
+    let span = b.t_s - a.t_s;
+    if span > MAX_REFERENCE_GAP_S {
+        return None;
+    }
+    let w = if span > 0.0 { (t - a.t_s) / span } else { 0.0 };
+    let lerp = |x: f64, y: f64| x + (y - x) * w;
+    let lerp3 = |x: Option<nalgebra::Vector3<f64>>, y: Option<nalgebra::Vector3<f64>>| match (x, y)
+    {
+        (Some(x), Some(y)) => Some(x + (y - x) * w),
+        _ => None,
+    };
+    let rpy = lerp3(a.rpy_rad, b.rpy_rad).map(|mut v| {
+        v.z = lerp(yaw_unwrapped[*k], yaw_unwrapped[*k + 1]);
+        v
+    });
+    Some(TrajectoryRow {
+        t_s: t,
+        lat_rad: lerp(a.lat_rad, b.lat_rad),
+        lon_rad: a.lon_rad + wrap_pi(b.lon_rad - a.lon_rad) * w,
+        height_m: lerp(a.height_m, b.height_m),
+        vel_n_mps: lerp3(a.vel_n_mps, b.vel_n_mps),
+        rpy_rad: rpy,
+        accel_bias_mps2: lerp3(a.accel_bias_mps2, b.accel_bias_mps2),
+        gyro_bias_radps: lerp3(a.gyro_bias_radps, b.gyro_bias_radps),
+        ..TrajectoryRow::default()
+    })
+}
+
+/// Yaw of each row, unwrapped (rad; 0 where a row has no attitude).
+pub fn unwrapped_yaw(rows: &[TrajectoryRow]) -> Vec<f64> {
+    let mut out = Vec::with_capacity(rows.len());
+    let mut prev = f64::NAN;
+    for r in rows {
+        let y = r.rpy_rad.map_or(0.0, |v| v.z);
+        let y = if prev.is_nan() {
+            y
+        } else {
+            prev + wrap_pi(y - prev)
+        };
+        out.push(y);
+        prev = y;
+    }
+    out
+}
+
+/// Errors of `est` against `reference` at every epoch of `est`.
+pub fn errors(est: &[TrajectoryRow], reference: &[TrajectoryRow]) -> ErrorSeries {
+    let yaw = unwrapped_yaw(reference);
+    let n = est.len();
+    let nan3 = || [vec![f64::NAN; n], vec![f64::NAN; n], vec![f64::NAN; n]];
+    let mut e = ErrorSeries {
+        t_s: est.iter().map(|r| r.t_s).collect(),
+        pos_m: nan3(),
+        vel_mps: nan3(),
+        att_deg: nan3(),
+        accel_bias_mps2: nan3(),
+        gyro_bias_dph: nan3(),
+    };
+    let mut k = 0;
+    for (i, s) in est.iter().enumerate() {
+        let Some(r) = interpolate(reference, &yaw, s.t_s, &mut k) else {
+            continue;
+        };
+        let d = ned_offset(
+            r.lat_rad, r.lon_rad, r.height_m, s.lat_rad, s.lon_rad, s.height_m,
+        );
+        for j in 0..3 {
+            e.pos_m[j][i] = d[j];
+        }
+        if let (Some(a), Some(b)) = (s.vel_n_mps, r.vel_n_mps) {
+            for j in 0..3 {
+                e.vel_mps[j][i] = a[j] - b[j];
+            }
+        }
+        if let (Some(a), Some(b)) = (s.rpy_rad, r.rpy_rad) {
+            for j in 0..3 {
+                e.att_deg[j][i] = wrap_pi(a[j] - b[j]) / DEG;
+            }
+        }
+        if let (Some(a), Some(b)) = (s.accel_bias_mps2, r.accel_bias_mps2) {
+            for j in 0..3 {
+                e.accel_bias_mps2[j][i] = a[j] - b[j];
+            }
+        }
+        if let (Some(a), Some(b)) = (s.gyro_bias_radps, r.gyro_bias_radps) {
+            for j in 0..3 {
+                e.gyro_bias_dph[j][i] = (a[j] - b[j]) / navfuse_core::units::DEG_PER_H;
+            }
+        }
+    }
+    e
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+
+    fn row(t: f64, lat_deg: f64, yaw_deg: f64) -> TrajectoryRow {
+        TrajectoryRow {
+            t_s: t,
+            lat_rad: lat_deg * DEG,
+            lon_rad: 10.0 * DEG,
+            height_m: 5.0,
+            vel_n_mps: Some(Vector3::new(1.0, 0.0, 0.0)),
+            rpy_rad: Some(Vector3::new(0.0, 0.0, yaw_deg * DEG)),
+            ..TrajectoryRow::default()
+        }
+    }
+
+    #[test]
+    fn errors_interpolate_and_wrap() {
+        let reference = vec![
+            row(0.0, 45.0, 179.0),
+            row(1.0, 45.0, -179.0),
+            row(5.0, 45.0, 0.0),
+        ];
+        // Halfway between 179 and -179 deg is 180 deg; the estimate says -180.
+        let est = vec![
+            row(0.5, 45.0 + 1e-5, -180.0),
+            row(3.0, 45.0, 0.0),
+            row(9.0, 45.0, 0.0),
+        ];
+        let e = errors(&est, &reference);
+        assert!((e.pos_m[0][0] - 1.1113).abs() < 1e-3, "{}", e.pos_m[0][0]);
+        assert!(e.att_deg[2][0].abs() < 1e-9, "{}", e.att_deg[2][0]);
+        assert!(e.pos_m[0][1].is_nan(), "a 4 s reference gap is not bridged");
+        assert!(e.pos_m[0][2].is_nan(), "outside the reference span");
+        assert_eq!(e.epochs(), 1);
+    }
+}

@@ -1,0 +1,233 @@
+//! `navfuse report`: SVG plots and one self-contained HTML page of a solution CSV, optionally
+//! against a reference and an onboard estimate, with GNSS fixes, and map tracks; `navfuse
+//! track`: the map tracks alone. The figures, decimation and file formats live in
+//! navfuse-report; this module reads the inputs, scores the solution the way `navfuse
+//! evaluate` does for the summary table, and writes the files.
+
+use crate::cli::TruthFormat;
+use crate::evaluate::{read_reference, score, RmsMax, Score};
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use navfuse_report::track::{self, TrackFormat};
+use navfuse_report::{verify, Report, ReportInput, SolutionTable, SummaryRow};
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// Solution CSV written by `navfuse replay`.
+    pub solution: PathBuf,
+    /// Reference trajectory (truth): KF-GINS `.nav` or CSV, told apart by content.
+    #[arg(long)]
+    pub reference: Option<PathBuf>,
+    #[arg(long, value_enum)]
+    pub reference_format: Option<TruthFormat>,
+    /// Another estimate to compare with (an autopilot's onboard EKF exported as a trajectory
+    /// CSV or `.nav`), drawn in the track and the time plots.
+    #[arg(long)]
+    pub onboard: Option<PathBuf>,
+    /// GNSS fixes to draw in the track: KF-GINS text or CSV, told apart by content.
+    #[arg(long)]
+    pub gnss: Option<PathBuf>,
+    /// Output directory: one SVG per figure and report.html.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Also write the track as a map file (.geojson, .kml or .gpx); repeatable.
+    #[arg(long, value_name = "FILE")]
+    pub track: Vec<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+pub struct TrackArgs {
+    /// Solution CSV written by `navfuse replay`.
+    pub solution: PathBuf,
+    /// Track file to write (.geojson, .kml or .gpx); repeatable.
+    #[arg(long, value_name = "FILE", required = true)]
+    pub out: Vec<PathBuf>,
+}
+
+/// True when the first non-empty, non-comment line starts with a letter (a CSV header row);
+/// the KF-GINS text formats start with a number.
+pub fn has_header_row(path: &Path) -> Result<bool> {
+    let mut lines = navfuse_io::text::Lines::open(path)?;
+    while let Some((_, line)) = lines
+        .next_line()
+        .with_context(|| format!("reading {}", path.display()))?
+    {
+        let l = String::from_utf8_lossy(line);
+        let l = l.trim();
+        if l.is_empty() || l.starts_with('#') {
+            continue;
+        }
+        return Ok(l.chars().next().is_some_and(|c| c.is_ascii_alphabetic()));
+    }
+    bail!("{}: the file is empty", path.display())
+}
+
+fn read_gnss(path: &Path) -> Result<Vec<navfuse_core::GnssSample>> {
+    let (fixes, skipped) = if has_header_row(path)? {
+        navfuse_io::csvfmt::read_gnss(path)?
+    } else {
+        navfuse_io::kfgins::read_gnss(path)?
+    };
+    if skipped.count > 0 {
+        eprintln!(
+            "warning: {}: {} unreadable GNSS rows skipped (first: {})",
+            path.display(),
+            skipped.count,
+            skipped.first.first().map_or("", String::as_str)
+        );
+    }
+    Ok(fixes)
+}
+
+fn read_solution(path: &Path) -> Result<SolutionTable> {
+    let t = SolutionTable::read(path)?;
+    if t.skipped.count > 0 {
+        eprintln!(
+            "warning: {}: {} unreadable rows skipped (first: {})",
+            path.display(),
+            t.skipped.count,
+            t.skipped.first.first().map_or("", String::as_str)
+        );
+    }
+    if t.len() < 2 {
+        bail!("{}: fewer than two solution rows", path.display());
+    }
+    Ok(t)
+}
+
+fn track_formats(paths: &[PathBuf]) -> Result<Vec<(PathBuf, TrackFormat)>> {
+    paths
+        .iter()
+        .map(|p| match TrackFormat::from_path(p) {
+            Some(f) => Ok((p.clone(), f)),
+            None => bail!(
+                "{}: unknown track format (use .geojson, .kml or .gpx)",
+                p.display()
+            ),
+        })
+        .collect()
+}
+
+fn write_tracks(sol: &SolutionTable, tracks: &[(PathBuf, TrackFormat)]) -> Result<()> {
+    for (p, f) in tracks {
+        let n = track::write(sol, p, *f)?;
+        println!("track: {} ({}, {n} stretches)", p.display(), f.name());
+    }
+    Ok(())
+}
+
+/// Summary rows from a score computed as `navfuse evaluate` does.
+fn score_rows(group: &str, s: &Score) -> Vec<SummaryRow> {
+    let mut out = vec![SummaryRow::new(
+        group,
+        "epochs scored",
+        format!("{}", s.epochs),
+    )];
+    let rm = |v: RmsMax, unit: &str, digits: usize| {
+        format!(
+            "rms {:.*} {unit}, max {:.*} {unit}",
+            digits, v.rms, digits, v.max
+        )
+    };
+    out.push(SummaryRow::new(
+        group,
+        "horizontal position",
+        rm(s.horizontal_m, "m", 4),
+    ));
+    out.push(SummaryRow::new(
+        group,
+        "vertical position",
+        rm(s.vertical_m, "m", 4),
+    ));
+    if let Some(v) = s.velocity_mps {
+        out.push(SummaryRow::new(group, "velocity (3-D)", rm(v, "m/s", 4)));
+    }
+    for (name, v) in [
+        ("roll", s.roll_deg),
+        ("pitch", s.pitch_deg),
+        ("yaw", s.yaw_deg),
+    ] {
+        if let Some(v) = v {
+            out.push(SummaryRow::new(group, name, rm(v, "deg", 4)));
+        }
+    }
+    if let Some(ab) = &s.accel_bias_mps2 {
+        out.push(SummaryRow::new(
+            group,
+            "accel bias rms (x, y, z)",
+            format!(
+                "{:.2e}, {:.2e}, {:.2e} m/s^2",
+                ab[0].rms, ab[1].rms, ab[2].rms
+            ),
+        ));
+    }
+    out
+}
+
+pub fn report(args: &ReportArgs) -> Result<()> {
+    let tracks = track_formats(&args.track)?;
+    let sol = read_solution(&args.solution)?;
+    let reference = match &args.reference {
+        Some(p) => Some(read_reference(p, args.reference_format)?),
+        None => None,
+    };
+    let onboard = match &args.onboard {
+        Some(p) => Some(read_reference(p, None)?),
+        None => None,
+    };
+    let gnss = match &args.gnss {
+        Some(p) => Some(read_gnss(p)?),
+        None => None,
+    };
+    let rows = sol.trajectory();
+    let mut extra = Vec::new();
+    if let Some(r) = &reference {
+        let s = score(&rows, r, None, None, &[]);
+        if s.epochs == 0 {
+            eprintln!("warning: the solution and the reference do not overlap in time");
+        } else {
+            extra.extend(score_rows("error vs reference (as navfuse evaluate)", &s));
+        }
+        if let Some(o) = &onboard {
+            let s = score(o, r, None, None, &[]);
+            if s.epochs > 0 {
+                extra.extend(score_rows("onboard estimate vs reference", &s));
+            }
+        }
+    }
+    let name = args
+        .solution
+        .file_name()
+        .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+    let report = Report::build(&ReportInput {
+        title: format!("navfuse report: {name}"),
+        solution: &sol,
+        reference: reference.as_deref(),
+        onboard: onboard.as_deref(),
+        gnss: gnss.as_deref(),
+        extra_summary: extra,
+    })?;
+    // Every figure must be well-formed and drawn before it is written.
+    for f in &report.figures {
+        let st = verify::svg_stats(&f.svg)
+            .map_err(|e| anyhow::anyhow!("figure {} is not valid SVG: {e}", f.name))?;
+        if st.strokes == 0 {
+            bail!("figure {} drew nothing", f.name);
+        }
+    }
+    let written = report
+        .write(&args.out)
+        .with_context(|| format!("writing the report into {}", args.out.display()))?;
+    for p in &written {
+        println!("wrote {}", p.display());
+    }
+    write_tracks(&sol, &tracks)?;
+    Ok(())
+}
+
+pub fn track(args: &TrackArgs) -> Result<()> {
+    let tracks = track_formats(&args.out)?;
+    let sol = read_solution(&args.solution)?;
+    write_tracks(&sol, &tracks)
+}
