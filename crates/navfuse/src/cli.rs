@@ -37,6 +37,8 @@ pub enum Command {
     Track(crate::report::TrackArgs),
     /// Allan deviation of a static IMU recording and the [imu] noise keys it gives.
     Allan(crate::allan::AllanArgs),
+    /// Run live: serial IMU and GNSS sources through the filter to the solution CSV.
+    Run(crate::live::RunArgs),
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]

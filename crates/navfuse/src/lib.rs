@@ -5,6 +5,7 @@ pub mod allan;
 pub mod baseline;
 pub mod cli;
 pub mod evaluate;
+pub mod live;
 pub mod logs;
 pub mod output;
 pub mod replay;
@@ -34,6 +35,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Report(args) => report::report(&args)?,
         Command::Track(args) => report::track(&args)?,
         Command::Allan(args) => allan::allan(&args)?,
+        Command::Run(args) => live::run(&args)?,
         Command::Config(cli::ConfigCommand::Check { file }) => {
             let plan = navfuse_config::load(&file)?;
             println!("{}: ok", file.display());

@@ -1,0 +1,80 @@
+//! Live operation: serial sources -> normalised samples -> bounded reorder window -> the same
+//! [`navfuse_filter::Engine`] replay drives -> the same solution CSV, flushed as it runs.
+//!
+//! Data flow (one thread per source, one for the filter):
+//!
+//! ```text
+//! port bytes -> lines -> decoder (ImuLineDecoder / NmeaDecoder) -> Sample
+//!      -> bounded channel -> ReorderWindow (time order) -> Engine -> SolutionWriter (+ JSON lines)
+//! ```
+//!
+//! Every source implements [`Source`]; a port that closes is reopened with backoff, bytes that
+//! do not decode are skipped and counted in the source's [`Counters`].
+//!
+//! Time base: every sample carries the *device* time (s). The IMU line protocol sends its own
+//! `t_s`; NMEA carries only UTC time of day, so a GNSS epoch's time is the seconds of day of its
+//! GGA/RMC time plus the configured `time_offset_s` (see [`nmea::NmeaDecoder`]). The two must
+//! share one base for the filter to make sense: set `time_offset_s` to `imu_t_s - utc_seconds_of_day`.
+
+pub mod config;
+pub mod imu_line;
+pub mod merge;
+pub mod nmea;
+pub mod pipeline;
+pub mod serial;
+
+pub use config::LiveConfig;
+pub use imu_line::ImuLineDecoder;
+pub use merge::ReorderWindow;
+pub use nmea::NmeaDecoder;
+pub use pipeline::{run, Bounds, LiveReport, SourceReport};
+pub use serial::{Counters, LineDecoder, SerialSource};
+
+pub use serialport;
+
+use navfuse_core::Sample;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+/// Errors of live operation.
+#[derive(Debug, thiserror::Error)]
+pub enum LiveError {
+    #[error("{path}: {source}")]
+    Read {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{path}: {msg}")]
+    Config { path: String, msg: String },
+    #[error(transparent)]
+    Filter(#[from] navfuse_filter::FilterError),
+    #[error("writing {path}: {source}")]
+    Write {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("unsupported error-state count {0}")]
+    States(usize),
+    #[error("installing the Ctrl-C handler: {0}")]
+    Signal(String),
+}
+
+/// A producer of normalised samples. `poll` waits a short while (the port timeout) and returns
+/// `Ok(None)` when nothing is ready, so the caller can check for a stop request.
+pub trait Source: Send {
+    /// Name for messages and the summary.
+    fn name(&self) -> &str;
+    /// The next sample, if one is ready.
+    fn poll(&mut self) -> Result<Option<Sample>, LiveError>;
+    /// The source's running counters (shared with the thread that reads them).
+    fn counters(&self) -> Arc<Counters>;
+}
+
+/// A stop flag set by Ctrl-C (SIGINT/SIGTERM). Call once per process.
+pub fn stop_on_ctrl_c() -> Result<Arc<AtomicBool>, LiveError> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let s = stop.clone();
+    ctrlc::set_handler(move || s.store(true, Ordering::SeqCst))
+        .map_err(|e| LiveError::Signal(e.to_string()))?;
+    Ok(stop)
+}

@@ -1,0 +1,325 @@
+//! NMEA 0183 GNSS: GGA position, RMC or VTG speed and course (horizontal NED velocity), GST
+//! position std when present, assembled into one [`GnssSample`] per epoch.
+//!
+//! * Time: NMEA carries UTC time of day only. An epoch's `t_s` is the seconds of day of its
+//!   GGA (or RMC/GST) time plus `time_offset_s`; a jump back of more than 12 h is taken as the
+//!   midnight rollover and adds a day.
+//! * Height: GGA altitude (above mean sea level) plus the geoid separation, i.e. ellipsoidal.
+//! * Velocity: north/east from speed over ground and true course; NMEA has no vertical
+//!   velocity, so the down component is reported as 0 (a car or a slow vehicle; the filter
+//!   weighs it with the config's `gnss.vel_std_mps`).
+//! * Epoch completion: an epoch is released as soon as it holds the sentence kinds the previous
+//!   epoch held (so after the first epoch there is no extra second of latency), or when a
+//!   sentence of a later time arrives.
+
+use crate::serial::LineDecoder;
+use nalgebra::Vector3;
+use navfuse_core::units::DEG;
+use navfuse_core::{GnssFix, GnssSample, Sample};
+use nmea::sentences::FixType;
+use nmea::ParseResult;
+
+/// Knots to metres per second (exact by definition of the international knot).
+pub const KNOT_MPS: f64 = 1852.0 / 3600.0;
+
+const DAY_S: f64 = 86_400.0;
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+struct Kinds {
+    gga: bool,
+    vel: bool,
+    gst: bool,
+}
+
+#[derive(Clone, Copy, Debug, Default)]
+struct Pending {
+    tod_s: f64,
+    kinds: Kinds,
+    lat_deg: f64,
+    lon_deg: f64,
+    height_m: f64,
+    fix: GnssFix,
+    valid: bool,
+    vel_n: Option<Vector3<f64>>,
+    pos_std: Option<Vector3<f64>>,
+}
+
+/// Sentences -> GNSS epochs.
+#[derive(Debug)]
+pub struct NmeaDecoder {
+    time_offset_s: f64,
+    pending: Option<Pending>,
+    expect: Option<Kinds>,
+    day: f64,
+    last_tod: Option<f64>,
+    ready: Option<GnssSample>,
+    /// Well-formed sentences of kinds not used here (GSV, GSA, TXT...).
+    pub ignored: u64,
+}
+
+impl NmeaDecoder {
+    pub fn new(time_offset_s: f64) -> Self {
+        NmeaDecoder {
+            time_offset_s,
+            pending: None,
+            expect: None,
+            day: 0.0,
+            last_tod: None,
+            ready: None,
+            ignored: 0,
+        }
+    }
+
+    /// Close the pending epoch (at end of stream).
+    pub fn flush(&mut self) -> Option<GnssSample> {
+        self.pending.take().and_then(|p| self.finish(p))
+    }
+
+    fn finish(&mut self, p: Pending) -> Option<GnssSample> {
+        if !(p.kinds.gga && p.valid) {
+            return None;
+        }
+        self.expect = Some(p.kinds);
+        if let Some(last) = self.last_tod {
+            if p.tod_s < last - DAY_S / 2.0 {
+                self.day += DAY_S;
+            }
+        }
+        self.last_tod = Some(p.tod_s);
+        Some(GnssSample {
+            t_s: p.tod_s + self.day + self.time_offset_s,
+            lat_rad: p.lat_deg * DEG,
+            lon_rad: p.lon_deg * DEG,
+            height_m: p.height_m,
+            pos_std_m: p.pos_std,
+            vel_n_mps: p.vel_n,
+            vel_std_mps: None,
+            fix: p.fix,
+        })
+    }
+
+    /// The epoch for `tod`: a different time closes the pending one first.
+    fn epoch(&mut self, tod: Option<f64>) -> &mut Pending {
+        if let (Some(t), Some(p)) = (tod, &self.pending) {
+            if p.tod_s != t {
+                let old = self.pending.take().expect("checked");
+                if let Some(g) = self.finish(old) {
+                    self.ready = Some(g);
+                }
+            }
+        }
+        self.pending.get_or_insert_with(|| Pending {
+            tod_s: tod.unwrap_or(f64::NAN),
+            ..Pending::default()
+        })
+    }
+
+    /// Feed one parsed sentence; returns an epoch when one is complete.
+    pub fn sentence(&mut self, s: ParseResult) -> Option<GnssSample> {
+        let tod = |t: Option<chrono::NaiveTime>| {
+            t.map(|t| {
+                use chrono::Timelike;
+                f64::from(t.num_seconds_from_midnight()) + f64::from(t.nanosecond()) * 1e-9
+            })
+        };
+        let (t, kind) = match &s {
+            ParseResult::GGA(g) => (
+                tod(g.fix_time),
+                Kinds {
+                    gga: true,
+                    ..Kinds::default()
+                },
+            ),
+            ParseResult::RMC(r) => (
+                tod(r.fix_time),
+                Kinds {
+                    vel: true,
+                    ..Kinds::default()
+                },
+            ),
+            ParseResult::VTG(_) => (
+                None,
+                Kinds {
+                    vel: true,
+                    ..Kinds::default()
+                },
+            ),
+            ParseResult::GST(g) => (
+                tod(g.time),
+                Kinds {
+                    gst: true,
+                    ..Kinds::default()
+                },
+            ),
+            _ => {
+                self.ignored += 1;
+                return None;
+            }
+        };
+        if t.is_some() && t == self.last_tod && self.pending.is_none() {
+            // A sentence of an epoch already released: the receiver sends this kind too, so
+            // wait for it from the next epoch on.
+            if let Some(e) = &mut self.expect {
+                e.gga |= kind.gga;
+                e.vel |= kind.vel;
+                e.gst |= kind.gst;
+            }
+            return None;
+        }
+        let p = self.epoch(t);
+        if p.tod_s.is_nan() {
+            p.tod_s = t.unwrap_or(f64::NAN);
+        }
+        match s {
+            ParseResult::GGA(g) => {
+                p.kinds.gga = true;
+                p.valid = g.fix_type.is_some_and(|f| f.is_valid())
+                    && g.latitude.is_some()
+                    && g.longitude.is_some()
+                    && g.fix_time.is_some();
+                p.lat_deg = g.latitude.unwrap_or(f64::NAN);
+                p.lon_deg = g.longitude.unwrap_or(f64::NAN);
+                p.height_m = g.altitude.map_or(f64::NAN, f64::from)
+                    + g.geoid_separation.map_or(0.0, f64::from);
+                p.valid &= p.height_m.is_finite();
+                p.fix = GnssFix {
+                    fix_type: g.fix_type.map(fix_code),
+                    num_sats: g.fix_satellites.map(|n| n.min(255) as u8),
+                    hdop: g.hdop.map(f64::from),
+                };
+            }
+            ParseResult::RMC(r) => {
+                if let (Some(sog), Some(cog)) = (r.speed_over_ground, r.true_course) {
+                    p.kinds.vel = true;
+                    p.vel_n = Some(velocity(sog, cog));
+                }
+            }
+            ParseResult::VTG(v) => {
+                if let (Some(sog), Some(cog)) = (v.speed_over_ground, v.true_course) {
+                    p.kinds.vel = true;
+                    p.vel_n = Some(velocity(sog, cog));
+                }
+            }
+            ParseResult::GST(g) => {
+                if let (Some(n), Some(e), Some(d)) = (g.lat_sd, g.long_sd, g.alt_sd) {
+                    p.kinds.gst = true;
+                    p.pos_std = Some(Vector3::new(f64::from(n), f64::from(e), f64::from(d)));
+                }
+            }
+            _ => {}
+        }
+        if let Some(g) = self.ready.take() {
+            return Some(g);
+        }
+        let complete = match (&self.pending, self.expect) {
+            (Some(p), Some(k)) => {
+                (p.kinds.gga || !k.gga) && (p.kinds.vel || !k.vel) && (p.kinds.gst || !k.gst)
+            }
+            _ => false,
+        };
+        if complete {
+            return self.flush();
+        }
+        None
+    }
+}
+
+fn velocity(sog_kn: f32, cog_deg: f32) -> Vector3<f64> {
+    let v = f64::from(sog_kn) * KNOT_MPS;
+    let c = f64::from(cog_deg) * DEG;
+    Vector3::new(v * c.cos(), v * c.sin(), 0.0)
+}
+
+/// GGA quality -> the sample's fix scale (see `GnssFix::fix_type`).
+fn fix_code(f: FixType) -> u8 {
+    match f {
+        FixType::Invalid => 0,
+        FixType::Estimated => 1,
+        FixType::DGps => 6,
+        FixType::FloatRtk => 7,
+        FixType::Rtk => 8,
+        _ => 3,
+    }
+}
+
+impl LineDecoder for NmeaDecoder {
+    fn decode(&mut self, line: &str) -> Result<Option<Sample>, ()> {
+        let line = line.trim();
+        if line.is_empty() {
+            return Ok(None);
+        }
+        match nmea::parse_str(line) {
+            Ok(s) => Ok(self.sentence(s).map(Sample::Gnss)),
+            Err(nmea::Error::Unsupported(_)) | Err(nmea::Error::DisabledSentence) => {
+                self.ignored += 1;
+                Ok(None)
+            }
+            Err(_) => Err(()),
+        }
+    }
+
+    fn start(&self) -> u8 {
+        b'$'
+    }
+
+    fn finish(&mut self) -> Option<Sample> {
+        self.flush().map(Sample::Gnss)
+    }
+}
+
+/// Append the `*hh` checksum and CRLF to a sentence body starting with `$` (tests, simulators).
+pub fn with_checksum(body: &str) -> String {
+    let cs = body.bytes().skip(1).fold(0u8, |a, b| a ^ b);
+    format!("{body}*{cs:02X}\r\n")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn feed(d: &mut NmeaDecoder, body: &str) -> Option<GnssSample> {
+        let s = with_checksum(body);
+        d.decode(&s).expect("parses").map(|s| match s {
+            Sample::Gnss(g) => g,
+            _ => panic!("not gnss"),
+        })
+    }
+
+    #[test]
+    fn epochs_assemble_and_release_without_waiting_after_the_first() {
+        let mut d = NmeaDecoder::new(-3600.0);
+        let gga = |t: &str| {
+            format!("$GPGGA,{t},3724.0000000,N,12206.0000000,W,1,10,0.9,31.000,M,0.0,M,,")
+        };
+        let rmc =
+            |t: &str| format!("$GPRMC,{t},A,3724.0000000,N,12206.0000000,W,10.0,90.0,010125,,,A");
+        let gst = |t: &str| format!("$GPGST,{t},1.0,1.5,1.5,0.0,1.5,1.5,3.0");
+        assert!(feed(&mut d, &gga("010000.00")).is_none());
+        assert!(feed(&mut d, &rmc("010000.00")).is_none());
+        assert!(feed(&mut d, &gst("010000.00")).is_none());
+        // The first epoch closes on the next epoch's first sentence.
+        let g0 = feed(&mut d, &gga("010001.00")).expect("epoch 0");
+        assert_eq!(g0.t_s, 0.0);
+        assert!((g0.lat_rad / DEG - 37.4).abs() < 1e-12);
+        assert!((g0.lon_rad / DEG + 122.1).abs() < 1e-12);
+        let v = g0.vel_n_mps.expect("vel");
+        assert!(v.x.abs() < 1e-9 && (v.y - 10.0 * KNOT_MPS).abs() < 1e-9);
+        assert_eq!(g0.pos_std_m, Some(Vector3::new(1.5, 1.5, 3.0)));
+        assert!(feed(&mut d, &rmc("010001.00")).is_none());
+        // Later epochs close as soon as their kinds are complete.
+        assert_eq!(feed(&mut d, &gst("010001.00")).map(|g| g.t_s), Some(1.0));
+        assert!(d.decode("$GPGGA,bad*00").is_err());
+        // A receiver that sends RMC after GST: the late RMC teaches the decoder to wait for it.
+        let mut d = NmeaDecoder::new(0.0);
+        for t in ["000000.00", "000001.00"] {
+            feed(&mut d, &gga(t));
+            feed(&mut d, &gst(t));
+            feed(&mut d, &rmc(t));
+        }
+        feed(&mut d, &gga("000002.00"));
+        assert!(feed(&mut d, &gst("000002.00")).is_none());
+        let g = feed(&mut d, &rmc("000002.00")).expect("complete with velocity");
+        assert_eq!(g.t_s, 2.0);
+        assert!(g.vel_n_mps.is_some());
+    }
+}

@@ -1,0 +1,103 @@
+//! `navfuse run --config sensors.toml --live live.toml`: serial sources -> reorder window ->
+//! the replay's engine -> the solution CSV (flushed every second) and optional JSON lines on
+//! stdout. Ctrl-C stops the run, flushes and prints the summary (exit 0).
+//!
+//! The sources and sinks live in their own file (see `navfuse_live::config`) so that the
+//! sensor config keeps its strict schema.
+
+use crate::replay::{Segment, Summary};
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use std::path::PathBuf;
+
+#[derive(Debug, Args, Clone)]
+pub struct RunArgs {
+    /// Sensor setup (TOML), as for replay.
+    #[arg(long)]
+    pub config: PathBuf,
+    /// Live sources and sinks (TOML): [sources.imu_serial], [sources.gnss_nmea], [merge], [sinks].
+    #[arg(long)]
+    pub live: PathBuf,
+    /// Stop after this long (s, wall clock).
+    #[arg(long)]
+    pub duration_s: Option<f64>,
+    /// Stop after this many samples fed to the filter.
+    #[arg(long)]
+    pub max_samples: Option<u64>,
+    /// Stop when no source delivered a sample for this long (s); overrides merge.idle_stop_s.
+    #[arg(long)]
+    pub idle_stop_s: Option<f64>,
+}
+
+/// Run live until Ctrl-C or a bound, then print the summary (to stderr when JSON lines go to
+/// stdout).
+pub fn run(args: &RunArgs) -> Result<()> {
+    for (name, v) in [
+        ("--duration-s", args.duration_s),
+        ("--idle-stop-s", args.idle_stop_s),
+    ] {
+        if v.is_some_and(|s| !(s.is_finite() && s > 0.0)) {
+            bail!("{name} must be a positive number of seconds");
+        }
+    }
+    let plan = navfuse_config::load(&args.config)?;
+    let cfg = navfuse_live::LiveConfig::load(&args.live)?;
+    let stop = navfuse_live::stop_on_ctrl_c()?;
+    let bounds = navfuse_live::Bounds {
+        duration_s: args.duration_s,
+        max_samples: args.max_samples,
+        idle_stop_s: args.idle_stop_s,
+    };
+    let stdout = std::io::stdout();
+    let report = {
+        let mut out = stdout.lock();
+        navfuse_live::run(&plan, &cfg, bounds, stop, Some(&mut out))
+            .with_context(|| format!("live run of {}", args.live.display()))?
+    };
+    let summary = summary(&report, &cfg);
+    if cfg.sinks.jsonl {
+        summary.print(&mut std::io::stderr().lock())?;
+    } else {
+        summary.print(&mut stdout.lock())?;
+    }
+    Ok(())
+}
+
+/// The live report in the replay's summary form, source counters as notes.
+pub fn summary(r: &navfuse_live::LiveReport, cfg: &navfuse_live::LiveConfig) -> Summary {
+    let mut notes = vec![
+        format!("live run ended: {}", r.stop_reason),
+        format!("solution: {}", cfg.sinks.csv.display()),
+    ];
+    for s in &r.sources {
+        let c = &s.counters;
+        notes.push(format!(
+            "source {}: {} bytes, {} lines, {} samples, {} bad lines ({} bytes skipped), {} reopens, {} failed opens",
+            s.name, c.bytes, c.lines, c.samples, c.bad_lines, c.corrupt_bytes, c.reopens, c.open_failures
+        ));
+    }
+    if r.late > 0 {
+        notes.push(format!(
+            "reorder window: {} samples arrived too late and were dropped",
+            r.late
+        ));
+    }
+    Summary {
+        stats: r.stats,
+        rows: r.rows,
+        wall_s: r.wall_s,
+        t_first: r.t_first,
+        t_last: r.t_last,
+        states: r.states,
+        alignment: r.alignment,
+        events: r.events.clone(),
+        segments: vec![Segment {
+            t_first: r.t_first,
+            t_last: r.t_last,
+            stats: r.stats,
+            alignment: r.alignment,
+        }],
+        notes,
+        ..Summary::default()
+    }
+}
