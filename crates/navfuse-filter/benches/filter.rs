@@ -36,6 +36,58 @@ fn mechanisation_step(b: divan::Bencher) {
     b.bench(|| mechanise(divan::black_box(&s), Some(&inc), divan::black_box(&inc)));
 }
 
+fn decay() -> Decay {
+    Decay {
+        bg: 1e-4,
+        ba: 1e-4,
+        sg: 1e-4,
+        sa: 1e-4,
+    }
+}
+
+/// Building `Phi` alone (environment, attitude matrix and the nonzero blocks).
+#[divan::bench]
+fn transition_new(b: divan::Bencher) {
+    let (f_b, w_b) = (
+        Vector3::new(0.2, 0.1, -9.8),
+        Vector3::new(0.001, -0.002, 0.05),
+    );
+    let s = state();
+    let d = decay();
+    b.bench(|| Transition::new(divan::black_box(&s), &f_b, &w_b, &d, 0.005));
+}
+
+/// `P <- Phi P Phi^T + Qd` alone, for a fixed `Phi` (the covariance_propagation benches
+/// include building `Phi`).
+fn propagate_only<const N: usize>(b: divan::Bencher) {
+    let q = NoiseDensity {
+        vel: 1e-6,
+        att: 1e-12,
+        bg: 1e-16,
+        ba: 1e-12,
+        sg: 1e-14,
+        sa: 1e-14,
+    };
+    let (f_b, w_b) = (
+        Vector3::new(0.2, 0.1, -9.8),
+        Vector3::new(0.001, -0.002, 0.05),
+    );
+    let t = Transition::new(&state(), &f_b, &w_b, &decay(), 0.005);
+    let mut p = SMatrix::<f64, N, N>::identity() * 1e-4;
+    let mut scratch = SMatrix::<f64, N, N>::zeros();
+    b.bench_local(|| divan::black_box(&t).propagate(&mut p, &mut scratch, &q, 0.005));
+}
+
+#[divan::bench]
+fn propagation_only_15(b: divan::Bencher) {
+    propagate_only::<15>(b);
+}
+
+#[divan::bench]
+fn propagation_only_21(b: divan::Bencher) {
+    propagate_only::<21>(b);
+}
+
 fn propagate<const N: usize>(b: divan::Bencher) {
     let decay = Decay {
         bg: 1e-4,

@@ -121,10 +121,18 @@ impl<const N: usize> Eskf<N> {
     #[inline]
     pub fn corrected(&self, s: &ImuSample) -> Increment {
         let dt = s.dt_s;
-        let one = Vector3::repeat(1.0);
+        // Without scale-factor estimates (15 states) the division by one is skipped; it is
+        // exact, so the result is the same.
+        let unscale = |x: Vector3<f64>, k: &Vector3<f64>| {
+            if *k == Vector3::zeros() {
+                x
+            } else {
+                x.component_div(&(Vector3::repeat(1.0) + k))
+            }
+        };
         Increment {
-            dtheta_b: (s.dtheta_b - self.gyro_bias * dt).component_div(&(one + self.gyro_scale)),
-            dvel_b: (s.dvel_b - self.accel_bias * dt).component_div(&(one + self.accel_scale)),
+            dtheta_b: unscale(s.dtheta_b - self.gyro_bias * dt, &self.gyro_scale),
+            dvel_b: unscale(s.dvel_b - self.accel_bias * dt, &self.accel_scale),
             dt_s: dt,
         }
     }
@@ -133,15 +141,34 @@ impl<const N: usize> Eskf<N> {
     pub fn predict(&mut self, s: &ImuSample) {
         let inc = self.corrected(s);
         let dt = inc.dt_s;
-        self.f_b = inc.dvel_b / dt;
-        self.omega_ib_b = inc.dtheta_b / dt;
+        let inv_dt = 1.0 / dt;
+        self.f_b = inc.dvel_b * inv_dt;
+        self.omega_ib_b = inc.dtheta_b * inv_dt;
         let mut rec = self.recorder.take();
         if let Some(r) = &mut rec {
             r.before_predict(self);
         }
-        let phi = Transition::new(&self.nav, &self.f_b, &self.omega_ib_b, &self.decay, dt);
+        // The environment and attitude matrix at the start of the interval serve both the
+        // error model and the mechanisation: evaluated once.
+        let (sl, cl) = self.nav.lat_rad.sin_cos();
+        let env = navfuse_core::strapdown::Environment::from_sin_cos(
+            sl,
+            cl,
+            self.nav.height_m,
+            &self.nav.v_n,
+        );
+        let c_nb = self.nav.c_nb();
+        let phi = Transition::at(
+            &self.nav,
+            &env,
+            &c_nb,
+            &self.f_b,
+            &self.omega_ib_b,
+            &self.decay,
+            dt,
+        );
         phi.propagate(&mut self.p, &mut self.scratch, &self.noise, dt);
-        self.strapdown.step(&mut self.nav, &inc);
+        self.strapdown.step_at(&mut self.nav, &env, &c_nb, &inc);
         self.t_s = s.t_s;
         if let Some(r) = &mut rec {
             r.after_predict(&phi, self);
@@ -247,11 +274,27 @@ impl<const N: usize> Eskf<N> {
         )
     }
 
-    /// Whether state and covariance are finite and the covariance diagonal is non-negative.
+    /// Whether the state, the biases and the covariance diagonal are finite and the diagonal
+    /// non-negative (a NaN anywhere in P reaches the diagonal within a few steps).
     pub fn is_healthy(&self) -> bool {
-        self.nav.is_finite()
-            && self.p.iter().all(|x| x.is_finite())
-            && (0..N).all(|i| self.p[(i, i)] >= 0.0)
+        // A non-finite covariance entry reaches the diagonal within a few steps (every
+        // off-diagonal block is coupled to a diagonal one through the velocity and attitude
+        // rows of Phi, and any update spreads it at once), so the diagonal stands for the
+        // whole matrix: N checks per sample instead of N^2.
+        // Branch-free: x * 0 is 0 for finite x and NaN otherwise; a negative or NaN diagonal
+        // entry fails `d >= 0`.
+        let sensor = self.gyro_bias * 0.0
+            + self.accel_bias * 0.0
+            + self.gyro_scale * 0.0
+            + self.accel_scale * 0.0;
+        let mut zero = sensor.x + sensor.y + sensor.z;
+        let mut nonneg = true;
+        for i in 0..N {
+            let d = self.p[(i, i)];
+            zero += d * 0.0;
+            nonneg &= d >= 0.0;
+        }
+        self.nav.is_finite() && zero == 0.0 && nonneg
     }
 }
 

@@ -1,9 +1,23 @@
 //! Error-state dynamics of the phi-angle model in NED (Shin 2005; Groves 2013 ch. 14) and its
 //! block-sparse discrete propagation.
 //!
-//! The transition `Phi = I + F dt` is identity plus a handful of 3x3 blocks, so `Phi P Phi^T`
-//! is computed as two block-sparse left multiplications (`Phi (Phi P)^T`, valid since P is
-//! symmetric) instead of dense N x N products.
+//! The transition `Phi = I + F dt` is identity plus a handful of 3x3 blocks, several of them
+//! sparse themselves. [`Transition::propagate`] therefore never forms a dense product:
+//! 1. `W = Phi P` is needed only in the nine rows of position, velocity and attitude (the
+//!    bias and scale rows of `Phi` are scaled identities). Each such row is a short sum of
+//!    scaled rows of `P`, and since `P` is symmetric its rows are its columns, contiguous in
+//!    memory: every term is one vectorised multiply-add over `N` numbers. Only the entries of
+//!    the blocks that the model can make nonzero take part (`f_rr` has 5 of 9, `f_vr` 6,
+//!    `f_phir` 5, `f_phiv` 3, the skew blocks 6).
+//! 2. `Phi P Phi^T = W Phi^T`: column `i` of the result is `sum_k W[i][k] Phi[:, k]`, formed
+//!    for the lower triangle only, three columns at a time, one 4-lane chunk per 3-row block
+//!    of `Phi[:, k]` and only for the blocks where that column can be nonzero; the rows from
+//!    the gyro bias down are the bias rows of `W`, scaled.
+//! 3. The bias/scale block is `d_i d_j P_ij`; `Qd` is added to the lower triangle, which is
+//!    then mirrored, so the result is exactly symmetric.
+//!
+//! On x86-64 with AVX2 and FMA (detected at run time) the same kernel is compiled a second
+//! time with those features and fused multiply-adds.
 
 use crate::layout::{has_scale, ATT, BA, BG, POS, SA, SG, VEL};
 use nalgebra::{Matrix3, SMatrix, Vector3};
@@ -55,6 +69,7 @@ pub struct Decay {
 
 impl Transition {
     /// Build `Phi` at state `s` for specific force `f_b` and rate `omega_ib_b` over `dt`.
+    #[inline]
     pub fn new(
         s: &NavState,
         f_b: &Vector3<f64>,
@@ -62,90 +77,108 @@ impl Transition {
         decay: &Decay,
         dt: f64,
     ) -> Self {
-        let env = Environment::at(s.lat_rad, s.height_m, &s.v_n);
-        let (lat, h) = (s.lat_rad, s.height_m);
+        let (sl, cl) = s.lat_rad.sin_cos();
+        let env = Environment::from_sin_cos(sl, cl, s.height_m, &s.v_n);
+        Self::at(s, &env, &s.c_nb(), f_b, omega_ib_b, decay, dt)
+    }
+
+    /// [`Transition::new`] with the environment at `s` and its attitude matrix given (the
+    /// filter computes both once per sample and shares them with the mechanisation).
+    #[inline]
+    pub fn at(
+        s: &NavState,
+        env: &Environment,
+        c_nb: &Matrix3<f64>,
+        f_b: &Vector3<f64>,
+        omega_ib_b: &Vector3<f64>,
+        decay: &Decay,
+        dt: f64,
+    ) -> Self {
+        let h = s.height_m;
         let (vn, ve, vd) = (s.v_n.x, s.v_n.y, s.v_n.z);
-        let rmh = env.rm + h;
-        let rnh = env.rn + h;
-        let (sl, cl) = lat.sin_cos();
-        let tl = sl / cl;
-        let sec2 = 1.0 / (cl * cl);
+        // Reciprocals once; every block below multiplies.
+        let irm = 1.0 / (env.rm + h);
+        let irn = 1.0 / (env.rn + h);
+        let (sl, cl) = (env.sin_lat, env.cos_lat);
+        let sec = 1.0 / cl;
+        let tl = sl * sec;
+        let sec2 = sec * sec;
+        let (irm2, irn2, irmn) = (irm * irm, irn * irn, irm * irn);
         let we = navfuse_core::wgs84::OMEGA_IE;
         let g = env.g_n.z;
-        let c_nb = s.c_nb();
         let f_n = c_nb * f_b;
         let omega_in_n = env.omega_ie_n + env.omega_en_n;
         let i3 = Matrix3::identity();
 
         let f_rr = Matrix3::new(
-            -vd / rmh,
+            -vd * irm,
             0.0,
-            vn / rmh, //
-            ve * tl / rnh,
-            -(vd + vn * tl) / rnh,
-            ve / rnh, //
+            vn * irm, //
+            ve * tl * irn,
+            -(vd + vn * tl) * irn,
+            ve * irn, //
             0.0,
             0.0,
             0.0,
         );
         let f_vr = Matrix3::new(
-            -2.0 * ve * we * cl / rmh - ve * ve * sec2 / (rmh * rnh),
+            -2.0 * ve * we * cl * irm - ve * ve * sec2 * irmn,
             0.0,
-            vn * vd / (rmh * rmh) - ve * ve * tl / (rnh * rnh),
-            2.0 * we * (vn * cl - vd * sl) / rmh + vn * ve * sec2 / (rmh * rnh),
+            vn * vd * irm2 - ve * ve * tl * irn2,
+            2.0 * we * (vn * cl - vd * sl) * irm + vn * ve * sec2 * irmn,
             0.0,
-            (ve * vd + vn * ve * tl) / (rnh * rnh),
-            2.0 * we * ve * sl / rmh,
+            (ve * vd + vn * ve * tl) * irn2,
+            2.0 * we * ve * sl * irm,
             0.0,
-            -ve * ve / (rnh * rnh) - vn * vn / (rmh * rmh)
-                + 2.0 * g / ((env.rm * env.rn).sqrt() + h),
+            -ve * ve * irn2 - vn * vn * irm2 + 2.0 * g / ((env.rm * env.rn).sqrt() + h),
         );
         let f_vv = Matrix3::new(
-            vd / rmh,
-            -2.0 * (we * sl + ve * tl / rnh),
-            vn / rmh,
-            2.0 * we * sl + ve * tl / rnh,
-            (vd + vn * tl) / rnh,
-            2.0 * we * cl + ve / rnh,
-            -2.0 * vn / rmh,
-            -2.0 * (we * cl + ve / rnh),
+            vd * irm,
+            -2.0 * (we * sl + ve * tl * irn),
+            vn * irm,
+            2.0 * we * sl + ve * tl * irn,
+            (vd + vn * tl) * irn,
+            2.0 * we * cl + ve * irn,
+            -2.0 * vn * irm,
+            -2.0 * (we * cl + ve * irn),
             0.0,
         );
         let f_phir = Matrix3::new(
-            -we * sl / rmh,
+            -we * sl * irm,
             0.0,
-            ve / (rnh * rnh),
+            ve * irn2,
             0.0,
             0.0,
-            -vn / (rmh * rmh),
-            -we * cl / rmh - ve * sec2 / (rmh * rnh),
+            -vn * irm2,
+            -we * cl * irm - ve * sec2 * irmn,
             0.0,
-            -ve * tl / (rnh * rnh),
+            -ve * tl * irn2,
         );
         let f_phiv = Matrix3::new(
             0.0,
-            1.0 / rnh,
+            irn,
             0.0, //
-            -1.0 / rmh,
+            -irm,
             0.0,
             0.0, //
             0.0,
-            -tl / rnh,
+            -tl * irn,
             0.0,
         );
+        let c_nb_dt = c_nb * dt;
         Transition {
             rr: i3 + f_rr * dt,
             rv: dt,
             vr: f_vr * dt,
             vv: i3 + f_vv * dt,
             vphi: skew(&f_n) * dt,
-            vba: c_nb * dt,
-            vsa: c_nb * Matrix3::from_diagonal(f_b) * dt,
+            vba: c_nb_dt,
+            vsa: c_nb_dt * Matrix3::from_diagonal(f_b),
             phir: f_phir * dt,
             phiv: f_phiv * dt,
             phiphi: i3 - skew(&omega_in_n) * dt,
-            phibg: -c_nb * dt,
-            phisg: -c_nb * Matrix3::from_diagonal(omega_ib_b) * dt,
+            phibg: -c_nb_dt,
+            phisg: -c_nb_dt * Matrix3::from_diagonal(omega_ib_b),
             d_bg: 1.0 - decay.bg * dt,
             d_ba: 1.0 - decay.ba * dt,
             d_sg: 1.0 - decay.sg * dt,
@@ -186,7 +219,8 @@ impl Transition {
         out
     }
 
-    /// `P <- Phi P Phi^T + Qd`, symmetrised. `scratch` avoids a stack temporary per call.
+    /// `P <- Phi P Phi^T + Qd`, exactly symmetric, without allocation. `scratch` holds the
+    /// nine rows of `Phi P` (it avoids a stack temporary per call); `P` must be symmetric.
     pub fn propagate<const N: usize>(
         &self,
         p: &mut SMatrix<f64, N, N>,
@@ -194,87 +228,455 @@ impl Transition {
         q: &NoiseDensity,
         dt: f64,
     ) {
-        self.mul_left(p, scratch); // Phi P
-        scratch.transpose_mut(); // P Phi^T
-        self.mul_left(scratch, p); // Phi P Phi^T
-        self.add_process_noise(p, q, dt);
-        // Symmetrise: average the two triangles.
-        for c in 0..N {
-            for r in 0..c {
-                let m = 0.5 * (p[(r, c)] + p[(c, r)]);
-                p[(r, c)] = m;
-                p[(c, r)] = m;
-            }
+        #[cfg(target_arch = "x86_64")]
+        if fma_available() {
+            // SAFETY: the one precondition of calling a `#[target_feature]` function is that
+            // the CPU has those features; `fma_available` has just checked AVX2 and FMA at
+            // run time.
+            #[allow(unsafe_code)]
+            unsafe {
+                propagate_avx2_fma(self, &mut p.data.0, &mut scratch.data.0, q, dt)
+            };
+            return;
         }
+        propagate_kernel::<N, Unfused>(self, &mut p.data.0, &mut scratch.data.0, q, dt);
     }
 
-    /// Adds `Qd = (Q + (E Q + Q E^T) / 2) dt`, with `E = Phi - I` and `Q = G Qc G^T`
-    /// block-diagonal. This is the trapezoidal integral of `Phi(t) Q Phi(t)^T` over the step,
-    /// correct to second order in dt.
-    fn add_process_noise<const N: usize>(
+    /// Adds `Qd = (Q + (E Q + Q E^T) / 2) dt` to the lower triangle of `p` (stored by
+    /// columns, `p[col][row]`), with `E = Phi - I` and `Q = G Qc G^T` block-diagonal. This is
+    /// the trapezoidal integral of `Phi(t) Q Phi(t)^T` over the step, correct to second order
+    /// in dt. Diagonal blocks are added whole (their upper halves are mirrored over later).
+    #[inline(always)]
+    fn add_process_noise_lower<const N: usize>(
         &self,
-        p: &mut SMatrix<f64, N, N>,
+        p: &mut [[f64; N]; N],
         q: &NoiseDensity,
         dt: f64,
     ) {
         let i3 = Matrix3::identity();
         let half = 0.5 * dt;
-        let mut add =
-            |ri: &std::ops::Range<usize>, ci: &std::ops::Range<usize>, m: Matrix3<f64>| {
-                let mut blk = p.fixed_view_mut::<3, 3>(ri.start, ci.start);
-                blk += m;
-                if ri != ci {
-                    let mut blk_t = p.fixed_view_mut::<3, 3>(ci.start, ri.start);
-                    blk_t += m.transpose();
-                }
-            };
-        // Diagonal blocks: Q dt + (E_ii Q_i + Q_i E_ii^T) dt / 2.
         let sym = |m: Matrix3<f64>| m + m.transpose();
-        add(
+        // Diagonal blocks: Q dt + (E_ii Q_i + Q_i E_ii^T) dt / 2. Position has no direct
+        // noise; keep the second-order term of Phi Q Phi^T so that the position/velocity
+        // block of Qd stays positive definite.
+        add_diagonal(p, &POS, self.rv * self.rv * q.vel * half);
+        add_block_lower(
+            p,
             &VEL,
             &VEL,
-            i3 * (q.vel * dt) + sym(self.vv - i3) * (q.vel * half),
+            &(i3 * (q.vel * dt) + sym(self.vv - i3) * (q.vel * half)),
         );
-        add(
+        add_block_lower(
+            p,
             &ATT,
             &ATT,
-            i3 * (q.att * dt) + sym(self.phiphi - i3) * (q.att * half),
+            &(i3 * (q.att * dt) + sym(self.phiphi - i3) * (q.att * half)),
         );
-        add(
-            &BG,
-            &BG,
-            i3 * (q.bg * (dt + 2.0 * (self.d_bg - 1.0) * half)),
-        );
-        add(
-            &BA,
-            &BA,
-            i3 * (q.ba * (dt + 2.0 * (self.d_ba - 1.0) * half)),
-        );
-        // Position has no direct noise; keep the second-order term of Phi Q Phi^T so that the
-        // position/velocity block of Qd stays positive definite.
-        add(&POS, &POS, i3 * (self.rv * self.rv * q.vel * half));
-        // Off-diagonal blocks (i, j): (E_ij Q_j + Q_i E_ji^T) dt / 2.
-        add(&POS, &VEL, i3 * (self.rv * q.vel * half));
-        add(
+        add_diagonal(p, &BG, q.bg * (dt + 2.0 * (self.d_bg - 1.0) * half));
+        add_diagonal(p, &BA, q.ba * (dt + 2.0 * (self.d_ba - 1.0) * half));
+        // Off-diagonal blocks (i, j), i < j: (E_ij Q_j + Q_i E_ji^T) dt / 2.
+        add_block_lower(p, &POS, &VEL, &(i3 * (self.rv * q.vel * half)));
+        add_block_lower(
+            p,
             &VEL,
             &ATT,
-            self.vphi * (q.att * half) + self.phiv.transpose() * (q.vel * half),
+            &(self.vphi * (q.att * half) + self.phiv.transpose() * (q.vel * half)),
         );
-        add(&VEL, &BA, self.vba * (q.ba * half));
-        add(&ATT, &BG, self.phibg * (q.bg * half));
+        add_block_lower(p, &VEL, &BA, &(self.vba * (q.ba * half)));
+        add_block_lower(p, &ATT, &BG, &(self.phibg * (q.bg * half)));
         if has_scale(N) {
-            add(
-                &SG,
-                &SG,
-                i3 * (q.sg * (dt + 2.0 * (self.d_sg - 1.0) * half)),
-            );
-            add(
-                &SA,
-                &SA,
-                i3 * (q.sa * (dt + 2.0 * (self.d_sa - 1.0) * half)),
-            );
-            add(&VEL, &SA, self.vsa * (q.sa * half));
-            add(&ATT, &SG, self.phisg * (q.sg * half));
+            add_diagonal(p, &SG, q.sg * (dt + 2.0 * (self.d_sg - 1.0) * half));
+            add_diagonal(p, &SA, q.sa * (dt + 2.0 * (self.d_sa - 1.0) * half));
+            add_block_lower(p, &VEL, &SA, &(self.vsa * (q.sa * half)));
+            add_block_lower(p, &ATT, &SG, &(self.phisg * (q.sg * half)));
+        }
+    }
+}
+
+/// `P[r, r] += x` along the block `r` (column storage).
+#[inline(always)]
+fn add_diagonal<const N: usize>(p: &mut [[f64; N]; N], r: &std::ops::Range<usize>, x: f64) {
+    for i in r.clone() {
+        p[i][i] += x;
+    }
+}
+
+/// Block `(ri, ci)` of a symmetric update is `m` and `(ci, ri)` is `m^T`: add whichever of
+/// the two lies on or below the diagonal (column storage, `p[col][row]`).
+#[inline(always)]
+fn add_block_lower<const N: usize>(
+    p: &mut [[f64; N]; N],
+    ri: &std::ops::Range<usize>,
+    ci: &std::ops::Range<usize>,
+    m: &Matrix3<f64>,
+) {
+    for a in 0..3 {
+        for b in 0..3 {
+            if ri.start >= ci.start {
+                p[ci.start + b][ri.start + a] += m[(a, b)];
+            } else {
+                p[ri.start + a][ci.start + b] += m[(a, b)];
+            }
+        }
+    }
+}
+
+/// Whether the AVX2+FMA build of the propagation kernel can run here (checked once; the
+/// standard library caches the CPUID answer).
+#[cfg(target_arch = "x86_64")]
+#[inline]
+fn fma_available() -> bool {
+    std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn propagate_avx2_fma<const N: usize>(
+    t: &Transition,
+    p: &mut [[f64; N]; N],
+    w: &mut [[f64; N]; N],
+    q: &NoiseDensity,
+    dt: f64,
+) {
+    propagate_kernel::<N, Fused>(t, p, w, q, dt);
+}
+
+/// `a * b + c`, fused into one rounding where the CPU has FMA, two operations elsewhere (the
+/// portable `mul_add` would be a libm call there).
+trait MulAdd {
+    fn mul_add(a: f64, b: f64, c: f64) -> f64;
+}
+
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+struct Fused;
+struct Unfused;
+
+impl MulAdd for Fused {
+    #[inline(always)]
+    fn mul_add(a: f64, b: f64, c: f64) -> f64 {
+        a.mul_add(b, c)
+    }
+}
+
+impl MulAdd for Unfused {
+    #[inline(always)]
+    fn mul_add(a: f64, b: f64, c: f64) -> f64 {
+        a * b + c
+    }
+}
+
+/// Four lanes of a row or column, handled as one value so that every operation below is
+/// one vector instruction (the compiler maps `[f64; 4]` element-wise code onto AVX2).
+#[derive(Clone, Copy)]
+struct V4([f64; 4]);
+
+impl V4 {
+    const ZERO: V4 = V4([0.0; 4]);
+
+    #[inline(always)]
+    fn load(x: &[f64], at: usize) -> V4 {
+        let x = &x[at..at + 4];
+        V4([x[0], x[1], x[2], x[3]])
+    }
+
+    #[inline(always)]
+    fn store(self, y: &mut [f64], at: usize) {
+        y[at..at + 4].copy_from_slice(&self.0);
+    }
+
+    /// `self + a x`.
+    #[inline(always)]
+    fn mul_add<M: MulAdd>(self, a: f64, x: V4) -> V4 {
+        V4([
+            M::mul_add(a, x.0[0], self.0[0]),
+            M::mul_add(a, x.0[1], self.0[1]),
+            M::mul_add(a, x.0[2], self.0[2]),
+            M::mul_add(a, x.0[3], self.0[3]),
+        ])
+    }
+}
+
+/// Largest state count the kernel handles (six chunks of four lanes).
+const MAX_CHUNKS: usize = 6;
+
+/// Start of chunk `c` of a length-`n` row: multiples of four, the last one moved back so that
+/// it ends at `n` (it overlaps its neighbour, which computes the shared lanes identically).
+#[inline(always)]
+const fn chunk_at(c: usize, n: usize) -> usize {
+    if 4 * c + 4 <= n {
+        4 * c
+    } else {
+        n - 4
+    }
+}
+
+/// One row of `W = Phi P` being summed from scaled rows of `P`, vectorised along the row.
+struct RowSum<const N: usize>([V4; MAX_CHUNKS]);
+
+impl<const N: usize> RowSum<N> {
+    #[inline(always)]
+    fn new() -> Self {
+        RowSum([V4::ZERO; MAX_CHUNKS])
+    }
+
+    /// `self += a x`.
+    #[inline(always)]
+    fn add<M: MulAdd>(&mut self, a: f64, x: &[f64; N]) {
+        for c in 0..N.div_ceil(4) {
+            self.0[c] = self.0[c].mul_add::<M>(a, V4::load(x, chunk_at(c, N)));
+        }
+    }
+
+    /// `self += sum_c blk[m][c] P[col0 + c]` over the pattern's nonzeros of row `m`.
+    #[inline(always)]
+    fn block_row<M: MulAdd>(
+        &mut self,
+        p: &[[f64; N]; N],
+        blk: &Matrix3<f64>,
+        pat: &Pattern,
+        m: usize,
+        col0: usize,
+    ) {
+        for c in 0..3 {
+            if pat[m][c] {
+                self.add::<M>(blk[(m, c)], &p[col0 + c]);
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn store(&self, out: &mut [f64; N]) {
+        for c in 0..N.div_ceil(4) {
+            self.0[c].store(out, chunk_at(c, N));
+        }
+    }
+}
+
+/// Which entries of a 3x3 block of `Phi` the error model can make nonzero (row, column).
+type Pattern = [[bool; 3]; 3];
+const DENSE: Pattern = [[true; 3]; 3];
+/// `I + f_rr dt`: `f_rr` has only north and east rows, and no (north, east) entry.
+const RR: Pattern = [
+    [true, false, true],
+    [true, true, true],
+    [false, false, true],
+];
+/// `f_vr`: the longitude column is zero.
+const VR: Pattern = [
+    [true, false, true],
+    [true, false, true],
+    [true, false, true],
+];
+/// Skew-symmetric blocks: no diagonal.
+const SKEW: Pattern = [
+    [false, true, true],
+    [true, false, true],
+    [true, true, false],
+];
+const PHIR: Pattern = [
+    [true, false, true],
+    [false, false, true],
+    [true, false, true],
+];
+const PHIV: Pattern = [
+    [false, true, false],
+    [true, false, false],
+    [false, true, false],
+];
+
+/// The columns of `Phi` in its position, velocity and attitude rows, one 4-lane chunk per
+/// 3-row block (lanes 0..4 position, 4..8 velocity, 8..12 attitude, the fourth lane of each
+/// zero). Zero where the model has no coupling: the columns of POS and VEL reach all three
+/// blocks, of ATT the velocity and attitude rows, of BA and SA the velocity rows, of BG and
+/// SG the attitude rows.
+type PhiColumns<const N: usize> = [[V4; 3]; N];
+
+/// Fill `phi` (all zero on entry) with the columns of `Phi` (see [`PhiColumns`]).
+#[inline(always)]
+fn phi_columns<const N: usize>(t: &Transition, phi: &mut PhiColumns<N>) {
+    // Whole chunks at a time, so that the loads in stage 2 forward from these stores.
+    let mut put = |col0: usize, blk: usize, m: &Matrix3<f64>| {
+        for c in 0..3 {
+            phi[col0 + c][blk] = V4([m[(0, c)], m[(1, c)], m[(2, c)], 0.0]);
+        }
+    };
+    put(POS.start, 0, &t.rr);
+    put(POS.start, 1, &t.vr);
+    put(POS.start, 2, &t.phir);
+    put(VEL.start, 0, &(Matrix3::identity() * t.rv));
+    put(VEL.start, 1, &t.vv);
+    put(VEL.start, 2, &t.phiv);
+    put(ATT.start, 1, &t.vphi);
+    put(ATT.start, 2, &t.phiphi);
+    put(BG.start, 2, &t.phibg);
+    put(BA.start, 1, &t.vba);
+    if has_scale(N) {
+        put(SG.start, 2, &t.phisg);
+        put(SA.start, 1, &t.vsa);
+    }
+}
+
+/// `acc[j] += w[j] x` for the three output columns of a block.
+#[inline(always)]
+fn mul_add3<M: MulAdd>(acc: &mut [V4; 3], w: [f64; 3], x: &V4) {
+    acc[0] = acc[0].mul_add::<M>(w[0], *x);
+    acc[1] = acc[1].mul_add::<M>(w[1], *x);
+    acc[2] = acc[2].mul_add::<M>(w[2], *x);
+}
+
+/// Stage 2 for the three columns `blk..blk + 3` of `Phi P Phi^T = W Phi^T` (`W` holds rows
+/// of `Phi P`): column `c` is `sum_k W[c][k] Phi[:, k]`. Only the 3-row blocks from `FROM`
+/// (0 position, 1 velocity, 2 attitude) down are formed (the lower triangle; what lies above
+/// the diagonal inside them is mirrored over later). The rows from BG down are the bias rows
+/// of `W`, scaled by their diagonal factors `d`.
+#[inline(always)]
+fn stage2_block<const N: usize, M: MulAdd, const FROM: usize>(
+    p: &mut [[f64; N]; N],
+    w: &[[f64; N]; N],
+    phi: &PhiColumns<N>,
+    d: &[f64; N],
+    blk: usize,
+) {
+    let (w0, w1, w2) = (&w[blk], &w[blk + 1], &w[blk + 2]);
+    let wk = |k: usize| [w0[k], w1[k], w2[k]];
+    let x = |k: usize, b: usize| phi[k][b];
+    // Rows of the position, velocity and attitude blocks of the three output columns.
+    let (mut acc_r, mut acc_v, mut acc_a) = ([V4::ZERO; 3], [V4::ZERO; 3], [V4::ZERO; 3]);
+    for c in 0..3 {
+        let (r, v, a) = (POS.start + c, VEL.start + c, ATT.start + c);
+        let (g, ba) = (BG.start + c, BA.start + c);
+        if FROM == 0 {
+            mul_add3::<M>(&mut acc_r, wk(r), &x(r, 0));
+            mul_add3::<M>(&mut acc_r, wk(v), &x(v, 0));
+        }
+        if FROM <= 1 {
+            mul_add3::<M>(&mut acc_v, wk(r), &x(r, 1));
+            mul_add3::<M>(&mut acc_v, wk(v), &x(v, 1));
+            mul_add3::<M>(&mut acc_v, wk(a), &x(a, 1));
+            mul_add3::<M>(&mut acc_v, wk(ba), &x(ba, 1));
+            if has_scale(N) {
+                mul_add3::<M>(&mut acc_v, wk(SA.start + c), &x(SA.start + c, 1));
+            }
+        }
+        mul_add3::<M>(&mut acc_a, wk(r), &x(r, 2));
+        mul_add3::<M>(&mut acc_a, wk(v), &x(v, 2));
+        mul_add3::<M>(&mut acc_a, wk(a), &x(a, 2));
+        mul_add3::<M>(&mut acc_a, wk(g), &x(g, 2));
+        if has_scale(N) {
+            mul_add3::<M>(&mut acc_a, wk(SG.start + c), &x(SG.start + c, 2));
+        }
+    }
+    for (j, rows) in [w0, w1, w2].into_iter().enumerate() {
+        let col = &mut p[blk + j];
+        // Rows 0..9 from the three block chunks (lanes 0..3 of each), re-packed so that the
+        // stores do not overlap.
+        let (r, v, a) = (acc_r[j].0, acc_v[j].0, acc_a[j].0);
+        if FROM == 0 {
+            V4([r[0], r[1], r[2], v[0]]).store(col, POS.start);
+        }
+        if FROM <= 1 {
+            V4([v[1], v[2], a[0], a[1]]).store(col, VEL.start + 1);
+            if FROM == 1 {
+                col[VEL.start] = v[0];
+            }
+        } else {
+            col[ATT.start] = a[0];
+            col[ATT.start + 1] = a[1];
+        }
+        col[ATT.start + 2] = a[2];
+        for i in BG.start..N {
+            col[i] = rows[i] * d[i];
+        }
+    }
+}
+
+/// The propagation proper, on the column arrays of `P` (`p[col][row]`) and of the scratch.
+#[inline(always)]
+fn propagate_kernel<const N: usize, M: MulAdd>(
+    t: &Transition,
+    p: &mut [[f64; N]; N],
+    w: &mut [[f64; N]; N],
+    q: &NoiseDensity,
+    dt: f64,
+) {
+    // The chunk layouts below rely on the blocks following each other in this order.
+    const _: () = assert!(
+        POS.start == 0
+            && POS.end == VEL.start
+            && VEL.end == ATT.start
+            && ATT.end == BG.start
+            && BG.end == BA.start
+            && BA.end == SG.start
+            && SG.end == SA.start
+    );
+    assert!((BA.end..=4 * MAX_CHUNKS).contains(&N));
+    let scale = has_scale(N);
+    let (r0, v0, a0, g0, b0) = (POS.start, VEL.start, ATT.start, BG.start, BA.start);
+
+    // Stage 1: rows POS, VEL, ATT of W = Phi P into w[0..9] (P's columns are its rows).
+    for m in 0..3 {
+        let mut y = RowSum::<N>::new();
+        y.block_row::<M>(p, &t.rr, &RR, m, r0);
+        y.add::<M>(t.rv, &p[v0 + m]);
+        y.store(&mut w[r0 + m]);
+    }
+    for m in 0..3 {
+        let mut y = RowSum::<N>::new();
+        y.block_row::<M>(p, &t.vr, &VR, m, r0);
+        y.block_row::<M>(p, &t.vv, &DENSE, m, v0);
+        y.block_row::<M>(p, &t.vphi, &SKEW, m, a0);
+        y.block_row::<M>(p, &t.vba, &DENSE, m, b0);
+        if scale {
+            y.block_row::<M>(p, &t.vsa, &DENSE, m, SA.start);
+        }
+        y.store(&mut w[v0 + m]);
+    }
+    for m in 0..3 {
+        let mut y = RowSum::<N>::new();
+        y.block_row::<M>(p, &t.phir, &PHIR, m, r0);
+        y.block_row::<M>(p, &t.phiv, &PHIV, m, v0);
+        y.block_row::<M>(p, &t.phiphi, &DENSE, m, a0);
+        y.block_row::<M>(p, &t.phibg, &DENSE, m, g0);
+        if scale {
+            y.block_row::<M>(p, &t.phisg, &DENSE, m, SG.start);
+        }
+        y.store(&mut w[a0 + m]);
+    }
+
+    let mut phi = [[V4::ZERO; 3]; N];
+    phi_columns::<N>(t, &mut phi);
+    // Diagonal factor of the bias and scale rows.
+    let mut d = [0.0; N];
+    for (i, d) in d.iter_mut().enumerate().skip(g0) {
+        *d = if BA.contains(&i) {
+            t.d_ba
+        } else if SG.contains(&i) {
+            t.d_sg
+        } else if SA.contains(&i) {
+            t.d_sa
+        } else {
+            t.d_bg
+        };
+    }
+
+    // Stage 2: columns 0..9 of Phi P Phi^T, three at a time, lower triangle.
+    stage2_block::<N, M, 0>(p, w, &phi, &d, r0);
+    stage2_block::<N, M, 1>(p, w, &phi, &d, v0);
+    stage2_block::<N, M, 2>(p, w, &phi, &d, a0);
+    // Bias and scale block: d_i d_j P_ij (whole block, symmetric by construction).
+    for c in g0..N {
+        for i in g0..N {
+            p[c][i] *= d[c] * d[i];
+        }
+    }
+
+    t.add_process_noise_lower(p, q, dt);
+
+    // Mirror the lower triangle onto the upper one.
+    for c in 1..N {
+        let (left, right) = p.split_at_mut(c);
+        for (i, src) in left.iter().enumerate() {
+            right[0][i] = src[c];
         }
     }
 }
@@ -330,6 +732,62 @@ mod tests {
             (p - dense).norm() < 1e-12 * dense.norm(),
             "block-sparse != dense"
         );
+        // The portable build of the kernel (no FMA) too, whatever this CPU has.
+        let mut p2 = p0;
+        propagate_kernel::<N, Unfused>(&t, &mut p2.data.0, &mut scratch.data.0, &q, 0.005);
+        assert!(
+            (p2 - dense).norm() < 1e-12 * dense.norm(),
+            "portable kernel != dense"
+        );
+        // With process noise: the dense product plus Qd assembled block by block as the
+        // model defines it (an independent, dense re-statement).
+        let q = NoiseDensity {
+            vel: 1e-4,
+            att: 1e-8,
+            bg: 1e-12,
+            ba: 1e-8,
+            sg: 1e-12,
+            sa: 1e-12,
+        };
+        let expect = dense + reference_qd::<N>(&t, &q, 0.005);
+        let mut p3 = p0;
+        t.propagate(&mut p3, &mut scratch, &q, 0.005);
+        assert!(
+            (p3 - expect).norm() < 1e-12 * expect.norm(),
+            "with Qd: block-sparse != dense"
+        );
+        assert_eq!(p3, p3.transpose());
+    }
+
+    /// `Qd = (Q + (E Q + Q E^T) / 2) dt` written out densely: `E = Phi - I`, `Q` diagonal
+    /// with the noise densities of the driven blocks, plus the second-order position term.
+    fn reference_qd<const N: usize>(
+        t: &Transition,
+        q: &NoiseDensity,
+        dt: f64,
+    ) -> SMatrix<f64, N, N> {
+        let e = t.dense::<N>() - SMatrix::<f64, N, N>::identity();
+        let mut qc = SMatrix::<f64, N, N>::zeros();
+        let mut set = |r: std::ops::Range<usize>, x: f64| {
+            for i in r {
+                qc[(i, i)] = x;
+            }
+        };
+        set(VEL, q.vel);
+        set(ATT, q.att);
+        set(BG, q.bg);
+        set(BA, q.ba);
+        if has_scale(N) {
+            set(SG, q.sg);
+            set(SA, q.sa);
+        }
+        let mut qd = (qc + (e * qc + qc * e.transpose()) * 0.5) * dt;
+        // Only the blocks the model keeps: drop the products it does not (E Q for blocks of
+        // E outside the listed couplings are zero anyway), and add the position term.
+        for i in POS {
+            qd[(i, i)] += t.rv * t.rv * q.vel * 0.5 * dt;
+        }
+        qd
     }
 
     #[test]
@@ -339,6 +797,52 @@ mod tests {
 
     #[test]
     fn block_sparse_matches_dense_21() {
+        check::<21>();
+    }
+
+    /// `Eskf::is_healthy` checks only the diagonal: a non-finite entry anywhere in `P` must
+    /// reach it within a few steps of the propagation alone (updates spread it at once).
+    #[test]
+    fn a_nan_anywhere_reaches_the_diagonal_within_three_steps() {
+        fn check<const N: usize>() {
+            let decay = Decay {
+                bg: 1e-4,
+                ba: 1e-4,
+                sg: 1e-4,
+                sa: 1e-4,
+            };
+            let t = Transition::new(
+                &sample_state(),
+                &Vector3::new(0.3, -0.2, -9.7),
+                &Vector3::new(0.01, 0.02, -0.3),
+                &decay,
+                0.005,
+            );
+            let q = NoiseDensity {
+                vel: 1e-4,
+                att: 1e-8,
+                bg: 1e-12,
+                ba: 1e-8,
+                sg: 1e-12,
+                sa: 1e-12,
+            };
+            for r in 0..N {
+                for c in 0..=r {
+                    let mut p = SMatrix::<f64, N, N>::identity() * 1e-4;
+                    p[(r, c)] = f64::NAN;
+                    p[(c, r)] = f64::NAN;
+                    let mut s = p;
+                    for _ in 0..3 {
+                        t.propagate(&mut p, &mut s, &q, 0.005);
+                    }
+                    assert!(
+                        p.diagonal().iter().any(|d| d.is_nan()),
+                        "NaN at ({r}, {c}) stayed off the diagonal"
+                    );
+                }
+            }
+        }
+        check::<15>();
         check::<21>();
     }
 

@@ -15,21 +15,83 @@ use nalgebra::Vector3;
 use navfuse_core::units::DEG;
 use navfuse_core::{GnssSample, ImuSample};
 use std::path::{Path, PathBuf};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 
 /// Streams IMU increments. The first row only fixes the start time (`dt_s = 0`).
+///
+/// Reading, gunzipping and parsing run on a thread of their own, ahead of the consumer by a
+/// few batches (memory stays flat whatever the file size): a replay's filter and its input
+/// then use one core each.
 pub struct ImuReader {
-    lines: Lines,
-    path: PathBuf,
-    prev_t: Option<f64>,
+    rx: Receiver<Batch>,
+    recycle: SyncSender<Vec<ImuSample>>,
+    batch: std::vec::IntoIter<ImuSample>,
+    end: Option<End>,
+    /// Lines skipped so far; complete once the iterator has returned `None`.
     pub skipped: SkipLog,
+}
+
+/// Samples per message from the reading thread, and messages in flight.
+const BATCH: usize = 4096;
+const IN_FLIGHT: usize = 4;
+
+/// One message from the reading thread: samples, and how the stream ended after them.
+struct Batch {
+    samples: Vec<ImuSample>,
+    end: Option<End>,
+}
+
+struct End {
+    error: Option<ReadError>,
+    skipped: SkipLog,
 }
 
 impl ImuReader {
     pub fn open(path: &Path) -> Result<Self, ReadError> {
-        Ok(ImuReader {
-            lines: Lines::open(path)?,
+        let mut parser = ImuParser {
+            lines: Lines::open_inline(path)?,
             path: path.to_path_buf(),
             prev_t: None,
+            skipped: SkipLog::default(),
+        };
+        let (tx, rx) = sync_channel::<Batch>(IN_FLIGHT);
+        let (recycle, returned) = sync_channel::<Vec<ImuSample>>(IN_FLIGHT + 2);
+        std::thread::Builder::new()
+            .name("imu-reader".into())
+            .spawn(move || loop {
+                let mut samples = returned.try_recv().unwrap_or_default();
+                samples.clear();
+                samples.reserve(BATCH);
+                let mut end = None;
+                while samples.len() < BATCH {
+                    match parser.next_sample() {
+                        Some(Ok(s)) => samples.push(s),
+                        Some(Err(e)) => {
+                            end = Some(Some(e));
+                            break;
+                        }
+                        None => {
+                            end = Some(None);
+                            break;
+                        }
+                    }
+                }
+                let end = end.map(|error| End {
+                    error,
+                    skipped: std::mem::take(&mut parser.skipped),
+                });
+                let last = end.is_some();
+                // A closed channel means the reader was dropped: stop reading.
+                if tx.send(Batch { samples, end }).is_err() || last {
+                    return;
+                }
+            })
+            .map_err(|e| ReadError::io(path, e))?;
+        Ok(ImuReader {
+            rx,
+            recycle,
+            batch: Vec::new().into_iter(),
+            end: None,
             skipped: SkipLog::default(),
         })
     }
@@ -39,6 +101,34 @@ impl Iterator for ImuReader {
     type Item = Result<ImuSample, ReadError>;
 
     fn next(&mut self) -> Option<Self::Item> {
+        loop {
+            if let Some(s) = self.batch.next() {
+                return Some(Ok(s));
+            }
+            if let Some(end) = self.end.take() {
+                self.skipped = end.skipped;
+                return end.error.map(Err);
+            }
+            let Ok(b) = self.rx.recv() else {
+                return None;
+            };
+            let done = std::mem::replace(&mut self.batch, b.samples.into_iter());
+            let _ = self.recycle.try_send(done.collect::<Vec<_>>());
+            self.end = b.end;
+        }
+    }
+}
+
+/// The parsing proper, run on the reading thread.
+struct ImuParser {
+    lines: Lines,
+    path: PathBuf,
+    prev_t: Option<f64>,
+    skipped: SkipLog,
+}
+
+impl ImuParser {
+    fn next_sample(&mut self) -> Option<Result<ImuSample, ReadError>> {
         let mut v = [0.0f64; 7];
         loop {
             let (l, line) = match self.lines.next_line() {
