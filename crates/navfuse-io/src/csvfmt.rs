@@ -211,16 +211,13 @@ impl Iterator for ImuCsvReader {
     }
 }
 
-const GNSS_COLS: [&str; 16] = [
-    "t_s", "lat_deg", "lon_deg", "height_m", "vel_n", "vel_e", "vel_d", "std_n", "std_e", "std_d",
-    "std_vn", "std_ve", "std_vd", "fix_type", "num_sats", "hdop",
-];
-
-/// Read a whole GNSS CSV.
-pub fn read_gnss(path: &Path) -> Result<(Vec<GnssSample>, SkipLog), ReadError> {
-    let (mut rdr, headers) = open_csv(path)?;
-    let cols = Columns::new(&headers, &GNSS_COLS);
-    cols.require(&GNSS_COLS, 4, path)?;
+/// Parse every record of `rdr` with `row`: a broken CSV structure is an error naming the line,
+/// a row that does not parse is skipped and logged with its line.
+fn for_each_record<T, R: std::io::Read>(
+    path: &Path,
+    rdr: &mut csv::Reader<R>,
+    mut row: impl FnMut(&csv::ByteRecord) -> Result<T, String>,
+) -> Result<(Vec<T>, SkipLog), ReadError> {
     let mut out = Vec::new();
     let mut skipped = SkipLog::default();
     let mut rec = csv::ByteRecord::new();
@@ -238,38 +235,50 @@ pub fn read_gnss(path: &Path) -> Result<(Vec<GnssSample>, SkipLog), ReadError> {
             }
         }
         let line = rec.position().map_or(0, |p| p.line());
-        let row = (|| -> Result<GnssSample, String> {
-            let req = |i| {
-                cols.get(&rec, i)
-                    .and_then(|v| v.ok_or_else(|| format!("empty {}", GNSS_COLS[i])))
-            };
-            let small = |i| {
-                cols.get(&rec, i).map(|v| {
-                    v.filter(|x| x.is_finite() && *x >= 0.0 && *x < 256.0)
-                        .map(|x| x as u8)
-                })
-            };
-            Ok(GnssSample {
-                t_s: req(0)?,
-                lat_rad: req(1)? * DEG,
-                lon_rad: req(2)? * DEG,
-                height_m: req(3)?,
-                vel_n_mps: cols.vec3(&rec, 4)?,
-                pos_std_m: cols.vec3(&rec, 7)?,
-                vel_std_mps: cols.vec3(&rec, 10)?,
-                fix: GnssFix {
-                    fix_type: small(13)?,
-                    num_sats: small(14)?,
-                    hdop: cols.get(&rec, 15)?,
-                },
-            })
-        })();
-        match row {
-            Ok(g) => out.push(g),
+        match row(&rec) {
+            Ok(r) => out.push(r),
             Err(msg) => skipped.push(|| format!("{}:{line}: {msg}", path.display())),
         }
     }
     Ok((out, skipped))
+}
+
+const GNSS_COLS: [&str; 16] = [
+    "t_s", "lat_deg", "lon_deg", "height_m", "vel_n", "vel_e", "vel_d", "std_n", "std_e", "std_d",
+    "std_vn", "std_ve", "std_vd", "fix_type", "num_sats", "hdop",
+];
+
+/// Read a whole GNSS CSV.
+pub fn read_gnss(path: &Path) -> Result<(Vec<GnssSample>, SkipLog), ReadError> {
+    let (mut rdr, headers) = open_csv(path)?;
+    let cols = Columns::new(&headers, &GNSS_COLS);
+    cols.require(&GNSS_COLS, 4, path)?;
+    for_each_record(path, &mut rdr, |rec| -> Result<GnssSample, String> {
+        let req = |i| {
+            cols.get(rec, i)
+                .and_then(|v| v.ok_or_else(|| format!("empty {}", GNSS_COLS[i])))
+        };
+        let small = |i| {
+            cols.get(rec, i).map(|v| {
+                v.filter(|x| x.is_finite() && *x >= 0.0 && *x < 256.0)
+                    .map(|x| x as u8)
+            })
+        };
+        Ok(GnssSample {
+            t_s: req(0)?,
+            lat_rad: req(1)? * DEG,
+            lon_rad: req(2)? * DEG,
+            height_m: req(3)?,
+            vel_n_mps: cols.vec3(rec, 4)?,
+            pos_std_m: cols.vec3(rec, 7)?,
+            vel_std_mps: cols.vec3(rec, 10)?,
+            fix: GnssFix {
+                fix_type: small(13)?,
+                num_sats: small(14)?,
+                hdop: cols.get(rec, 15)?,
+            },
+        })
+    })
 }
 
 /// Column names of a trajectory CSV, by role, with the scale of each block to SI.
@@ -327,46 +336,23 @@ pub fn read_trajectory(
     let (mut rdr, headers) = open_csv(path)?;
     let cols = Columns::new(&headers, names);
     cols.require(names, 4, path)?;
-    let mut out = Vec::new();
-    let mut skipped = SkipLog::default();
-    let mut rec = csv::ByteRecord::new();
-    loop {
-        match rdr.read_byte_record(&mut rec) {
-            Ok(true) => {}
-            Ok(false) => break,
-            Err(e) => {
-                let line = e.position().map_or(0, |p| p.line());
-                return Err(ReadError::Parse {
-                    path: path.to_path_buf(),
-                    line,
-                    msg: e.to_string(),
-                });
-            }
-        }
-        let line = rec.position().map_or(0, |p| p.line());
-        let row = (|| -> Result<TrajectoryRow, String> {
-            let req = |i| {
-                cols.get(&rec, i)
-                    .and_then(|v| v.ok_or_else(|| format!("empty {}", names[i])))
-            };
-            Ok(TrajectoryRow {
-                t_s: req(0)?,
-                lat_rad: req(1)? * DEG,
-                lon_rad: req(2)? * DEG,
-                height_m: req(3)?,
-                vel_n_mps: cols.vec3(&rec, 4)?,
-                rpy_rad: cols.vec3(&rec, 7)?.map(|v| v * DEG),
-                accel_bias_mps2: cols.vec3(&rec, 10)?,
-                gyro_bias_radps: cols.vec3(&rec, 13)?.map(|v| v * schema.gyro_bias_to_si),
-                pos_std_m: cols.vec3(&rec, 16)?,
-                vel_std_mps: cols.vec3(&rec, 19)?,
-                att_std_rad: cols.vec3(&rec, 22)?.map(|v| v * DEG),
-            })
-        })();
-        match row {
-            Ok(r) => out.push(r),
-            Err(msg) => skipped.push(|| format!("{}:{line}: {msg}", path.display())),
-        }
-    }
-    Ok((out, skipped))
+    for_each_record(path, &mut rdr, |rec| -> Result<TrajectoryRow, String> {
+        let req = |i| {
+            cols.get(rec, i)
+                .and_then(|v| v.ok_or_else(|| format!("empty {}", names[i])))
+        };
+        Ok(TrajectoryRow {
+            t_s: req(0)?,
+            lat_rad: req(1)? * DEG,
+            lon_rad: req(2)? * DEG,
+            height_m: req(3)?,
+            vel_n_mps: cols.vec3(rec, 4)?,
+            rpy_rad: cols.vec3(rec, 7)?.map(|v| v * DEG),
+            accel_bias_mps2: cols.vec3(rec, 10)?,
+            gyro_bias_radps: cols.vec3(rec, 13)?.map(|v| v * schema.gyro_bias_to_si),
+            pos_std_m: cols.vec3(rec, 16)?,
+            vel_std_mps: cols.vec3(rec, 19)?,
+            att_std_rad: cols.vec3(rec, 22)?.map(|v| v * DEG),
+        })
+    })
 }

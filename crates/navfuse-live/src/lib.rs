@@ -27,7 +27,7 @@ pub use config::LiveConfig;
 pub use imu_line::ImuLineDecoder;
 pub use merge::ReorderWindow;
 pub use nmea::NmeaDecoder;
-pub use pipeline::{run, Bounds, LiveReport, SourceReport};
+pub use pipeline::{run, to_out, Bounds, LiveReport, SourceReport};
 pub use serial::{Counters, LineDecoder, SerialSource};
 
 pub use serialport;

@@ -310,7 +310,8 @@ fn drive<const N: usize>(
     Ok(report)
 }
 
-fn to_out(r: &SolutionRow) -> OutRow {
+/// A filter row as the solution writer takes it (shared by replay and live sinks).
+pub fn to_out(r: &SolutionRow) -> OutRow {
     OutRow {
         t_s: r.t_s,
         lat_rad: r.nav.lat_rad,

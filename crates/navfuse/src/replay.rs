@@ -8,7 +8,7 @@ use navfuse_core::units::DEG;
 use navfuse_core::{GnssSample, ImuSample, Sample};
 use navfuse_filter::{AlignMethod, Alignment, Engine, Event, OutputRate, SolutionRow, Stats};
 use navfuse_io::csvfmt::{self, RateHold};
-use navfuse_io::solution::{OutRow, SolutionWriter};
+use navfuse_io::solution::SolutionWriter;
 use navfuse_io::{kfgins, Merged, ReadError, SkipLog};
 use std::io::{BufWriter, IsTerminal, Write};
 use std::path::Path;
@@ -284,27 +284,6 @@ impl<R: Iterator<Item = Result<ImuSample, ReadError>>, F: Fn(&R) -> &SkipLog> It
     }
 }
 
-fn to_out(r: &SolutionRow) -> OutRow {
-    OutRow {
-        t_s: r.t_s,
-        lat_rad: r.nav.lat_rad,
-        lon_rad: r.nav.lon_rad,
-        height_m: r.nav.height_m,
-        v_n: r.nav.v_n,
-        q_nb: r.nav.q_nb,
-        accel_bias: r.accel_bias,
-        gyro_bias: r.gyro_bias,
-        pos_std_m: r.pos_std_m,
-        vel_std_mps: r.vel_std_mps,
-        att_std_rad: r.att_std_rad,
-        accel_bias_std: r.accel_bias_std,
-        gyro_bias_std: r.gyro_bias_std,
-        gnss_pos_test_ratio: r.gnss_pos_test_ratio,
-        gnss_vel_test_ratio: r.gnss_vel_test_ratio,
-        status: r.status.as_str(),
-    }
-}
-
 /// Run a replay and write the solution; returns the summary.
 pub fn replay(args: &ReplayArgs) -> Result<Summary> {
     if let Some(hz) = args.out_rate {
@@ -473,7 +452,7 @@ impl Sink<'_> {
 
     fn write(&mut self, r: &SolutionRow) {
         if self.io_err.is_none() {
-            if let Err(e) = self.writer.write(&to_out(r)) {
+            if let Err(e) = self.writer.write(&navfuse_live::to_out(r)) {
                 self.io_err = Some(e);
             }
         }
