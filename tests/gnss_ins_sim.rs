@@ -115,20 +115,6 @@ fn drone_mems_self_aligned() {
     assert_no_nan(&sol);
 }
 
-/// Rewrite a CSV row by row: `f(index, fields)` edits the data rows.
-fn copy_csv(src: &Path, dst: &Path, mut f: impl FnMut(usize, &mut Vec<String>) -> bool) {
-    let text = std::fs::read_to_string(src).unwrap();
-    let mut lines = text.lines();
-    let mut out = vec![lines.next().unwrap().to_string()];
-    for (i, l) in lines.enumerate() {
-        let mut cells: Vec<String> = l.split(',').map(str::to_string).collect();
-        if f(i, &mut cells) {
-            out.push(cells.join(","));
-        }
-    }
-    std::fs::write(dst, out.join("\n") + "\n").unwrap();
-}
-
 #[test]
 fn car_mems_gnss_jumps_and_nan_are_rejected() {
     let Some(data) = shared_data() else { return };

@@ -128,3 +128,34 @@ pub fn assert_no_nan(solution: &Path) {
         }
     }
 }
+
+/// Rewrite a CSV row by row: `f(index, fields)` edits the data rows.
+pub fn copy_csv(src: &Path, dst: &Path, mut f: impl FnMut(usize, &mut Vec<String>) -> bool) {
+    let text = std::fs::read_to_string(src).unwrap();
+    let mut lines = text.lines();
+    let mut out = vec![lines.next().unwrap().to_string()];
+    for (i, l) in lines.enumerate() {
+        let mut cells: Vec<String> = l.split(',').map(str::to_string).collect();
+        if f(i, &mut cells) {
+            out.push(cells.join(","));
+        }
+    }
+    std::fs::write(dst, out.join("\n") + "\n").unwrap();
+}
+
+/// The value of `column` in the last row of a solution CSV.
+pub fn last_value(solution: &Path, column: &str) -> f64 {
+    let text = std::fs::read_to_string(solution).expect("read solution");
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let i = header
+        .iter()
+        .position(|h| *h == column)
+        .unwrap_or_else(|| panic!("no column {column} in {}", solution.display()));
+    let last = lines.last().expect("at least one row");
+    last.split(',')
+        .nth(i)
+        .expect("cell")
+        .parse()
+        .expect("a number")
+}

@@ -8,8 +8,8 @@ use navfuse_core::rotation::quat_from_euler;
 use navfuse_core::units::{DEG, DEG_PER_H, DEG_PER_SQRT_H, MGAL, MPS_PER_SQRT_H, PPM};
 use navfuse_core::NavState;
 use navfuse_filter::{
-    AlignParams, Drift, FaultParams, GnssParams, ImuNoise, Initial, MagParams, NavigatorParams,
-    NhcParams, QualityParams, ZuptParams,
+    AlignParams, CalibrationParams, Drift, FaultParams, GnssParams, ImuNoise, Initial, MagParams,
+    NavigatorParams, NhcParams, OdoParams, QualityParams, ZuptParams,
 };
 use serde::Deserialize;
 use std::path::Path;
@@ -52,6 +52,37 @@ pub struct ConfigFile {
     pub mag: MagSection,
     #[serde(default)]
     pub nhc: NhcSection,
+    #[serde(default)]
+    pub odometer: OdometerSection,
+    #[serde(default)]
+    pub calibration: CalibrationSection,
+}
+
+/// Wheel-speed aiding (needs an odometer input; the vehicle frame is `[nhc] mounting_rpy_deg`).
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OdometerSection {
+    pub enabled: Option<bool>,
+    /// IMU -> odometer reference point (wheel axle centre), body FRD.
+    pub lever_arm_m: Option<[f64; 3]>,
+    pub speed_std_mps: Option<f64>,
+    /// Known scale error: measured = (1 + scale) true.
+    pub scale: Option<f64>,
+}
+
+/// Calibration states estimated from the data, each switched on by its flag.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationSection {
+    /// GNSS antenna lever arm, starting from `[gnss] lever_arm_m`.
+    pub lever_arm: Option<bool>,
+    pub lever_arm_std_m: Option<f64>,
+    /// GNSS time offset on top of `[gnss] delay_s`.
+    pub time_offset: Option<bool>,
+    pub time_offset_std_s: Option<f64>,
+    /// Odometer scale factor, starting from `[odometer] scale`.
+    pub odo_scale: Option<bool>,
+    pub odo_scale_std: Option<f64>,
 }
 
 /// Non-holonomic constraint (ground vehicles).
@@ -538,8 +569,40 @@ impl Validator<'_> {
         if let Some(v) = m.heading_std_deg {
             mag.heading_std_rad = self.positive("heading_std_deg", v, 180.0)? * DEG;
         }
+        let o = &f.odometer;
+        let mut odo = OdoParams::default();
+        if let Some(v) = o.enabled {
+            odo.enabled = v;
+        }
+        if let Some(v) = o.lever_arm_m {
+            odo.lever_arm_b = self.vec3("lever_arm_m", v, -100.0, 100.0)?;
+        }
+        if let Some(v) = o.speed_std_mps {
+            odo.speed_std_mps = self.positive("speed_std_mps", v, 10.0)?;
+        }
+        if let Some(v) = o.scale {
+            odo.scale = self.range("scale", v, -0.5, 0.5)?;
+        }
+        let c = &f.calibration;
+        let flag = |on: Option<bool>, std: Option<f64>, key: &str, default: f64, hi: f64| {
+            let std = std.map(|v| self.positive(key, v, hi)).transpose()?;
+            Ok::<_, ConfigError>(on.unwrap_or(false).then(|| std.unwrap_or(default)))
+        };
+        let cal = CalibrationParams {
+            lever_arm_std_m: flag(c.lever_arm, c.lever_arm_std_m, "lever_arm_std_m", 0.5, 10.0)?,
+            time_offset_std_s: flag(
+                c.time_offset,
+                c.time_offset_std_s,
+                "time_offset_std_s",
+                0.1,
+                2.0,
+            )?,
+            odo_scale_std: flag(c.odo_scale, c.odo_scale_std, "odo_scale_std", 0.05, 0.5)?,
+        };
         Ok(Plan {
             nav: NavigatorParams {
+                odo,
+                cal,
                 nhc,
                 mag,
                 imu,
@@ -671,7 +734,7 @@ pub fn describe(p: &Plan) -> String {
             std / unit
         ),
     };
-    let _ = writeln!(s, "error states: {}", i.state_count());
+    let _ = writeln!(s, "error states: {}", p.nav.state_count());
     let _ = writeln!(
         s,
         "gyro ARW {:.4} deg/sqrt(h), accel VRW {:.4} m/s/sqrt(h)",
@@ -716,6 +779,19 @@ pub fn describe(p: &Plan) -> String {
         s,
         "zero-velocity updates: {}",
         if p.nav.zupt.enabled { "on" } else { "off" }
+    );
+    let c = &p.nav.cal;
+    let est = |x: Option<f64>, unit: &str| {
+        x.map_or("fixed".to_string(), |s| {
+            format!("estimated, initial std {s} {unit}")
+        })
+    };
+    let _ = writeln!(
+        s,
+        "calibration: lever arm {}, gnss time offset {}, odometer scale {}",
+        est(c.lever_arm_std_m, "m"),
+        est(c.time_offset_std_s, "s"),
+        est(c.odo_scale_std, "")
     );
     s
 }

@@ -129,6 +129,13 @@ pub struct BaroSample {
     pub temperature_k: Option<f64>,
 }
 
+/// Wheel speed: forward speed of the vehicle as the odometer measures it (m/s).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OdoSample {
+    pub t_s: f64,
+    pub speed_mps: f64,
+}
+
 /// Any normalised sample. New aiding sources add a variant here.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Sample {
@@ -136,6 +143,7 @@ pub enum Sample {
     Gnss(GnssSample),
     Mag(MagSample),
     Baro(BaroSample),
+    Odo(OdoSample),
 }
 
 impl Sample {
@@ -145,6 +153,7 @@ impl Sample {
             Sample::Gnss(s) => s.t_s,
             Sample::Mag(s) => s.t_s,
             Sample::Baro(s) => s.t_s,
+            Sample::Odo(s) => s.t_s,
         }
     }
 }

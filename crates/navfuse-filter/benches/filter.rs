@@ -179,6 +179,8 @@ fn params(scale: bool) -> NavigatorParams {
         faults: Default::default(),
         mag: Default::default(),
         nhc: Default::default(),
+        odo: Default::default(),
+        cal: Default::default(),
     }
 }
 

@@ -608,6 +608,7 @@ fn feed<const N: usize>(nav: &mut Navigator<N>, s: Sample, emit: &mut impl FnMut
         Sample::Gnss(g) => nav.push_gnss(g),
         Sample::Mag(m) => nav.push_mag(m),
         Sample::Baro(_) => {}
+        Sample::Odo(o) => nav.push_odo(o),
     }
 }
 
@@ -629,7 +630,7 @@ use crate::eskf::Eskf;
 impl<const N: usize> Eskf<N> {
     /// Check that the IMU model asks for `N` states.
     pub fn check(params: &NavigatorParams) -> Result<(), FilterError> {
-        let wanted = params.imu.state_count();
+        let wanted = params.state_count();
         if wanted != N {
             return Err(FilterError::StateCount { wanted, built: N });
         }

@@ -1,9 +1,9 @@
 //! The error-state extended Kalman filter: nominal state, covariance, prediction on IMU
 //! increments, Joseph-form updates, closed-loop feedback and reset.
 
-use crate::layout::{has_scale, ATT, BA, BG, POS, SA, SG, VEL};
+use crate::layout::{self, has_cal, has_scale, ATT, BA, BG, CAL_LEN, POS, SA, SG, VEL};
 use crate::model::{Decay, NoiseDensity, Transition};
-use crate::params::{ImuNoise, Initial};
+use crate::params::{CalibrationParams, ImuNoise, Initial};
 use nalgebra::{Cholesky, SMatrix, SVector, Vector3};
 use navfuse_core::strapdown::{mechanise, Increment, Strapdown};
 use navfuse_core::{rotation, wgs84, ImuSample, NavState};
@@ -30,7 +30,30 @@ pub struct Innovation<const M: usize> {
     pub log_det_s: f64,
 }
 
-/// Error-state EKF over `N` error states (15, or 21 with scale factors).
+/// The calibration quantities every filter carries: estimated when the state count has the
+/// calibration block (and the config enables them), else the configured values. The same
+/// shape holds their standard deviations.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Calibration {
+    /// IMU -> GNSS antenna, body FRD (m).
+    pub lever_arm_b: Vector3<f64>,
+    /// GNSS latency beyond the configured delay: a fix stamped `t` is valid at
+    /// `t - delay - time_offset` (s).
+    pub time_offset_s: f64,
+    /// Odometer scale error `k`: measured = (1 + k) true.
+    pub odo_scale: f64,
+}
+
+impl Calibration {
+    pub fn is_finite(&self) -> bool {
+        self.lever_arm_b.iter().all(|x| x.is_finite())
+            && self.time_offset_s.is_finite()
+            && self.odo_scale.is_finite()
+    }
+}
+
+/// Error-state EKF over `N` error states: 15, 21 with scale factors, plus 5 with the
+/// calibration block (see [`crate::layout`]).
 #[derive(Clone, Debug)]
 pub struct Eskf<const N: usize> {
     pub nav: NavState,
@@ -38,6 +61,7 @@ pub struct Eskf<const N: usize> {
     pub accel_bias: Vector3<f64>,
     pub gyro_scale: Vector3<f64>,
     pub accel_scale: Vector3<f64>,
+    pub cal: Calibration,
     pub p: SMatrix<f64, N, N>,
     /// Time of the nominal state (s).
     pub t_s: f64,
@@ -53,12 +77,12 @@ pub struct Eskf<const N: usize> {
 }
 
 impl<const N: usize> Eskf<N> {
+    /// A filter without calibration estimates (their block, when `N` has one, starts with
+    /// zero variance: see [`Eskf::with_calibration`]).
     pub fn new(init: &Initial, imu: &ImuNoise, t_s: f64) -> Result<Self, FilterError> {
-        if imu.state_count() != N {
-            return Err(FilterError::StateCount {
-                wanted: imu.state_count(),
-                built: N,
-            });
+        let wanted = imu.state_count() + if has_cal(N) { CAL_LEN } else { 0 };
+        if wanted != N {
+            return Err(FilterError::StateCount { wanted, built: N });
         }
         let mut p = SMatrix::<f64, N, N>::zeros();
         let mut set = |r: std::ops::Range<usize>, std: Vector3<f64>| -> Result<(), FilterError> {
@@ -93,6 +117,7 @@ impl<const N: usize> Eskf<N> {
             accel_bias: init.accel_bias,
             gyro_scale: init.gyro_scale,
             accel_scale: init.accel_scale,
+            cal: Calibration::default(),
             p,
             t_s,
             omega_ib_b: Vector3::zeros(),
@@ -115,6 +140,57 @@ impl<const N: usize> Eskf<N> {
                 sa: sa.beta(),
             },
         })
+    }
+
+    /// Set the calibration values and, for those `params` enables (when `N` has the block),
+    /// their initial variance. Enabling one without the block is a state-count error.
+    pub fn with_calibration(
+        mut self,
+        nominal: Calibration,
+        params: &CalibrationParams,
+    ) -> Result<Self, FilterError> {
+        if params.enabled() != has_cal(N) {
+            let wanted = N - if has_cal(N) { CAL_LEN } else { 0 }
+                + if params.enabled() { CAL_LEN } else { 0 };
+            return Err(FilterError::StateCount { wanted, built: N });
+        }
+        self.cal = nominal;
+        if has_cal(N) {
+            let mut set = |i: usize, s: Option<f64>| -> Result<(), FilterError> {
+                let s = s.unwrap_or(0.0);
+                if !s.is_finite() || s < 0.0 {
+                    return Err(FilterError::BadInitialStd);
+                }
+                self.p[(i, i)] = s * s;
+                Ok(())
+            };
+            for i in layout::lever_arm(N) {
+                set(i, params.lever_arm_std_m)?;
+            }
+            set(layout::time_offset(N), params.time_offset_std_s)?;
+            set(layout::odo_scale(N), params.odo_scale_std)?;
+        }
+        Ok(self)
+    }
+
+    /// Standard deviations of the calibration estimates (zero without the block).
+    pub fn cal_std(&self) -> Calibration {
+        if !has_cal(N) {
+            return Calibration::default();
+        }
+        let sd = |i: usize| self.p[(i, i)].max(0.0).sqrt();
+        Calibration {
+            lever_arm_b: self.std3(layout::lever_arm(N)),
+            time_offset_s: sd(layout::time_offset(N)),
+            odo_scale: sd(layout::odo_scale(N)),
+        }
+    }
+
+    /// Navigation-frame acceleration over the last interval (m/s^2): specific force rotated
+    /// plus gravity (Coriolis is below what the time-offset terms need).
+    pub fn accel_n(&self) -> Vector3<f64> {
+        let g = navfuse_core::wgs84::normal_gravity(self.nav.lat_rad, self.nav.height_m);
+        self.nav.c_nb() * self.f_b + Vector3::new(0.0, 0.0, g)
     }
 
     /// Correct raw increments for the estimated biases and scale factors.
@@ -245,6 +321,7 @@ impl<const N: usize> Eskf<N> {
             &mut self.accel_bias,
             &mut self.gyro_scale,
             &mut self.accel_scale,
+            &mut self.cal,
             dx,
         );
     }
@@ -286,13 +363,21 @@ impl<const N: usize> Eskf<N> {
         let sensor = self.gyro_bias * 0.0
             + self.accel_bias * 0.0
             + self.gyro_scale * 0.0
-            + self.accel_scale * 0.0;
+            + self.accel_scale * 0.0
+            + self.cal.lever_arm_b * (self.cal.time_offset_s + self.cal.odo_scale) * 0.0;
         let mut zero = sensor.x + sensor.y + sensor.z;
         let mut nonneg = true;
         for i in 0..N {
             let d = self.p[(i, i)];
             zero += d * 0.0;
             nonneg &= d >= 0.0;
+        }
+        // The calibration states are constants, uncoupled in Phi: a non-finite entry in
+        // their columns would stay off the diagonal, so those columns are checked whole.
+        if has_cal(N) {
+            for c in N - CAL_LEN..N {
+                zero += self.p.column(c).sum() * 0.0;
+            }
         }
         self.nav.is_finite() && zero == 0.0 && nonneg
     }
@@ -306,6 +391,7 @@ pub fn apply_correction<const N: usize>(
     accel_bias: &mut Vector3<f64>,
     gyro_scale: &mut Vector3<f64>,
     accel_scale: &mut Vector3<f64>,
+    cal: &mut Calibration,
     dx: &SVector<f64, N>,
 ) {
     let v3 =
@@ -323,5 +409,10 @@ pub fn apply_correction<const N: usize>(
     if has_scale(N) {
         *gyro_scale += v3(SG);
         *accel_scale += v3(SA);
+    }
+    if has_cal(N) {
+        cal.lever_arm_b += v3(layout::lever_arm(N));
+        cal.time_offset_s += dx[layout::time_offset(N)];
+        cal.odo_scale += dx[layout::odo_scale(N)];
     }
 }

@@ -5,7 +5,7 @@
 
 use crate::aiding::{gate_and_apply, AidingStatus};
 use crate::eskf::Eskf;
-use crate::layout::{ATT, BG, POS, VEL};
+use crate::layout::{self, has_cal, ATT, BG, POS, VEL};
 use crate::params::GnssParams;
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use navfuse_core::rotation::skew;
@@ -13,6 +13,11 @@ use navfuse_core::strapdown::Environment;
 use navfuse_core::GnssSample;
 
 /// Position update: residual is the predicted antenna position minus the fix, in NED metres.
+///
+/// The lever arm is the filter's calibration value (estimated when the calibration block is
+/// on). With a time offset `td` (the fix is `td` older than the filter's epoch) the predicted
+/// antenna position is moved back along the trajectory, `r - v td + a td^2 / 2`, so the
+/// residual's sensitivity to `td` is `v - a td`.
 pub fn update_position<const N: usize>(
     f: &mut Eskf<N>,
     g: &GnssSample,
@@ -21,20 +26,31 @@ pub fn update_position<const N: usize>(
 ) -> AidingStatus<3> {
     let env = Environment::at(f.nav.lat_rad, f.nav.height_m, &f.nav.v_n);
     let c_nb = f.nav.c_nb();
-    let lever_n = c_nb * p.lever_arm_b;
+    let lever_n = c_nb * f.cal.lever_arm_b;
     let h = f.nav.height_m;
+    let td = f.cal.time_offset_s;
+    let a_n = f.accel_n();
     let y = Vector3::new(
         (f.nav.lat_rad - g.lat_rad) * (env.rm + h),
         navfuse_core::wgs84::wrap_pi(f.nav.lon_rad - g.lon_rad)
             * (env.rn + h)
             * f.nav.lat_rad.cos(),
         g.height_m - h,
-    ) + lever_n;
+    ) + lever_n
+        - f.nav.v_n * td
+        + a_n * (0.5 * td * td);
     let mut hm = SMatrix::<f64, 3, N>::zeros();
     hm.fixed_view_mut::<3, 3>(0, POS.start)
         .copy_from(&Matrix3::identity());
     hm.fixed_view_mut::<3, 3>(0, ATT.start)
         .copy_from(&skew(&lever_n));
+    if has_cal(N) {
+        // Both calibration errors are truth minus estimate.
+        hm.fixed_view_mut::<3, 3>(0, layout::lever_arm(N).start)
+            .copy_from(&(-c_nb));
+        hm.fixed_view_mut::<3, 1>(0, layout::time_offset(N))
+            .copy_from(&(f.nav.v_n - a_n * td));
+    }
     let std = g.pos_std_m.unwrap_or(p.pos_std_m);
     let r = Matrix3::from_diagonal(&std.component_mul(&std));
     gate_and_apply(f, SVector::from(y), &hm, &r, gate)
@@ -51,11 +67,12 @@ pub fn update_velocity<const N: usize>(
     let v_gnss = g.vel_n_mps?;
     let env = Environment::at(f.nav.lat_rad, f.nav.height_m, &f.nav.v_n);
     let c_nb = f.nav.c_nb();
-    let l = p.lever_arm_b;
+    let l = f.cal.lever_arm_b;
     let omega_in_n = env.omega_ie_n + env.omega_en_n;
     let lever_n = c_nb * l;
     let rot_b = c_nb * f.omega_ib_b.cross(&l);
-    let v_ant = f.nav.v_n + rot_b - omega_in_n.cross(&lever_n);
+    let a_n = f.accel_n();
+    let v_ant = f.nav.v_n + rot_b - omega_in_n.cross(&lever_n) - a_n * f.cal.time_offset_s;
     let y = v_ant - v_gnss;
     let mut hm = SMatrix::<f64, 3, N>::zeros();
     hm.fixed_view_mut::<3, 3>(0, VEL.start)
@@ -64,6 +81,12 @@ pub fn update_velocity<const N: usize>(
         .copy_from(&(skew(&rot_b) - skew(&omega_in_n) * skew(&lever_n)));
     hm.fixed_view_mut::<3, 3>(0, BG.start)
         .copy_from(&(-c_nb * skew(&l)));
+    if has_cal(N) {
+        hm.fixed_view_mut::<3, 3>(0, layout::lever_arm(N).start)
+            .copy_from(&(skew(&omega_in_n) * c_nb - c_nb * skew(&f.omega_ib_b)));
+        hm.fixed_view_mut::<3, 1>(0, layout::time_offset(N))
+            .copy_from(&a_n);
+    }
     let std = g.vel_std_mps.unwrap_or(p.vel_std_mps);
     let r = Matrix3::from_diagonal(&std.component_mul(&std));
     Some(gate_and_apply(f, SVector::from(y), &hm, &r, gate))

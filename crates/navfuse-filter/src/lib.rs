@@ -17,14 +17,15 @@ pub mod mag;
 pub mod model;
 pub mod navigator;
 pub mod nhc;
+pub mod odo;
 pub mod params;
 pub mod smoother;
 pub mod zupt;
 
 pub use align::{AlignMethod, AlignParams, Alignment, Engine};
-pub use eskf::{Eskf, FilterError};
+pub use eskf::{Calibration, Eskf, FilterError};
 pub use navigator::{Event, Navigator, OutputRate, SolutionRow, Stats, Status};
 pub use params::{
-    Drift, FaultParams, GnssParams, ImuNoise, Initial, MagParams, NavigatorParams, NhcParams,
-    QualityParams, ZuptParams,
+    CalibrationParams, Drift, FaultParams, GnssParams, ImuNoise, Initial, MagParams,
+    NavigatorParams, NhcParams, OdoParams, QualityParams, ZuptParams,
 };

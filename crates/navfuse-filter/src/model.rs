@@ -19,7 +19,7 @@
 //! On x86-64 with AVX2 and FMA (detected at run time) the same kernel is compiled a second
 //! time with those features and fused multiply-adds.
 
-use crate::layout::{has_scale, ATT, BA, BG, POS, SA, SG, VEL};
+use crate::layout::{has_cal, has_scale, ATT, BA, BG, CAL_LEN, POS, SA, SG, VEL};
 use nalgebra::{Matrix3, SMatrix, Vector3};
 use navfuse_core::rotation::skew;
 use navfuse_core::strapdown::Environment;
@@ -210,6 +210,11 @@ impl Transition {
             out.fixed_rows_mut::<3>(SA.start)
                 .copy_from(&(row(SA) * self.d_sa));
         }
+        if has_cal(N) {
+            for i in N - CAL_LEN..N {
+                out.set_row(i, &x.row(i));
+            }
+        }
     }
 
     /// Dense `Phi`, for tests and diagnostics.
@@ -396,8 +401,8 @@ impl V4 {
     }
 }
 
-/// Largest state count the kernel handles (six chunks of four lanes).
-const MAX_CHUNKS: usize = 6;
+/// Largest state count the kernel handles (seven chunks of four lanes: 26 states).
+const MAX_CHUNKS: usize = 7;
 
 /// Start of chunk `c` of a length-`n` row: multiples of four, the last one moved back so that
 /// it ends at `n` (it overlaps its neighbour, which computes the shared lanes identically).
@@ -647,8 +652,12 @@ fn propagate_kernel<const N: usize, M: MulAdd>(
     phi_columns::<N>(t, &mut phi);
     // Diagonal factor of the bias and scale rows.
     let mut d = [0.0; N];
+    // Calibration states are random constants: their rows of Phi are the identity.
+    let cal0 = if has_cal(N) { N - CAL_LEN } else { N };
     for (i, d) in d.iter_mut().enumerate().skip(g0) {
-        *d = if BA.contains(&i) {
+        *d = if i >= cal0 {
+            1.0
+        } else if BA.contains(&i) {
             t.d_ba
         } else if SG.contains(&i) {
             t.d_sg
@@ -800,8 +809,15 @@ mod tests {
         check::<21>();
     }
 
-    /// `Eskf::is_healthy` checks only the diagonal: a non-finite entry anywhere in `P` must
-    /// reach it within a few steps of the propagation alone (updates spread it at once).
+    #[test]
+    fn block_sparse_matches_dense_with_calibration() {
+        check::<20>();
+        check::<26>();
+    }
+
+    /// `Eskf::is_healthy` checks only the diagonal (and the calibration columns, which Phi
+    /// does not couple): a non-finite entry anywhere else in `P` must reach the diagonal
+    /// within a few steps of the propagation alone (updates spread it at once).
     #[test]
     fn a_nan_anywhere_reaches_the_diagonal_within_three_steps() {
         fn check<const N: usize>() {
@@ -835,8 +851,9 @@ mod tests {
                     for _ in 0..3 {
                         t.propagate(&mut p, &mut s, &q, 0.005);
                     }
+                    let in_cal = |i: usize| has_cal(N) && i >= N - CAL_LEN;
                     assert!(
-                        p.diagonal().iter().any(|d| d.is_nan()),
+                        p.diagonal().iter().any(|d| d.is_nan()) || in_cal(r) || in_cal(c),
                         "NaN at ({r}, {c}) stayed off the diagonal"
                     );
                 }
@@ -844,6 +861,7 @@ mod tests {
         }
         check::<15>();
         check::<21>();
+        check::<26>();
     }
 
     #[test]

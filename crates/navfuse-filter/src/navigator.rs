@@ -9,13 +9,13 @@
 
 use crate::aiding::{AidingStatus, Rejection};
 use crate::chi2::chi2_quantile;
-use crate::eskf::{Eskf, FilterError};
+use crate::eskf::{Calibration, Eskf, FilterError};
 use crate::gnss;
 use crate::layout::{ATT, BA, BG, POS, VEL};
 use crate::params::{Initial, NavigatorParams};
 use crate::zupt::{self, StillDetector};
 use nalgebra::Vector3;
-use navfuse_core::{wgs84, GnssSample, ImuSample, NavState};
+use navfuse_core::{wgs84, GnssSample, ImuSample, NavState, OdoSample};
 use std::collections::VecDeque;
 
 /// What the solution can be trusted for, per row.
@@ -57,6 +57,9 @@ pub struct SolutionRow {
     pub att_std_rad: Vector3<f64>,
     pub accel_bias_std: Vector3<f64>,
     pub gyro_bias_std: Vector3<f64>,
+    /// Calibration values (estimated or configured) and their std (zero when not estimated).
+    pub cal: Calibration,
+    pub cal_std: Calibration,
     pub gnss_pos_test_ratio: f64,
     pub gnss_vel_test_ratio: f64,
     pub status: Status,
@@ -87,6 +90,8 @@ pub struct Stats {
     pub mag_rejected: u64,
     pub nhc_used: u64,
     pub nhc_rejected: u64,
+    pub odo_used: u64,
+    pub odo_rejected: u64,
 }
 
 impl Stats {
@@ -115,6 +120,8 @@ impl Stats {
             mag_rejected: self.mag_rejected + o.mag_rejected,
             nhc_used: self.nhc_used + o.nhc_used,
             nhc_rejected: self.nhc_rejected + o.nhc_rejected,
+            odo_used: self.odo_used + o.odo_used,
+            odo_rejected: self.odo_rejected + o.odo_rejected,
         }
     }
 }
@@ -146,7 +153,21 @@ const MAX_EVENTS: usize = 200;
 /// Heading std above which an aided solution is reported degraded (rad).
 const DEGRADED_YAW_STD: f64 = 5.0 * navfuse_core::units::DEG;
 
-/// Generic over the error-state size `N` (15 or 21).
+/// Odometer samples waiting for the filter to reach their time; beyond this many the oldest
+/// go (a stream without IMU must not grow memory).
+const MAX_PENDING_ODO: usize = 256;
+
+/// The calibration values a run starts from: the configured lever arm and odometer scale,
+/// no time offset beyond the configured delay.
+fn nominal_calibration(p: &NavigatorParams) -> Calibration {
+    Calibration {
+        lever_arm_b: p.gnss.lever_arm_b,
+        time_offset_s: 0.0,
+        odo_scale: p.odo.scale,
+    }
+}
+
+/// Generic over the error-state size `N` (see [`crate::layout`]).
 pub struct Navigator<const N: usize> {
     pub eskf: Eskf<N>,
     params: NavigatorParams,
@@ -154,6 +175,8 @@ pub struct Navigator<const N: usize> {
     gate3: f64,
     delayed: VecDeque<ImuSample>,
     pending: VecDeque<GnssSample>,
+    pending_odo: VecDeque<OdoSample>,
+    last_odo_t: f64,
     rate: OutputRate,
     next_out_t: f64,
     started: bool,
@@ -194,12 +217,15 @@ impl<const N: usize> Navigator<N> {
         rate: OutputRate,
     ) -> Result<Self, FilterError> {
         Ok(Navigator {
-            eskf: Eskf::new(init, &params.imu, f64::NAN)?,
+            eskf: Eskf::new(init, &params.imu, f64::NAN)?
+                .with_calibration(nominal_calibration(params), &params.cal)?,
             gate3: chi2_quantile(params.gnss.gate_probability, 3),
             params: *params,
             init: *init,
             delayed: VecDeque::new(),
             pending: VecDeque::new(),
+            pending_odo: VecDeque::new(),
+            last_odo_t: f64::NEG_INFINITY,
             rate,
             next_out_t: f64::NAN,
             started: false,
@@ -262,6 +288,22 @@ impl<const N: usize> Navigator<N> {
                 self.stats.mag_rejected += 1;
             }
         }
+    }
+
+    /// Queue a wheel-speed sample; it is applied when the filter reaches its time.
+    pub fn push_odo(&mut self, o: OdoSample) {
+        if !self.params.odo.enabled {
+            return;
+        }
+        if !(o.t_s.is_finite() && o.speed_mps.is_finite()) {
+            self.stats.odo_rejected += 1;
+            return;
+        }
+        if self.pending_odo.len() >= MAX_PENDING_ODO {
+            self.pending_odo.pop_front();
+            self.stats.odo_rejected += 1;
+        }
+        self.pending_odo.push_back(o);
     }
 
     /// Queue a GNSS epoch; it is applied when the filter reaches its time of validity.
@@ -511,6 +553,7 @@ impl<const N: usize> Navigator<N> {
 
     /// Stationary and constraint updates after a full IMU interval.
     fn after_predict(&mut self, t: f64) {
+        self.update_odo(t);
         let c = self.params.nhc;
         if c.enabled
             && t - self.last_nhc_t >= c.interval_s
@@ -554,6 +597,40 @@ impl<const N: usize> Navigator<N> {
         }
     }
 
+    /// Wheel-speed samples up to `t`, at the current state (at most one IMU interval late),
+    /// at most one per `interval_s`.
+    fn update_odo(&mut self, t: f64) {
+        let o = self.params.odo;
+        while let Some(s) = self.pending_odo.front().copied() {
+            if s.t_s > t + 1e-9 {
+                break;
+            }
+            self.pending_odo.pop_front();
+            if t - s.t_s > 0.5 || s.t_s - self.last_odo_t < o.interval_s {
+                continue;
+            }
+            self.last_odo_t = s.t_s;
+            let gate = if self.gating {
+                chi2_quantile(self.params.gnss.gate_probability, 1)
+            } else {
+                f64::INFINITY
+            };
+            let st = crate::odo::update_speed(
+                &mut self.eskf,
+                &self.params.nhc.q_vb,
+                &o.lever_arm_b,
+                s.speed_mps,
+                o.speed_std_mps,
+                gate,
+            );
+            if st.accepted() {
+                self.stats.odo_used += 1;
+            } else {
+                self.stats.odo_rejected += 1;
+            }
+        }
+    }
+
     /// IMU steady over the window, and GNSS and filter speed both small.
     fn is_stationary(&self, t: f64) -> bool {
         let z = &self.params.zupt;
@@ -582,8 +659,15 @@ impl<const N: usize> Navigator<N> {
         self.event(t, || {
             format!("filter diverged at {t:.3} s: state and covariance reset")
         });
+        let nominal = if self.eskf.cal.is_finite() {
+            self.eskf.cal
+        } else {
+            nominal_calibration(&self.params)
+        };
         let fresh = Eskf::<N>::new(&self.init, &self.params.imu, t)
-            .expect("state count checked at construction");
+            .and_then(|f| f.with_calibration(nominal, &self.params.cal))
+            .expect("state count and stds checked at construction");
+        self.eskf.cal = nominal;
         if let Some((_, nav)) = self.last_good {
             self.eskf.nav = nav;
         } else {
@@ -657,7 +741,7 @@ impl<const N: usize> Navigator<N> {
             )
         });
         let f = &mut self.eskf;
-        let lever_n = f.nav.c_nb() * self.params.gnss.lever_arm_b;
+        let lever_n = f.nav.c_nb() * f.cal.lever_arm_b;
         let (rm, rn) = wgs84::radii(g.lat_rad);
         f.nav.lat_rad = g.lat_rad - lever_n.x / (rm + g.height_m);
         f.nav.lon_rad = g.lon_rad - lever_n.y / ((rn + g.height_m) * g.lat_rad.cos());
@@ -734,6 +818,8 @@ impl<const N: usize> Navigator<N> {
             att_std_rad: f.std3(ATT),
             accel_bias_std: f.std3(BA),
             gyro_bias_std: f.std3(BG),
+            cal: f.cal,
+            cal_std: f.cal_std(),
             gnss_pos_test_ratio: self.last_pos_ratio,
             gnss_vel_test_ratio: self.last_vel_ratio,
             status: self.status(t_s),

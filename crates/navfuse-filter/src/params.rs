@@ -286,6 +286,53 @@ impl Default for NhcParams {
     }
 }
 
+/// Wheel-speed (odometer) aiding: the forward speed of the vehicle frame (x along the wheels,
+/// the mounting rotation of [`NhcParams::q_vb`]) at the odometer's lever arm.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OdoParams {
+    pub enabled: bool,
+    /// IMU -> odometer reference point (the measured wheel axle centre), body FRD (m).
+    pub lever_arm_b: Vector3<f64>,
+    /// Speed measurement std (m/s): quantisation and wheel slip.
+    pub speed_std_mps: f64,
+    /// Known scale error `k`, measured = (1 + k) true (the starting value when estimated).
+    pub scale: f64,
+    /// Minimum spacing of updates (s).
+    pub interval_s: f64,
+}
+
+impl Default for OdoParams {
+    fn default() -> Self {
+        OdoParams {
+            enabled: true,
+            lever_arm_b: Vector3::zeros(),
+            speed_std_mps: 0.05,
+            scale: 0.0,
+            interval_s: 0.05,
+        }
+    }
+}
+
+/// Calibration states to estimate, each with its initial std (`None`: not estimated, the
+/// configured value is used as it is). Any one enabled adds the calibration block.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CalibrationParams {
+    /// GNSS antenna lever arm, starting from [`GnssParams::lever_arm_b`] (m, per axis).
+    pub lever_arm_std_m: Option<f64>,
+    /// GNSS time offset on top of [`GnssParams::delay_s`], starting from zero (s).
+    pub time_offset_std_s: Option<f64>,
+    /// Odometer scale factor, starting from [`OdoParams::scale`].
+    pub odo_scale_std: Option<f64>,
+}
+
+impl CalibrationParams {
+    pub fn enabled(&self) -> bool {
+        self.lever_arm_std_m.is_some()
+            || self.time_offset_std_s.is_some()
+            || self.odo_scale_std.is_some()
+    }
+}
+
 /// Everything the navigator needs besides the initial state.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct NavigatorParams {
@@ -296,4 +343,18 @@ pub struct NavigatorParams {
     pub faults: FaultParams,
     pub mag: MagParams,
     pub nhc: NhcParams,
+    pub odo: OdoParams,
+    pub cal: CalibrationParams,
+}
+
+impl NavigatorParams {
+    /// Error-state size: the IMU model's, plus the calibration block when enabled.
+    pub fn state_count(&self) -> usize {
+        self.imu.state_count()
+            + if self.cal.enabled() {
+                crate::layout::CAL_LEN
+            } else {
+                0
+            }
+    }
 }

@@ -180,6 +180,7 @@ pub fn smooth_rows<const N: usize>(rows: &mut [SolutionRow], sm: &[Smoothed<N>])
             &mut r.accel_bias,
             &mut r.gyro_scale,
             &mut r.accel_scale,
+            &mut r.cal,
             &dx,
         );
         let std = |range: std::ops::Range<usize>| {
@@ -194,5 +195,13 @@ pub fn smooth_rows<const N: usize>(rows: &mut [SolutionRow], sm: &[Smoothed<N>])
         r.att_std_rad = std(ATT);
         r.accel_bias_std = std(BA);
         r.gyro_bias_std = std(BG);
+        if crate::layout::has_cal(N) {
+            let sd = |i: usize| pd[i].max(0.0).sqrt();
+            r.cal_std = crate::eskf::Calibration {
+                lever_arm_b: std(crate::layout::lever_arm(N)),
+                time_offset_s: sd(crate::layout::time_offset(N)),
+                odo_scale: sd(crate::layout::odo_scale(N)),
+            };
+        }
     }
 }

@@ -246,6 +246,8 @@ fn run_one(seed: u64, errors: &ImuErrors, std: &InitialStd) -> RunResult {
         faults: FaultParams::default(),
         mag: Default::default(),
         nhc: Default::default(),
+        odo: Default::default(),
+        cal: Default::default(),
     };
     let mut nav = Navigator::<15>::new(&init, &params, OutputRate::Imu).expect("15-state model");
 

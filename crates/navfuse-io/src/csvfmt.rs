@@ -3,6 +3,7 @@
 //!   rates, by default each row holding over `[t_k, t_k+1)` (see [`RateHold`]);
 //! - `gnss.csv`: `t_s, lat_deg, lon_deg, height_m`, optional `vel_n, vel_e, vel_d` (m/s),
 //!   `std_n, std_e, std_d` (m), `std_vn, std_ve, std_vd` (m/s), `fix_type, num_sats, hdop`;
+//! - `odo.csv`: `t_s, speed_mps` (wheel speed, forward);
 //! - `truth.csv` / reference: `t_s, lat_deg, lon_deg, height_m`, optional velocity,
 //!   `roll_deg, pitch_deg, yaw_deg`, `accel_bias_x..z` (m/s^2), `gyro_bias_x..z` (rad/s).
 
@@ -10,7 +11,7 @@ use crate::error::{ReadError, SkipLog};
 use crate::trajectory::TrajectoryRow;
 use nalgebra::Vector3;
 use navfuse_core::units::DEG;
-use navfuse_core::{GnssFix, GnssSample, ImuSample};
+use navfuse_core::{GnssFix, GnssSample, ImuSample, OdoSample};
 use std::path::{Path, PathBuf};
 
 /// Which interval a rate row describes.
@@ -241,6 +242,32 @@ fn for_each_record<T, R: std::io::Read>(
         }
     }
     Ok((out, skipped))
+}
+
+const ODO_COLS: [&str; 2] = ["t_s", "speed_mps"];
+
+/// Read a whole wheel-speed CSV. Rows with a non-finite value are skipped and counted.
+pub fn read_odometer(path: &Path) -> Result<(Vec<OdoSample>, SkipLog), ReadError> {
+    let (mut rdr, headers) = open_csv(path)?;
+    let cols = Columns::new(&headers, &ODO_COLS);
+    cols.require(&ODO_COLS, 2, path)?;
+    for_each_record(path, &mut rdr, |rec| -> Result<OdoSample, String> {
+        let req = |i| {
+            cols.get(rec, i)
+                .and_then(|v| v.ok_or_else(|| format!("empty {}", ODO_COLS[i])))
+                .and_then(|v: f64| {
+                    if v.is_finite() {
+                        Ok(v)
+                    } else {
+                        Err(format!("non-finite {}", ODO_COLS[i]))
+                    }
+                })
+        };
+        Ok(OdoSample {
+            t_s: req(0)?,
+            speed_mps: req(1)?,
+        })
+    })
 }
 
 const GNSS_COLS: [&str; 16] = [

@@ -49,6 +49,33 @@ pub const COLUMNS: [&str; 34] = [
     "gyro_bias_std_z_dph",
 ];
 
+/// Extra columns of a run that estimates calibration states (after [`COLUMNS`]). The time
+/// offset is on top of the configured `[gnss] delay_s`; the odometer scale `k` means
+/// measured = (1 + k) true.
+pub const CAL_COLUMNS: [&str; 10] = [
+    "lever_arm_x_m",
+    "lever_arm_y_m",
+    "lever_arm_z_m",
+    "gnss_time_offset_s",
+    "odo_scale",
+    "lever_arm_std_x_m",
+    "lever_arm_std_y_m",
+    "lever_arm_std_z_m",
+    "gnss_time_offset_std_s",
+    "odo_scale_std",
+];
+
+/// Calibration values and their std, for [`CAL_COLUMNS`].
+#[derive(Clone, Copy, Debug, Default)]
+pub struct CalOut {
+    pub lever_arm_m: Vector3<f64>,
+    pub gnss_time_offset_s: f64,
+    pub odo_scale: f64,
+    pub lever_arm_std_m: Vector3<f64>,
+    pub gnss_time_offset_std_s: f64,
+    pub odo_scale_std: f64,
+}
+
 /// One row as the writer takes it (the filter's row, flattened to output units here).
 #[derive(Clone, Copy, Debug)]
 pub struct OutRow {
@@ -69,6 +96,7 @@ pub struct OutRow {
     pub gnss_vel_test_ratio: f64,
     /// aligning / nominal / dead_reckoning / degraded.
     pub status: &'static str,
+    pub cal: CalOut,
 }
 
 /// Writes solution rows with shortest round-trip float formatting (ryu).
@@ -76,16 +104,28 @@ pub struct SolutionWriter<W: Write> {
     out: W,
     line: Vec<u8>,
     fmt: ryu::Buffer,
+    cal_columns: bool,
 }
 
 impl<W: Write> SolutionWriter<W> {
-    pub fn new(mut out: W) -> std::io::Result<Self> {
-        out.write_all(COLUMNS.join(",").as_bytes())?;
+    pub fn new(out: W) -> std::io::Result<Self> {
+        Self::with_columns(out, false)
+    }
+
+    /// The documented columns, plus [`CAL_COLUMNS`] when `calibration` is set.
+    pub fn with_columns(mut out: W, calibration: bool) -> std::io::Result<Self> {
+        let mut header = COLUMNS.join(",");
+        if calibration {
+            header.push(',');
+            header.push_str(&CAL_COLUMNS.join(","));
+        }
+        out.write_all(header.as_bytes())?;
         out.write_all(b"\n")?;
         Ok(SolutionWriter {
             out,
             line: Vec::with_capacity(512),
             fmt: ryu::Buffer::new(),
+            cal_columns: calibration,
         })
     }
 
@@ -134,6 +174,19 @@ impl<W: Write> SolutionWriter<W> {
         }
         for x in r.gyro_bias_std.iter() {
             self.num(*x / DEG_PER_H);
+        }
+        if self.cal_columns {
+            let c = &r.cal;
+            for x in c.lever_arm_m.iter() {
+                self.num(*x);
+            }
+            self.num(c.gnss_time_offset_s);
+            self.num(c.odo_scale);
+            for x in c.lever_arm_std_m.iter() {
+                self.num(*x);
+            }
+            self.num(c.gnss_time_offset_std_s);
+            self.num(c.odo_scale_std);
         }
         self.line.pop();
         self.line.push(b'\n');

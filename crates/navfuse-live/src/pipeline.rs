@@ -138,12 +138,8 @@ pub fn run_sources(
     bounds: Bounds,
     stop: Arc<AtomicBool>,
 ) -> Result<LiveReport, LiveError> {
-    let n = plan.nav.imu.state_count();
-    match n {
-        15 => drive::<15>(plan, sources, window_s, rate, out, jsonl, bounds, stop),
-        21 => drive::<21>(plan, sources, window_s, rate, out, jsonl, bounds, stop),
-        _ => Err(LiveError::States(n)),
-    }
+    let n = plan.nav.state_count();
+    navfuse_filter::with_state_count!(n, N => drive::<N>(plan, sources, window_s, rate, out, jsonl, bounds, stop), _ => Err(LiveError::States(n)))
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -164,7 +160,8 @@ fn drive<const N: usize>(
     };
     let file = std::fs::File::create(out).map_err(write_err)?;
     let shared = Shared(Rc::new(RefCell::new(BufWriter::new(file))));
-    let mut writer = SolutionWriter::new(shared.clone()).map_err(write_err)?;
+    let mut writer =
+        SolutionWriter::with_columns(shared.clone(), plan.nav.cal.enabled()).map_err(write_err)?;
     let init = plan.initial.as_ref().map(|(_, i)| *i);
     let mut engine = Engine::<N>::new(&plan.nav, plan.align, init.as_ref(), rate)?;
 
@@ -329,6 +326,14 @@ pub fn to_out(r: &SolutionRow) -> OutRow {
         gnss_pos_test_ratio: r.gnss_pos_test_ratio,
         gnss_vel_test_ratio: r.gnss_vel_test_ratio,
         status: r.status.as_str(),
+        cal: navfuse_io::solution::CalOut {
+            lever_arm_m: r.cal.lever_arm_b,
+            gnss_time_offset_s: r.cal.time_offset_s,
+            odo_scale: r.cal.odo_scale,
+            lever_arm_std_m: r.cal_std.lever_arm_b,
+            gnss_time_offset_std_s: r.cal_std.time_offset_s,
+            odo_scale_std: r.cal_std.odo_scale,
+        },
     }
 }
 

@@ -255,20 +255,13 @@ fn run_compare(args: &BaselineArgs, cfg: &SeedKfConfig) -> Result<Comparison> {
 
     let out = TempPath::new("navfuse-baseline-compare");
     let replay_args = ReplayArgs {
-        logs: Vec::new(),
         config: Some(config.clone()),
         imu: Some(imu.clone()),
         gnss: Some(gnss.clone()),
-        imu_instance: None,
         format: args.format,
-        out: out.0.clone(),
         out_rate: Some(COMPARE_OUT_RATE_HZ),
-        start: None,
-        end: None,
         gnss_outage: args.gnss_outage.clone(),
-        quiet: true,
-        smooth: false,
-        smooth_grid_s: 1.0,
+        ..ReplayArgs::quiet_to(out.0.clone())
     };
     let summary = crate::replay::replay(&replay_args)
         .with_context(|| format!("full filter ({})", config.display()))?;

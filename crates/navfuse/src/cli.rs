@@ -37,6 +37,9 @@ pub enum Command {
     Track(crate::report::TrackArgs),
     /// Allan deviation of a static IMU recording and the [imu] noise keys it gives.
     Allan(crate::allan::AllanArgs),
+    /// Estimate the GNSS lever arm, GNSS latency and odometer scale from a replay (same
+    /// inputs as `replay`) and print them with a TOML snippet.
+    Calibrate(ReplayArgs),
     /// Run live: serial IMU and GNSS sources through the filter to the solution CSV.
     Run(crate::live::RunArgs),
 }
@@ -99,6 +102,9 @@ pub struct ReplayArgs {
     /// GNSS file.
     #[arg(long)]
     pub gnss: Option<PathBuf>,
+    /// Wheel-speed CSV (`t_s, speed_mps`), with --imu/--gnss; used when `[odometer]` is on.
+    #[arg(long)]
+    pub odo: Option<PathBuf>,
     /// Input format of --imu/--gnss; guessed from the file contents when omitted.
     #[arg(long, value_enum)]
     pub format: Option<InputFormat>,
@@ -130,6 +136,34 @@ pub struct ReplayArgs {
     /// always stored.
     #[arg(long, default_value_t = 1.0)]
     pub smooth_grid_s: f64,
+    /// Estimate the calibration states the config leaves fixed (set by `calibrate`).
+    #[arg(skip)]
+    pub calibrate: bool,
+}
+
+impl ReplayArgs {
+    /// No inputs chosen yet, no progress bar, every option at its default: for commands
+    /// that run a replay themselves (set the inputs with struct update syntax).
+    pub fn quiet_to(out: PathBuf) -> Self {
+        ReplayArgs {
+            logs: Vec::new(),
+            config: None,
+            imu: None,
+            gnss: None,
+            odo: None,
+            format: None,
+            imu_instance: None,
+            out,
+            out_rate: None,
+            start: None,
+            end: None,
+            gnss_outage: Vec::new(),
+            quiet: true,
+            smooth: false,
+            smooth_grid_s: 1.0,
+            calibrate: false,
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]

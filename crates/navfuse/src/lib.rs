@@ -3,6 +3,7 @@
 
 pub mod allan;
 pub mod baseline;
+pub mod calibrate;
 pub mod cli;
 pub mod evaluate;
 pub mod live;
@@ -30,6 +31,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             let summary = replay::replay(&args)?;
             summary.print(&mut std::io::stdout().lock())?;
         }
+        Command::Calibrate(args) => calibrate::calibrate(args, &mut std::io::stdout().lock())?,
         Command::Baseline(args) => baseline::baseline(&args)?,
         Command::Simulate(args) => simulate::simulate(&args)?,
         Command::Report(args) => report::report(&args)?,

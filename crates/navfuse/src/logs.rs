@@ -133,6 +133,9 @@ fn replay_data(path: &Path, data: &LogData, args: &ReplayArgs, out: &Path) -> Re
     let wall = std::time::Instant::now();
     let imu_k = pick_imu(&data, args.imu_instance, path)?;
     let mut plan = plan_for(data.format, args.config.as_deref())?;
+    // Logs carry no wheel speeds.
+    plan.nav.odo.enabled = false;
+    replay::calibration_overrides(&mut plan, args);
     let rate = data.imu[imu_k].nominal_rate_hz;
     let mut summary = Summary::default();
     if rate < MIN_STRAPDOWN_RATE_HZ {
@@ -242,18 +245,9 @@ pub fn compare(args: &CompareArgs) -> Result<(Summary, Score, String)> {
     let rargs = ReplayArgs {
         logs: vec![args.log.clone()],
         config: args.config.clone(),
-        imu: None,
-        gnss: None,
-        format: None,
         imu_instance: args.imu_instance,
-        out: out.clone(),
         out_rate: Some(10.0),
-        start: None,
-        end: None,
-        gnss_outage: Vec::new(),
-        quiet: true,
-        smooth: false,
-        smooth_grid_s: 1.0,
+        ..ReplayArgs::quiet_to(out.clone())
     };
     let summary = replay_data(&args.log, &data, &rargs, &out);
     let score = summary.as_ref().ok().map(|_| agreement(&data, &out));

@@ -31,6 +31,19 @@ pub struct Summary {
     pub segments: Vec<Segment>,
     /// Lines about the source (log format, IMU chosen, degraded mode).
     pub notes: Vec<String>,
+    /// Final calibration values and std, when any is estimated (last segment).
+    pub calibration: Option<CalibrationResult>,
+}
+
+/// The calibration a run ended with.
+#[derive(Debug, Clone, Copy)]
+pub struct CalibrationResult {
+    pub value: navfuse_filter::Calibration,
+    pub std: navfuse_filter::Calibration,
+    /// What was estimated (the rest stayed at the configured values).
+    pub estimated: navfuse_filter::CalibrationParams,
+    /// The configured `[gnss] delay_s` the time offset adds to (s).
+    pub delay_s: f64,
 }
 
 /// One stretch of monotonic time (a new one starts when the recording clock restarts).
@@ -56,6 +69,11 @@ impl Summary {
         }
         self.events.extend(nav.events().iter().cloned());
         self.stats = self.stats.merged(&st);
+        if let (Some(c), Some(n)) = (&mut self.calibration, nav.navigator()) {
+            let row = n.current();
+            c.value = row.cal;
+            c.std = row.cal_std;
+        }
     }
 
     pub fn print(&self, out: &mut impl Write) -> std::io::Result<()> {
@@ -127,6 +145,16 @@ impl Summary {
                 "non-holonomic constraint: {} used, {} rejected",
                 s.nhc_used, s.nhc_rejected
             )?;
+        }
+        if s.odo_used + s.odo_rejected > 0 {
+            writeln!(
+                out,
+                "wheel speed: {} used, {} rejected",
+                s.odo_used, s.odo_rejected
+            )?;
+        }
+        if let Some(c) = &self.calibration {
+            crate::calibrate::print_estimates(c, out)?;
         }
         if s.mag_used + s.mag_rejected > 0 {
             writeln!(
@@ -306,9 +334,17 @@ fn replay_files(args: &ReplayArgs, imu_path: &Path, gnss_path: &Path) -> Result<
         .config
         .as_ref()
         .context("--config is required with --imu/--gnss")?;
-    let plan = navfuse_config::load(config)?;
+    let mut plan = navfuse_config::load(config)?;
     let wall = Instant::now();
     let (imu, gnss_all, gskip, imu_skips) = open_inputs(args.format, imu_path, gnss_path)?;
+    let odo = match &args.odo {
+        Some(p) => Some(csvfmt::read_odometer(p)?),
+        None => None,
+    };
+    if odo.is_none() {
+        plan.nav.odo.enabled = false;
+    }
+    calibration_overrides(&mut plan, args);
     let start = args.start.or(plan.initial.as_ref().and_then(|(t, _)| *t));
     let end = args.end;
     let gnss_in_file = gnss_all.len();
@@ -324,7 +360,17 @@ fn replay_files(args: &ReplayArgs, imu_path: &Path, gnss_path: &Path) -> Result<
         Err(_) => true,
     });
     let imu = imu.map(move |s| s.map(|s| mount(s, mounting)));
-    let samples = Merged::new(imu, gnss);
+    let mut aiding: Vec<Sample> = gnss.into_iter().map(Sample::Gnss).collect();
+    let mut odo_skip = None;
+    if let Some((odo, skip)) = odo {
+        aiding.extend(
+            odo.into_iter()
+                .filter(|o| start.is_none_or(|s| o.t_s >= s) && end.is_none_or(|e| o.t_s <= e))
+                .map(Sample::Odo),
+        );
+        odo_skip = Some(skip);
+    }
+    let samples = Merged::with_aiding(imu, aiding);
     let mut summary = Summary {
         gnss_in_file,
         gnss_excluded,
@@ -335,6 +381,9 @@ fn replay_files(args: &ReplayArgs, imu_path: &Path, gnss_path: &Path) -> Result<
     summary
         .skipped
         .push((gnss_path.display().to_string(), gskip));
+    if let (Some(p), Some(skip)) = (&args.odo, odo_skip) {
+        summary.skipped.push((p.display().to_string(), skip));
+    }
     let imu_log = imu_skips.lock().map(|s| s.clone()).unwrap_or_default();
     summary
         .skipped
@@ -346,6 +395,23 @@ fn replay_files(args: &ReplayArgs, imu_path: &Path, gnss_path: &Path) -> Result<
         );
     }
     Ok(summary)
+}
+
+/// `calibrate`: estimate every calibration the config leaves fixed, from these initial stds
+/// (the odometer scale only when wheel speeds are used).
+pub(crate) fn calibration_overrides(plan: &mut Plan, args: &ReplayArgs) {
+    if !args.calibrate {
+        return;
+    }
+    let c = &mut plan.nav.cal;
+    c.lever_arm_std_m
+        .get_or_insert(crate::calibrate::LEVER_ARM_STD_M);
+    c.time_offset_std_s
+        .get_or_insert(crate::calibrate::TIME_OFFSET_STD_S);
+    if plan.nav.odo.enabled {
+        c.odo_scale_std
+            .get_or_insert(crate::calibrate::ODO_SCALE_STD);
+    }
 }
 
 /// Whether a GNSS epoch survives --start/--end/--gnss-outage.
@@ -376,8 +442,11 @@ pub(crate) fn run_pipeline(
     summary: &mut Summary,
 ) -> Result<()> {
     let tmp = AtomicFile::create(out)?;
-    let mut writer = SolutionWriter::new(BufWriter::with_capacity(1 << 20, tmp.file()?))
-        .with_context(|| format!("writing {}", out.display()))?;
+    let mut writer = SolutionWriter::with_columns(
+        BufWriter::with_capacity(1 << 20, tmp.file()?),
+        plan.nav.cal.enabled(),
+    )
+    .with_context(|| format!("writing {}", out.display()))?;
     let rate = args.out_rate.map_or(OutputRate::Imu, OutputRate::Hz);
     let progress = (!args.quiet && std::io::stderr().is_terminal()).then(|| {
         let pb = indicatif::ProgressBar::new_spinner();
@@ -387,13 +456,20 @@ pub(crate) fn run_pipeline(
         );
         pb
     });
-    let n = plan.nav.imu.state_count();
+    let n = plan.nav.state_count();
+    if plan.nav.cal.enabled() {
+        summary.calibration = Some(CalibrationResult {
+            value: navfuse_filter::Calibration::default(),
+            std: navfuse_filter::Calibration::default(),
+            estimated: plan.nav.cal,
+            delay_s: plan.nav.gnss.delay_s,
+        });
+    }
     let smooth = args.smooth.then_some(args.smooth_grid_s);
     if smooth.is_some_and(|g| !(g.is_finite() && g > 0.0)) {
         bail!("--smooth-grid-s must be a positive number of seconds");
     }
-    let result = match n {
-        15 => drive::<15>(
+    let result = navfuse_filter::with_state_count!(n, N => drive::<N>(
             plan,
             rate,
             samples,
@@ -401,18 +477,7 @@ pub(crate) fn run_pipeline(
             summary,
             progress.as_ref(),
             smooth,
-        ),
-        21 => drive::<21>(
-            plan,
-            rate,
-            samples,
-            &mut writer,
-            summary,
-            progress.as_ref(),
-            smooth,
-        ),
-        _ => bail!("unsupported error-state count {n}"),
-    };
+        ), _ => Err(anyhow::anyhow!("unsupported error-state count {n}")));
     if let Some(pb) = &progress {
         pb.finish_and_clear();
     }

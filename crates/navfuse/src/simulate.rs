@@ -101,6 +101,13 @@ pub struct SimulateArgs {
     /// Simulate no GNSS at all (no gnss.csv).
     #[arg(long, conflicts_with = "no_gnss_velocity")]
     pub no_gnss: bool,
+    /// Also write odo.csv (wheel speed at the truth rate) with this scale error k
+    /// (measured = (1 + k) true).
+    #[arg(long, allow_negative_numbers = true)]
+    pub odo_scale: Option<f64>,
+    /// Wheel-speed noise std (m/s), with --odo-scale.
+    #[arg(long, default_value_t = 0.02)]
+    pub odo_std_mps: f64,
     /// Write the IMU as imu.csv.gz instead of imu.csv.
     #[arg(long)]
     pub gzip: bool,
@@ -191,6 +198,25 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
     if !run.gnss.is_empty() {
         let path = dir.join("gnss.csv");
         write_file(&path, |w| write_gnss_csv(w, &run.gnss))?;
+        written.push(path);
+    }
+    if let Some(scale) = args.odo_scale {
+        if !(scale.is_finite() && scale.abs() < 0.5) {
+            bail!("--odo-scale must be a ratio between -0.5 and 0.5, got {scale}");
+        }
+        if !(args.odo_std_mps.is_finite() && args.odo_std_mps >= 0.0) {
+            bail!(
+                "--odo-std-mps must be a non-negative std, got {}",
+                args.odo_std_mps
+            );
+        }
+        let odo_cfg = navfuse_sim::OdoConfig {
+            scale,
+            std_mps: args.odo_std_mps,
+        };
+        let odo = navfuse_sim::wheel_speeds(&run.truth, &odo_cfg, args.seed);
+        let path = dir.join("odo.csv");
+        write_file(&path, |w| navfuse_sim::write_odo_csv(w, &odo))?;
         written.push(path);
     }
     let truth_path = dir.join("truth.csv");
@@ -427,6 +453,8 @@ mod tests {
             no_gnss_velocity: false,
             no_gnss: false,
             gzip: true,
+            odo_scale: None,
+            odo_std_mps: 0.02,
             out: out.to_path_buf(),
         }
     }
