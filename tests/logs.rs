@@ -79,9 +79,23 @@ fn px4_sitl_mission_agrees_with_ekf2() {
     println!("px4_sitl_mission vs EKF2: horizontal {h:.3} m, vertical {v:.3} m, roll {r:.2} pitch {p:.2} yaw {y:.2} deg");
     assert!(h <= 0.05, "horizontal {h}");
     assert!(v <= 0.3, "vertical {v}");
-    // Attitude is not yet within the 0.5 deg target: yaw carries the declination that no
-    // built-in field model supplies; roll/pitch differ by about 0.5-0.7 deg.
-    assert!(r <= 1.0 && p <= 1.0 && y <= 5.0, "attitude {r} {p} {y}");
+    // Yaw agrees only because the declination comes from the World Magnetic Model (the
+    // default config gives none): the summary must say so.
+    assert!(r <= 0.5 && p <= 0.5 && y <= 0.5, "attitude {r} {p} {y}");
+    let sol = scratch("px4-wmm").join("sol.csv");
+    let out = navfuse_ok(&[
+        "replay",
+        "-q",
+        data.join("logs/px4_sitl_mission/px4_sitl_mission.ulg")
+            .to_str()
+            .unwrap(),
+        "--out",
+        sol.to_str().unwrap(),
+    ]);
+    assert!(
+        out.contains("magnetic declination 3.4") && out.contains("World Magnetic Model"),
+        "{out}"
+    );
 }
 
 #[test]

@@ -564,7 +564,7 @@ impl Validator<'_> {
             mag.enabled = v;
         }
         if let Some(v) = m.declination_deg {
-            mag.declination_rad = self.range("declination_deg", v, -180.0, 180.0)? * DEG;
+            mag.declination_rad = Some(self.range("declination_deg", v, -180.0, 180.0)? * DEG);
         }
         if let Some(v) = m.heading_std_deg {
             mag.heading_std_rad = self.positive("heading_std_deg", v, 180.0)? * DEG;

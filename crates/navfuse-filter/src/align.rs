@@ -411,7 +411,7 @@ impl<const N: usize> Engine<N> {
                 self.mag_last
             };
             if let Some(yaw) = field.and_then(|m| {
-                crate::mag::yaw_from_field(roll, pitch, &m, self.params.mag.declination_rad)
+                crate::mag::yaw_from_field(roll, pitch, &m, self.params.mag.declination())
             }) {
                 d.yaw = Some(yaw);
                 d.yaw_std = self.params.mag.heading_std_rad;

@@ -278,7 +278,7 @@ impl<const N: usize> Navigator<N> {
         if let Some(st) = crate::mag::update_heading(
             &mut self.eskf,
             &m.field_b_t,
-            p.declination_rad,
+            p.declination(),
             p.heading_std_rad,
             gate,
         ) {

@@ -238,20 +238,27 @@ impl Default for FaultParams {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MagParams {
     pub enabled: bool,
-    /// Magnetic declination, east of true north (rad). No field model is built in: give it
-    /// for the site (about +3 deg in central Europe, +13 deg in California).
-    pub declination_rad: f64,
+    /// Magnetic declination, east of true north (rad). `None`: not given; the application
+    /// fills it from a field model where it knows the place and date, else 0 is used.
+    pub declination_rad: Option<f64>,
     /// Heading measurement std (rad): soft-iron and motor interference dominate.
     pub heading_std_rad: f64,
     /// Minimum spacing of heading updates (s).
     pub interval_s: f64,
 }
 
+impl MagParams {
+    /// The declination in use (rad).
+    pub fn declination(&self) -> f64 {
+        self.declination_rad.unwrap_or(0.0)
+    }
+}
+
 impl Default for MagParams {
     fn default() -> Self {
         MagParams {
             enabled: true,
-            declination_rad: 0.0,
+            declination_rad: None,
             heading_std_rad: 5.0 * navfuse_core::units::DEG,
             interval_s: 0.5,
         }

@@ -84,9 +84,20 @@ pub(crate) struct Collector {
     pos: Vec<Item<PosRec>>,
     vel: Vec<Item<Vector3<f64>>>,
     att: Vec<Item<[f64; 3]>>,
+    utc_s: Option<f64>,
 }
 
+/// Unix times outside this range (years 2000 to 2100) are not a real clock.
+const PLAUSIBLE_UNIX_S: std::ops::Range<f64> = 946_684_800.0..4_102_444_800.0;
+
 impl Collector {
+    /// The first plausible UTC time (Unix seconds) the log states, for date-dependent models.
+    pub fn note_utc(&mut self, unix_s: f64) {
+        if self.utc_s.is_none() && PLAUSIBLE_UNIX_S.contains(&unix_s) {
+            self.utc_s = Some(unix_s);
+        }
+    }
+
     pub fn new(format: LogFormat, bytes_total: usize) -> Self {
         Self {
             stats: ReadStats::new(bytes_total),
@@ -103,6 +114,7 @@ impl Collector {
             pos: Vec::new(),
             vel: Vec::new(),
             att: Vec::new(),
+            utc_s: None,
         }
     }
 
@@ -231,6 +243,7 @@ impl Collector {
             pos,
             vel,
             att,
+            utc_s,
         } = self;
 
         let mut clock = Clock::build(&mark_t, &mark_seq);
@@ -304,6 +317,7 @@ impl Collector {
         }
 
         LogData {
+            utc_s,
             format,
             imu: imu_out,
             gnss: gnss_out,

@@ -102,7 +102,7 @@ fn labels_for(kind: Kind) -> &'static [&'static str] {
     match kind {
         Kind::Imu => &["I", "GyrX", "GyrY", "GyrZ", "AccX", "AccY", "AccZ"],
         Kind::Gps => &[
-            "I", "Status", "NSats", "HDop", "Lat", "Lng", "Alt", "Spd", "GCrs", "VZ",
+            "I", "Status", "NSats", "HDop", "Lat", "Lng", "Alt", "Spd", "GCrs", "VZ", "GWk", "GMS",
         ],
         Kind::Gpa => &["I", "HAcc", "VAcc", "SAcc"],
         Kind::Mag => &["I", "MagX", "MagY", "MagZ"],
@@ -113,6 +113,14 @@ fn labels_for(kind: Kind) -> &'static [&'static str] {
         Kind::Msg => &["Message"],
         Kind::Fmt | Kind::Other => &[],
     }
+}
+
+/// GPS week and time of week to Unix seconds (UTC, with the 18 s of leap seconds since 2017;
+/// a second off for older logs does not matter to the date-dependent models that use it).
+fn gps_to_unix_s(week: f64, tow_s: f64) -> f64 {
+    const GPS_EPOCH_UNIX_S: f64 = 315_964_800.0;
+    const LEAP_S: f64 = 18.0;
+    GPS_EPOCH_UNIX_S + week * 604_800.0 + tow_s - LEAP_S
 }
 
 /// Bootstrap definition of FMT itself.
@@ -341,6 +349,11 @@ fn handle(
             );
         }
         Kind::Gps => {
+            if let (Some(week), Some(ms)) = (get(10), get(11)) {
+                if week > 0.0 {
+                    col.note_utc(gps_to_unix_s(week, ms * 1e-3));
+                }
+            }
             let (Some(lat), Some(lng), Some(alt)) = (get(4), get(5), get(6)) else {
                 return;
             };

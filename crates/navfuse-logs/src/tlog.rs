@@ -156,6 +156,10 @@ pub(crate) fn read(bytes: &[u8]) -> LogData {
                 let payload = &f[header..header + f[1] as usize];
                 match MavMessage::parse(version, id, payload) {
                     Ok(msg) => {
+                        let stamp_us = u64::from_be_bytes(
+                            rest[..STAMP_LEN].try_into().expect("STAMP_LEN bytes"),
+                        );
+                        col.note_utc(stamp_us as f64 * 1e-6);
                         col.stats.record(msg.message_name(), record_len);
                         col.begin_record();
                         let ctx = Ctx {

@@ -279,6 +279,9 @@ pub struct LogData {
     pub vehicle: Option<String>,
     /// Flight software and version, e.g. `ArduCopter V4.1.1 (01d1aa1e)`.
     pub firmware: Option<String>,
+    /// UTC (Unix seconds) near the start, when the log states one: the receiver's UTC time
+    /// (ULog, DataFlash) or the ground station's receive stamp (tlog).
+    pub utc_s: Option<f64>,
 }
 
 impl LogData {

@@ -214,6 +214,8 @@ enum Topic {
         fix: Option<F>,
         sats: Option<F>,
         hdop: Option<F>,
+        /// Receiver UTC (us since the Unix epoch), 0 before the receiver knows it.
+        utc_us: Option<F>,
     },
     Mag {
         rank: u32,
@@ -311,6 +313,7 @@ fn topic(fmt: &FlattenedFormat, multi: u8) -> Option<Topic> {
             fix: field(fmt, "fix_type"),
             sats: field(fmt, "satellites_used"),
             hdop: field(fmt, "hdop"),
+            utc_us: field(fmt, "time_utc_usec"),
         },
         "vehicle_magnetometer" => Topic::Mag {
             rank: rank(0),
@@ -541,8 +544,12 @@ impl Sink {
                 fix,
                 sats,
                 hdop,
+                utc_us,
                 ..
             } => {
+                if let Some(us) = utc_us.and_then(|f| f.get(d)) {
+                    self.col.note_utc(us * 1e-6);
+                }
                 let (Some(lat), Some(lon), Some(alt)) = (lat.get(d), lon.get(d), alt.get(d)) else {
                     return;
                 };

@@ -6,6 +6,7 @@ pub mod baseline;
 pub mod calibrate;
 pub mod cli;
 pub mod evaluate;
+pub mod geomag;
 pub mod live;
 pub mod logs;
 pub mod output;

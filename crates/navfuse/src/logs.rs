@@ -149,6 +149,18 @@ fn replay_data(path: &Path, data: &LogData, args: &ReplayArgs, out: &Path) -> Re
             .notes
             .push(format!("IMU {} at {rate:.1} Hz", data.imu[imu_k].name));
     }
+    if plan.nav.mag.declination_rad.is_none() && !data.mag.is_empty() {
+        let fix = data
+            .gnss
+            .iter()
+            .find(|g| g.is_finite() && g.fix.fix_type.is_none_or(|f| f >= 3));
+        if let Some((d, how)) = fix
+            .and_then(|g| crate::geomag::declination(g.lat_rad, g.lon_rad, g.height_m, data.utc_s))
+        {
+            plan.nav.mag.declination_rad = Some(d);
+            summary.notes.push(how);
+        }
+    }
     summary.notes.push(format!(
         "log: {} with {} segment(s)",
         data.format,
