@@ -183,3 +183,63 @@ fn batch_replays_a_directory_in_parallel() {
         );
     }
 }
+
+/// Barometric aiding on px4_sitl_mission: the barometer is used, its offset estimated, and it
+/// holds the height through a 15 s GNSS outage better than the inertial solution alone
+/// (scored against EKF2, which keeps its own barometer and GNSS).
+#[test]
+fn px4_barometer_holds_height_through_a_gnss_outage() {
+    let Some(data) = shared_data() else { return };
+    let log = data.join("logs/px4_sitl_mission/px4_sitl_mission.ulg");
+    let dir = scratch("px4-baro");
+    let base = std::fs::read_to_string(repo().join("configs/px4-default.toml")).unwrap();
+    let with_baro = dir.join("baro.toml");
+    std::fs::write(&with_baro, format!("{base}\n[baro]\nenabled = true\n")).unwrap();
+    let onboard = dir.join("onboard.csv");
+    navfuse_ok(&[
+        "compare",
+        log.to_str().unwrap(),
+        "--out-onboard",
+        onboard.to_str().unwrap(),
+    ]);
+    // The onboard export has the solution columns; the reference reader wants `t_s`.
+    let reference = dir.join("reference.csv");
+    let text = std::fs::read_to_string(&onboard).unwrap();
+    std::fs::write(&reference, text.replacen("time_s", "t_s", 1)).unwrap();
+    let (t0, dur) = (1_710_773_362.0, 15.0);
+    let outage = format!("{t0}:{dur}");
+    let run = |cfg: &Path, name: &str| {
+        let sol = dir.join(name);
+        let out = navfuse_ok(&[
+            "replay",
+            "-q",
+            log.to_str().unwrap(),
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            sol.to_str().unwrap(),
+            "--out-rate",
+            "10",
+            "--gnss-outage",
+            &outage,
+        ]);
+        let s = evaluate(
+            &sol,
+            &reference,
+            &["--start", &t0.to_string(), "--end", &(t0 + dur).to_string()],
+        );
+        (num(&s, &["vertical_m", "max"]), out, sol)
+    };
+    let (without, _, _) = run(&repo().join("configs/px4-default.toml"), "inertial.csv");
+    let (with, out, sol) = run(&with_baro, "baro.csv");
+    println!("px4_sitl_mission, 15 s GNSS outage: max vertical difference to EKF2 {with:.3} m with the barometer, {without:.3} m without");
+    let used = numbers(summary_line(&out, "barometric height"));
+    assert!(used[0] >= 100.0 && used[1] == 0.0, "{out}");
+    assert!(
+        summary_line(&out, "calibration").contains("barometer offset"),
+        "{out}"
+    );
+    assert!(with < 0.7 * without, "with {with}, without {without}");
+    assert!(last_value(&sol, "baro_offset_std_m") > 0.0);
+    assert_no_nan(&sol);
+}

@@ -8,8 +8,8 @@ use navfuse_core::rotation::quat_from_euler;
 use navfuse_core::units::{DEG, DEG_PER_H, DEG_PER_SQRT_H, MGAL, MPS_PER_SQRT_H, PPM};
 use navfuse_core::NavState;
 use navfuse_filter::{
-    AlignParams, CalibrationParams, Drift, FaultParams, GnssParams, ImuNoise, Initial, MagParams,
-    NavigatorParams, NhcParams, OdoParams, QualityParams, ZuptParams,
+    AlignParams, BaroParams, CalibrationParams, Drift, FaultParams, GnssParams, ImuNoise, Initial,
+    MagParams, NavigatorParams, NhcParams, OdoParams, QualityParams, ZuptParams,
 };
 use serde::Deserialize;
 use std::path::Path;
@@ -56,6 +56,20 @@ pub struct ConfigFile {
     pub odometer: OdometerSection,
     #[serde(default)]
     pub calibration: CalibrationSection,
+    #[serde(default)]
+    pub baro: BaroSection,
+}
+
+/// Barometric height aiding (inputs that carry a barometer: drone logs).
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BaroSection {
+    pub enabled: Option<bool>,
+    pub std_m: Option<f64>,
+    /// Offset random walk.
+    pub offset_rw_m_per_sqrt_s: Option<f64>,
+    /// Use the barometer, not the GNSS, for height.
+    pub height_reference: Option<bool>,
 }
 
 /// Wheel-speed aiding (needs an odometer input; the vehicle frame is `[nhc] mounting_rpy_deg`).
@@ -83,6 +97,9 @@ pub struct CalibrationSection {
     /// Odometer scale factor, starting from `[odometer] scale`.
     pub odo_scale: Option<bool>,
     pub odo_scale_std: Option<f64>,
+    /// Magnetometer heading offset beyond the declination.
+    pub mag_heading: Option<bool>,
+    pub mag_heading_std_deg: Option<f64>,
 }
 
 /// Non-holonomic constraint (ground vehicles).
@@ -598,10 +615,45 @@ impl Validator<'_> {
                 2.0,
             )?,
             odo_scale_std: flag(c.odo_scale, c.odo_scale_std, "odo_scale_std", 0.05, 0.5)?,
+            mag_heading_std_rad: flag(
+                c.mag_heading,
+                c.mag_heading_std_deg,
+                "mag_heading_std_deg",
+                10.0,
+                180.0,
+            )?
+            .map(|d| d * DEG),
+            baro_offset_rw: None,
         };
+        let mut cal = cal;
+        let b = &f.baro;
+        let mut baro = BaroParams::default();
+        if let Some(v) = b.enabled {
+            baro.enabled = v;
+        }
+        if let Some(v) = b.std_m {
+            baro.std_m = self.positive("std_m", v, 100.0)?;
+        }
+        if let Some(v) = b.offset_rw_m_per_sqrt_s {
+            baro.offset_rw_mps = self.range("offset_rw_m_per_sqrt_s", v, 0.0, 10.0)?;
+        }
+        if let Some(v) = b.height_reference {
+            baro.height_reference = v;
+        }
+        let mut gnss = gnss;
+        if baro.enabled {
+            // As the height reference the offset cannot be observed: hold it.
+            cal.baro_offset_rw = Some(if baro.height_reference {
+                0.0
+            } else {
+                baro.offset_rw_mps
+            });
+            gnss.use_height = !baro.height_reference;
+        }
         Ok(Plan {
             nav: NavigatorParams {
                 odo,
+                baro,
                 cal,
                 nhc,
                 mag,

@@ -180,6 +180,7 @@ fn params(scale: bool) -> NavigatorParams {
         mag: Default::default(),
         nhc: Default::default(),
         odo: Default::default(),
+        baro: Default::default(),
         cal: Default::default(),
     }
 }

@@ -607,7 +607,7 @@ fn feed<const N: usize>(nav: &mut Navigator<N>, s: Sample, emit: &mut impl FnMut
         Sample::Imu(i) => nav.push_imu(i, emit),
         Sample::Gnss(g) => nav.push_gnss(g),
         Sample::Mag(m) => nav.push_mag(m),
-        Sample::Baro(_) => {}
+        Sample::Baro(b) => nav.push_baro(b),
         Sample::Odo(o) => nav.push_odo(o),
     }
 }

@@ -42,6 +42,10 @@ pub struct Calibration {
     pub time_offset_s: f64,
     /// Odometer scale error `k`: measured = (1 + k) true.
     pub odo_scale: f64,
+    /// Barometer offset: baro altitude = height + offset (m).
+    pub baro_offset_m: f64,
+    /// Magnetometer heading offset beyond the declination (rad).
+    pub mag_heading_rad: f64,
 }
 
 impl Calibration {
@@ -49,6 +53,8 @@ impl Calibration {
         self.lever_arm_b.iter().all(|x| x.is_finite())
             && self.time_offset_s.is_finite()
             && self.odo_scale.is_finite()
+            && self.baro_offset_m.is_finite()
+            && self.mag_heading_rad.is_finite()
     }
 }
 
@@ -132,6 +138,7 @@ impl<const N: usize> Eskf<N> {
                 ba: imu.accel_bias.psd(),
                 sg: scale_psd(imu.gyro_scale),
                 sa: scale_psd(imu.accel_scale),
+                baro: 0.0,
             },
             decay: Decay {
                 bg: imu.gyro_bias_beta(),
@@ -169,6 +176,15 @@ impl<const N: usize> Eskf<N> {
             }
             set(layout::time_offset(N), params.time_offset_std_s)?;
             set(layout::odo_scale(N), params.odo_scale_std)?;
+            // The barometer offset is initialised from the first baro sample
+            // (see `Navigator::push_baro`), with the height's uncertainty.
+            set(layout::mag_heading(N), params.mag_heading_std_rad)?;
+            if let Some(q) = params.baro_offset_rw {
+                if !q.is_finite() || q < 0.0 {
+                    return Err(FilterError::BadInitialStd);
+                }
+                self.noise.baro = q * q;
+            }
         }
         Ok(self)
     }
@@ -183,6 +199,8 @@ impl<const N: usize> Eskf<N> {
             lever_arm_b: self.std3(layout::lever_arm(N)),
             time_offset_s: sd(layout::time_offset(N)),
             odo_scale: sd(layout::odo_scale(N)),
+            baro_offset_m: sd(layout::baro_offset(N)),
+            mag_heading_rad: sd(layout::mag_heading(N)),
         }
     }
 
@@ -364,7 +382,12 @@ impl<const N: usize> Eskf<N> {
             + self.accel_bias * 0.0
             + self.gyro_scale * 0.0
             + self.accel_scale * 0.0
-            + self.cal.lever_arm_b * (self.cal.time_offset_s + self.cal.odo_scale) * 0.0;
+            + self.cal.lever_arm_b
+                * (self.cal.time_offset_s
+                    + self.cal.odo_scale
+                    + self.cal.baro_offset_m
+                    + self.cal.mag_heading_rad)
+                * 0.0;
         let mut zero = sensor.x + sensor.y + sensor.z;
         let mut nonneg = true;
         for i in 0..N {
@@ -414,5 +437,7 @@ pub fn apply_correction<const N: usize>(
         cal.lever_arm_b += v3(layout::lever_arm(N));
         cal.time_offset_s += dx[layout::time_offset(N)];
         cal.odo_scale += dx[layout::odo_scale(N)];
+        cal.baro_offset_m += dx[layout::baro_offset(N)];
+        cal.mag_heading_rad += dx[layout::mag_heading(N)];
     }
 }

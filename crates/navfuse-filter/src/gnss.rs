@@ -52,7 +52,13 @@ pub fn update_position<const N: usize>(
             .copy_from(&(f.nav.v_n - a_n * td));
     }
     let std = g.pos_std_m.unwrap_or(p.pos_std_m);
-    let r = Matrix3::from_diagonal(&std.component_mul(&std));
+    let mut r = Matrix3::from_diagonal(&std.component_mul(&std));
+    if !p.use_height {
+        // Another source is the height reference: a vertical std of 10 km leaves the height
+        // to it (the gate then allows a little more horizontally, as for 2 degrees of freedom
+        // taken as 3).
+        r[(2, 2)] = 1e8;
+    }
     gate_and_apply(f, SVector::from(y), &hm, &r, gate)
 }
 

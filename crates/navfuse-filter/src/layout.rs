@@ -23,10 +23,11 @@ pub const SA: Range<usize> = 18..21;
 pub const WITH_SCALE: usize = 21;
 
 /// Calibration block, appended after the sensor states when any calibration is enabled:
-/// GNSS antenna lever arm (3, body FRD, m), GNSS time offset (1, s), odometer scale (1).
-/// All three are truth minus estimate, fed back by addition. A calibration the config does
-/// not enable keeps zero variance, so it never moves.
-pub const CAL_LEN: usize = 5;
+/// GNSS antenna lever arm (3, body FRD, m), GNSS time offset (1, s), odometer scale (1),
+/// barometer offset (1, m), magnetometer heading offset (1, rad). All are truth minus
+/// estimate, fed back by addition. A calibration the config does not enable keeps zero
+/// variance, so it never moves. (Seven states also keep 15 + 7 and 21 + 7 apart from 21.)
+pub const CAL_LEN: usize = 7;
 
 /// Whether a state count carries the scale-factor blocks.
 #[inline]
@@ -63,6 +64,19 @@ pub const fn odo_scale(n: usize) -> usize {
     n - CAL_LEN + 4
 }
 
+/// Barometer offset error (m): baro altitude = height + offset.
+#[inline]
+pub const fn baro_offset(n: usize) -> usize {
+    n - CAL_LEN + 5
+}
+
+/// Magnetometer heading offset error (rad): the field's horizontal direction is true north
+/// plus the declination plus this offset (declination model error, residual soft iron).
+#[inline]
+pub const fn mag_heading(n: usize) -> usize {
+    n - CAL_LEN + 6
+}
+
 /// Evaluate `$body` with the constant `$n` bound to the state count `$count` when it is one
 /// the layout defines, else `$other`: the one place that turns a run-time count into the
 /// filter's compile-time size.
@@ -74,16 +88,16 @@ macro_rules! with_state_count {
                 const $n: usize = 15;
                 $body
             }
-            20 => {
-                const $n: usize = 20;
-                $body
-            }
             21 => {
                 const $n: usize = 21;
                 $body
             }
-            26 => {
-                const $n: usize = 26;
+            22 => {
+                const $n: usize = 22;
+                $body
+            }
+            28 => {
+                const $n: usize = 28;
                 $body
             }
             _ => $other,
@@ -110,7 +124,9 @@ mod tests {
             assert!(has_cal(n) && is_valid(n));
             assert_eq!(lever_arm(n).start, n - CAL_LEN);
             assert_eq!(time_offset(n), lever_arm(n).end);
-            assert_eq!(odo_scale(n), n - 1);
+            assert_eq!(odo_scale(n), time_offset(n) + 1);
+            assert_eq!(baro_offset(n), odo_scale(n) + 1);
+            assert_eq!(mag_heading(n), n - 1);
         }
         assert!(!has_cal(CORE) && !has_cal(WITH_SCALE) && !has_scale(CORE + CAL_LEN));
         assert!(!is_valid(16) && !is_valid(30));

@@ -9,6 +9,7 @@
 
 pub mod aiding;
 pub mod align;
+pub mod baro;
 pub mod chi2;
 pub mod eskf;
 pub mod gnss;
@@ -26,6 +27,6 @@ pub use align::{AlignMethod, AlignParams, Alignment, Engine};
 pub use eskf::{Calibration, Eskf, FilterError};
 pub use navigator::{Event, Navigator, OutputRate, SolutionRow, Stats, Status};
 pub use params::{
-    CalibrationParams, Drift, FaultParams, GnssParams, ImuNoise, Initial, MagParams,
+    BaroParams, CalibrationParams, Drift, FaultParams, GnssParams, ImuNoise, Initial, MagParams,
     NavigatorParams, NhcParams, OdoParams, QualityParams, ZuptParams,
 };

@@ -3,7 +3,7 @@
 
 use crate::aiding::{gate_and_apply, AidingStatus};
 use crate::eskf::Eskf;
-use crate::layout::ATT;
+use crate::layout::{self, has_cal, ATT};
 use nalgebra::{SMatrix, SVector, Vector3};
 use navfuse_core::wgs84::wrap_pi;
 
@@ -32,7 +32,8 @@ pub fn yaw_from_field(
 }
 
 /// Heading update. With `c_nb_est = (I - [phi x]) c_nb_true` the field's horizontal direction
-/// turns by `-phi_D`, so the residual observes `-phi_D`.
+/// turns by `-phi_D`, so the residual observes `-phi_D`; with the calibration block it also
+/// observes the heading-offset error (truth minus estimate) with a plus sign.
 pub fn update_heading<const N: usize>(
     f: &mut Eskf<N>,
     field_b: &Vector3<f64>,
@@ -40,9 +41,12 @@ pub fn update_heading<const N: usize>(
     std: f64,
     gate: f64,
 ) -> Option<AidingStatus<1>> {
-    let y = heading_residual(&f.nav.q_nb, field_b, declination)?;
+    let y = heading_residual(&f.nav.q_nb, field_b, declination + f.cal.mag_heading_rad)?;
     let mut h = SMatrix::<f64, 1, N>::zeros();
     h[(0, ATT.start + 2)] = -1.0;
+    if has_cal(N) {
+        h[(0, layout::mag_heading(N))] = 1.0;
+    }
     let r = SMatrix::<f64, 1, 1>::new(std * std);
     Some(gate_and_apply(f, SVector::<f64, 1>::new(y), &h, &r, gate))
 }

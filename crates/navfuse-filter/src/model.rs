@@ -19,7 +19,7 @@
 //! On x86-64 with AVX2 and FMA (detected at run time) the same kernel is compiled a second
 //! time with those features and fused multiply-adds.
 
-use crate::layout::{has_cal, has_scale, ATT, BA, BG, CAL_LEN, POS, SA, SG, VEL};
+use crate::layout::{self, has_cal, has_scale, ATT, BA, BG, CAL_LEN, POS, SA, SG, VEL};
 use nalgebra::{Matrix3, SMatrix, Vector3};
 use navfuse_core::rotation::skew;
 use navfuse_core::strapdown::Environment;
@@ -56,6 +56,8 @@ pub struct NoiseDensity {
     pub ba: f64,
     pub sg: f64,
     pub sa: f64,
+    /// Barometer-offset random walk (m^2/s), with the calibration block.
+    pub baro: f64,
 }
 
 /// Decay rates (1/s) of the bias and scale-factor blocks.
@@ -295,6 +297,10 @@ impl Transition {
             add_block_lower(p, &VEL, &SA, &(self.vsa * (q.sa * half)));
             add_block_lower(p, &ATT, &SG, &(self.phisg * (q.sg * half)));
         }
+        if has_cal(N) {
+            let b = layout::baro_offset(N);
+            p[b][b] += q.baro * dt;
+        }
     }
 }
 
@@ -401,7 +407,7 @@ impl V4 {
     }
 }
 
-/// Largest state count the kernel handles (seven chunks of four lanes: 26 states).
+/// Largest state count the kernel handles (seven chunks of four lanes: 28 states).
 const MAX_CHUNKS: usize = 7;
 
 /// Start of chunk `c` of a length-`n` row: multiples of four, the last one moved back so that
@@ -734,6 +740,7 @@ mod tests {
             ba: 0.0,
             sg: 0.0,
             sa: 0.0,
+            baro: 0.0,
         };
         t.propagate(&mut p, &mut scratch, &q, 0.005);
         let dense = phi * p0 * phi.transpose();
@@ -757,6 +764,7 @@ mod tests {
             ba: 1e-8,
             sg: 1e-12,
             sa: 1e-12,
+            baro: 1e-4,
         };
         let expect = dense + reference_qd::<N>(&t, &q, 0.005);
         let mut p3 = p0;
@@ -790,6 +798,10 @@ mod tests {
             set(SG, q.sg);
             set(SA, q.sa);
         }
+        if has_cal(N) {
+            let b = layout::baro_offset(N);
+            set(b..b + 1, q.baro);
+        }
         let mut qd = (qc + (e * qc + qc * e.transpose()) * 0.5) * dt;
         // Only the blocks the model keeps: drop the products it does not (E Q for blocks of
         // E outside the listed couplings are zero anyway), and add the position term.
@@ -811,8 +823,8 @@ mod tests {
 
     #[test]
     fn block_sparse_matches_dense_with_calibration() {
-        check::<20>();
-        check::<26>();
+        check::<22>();
+        check::<28>();
     }
 
     /// `Eskf::is_healthy` checks only the diagonal (and the calibration columns, which Phi
@@ -841,6 +853,7 @@ mod tests {
                 ba: 1e-8,
                 sg: 1e-12,
                 sa: 1e-12,
+                baro: 1e-4,
             };
             for r in 0..N {
                 for c in 0..=r {
@@ -861,7 +874,7 @@ mod tests {
         }
         check::<15>();
         check::<21>();
-        check::<26>();
+        check::<28>();
     }
 
     #[test]
@@ -888,6 +901,7 @@ mod tests {
             ba: 1e-8,
             sg: 1e-12,
             sa: 1e-12,
+            baro: 1e-4,
         };
         t.propagate(&mut p, &mut s, &q, 0.01);
         assert!((p - p.transpose()).norm() == 0.0);

@@ -92,6 +92,8 @@ pub struct Stats {
     pub nhc_rejected: u64,
     pub odo_used: u64,
     pub odo_rejected: u64,
+    pub baro_used: u64,
+    pub baro_rejected: u64,
 }
 
 impl Stats {
@@ -122,6 +124,8 @@ impl Stats {
             nhc_rejected: self.nhc_rejected + o.nhc_rejected,
             odo_used: self.odo_used + o.odo_used,
             odo_rejected: self.odo_rejected + o.odo_rejected,
+            baro_used: self.baro_used + o.baro_used,
+            baro_rejected: self.baro_rejected + o.baro_rejected,
         }
     }
 }
@@ -164,6 +168,7 @@ fn nominal_calibration(p: &NavigatorParams) -> Calibration {
         lever_arm_b: p.gnss.lever_arm_b,
         time_offset_s: 0.0,
         odo_scale: p.odo.scale,
+        ..Calibration::default()
     }
 }
 
@@ -177,6 +182,8 @@ pub struct Navigator<const N: usize> {
     pending: VecDeque<GnssSample>,
     pending_odo: VecDeque<OdoSample>,
     last_odo_t: f64,
+    last_baro_t: f64,
+    baro_ready: bool,
     rate: OutputRate,
     next_out_t: f64,
     started: bool,
@@ -226,6 +233,8 @@ impl<const N: usize> Navigator<N> {
             pending: VecDeque::new(),
             pending_odo: VecDeque::new(),
             last_odo_t: f64::NEG_INFINITY,
+            last_baro_t: f64::NEG_INFINITY,
+            baro_ready: false,
             rate,
             next_out_t: f64::NAN,
             started: false,
@@ -287,6 +296,40 @@ impl<const N: usize> Navigator<N> {
             } else {
                 self.stats.mag_rejected += 1;
             }
+        }
+    }
+
+    /// Barometer sample: a height update at the current state (rate-limited). The first one
+    /// starts the offset state.
+    pub fn push_baro(&mut self, b: navfuse_core::BaroSample) {
+        let p = self.params.baro;
+        if !p.enabled || !self.started {
+            return;
+        }
+        let Some(alt) = crate::baro::altitude_m(&b) else {
+            self.stats.baro_rejected += 1;
+            return;
+        };
+        if !self.baro_ready {
+            crate::baro::init_offset(&mut self.eskf, alt, p.std_m);
+            self.baro_ready = true;
+            self.last_baro_t = b.t_s;
+            return;
+        }
+        if b.t_s - self.last_baro_t < p.interval_s {
+            return;
+        }
+        self.last_baro_t = b.t_s;
+        let gate = if self.gating {
+            chi2_quantile(self.params.gnss.gate_probability, 1)
+        } else {
+            f64::INFINITY
+        };
+        let st = crate::baro::update_height(&mut self.eskf, alt, p.std_m, gate);
+        if st.accepted() {
+            self.stats.baro_used += 1;
+        } else {
+            self.stats.baro_rejected += 1;
         }
     }
 

@@ -138,6 +138,8 @@ pub struct GnssParams {
     pub gate_probability: f64,
     /// Receiver latency: a fix stamped `t` is valid at `t - delay_s` (s).
     pub delay_s: f64,
+    /// Use the GNSS height (off when the barometer is the height reference).
+    pub use_height: bool,
 }
 
 impl Default for GnssParams {
@@ -149,6 +151,7 @@ impl Default for GnssParams {
             use_velocity: true,
             gate_probability: 0.9999,
             delay_s: 0.0,
+            use_height: true,
         }
     }
 }
@@ -330,6 +333,11 @@ pub struct CalibrationParams {
     pub time_offset_std_s: Option<f64>,
     /// Odometer scale factor, starting from [`OdoParams::scale`].
     pub odo_scale_std: Option<f64>,
+    /// Barometer offset random walk (m/sqrt(s)); the state is on with barometric aiding and
+    /// starts at the first baro sample.
+    pub baro_offset_rw: Option<f64>,
+    /// Magnetometer heading offset beyond the declination, starting from zero (rad).
+    pub mag_heading_std_rad: Option<f64>,
 }
 
 impl CalibrationParams {
@@ -337,6 +345,37 @@ impl CalibrationParams {
         self.lever_arm_std_m.is_some()
             || self.time_offset_std_s.is_some()
             || self.odo_scale_std.is_some()
+            || self.baro_offset_rw.is_some()
+            || self.mag_heading_std_rad.is_some()
+    }
+}
+
+/// Barometric height aiding. The barometer's offset from the height (weather, calibration) is
+/// a random-walk state, so the barometer smooths the height between GNSS epochs and holds it
+/// through GNSS outages; as the height reference the GNSS height is not used at all.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BaroParams {
+    pub enabled: bool,
+    /// Altitude noise std (m).
+    pub std_m: f64,
+    /// Offset random walk (m/sqrt(s)).
+    pub offset_rw_mps: f64,
+    /// The barometer is the height reference: GNSS heights are ignored and the offset is held
+    /// at its first value.
+    pub height_reference: bool,
+    /// Minimum spacing of updates (s).
+    pub interval_s: f64,
+}
+
+impl Default for BaroParams {
+    fn default() -> Self {
+        BaroParams {
+            enabled: false,
+            std_m: 0.5,
+            offset_rw_mps: 0.02,
+            height_reference: false,
+            interval_s: 0.1,
+        }
     }
 }
 
@@ -351,6 +390,7 @@ pub struct NavigatorParams {
     pub mag: MagParams,
     pub nhc: NhcParams,
     pub odo: OdoParams,
+    pub baro: BaroParams,
     pub cal: CalibrationParams,
 }
 

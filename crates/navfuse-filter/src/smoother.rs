@@ -201,6 +201,8 @@ pub fn smooth_rows<const N: usize>(rows: &mut [SolutionRow], sm: &[Smoothed<N>])
                 lever_arm_b: std(crate::layout::lever_arm(N)),
                 time_offset_s: sd(crate::layout::time_offset(N)),
                 odo_scale: sd(crate::layout::odo_scale(N)),
+                baro_offset_m: sd(crate::layout::baro_offset(N)),
+                mag_heading_rad: sd(crate::layout::mag_heading(N)),
             };
         }
     }

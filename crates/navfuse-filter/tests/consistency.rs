@@ -247,6 +247,7 @@ fn run_one(seed: u64, errors: &ImuErrors, std: &InitialStd) -> RunResult {
         mag: Default::default(),
         nhc: Default::default(),
         odo: Default::default(),
+        baro: Default::default(),
         cal: Default::default(),
     };
     let mut nav = Navigator::<15>::new(&init, &params, OutputRate::Imu).expect("15-state model");

@@ -51,18 +51,23 @@ pub const COLUMNS: [&str; 34] = [
 
 /// Extra columns of a run that estimates calibration states (after [`COLUMNS`]). The time
 /// offset is on top of the configured `[gnss] delay_s`; the odometer scale `k` means
-/// measured = (1 + k) true.
-pub const CAL_COLUMNS: [&str; 10] = [
+/// measured = (1 + k) true; baro altitude = height + offset; the magnetometer heading offset
+/// is on top of the declination.
+pub const CAL_COLUMNS: [&str; 14] = [
     "lever_arm_x_m",
     "lever_arm_y_m",
     "lever_arm_z_m",
     "gnss_time_offset_s",
     "odo_scale",
+    "baro_offset_m",
+    "mag_heading_offset_deg",
     "lever_arm_std_x_m",
     "lever_arm_std_y_m",
     "lever_arm_std_z_m",
     "gnss_time_offset_std_s",
     "odo_scale_std",
+    "baro_offset_std_m",
+    "mag_heading_offset_std_deg",
 ];
 
 /// Calibration values and their std, for [`CAL_COLUMNS`].
@@ -71,9 +76,13 @@ pub struct CalOut {
     pub lever_arm_m: Vector3<f64>,
     pub gnss_time_offset_s: f64,
     pub odo_scale: f64,
+    pub baro_offset_m: f64,
+    pub mag_heading_offset_rad: f64,
     pub lever_arm_std_m: Vector3<f64>,
     pub gnss_time_offset_std_s: f64,
     pub odo_scale_std: f64,
+    pub baro_offset_std_m: f64,
+    pub mag_heading_offset_std_rad: f64,
 }
 
 /// One row as the writer takes it (the filter's row, flattened to output units here).
@@ -182,11 +191,15 @@ impl<W: Write> SolutionWriter<W> {
             }
             self.num(c.gnss_time_offset_s);
             self.num(c.odo_scale);
+            self.num(c.baro_offset_m);
+            self.num(c.mag_heading_offset_rad / DEG);
             for x in c.lever_arm_std_m.iter() {
                 self.num(*x);
             }
             self.num(c.gnss_time_offset_std_s);
             self.num(c.odo_scale_std);
+            self.num(c.baro_offset_std_m);
+            self.num(c.mag_heading_offset_std_rad / DEG);
         }
         self.line.pop();
         self.line.push(b'\n');

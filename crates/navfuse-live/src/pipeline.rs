@@ -330,9 +330,13 @@ pub fn to_out(r: &SolutionRow) -> OutRow {
             lever_arm_m: r.cal.lever_arm_b,
             gnss_time_offset_s: r.cal.time_offset_s,
             odo_scale: r.cal.odo_scale,
+            baro_offset_m: r.cal.baro_offset_m,
+            mag_heading_offset_rad: r.cal.mag_heading_rad,
             lever_arm_std_m: r.cal_std.lever_arm_b,
             gnss_time_offset_std_s: r.cal_std.time_offset_s,
             odo_scale_std: r.cal_std.odo_scale,
+            baro_offset_std_m: r.cal_std.baro_offset_m,
+            mag_heading_offset_std_rad: r.cal_std.mag_heading_rad,
         },
     }
 }

@@ -8,6 +8,7 @@
 use crate::cli::ReplayArgs;
 use crate::replay::{self, CalibrationResult};
 use anyhow::{bail, Result};
+use navfuse_core::units::DEG;
 use std::io::Write;
 
 /// Initial std of the lever arm when the config does not enable it itself (m): a lever arm
@@ -58,6 +59,21 @@ pub fn print_estimates(c: &CalibrationResult, out: &mut impl Write) -> std::io::
             v.odo_scale, s.odo_scale
         )?;
     }
+    if e.baro_offset_rw.is_some() {
+        writeln!(
+            out,
+            "calibration: barometer offset {:.3} m +- {:.3} (baro altitude = height + offset, at the end)",
+            v.baro_offset_m, s.baro_offset_m
+        )?;
+    }
+    if e.mag_heading_std_rad.is_some() {
+        writeln!(
+            out,
+            "calibration: magnetometer heading offset {:.2} deg +- {:.2} (beyond the declination in use)",
+            v.mag_heading_rad / DEG,
+            s.mag_heading_rad / DEG
+        )?;
+    }
     Ok(())
 }
 
@@ -95,12 +111,14 @@ mod tests {
                 lever_arm_b: nalgebra::Vector3::new(0.136, -0.301, -0.184),
                 time_offset_s: 0.05,
                 odo_scale: 0.02,
+                ..Calibration::default()
             },
             std: Calibration::default(),
             estimated: CalibrationParams {
                 lever_arm_std_m: Some(0.5),
                 time_offset_std_s: Some(0.1),
                 odo_scale_std: Some(0.05),
+                ..CalibrationParams::default()
             },
             delay_s: 0.15,
         };

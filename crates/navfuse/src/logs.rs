@@ -114,6 +114,11 @@ fn samples<'a>(
             }
             (m.t_s, 0, Sample::Mag(m))
         }));
+        v.extend(
+            data.baro[seg.baro.clone()]
+                .iter()
+                .map(|b| (b.t_s, 0, Sample::Baro(*b))),
+        );
         v.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         v.into_iter().map(|(_, _, s)| Ok(s))
     })
@@ -133,8 +138,13 @@ fn replay_data(path: &Path, data: &LogData, args: &ReplayArgs, out: &Path) -> Re
     let wall = std::time::Instant::now();
     let imu_k = pick_imu(&data, args.imu_instance, path)?;
     let mut plan = plan_for(data.format, args.config.as_deref())?;
-    // Logs carry no wheel speeds.
+    // Logs carry no wheel speeds; without a barometer its offset state is not wanted.
     plan.nav.odo.enabled = false;
+    if data.baro.is_empty() && plan.nav.baro.enabled {
+        plan.nav.baro.enabled = false;
+        plan.nav.gnss.use_height = true;
+        plan.nav.cal.baro_offset_rw = None;
+    }
     replay::calibration_overrides(&mut plan, args);
     let rate = data.imu[imu_k].nominal_rate_hz;
     let mut summary = Summary::default();

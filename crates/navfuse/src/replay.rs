@@ -153,6 +153,13 @@ impl Summary {
                 s.odo_used, s.odo_rejected
             )?;
         }
+        if s.baro_used + s.baro_rejected > 0 {
+            writeln!(
+                out,
+                "barometric height: {} used, {} rejected",
+                s.baro_used, s.baro_rejected
+            )?;
+        }
         if let Some(c) = &self.calibration {
             crate::calibrate::print_estimates(c, out)?;
         }
