@@ -57,15 +57,20 @@ fn kfgins_lever_arm_estimated_from_zero() {
         ),
         "[calibration]\nlever_arm = true",
     );
-    let run = |cfg: &Path, name: &str| {
+    let run = |cfg: &Path, name: &str, smooth: bool| {
         let sol = dir.join(name);
         let mut a = replay_args(cfg, &imu, &gnss, &sol);
         a.extend(["--format", "kf-gins"]);
+        if smooth {
+            a.push("--smooth");
+        }
         navfuse_ok(&a);
         (evaluate(&sol, &truth, &["--start", "456300"]), sol)
     };
-    let (known, _) = run(&base, "known.csv");
-    let (est, sol) = run(&cfg, "estimated.csv");
+    let (known, _) = run(&base, "known.csv", false);
+    let (est, sol) = run(&cfg, "estimated.csv", false);
+    // The smoother runs over the calibration block too (states left off have zero variance).
+    let (smoothed, _) = run(&cfg, "smoothed.csv", true);
     let lever: Vec<f64> = ["lever_arm_x_m", "lever_arm_y_m", "lever_arm_z_m"]
         .iter()
         .map(|c| last_value(&sol, c))
@@ -85,6 +90,9 @@ fn kfgins_lever_arm_estimated_from_zero() {
     for (e, t) in lever.iter().zip([0.136, -0.301, -0.184]) {
         assert!((e - t).abs() <= 0.02, "lever arm {lever:?}");
     }
+    let sh = num(&smoothed, &["horizontal_m", "rms"]);
+    println!("  smoothed with the lever arm estimated: horizontal rms {sh:.4} m");
+    assert!(sh <= 0.6 * eh, "smoothed {sh} vs forward {eh}");
     assert!(e3 <= 1.10 * k3, "3-D rms {e3} vs {k3}");
     assert!(
         eh <= 1.15 * kh && ev <= 1.10 * kv,

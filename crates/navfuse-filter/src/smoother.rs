@@ -127,7 +127,16 @@ pub fn rts<const N: usize>(snaps: &[Snapshot<N>]) -> Vec<Smoothed<N>> {
     for k in (0..snaps.len() - 1).rev() {
         let (a, b) = (&snaps[k], &snaps[k + 1]);
         // C = P_k+ Phi^T (P_{k+1}-)^-1 = ((P_{k+1}-)^-1 Phi P_k+)^T.
-        let c = match Cholesky::new(b.p_minus) {
+        // States the run does not estimate (a calibration left off) have zero rows and
+        // columns: a unit diagonal there makes the matrix invertible without touching the
+        // rest, and their rows of C come out zero, as they must.
+        let mut p_minus = b.p_minus;
+        for i in 0..N {
+            if p_minus[(i, i)] == 0.0 {
+                p_minus[(i, i)] = 1.0;
+            }
+        }
+        let c = match Cholesky::new(p_minus) {
             Some(ch) => ch.solve(&(b.phi * a.p_plus)).transpose(),
             None => SMatrix::zeros(),
         };
