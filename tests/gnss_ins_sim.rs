@@ -116,6 +116,31 @@ fn drone_mems_self_aligned() {
 }
 
 #[test]
+fn drone_mems_outages() {
+    let Some(data) = shared_data() else { return };
+    let d = set(&data, "drone_mems");
+    let dir = scratch("drone-out");
+    let sol = dir.join("sol.csv");
+    replay(
+        &config("gnss-ins-sim-drone-mems.toml"),
+        &d.join("imu.csv"),
+        &d.join("gnss.csv"),
+        &sol,
+        &["--gnss-outage", "120:30", "--gnss-outage", "220:30"],
+    );
+    let s = evaluate(
+        &sol,
+        &d.join("truth.csv"),
+        &["--gaps", "120:30", "--gaps", "220:30"],
+    );
+    let g: Vec<f64> = (0..2)
+        .map(|i| num(&s, &["gaps", &i.to_string(), "max_horizontal_m"]))
+        .collect();
+    println!("drone_mems gap maxima: {g:?} (target 2.0 m; peer 1.96, 2.45 m)");
+    assert!(g.iter().all(|x| *x <= 2.0), "{g:?}");
+}
+
+#[test]
 fn car_mems_gnss_jumps_and_nan_are_rejected() {
     let Some(data) = shared_data() else { return };
     let d = set(&data, "car_mems");

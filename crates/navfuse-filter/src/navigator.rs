@@ -197,6 +197,8 @@ pub struct Navigator<const N: usize> {
     last_nhc_t: f64,
     /// Time, ground speed and its std of the latest GNSS epoch.
     gnss_speed: Option<(f64, f64, f64)>,
+    /// Whether `gnss_speed` comes from a measured velocity (else from successive fixes).
+    gnss_measured_speed: bool,
     last_gnss: Option<GnssSample>,
     last_pos_accept_t: f64,
     saturated_until: f64,
@@ -247,6 +249,7 @@ impl<const N: usize> Navigator<N> {
             last_mag_t: f64::NEG_INFINITY,
             last_nhc_t: f64::NEG_INFINITY,
             gnss_speed: None,
+            gnss_measured_speed: false,
             last_gnss: None,
             last_pos_accept_t: f64::NAN,
             saturated_until: f64::NEG_INFINITY,
@@ -375,8 +378,16 @@ impl<const N: usize> Navigator<N> {
                 return;
             }
         }
-        if let Some((v, sd)) = gnss::ground_speed(self.last_gnss.as_ref(), &g, &self.params.gnss) {
+        if let Some(v) = g.vel_n_mps {
+            // A measured velocity: its 3-D speed (a drone descending vertically is not at rest).
+            let sd = g.vel_std_mps.unwrap_or(self.params.gnss.vel_std_mps);
+            self.gnss_speed = Some((g.t_s, v.norm(), sd.norm() / 3f64.sqrt()));
+            self.gnss_measured_speed = true;
+        } else if let Some((v, sd)) =
+            gnss::ground_speed(self.last_gnss.as_ref(), &g, &self.params.gnss)
+        {
             self.gnss_speed = Some((g.t_s, v, sd));
+            self.gnss_measured_speed = false;
         }
         self.last_gnss = Some(g);
         self.pending.push_back(g);
@@ -687,8 +698,14 @@ impl<const N: usize> Navigator<N> {
         // GNSS velocity) the IMU detector and the filter's own speed must both agree: a car
         // parked through an outage keeps its zero-velocity updates, a vehicle cruising at a
         // steady speed does not get them.
+        // A fresh measured GNSS velocity at rest is believed over the filter's own speed: a
+        // filter that has drifted into a false motion (an IMU that did not feel a landing)
+        // is exactly what the update must correct; the gate still guards it.
         let speed = self.eskf.nav.v_n.norm();
         match self.gnss_speed {
+            Some((tg, v, sd)) if self.gnss_measured_speed && t - tg <= 0.5 => {
+                v < z.max_speed_mps + 2.0 * sd
+            }
             Some((tg, v, sd)) if t - tg <= 2.0 => {
                 v < z.max_speed_mps + 2.0 * sd && speed < 2.0 * z.max_speed_mps
             }
