@@ -67,6 +67,7 @@ fn propagate_only<const N: usize>(b: divan::Bencher) {
         ba: 1e-12,
         sg: 1e-14,
         sa: 1e-14,
+        baro: 1e-4,
     };
     let (f_b, w_b) = (
         Vector3::new(0.2, 0.1, -9.8),
@@ -88,6 +89,12 @@ fn propagation_only_21(b: divan::Bencher) {
     propagate_only::<21>(b);
 }
 
+/// With the calibration block (21 + 7).
+#[divan::bench]
+fn propagation_only_28(b: divan::Bencher) {
+    propagate_only::<28>(b);
+}
+
 fn propagate<const N: usize>(b: divan::Bencher) {
     let decay = Decay {
         bg: 1e-4,
@@ -102,6 +109,7 @@ fn propagate<const N: usize>(b: divan::Bencher) {
         ba: 1e-12,
         sg: 1e-14,
         sa: 1e-14,
+        baro: 1e-4,
     };
     let f_b = Vector3::new(0.2, 0.1, -9.8);
     let w_b = Vector3::new(0.001, -0.002, 0.05);
@@ -122,6 +130,11 @@ fn covariance_propagation_15(b: divan::Bencher) {
 #[divan::bench]
 fn covariance_propagation_21(b: divan::Bencher) {
     propagate::<21>(b);
+}
+
+#[divan::bench]
+fn covariance_propagation_28(b: divan::Bencher) {
+    propagate::<28>(b);
 }
 
 fn leador(scale: bool) -> ImuNoise {
