@@ -1,14 +1,18 @@
 //! `navfuse run` live pipeline over pseudo-terminals: the sample drive streamed into two ptys
-//! (IMU CSV lines, NMEA sentences generated from gnss.csv) must give the offline replay's
-//! solution of the same data, and junk bytes in the NMEA stream are survived and counted.
-//! Loopback only (pty pairs), bounded in time.
+//! (IMU CSV lines, and NMEA sentences or UBX NAV-PVT frames generated from gnss.csv) must give
+//! the offline replay's solution of the same data; junk bytes and bad frames in the GNSS stream
+//! are survived and counted; a GNSS port that goes away and comes back is reopened while the
+//! filter coasts. Loopback only (pty pairs), bounded in time.
 
 use navfuse_core::units::DEG;
 use navfuse_core::Sample;
-use navfuse_live::config::{LiveConfig, MergeConfig, NmeaConfig, PortConfig, Sinks, Sources};
+use navfuse_live::config::{
+    LiveConfig, MergeConfig, NmeaConfig, PortConfig, Sinks, Sources, UbxConfig,
+};
 use navfuse_live::nmea::{with_checksum, KNOT_MPS};
 use navfuse_live::serialport::{SerialPort, TTYPort};
-use navfuse_live::{Bounds, LineDecoder, NmeaDecoder};
+use navfuse_live::{Bounds, Counters, LineDecoder, NmeaDecoder, StreamDecoder, UbxDecoder};
+use std::collections::VecDeque;
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -77,42 +81,168 @@ fn nmea_epochs(gnss: &[String]) -> Vec<(f64, Vec<String>)> {
         .collect()
 }
 
-/// The GNSS the live decoder sees, written as gnss.csv for the offline replay (shortest
-/// round-trip formatting, so both runs read the same rounded NMEA values).
-fn offline_gnss(epochs: &[(f64, Vec<String>)], out: &Path) -> usize {
-    let mut d = NmeaDecoder::new(0.0);
-    let mut s = String::from("t_s,lat_deg,lon_deg,height_m,vel_n,vel_e,vel_d,std_n,std_e,std_d\n");
+/// A NAV-PVT payload (92 bytes, UBX protocol 23) for one gnss.csv row: iTOW = t_s, 3D fix.
+fn nav_pvt(row: &str) -> Vec<u8> {
+    let c: Vec<f64> = row.split(',').map(|x| x.parse().expect("number")).collect();
+    let (t, lat, lon, h, vn, ve, vd) = (c[0], c[1], c[2], c[3], c[4], c[5], c[6]);
+    let (sn, sd) = (c[7], c[9]);
+    let mut p = vec![0u8; 92];
+    let mut put = |at: usize, b: &[u8]| p[at..at + b.len()].copy_from_slice(b);
+    let i32e = |x: f64, k: f64| ((x * k).round() as i32).to_le_bytes();
+    put(0, &((t * 1e3).round() as u32).to_le_bytes());
+    put(20, &[3, 0x01, 0, 12]); // 3D fix, gnssFixOK, 12 satellites
+    put(24, &i32e(lon, 1e7));
+    put(28, &i32e(lat, 1e7));
+    put(32, &i32e(h, 1e3));
+    put(36, &i32e(h, 1e3));
+    put(40, &((sn * 1e3).round() as u32).to_le_bytes());
+    put(44, &((sd * 1e3).round() as u32).to_le_bytes());
+    put(48, &i32e(vn, 1e3));
+    put(52, &i32e(ve, 1e3));
+    put(56, &i32e(vd, 1e3));
+    put(60, &i32e(vn.hypot(ve), 1e3));
+    put(68, &100u32.to_le_bytes()); // sAcc 0.1 m/s
+    p
+}
+
+/// One NAV-PVT frame per gnss.csv row.
+fn ubx_epochs(gnss: &[String]) -> Vec<(f64, Vec<u8>)> {
+    gnss.iter()
+        .map(|row| {
+            let t: f64 = row
+                .split(',')
+                .next()
+                .and_then(|x| x.parse().ok())
+                .expect("t");
+            (t, navfuse_live::ubx::frame(0x01, 0x07, &nav_pvt(row)))
+        })
+        .collect()
+}
+
+/// The GNSS protocol streamed.
+#[derive(Clone, Copy, PartialEq)]
+enum Proto {
+    Nmea,
+    Ubx,
+}
+
+/// Decode the epochs' bytes as the live source does, and write what comes out as a GNSS CSV
+/// for the offline replay (shortest round-trip formatting, so both runs read the same values),
+/// leaving out epochs inside `gap`. Returns the epochs written.
+fn offline_gnss(
+    proto: Proto,
+    epochs: &[(f64, Vec<u8>)],
+    gap: Option<(f64, f64)>,
+    out: &Path,
+) -> usize {
+    let c = Counters::default();
+    let mut q = VecDeque::new();
+    let mut nmea = NmeaDecoder::new(0.0);
+    let mut ubx = UbxDecoder::new(0.0);
+    for (t, bytes) in epochs {
+        if gap.is_some_and(|(a, b)| *t >= a && *t < b) {
+            continue;
+        }
+        match proto {
+            Proto::Nmea => {
+                for line in String::from_utf8_lossy(bytes).lines() {
+                    if let Ok(Some(s)) = nmea.decode(line) {
+                        q.push_back(s);
+                    }
+                }
+            }
+            Proto::Ubx => ubx.feed(bytes, &c, &mut q),
+        }
+    }
+    // NMEA's last epoch is complete only at end of stream.
+    if let Some(g) = nmea.flush() {
+        q.push_back(Sample::Gnss(g));
+    }
+    let mut s = String::from(
+        "t_s,lat_deg,lon_deg,height_m,vel_n,vel_e,vel_d,std_n,std_e,std_d,std_vn,std_ve,std_vd,fix_type,num_sats\n",
+    );
     let mut n = 0;
-    let mut push = |g: navfuse_core::GnssSample| {
-        let v = g.vel_n_mps.expect("velocity");
-        let p = g.pos_std_m.expect("std");
+    let opt = |v: Option<navfuse_core::Vector3<f64>>| {
+        v.map_or(",,".to_string(), |v| format!("{},{},{}", v.x, v.y, v.z))
+    };
+    let small = |v: Option<u8>| v.map_or(String::new(), |v| v.to_string());
+    for smp in q {
+        let Sample::Gnss(g) = smp else { continue };
         s.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{}\n",
             g.t_s,
             g.lat_rad / DEG,
             g.lon_rad / DEG,
             g.height_m,
-            v.x,
-            v.y,
-            v.z,
-            p.x,
-            p.y,
-            p.z
+            opt(g.vel_n_mps),
+            opt(g.pos_std_m),
+            opt(g.vel_std_mps),
+            small(g.fix.fix_type),
+            small(g.fix.num_sats),
         ));
         n += 1;
-    };
-    for (_, sentences) in epochs {
-        for line in sentences {
-            if let Ok(Some(Sample::Gnss(g))) = d.decode(line) {
-                push(g);
-            }
-        }
-    }
-    if let Some(g) = d.flush() {
-        push(g);
     }
     std::fs::write(out, s).expect("write gnss");
     n
+}
+
+/// A tiny xorshift generator (deterministic junk).
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0
+    }
+}
+
+/// The epochs' bytes with junk put in front of sentences or frames (and now and then a whole
+/// bad record: a sentence or frame whose checksum is wrong). Returns the bytes per epoch, the
+/// junk byte count and the bad records written.
+fn with_junk(proto: Proto, epochs: &[(f64, Vec<u8>)]) -> (Vec<(f64, Vec<u8>)>, u64, u64) {
+    let mut rng = Rng(0x2545_f491_4f6c_dd1d);
+    let (mut junk, mut bad) = (0u64, 0u64);
+    // UBX junk has sync-1 bytes but never a full sync, so nothing waits for a false frame.
+    let alphabet: &[u8] = match proto {
+        Proto::Nmea => &[b'$', b'\n', 0xff, 0x00, b'*', b'G', b'\r', b','],
+        Proto::Ubx => &[0xb5, 0xb5, 0x00, 0xff, b'$', 0x01, 0x07, b'\n'],
+    };
+    let bad_record: Vec<u8> = match proto {
+        Proto::Nmea => b"$GPGGA,000000.00,bad*7F\r\n".to_vec(),
+        Proto::Ubx => {
+            let mut f = navfuse_live::ubx::frame(0x01, 0x07, &[0u8; 92]);
+            let n = f.len();
+            f[n - 1] ^= 0x5a;
+            f
+        }
+    };
+    let out = epochs
+        .iter()
+        .map(|(t, bytes)| {
+            let records: Vec<Vec<u8>> = match proto {
+                Proto::Nmea => bytes
+                    .split_inclusive(|&b| b == b'\n')
+                    .map(<[u8]>::to_vec)
+                    .collect(),
+                Proto::Ubx => vec![bytes.clone()],
+            };
+            let mut v = Vec::new();
+            for r in records {
+                let n = (rng.next() % 24) as usize;
+                v.extend((0..n).map(|_| alphabet[(rng.next() % alphabet.len() as u64) as usize]));
+                junk += n as u64;
+                if rng.next() % 10 == 0 {
+                    v.extend_from_slice(&bad_record);
+                    junk += bad_record.len() as u64;
+                    bad += 1;
+                }
+                v.extend_from_slice(&r);
+            }
+            (*t, v)
+        })
+        .collect();
+    (out, junk, bad)
 }
 
 fn write_all(port: &mut TTYPort, mut b: &[u8], deadline: Instant) {
@@ -128,48 +258,59 @@ fn write_all(port: &mut TTYPort, mut b: &[u8], deadline: Instant) {
     }
 }
 
-/// Stream the drive into the two pty masters in time order (junk between NMEA sentences when
-/// `junk` is set), then keep the masters open until `done` is dropped.
+/// Where the GNSS port goes away: epochs in `[from, to)` are not sent; at `from` the pty is
+/// closed and its path removed, at `to` a new pty appears under the same path.
+#[derive(Clone, Copy)]
+struct Gap {
+    from: f64,
+    to: f64,
+}
+
+/// A pty pair whose slave is reached through a symlink that can be pointed at a new pair.
+fn linked_pair(link: &Path) -> (TTYPort, TTYPort) {
+    let (m, s) = TTYPort::pair().expect("pty");
+    let _ = std::fs::remove_file(link);
+    std::os::unix::fs::symlink(s.name().expect("name"), link).expect("symlink");
+    (m, s)
+}
+
+/// Stream the drive into the two pty masters in time order, then keep the masters open until
+/// `done` is dropped.
 fn stream(
     mut imu_pty: TTYPort,
-    mut gnss_pty: TTYPort,
+    gnss: (TTYPort, TTYPort),
     imu: Vec<String>,
-    epochs: Vec<(f64, Vec<String>)>,
-    junk: bool,
+    epochs: Vec<(f64, Vec<u8>)>,
+    gap: Option<(Gap, PathBuf)>,
     done: std::sync::mpsc::Receiver<()>,
-) -> std::thread::JoinHandle<u64> {
+) -> std::thread::JoinHandle<()> {
     std::thread::spawn(move || {
         let deadline = Instant::now() + Duration::from_secs(50);
-        let mut rng = 0x2545_f491_4f6c_dd1du64;
-        let mut next = || {
-            rng ^= rng << 13;
-            rng ^= rng >> 7;
-            rng ^= rng << 17;
-            rng
-        };
-        let mut junk_bytes = 0u64;
+        let mut gnss = Some(gnss);
         let mut e = epochs.into_iter().peekable();
-        let mut gnss_upto = |t: f64, gnss_pty: &mut TTYPort, junk_bytes: &mut u64| {
+        let mut gnss_upto = |t: f64, gnss: &mut Option<(TTYPort, TTYPort)>| {
             while e.peek().is_some_and(|(tg, _)| *tg <= t) {
-                let (_, sentences) = e.next().expect("peeked");
-                for s in sentences {
-                    if junk {
-                        let n = (next() % 24) as usize;
-                        let bytes: Vec<u8> = (0..n)
-                            .map(|_| {
-                                [b'$', b'\n', 0xff, 0x00, b'*', b'G', b'\r', b',']
-                                    [(next() % 8) as usize]
-                            })
-                            .collect();
-                        *junk_bytes += n as u64;
-                        write_all(gnss_pty, &bytes, deadline);
-                        if next() % 10 == 0 {
-                            let bad = "$GPGGA,000000.00,bad*7F\r\n";
-                            *junk_bytes += bad.len() as u64;
-                            write_all(gnss_pty, bad.as_bytes(), deadline);
+                let (tg, bytes) = e.next().expect("peeked");
+                if let Some((g, link)) = &gap {
+                    if tg >= g.from && tg < g.to {
+                        if gnss.is_some() {
+                            // The device goes away: both ends closed, the path gone.
+                            *gnss = None;
+                            let _ = std::fs::remove_file(link);
+                            // Away for a while in wall time too, so opens fail meanwhile.
+                            std::thread::sleep(Duration::from_millis(500));
                         }
+                        continue;
                     }
-                    write_all(gnss_pty, s.as_bytes(), deadline);
+                    if gnss.is_none() {
+                        // It comes back under the same path; give the reader's backoff
+                        // (at most 2 s between tries) time to find it before writing.
+                        *gnss = Some(linked_pair(link));
+                        std::thread::sleep(Duration::from_secs(3));
+                    }
+                }
+                if let Some((m, _)) = gnss.as_mut() {
+                    write_all(m, &bytes, deadline);
                 }
             }
         };
@@ -180,12 +321,11 @@ fn stream(
                 .next()
                 .and_then(|x| x.parse().ok())
                 .unwrap_or(f64::NEG_INFINITY);
-            gnss_upto(t, &mut gnss_pty, &mut junk_bytes);
+            gnss_upto(t, &mut gnss);
         }
         // Epochs after the last IMU row (the file merge drops them; the live run must too).
-        gnss_upto(f64::INFINITY, &mut gnss_pty, &mut junk_bytes);
+        gnss_upto(f64::INFINITY, &mut gnss);
         let _ = done.recv_timeout(Duration::from_secs(50));
-        junk_bytes
     })
 }
 
@@ -195,16 +335,28 @@ struct Run {
     offline_csv: PathBuf,
     gnss_epochs: usize,
     junk_bytes: u64,
+    bad_records: u64,
     offline_imu_samples: u64,
     _dir: tempfile::TempDir,
 }
 
-fn run(junk: bool) -> Run {
+fn run(proto: Proto, junk: bool, gap: Option<Gap>) -> Run {
     let dir = tempfile::tempdir().expect("tempdir");
     let (imu, gnss) = sample_car();
-    let epochs = nmea_epochs(&gnss);
-    let gnss_csv = dir.path().join("gnss_nmea.csv");
-    let gnss_epochs = offline_gnss(&epochs, &gnss_csv);
+    let clean: Vec<(f64, Vec<u8>)> = match proto {
+        Proto::Nmea => nmea_epochs(&gnss)
+            .into_iter()
+            .map(|(t, v)| (t, v.concat().into_bytes()))
+            .collect(),
+        Proto::Ubx => ubx_epochs(&gnss),
+    };
+    let gnss_csv = dir.path().join("gnss_live.csv");
+    let gnss_epochs = offline_gnss(proto, &clean, gap.map(|g| (g.from, g.to)), &gnss_csv);
+    let (epochs, junk_bytes, bad_records) = if junk {
+        with_junk(proto, &clean)
+    } else {
+        (clean, 0, 0)
+    };
     let imu_csv = dir.path().join("imu.csv");
     std::fs::write(&imu_csv, imu.join("\n") + "\n").expect("imu");
     let config = repo().join("data/sample-car/config.toml");
@@ -236,36 +388,60 @@ fn run(junk: bool) -> Run {
         })
         .expect("summary has the imu sample count");
 
-    // Live run over two pty pairs.
+    // Live run over two pty pairs; the GNSS one through a path that may go away.
     let (imu_master, imu_slave) = TTYPort::pair().expect("pty");
-    let (gnss_master, gnss_slave) = TTYPort::pair().expect("pty");
+    let gnss_link = dir.path().join("gnss-tty");
+    let gnss_pair = linked_pair(&gnss_link);
+    let gnss_port = gnss_link.display().to_string();
     let live_csv = dir.path().join("live.csv");
-    let cfg = LiveConfig {
-        sources: Sources {
-            imu_serial: Some(PortConfig {
-                port: imu_slave.name().expect("name"),
-                baud: 115_200,
-            }),
-            gnss_nmea: Some(NmeaConfig {
-                port: gnss_slave.name().expect("name"),
+    let mut sources = Sources {
+        imu_serial: Some(PortConfig {
+            port: imu_slave.name().expect("name"),
+            baud: 115_200,
+        }),
+        ..Sources::default()
+    };
+    match proto {
+        Proto::Nmea => {
+            sources.gnss_nmea = Some(NmeaConfig {
+                port: gnss_port,
                 baud: 9600,
                 time_offset_s: 0.0,
-            }),
-        },
+            })
+        }
+        Proto::Ubx => {
+            sources.gnss_ubx = Some(UbxConfig {
+                port: gnss_port,
+                baud: 115_200,
+                time_offset_s: 0.0,
+            })
+        }
+    }
+    let cfg = LiveConfig {
+        sources,
         // Streamed faster than real time: order by the sources' progress, not a 0.2 s window.
         merge: MergeConfig {
             window_s: 1.0e6,
-            idle_stop_s: Some(2.0),
+            // Longer than the 3 s the writer waits for a reopen.
+            idle_stop_s: Some(if gap.is_some() { 5.0 } else { 2.0 }),
         },
         sinks: Sinks {
             csv: live_csv.clone(),
             jsonl: false,
             out_rate_hz: Some(10.0),
+            ..Sinks::default()
         },
     };
     let plan = navfuse_config::load(&config).expect("config");
     let (done_tx, done_rx) = std::sync::mpsc::channel();
-    let writer = stream(imu_master, gnss_master, imu, epochs, junk, done_rx);
+    let writer = stream(
+        imu_master,
+        gnss_pair,
+        imu,
+        epochs,
+        gap.map(|g| (g, gnss_link.clone())),
+        done_rx,
+    );
     let report = navfuse_live::run(
         &plan,
         &cfg,
@@ -278,14 +454,15 @@ fn run(junk: bool) -> Run {
     )
     .expect("live run");
     drop(done_tx);
-    let junk_bytes = writer.join().expect("writer");
-    drop((imu_slave, gnss_slave));
+    writer.join().expect("writer");
+    drop(imu_slave);
     Run {
         report,
         live_csv,
         offline_csv,
         gnss_epochs,
         junk_bytes,
+        bad_records,
         offline_imu_samples,
         _dir: dir,
     }
@@ -330,7 +507,7 @@ fn assert_same_solution(r: &Run) {
 
 #[test]
 fn live_ptys_match_offline_replay() {
-    let r = run(false);
+    let r = run(Proto::Nmea, false, None);
     let rep = &r.report;
     assert_eq!(rep.stop_reason, "no data from any source");
     assert_eq!(rep.late, 0);
@@ -344,7 +521,7 @@ fn live_ptys_match_offline_replay() {
 
 #[test]
 fn live_nmea_junk_is_skipped_and_counted() {
-    let r = run(true);
+    let r = run(Proto::Nmea, true, None);
     let rep = &r.report;
     let gnss = &rep.sources[1].counters;
     assert!(r.junk_bytes > 1000, "junk {}", r.junk_bytes);
@@ -359,4 +536,78 @@ fn live_nmea_junk_is_skipped_and_counted() {
     // Junk only between sentences: every epoch survives, so the solution is unchanged.
     assert_eq!(gnss.samples as usize, r.gnss_epochs);
     assert_same_solution(&r);
+}
+
+/// UBX NAV-PVT with junk between frames and bad-checksum frames: every junk byte is counted,
+/// every bad frame is counted, every good epoch is used, and the solution is the offline one.
+#[test]
+fn live_ubx_nav_pvt_matches_offline_replay_through_junk() {
+    let r = run(Proto::Ubx, true, None);
+    let rep = &r.report;
+    let gnss = &rep.sources[1].counters;
+    println!(
+        "ubx: {} epochs, {} junk bytes, {} bad frames; counted {} corrupt bytes, {} bad frames",
+        gnss.samples, r.junk_bytes, r.bad_records, gnss.corrupt_bytes, gnss.bad_lines
+    );
+    assert!(r.junk_bytes > 1000 && r.bad_records > 10);
+    assert_eq!(gnss.samples as usize, r.gnss_epochs);
+    assert_eq!(gnss.bad_lines, r.bad_records);
+    assert_eq!(gnss.corrupt_bytes, r.junk_bytes);
+    assert_eq!(rep.late, 0);
+    assert_eq!(rep.stats.imu_samples, r.offline_imu_samples);
+    assert_same_solution(&r);
+}
+
+/// The GNSS device disappears for 30 s of the drive and comes back under the same path: the
+/// source reopens it with backoff, the filter coasts (dead reckoning) meanwhile, and the result
+/// is the offline replay of the same data with that stretch of GNSS missing.
+#[test]
+fn live_gnss_port_closed_and_reopened_while_coasting() {
+    let gap = Gap {
+        from: 150.0,
+        to: 180.0,
+    };
+    let r = run(Proto::Ubx, false, Some(gap));
+    let rep = &r.report;
+    let gnss = &rep.sources[1].counters;
+    println!(
+        "reopen: {} reopens, {} failed opens, {} epochs",
+        gnss.reopens, gnss.open_failures, gnss.samples
+    );
+    assert!(gnss.reopens >= 1, "{gnss:?}");
+    assert!(gnss.open_failures >= 1, "{gnss:?}");
+    assert_eq!(gnss.samples as usize, r.gnss_epochs);
+    let status = statuses(&r.live_csv);
+    let in_gap: Vec<&(f64, String)> = status
+        .iter()
+        .filter(|(t, _)| *t > gap.from + 5.0 && *t < gap.to - 0.5)
+        .collect();
+    assert!(!in_gap.is_empty());
+    assert!(
+        in_gap.iter().all(|(_, s)| s == "dead_reckoning"),
+        "{:?}",
+        in_gap.iter().find(|(_, s)| s != "dead_reckoning")
+    );
+    assert!(status
+        .iter()
+        .filter(|(t, _)| *t > gap.to + 10.0)
+        .all(|(_, s)| s != "dead_reckoning"));
+    assert_same_solution(&r);
+}
+
+/// (t_s, status) of a solution CSV.
+fn statuses(p: &Path) -> Vec<(f64, String)> {
+    let text = std::fs::read_to_string(p).expect("solution");
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let k = header
+        .iter()
+        .position(|h| *h == "status")
+        .expect("status column");
+    lines
+        .map(|l| {
+            let c: Vec<&str> = l.split(',').collect();
+            (c[0].parse().expect("t"), c[k].to_string())
+        })
+        .collect()
 }

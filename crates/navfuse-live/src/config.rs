@@ -11,6 +11,11 @@
 //! baud = 9600
 //! time_offset_s = 0.0           # GNSS t_s = UTC seconds of day + time_offset_s
 //!
+//! [sources.gnss_ubx]           # u-blox UBX NAV-PVT
+//! port = "/dev/ttyACM1"
+//! baud = 115200
+//! time_offset_s = 0.0           # GNSS t_s = iTOW (s of GPS week) + time_offset_s
+//!
 //! [merge]
 //! window_s = 0.2                # hold samples this long (sample time) to put them in order
 //! idle_stop_s = 5.0             # optional: stop when no sample arrived for this long (wall)
@@ -34,11 +39,13 @@ pub struct LiveConfig {
     pub sinks: Sinks,
 }
 
-#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Sources {
     pub imu_serial: Option<PortConfig>,
     pub gnss_nmea: Option<NmeaConfig>,
+    #[serde(default)]
+    pub gnss_ubx: Option<UbxConfig>,
 }
 
 #[derive(Clone, Debug, Deserialize, PartialEq)]
@@ -54,6 +61,16 @@ pub struct NmeaConfig {
     pub port: String,
     pub baud: u32,
     /// Added to the UTC seconds of day to give the IMU's time base (s).
+    #[serde(default)]
+    pub time_offset_s: f64,
+}
+
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct UbxConfig {
+    pub port: String,
+    pub baud: u32,
+    /// Added to the NAV-PVT iTOW (GPS seconds of week) to give the IMU's time base (s).
     #[serde(default)]
     pub time_offset_s: f64,
 }
@@ -79,7 +96,7 @@ impl Default for MergeConfig {
     }
 }
 
-#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Sinks {
     pub csv: PathBuf,
@@ -134,6 +151,13 @@ impl LiveConfig {
             .is_some_and(|g| !g.time_offset_s.is_finite())
         {
             return Err(err("sources.gnss_nmea.time_offset_s must be finite".into()));
+        }
+        if c.sources
+            .gnss_ubx
+            .as_ref()
+            .is_some_and(|g| !g.time_offset_s.is_finite())
+        {
+            return Err(err("sources.gnss_ubx.time_offset_s must be finite".into()));
         }
         Ok(c)
     }

@@ -4,7 +4,7 @@
 //! Data flow (one thread per source, one for the filter):
 //!
 //! ```text
-//! port bytes -> lines -> decoder (ImuLineDecoder / NmeaDecoder) -> Sample
+//! port bytes -> lines -> decoder (ImuLineDecoder / NmeaDecoder), or frames (UbxDecoder) -> Sample
 //!      -> bounded channel -> ReorderWindow (time order) -> Engine -> SolutionWriter (+ JSON lines)
 //! ```
 //!
@@ -22,13 +22,15 @@ pub mod merge;
 pub mod nmea;
 pub mod pipeline;
 pub mod serial;
+pub mod ubx;
 
 pub use config::LiveConfig;
 pub use imu_line::ImuLineDecoder;
 pub use merge::ReorderWindow;
 pub use nmea::NmeaDecoder;
 pub use pipeline::{run, to_out, Bounds, LiveReport, SourceReport};
-pub use serial::{Counters, LineDecoder, SerialSource};
+pub use serial::{Counters, LineDecoder, Lines, SerialSource, StreamDecoder};
+pub use ubx::UbxDecoder;
 
 pub use serialport;
 

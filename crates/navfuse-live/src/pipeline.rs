@@ -2,7 +2,8 @@
 
 use crate::config::LiveConfig;
 use crate::merge::ReorderWindow;
-use crate::serial::{CounterValues, Counters, SerialSource};
+use crate::serial::{CounterValues, Counters, Lines, SerialSource};
+use crate::ubx::UbxDecoder;
 use crate::{ImuLineDecoder, LiveError, NmeaDecoder, Source};
 use navfuse_config::Plan;
 use navfuse_core::Sample;
@@ -70,7 +71,7 @@ pub fn sources(cfg: &LiveConfig) -> Vec<Box<dyn Source>> {
             "imu_serial",
             &p.port,
             p.baud,
-            ImuLineDecoder::new(),
+            Lines::new(ImuLineDecoder::new()),
         )));
     }
     if let Some(p) = &cfg.sources.gnss_nmea {
@@ -78,7 +79,15 @@ pub fn sources(cfg: &LiveConfig) -> Vec<Box<dyn Source>> {
             "gnss_nmea",
             &p.port,
             p.baud,
-            NmeaDecoder::new(p.time_offset_s),
+            Lines::new(NmeaDecoder::new(p.time_offset_s)),
+        )));
+    }
+    if let Some(p) = &cfg.sources.gnss_ubx {
+        v.push(Box::new(SerialSource::new(
+            "gnss_ubx",
+            &p.port,
+            p.baud,
+            UbxDecoder::new(p.time_offset_s),
         )));
     }
     v

@@ -1,9 +1,11 @@
-//! A serial port as a line source: open (and reopen with backoff), read with a short timeout,
-//! cut lines, decode, count what does not decode.
+//! A serial port as a source: open (and reopen with backoff), read with a short timeout,
+//! decode (lines through [`Lines`], binary frames through their own [`StreamDecoder`]), count
+//! what does not decode.
 
 use crate::{LiveError, Source};
 use navfuse_core::Sample;
 use std::collections::VecDeque;
+use std::io::{Read as _, Write as _};
 use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -35,15 +37,24 @@ pub trait LineDecoder: Send {
 #[derive(Debug, Default)]
 pub struct Counters {
     pub bytes: AtomicU64,
+    /// Lines or frames received.
     pub lines: AtomicU64,
     pub samples: AtomicU64,
-    /// Lines that did not decode (bad checksum, wrong field count, not numbers...).
+    /// Lines or frames that did not decode (bad checksum, wrong field count, not numbers...).
     pub bad_lines: AtomicU64,
     /// Bytes skipped: bad lines, junk before a start byte, over-long lines, cut lines.
     pub corrupt_bytes: AtomicU64,
     /// Successful opens after the first (the port had closed).
     pub reopens: AtomicU64,
     pub open_failures: AtomicU64,
+    /// Frames dropped by the per-source rate limit.
+    pub rate_dropped: AtomicU64,
+    /// Datagrams or frames dropped as over the size limit.
+    pub size_dropped: AtomicU64,
+    /// MAVLink 2 frames whose signature did not verify (wrong key, replayed timestamp).
+    pub bad_signatures: AtomicU64,
+    /// Unsigned frames rejected because signing is required.
+    pub unsigned_rejected: AtomicU64,
 }
 
 /// A plain copy of [`Counters`].
@@ -56,6 +67,10 @@ pub struct CounterValues {
     pub corrupt_bytes: u64,
     pub reopens: u64,
     pub open_failures: u64,
+    pub rate_dropped: u64,
+    pub size_dropped: u64,
+    pub bad_signatures: u64,
+    pub unsigned_rejected: u64,
 }
 
 impl Counters {
@@ -68,47 +83,154 @@ impl Counters {
             corrupt_bytes: self.corrupt_bytes.load(Relaxed),
             reopens: self.reopens.load(Relaxed),
             open_failures: self.open_failures.load(Relaxed),
+            rate_dropped: self.rate_dropped.load(Relaxed),
+            size_dropped: self.size_dropped.load(Relaxed),
+            bad_signatures: self.bad_signatures.load(Relaxed),
+            unsigned_rejected: self.unsigned_rejected.load(Relaxed),
         }
     }
 }
 
-/// A serial port (or pty) read as lines through a [`LineDecoder`].
-pub struct SerialSource<D> {
-    name: String,
+/// Bytes from a port -> samples. Implemented by [`Lines`] (text protocols) and by binary
+/// protocols (UBX); the port handling is the same for all of them.
+pub trait StreamDecoder: Send {
+    /// Decode received bytes: samples go to `out`, what does not decode is counted in `c`.
+    fn feed(&mut self, bytes: &[u8], c: &Counters, out: &mut VecDeque<Sample>);
+    /// The port closed: a partly received record is lost (count it).
+    fn reset(&mut self, c: &Counters);
+}
+
+/// A line protocol: cuts lines (at most [`MAX_LINE`] bytes) and hands them to a [`LineDecoder`].
+pub struct Lines<D> {
+    decoder: D,
+    line: Vec<u8>,
+    overlong: bool,
+}
+
+impl<D: LineDecoder> Lines<D> {
+    pub fn new(decoder: D) -> Self {
+        Lines {
+            decoder,
+            line: Vec::with_capacity(MAX_LINE),
+            overlong: false,
+        }
+    }
+
+    fn line_done(&mut self, c: &Counters, out: &mut VecDeque<Sample>) {
+        let mut line = std::mem::take(&mut self.line);
+        while line.last() == Some(&b'\r') {
+            line.pop();
+        }
+        let start = self.decoder.start();
+        let mut body: &[u8] = &line;
+        if start != 0 {
+            match line.iter().rposition(|&b| b == start) {
+                Some(i) => {
+                    corrupt(c, i);
+                    body = &line[i..];
+                }
+                None => {
+                    if !line.is_empty() {
+                        corrupt(c, line.len());
+                        c.bad_lines.fetch_add(1, Relaxed);
+                    }
+                    self.line = line;
+                    return;
+                }
+            }
+        }
+        if !body.is_empty() {
+            c.lines.fetch_add(1, Relaxed);
+            match std::str::from_utf8(body)
+                .map_err(|_| ())
+                .and_then(|s| self.decoder.decode(s))
+            {
+                Ok(Some(s)) => {
+                    c.samples.fetch_add(1, Relaxed);
+                    out.push_back(s);
+                }
+                Ok(None) => {}
+                Err(()) => {
+                    c.bad_lines.fetch_add(1, Relaxed);
+                    corrupt(c, body.len());
+                }
+            }
+        }
+        self.line = line;
+    }
+}
+
+fn corrupt(c: &Counters, n: usize) {
+    c.corrupt_bytes.fetch_add(n as u64, Relaxed);
+}
+
+impl<D: LineDecoder> StreamDecoder for Lines<D> {
+    fn feed(&mut self, bytes: &[u8], c: &Counters, out: &mut VecDeque<Sample>) {
+        for &b in bytes {
+            if b == b'\n' {
+                if self.overlong {
+                    corrupt(c, self.line.len() + 1);
+                    c.bad_lines.fetch_add(1, Relaxed);
+                } else {
+                    self.line_done(c, out);
+                }
+                self.line.clear();
+                self.overlong = false;
+            } else if self.line.len() < MAX_LINE {
+                self.line.push(b);
+            } else {
+                self.overlong = true;
+                corrupt(c, 1);
+            }
+        }
+    }
+
+    fn reset(&mut self, c: &Counters) {
+        corrupt(c, self.line.len());
+        self.line.clear();
+        self.overlong = false;
+    }
+}
+
+/// What one [`Port::read`] gave.
+pub enum Read {
+    Data(usize),
+    /// Nothing within the timeout (or the port is closed and not yet due for a reopen).
+    Nothing,
+    /// The port went away; it is reopened with backoff by later calls.
+    Closed,
+}
+
+/// A serial port (or pty) that is opened lazily and reopened with exponential backoff
+/// whenever it fails, counting opens in [`Counters`].
+pub struct Port {
     path: String,
     baud: u32,
-    decoder: D,
     port: Option<Box<dyn serialport::SerialPort>>,
     opened_once: bool,
     next_try: Instant,
     backoff: Duration,
-    line: Vec<u8>,
-    overlong: bool,
-    ready: VecDeque<Sample>,
-    buf: Vec<u8>,
     counters: Arc<Counters>,
     /// The last open/read error, for messages.
     pub last_error: Option<String>,
 }
 
-impl<D: LineDecoder> SerialSource<D> {
-    pub fn new(name: &str, path: &str, baud: u32, decoder: D) -> Self {
-        SerialSource {
-            name: name.to_string(),
+impl Port {
+    pub fn new(path: &str, baud: u32, counters: Arc<Counters>) -> Self {
+        Port {
             path: path.to_string(),
             baud,
-            decoder,
             port: None,
             opened_once: false,
             next_try: Instant::now(),
             backoff: BACKOFF_MIN,
-            line: Vec::with_capacity(MAX_LINE),
-            overlong: false,
-            ready: VecDeque::new(),
-            buf: vec![0; 4096],
-            counters: Arc::new(Counters::default()),
+            counters,
             last_error: None,
         }
+    }
+
+    pub fn is_open(&self) -> bool {
+        self.port.is_some()
     }
 
     fn try_open(&mut self) {
@@ -138,91 +260,90 @@ impl<D: LineDecoder> SerialSource<D> {
         }
     }
 
-    fn closed(&mut self, why: String) {
+    fn closed(&mut self, why: String) -> Read {
         self.port = None;
         self.last_error = Some(why);
-        self.corrupt(self.line.len());
-        self.line.clear();
-        self.overlong = false;
         self.next_try = Instant::now() + self.backoff;
+        Read::Closed
     }
 
-    fn corrupt(&self, n: usize) {
-        self.counters.corrupt_bytes.fetch_add(n as u64, Relaxed);
+    /// Read what is there, waiting at most [`READ_TIMEOUT`]; (re)opens the port when due.
+    pub fn read(&mut self, buf: &mut [u8]) -> Read {
+        let Some(port) = self.port.as_mut() else {
+            self.try_open();
+            return Read::Nothing;
+        };
+        match port.read(buf) {
+            Ok(0) => self.closed("port closed".into()),
+            Ok(n) => {
+                self.counters.bytes.fetch_add(n as u64, Relaxed);
+                Read::Data(n)
+            }
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::TimedOut
+                        | std::io::ErrorKind::WouldBlock
+                        | std::io::ErrorKind::Interrupted
+                ) =>
+            {
+                Read::Nothing
+            }
+            Err(e) => self.closed(e.to_string()),
+        }
+    }
+
+    /// Write all of `b` if the port is open; a failure closes it (to be reopened).
+    pub fn write(&mut self, b: &[u8]) {
+        if let Some(port) = self.port.as_mut() {
+            if let Err(e) = port.write_all(b) {
+                self.closed(e.to_string());
+            }
+        }
+    }
+}
+
+/// A serial port (or pty) read through a [`StreamDecoder`].
+pub struct SerialSource<D> {
+    name: String,
+    decoder: D,
+    port: Port,
+    ready: VecDeque<Sample>,
+    buf: Vec<u8>,
+    counters: Arc<Counters>,
+}
+
+impl<D: StreamDecoder> SerialSource<D> {
+    pub fn new(name: &str, path: &str, baud: u32, decoder: D) -> Self {
+        let counters = Arc::new(Counters::default());
+        SerialSource {
+            name: name.to_string(),
+            decoder,
+            port: Port::new(path, baud, counters.clone()),
+            ready: VecDeque::new(),
+            buf: vec![0; 4096],
+            counters,
+        }
     }
 
     /// Feed received bytes (public so decoders can be driven without a port).
     pub fn feed(&mut self, bytes: &[u8]) {
         self.counters.bytes.fetch_add(bytes.len() as u64, Relaxed);
-        for &b in bytes {
-            if b == b'\n' {
-                if self.overlong {
-                    self.corrupt(self.line.len() + 1);
-                    self.counters.bad_lines.fetch_add(1, Relaxed);
-                } else {
-                    self.line_done();
-                }
-                self.line.clear();
-                self.overlong = false;
-            } else if self.line.len() < MAX_LINE {
-                self.line.push(b);
-            } else {
-                self.overlong = true;
-                self.corrupt(1);
-            }
-        }
-    }
-
-    fn line_done(&mut self) {
-        let mut line = std::mem::take(&mut self.line);
-        while line.last() == Some(&b'\r') {
-            line.pop();
-        }
-        let start = self.decoder.start();
-        let mut body: &[u8] = &line;
-        if start != 0 {
-            match line.iter().rposition(|&b| b == start) {
-                Some(i) => {
-                    self.corrupt(i);
-                    body = &line[i..];
-                }
-                None => {
-                    if !line.is_empty() {
-                        self.corrupt(line.len());
-                        self.counters.bad_lines.fetch_add(1, Relaxed);
-                    }
-                    self.line = line;
-                    return;
-                }
-            }
-        }
-        if !body.is_empty() {
-            self.counters.lines.fetch_add(1, Relaxed);
-            match std::str::from_utf8(body)
-                .map_err(|_| ())
-                .and_then(|s| self.decoder.decode(s))
-            {
-                Ok(Some(s)) => {
-                    self.counters.samples.fetch_add(1, Relaxed);
-                    self.ready.push_back(s);
-                }
-                Ok(None) => {}
-                Err(()) => {
-                    self.counters.bad_lines.fetch_add(1, Relaxed);
-                    self.corrupt(body.len());
-                }
-            }
-        }
-        self.line = line;
+        self.decoder.feed(bytes, &self.counters, &mut self.ready);
     }
 
     /// Samples decoded by [`SerialSource::feed`] and not yet taken.
     pub fn take_ready(&mut self) -> Option<Sample> {
         self.ready.pop_front()
     }
+
+    /// The last open/read error, for messages.
+    pub fn last_error(&self) -> Option<&str> {
+        self.port.last_error.as_deref()
+    }
 }
 
-impl<D: LineDecoder> Source for SerialSource<D> {
+impl<D: StreamDecoder> Source for SerialSource<D> {
     fn name(&self) -> &str {
         &self.name
     }
@@ -231,25 +352,13 @@ impl<D: LineDecoder> Source for SerialSource<D> {
         if let Some(s) = self.ready.pop_front() {
             return Ok(Some(s));
         }
-        let Some(port) = self.port.as_mut() else {
-            self.try_open();
-            return Ok(None);
-        };
-        let mut buf = std::mem::take(&mut self.buf);
-        let r = port.read(&mut buf);
-        match r {
-            Ok(0) => self.closed("port closed".into()),
-            Ok(n) => self.feed(&buf[..n]),
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    std::io::ErrorKind::TimedOut
-                        | std::io::ErrorKind::WouldBlock
-                        | std::io::ErrorKind::Interrupted
-                ) => {}
-            Err(e) => self.closed(e.to_string()),
+        match self.port.read(&mut self.buf) {
+            Read::Data(n) => self
+                .decoder
+                .feed(&self.buf[..n], &self.counters, &mut self.ready),
+            Read::Closed => self.decoder.reset(&self.counters),
+            Read::Nothing => {}
         }
-        self.buf = buf;
         Ok(self.ready.pop_front())
     }
 
@@ -265,7 +374,12 @@ mod tests {
 
     #[test]
     fn junk_before_a_sentence_is_cut_and_counted() {
-        let mut s = SerialSource::new("gnss", "/nonexistent", 9600, NmeaDecoder::new(0.0));
+        let mut s = SerialSource::new(
+            "gnss",
+            "/nonexistent",
+            9600,
+            Lines::new(NmeaDecoder::new(0.0)),
+        );
         let gga = with_checksum("$GPGGA,000000.00,3724.0,N,12206.0,W,1,8,1.0,10.0,M,0.0,M,,");
         let mut bytes = b"\xff\x00junk$$x".to_vec();
         bytes.extend_from_slice(gga.as_bytes());

@@ -1,0 +1,215 @@
+//! u-blox UBX binary GNSS: NAV-PVT epochs through the `ublox` crate's streaming parser.
+//!
+//! * Position: latitude, longitude, height above the ellipsoid; std from hAcc (north and east)
+//!   and vAcc (down).
+//! * Velocity: the NED velocity, with sAcc as the std of every component.
+//! * Fix: fixType, raised to DGPS / RTK float / RTK fixed by the carrier and differential flags;
+//!   a solution without gnssFixOK counts as no fix (the filter rejects it).
+//! * Time: the device's iTOW (GPS time of week, ms) plus `time_offset_s`; a jump back of more than
+//!   half a week is the week rollover and adds a week.
+//!
+//! Other UBX messages are counted and ignored. Bytes between frames and frames whose checksum
+//! fails are counted as corrupt; nothing panics on bad input.
+
+use crate::serial::{Counters, StreamDecoder};
+use nalgebra::Vector3;
+use navfuse_core::units::DEG;
+use navfuse_core::{GnssFix, GnssSample, Sample};
+use std::collections::VecDeque;
+use std::sync::atomic::Ordering::Relaxed;
+use ublox::nav_pvt::common::NavPvtFlags;
+use ublox::nav_pvt::proto23::NavPvtRef;
+use ublox::proto23::PacketRef;
+use ublox::proto23::Proto23;
+use ublox::{GnssFixType, Parser, UbxPacket};
+
+const WEEK_S: f64 = 7.0 * 86_400.0;
+const SYNC: [u8; 2] = [0xB5, 0x62];
+/// Sync, class, id, 2 length bytes.
+const HEADER: usize = 6;
+const CHECKSUM: usize = 2;
+/// Longest payload accepted; a longer length field is a false sync (NAV-PVT is 92 bytes).
+pub const MAX_PAYLOAD: usize = 1024;
+
+/// NAV-PVT `flags` bits 6-7 (carrier solution: 1 float, 2 fixed).
+const CARR_SOLN_SHIFT: u8 = 6;
+/// NAV-PVT `flags` bit 1 (differential corrections applied).
+const DIFF_SOLN: u8 = 0x02;
+
+/// The 8-bit Fletcher checksum of UBX over class, id, length and payload.
+pub fn checksum(data: &[u8]) -> [u8; 2] {
+    let (mut a, mut b) = (0u8, 0u8);
+    for &x in data {
+        a = a.wrapping_add(x);
+        b = b.wrapping_add(a);
+    }
+    [a, b]
+}
+
+/// A complete UBX frame (sync, header, payload, checksum); used by tests and benchmarks.
+pub fn frame(class: u8, id: u8, payload: &[u8]) -> Vec<u8> {
+    let len = payload.len() as u16;
+    let mut f = SYNC.to_vec();
+    f.extend_from_slice(&[class, id]);
+    f.extend_from_slice(&len.to_le_bytes());
+    f.extend_from_slice(payload);
+    let ck = checksum(&f[2..]);
+    f.extend_from_slice(&ck);
+    f
+}
+
+/// NAV-PVT payload -> epoch, with the week count.
+struct PvtTime {
+    time_offset_s: f64,
+    week: f64,
+    last_tow_s: Option<f64>,
+}
+
+impl PvtTime {
+    fn epoch(&mut self, p: &NavPvtRef<'_>) -> GnssSample {
+        let tow = f64::from(p.itow()) * 1e-3;
+        if let Some(last) = self.last_tow_s {
+            if tow < last - WEEK_S / 2.0 {
+                self.week += WEEK_S;
+            }
+        }
+        self.last_tow_s = Some(tow);
+        let raw = p.flags_raw();
+        let fix_type = if !p.flags().contains(NavPvtFlags::GPS_FIX_OK) {
+            0
+        } else {
+            match p.fix_type() {
+                GnssFixType::NoFix => 0,
+                GnssFixType::DeadReckoningOnly => 1,
+                GnssFixType::Fix2D => 2,
+                GnssFixType::Fix3D => match raw >> CARR_SOLN_SHIFT {
+                    2 => 8,
+                    1 => 7,
+                    _ if raw & DIFF_SOLN != 0 => 6,
+                    _ => 3,
+                },
+                GnssFixType::GPSPlusDeadReckoning => 4,
+                GnssFixType::TimeOnlyFix => 5,
+                _ => 0,
+            }
+        };
+        let (h, v, s) = (
+            p.horizontal_accuracy(),
+            p.vertical_accuracy(),
+            p.speed_accuracy(),
+        );
+        GnssSample {
+            t_s: tow + self.week + self.time_offset_s,
+            lat_rad: p.latitude() * DEG,
+            lon_rad: p.longitude() * DEG,
+            height_m: p.height_above_ellipsoid(),
+            pos_std_m: (h > 0.0 && v > 0.0).then(|| Vector3::new(h, h, v)),
+            vel_n_mps: Some(Vector3::new(p.vel_north(), p.vel_east(), p.vel_down())),
+            vel_std_mps: (s > 0.0).then(|| Vector3::new(s, s, s)),
+            fix: GnssFix {
+                fix_type: Some(fix_type),
+                num_sats: Some(p.num_satellites()),
+                hdop: None,
+            },
+        }
+    }
+}
+
+/// UBX bytes -> GNSS epochs. Frames are found and checksummed here (so junk and bad frames are
+/// counted exactly, and a bad frame moves the search on by one byte); each good frame's payload
+/// is decoded by the `ublox` crate.
+pub struct UbxDecoder {
+    buf: Vec<u8>,
+    parser: Parser<ublox::FixedBuffer<{ MAX_PAYLOAD + HEADER + CHECKSUM }>, Proto23>,
+    time: PvtTime,
+    /// Good frames of other message types.
+    pub ignored: u64,
+}
+
+impl UbxDecoder {
+    pub fn new(time_offset_s: f64) -> Self {
+        UbxDecoder {
+            buf: Vec::with_capacity(2 * (MAX_PAYLOAD + HEADER + CHECKSUM)),
+            parser: ublox::ParserBuilder::new()
+                .with_protocol::<Proto23>()
+                .with_fixed_buffer(),
+            time: PvtTime {
+                time_offset_s,
+                week: 0.0,
+                last_tow_s: None,
+            },
+            ignored: 0,
+        }
+    }
+
+    /// One checked frame -> at most one sample.
+    fn decode(&mut self, f: &[u8], c: &Counters, out: &mut VecDeque<Sample>) {
+        let Self {
+            parser,
+            time,
+            ignored,
+            ..
+        } = self;
+        let mut it = parser.consume_ubx(f);
+        match it.next() {
+            Some(Ok(UbxPacket::Proto23(PacketRef::NavPvt(p)))) => {
+                c.samples.fetch_add(1, Relaxed);
+                out.push_back(Sample::Gnss(time.epoch(&p)));
+            }
+            Some(Ok(_)) => *ignored += 1,
+            // Checksum good but the crate refuses the payload (a wrong length for its type).
+            Some(Err(_)) | None => {
+                c.bad_lines.fetch_add(1, Relaxed);
+                c.corrupt_bytes.fetch_add(f.len() as u64, Relaxed);
+            }
+        }
+        // The frame was whole: nothing may stay behind for the next one.
+        while it.next().is_some() {}
+    }
+}
+
+impl StreamDecoder for UbxDecoder {
+    fn feed(&mut self, bytes: &[u8], c: &Counters, out: &mut VecDeque<Sample>) {
+        self.buf.extend_from_slice(bytes);
+        let mut pos = 0;
+        let mut junk = 0u64;
+        while pos < self.buf.len() {
+            let rest = &self.buf[pos..];
+            if rest[0] != SYNC[0] || rest.get(1).is_some_and(|&b| b != SYNC[1]) {
+                junk += 1;
+                pos += 1;
+                continue;
+            }
+            if rest.len() < HEADER {
+                break;
+            }
+            let len = usize::from(u16::from_le_bytes([rest[4], rest[5]]));
+            if len > MAX_PAYLOAD {
+                junk += 1;
+                pos += 1;
+                continue;
+            }
+            let n = HEADER + len + CHECKSUM;
+            if rest.len() < n {
+                break;
+            }
+            c.lines.fetch_add(1, Relaxed);
+            if checksum(&rest[2..HEADER + len]) != [rest[n - 2], rest[n - 1]] {
+                c.bad_lines.fetch_add(1, Relaxed);
+                junk += 1;
+                pos += 1;
+                continue;
+            }
+            let f = rest[..n].to_vec();
+            self.decode(&f, c, out);
+            pos += n;
+        }
+        c.corrupt_bytes.fetch_add(junk, Relaxed);
+        self.buf.drain(..pos);
+    }
+
+    fn reset(&mut self, c: &Counters) {
+        c.corrupt_bytes.fetch_add(self.buf.len() as u64, Relaxed);
+        self.buf.clear();
+    }
+}
