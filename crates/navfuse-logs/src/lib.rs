@@ -53,10 +53,11 @@
 //! cannot be flattened; definitions are vetted first so that only the damaged topic is lost.
 
 mod assemble;
-mod convert;
+pub mod convert;
 mod dataflash;
 mod error;
 mod info;
+pub mod mavmsg;
 mod tlog;
 mod types;
 mod ulog;
@@ -66,7 +67,7 @@ use std::path::Path;
 
 pub use error::{LogError, LogErrorKind};
 pub use info::{info, GnssInfo, ImuInfo, LogInfo, MessageRate};
-pub use tlog::{VEL_D_UNKNOWN_STD_MPS, VEL_H_ASSUMED_STD_MPS};
+pub use mavmsg::{VEL_D_UNKNOWN_STD_MPS, VEL_H_ASSUMED_STD_MPS};
 pub use types::{
     HeightRef, ImuInstance, ImuKind, LogData, LogFormat, OnboardEstimate, ReadStats, Segment,
     SkipCount, SkipReason, GAP_FACTOR,

@@ -6,96 +6,24 @@
 //! dialect's CRC_EXTRA, and only then its payload handed to `MavMessage::parse`. A record that
 //! does not check out moves the reader on by one byte. Sample times come from the autopilot's
 //! own clock in the messages (`time_usec`, `time_boot_ms`), not from the receive stamps.
+//! Framing and the per-message conversion to SI live in [`crate::mavmsg`], shared with the live
+//! MAVLink source.
 
 use mavlink::dialects::ardupilotmega::MavMessage;
-use mavlink::{calculate_crc, MavlinkVersion, Message};
-use navfuse_core::{BaroSample, GnssFix, GnssSample, MagSample, Vector3};
+use mavlink::{MavlinkVersion, Message};
+use navfuse_core::Vector3;
 
 use crate::assemble::{Collector, ImuRaw, PosRec};
-use crate::convert::{
-    fix_from_mavlink, mav_type_name, packed_version, CDEG, CDEG_C, CELSIUS_ZERO_K, CM, DEG_E7,
-    GAUSS, HPA, MILLI_G, MILLI_GAUSS, MM, MRAD, MS, US,
-};
+use crate::convert::{mav_type_name, packed_version, CM, DEG_E7, MM, MS, US};
+use crate::mavmsg::{self, check_frame, msg_id, Frame, STX_V1, STX_V2, V1_HEADER, V2_HEADER};
 use crate::types::{ImuKind, LogData, LogFormat, SkipReason};
 
 const STAMP_LEN: usize = 8;
-const STX_V1: u8 = 0xFE;
-const STX_V2: u8 = 0xFD;
-/// v1: STX, len, seq, sysid, compid, msgid.
-const V1_HEADER: usize = 6;
-/// v2: STX, len, incompat, compat, seq, sysid, compid, msgid (3 bytes).
-const V2_HEADER: usize = 10;
-const CRC_LEN: usize = 2;
-const SIGNATURE_LEN: usize = 13;
-const IFLAG_SIGNED: u8 = 0x01;
 
 const MAV_AUTOPILOT_ARDUPILOTMEGA: u32 = 3;
 const MAV_AUTOPILOT_INVALID: u32 = 8;
 const MAV_AUTOPILOT_PX4: u32 = 12;
 const MAV_TYPE_GCS: u32 = 6;
-
-/// `GPS_RAW_INT` has no vertical velocity. The down component of [`GnssSample::vel_n_mps`] is
-/// then 0 with this std (m/s), i.e. unknown: a filter weighting by the std ignores it.
-pub const VEL_D_UNKNOWN_STD_MPS: f64 = 1.0e3;
-/// Horizontal velocity std (m/s) assumed for `GPS_RAW_INT` when it carries no `vel_acc`
-/// (MAVLink v1 and older autopilots): typical of the u-blox receivers these vehicles fly.
-pub const VEL_H_ASSUMED_STD_MPS: f64 = 0.5;
-
-/// Where a candidate frame stands.
-enum Frame {
-    /// A frame of `len` bytes (after the stamp) whose checksum is good.
-    Good { len: usize, version: MavlinkVersion },
-    /// The header claims more bytes than the file has.
-    PastEnd,
-    /// Not a frame here.
-    Bad,
-}
-
-/// Size and check the frame starting at `f` (which runs to the end of the file).
-fn check_frame(f: &[u8]) -> Frame {
-    let Some(&stx) = f.first() else {
-        return Frame::PastEnd;
-    };
-    let (header, version) = match stx {
-        STX_V1 => (V1_HEADER, MavlinkVersion::V1),
-        STX_V2 => (V2_HEADER, MavlinkVersion::V2),
-        _ => return Frame::Bad,
-    };
-    let Some(&payload_len) = f.get(1) else {
-        return Frame::PastEnd;
-    };
-    let payload_len = payload_len as usize;
-    let mut len = header + payload_len + CRC_LEN;
-    if version == MavlinkVersion::V2 {
-        let Some(&incompat) = f.get(2) else {
-            return Frame::PastEnd;
-        };
-        // pymavlink rejects any incompatibility flag but signing; so do we.
-        if incompat & !IFLAG_SIGNED != 0 {
-            return Frame::Bad;
-        }
-        if incompat & IFLAG_SIGNED != 0 {
-            len += SIGNATURE_LEN;
-        }
-    }
-    if f.len() < len {
-        return Frame::PastEnd;
-    }
-    let msg_id = msg_id(f, version);
-    let crc_at = header + payload_len;
-    let crc = u16::from_le_bytes([f[crc_at], f[crc_at + 1]]);
-    if calculate_crc(&f[1..crc_at], MavMessage::extra_crc(msg_id)) != crc {
-        return Frame::Bad;
-    }
-    Frame::Good { len, version }
-}
-
-fn msg_id(f: &[u8], version: MavlinkVersion) -> u32 {
-    match version {
-        MavlinkVersion::V1 => u32::from(f[5]),
-        MavlinkVersion::V2 => u32::from_le_bytes([f[7], f[8], f[9], 0]),
-    }
-}
 
 /// Does a tlog record start at the beginning of `bytes`? (Used by format detection.)
 pub(crate) fn looks_like_tlog(bytes: &[u8]) -> bool {
@@ -385,39 +313,25 @@ fn handle(col: &mut Collector, ctx: Ctx<'_>, msg: &MavMessage) {
                     s
                 }
             };
-            let f = |x: f32| f64::from(x);
+            let h = mavmsg::highres_imu(m);
             col.push_imu(
                 s,
                 t,
                 ImuRaw {
-                    omega_ib_b: Vector3::new(f(m.xgyro), f(m.ygyro), f(m.zgyro)),
-                    f_b: Vector3::new(f(m.xacc), f(m.yacc), f(m.zacc)),
+                    omega_ib_b: h.omega_ib_b,
+                    f_b: h.f_b,
                     dt_log_s: None,
                 },
             );
-            col.push_mag(
-                10 + u32::from(id),
-                MagSample {
-                    t_s: t,
-                    field_b_t: Vector3::new(f(m.xmag), f(m.ymag), f(m.zmag)) * GAUSS,
-                },
-            );
-            col.push_baro(
-                10 + u32::from(id),
-                BaroSample {
-                    t_s: t,
-                    pressure_pa: Some(f(m.abs_pressure) * HPA),
-                    altitude_m: Some(f(m.pressure_alt)),
-                    temperature_k: Some(f(m.temperature) + CELSIUS_ZERO_K),
-                },
-            );
+            col.push_mag(10 + u32::from(id), h.mag);
+            col.push_baro(10 + u32::from(id), h.baro);
         }
         MavMessage::GPS_RAW_INT(m) => {
             if m.time_usec == 0 {
                 col.stats.skip_sample(SkipReason::NoTime);
                 return;
             }
-            col.push_gnss(0, gps_raw_int(m), true);
+            col.push_gnss(0, mavmsg::gps_raw_int(m), true);
         }
         MavMessage::GLOBAL_POSITION_INT(m) => {
             let t = f64::from(m.time_boot_ms) * MS;
@@ -444,18 +358,7 @@ fn handle(col: &mut Collector, ctx: Ctx<'_>, msg: &MavMessage) {
                 [f64::from(m.roll), f64::from(m.pitch), f64::from(m.yaw)],
             );
         }
-        MavMessage::SCALED_PRESSURE(m) => {
-            let t = f64::from(m.time_boot_ms) * MS;
-            col.push_baro(
-                0,
-                BaroSample {
-                    t_s: t,
-                    pressure_pa: Some(f64::from(m.press_abs) * HPA),
-                    altitude_m: None,
-                    temperature_k: Some(f64::from(m.temperature) * CDEG_C + CELSIUS_ZERO_K),
-                },
-            );
-        }
+        MavMessage::SCALED_PRESSURE(m) => col.push_baro(0, mavmsg::scaled_pressure(m)),
         MavMessage::SYSTEM_TIME(m) if m.time_boot_ms != 0 => {
             col.mark(f64::from(m.time_boot_ms) * MS);
         }
@@ -513,66 +416,21 @@ fn scaled(
 }
 
 fn scaled_imu(col: &mut Collector, stream: usize, t: f64, acc_mg: [i16; 3], gyro_mrad: [i16; 3]) {
-    let v =
-        |a: [i16; 3], k: f64| Vector3::new(f64::from(a[0]), f64::from(a[1]), f64::from(a[2])) * k;
+    let (omega_ib_b, f_b) = mavmsg::scaled_imu_rates(acc_mg, gyro_mrad);
     col.push_imu(
         stream,
         t,
         ImuRaw {
-            omega_ib_b: v(gyro_mrad, MRAD),
-            f_b: v(acc_mg, MILLI_G),
+            omega_ib_b,
+            f_b,
             dt_log_s: None,
         },
     );
 }
 
 fn push_mag_mgauss(col: &mut Collector, rank: u32, t: f64, mag: [i16; 3]) {
-    if mag == [0, 0, 0] {
-        return; // no magnetometer on this IMU
-    }
-    col.push_mag(
-        rank,
-        MagSample {
-            t_s: t,
-            field_b_t: Vector3::new(f64::from(mag[0]), f64::from(mag[1]), f64::from(mag[2]))
-                * MILLI_GAUSS,
-        },
-    );
-}
-
-fn gps_raw_int(m: &mavlink::dialects::ardupilotmega::GPS_RAW_INT_DATA) -> GnssSample {
-    const UNKNOWN_U16: u16 = u16::MAX;
-    let vel_n_mps = (m.vel != UNKNOWN_U16 && m.cog != UNKNOWN_U16).then(|| {
-        let v = f64::from(m.vel) * CM;
-        let c = f64::from(m.cog) * CDEG;
-        Vector3::new(v * c.cos(), v * c.sin(), 0.0)
-    });
-    let vel_std_mps = vel_n_mps.map(|_| {
-        let h = if m.vel_acc > 0 {
-            f64::from(m.vel_acc) * MM
-        } else {
-            VEL_H_ASSUMED_STD_MPS
-        };
-        Vector3::new(h, h, VEL_D_UNKNOWN_STD_MPS)
-    });
-    let pos_std_m = (m.h_acc > 0 && m.v_acc > 0).then(|| {
-        let h = f64::from(m.h_acc) * MM;
-        Vector3::new(h, h, f64::from(m.v_acc) * MM)
-    });
-    GnssSample {
-        t_s: m.time_usec as f64 * US,
-        lat_rad: f64::from(m.lat) * DEG_E7,
-        lon_rad: f64::from(m.lon) * DEG_E7,
-        height_m: f64::from(m.alt) * MM,
-        pos_std_m,
-        vel_n_mps,
-        vel_std_mps,
-        fix: GnssFix {
-            fix_type: Some(fix_from_mavlink(m.fix_type as u8)),
-            num_sats: (m.satellites_visible != u8::MAX).then_some(m.satellites_visible),
-            // GPS_RAW_INT.eph is HDOP * 100.
-            hdop: (m.eph != UNKNOWN_U16).then(|| f64::from(m.eph) / 100.0),
-        },
+    if let Some(m) = mavmsg::mag_mgauss(t, mag) {
+        col.push_mag(rank, m);
     }
 }
 
