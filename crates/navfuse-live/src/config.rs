@@ -16,6 +16,16 @@
 //! baud = 115200
 //! time_offset_s = 0.0           # GNSS t_s = iTOW (s of GPS week) + time_offset_s
 //!
+//! [sources.mavlink]            # a MAVLink vehicle (IMU, GNSS, mag/baro when present)
+//! connection = "udpin:14550"    # udpin/udpout/tcpin/tcpout:[HOST:]PORT or serial:PATH:BAUD
+//! target_system = 0             # 0 = the first autopilot heard
+//! imu_rate_hz = 200.0           # requested with MAV_CMD_SET_MESSAGE_INTERVAL
+//! gnss_rate_hz = 5.0
+//! max_frames_per_s = 5000.0     # flood limit
+//! # [sources.mavlink.signing]   # MAVLink 2 signing
+//! # secret_key_hex = "..."      # 64 hex digits
+//! # require = true              # reject unsigned frames
+//!
 //! [merge]
 //! window_s = 0.2                # hold samples this long (sample time) to put them in order
 //! idle_stop_s = 5.0             # optional: stop when no sample arrived for this long (wall)
@@ -24,6 +34,10 @@
 //! csv = "live_solution.csv"     # the solution CSV, same columns as replay
 //! jsonl = false                 # one JSON line per solution row on stdout
 //! out_rate_hz = 10.0            # optional: rows at this rate (default: every IMU sample)
+//!
+//! [sinks.mavlink]               # optional: the solution to a ground station
+//! connection = "udpout:127.0.0.1:14551"
+//! rate_hz = 10.0
 //! ```
 
 use crate::LiveError;
@@ -46,6 +60,113 @@ pub struct Sources {
     pub gnss_nmea: Option<NmeaConfig>,
     #[serde(default)]
     pub gnss_ubx: Option<UbxConfig>,
+    #[serde(default)]
+    pub mavlink: Option<MavlinkConfig>,
+}
+
+/// A MAVLink vehicle: IMU, GNSS (and magnetometer/barometer) messages in, requests out.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MavlinkConfig {
+    /// `udpin:[HOST:]PORT`, `udpout:HOST:PORT`, `tcpin:[HOST:]PORT`, `tcpout:HOST:PORT` or
+    /// `serial:PATH:BAUD`; listening without a host binds 127.0.0.1.
+    pub connection: String,
+    /// The vehicle's system id; 0 = the first autopilot heard.
+    #[serde(default)]
+    pub target_system: u8,
+    /// The autopilot's component id; 0 = any.
+    #[serde(default)]
+    pub target_component: u8,
+    /// Our own ids in HEARTBEAT and requests (default: 254 / 191, onboard computer).
+    #[serde(default = "default_own_system")]
+    pub system_id: u8,
+    #[serde(default = "default_own_component")]
+    pub component_id: u8,
+    /// Requested HIGHRES_IMU rate (Hz).
+    #[serde(default = "default_imu_rate_hz")]
+    pub imu_rate_hz: f64,
+    /// Requested GPS_RAW_INT rate (Hz).
+    #[serde(default = "default_gnss_rate_hz")]
+    pub gnss_rate_hz: f64,
+    /// Frames accepted per second (a one-second burst allowed); more are dropped and counted.
+    #[serde(default = "default_max_frames_per_s")]
+    pub max_frames_per_s: f64,
+    /// Largest UDP datagram accepted (bytes); larger ones are dropped and counted.
+    #[serde(default = "default_max_datagram_bytes")]
+    pub max_datagram_bytes: usize,
+    pub signing: Option<SigningConfig>,
+}
+
+/// MAVLink 2 message signing: incoming signed frames are verified with this key, outgoing
+/// frames are signed; with `require`, unsigned frames are rejected.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SigningConfig {
+    /// The 32-byte secret key as 64 hex digits.
+    pub secret_key_hex: String,
+    #[serde(default)]
+    pub require: bool,
+    #[serde(default)]
+    pub link_id: u8,
+}
+
+impl SigningConfig {
+    /// The key bytes, or why the hex is wrong.
+    pub fn key(&self) -> Result<[u8; 32], String> {
+        let h = self.secret_key_hex.trim();
+        if h.len() != 64 || !h.is_ascii() {
+            return Err("signing.secret_key_hex must be 64 hex digits (32 bytes)".into());
+        }
+        let mut k = [0u8; 32];
+        for (i, b) in k.iter_mut().enumerate() {
+            *b = u8::from_str_radix(&h[2 * i..2 * i + 2], 16).map_err(|_| {
+                "signing.secret_key_hex must be 64 hex digits (32 bytes)".to_string()
+            })?;
+        }
+        Ok(k)
+    }
+}
+
+fn default_own_system() -> u8 {
+    254
+}
+fn default_own_component() -> u8 {
+    191
+}
+fn default_imu_rate_hz() -> f64 {
+    200.0
+}
+fn default_gnss_rate_hz() -> f64 {
+    5.0
+}
+fn default_max_frames_per_s() -> f64 {
+    5000.0
+}
+fn default_max_datagram_bytes() -> usize {
+    2048
+}
+
+/// MAVLink out: the solution as GLOBAL_POSITION_INT and ODOMETRY (plus a 1 Hz HEARTBEAT) to a
+/// ground station.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MavlinkSinkConfig {
+    /// `udpout:HOST:PORT` (the ground station's address).
+    pub connection: String,
+    /// Messages per second (solution time).
+    #[serde(default = "default_sink_rate_hz")]
+    pub rate_hz: f64,
+    #[serde(default = "default_sink_system")]
+    pub system_id: u8,
+    #[serde(default = "default_own_component")]
+    pub component_id: u8,
+}
+
+fn default_sink_rate_hz() -> f64 {
+    10.0
+}
+fn default_sink_system() -> u8 {
+    1
 }
 
 #[derive(Clone, Debug, Deserialize, PartialEq)]
@@ -103,6 +224,8 @@ pub struct Sinks {
     #[serde(default)]
     pub jsonl: bool,
     pub out_rate_hz: Option<f64>,
+    #[serde(default)]
+    pub mavlink: Option<MavlinkSinkConfig>,
 }
 
 impl LiveConfig {
@@ -121,8 +244,49 @@ impl LiveConfig {
             msg,
         };
         let c: LiveConfig = toml::from_str(text).map_err(|e| err(e.to_string()))?;
-        if c.sources.imu_serial.is_none() {
-            return Err(err("[sources.imu_serial] is required".into()));
+        if c.sources.imu_serial.is_none() && c.sources.mavlink.is_none() {
+            return Err(err(
+                "an IMU source is required: [sources.imu_serial] or [sources.mavlink]".into(),
+            ));
+        }
+        if let Some(m) = &c.sources.mavlink {
+            crate::mav_link::Address::parse(&m.connection)
+                .map_err(|e| err(format!("sources.mavlink.connection: {e}")))?;
+            for (k, v) in [
+                ("imu_rate_hz", m.imu_rate_hz),
+                ("gnss_rate_hz", m.gnss_rate_hz),
+                ("max_frames_per_s", m.max_frames_per_s),
+            ] {
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(err(format!(
+                        "sources.mavlink.{k} must be a positive number"
+                    )));
+                }
+            }
+            if !(64..=65_507).contains(&m.max_datagram_bytes) {
+                return Err(err(
+                    "sources.mavlink.max_datagram_bytes must be in 64..=65507".into(),
+                ));
+            }
+            if let Some(s) = &m.signing {
+                s.key().map_err(|e| err(format!("sources.mavlink.{e}")))?;
+            }
+        }
+        if let Some(m) = &c.sinks.mavlink {
+            match crate::mav_link::Address::parse(&m.connection) {
+                Ok(crate::mav_link::Address::UdpOut(_)) => {}
+                Ok(_) => {
+                    return Err(err(
+                        "sinks.mavlink.connection must be udpout:HOST:PORT".into()
+                    ))
+                }
+                Err(e) => return Err(err(format!("sinks.mavlink.connection: {e}"))),
+            }
+            if !(m.rate_hz.is_finite() && m.rate_hz > 0.0) {
+                return Err(err(
+                    "sinks.mavlink.rate_hz must be a positive number of Hz".into()
+                ));
+            }
         }
         if !(c.merge.window_s.is_finite() && c.merge.window_s >= 0.0) {
             return Err(err(

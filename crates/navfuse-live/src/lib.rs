@@ -8,6 +8,9 @@
 //!      -> bounded channel -> ReorderWindow (time order) -> Engine -> SolutionWriter (+ JSON lines)
 //! ```
 //!
+//! A MAVLink vehicle ([`MavlinkSource`], over UDP, TCP or serial) is one more source; the
+//! solution can also go out as MAVLink to a ground station ([`MavlinkSink`]).
+//!
 //! Every source implements [`Source`]; a port that closes is reopened with backoff, bytes that
 //! do not decode are skipped and counted in the source's [`Counters`].
 //!
@@ -18,6 +21,9 @@
 
 pub mod config;
 pub mod imu_line;
+pub mod mav_link;
+pub mod mav_sink;
+pub mod mav_source;
 pub mod merge;
 pub mod nmea;
 pub mod pipeline;
@@ -26,6 +32,8 @@ pub mod ubx;
 
 pub use config::LiveConfig;
 pub use imu_line::ImuLineDecoder;
+pub use mav_sink::MavlinkSink;
+pub use mav_source::MavlinkSource;
 pub use merge::ReorderWindow;
 pub use nmea::NmeaDecoder;
 pub use pipeline::{run, to_out, Bounds, LiveReport, SourceReport};

@@ -1,6 +1,8 @@
 //! Sources on their threads -> bounded channel -> reorder window -> engine -> sinks.
 
 use crate::config::LiveConfig;
+use crate::mav_sink::MavlinkSink;
+use crate::mav_source::MavlinkSource;
 use crate::merge::ReorderWindow;
 use crate::serial::{CounterValues, Counters, Lines, SerialSource};
 use crate::ubx::UbxDecoder;
@@ -64,7 +66,7 @@ pub struct LiveReport {
 }
 
 /// Open the sources of a live config.
-pub fn sources(cfg: &LiveConfig) -> Vec<Box<dyn Source>> {
+pub fn sources(cfg: &LiveConfig) -> Result<Vec<Box<dyn Source>>, LiveError> {
     let mut v: Vec<Box<dyn Source>> = Vec::new();
     if let Some(p) = &cfg.sources.imu_serial {
         v.push(Box::new(SerialSource::new(
@@ -90,7 +92,10 @@ pub fn sources(cfg: &LiveConfig) -> Vec<Box<dyn Source>> {
             UbxDecoder::new(p.time_offset_s),
         )));
     }
-    v
+    if let Some(m) = &cfg.sources.mavlink {
+        v.push(Box::new(MavlinkSource::open(m)?));
+    }
+    Ok(v)
 }
 
 /// Run the sources of `cfg` until `stop`, a bound, or idleness; returns the report.
@@ -110,13 +115,22 @@ pub fn run(
         .out_rate_hz
         .map_or(OutputRate::Imu, OutputRate::Hz);
     let jsonl = if cfg.sinks.jsonl { jsonl } else { None };
+    let sink = cfg
+        .sinks
+        .mavlink
+        .as_ref()
+        .map(MavlinkSink::open)
+        .transpose()?;
     run_sources(
         plan,
-        sources(cfg),
-        cfg.merge.window_s,
-        rate,
-        &cfg.sinks.csv,
-        jsonl,
+        sources(cfg)?,
+        Sinks {
+            window_s: cfg.merge.window_s,
+            rate,
+            out: cfg.sinks.csv.clone(),
+            jsonl,
+            mavlink: sink,
+        },
         bounds,
         stop,
     )
@@ -135,37 +149,50 @@ impl Write for Shared {
     }
 }
 
-/// Any set of sources -> the engine -> the solution CSV at `out`.
-#[allow(clippy::too_many_arguments)]
+/// Where the solution goes, and how samples are merged before the engine.
+pub struct Sinks<'a> {
+    /// Reorder window (s of sample time).
+    pub window_s: f64,
+    pub rate: OutputRate,
+    /// The solution CSV.
+    pub out: std::path::PathBuf,
+    /// One JSON line per row, if given.
+    pub jsonl: Option<&'a mut dyn Write>,
+    /// MAVLink to a ground station, if given.
+    pub mavlink: Option<MavlinkSink>,
+}
+
+/// Any set of sources -> the engine -> the sinks.
 pub fn run_sources(
     plan: &Plan,
     sources: Vec<Box<dyn Source>>,
-    window_s: f64,
-    rate: OutputRate,
-    out: &Path,
-    jsonl: Option<&mut dyn Write>,
+    sinks: Sinks<'_>,
     bounds: Bounds,
     stop: Arc<AtomicBool>,
 ) -> Result<LiveReport, LiveError> {
     let n = plan.nav.imu.state_count();
     match n {
-        15 => drive::<15>(plan, sources, window_s, rate, out, jsonl, bounds, stop),
-        21 => drive::<21>(plan, sources, window_s, rate, out, jsonl, bounds, stop),
+        15 => drive::<15>(plan, sources, sinks, bounds, stop),
+        21 => drive::<21>(plan, sources, sinks, bounds, stop),
         _ => Err(LiveError::States(n)),
     }
 }
 
-#[allow(clippy::too_many_arguments)]
 fn drive<const N: usize>(
     plan: &Plan,
     sources: Vec<Box<dyn Source>>,
-    window_s: f64,
-    rate: OutputRate,
-    out: &Path,
-    mut jsonl: Option<&mut dyn Write>,
+    sinks: Sinks<'_>,
     bounds: Bounds,
     stop: Arc<AtomicBool>,
 ) -> Result<LiveReport, LiveError> {
+    let Sinks {
+        window_s,
+        rate,
+        out,
+        mut jsonl,
+        mut mavlink,
+    } = sinks;
+    let out: &Path = &out;
     let wall = Instant::now();
     let write_err = |e: std::io::Error| LiveError::Write {
         path: out.display().to_string(),
@@ -222,6 +249,9 @@ fn drive<const N: usize>(
             if let Err(e) = writer.write(&to_out(r)) {
                 io_err = Some(e);
             }
+        }
+        if let Some(m) = mavlink.as_mut() {
+            m.row(r);
         }
         if let Some(j) = jsonl.as_mut() {
             if jsonl_err.is_none() {

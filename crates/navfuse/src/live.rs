@@ -1,4 +1,4 @@
-//! `navfuse run --config sensors.toml --live live.toml`: serial sources -> reorder window ->
+//! `navfuse run --config sensors.toml --live live.toml`: serial and MAVLink sources -> reorder window ->
 //! the replay's engine -> the solution CSV (flushed every second) and optional JSON lines on
 //! stdout. Ctrl-C stops the run, flushes and prints the summary (exit 0).
 //!
@@ -15,7 +15,8 @@ pub struct RunArgs {
     /// Sensor setup (TOML), as for replay.
     #[arg(long)]
     pub config: PathBuf,
-    /// Live sources and sinks (TOML): [sources.imu_serial], [sources.gnss_nmea], [merge], [sinks].
+    /// Live sources and sinks (TOML): [sources.imu_serial], [sources.gnss_nmea],
+    /// [sources.gnss_ubx], [sources.mavlink], [merge], [sinks] (+ [sinks.mavlink]).
     #[arg(long)]
     pub live: PathBuf,
     /// Stop after this long (s, wall clock).
@@ -72,9 +73,15 @@ pub fn summary(r: &navfuse_live::LiveReport, cfg: &navfuse_live::LiveConfig) -> 
     for s in &r.sources {
         let c = &s.counters;
         notes.push(format!(
-            "source {}: {} bytes, {} lines, {} samples, {} bad lines ({} bytes skipped), {} reopens, {} failed opens",
+            "source {}: {} bytes, {} lines/frames, {} samples, {} bad ({} bytes skipped), {} reopens, {} failed opens",
             s.name, c.bytes, c.lines, c.samples, c.bad_lines, c.corrupt_bytes, c.reopens, c.open_failures
         ));
+        if c.rate_dropped + c.size_dropped + c.bad_signatures + c.unsigned_rejected > 0 {
+            notes.push(format!(
+                "source {}: {} frames over the rate limit, {} datagrams over the size limit, {} bad signatures, {} unsigned rejected",
+                s.name, c.rate_dropped, c.size_dropped, c.bad_signatures, c.unsigned_rejected
+            ));
+        }
     }
     if r.late > 0 {
         notes.push(format!(

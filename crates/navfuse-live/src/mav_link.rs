@@ -1,0 +1,340 @@
+//! MAVLink connection strings and the byte links behind them.
+//!
+//! `udpin:[HOST:]PORT` listens (replies go to the latest sender), `udpout:HOST:PORT` sends to a
+//! peer, `tcpin:[HOST:]PORT` accepts one client at a time, `tcpout:HOST:PORT` connects (and
+//! reconnects with backoff), `serial:PATH:BAUD` opens a port (and reopens it with backoff). A
+//! listening address without a host binds 127.0.0.1: nothing is exposed beyond this machine
+//! unless the config names an address.
+//!
+//! Every read waits at most [`READ_TIMEOUT`], so the caller can send heartbeats and see a stop
+//! request. A UDP datagram over `max_datagram_bytes` is dropped whole and counted.
+
+use crate::serial::{Counters, Port, Read, READ_TIMEOUT};
+use std::io::{Read as _, Write as _};
+use std::net::{SocketAddr, TcpListener, TcpStream, ToSocketAddrs, UdpSocket};
+use std::sync::atomic::Ordering::Relaxed;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+const LOOPBACK: &str = "127.0.0.1";
+const RECONNECT_MIN: Duration = Duration::from_millis(100);
+const RECONNECT_MAX: Duration = Duration::from_secs(2);
+
+/// A parsed connection string.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Address {
+    UdpIn(SocketAddr),
+    UdpOut(SocketAddr),
+    TcpIn(SocketAddr),
+    TcpOut(SocketAddr),
+    Serial { path: String, baud: u32 },
+}
+
+fn socket(s: &str, default_host: bool) -> Result<SocketAddr, String> {
+    let spec = if default_host && !s.contains(':') {
+        format!("{LOOPBACK}:{s}")
+    } else if let Some(port) = s.strip_prefix(':') {
+        format!("{LOOPBACK}:{port}")
+    } else {
+        s.to_string()
+    };
+    spec.to_socket_addrs()
+        .map_err(|e| format!("{s}: {e}"))?
+        .next()
+        .ok_or_else(|| format!("{s}: no address"))
+}
+
+impl Address {
+    /// Parse `udpin:`, `udpout:`, `tcpin:`, `tcpout:` or `serial:` strings.
+    pub fn parse(s: &str) -> Result<Address, String> {
+        let (kind, rest) = s.split_once(':').ok_or_else(|| {
+            format!("{s}: expected KIND:ADDRESS (udpin, udpout, tcpin, tcpout, serial)")
+        })?;
+        match kind {
+            "udpin" => Ok(Address::UdpIn(socket(rest, true)?)),
+            "udpout" => Ok(Address::UdpOut(socket(rest, false)?)),
+            "tcpin" => Ok(Address::TcpIn(socket(rest, true)?)),
+            "tcpout" => Ok(Address::TcpOut(socket(rest, false)?)),
+            "serial" => {
+                let (path, baud) = rest
+                    .rsplit_once(':')
+                    .ok_or_else(|| format!("{s}: expected serial:PATH:BAUD"))?;
+                let baud = baud
+                    .parse()
+                    .map_err(|_| format!("{s}: baud {baud:?} is not a number"))?;
+                Ok(Address::Serial {
+                    path: path.to_string(),
+                    baud,
+                })
+            }
+            _ => Err(format!(
+                "{s}: unknown kind {kind:?} (udpin, udpout, tcpin, tcpout, serial)"
+            )),
+        }
+    }
+}
+
+/// A local address to send from that reaches `peer` (loopback for a loopback peer).
+fn local_for(peer: &SocketAddr) -> SocketAddr {
+    let host = if peer.ip().is_loopback() {
+        LOOPBACK
+    } else {
+        "0.0.0.0"
+    };
+    SocketAddr::new(host.parse().expect("literal address"), 0)
+}
+
+enum Kind {
+    Udp {
+        sock: UdpSocket,
+        peer: Option<SocketAddr>,
+        /// udpout: the peer is the configured address; udpin: the latest sender.
+        fixed: bool,
+    },
+    TcpIn {
+        listener: TcpListener,
+        stream: Option<TcpStream>,
+    },
+    TcpOut {
+        addr: SocketAddr,
+        stream: Option<TcpStream>,
+        next_try: Instant,
+        backoff: Duration,
+    },
+    Serial(Port),
+}
+
+/// One open link.
+pub struct Link {
+    kind: Kind,
+    max_datagram: usize,
+    counters: Arc<Counters>,
+    dgram: Vec<u8>,
+}
+
+fn timed_out(e: &std::io::Error) -> bool {
+    matches!(
+        e.kind(),
+        std::io::ErrorKind::TimedOut
+            | std::io::ErrorKind::WouldBlock
+            | std::io::ErrorKind::Interrupted
+    )
+}
+
+impl Link {
+    /// Open (bind, listen or prepare) the link; connecting and serial opening happen lazily.
+    pub fn open(
+        addr: &Address,
+        max_datagram: usize,
+        counters: Arc<Counters>,
+    ) -> std::io::Result<Link> {
+        let kind = match addr {
+            Address::UdpIn(a) => {
+                let sock = UdpSocket::bind(a)?;
+                sock.set_read_timeout(Some(READ_TIMEOUT))?;
+                Kind::Udp {
+                    sock,
+                    peer: None,
+                    fixed: false,
+                }
+            }
+            Address::UdpOut(a) => {
+                let sock = UdpSocket::bind(local_for(a))?;
+                sock.set_read_timeout(Some(READ_TIMEOUT))?;
+                Kind::Udp {
+                    sock,
+                    peer: Some(*a),
+                    fixed: true,
+                }
+            }
+            Address::TcpIn(a) => {
+                let listener = TcpListener::bind(a)?;
+                listener.set_nonblocking(true)?;
+                Kind::TcpIn {
+                    listener,
+                    stream: None,
+                }
+            }
+            Address::TcpOut(a) => Kind::TcpOut {
+                addr: *a,
+                stream: None,
+                next_try: Instant::now(),
+                backoff: RECONNECT_MIN,
+            },
+            Address::Serial { path, baud } => {
+                Kind::Serial(Port::new(path, *baud, counters.clone()))
+            }
+        };
+        Ok(Link {
+            kind,
+            max_datagram,
+            counters,
+            dgram: vec![0; max_datagram + 1],
+        })
+    }
+
+    /// The bound local address of a network link.
+    pub fn local_addr(&self) -> Option<SocketAddr> {
+        match &self.kind {
+            Kind::Udp { sock, .. } => sock.local_addr().ok(),
+            Kind::TcpIn { listener, .. } => listener.local_addr().ok(),
+            _ => None,
+        }
+    }
+
+    /// Received bytes go to `out` (appended); waits at most [`READ_TIMEOUT`].
+    pub fn recv(&mut self, out: &mut Vec<u8>) -> Read {
+        let c = &self.counters;
+        match &mut self.kind {
+            Kind::Udp { sock, peer, fixed } => match sock.recv_from(&mut self.dgram) {
+                Ok((n, from)) => {
+                    c.bytes.fetch_add(n as u64, Relaxed);
+                    if n > self.max_datagram {
+                        c.size_dropped.fetch_add(1, Relaxed);
+                        return Read::Nothing;
+                    }
+                    if !*fixed {
+                        *peer = Some(from);
+                    }
+                    out.extend_from_slice(&self.dgram[..n]);
+                    Read::Data(n)
+                }
+                Err(e) if timed_out(&e) => Read::Nothing,
+                // ICMP port unreachable from an earlier send shows up here: not fatal for UDP.
+                Err(_) => {
+                    std::thread::sleep(READ_TIMEOUT);
+                    Read::Nothing
+                }
+            },
+            Kind::TcpIn { listener, stream } => {
+                if stream.is_none() {
+                    match listener.accept() {
+                        Ok((s, _)) => {
+                            let _ = s.set_nodelay(true);
+                            if s.set_read_timeout(Some(READ_TIMEOUT)).is_ok() {
+                                *stream = Some(s);
+                            }
+                        }
+                        Err(_) => {
+                            std::thread::sleep(READ_TIMEOUT);
+                            return Read::Nothing;
+                        }
+                    }
+                }
+                read_stream(stream, &mut self.dgram, out, c)
+            }
+            Kind::TcpOut {
+                addr,
+                stream,
+                next_try,
+                backoff,
+            } => {
+                if stream.is_none() {
+                    let now = Instant::now();
+                    if now < *next_try {
+                        std::thread::sleep((*next_try - now).min(READ_TIMEOUT));
+                        return Read::Nothing;
+                    }
+                    match TcpStream::connect_timeout(addr, READ_TIMEOUT) {
+                        Ok(s) if s.set_read_timeout(Some(READ_TIMEOUT)).is_ok() => {
+                            let _ = s.set_nodelay(true);
+                            *stream = Some(s);
+                            *backoff = RECONNECT_MIN;
+                        }
+                        _ => {
+                            c.open_failures.fetch_add(1, Relaxed);
+                            *next_try = now + *backoff;
+                            *backoff = (*backoff * 2).min(RECONNECT_MAX);
+                            return Read::Nothing;
+                        }
+                    }
+                }
+                read_stream(stream, &mut self.dgram, out, c)
+            }
+            Kind::Serial(port) => match port.read(&mut self.dgram) {
+                Read::Data(n) => {
+                    out.extend_from_slice(&self.dgram[..n]);
+                    Read::Data(n)
+                }
+                r => r,
+            },
+        }
+    }
+
+    /// Send one frame to the peer (dropped while there is none).
+    pub fn send(&mut self, frame: &[u8]) {
+        match &mut self.kind {
+            Kind::Udp { sock, peer, .. } => {
+                if let Some(p) = peer {
+                    let _ = sock.send_to(frame, *p);
+                }
+            }
+            Kind::TcpIn { stream, .. } | Kind::TcpOut { stream, .. } => {
+                if let Some(s) = stream {
+                    if s.write_all(frame).is_err() {
+                        *stream = None;
+                    }
+                }
+            }
+            Kind::Serial(port) => port.write(frame),
+        }
+    }
+}
+
+fn read_stream(
+    stream: &mut Option<TcpStream>,
+    buf: &mut [u8],
+    out: &mut Vec<u8>,
+    c: &Counters,
+) -> Read {
+    let Some(s) = stream.as_mut() else {
+        return Read::Nothing;
+    };
+    match s.read(buf) {
+        Ok(0) => {
+            *stream = None;
+            Read::Closed
+        }
+        Ok(n) => {
+            c.bytes.fetch_add(n as u64, Relaxed);
+            out.extend_from_slice(&buf[..n]);
+            Read::Data(n)
+        }
+        Err(e) if timed_out(&e) => Read::Nothing,
+        Err(_) => {
+            *stream = None;
+            Read::Closed
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn connection_strings() {
+        assert_eq!(
+            Address::parse("udpin:14550"),
+            Ok(Address::UdpIn("127.0.0.1:14550".parse().expect("addr")))
+        );
+        assert_eq!(
+            Address::parse("udpin:0.0.0.0:14550"),
+            Ok(Address::UdpIn("0.0.0.0:14550".parse().expect("addr")))
+        );
+        assert_eq!(
+            Address::parse("tcpout:127.0.0.1:5760"),
+            Ok(Address::TcpOut("127.0.0.1:5760".parse().expect("addr")))
+        );
+        assert_eq!(
+            Address::parse("serial:/dev/ttyACM0:57600"),
+            Ok(Address::Serial {
+                path: "/dev/ttyACM0".into(),
+                baud: 57600
+            })
+        );
+        assert!(Address::parse("udp:1").is_err());
+        assert!(Address::parse("serial:/dev/x").is_err());
+        assert!(Address::parse("udpout:14550").is_err());
+    }
+}

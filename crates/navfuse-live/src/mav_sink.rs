@@ -1,0 +1,176 @@
+//! MAVLink out: the solution to a ground station (`udpout:HOST:PORT`) so the fused position
+//! shows in QGroundControl or Mission Planner.
+//!
+//! At `rate_hz` of solution time: GLOBAL_POSITION_INT (lat/lon 1e-7 deg, heights in mm,
+//! NED velocity in cm/s, heading in cdeg) and ODOMETRY (position NED from the first row, body
+//! FRD velocity, attitude quaternion, position/velocity variances). A HEARTBEAT every second
+//! of wall time announces the system.
+//!
+//! Heights: navfuse carries ellipsoidal height; GLOBAL_POSITION_INT's `alt` is documented as
+//! MSL, so a ground station shows it offset by the geoid height. `relative_alt` is from the
+//! first row.
+
+use crate::config::MavlinkSinkConfig;
+use crate::mav_link::Address;
+use crate::LiveError;
+use mavlink::dialects::ardupilotmega::{
+    MavAutopilot, MavEstimatorType, MavFrame, MavMessage, MavModeFlag, MavState, MavType,
+    GLOBAL_POSITION_INT_DATA, HEARTBEAT_DATA, ODOMETRY_DATA,
+};
+use mavlink::{MavHeader, MavlinkVersion};
+use navfuse_core::units::DEG;
+use navfuse_core::wgs84;
+use navfuse_filter::SolutionRow;
+use std::net::{SocketAddr, UdpSocket};
+use std::time::{Duration, Instant};
+
+const HEARTBEAT_EVERY: Duration = Duration::from_secs(1);
+/// ODOMETRY covariance arrays: NaN in the first element means "unknown"; we give the diagonal.
+const UPPER_TRIANGLE_DIAG: [usize; 6] = [0, 6, 11, 15, 18, 20];
+
+/// The sink.
+pub struct MavlinkSink {
+    sock: UdpSocket,
+    to: SocketAddr,
+    period_s: f64,
+    next_t: f64,
+    header: MavHeader,
+    origin: Option<(f64, f64, f64)>,
+    last_heartbeat: Option<Instant>,
+    buf: Vec<u8>,
+    /// Messages sent.
+    pub sent: u64,
+}
+
+impl MavlinkSink {
+    pub fn open(cfg: &MavlinkSinkConfig) -> Result<Self, LiveError> {
+        let to = match Address::parse(&cfg.connection) {
+            Ok(Address::UdpOut(a)) => a,
+            Ok(_) | Err(_) => {
+                return Err(LiveError::Config {
+                    path: "sinks.mavlink.connection".into(),
+                    msg: format!("{}: expected udpout:HOST:PORT", cfg.connection),
+                })
+            }
+        };
+        let local: SocketAddr = if to.ip().is_loopback() {
+            "127.0.0.1:0"
+        } else {
+            "0.0.0.0:0"
+        }
+        .parse()
+        .expect("literal address");
+        let sock = UdpSocket::bind(local).map_err(|e| LiveError::Write {
+            path: cfg.connection.clone(),
+            source: e,
+        })?;
+        Ok(MavlinkSink {
+            sock,
+            to,
+            period_s: 1.0 / cfg.rate_hz,
+            next_t: f64::NEG_INFINITY,
+            header: MavHeader {
+                system_id: u32::from(cfg.system_id),
+                component_id: cfg.component_id,
+                sequence: 0,
+            },
+            origin: None,
+            last_heartbeat: None,
+            buf: Vec::with_capacity(300),
+            sent: 0,
+        })
+    }
+
+    fn send(&mut self, msg: &MavMessage) {
+        self.buf.clear();
+        if mavlink::write_versioned_msg(&mut self.buf, MavlinkVersion::V2, self.header, msg).is_ok()
+        {
+            // A ground station that is not listening is not an error of the run.
+            let _ = self.sock.send_to(&self.buf, self.to);
+            self.sent += 1;
+        }
+        self.header.sequence = self.header.sequence.wrapping_add(1);
+    }
+
+    /// Offer one solution row; sent when the rate allows.
+    pub fn row(&mut self, r: &SolutionRow) {
+        let now = Instant::now();
+        if self
+            .last_heartbeat
+            .is_none_or(|t| now - t >= HEARTBEAT_EVERY)
+        {
+            self.last_heartbeat = Some(now);
+            self.send(&MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+                custom_mode: 0,
+                mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
+                autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+                base_mode: MavModeFlag::empty(),
+                system_status: MavState::MAV_STATE_ACTIVE,
+                mavlink_version: 3,
+            }));
+        }
+        if !(r.t_s >= self.next_t && r.nav.lat_rad.is_finite()) {
+            return;
+        }
+        // On the rate grid, so rows at a higher rate do not drift the send times.
+        self.next_t = if self.next_t.is_finite() {
+            (self.next_t + self.period_s).max(r.t_s)
+        } else {
+            r.t_s + self.period_s
+        };
+        let n = &r.nav;
+        let (lat0, lon0, h0) = *self
+            .origin
+            .get_or_insert((n.lat_rad, n.lon_rad, n.height_m));
+        let (_, _, yaw) = navfuse_core::rotation::euler_from_quat(&n.q_nb);
+        let time_boot_ms = (r.t_s * 1e3).max(0.0) as u32;
+        let cm = |v: f64| (v * 100.0).round().clamp(-32768.0, 32767.0) as i16;
+        self.send(&MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+            time_boot_ms,
+            lat: (n.lat_rad / DEG * 1e7).round() as i32,
+            lon: (n.lon_rad / DEG * 1e7).round() as i32,
+            alt: (n.height_m * 1e3).round() as i32,
+            relative_alt: ((n.height_m - h0) * 1e3).round() as i32,
+            vx: cm(n.v_n.x),
+            vy: cm(n.v_n.y),
+            vz: cm(n.v_n.z),
+            hdg: ((yaw / DEG).rem_euclid(360.0) * 100.0).round() as u16 % 36000,
+        }));
+        let p_n = wgs84::ned_offset(lat0, lon0, h0, n.lat_rad, n.lon_rad, n.height_m);
+        let (x, y, z) = (p_n.x, p_n.y, p_n.z);
+        let v_b = n.q_nb.inverse() * n.v_n;
+        let q = n.q_nb.quaternion();
+        let mut pose = [0f32; 21];
+        let mut vel = [0f32; 21];
+        let var = |s: f64| (s * s) as f32;
+        for (k, &i) in UPPER_TRIANGLE_DIAG.iter().enumerate() {
+            if k < 3 {
+                pose[i] = var(r.pos_std_m[k]);
+                vel[i] = var(r.vel_std_mps[k]);
+            } else {
+                pose[i] = var(r.att_std_rad[k - 3]);
+                vel[i] = f32::NAN;
+            }
+        }
+        self.send(&MavMessage::ODOMETRY(ODOMETRY_DATA {
+            time_usec: (r.t_s * 1e6).max(0.0) as u64,
+            x: x as f32,
+            y: y as f32,
+            z: z as f32,
+            q: [q.w as f32, q.i as f32, q.j as f32, q.k as f32],
+            vx: v_b.x as f32,
+            vy: v_b.y as f32,
+            vz: v_b.z as f32,
+            rollspeed: f32::NAN,
+            pitchspeed: f32::NAN,
+            yawspeed: f32::NAN,
+            pose_covariance: pose,
+            velocity_covariance: vel,
+            frame_id: MavFrame::MAV_FRAME_LOCAL_NED,
+            child_frame_id: MavFrame::MAV_FRAME_BODY_FRD,
+            reset_counter: 0,
+            estimator_type: MavEstimatorType::MAV_ESTIMATOR_TYPE_VIO,
+            quality: 0,
+        }));
+    }
+}
