@@ -10,7 +10,17 @@ fn every_shipped_config_loads() {
     for e in std::fs::read_dir(&dir).unwrap() {
         let p = e.unwrap().path();
         if p.extension().is_some_and(|x| x == "toml") {
-            if let Err(err) = navfuse_config::load(&p) {
+            // live-*.toml are `navfuse run --live` files (sources and sinks), not sensor setups.
+            let live = p
+                .file_name()
+                .is_some_and(|f| f.to_string_lossy().starts_with("live-"));
+            if live {
+                if let Err(err) = navfuse_live::LiveConfig::load(&p) {
+                    panic!("{}: {err}", p.display());
+                }
+                let out = navfuse_ok(&["config", "check", p.to_str().unwrap()]);
+                assert!(out.contains("ok"), "{out}");
+            } else if let Err(err) = navfuse_config::load(&p) {
                 panic!("{}: {err}", p.display());
             }
             n += 1;

@@ -229,6 +229,93 @@ pub struct Sinks {
 }
 
 impl LiveConfig {
+    /// Is this a live file (a top-level `[sources]` table) rather than a sensor setup?
+    pub fn is_live_file(path: &Path) -> bool {
+        std::fs::read_to_string(path)
+            .ok()
+            .and_then(|t| t.parse::<toml::Table>().ok())
+            .is_some_and(|t| t.contains_key("sources"))
+    }
+
+    /// The resolved sources and sinks, one per line (for `navfuse config check`).
+    pub fn describe(&self) -> String {
+        let mut v = Vec::new();
+        let s = &self.sources;
+        if let Some(p) = &s.imu_serial {
+            v.push(format!(
+                "source imu_serial: CSV IMU lines on {} at {} baud",
+                p.port, p.baud
+            ));
+        }
+        if let Some(p) = &s.gnss_nmea {
+            v.push(format!(
+                "source gnss_nmea: NMEA on {} at {} baud, time offset {} s",
+                p.port, p.baud, p.time_offset_s
+            ));
+        }
+        if let Some(p) = &s.gnss_ubx {
+            v.push(format!(
+                "source gnss_ubx: UBX NAV-PVT on {} at {} baud, time offset {} s",
+                p.port, p.baud, p.time_offset_s
+            ));
+        }
+        if let Some(m) = &s.mavlink {
+            let addr = crate::mav_link::Address::parse(&m.connection)
+                .map(|a| format!("{a:?}"))
+                .unwrap_or_default();
+            v.push(format!(
+                "source mavlink: {} ({addr}), vehicle {} component {}, ask IMU {} Hz GNSS {} Hz, \
+                 at most {} frames/s and {} bytes/datagram, signing {}",
+                m.connection,
+                if m.target_system == 0 {
+                    "first heard".to_string()
+                } else {
+                    m.target_system.to_string()
+                },
+                if m.target_component == 0 {
+                    "any".to_string()
+                } else {
+                    m.target_component.to_string()
+                },
+                m.imu_rate_hz,
+                m.gnss_rate_hz,
+                m.max_frames_per_s,
+                m.max_datagram_bytes,
+                match &m.signing {
+                    None => "off",
+                    Some(s) if s.require => "required",
+                    Some(_) => "verified when present",
+                }
+            ));
+        }
+        v.push(format!(
+            "merge: window {} s{}",
+            self.merge.window_s,
+            self.merge.idle_stop_s.map_or(String::new(), |s| format!(
+                ", stop after {s} s without data"
+            ))
+        ));
+        v.push(format!(
+            "sink csv: {} at {}{}",
+            self.sinks.csv.display(),
+            self.sinks
+                .out_rate_hz
+                .map_or("every IMU sample".to_string(), |h| format!("{h} Hz")),
+            if self.sinks.jsonl {
+                ", JSON lines on stdout"
+            } else {
+                ""
+            }
+        ));
+        if let Some(m) = &self.sinks.mavlink {
+            v.push(format!(
+                "sink mavlink: GLOBAL_POSITION_INT + ODOMETRY to {} at {} Hz as system {}",
+                m.connection, m.rate_hz, m.system_id
+            ));
+        }
+        v.join("\n")
+    }
+
     pub fn load(path: &Path) -> Result<Self, LiveError> {
         let text = std::fs::read_to_string(path).map_err(|e| LiveError::Read {
             path: path.display().to_string(),

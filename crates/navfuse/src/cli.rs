@@ -193,7 +193,8 @@ pub struct CompareArgs {
 
 #[derive(Debug, Subcommand)]
 pub enum ConfigCommand {
-    /// Validate a config: every error names the key, its line and the accepted range.
+    /// Validate a config: every error names the key, its line and the accepted range. A file
+    /// with a [sources] table is checked as a `navfuse run --live` file.
     Check { file: PathBuf },
     /// Print an annotated template with every key (redirect it to a file).
     Init,

@@ -37,9 +37,15 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Allan(args) => allan::allan(&args)?,
         Command::Run(args) => live::run(&args)?,
         Command::Config(cli::ConfigCommand::Check { file }) => {
-            let plan = navfuse_config::load(&file)?;
-            println!("{}: ok", file.display());
-            println!("{}", navfuse_config::describe(&plan));
+            if navfuse_live::LiveConfig::is_live_file(&file) {
+                let cfg = navfuse_live::LiveConfig::load(&file)?;
+                println!("{}: ok (live sources and sinks)", file.display());
+                println!("{}", cfg.describe());
+            } else {
+                let plan = navfuse_config::load(&file)?;
+                println!("{}: ok", file.display());
+                println!("{}", navfuse_config::describe(&plan));
+            }
         }
         Command::Config(cli::ConfigCommand::Init) => {
             print!("{}", include_str!("../../../configs/template.toml"))
