@@ -20,6 +20,42 @@ const LOOPBACK: &str = "127.0.0.1";
 const RECONNECT_MIN: Duration = Duration::from_millis(100);
 const RECONNECT_MAX: Duration = Duration::from_secs(2);
 
+/// Our HEARTBEAT (source and sink alike): an onboard controller, not an autopilot, so ground
+/// stations and autopilots do not take us for a vehicle to control.
+pub fn heartbeat() -> mavlink::dialects::ardupilotmega::MavMessage {
+    use mavlink::dialects::ardupilotmega::{
+        MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, HEARTBEAT_DATA,
+    };
+    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode: 0,
+        mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+        base_mode: MavModeFlag::empty(),
+        system_status: MavState::MAV_STATE_ACTIVE,
+        mavlink_version: 3,
+    })
+}
+
+/// A wall-clock period: `due` is true at the first call and then once per period.
+pub struct Every {
+    period: Duration,
+    last: Option<Instant>,
+}
+
+impl Every {
+    pub fn new(period: Duration) -> Self {
+        Every { period, last: None }
+    }
+
+    pub fn due(&mut self, now: Instant) -> bool {
+        let due = self.last.is_none_or(|t| now - t >= self.period);
+        if due {
+            self.last = Some(now);
+        }
+        due
+    }
+}
+
 /// A parsed connection string.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Address {

@@ -11,11 +11,10 @@
 //! first row.
 
 use crate::config::MavlinkSinkConfig;
-use crate::mav_link::Address;
+use crate::mav_link::{Address, Every};
 use crate::LiveError;
 use mavlink::dialects::ardupilotmega::{
-    MavAutopilot, MavEstimatorType, MavFrame, MavMessage, MavModeFlag, MavState, MavType,
-    GLOBAL_POSITION_INT_DATA, HEARTBEAT_DATA, ODOMETRY_DATA,
+    MavEstimatorType, MavFrame, MavMessage, GLOBAL_POSITION_INT_DATA, ODOMETRY_DATA,
 };
 use mavlink::{MavHeader, MavlinkVersion};
 use navfuse_core::units::DEG;
@@ -36,7 +35,7 @@ pub struct MavlinkSink {
     next_t: f64,
     header: MavHeader,
     origin: Option<(f64, f64, f64)>,
-    last_heartbeat: Option<Instant>,
+    heartbeat: Every,
     buf: Vec<u8>,
     /// Messages sent.
     pub sent: u64,
@@ -75,7 +74,7 @@ impl MavlinkSink {
                 sequence: 0,
             },
             origin: None,
-            last_heartbeat: None,
+            heartbeat: Every::new(HEARTBEAT_EVERY),
             buf: Vec::with_capacity(300),
             sent: 0,
         })
@@ -95,19 +94,8 @@ impl MavlinkSink {
     /// Offer one solution row; sent when the rate allows.
     pub fn row(&mut self, r: &SolutionRow) {
         let now = Instant::now();
-        if self
-            .last_heartbeat
-            .is_none_or(|t| now - t >= HEARTBEAT_EVERY)
-        {
-            self.last_heartbeat = Some(now);
-            self.send(&MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-                custom_mode: 0,
-                mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
-                autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
-                base_mode: MavModeFlag::empty(),
-                system_status: MavState::MAV_STATE_ACTIVE,
-                mavlink_version: 3,
-            }));
+        if self.heartbeat.due(now) {
+            self.send(&crate::mav_link::heartbeat());
         }
         if !(r.t_s >= self.next_t && r.nav.lat_rad.is_finite()) {
             return;

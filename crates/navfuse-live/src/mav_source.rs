@@ -21,14 +21,13 @@
 
 use crate::config::MavlinkConfig;
 use crate::imu_line::ForwardHold;
-use crate::mav_link::{Address, Link};
+use crate::mav_link::{Address, Every, Link};
 use crate::serial::{Counters, Read};
 use crate::{LiveError, Source};
 // REQUEST_DATA_STREAM is deprecated in the dialect, and used here on purpose: it is the
 // fallback for autopilots that do not accept SET_MESSAGE_INTERVAL.
 use mavlink::dialects::ardupilotmega::{
-    MavAutopilot, MavCmd, MavMessage, MavModeFlag, MavResult, MavState, MavType, COMMAND_LONG_DATA,
-    HEARTBEAT_DATA,
+    MavAutopilot, MavCmd, MavMessage, MavResult, MavType, COMMAND_LONG_DATA,
 };
 #[allow(deprecated)]
 use mavlink::dialects::ardupilotmega::{MavDataStream, REQUEST_DATA_STREAM_DATA};
@@ -89,7 +88,7 @@ pub struct MavlinkSource {
     wanted: Vec<Wanted>,
     tries: u32,
     fallback: bool,
-    last_heartbeat: Option<Instant>,
+    heartbeat: Every,
     last_request: Option<Instant>,
     tokens: f64,
     last_refill: Instant,
@@ -150,7 +149,7 @@ impl MavlinkSource {
             autopilot: None,
             tries: 0,
             fallback: false,
-            last_heartbeat: None,
+            heartbeat: Every::new(HEARTBEAT_EVERY),
             last_request: None,
             tokens: cfg.max_frames_per_s,
             last_refill: Instant::now(),
@@ -192,19 +191,8 @@ impl MavlinkSource {
     #[allow(deprecated)]
     fn tick(&mut self) {
         let now = Instant::now();
-        if self
-            .last_heartbeat
-            .is_none_or(|t| now - t >= HEARTBEAT_EVERY)
-        {
-            self.last_heartbeat = Some(now);
-            self.send(&MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-                custom_mode: 0,
-                mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
-                autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
-                base_mode: MavModeFlag::empty(),
-                system_status: MavState::MAV_STATE_ACTIVE,
-                mavlink_version: 3,
-            }));
+        if self.heartbeat.due(now) {
+            self.send(&crate::mav_link::heartbeat());
         }
         let Some((sys, comp)) = self.vehicle else {
             return;

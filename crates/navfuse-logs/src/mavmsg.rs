@@ -184,40 +184,34 @@ struct GpsFields {
     vel_acc: u32,
 }
 
+/// The shared fields of either message (they have the same names).
+macro_rules! gps_fields {
+    ($m:expr) => {
+        GpsFields {
+            time_usec: $m.time_usec,
+            lat: $m.lat,
+            lon: $m.lon,
+            alt: $m.alt,
+            eph: $m.eph,
+            vel: $m.vel,
+            cog: $m.cog,
+            fix_type: $m.fix_type as u8,
+            satellites_visible: $m.satellites_visible,
+            h_acc: $m.h_acc,
+            v_acc: $m.v_acc,
+            vel_acc: $m.vel_acc,
+        }
+    };
+}
+
 /// GPS_RAW_INT -> GNSS epoch (time from `time_usec`; `alt` taken as the height).
 pub fn gps_raw_int(m: &GPS_RAW_INT_DATA) -> GnssSample {
-    gps(GpsFields {
-        time_usec: m.time_usec,
-        lat: m.lat,
-        lon: m.lon,
-        alt: m.alt,
-        eph: m.eph,
-        vel: m.vel,
-        cog: m.cog,
-        fix_type: m.fix_type as u8,
-        satellites_visible: m.satellites_visible,
-        h_acc: m.h_acc,
-        v_acc: m.v_acc,
-        vel_acc: m.vel_acc,
-    })
+    gps(gps_fields!(m))
 }
 
 /// GPS2_RAW (a second receiver) -> GNSS epoch, converted as GPS_RAW_INT.
 pub fn gps2_raw(m: &GPS2_RAW_DATA) -> GnssSample {
-    gps(GpsFields {
-        time_usec: m.time_usec,
-        lat: m.lat,
-        lon: m.lon,
-        alt: m.alt,
-        eph: m.eph,
-        vel: m.vel,
-        cog: m.cog,
-        fix_type: m.fix_type as u8,
-        satellites_visible: m.satellites_visible,
-        h_acc: m.h_acc,
-        v_acc: m.v_acc,
-        vel_acc: m.vel_acc,
-    })
+    gps(gps_fields!(m))
 }
 
 fn gps(m: GpsFields) -> GnssSample {
