@@ -213,3 +213,49 @@ impl StreamDecoder for UbxDecoder {
         self.buf.clear();
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pvt(itow_ms: u32) -> Vec<u8> {
+        let mut p = vec![0u8; 92];
+        p[0..4].copy_from_slice(&itow_ms.to_le_bytes());
+        p[20] = 3; // 3D
+        p[21] = 0x01 | (2 << CARR_SOLN_SHIFT); // gnssFixOK, RTK fixed
+        p[23] = 17;
+        p[28..32].copy_from_slice(&473_769_243i32.to_le_bytes());
+        p[40..44].copy_from_slice(&20u32.to_le_bytes()); // hAcc 2 cm
+        p[44..48].copy_from_slice(&30u32.to_le_bytes());
+        frame(0x01, 0x07, &p)
+    }
+
+    #[test]
+    fn frames_split_anywhere_junk_and_week_rollover() {
+        let c = Counters::default();
+        let mut d = UbxDecoder::new(10.0);
+        let mut out = VecDeque::new();
+        let mut bytes = vec![0xB5, 0x00, 0x62];
+        bytes.extend(pvt(WEEK_S as u32 * 1000 - 500));
+        // A frame of another kind (NAV-CLOCK, 20 bytes) is ignored, not corrupt.
+        bytes.extend(frame(0x01, 0x22, &[0u8; 20]));
+        bytes.extend(pvt(500));
+        for chunk in bytes.chunks(7) {
+            d.feed(chunk, &c, &mut out);
+        }
+        let t: Vec<f64> = out.iter().map(Sample::t_s).collect();
+        assert_eq!(t.len(), 2);
+        assert!((t[0] - (WEEK_S - 0.5 + 10.0)).abs() < 1e-9, "{t:?}");
+        assert!((t[1] - (WEEK_S + 0.5 + 10.0)).abs() < 1e-9, "{t:?}");
+        let Some(Sample::Gnss(g)) = out.front() else {
+            panic!("no epoch");
+        };
+        assert_eq!(g.fix.fix_type, Some(8));
+        assert_eq!(g.fix.num_sats, Some(17));
+        assert_eq!(g.pos_std_m, Some(Vector3::new(0.02, 0.02, 0.03)));
+        assert!((g.lat_rad / DEG - 47.3769243).abs() < 1e-12);
+        assert_eq!(d.ignored, 1);
+        assert_eq!(c.corrupt_bytes.load(Relaxed), 3);
+        assert_eq!(c.bad_lines.load(Relaxed), 0);
+    }
+}

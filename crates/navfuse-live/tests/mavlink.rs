@@ -443,3 +443,65 @@ fn sink_sends_global_position_int_and_odometry_at_the_configured_rate() {
     );
     assert!((o.pose_covariance[0] - 0.25).abs() < 1e-6);
 }
+
+/// Frames of a heartbeat and `n` IMU samples from system 1.
+fn vehicle_bytes(n: usize) -> Vec<u8> {
+    let mut v = Vehicle::new("127.0.0.1:9".parse().expect("addr"), 1);
+    let mut b = v.frame(&MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode: 0,
+        mavtype: MavType::MAV_TYPE_QUADROTOR,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
+        base_mode: MavModeFlag::empty(),
+        system_status: MavState::MAV_STATE_ACTIVE,
+        mavlink_version: 3,
+    }));
+    for k in 0..n {
+        b.extend(v.frame(&MavMessage::HIGHRES_IMU(HIGHRES_IMU_DATA {
+            time_usec: k as u64 * 5000,
+            ..HIGHRES_IMU_DATA::DEFAULT
+        })));
+    }
+    b
+}
+
+#[test]
+fn tcp_in_and_out_and_serial_links_carry_the_stream() {
+    use navfuse_live::serialport::SerialPort;
+    use std::io::{Read, Write};
+    // tcpin: we listen, the vehicle connects.
+    let mut c = cfg();
+    c.connection = "tcpin:127.0.0.1:0".into();
+    let mut src = MavlinkSource::open(&c).expect("open");
+    let mut s = std::net::TcpStream::connect(src.local_addr().expect("addr")).expect("connect");
+    s.write_all(&vehicle_bytes(20)).expect("write");
+    let got = pump(&mut src, Duration::from_millis(1200));
+    assert_eq!(imu_count(&got), 20);
+    s.set_read_timeout(Some(Duration::from_millis(200)))
+        .expect("timeout");
+    let mut buf = [0u8; 512];
+    let n = s.read(&mut buf).expect("our heartbeat");
+    assert!(decode_all(&buf[..n])
+        .iter()
+        .any(|m| matches!(m, MavMessage::HEARTBEAT(_))));
+
+    // tcpout: the vehicle listens, we connect.
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
+    c.connection = format!("tcpout:{}", listener.local_addr().expect("addr"));
+    let mut src = MavlinkSource::open(&c).expect("open");
+    pump(&mut src, Duration::from_millis(200));
+    listener.set_nonblocking(true).expect("nonblocking");
+    let (mut s, _) = listener.accept().expect("we connected");
+    s.write_all(&vehicle_bytes(20)).expect("write");
+    assert_eq!(imu_count(&pump(&mut src, Duration::from_millis(500))), 20);
+
+    // serial: a pty pair, with junk before the frames.
+    let (mut master, slave) = navfuse_live::serialport::TTYPort::pair().expect("pty");
+    c.connection = format!("serial:{}:115200", slave.name().expect("name"));
+    let mut src = MavlinkSource::open(&c).expect("open");
+    pump(&mut src, Duration::from_millis(200));
+    let mut bytes = vec![0xfd, 0x00, 0x55, 0xfe, 0xaa];
+    bytes.extend(vehicle_bytes(20));
+    master.write_all(&bytes).expect("write");
+    assert_eq!(imu_count(&pump(&mut src, Duration::from_millis(500))), 20);
+    assert_eq!(src.counters().get().corrupt_bytes, 5);
+}
