@@ -18,7 +18,7 @@ fn every_shipped_config_loads() {
                 if let Err(err) = navfuse_live::LiveConfig::load(&p) {
                     panic!("{}: {err}", p.display());
                 }
-                let out = navfuse_ok(&["config", "check", p.to_str().unwrap()]);
+                let out = navfuse_ok(&["config", "check", p.to_str().expect("utf-8 path")]);
                 assert!(out.contains("ok"), "{out}");
             } else if let Err(err) = navfuse_config::load(&p) {
                 panic!("{}: {err}", p.display());

@@ -232,7 +232,7 @@ fn with_junk(proto: Proto, epochs: &[(f64, Vec<u8>)]) -> (Vec<(f64, Vec<u8>)>, u
                 let n = (rng.next() % 24) as usize;
                 v.extend((0..n).map(|_| alphabet[(rng.next() % alphabet.len() as u64) as usize]));
                 junk += n as u64;
-                if rng.next() % 10 == 0 {
+                if rng.next().is_multiple_of(10) {
                     v.extend_from_slice(&bad_record);
                     junk += bad_record.len() as u64;
                     bad += 1;
