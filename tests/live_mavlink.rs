@@ -155,6 +155,11 @@ fn pymavlink_drone_mems_over_udp_meets_the_offline_accuracy() {
     assert!(asked(105.0, 5000.0), "HIGHRES_IMU at 200 Hz: {intervals:?}");
     assert!(asked(24.0, 200_000.0), "GPS_RAW_INT at 5 Hz: {intervals:?}");
     assert_eq!(num(&report, &["sent", "HIGHRES_IMU"]), 57_500.0);
+    // And navfuse took the player's COMMAND_ACKs: no fallback was needed.
+    assert!(
+        summary.contains("SET_MESSAGE_INTERVAL 2 sent, 2 accepted; REQUEST_DATA_STREAM 0 sent"),
+        "{summary}"
+    );
 
     // The accuracy asserted for the offline replay in tests/gnss_ins_sim.rs.
     let s = evaluate(&sol, &set.join("truth.csv"), &["--start", "60"]);

@@ -78,6 +78,10 @@ pub trait Source: Send {
     fn poll(&mut self) -> Result<Option<Sample>, LiveError>;
     /// The source's running counters (shared with the thread that reads them).
     fn counters(&self) -> Arc<Counters>;
+    /// A line for the closing summary beyond the counters, if the source has one.
+    fn summary(&self) -> Option<String> {
+        None
+    }
 }
 
 /// A stop flag set by Ctrl-C (SIGINT/SIGTERM). Call once per process.

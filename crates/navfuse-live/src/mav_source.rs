@@ -446,4 +446,19 @@ impl Source for MavlinkSource {
     fn counters(&self) -> Arc<Counters> {
         self.counters.clone()
     }
+
+    fn summary(&self) -> Option<String> {
+        let st = &self.status;
+        let vehicle = match self.vehicle {
+            Some((s, c)) => format!("vehicle system {s} component {c}"),
+            None => "no vehicle heard".to_string(),
+        };
+        Some(format!(
+            "{vehicle}; SET_MESSAGE_INTERVAL {} sent, {} accepted; REQUEST_DATA_STREAM {} sent; {} frames from other systems",
+            st.set_interval_sent.load(Relaxed),
+            st.set_interval_accepted.load(Relaxed),
+            st.data_stream_sent.load(Relaxed),
+            st.other_system.load(Relaxed),
+        ))
+    }
 }

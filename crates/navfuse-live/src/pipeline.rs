@@ -43,6 +43,8 @@ pub struct Bounds {
 pub struct SourceReport {
     pub name: String,
     pub counters: CounterValues,
+    /// What else the source has to say (e.g. the MAVLink vehicle and stream requests).
+    pub summary: Option<String>,
 }
 
 /// What a live run did.
@@ -227,6 +229,7 @@ fn drive<const N: usize>(
                     Err(_) => std::thread::sleep(Duration::from_millis(100)),
                 }
             }
+            src.summary()
         }));
     }
     drop(tx);
@@ -322,9 +325,10 @@ fn drive<const N: usize>(
         engine.push(mount(s), &mut emit);
     }
     engine.finish(&mut emit);
-    for t in threads {
-        let _ = t.join();
-    }
+    let summaries: Vec<Option<String>> = threads
+        .into_iter()
+        .map(|t| t.join().ok().flatten())
+        .collect();
     if let Some(e) = io_err.or(flush_err) {
         return Err(write_err(e));
     }
@@ -339,9 +343,11 @@ fn drive<const N: usize>(
     report.sources = names
         .into_iter()
         .zip(counters)
-        .map(|(name, c)| SourceReport {
+        .zip(summaries)
+        .map(|((name, c), summary)| SourceReport {
             name,
             counters: c.get(),
+            summary,
         })
         .collect();
     report.wall_s = wall.elapsed().as_secs_f64();

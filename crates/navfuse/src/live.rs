@@ -76,6 +76,9 @@ pub fn summary(r: &navfuse_live::LiveReport, cfg: &navfuse_live::LiveConfig) -> 
             "source {}: {} bytes, {} lines/frames, {} samples, {} bad ({} bytes skipped), {} reopens, {} failed opens",
             s.name, c.bytes, c.lines, c.samples, c.bad_lines, c.corrupt_bytes, c.reopens, c.open_failures
         ));
+        if let Some(x) = &s.summary {
+            notes.push(format!("source {}: {x}", s.name));
+        }
         if c.rate_dropped + c.size_dropped + c.bad_signatures + c.unsigned_rejected > 0 {
             notes.push(format!(
                 "source {}: {} frames over the rate limit, {} datagrams over the size limit, {} bad signatures, {} unsigned rejected",
