@@ -4,9 +4,12 @@
 //! Data flow (one thread per source, one for the filter):
 //!
 //! ```text
-//! port bytes -> lines -> decoder (ImuLineDecoder / NmeaDecoder) -> Sample
+//! port bytes -> lines -> decoder (ImuLineDecoder / NmeaDecoder), or frames (UbxDecoder) -> Sample
 //!      -> bounded channel -> ReorderWindow (time order) -> Engine -> SolutionWriter (+ JSON lines)
 //! ```
+//!
+//! A MAVLink vehicle ([`MavlinkSource`], over UDP, TCP or serial) is one more source; the
+//! solution can also go out as MAVLink to a ground station ([`MavlinkSink`]).
 //!
 //! Every source implements [`Source`]; a port that closes is reopened with backoff, bytes that
 //! do not decode are skipped and counted in the source's [`Counters`].
@@ -18,17 +21,24 @@
 
 pub mod config;
 pub mod imu_line;
+pub mod mav_link;
+pub mod mav_sink;
+pub mod mav_source;
 pub mod merge;
 pub mod nmea;
 pub mod pipeline;
 pub mod serial;
+pub mod ubx;
 
 pub use config::LiveConfig;
 pub use imu_line::ImuLineDecoder;
+pub use mav_sink::MavlinkSink;
+pub use mav_source::MavlinkSource;
 pub use merge::ReorderWindow;
 pub use nmea::NmeaDecoder;
 pub use pipeline::{run, to_out, Bounds, LiveReport, SourceReport};
-pub use serial::{Counters, LineDecoder, SerialSource};
+pub use serial::{Counters, LineDecoder, Lines, SerialSource, StreamDecoder};
+pub use ubx::UbxDecoder;
 
 pub use serialport;
 
@@ -68,6 +78,10 @@ pub trait Source: Send {
     fn poll(&mut self) -> Result<Option<Sample>, LiveError>;
     /// The source's running counters (shared with the thread that reads them).
     fn counters(&self) -> Arc<Counters>;
+    /// A line for the closing summary beyond the counters, if the source has one.
+    fn summary(&self) -> Option<String> {
+        None
+    }
 }
 
 /// A stop flag set by Ctrl-C (SIGINT/SIGTERM). Call once per process.

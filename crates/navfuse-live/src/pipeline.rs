@@ -1,8 +1,11 @@
 //! Sources on their threads -> bounded channel -> reorder window -> engine -> sinks.
 
 use crate::config::LiveConfig;
+use crate::mav_sink::MavlinkSink;
+use crate::mav_source::MavlinkSource;
 use crate::merge::ReorderWindow;
-use crate::serial::{CounterValues, Counters, SerialSource};
+use crate::serial::{CounterValues, Counters, Lines, SerialSource};
+use crate::ubx::UbxDecoder;
 use crate::{ImuLineDecoder, LiveError, NmeaDecoder, Source};
 use navfuse_config::Plan;
 use navfuse_core::Sample;
@@ -40,6 +43,8 @@ pub struct Bounds {
 pub struct SourceReport {
     pub name: String,
     pub counters: CounterValues,
+    /// What else the source has to say (e.g. the MAVLink vehicle and stream requests).
+    pub summary: Option<String>,
 }
 
 /// What a live run did.
@@ -63,14 +68,14 @@ pub struct LiveReport {
 }
 
 /// Open the sources of a live config.
-pub fn sources(cfg: &LiveConfig) -> Vec<Box<dyn Source>> {
+pub fn sources(cfg: &LiveConfig) -> Result<Vec<Box<dyn Source>>, LiveError> {
     let mut v: Vec<Box<dyn Source>> = Vec::new();
     if let Some(p) = &cfg.sources.imu_serial {
         v.push(Box::new(SerialSource::new(
             "imu_serial",
             &p.port,
             p.baud,
-            ImuLineDecoder::new(),
+            Lines::new(ImuLineDecoder::new()),
         )));
     }
     if let Some(p) = &cfg.sources.gnss_nmea {
@@ -78,10 +83,21 @@ pub fn sources(cfg: &LiveConfig) -> Vec<Box<dyn Source>> {
             "gnss_nmea",
             &p.port,
             p.baud,
-            NmeaDecoder::new(p.time_offset_s),
+            Lines::new(NmeaDecoder::new(p.time_offset_s)),
         )));
     }
-    v
+    if let Some(p) = &cfg.sources.gnss_ubx {
+        v.push(Box::new(SerialSource::new(
+            "gnss_ubx",
+            &p.port,
+            p.baud,
+            UbxDecoder::new(p.time_offset_s),
+        )));
+    }
+    if let Some(m) = &cfg.sources.mavlink {
+        v.push(Box::new(MavlinkSource::open(m)?));
+    }
+    Ok(v)
 }
 
 /// Run the sources of `cfg` until `stop`, a bound, or idleness; returns the report.
@@ -101,13 +117,22 @@ pub fn run(
         .out_rate_hz
         .map_or(OutputRate::Imu, OutputRate::Hz);
     let jsonl = if cfg.sinks.jsonl { jsonl } else { None };
+    let sink = cfg
+        .sinks
+        .mavlink
+        .as_ref()
+        .map(MavlinkSink::open)
+        .transpose()?;
     run_sources(
         plan,
-        sources(cfg),
-        cfg.merge.window_s,
-        rate,
-        &cfg.sinks.csv,
-        jsonl,
+        sources(cfg)?,
+        Sinks {
+            window_s: cfg.merge.window_s,
+            rate,
+            out: cfg.sinks.csv.clone(),
+            jsonl,
+            mavlink: sink,
+        },
         bounds,
         stop,
     )
@@ -126,33 +151,46 @@ impl Write for Shared {
     }
 }
 
-/// Any set of sources -> the engine -> the solution CSV at `out`.
-#[allow(clippy::too_many_arguments)]
+/// Where the solution goes, and how samples are merged before the engine.
+pub struct Sinks<'a> {
+    /// Reorder window (s of sample time).
+    pub window_s: f64,
+    pub rate: OutputRate,
+    /// The solution CSV.
+    pub out: std::path::PathBuf,
+    /// One JSON line per row, if given.
+    pub jsonl: Option<&'a mut dyn Write>,
+    /// MAVLink to a ground station, if given.
+    pub mavlink: Option<MavlinkSink>,
+}
+
+/// Any set of sources -> the engine -> the sinks.
 pub fn run_sources(
     plan: &Plan,
     sources: Vec<Box<dyn Source>>,
-    window_s: f64,
-    rate: OutputRate,
-    out: &Path,
-    jsonl: Option<&mut dyn Write>,
+    sinks: Sinks<'_>,
     bounds: Bounds,
     stop: Arc<AtomicBool>,
 ) -> Result<LiveReport, LiveError> {
     let n = plan.nav.state_count();
-    navfuse_filter::with_state_count!(n, N => drive::<N>(plan, sources, window_s, rate, out, jsonl, bounds, stop), _ => Err(LiveError::States(n)))
+    navfuse_filter::with_state_count!(n, N => drive::<N>(plan, sources, sinks, bounds, stop), _ => Err(LiveError::States(n)))
 }
 
-#[allow(clippy::too_many_arguments)]
 fn drive<const N: usize>(
     plan: &Plan,
     sources: Vec<Box<dyn Source>>,
-    window_s: f64,
-    rate: OutputRate,
-    out: &Path,
-    mut jsonl: Option<&mut dyn Write>,
+    sinks: Sinks<'_>,
     bounds: Bounds,
     stop: Arc<AtomicBool>,
 ) -> Result<LiveReport, LiveError> {
+    let Sinks {
+        window_s,
+        rate,
+        out,
+        mut jsonl,
+        mut mavlink,
+    } = sinks;
+    let out: &Path = &out;
     let wall = Instant::now();
     let write_err = |e: std::io::Error| LiveError::Write {
         path: out.display().to_string(),
@@ -188,6 +226,7 @@ fn drive<const N: usize>(
                     Err(_) => std::thread::sleep(Duration::from_millis(100)),
                 }
             }
+            src.summary()
         }));
     }
     drop(tx);
@@ -210,6 +249,9 @@ fn drive<const N: usize>(
             if let Err(e) = writer.write(&to_out(r)) {
                 io_err = Some(e);
             }
+        }
+        if let Some(m) = mavlink.as_mut() {
+            m.row(r);
         }
         if let Some(j) = jsonl.as_mut() {
             if jsonl_err.is_none() {
@@ -280,9 +322,10 @@ fn drive<const N: usize>(
         engine.push(mount(s), &mut emit);
     }
     engine.finish(&mut emit);
-    for t in threads {
-        let _ = t.join();
-    }
+    let summaries: Vec<Option<String>> = threads
+        .into_iter()
+        .map(|t| t.join().ok().flatten())
+        .collect();
     if let Some(e) = io_err.or(flush_err) {
         return Err(write_err(e));
     }
@@ -297,9 +340,11 @@ fn drive<const N: usize>(
     report.sources = names
         .into_iter()
         .zip(counters)
-        .map(|(name, c)| SourceReport {
+        .zip(summaries)
+        .map(|((name, c), summary)| SourceReport {
             name,
             counters: c.get(),
+            summary,
         })
         .collect();
     report.wall_s = wall.elapsed().as_secs_f64();
