@@ -87,16 +87,30 @@ impl Columns {
     }
 }
 
-fn open_csv(
-    path: &Path,
-) -> Result<
-    (
-        csv::Reader<Box<dyn std::io::BufRead + Send>>,
-        csv::StringRecord,
-    ),
-    ReadError,
-> {
-    let inner = crate::text::open(path)?;
+type CsvReader = csv::Reader<Box<dyn std::io::BufRead + Send>>;
+
+/// Where a CSV comes from: a file (plain or gzip) or bytes in memory.
+#[derive(Clone, Copy)]
+enum Input<'a> {
+    File(&'a Path),
+    Bytes(&'a [u8]),
+}
+
+impl Input<'_> {
+    fn path(&self) -> &Path {
+        match self {
+            Input::File(p) => p,
+            Input::Bytes(_) => Path::new(crate::MEMORY),
+        }
+    }
+}
+
+fn open_csv(input: Input) -> Result<(CsvReader, csv::StringRecord), ReadError> {
+    let path = input.path();
+    let inner: Box<dyn std::io::BufRead + Send> = match input {
+        Input::File(p) => crate::text::open(p)?,
+        Input::Bytes(b) => Box::new(std::io::BufReader::new(crate::text::from_bytes(b))),
+    };
     let mut rdr = csv::ReaderBuilder::new()
         .flexible(true)
         .trim(csv::Trim::All)
@@ -118,7 +132,7 @@ const IMU_COLS: [&str; 7] = [
 
 /// Streams IMU rows from a CSV as increments. The first sample only fixes the start time.
 pub struct ImuCsvReader {
-    rdr: csv::Reader<Box<dyn std::io::BufRead + Send>>,
+    rdr: CsvReader,
     cols: Columns,
     path: PathBuf,
     hold: RateHold,
@@ -129,7 +143,17 @@ pub struct ImuCsvReader {
 
 impl ImuCsvReader {
     pub fn open(path: &Path, hold: RateHold) -> Result<Self, ReadError> {
-        let (rdr, headers) = open_csv(path)?;
+        Self::from_input(Input::File(path), hold)
+    }
+
+    /// The same reader over bytes held in memory (plain or gzip).
+    pub fn from_bytes(bytes: &[u8], hold: RateHold) -> Result<Self, ReadError> {
+        Self::from_input(Input::Bytes(bytes), hold)
+    }
+
+    fn from_input(input: Input, hold: RateHold) -> Result<Self, ReadError> {
+        let path = input.path();
+        let (rdr, headers) = open_csv(input)?;
         let cols = Columns::new(&headers, &IMU_COLS);
         cols.require(&IMU_COLS, 7, path)?;
         Ok(ImuCsvReader {
@@ -250,7 +274,17 @@ const GNSS_COLS: [&str; 16] = [
 
 /// Read a whole GNSS CSV.
 pub fn read_gnss(path: &Path) -> Result<(Vec<GnssSample>, SkipLog), ReadError> {
-    let (mut rdr, headers) = open_csv(path)?;
+    gnss(Input::File(path))
+}
+
+/// [`read_gnss`] over bytes held in memory.
+pub fn read_gnss_bytes(bytes: &[u8]) -> Result<(Vec<GnssSample>, SkipLog), ReadError> {
+    gnss(Input::Bytes(bytes))
+}
+
+fn gnss(input: Input) -> Result<(Vec<GnssSample>, SkipLog), ReadError> {
+    let path = input.path();
+    let (mut rdr, headers) = open_csv(input)?;
     let cols = Columns::new(&headers, &GNSS_COLS);
     cols.require(&GNSS_COLS, 4, path)?;
     for_each_record(path, &mut rdr, |rec| -> Result<GnssSample, String> {
@@ -327,13 +361,34 @@ pub fn read_truth(path: &Path) -> Result<(Vec<TrajectoryRow>, SkipLog), ReadErro
     read_trajectory(path, &TRUTH_SCHEMA)
 }
 
+/// [`read_truth`] over bytes held in memory.
+pub fn read_truth_bytes(bytes: &[u8]) -> Result<(Vec<TrajectoryRow>, SkipLog), ReadError> {
+    read_trajectory_bytes(bytes, &TRUTH_SCHEMA)
+}
+
 /// Read any trajectory CSV described by `schema`; only the first four columns are required.
 pub fn read_trajectory(
     path: &Path,
     schema: &TrajectorySchema,
 ) -> Result<(Vec<TrajectoryRow>, SkipLog), ReadError> {
+    trajectory(Input::File(path), schema)
+}
+
+/// [`read_trajectory`] over bytes held in memory.
+pub fn read_trajectory_bytes(
+    bytes: &[u8],
+    schema: &TrajectorySchema,
+) -> Result<(Vec<TrajectoryRow>, SkipLog), ReadError> {
+    trajectory(Input::Bytes(bytes), schema)
+}
+
+fn trajectory(
+    input: Input,
+    schema: &TrajectorySchema,
+) -> Result<(Vec<TrajectoryRow>, SkipLog), ReadError> {
     let names = &schema.names;
-    let (mut rdr, headers) = open_csv(path)?;
+    let path = input.path();
+    let (mut rdr, headers) = open_csv(input)?;
     let cols = Columns::new(&headers, names);
     cols.require(names, 4, path)?;
     for_each_record(path, &mut rdr, |rec| -> Result<TrajectoryRow, String> {

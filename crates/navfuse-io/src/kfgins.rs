@@ -48,8 +48,17 @@ struct End {
 
 impl ImuReader {
     pub fn open(path: &Path) -> Result<Self, ReadError> {
+        Self::spawn(Lines::open_inline(path)?, path)
+    }
+
+    /// The same reader over bytes held in memory (plain or gzip); messages name `<memory>`.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self, ReadError> {
+        Self::spawn(Lines::from_bytes(bytes), Path::new(crate::MEMORY))
+    }
+
+    fn spawn(lines: Lines, path: &Path) -> Result<Self, ReadError> {
         let mut parser = ImuParser {
-            lines: Lines::open_inline(path)?,
+            lines,
             path: path.to_path_buf(),
             prev_t: None,
             skipped: SkipLog::default(),
@@ -174,7 +183,15 @@ impl ImuParser {
 
 /// Read a whole KF-GINS GNSS file (small: one row per epoch).
 pub fn read_gnss(path: &Path) -> Result<(Vec<GnssSample>, SkipLog), ReadError> {
-    let mut lines = Lines::open(path)?;
+    gnss_lines(Lines::open(path)?, path)
+}
+
+/// [`read_gnss`] over bytes held in memory.
+pub fn read_gnss_bytes(bytes: &[u8]) -> Result<(Vec<GnssSample>, SkipLog), ReadError> {
+    gnss_lines(Lines::from_bytes(bytes), Path::new(crate::MEMORY))
+}
+
+fn gnss_lines(mut lines: Lines, path: &Path) -> Result<(Vec<GnssSample>, SkipLog), ReadError> {
     let mut out = Vec::new();
     let mut skipped = SkipLog::default();
     let mut v = [0.0f64; 13];
@@ -211,7 +228,15 @@ pub fn read_gnss(path: &Path) -> Result<(Vec<GnssSample>, SkipLog), ReadError> {
 
 /// Read a KF-GINS truth `.nav` file.
 pub fn read_truth(path: &Path) -> Result<(Vec<TrajectoryRow>, SkipLog), ReadError> {
-    let mut lines = Lines::open(path)?;
+    truth_lines(Lines::open(path)?, path)
+}
+
+/// [`read_truth`] over bytes held in memory.
+pub fn read_truth_bytes(bytes: &[u8]) -> Result<(Vec<TrajectoryRow>, SkipLog), ReadError> {
+    truth_lines(Lines::from_bytes(bytes), Path::new(crate::MEMORY))
+}
+
+fn truth_lines(mut lines: Lines, path: &Path) -> Result<(Vec<TrajectoryRow>, SkipLog), ReadError> {
     let mut out = Vec::new();
     let mut skipped = SkipLog::default();
     let mut v = [0.0f64; 11];

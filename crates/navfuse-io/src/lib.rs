@@ -17,4 +17,7 @@ pub use error::{ReadError, SkipLog};
 /// Smaller steps back are glitches: those samples are skipped and counted.
 pub const NEW_SEGMENT_BACKSTEP_S: f64 = 10.0;
 pub use merge::Merged;
+
+/// The name errors give to input read from memory (the `*_bytes` / `from_bytes` readers).
+pub const MEMORY: &str = "<memory>";
 pub use trajectory::TrajectoryRow;

@@ -151,6 +151,11 @@ pub fn read(path: &Path) -> Result<(Vec<TrajectoryRow>, SkipLog), ReadError> {
     csvfmt::read_trajectory(path, &SCHEMA)
 }
 
+/// [`read`] over bytes held in memory.
+pub fn read_bytes(bytes: &[u8]) -> Result<(Vec<TrajectoryRow>, SkipLog), ReadError> {
+    csvfmt::read_trajectory_bytes(bytes, &SCHEMA)
+}
+
 /// The solution columns by role, for [`csvfmt::read_trajectory`].
 pub const SCHEMA: csvfmt::TrajectorySchema = csvfmt::TrajectorySchema {
     names: [

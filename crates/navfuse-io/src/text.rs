@@ -46,6 +46,17 @@ fn open_unbuffered(path: &Path, threaded: bool) -> Result<Box<dyn Read + Send>, 
     }
 }
 
+/// Bytes held in memory as a text source, gunzipped when they start with the gzip magic (the
+/// in-memory twin of [`open`], for fuzzing and for callers that already hold the file).
+pub fn from_bytes(bytes: &[u8]) -> Box<dyn Read + Send> {
+    let cur = std::io::Cursor::new(bytes.to_vec());
+    if bytes.starts_with(&[0x1f, 0x8b]) {
+        Box::new(flate2::read::MultiGzDecoder::new(cur))
+    } else {
+        Box::new(cur)
+    }
+}
+
 fn read_fully(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
     let mut n = 0;
     while n < buf.len() {
@@ -142,6 +153,11 @@ impl Lines {
     /// [`Lines::open`] inflating a gzip file on the calling thread.
     pub fn open_inline(path: &Path) -> Result<Self, ReadError> {
         Ok(Self::new(open_unbuffered(path, false)?))
+    }
+
+    /// Lines of bytes held in memory (see [`from_bytes`]).
+    pub fn from_bytes(bytes: &[u8]) -> Self {
+        Self::new(from_bytes(bytes))
     }
 
     /// Lines of any byte source.

@@ -1,5 +1,7 @@
 //! Bounded fuzzing of the text readers on stable (proptest): random bytes and mutations of
 //! valid files never panic, never hang, and every sample that comes out is what was asked for.
+//! The in-memory readers (`*_bytes`, `from_bytes`) are the ones the cargo-fuzz targets call
+//! (fuzz/, docs/FUZZING.md); a test checks they agree with the file readers.
 
 use navfuse_io::csvfmt::{self, RateHold};
 use navfuse_io::kfgins;
@@ -17,8 +19,29 @@ fn write(bytes: &[u8]) -> tempfile::NamedTempFile {
     f
 }
 
-/// Drain every reader over the bytes; errors are fine, panics are not.
+/// Drain every in-memory reader over the bytes; errors are fine, panics are not.
 fn read_all(bytes: &[u8]) {
+    if let Ok(r) = kfgins::ImuReader::from_bytes(bytes) {
+        for s in r.take(10_000) {
+            let _ = s.map(|s| s.is_finite());
+        }
+    }
+    let _ = kfgins::read_gnss_bytes(bytes);
+    let _ = kfgins::read_truth_bytes(bytes);
+    for hold in [RateHold::Forward, RateHold::Backward] {
+        if let Ok(r) = csvfmt::ImuCsvReader::from_bytes(bytes, hold) {
+            for s in r.take(10_000) {
+                let _ = s.map(|s| s.is_finite());
+            }
+        }
+    }
+    let _ = csvfmt::read_gnss_bytes(bytes);
+    let _ = csvfmt::read_truth_bytes(bytes);
+    let _ = navfuse_io::solution::read_bytes(bytes);
+}
+
+/// The same through files, as replay opens them.
+fn read_all_files(bytes: &[u8]) {
     let f = write(bytes);
     if let Ok(r) = kfgins::ImuReader::open(f.path()) {
         for s in r.take(10_000) {
@@ -58,6 +81,11 @@ proptest! {
     }
 
     #[test]
+    fn random_bytes_through_files_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..512)) {
+        read_all_files(&bytes);
+    }
+
+    #[test]
     fn mutated_files_never_panic(
         which in 0usize..4,
         flips in proptest::collection::vec((any::<usize>(), any::<u8>()), 0..12),
@@ -82,4 +110,100 @@ proptest! {
         b.truncate((cut % (b.len() + 1)).max(2));
         read_all(&b);
     }
+}
+
+/// Heads of the real reference files (../shared/data), a few kB each, when present.
+fn real_heads() -> Vec<Vec<u8>> {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
+    let files = [
+        "kfgins-track/GNSS-synth.txt",
+        "kfgins-track/truth-synth-10hz.nav",
+        "gnss-ins-sim/car_mems/imu.csv",
+        "gnss-ins-sim/car_mems/gnss.csv",
+        "gnss-ins-sim/drone_mems/truth.csv",
+    ];
+    let mut out: Vec<Vec<u8>> = files
+        .iter()
+        .filter_map(|f| std::fs::read(root.join(f)).ok())
+        .map(|b| b[..b.len().min(4096)].to_vec())
+        .collect();
+    // The KF-GINS IMU file is gzip: its first rows, inflated.
+    if let Ok(f) = std::fs::File::open(root.join("kfgins-track/IMU-synth.txt.gz")) {
+        use std::io::Read;
+        let mut head = vec![0u8; 4096];
+        let mut dec = flate2::read::GzDecoder::new(f);
+        if dec.read_exact(&mut head).is_ok() {
+            out.push(head);
+        }
+    }
+    out
+}
+
+fn real_or_skip() -> Option<Vec<Vec<u8>>> {
+    let h = real_heads();
+    if h.is_empty() {
+        println!("skipped: ../shared/data not found");
+        None
+    } else {
+        Some(h)
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 200, .. ProptestConfig::default() })]
+
+    /// Mutations (byte flips, inserted separators, a cut) of the real files' first rows.
+    #[test]
+    fn mutated_real_files_never_panic(
+        which in any::<usize>(),
+        flips in proptest::collection::vec((any::<usize>(), any::<u8>()), 0..16),
+        inserts in proptest::collection::vec((any::<usize>(), prop::sample::select(b",\n \r.-e#".to_vec())), 0..8),
+        cut in any::<usize>(),
+    ) {
+        let Some(heads) = real_or_skip() else { return Ok(()) };
+        let mut b = heads[which % heads.len()].clone();
+        for &(i, v) in &flips {
+            let n = b.len();
+            b[i % n] = v;
+        }
+        for &(i, v) in &inserts {
+            let n = b.len();
+            b.insert(i % (n + 1), v);
+        }
+        b.truncate(cut % (b.len() + 1));
+        read_all(&b);
+    }
+}
+
+/// The in-memory readers give what the file readers give, plain and gzip.
+#[test]
+fn memory_readers_agree_with_file_readers() {
+    let mut gz = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+    gz.write_all(KF_IMU.as_bytes()).expect("gzip");
+    let kf_gz = gz.finish().expect("gzip");
+    for imu in [KF_IMU.as_bytes(), &kf_gz] {
+        let f = write(imu);
+        let a: Vec<_> = kfgins::ImuReader::open(f.path()).expect("open").map(|s| s.expect("row")).collect();
+        let b: Vec<_> = kfgins::ImuReader::from_bytes(imu).expect("bytes").map(|s| s.expect("row")).collect();
+        assert_eq!(a.len(), 3);
+        assert_eq!(a, b);
+    }
+    let f = write(KF_GNSS.as_bytes());
+    let (a, _) = kfgins::read_gnss(f.path()).expect("gnss");
+    let (b, _) = kfgins::read_gnss_bytes(KF_GNSS.as_bytes()).expect("gnss");
+    assert_eq!(a.len(), 2);
+    assert_eq!(a, b);
+    let f = write(CSV_IMU.as_bytes());
+    let a: Vec<_> = csvfmt::ImuCsvReader::open(f.path(), RateHold::Forward).expect("open").map(|s| s.expect("row")).collect();
+    let b: Vec<_> = csvfmt::ImuCsvReader::from_bytes(CSV_IMU.as_bytes(), RateHold::Forward).expect("bytes").map(|s| s.expect("row")).collect();
+    assert_eq!(a.len(), 2);
+    assert_eq!(a, b);
+    let f = write(CSV_GNSS.as_bytes());
+    let (a, _) = csvfmt::read_gnss(f.path()).expect("gnss");
+    let (b, _) = csvfmt::read_gnss_bytes(CSV_GNSS.as_bytes()).expect("gnss");
+    assert_eq!(a.len(), 1);
+    assert_eq!(a, b);
+    // Errors from memory name `<memory>`.
+    let e = csvfmt::read_gnss_bytes(b"t_s,lat_deg\n1,2\n").expect_err("missing columns");
+    assert!(e.to_string().contains(navfuse_io::MEMORY), "{e}");
 }
