@@ -236,6 +236,10 @@ fn report_of_the_sample_car_against_its_truth() {
         "aligning",
         "nominal",
         "GNSS fixes (241)",
+        // The consistency verdict (navfuse_report::consistency).
+        "consistency (NIS / NEES vs chi-square)",
+        "GNSS position NIS",
+        "position NEES",
     ] {
         assert!(html.contains(s), "report.html lacks {s:?}");
     }
@@ -353,4 +357,44 @@ fn allan_command_on_a_simulated_static_recording() {
     assert!((vrw / 0.1 - 1.0).abs() < 0.1, "VRW {vrw}");
     let csv = std::fs::read_to_string(out.join("allan.csv")).expect("allan.csv");
     assert!(csv.starts_with("tau_s,gyro_x_dph"));
+}
+
+/// `navfuse evaluate` ends with the consistency verdict; the sample drive was simulated with
+/// exactly the GNSS noise its config states, so its GNSS innovations must be consistent.
+#[test]
+fn evaluate_gives_the_consistency_verdict_of_the_sample_car() {
+    let dir = scratch("evaluate-consistency");
+    let sol = dir.join("sol.csv");
+    replay(&sol, &[]);
+    let base = vec![
+        "evaluate".to_string(),
+        "--solution".into(),
+        sol.display().to_string(),
+        "--truth".into(),
+        sample_car("truth.csv"),
+        "--config".into(),
+        sample_car("config.toml"),
+    ];
+    let text = run_ok(&base);
+    for s in [
+        "consistency (NIS per aiding source, NEES against the truth):",
+        "GNSS position innovations as large as predicted: consistent",
+        "GNSS velocity innovations as large as predicted: consistent",
+        "position errors",
+        "attitude errors",
+        "not judged: zero-velocity, magnetometer and non-holonomic updates",
+    ] {
+        assert!(text.contains(s), "evaluate output lacks {s:?}:\n{text}");
+    }
+    let mut json_args = base.clone();
+    json_args.push("--json".into());
+    let json: serde_json::Value =
+        serde_json::from_str(&run_ok(&json_args)).expect("evaluate --json");
+    let checks = json["consistency"].as_array().expect("consistency array");
+    assert_eq!(checks.len(), 5, "{json}");
+    let pos = &checks[0];
+    assert_eq!(pos["quantity"], "GNSS position NIS");
+    let m = pos["mean_per_dof"].as_f64().expect("mean");
+    let b = &pos["bounds_per_dof"];
+    assert!(m >= b[0].as_f64().expect("lo") && m <= b[1].as_f64().expect("hi"), "{pos}");
 }

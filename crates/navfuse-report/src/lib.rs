@@ -3,6 +3,8 @@
 //! * [`table`]: the solution CSV read back with every documented column (status, test ratios,
 //!   bias sigmas included);
 //! * [`compare`]: per-epoch errors against a reference trajectory;
+//! * [`consistency`]: NIS per aiding source and NEES against a reference, against chi-square
+//!   bounds, with a verdict in plain words;
 //! * [`decimate`]: thinning 100 k+ row series for plotting while keeping every extreme;
 //! * [`plot`]: figures as data, drawn to SVG by plotters (text left to the SVG viewer, so no
 //!   font files are needed);
@@ -19,6 +21,7 @@
 
 pub mod allan;
 pub mod compare;
+pub mod consistency;
 pub mod decimate;
 mod error;
 pub mod html;

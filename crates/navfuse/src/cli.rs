@@ -159,6 +159,10 @@ pub struct EvaluateArgs {
     /// Report the maximum horizontal error inside each window; repeatable.
     #[arg(long = "gaps", value_name = "START:DURATION")]
     pub gaps: Vec<Window>,
+    /// The run's sensor setup, for its GNSS gate (`gnss.gate_probability`), from which the
+    /// consistency check recovers the NIS; the filter's default gate without it.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
     /// Machine-readable output.
     #[arg(long)]
     pub json: bool,

@@ -8,6 +8,7 @@ use nalgebra::Vector3;
 use navfuse_core::units::DEG;
 use navfuse_core::wgs84::{ned_offset, wrap_pi};
 use navfuse_io::TrajectoryRow;
+use navfuse_report::consistency::{self, Consistency};
 use serde::Serialize;
 use std::path::Path;
 
@@ -51,6 +52,50 @@ pub struct Score {
     /// Accelerometer-bias error per axis (m/s^2), when the reference carries the injected bias.
     pub accel_bias_mps2: Option<[RmsMax; 3]>,
     pub gaps: Vec<GapScore>,
+    /// NIS and NEES against chi-square bounds (evaluate only; see navfuse_report::consistency).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub consistency: Option<Vec<ConsistencyLine>>,
+}
+
+/// One consistency check in machine-readable form.
+#[derive(Debug, Serialize, Clone)]
+pub struct ConsistencyLine {
+    pub quantity: &'static str,
+    pub verdict: String,
+    pub n: usize,
+    pub n_effective: f64,
+    pub dof: usize,
+    pub mean_per_dof: f64,
+    pub bounds_per_dof: [f64; 2],
+    pub share_below_band: f64,
+    pub share_above_band: f64,
+    pub median_scale: f64,
+}
+
+impl ConsistencyLine {
+    fn new(c: &navfuse_report::consistency::SourceCheck) -> Self {
+        let k = &c.check;
+        ConsistencyLine {
+            quantity: c.quantity.label(),
+            verdict: c.sentence(),
+            n: k.n,
+            n_effective: k.n_eff,
+            dof: k.dof,
+            mean_per_dof: k.mean_per_dof,
+            bounds_per_dof: [k.bounds_per_dof.0, k.bounds_per_dof.1],
+            share_below_band: k.below,
+            share_above_band: k.above,
+            median_scale: k.scale,
+        }
+    }
+}
+
+/// The gate probability of a sensor setup, or the filter's default without one.
+pub fn gate_probability(config: Option<&Path>) -> Result<f64> {
+    Ok(match config {
+        Some(p) => navfuse_config::load(p)?.nav.gnss.gate_probability,
+        None => navfuse_report::consistency::default_gate_probability(),
+    })
 }
 
 /// Linear interpolation of the solution at `t`; `None` outside its span.
@@ -201,6 +246,7 @@ pub fn score_with(
         accel_bias_mps2: (!ab[0].is_empty())
             .then(|| [rms_max(&ab[0]), rms_max(&ab[1]), rms_max(&ab[2])]),
         gaps: gap_scores,
+        consistency: None,
     }
 }
 
@@ -237,6 +283,7 @@ pub fn combine(scores: &[Score]) -> Score {
         yaw_deg: merge(&|s| s.yaw_deg),
         accel_bias_mps2: None,
         gaps: Vec::new(),
+        consistency: None,
     }
 }
 
@@ -271,17 +318,36 @@ pub fn read_reference(path: &Path, format: Option<TruthFormat>) -> Result<Vec<Tr
     Ok(rows)
 }
 
-pub fn evaluate(args: &EvaluateArgs) -> Result<Score> {
+pub fn evaluate(args: &EvaluateArgs) -> Result<(Score, Consistency)> {
+    let gate_probability = gate_probability(args.config.as_deref())?;
     let (sol, _) = navfuse_io::solution::read(&args.solution)?;
     if sol.len() < 2 {
         bail!("{}: fewer than two solution rows", args.solution.display());
     }
     let truth = read_reference(&args.truth, args.truth_format)?;
-    let s = score(&sol, &truth, args.start, args.end, &args.gaps);
+    let mut s = score(&sol, &truth, args.start, args.end, &args.gaps);
     if s.epochs == 0 && s.gaps.iter().all(|g| g.epochs == 0) {
         bail!("the solution and the reference do not overlap in time (after --start/--end)");
     }
-    Ok(s)
+    // The test ratios and std columns need the full table.
+    let table = navfuse_report::SolutionTable::read(&args.solution)?;
+    let opt = consistency::Options {
+        gate_probability,
+        start_s: args.start,
+        end_s: args.end,
+    };
+    let c = consistency::assess(&table, Some(&truth), &opt);
+    s.consistency = Some(c.checks.iter().map(ConsistencyLine::new).collect());
+    Ok((s, c))
+}
+
+/// The consistency verdict, one check per line with its figures below.
+pub fn print_consistency(c: &Consistency, out: &mut impl std::io::Write) -> std::io::Result<()> {
+    writeln!(out, "consistency (NIS per aiding source, NEES against the truth):")?;
+    for l in c.lines() {
+        writeln!(out, "  {l}")?;
+    }
+    Ok(())
 }
 
 pub fn print(s: &Score, out: &mut impl std::io::Write) -> std::io::Result<()> {

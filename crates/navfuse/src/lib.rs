@@ -56,11 +56,13 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             }
         }
         Command::Evaluate(args) => {
-            let score = evaluate::evaluate(&args)?;
+            let (score, consistency) = evaluate::evaluate(&args)?;
             if args.json {
                 println!("{}", serde_json::to_string_pretty(&score)?);
             } else {
-                evaluate::print(&score, &mut std::io::stdout().lock())?;
+                let mut out = std::io::stdout().lock();
+                evaluate::print(&score, &mut out)?;
+                evaluate::print_consistency(&consistency, &mut out)?;
             }
         }
     }

@@ -8,6 +8,7 @@ use crate::cli::TruthFormat;
 use crate::evaluate::{read_reference, score, RmsMax, Score};
 use anyhow::{bail, Context, Result};
 use clap::Args;
+use navfuse_report::consistency;
 use navfuse_report::track::{self, TrackFormat};
 use navfuse_report::{verify, Report, ReportInput, SolutionTable, SummaryRow};
 use std::path::{Path, PathBuf};
@@ -34,6 +35,10 @@ pub struct ReportArgs {
     /// Also write the track as a map file (.geojson, .kml or .gpx); repeatable.
     #[arg(long, value_name = "FILE")]
     pub track: Vec<PathBuf>,
+    /// The run's sensor setup, for its GNSS gate (`gnss.gate_probability`), from which the
+    /// consistency verdict recovers the NIS; the filter's default gate without it.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -167,6 +172,7 @@ fn score_rows(group: &str, s: &Score) -> Vec<SummaryRow> {
 
 pub fn report(args: &ReportArgs) -> Result<()> {
     let tracks = track_formats(&args.track)?;
+    let gate_probability = crate::evaluate::gate_probability(args.config.as_deref())?;
     let sol = read_solution(&args.solution)?;
     let reference = match &args.reference {
         Some(p) => Some(read_reference(p, args.reference_format)?),
@@ -196,6 +202,15 @@ pub fn report(args: &ReportArgs) -> Result<()> {
             }
         }
     }
+    let opt = consistency::Options {
+        gate_probability,
+        ..consistency::Options::default()
+    };
+    let verdict = consistency::assess(&sol, reference.as_deref(), &opt);
+    // The verdict before the scores in the summary table.
+    let mut rows_first = verdict.summary_rows();
+    rows_first.append(&mut extra);
+    let extra = rows_first;
     let name = args
         .solution
         .file_name()
