@@ -15,9 +15,9 @@ fi
 target_dir=${CARGO_TARGET_DIR:-fuzz/target}
 for t in "${targets[@]}"; do
     case $t in
-        tlog|dataflash) max_len=65536 ;;
-        # 16 KB holds the definitions and first records; longer inputs cost executions.
-        ulog) max_len=16384 ;;
+        # 16 KB holds a log's definitions (ULog formats, DataFlash FMTs) and its first records,
+        # and many tlog frames; longer inputs mostly cost executions.
+        tlog|ulog|dataflash) max_len=16384 ;;
         *) max_len=8192 ;;
     esac
     corpus=$target_dir/corpus/$t

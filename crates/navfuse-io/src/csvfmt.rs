@@ -211,6 +211,8 @@ impl Iterator for ImuCsvReader {
                     dvel_b: Vector3::zeros(),
                 }));
             };
+            // Negated so that a NaN time is a time fault too.
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
             if !(t > t0) {
                 if t < t0 - crate::NEW_SEGMENT_BACKSTEP_S {
                     // A clock restart: this row starts a new segment.

@@ -44,10 +44,8 @@ fn read_all(bytes: &[u8]) {
 fn read_all_files(bytes: &[u8]) {
     let f = write(bytes);
     if let Ok(r) = kfgins::ImuReader::open(f.path()) {
-        for s in r.take(10_000) {
-            if let Ok(s) = s {
-                let _ = s.is_finite();
-            }
+        for s in r.take(10_000).flatten() {
+            let _ = s.is_finite();
         }
     }
     let _ = kfgins::read_gnss(f.path());
@@ -98,8 +96,8 @@ proptest! {
     #[test]
     fn gzip_of_mutations_never_panics(flips in proptest::collection::vec((any::<usize>(), any::<u8>()), 0..6), cut in any::<usize>()) {
         let mut enc = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
-        enc.write_all(CSV_IMU.as_bytes()).unwrap();
-        let gz = enc.finish().unwrap();
+        enc.write_all(CSV_IMU.as_bytes()).expect("gzip");
+        let gz = enc.finish().expect("gzip");
         let mut b = gz.clone();
         for &(i, v) in &flips {
             let n = b.len();

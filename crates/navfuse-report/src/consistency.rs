@@ -153,7 +153,7 @@ fn verdict(c: &ChiSquareCheck) -> Verdict {
         return Verdict::TooFew;
     }
     let (lo, hi) = c.bounds_per_dof;
-    let near = |f: f64| f <= NEAR_FACTOR && f >= 1.0 / NEAR_FACTOR;
+    let near = |f: f64| (1.0 / NEAR_FACTOR..=NEAR_FACTOR).contains(&f);
     let mean_factor = c.mean_per_dof.sqrt();
     if c.mean_per_dof > hi {
         if near(c.scale) && c.above > OUTLIER_SHARE {
