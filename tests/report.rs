@@ -398,3 +398,76 @@ fn evaluate_gives_the_consistency_verdict_of_the_sample_car() {
     let b = &pos["bounds_per_dof"];
     assert!(m >= b[0].as_f64().expect("lo") && m <= b[1].as_f64().expect("hi"), "{pos}");
 }
+
+/// The sample drive's GNSS file with its position std columns scaled by `k`.
+fn gnss_with_std_scaled(k: f64, out: &Path) {
+    let text = std::fs::read_to_string(sample_car("gnss.csv")).expect("gnss.csv");
+    let mut lines = text.lines();
+    let header = lines.next().expect("header");
+    let cols: Vec<&str> = header.split(',').collect();
+    let std_cols: Vec<usize> = ["std_n", "std_e", "std_d"]
+        .iter()
+        .map(|c| cols.iter().position(|h| h == c).expect("std column"))
+        .collect();
+    let mut s = format!("{header}\n");
+    for l in lines {
+        let cells: Vec<String> = l
+            .split(',')
+            .enumerate()
+            .map(|(i, c)| {
+                if std_cols.contains(&i) {
+                    format!("{}", c.parse::<f64>().expect("std") * k)
+                } else {
+                    c.to_string()
+                }
+            })
+            .collect();
+        s.push_str(&cells.join(","));
+        s.push('\n');
+    }
+    std::fs::write(out, s).expect("write gnss");
+}
+
+/// Claimed GNSS std halved: the innovations are twice what the filter predicts, and the
+/// verdict says so; doubled: half, and the verdict says the std is too pessimistic.
+#[test]
+fn evaluate_names_an_optimistic_and_a_pessimistic_gnss_std() {
+    let dir = scratch("evaluate-gnss-std");
+    for (k, want, factor) in [
+        (0.5, "larger than predicted: GNSS position std too optimistic", 2.0),
+        (2.0, "smaller than predicted: GNSS position std too pessimistic", 0.5),
+    ] {
+        let gnss = dir.join(format!("gnss-{k}.csv"));
+        gnss_with_std_scaled(k, &gnss);
+        let sol = dir.join(format!("sol-{k}.csv"));
+        run_ok(&[
+            "replay".into(),
+            "-q".into(),
+            "--config".into(),
+            sample_car("config.toml"),
+            "--imu".into(),
+            sample_car("imu.csv.gz"),
+            "--gnss".into(),
+            gnss.display().to_string(),
+            "--out".into(),
+            sol.display().to_string(),
+            "--out-rate".into(),
+            "10".into(),
+        ]);
+        let json: serde_json::Value = serde_json::from_str(&run_ok(&[
+            "evaluate".into(),
+            "--solution".into(),
+            sol.display().to_string(),
+            "--truth".into(),
+            sample_car("truth.csv"),
+            "--json".into(),
+        ]))
+        .expect("evaluate --json");
+        let pos = &json["consistency"][0];
+        assert_eq!(pos["quantity"], "GNSS position NIS", "{json}");
+        let verdict = pos["verdict"].as_str().expect("verdict");
+        assert!(verdict.contains(want), "std x{k}: {verdict}");
+        let f = pos["mean_per_dof"].as_f64().expect("mean").sqrt();
+        assert!((f / factor - 1.0).abs() < 0.2, "std x{k}: factor {f}");
+    }
+}
