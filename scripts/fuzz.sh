@@ -10,7 +10,7 @@ secs=${1:-90}
 shift || true
 targets=("$@")
 if [ ${#targets[@]} -eq 0 ]; then
-    targets=(tlog ulog dataflash nmea imu_line kfgins csv solution config)
+    targets=(tlog ulog dataflash nmea ubx imu_line kfgins csv solution config)
 fi
 target_dir=${CARGO_TARGET_DIR:-fuzz/target}
 for t in "${targets[@]}"; do

@@ -396,7 +396,10 @@ fn evaluate_gives_the_consistency_verdict_of_the_sample_car() {
     assert_eq!(pos["quantity"], "GNSS position NIS");
     let m = pos["mean_per_dof"].as_f64().expect("mean");
     let b = &pos["bounds_per_dof"];
-    assert!(m >= b[0].as_f64().expect("lo") && m <= b[1].as_f64().expect("hi"), "{pos}");
+    assert!(
+        m >= b[0].as_f64().expect("lo") && m <= b[1].as_f64().expect("hi"),
+        "{pos}"
+    );
 }
 
 /// The sample drive's GNSS file with its position std columns scaled by `k`.
@@ -434,8 +437,16 @@ fn gnss_with_std_scaled(k: f64, out: &Path) {
 fn evaluate_names_an_optimistic_and_a_pessimistic_gnss_std() {
     let dir = scratch("evaluate-gnss-std");
     for (k, want, factor) in [
-        (0.5, "larger than predicted: GNSS position std too optimistic", 2.0),
-        (2.0, "smaller than predicted: GNSS position std too pessimistic", 0.5),
+        (
+            0.5,
+            "larger than predicted: GNSS position std too optimistic",
+            2.0,
+        ),
+        (
+            2.0,
+            "smaller than predicted: GNSS position std too pessimistic",
+            0.5,
+        ),
     ] {
         let gnss = dir.join(format!("gnss-{k}.csv"));
         gnss_with_std_scaled(k, &gnss);

@@ -1,12 +1,12 @@
 //! NMEA sentences as a serial port delivers them: line cutting, start-byte resync, decoding.
 #![no_main]
 use libfuzzer_sys::fuzz_target;
-use navfuse_live::{LineDecoder, NmeaDecoder, SerialSource};
+use navfuse_live::{LineDecoder, Lines, NmeaDecoder, SerialSource};
 
 fuzz_target!(|data: &[u8]| {
     // Split into two reads so that lines cut across reads are exercised too.
     let cut = data.first().map_or(0, |&b| b as usize % (data.len() + 1));
-    let mut src = SerialSource::new("gnss", "/nonexistent", 9600, NmeaDecoder::new(0.0));
+    let mut src = SerialSource::new("gnss", "/nonexistent", 9600, Lines::new(NmeaDecoder::new(0.0)));
     src.feed(&data[..cut]);
     src.feed(&data[cut..]);
     while src.take_ready().is_some() {}

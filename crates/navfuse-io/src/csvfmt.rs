@@ -274,7 +274,17 @@ const ODO_COLS: [&str; 2] = ["t_s", "speed_mps"];
 
 /// Read a whole wheel-speed CSV. Rows with a non-finite value are skipped and counted.
 pub fn read_odometer(path: &Path) -> Result<(Vec<OdoSample>, SkipLog), ReadError> {
-    let (mut rdr, headers) = open_csv(path)?;
+    odometer(Input::File(path))
+}
+
+/// [`read_odometer`] over bytes held in memory.
+pub fn read_odometer_bytes(bytes: &[u8]) -> Result<(Vec<OdoSample>, SkipLog), ReadError> {
+    odometer(Input::Bytes(bytes))
+}
+
+fn odometer(input: Input) -> Result<(Vec<OdoSample>, SkipLog), ReadError> {
+    let path = input.path();
+    let (mut rdr, headers) = open_csv(input)?;
     let cols = Columns::new(&headers, &ODO_COLS);
     cols.require(&ODO_COLS, 2, path)?;
     for_each_record(path, &mut rdr, |rec| -> Result<OdoSample, String> {

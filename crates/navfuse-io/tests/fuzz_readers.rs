@@ -181,8 +181,14 @@ fn memory_readers_agree_with_file_readers() {
     let kf_gz = gz.finish().expect("gzip");
     for imu in [KF_IMU.as_bytes(), &kf_gz] {
         let f = write(imu);
-        let a: Vec<_> = kfgins::ImuReader::open(f.path()).expect("open").map(|s| s.expect("row")).collect();
-        let b: Vec<_> = kfgins::ImuReader::from_bytes(imu).expect("bytes").map(|s| s.expect("row")).collect();
+        let a: Vec<_> = kfgins::ImuReader::open(f.path())
+            .expect("open")
+            .map(|s| s.expect("row"))
+            .collect();
+        let b: Vec<_> = kfgins::ImuReader::from_bytes(imu)
+            .expect("bytes")
+            .map(|s| s.expect("row"))
+            .collect();
         assert_eq!(a.len(), 3);
         assert_eq!(a, b);
     }
@@ -192,8 +198,14 @@ fn memory_readers_agree_with_file_readers() {
     assert_eq!(a.len(), 2);
     assert_eq!(a, b);
     let f = write(CSV_IMU.as_bytes());
-    let a: Vec<_> = csvfmt::ImuCsvReader::open(f.path(), RateHold::Forward).expect("open").map(|s| s.expect("row")).collect();
-    let b: Vec<_> = csvfmt::ImuCsvReader::from_bytes(CSV_IMU.as_bytes(), RateHold::Forward).expect("bytes").map(|s| s.expect("row")).collect();
+    let a: Vec<_> = csvfmt::ImuCsvReader::open(f.path(), RateHold::Forward)
+        .expect("open")
+        .map(|s| s.expect("row"))
+        .collect();
+    let b: Vec<_> = csvfmt::ImuCsvReader::from_bytes(CSV_IMU.as_bytes(), RateHold::Forward)
+        .expect("bytes")
+        .map(|s| s.expect("row"))
+        .collect();
     assert_eq!(a.len(), 2);
     assert_eq!(a, b);
     let f = write(CSV_GNSS.as_bytes());

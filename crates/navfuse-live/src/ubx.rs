@@ -191,6 +191,16 @@ impl StreamDecoder for UbxDecoder {
             }
             let n = HEADER + len + CHECKSUM;
             if rest.len() < n {
+                // A damaged header can claim a long frame and hold back the good frames
+                // behind it until that many bytes arrive: when a whole, checksummed frame
+                // already starts later in the buffer, this candidate is junk.
+                if good_frame_after(rest) {
+                    c.lines.fetch_add(1, Relaxed);
+                    c.bad_lines.fetch_add(1, Relaxed);
+                    junk += 1;
+                    pos += 1;
+                    continue;
+                }
                 break;
             }
             c.lines.fetch_add(1, Relaxed);
@@ -212,6 +222,19 @@ impl StreamDecoder for UbxDecoder {
         c.corrupt_bytes.fetch_add(self.buf.len() as u64, Relaxed);
         self.buf.clear();
     }
+}
+
+/// Whether a complete frame with a good checksum starts somewhere after the first byte.
+fn good_frame_after(buf: &[u8]) -> bool {
+    (1..buf.len().saturating_sub(HEADER - 1)).any(|i| {
+        let r = &buf[i..];
+        if r[..2] != SYNC {
+            return false;
+        }
+        let len = usize::from(u16::from_le_bytes([r[4], r[5]]));
+        let n = HEADER + len + CHECKSUM;
+        len <= MAX_PAYLOAD && r.len() >= n && checksum(&r[2..HEADER + len]) == [r[n - 2], r[n - 1]]
+    })
 }
 
 #[cfg(test)]

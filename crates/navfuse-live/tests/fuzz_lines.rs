@@ -7,7 +7,7 @@
 
 use navfuse_core::Sample;
 use navfuse_live::nmea::with_checksum;
-use navfuse_live::{ImuLineDecoder, LiveConfig, NmeaDecoder, SerialSource};
+use navfuse_live::{ImuLineDecoder, Lines, LiveConfig, NmeaDecoder, SerialSource, UbxDecoder};
 use proptest::prelude::*;
 
 /// Four epochs of GGA + RMC + GST, as a receiver sends them.
@@ -87,7 +87,12 @@ fn feed_split(bytes: &[u8], splits: &[usize], mut feed: impl FnMut(&[u8])) {
 
 /// Feed `bytes` in reads cut at `splits`; every epoch out must have a finite time.
 fn drain_nmea(bytes: &[u8], splits: &[usize]) -> usize {
-    let mut src = SerialSource::new("gnss", "/nonexistent", 9600, NmeaDecoder::new(0.0));
+    let mut src = SerialSource::new(
+        "gnss",
+        "/nonexistent",
+        9600,
+        Lines::new(NmeaDecoder::new(0.0)),
+    );
     feed_split(bytes, splits, |b| src.feed(b));
     let mut n = 0;
     while let Some(s) = src.take_ready() {
@@ -101,7 +106,12 @@ fn drain_nmea(bytes: &[u8], splits: &[usize]) -> usize {
 }
 
 fn drain_imu(bytes: &[u8], splits: &[usize]) -> usize {
-    let mut src = SerialSource::new("imu", "/nonexistent", 115_200, ImuLineDecoder::new());
+    let mut src = SerialSource::new(
+        "imu",
+        "/nonexistent",
+        115_200,
+        Lines::new(ImuLineDecoder::new()),
+    );
     feed_split(bytes, splits, |b| src.feed(b));
     let mut n = 0;
     while let Some(s) = src.take_ready() {
@@ -111,8 +121,52 @@ fn drain_imu(bytes: &[u8], splits: &[usize]) -> usize {
     n
 }
 
+/// Three NAV-PVT frames one second apart (3-D fix, 12 satellites), from second `k0`.
+fn ubx_stream(k0: u32) -> Vec<u8> {
+    let mut out = Vec::new();
+    for k in k0..k0 + 3 {
+        let mut p = vec![0u8; 92];
+        p[0..4].copy_from_slice(&(100_000 + 1000 * k).to_le_bytes());
+        p[20..24].copy_from_slice(&[3, 0x01, 0, 12]);
+        p[24..28].copy_from_slice(&85_417_000i32.to_le_bytes());
+        p[28..32].copy_from_slice(&473_769_000i32.to_le_bytes());
+        p[32..36].copy_from_slice(&410_000i32.to_le_bytes());
+        p[36..40].copy_from_slice(&410_000i32.to_le_bytes());
+        p[40..44].copy_from_slice(&1500u32.to_le_bytes());
+        p[44..48].copy_from_slice(&3000u32.to_le_bytes());
+        p[68..72].copy_from_slice(&100u32.to_le_bytes());
+        out.extend(navfuse_live::ubx::frame(0x01, 0x07, &p));
+    }
+    out
+}
+
+fn drain_ubx(bytes: &[u8], splits: &[usize]) -> usize {
+    let mut src = SerialSource::new("gnss", "/nonexistent", 115_200, UbxDecoder::new(0.0));
+    feed_split(bytes, splits, |b| src.feed(b));
+    let mut n = 0;
+    while let Some(s) = src.take_ready() {
+        let Sample::Gnss(g) = s else {
+            panic!("UBX gave a non-GNSS sample")
+        };
+        assert!(g.is_finite());
+        n += 1;
+    }
+    n
+}
+
+/// A frame cut short right after its sync and class bytes: the next frame's sync then reads
+/// as a length of 354 bytes. The good frames behind it must not wait for those bytes.
+#[test]
+fn ubx_cut_header_does_not_hold_back_good_frames() {
+    let mut b = ubx_stream(0);
+    b.truncate(103);
+    b.extend_from_slice(&ubx_stream(10));
+    assert_eq!(drain_ubx(&b, &[]), 4);
+}
+
 #[test]
 fn seeds_decode() {
+    assert_eq!(drain_ubx(&ubx_stream(0), &[]), 3);
     // The first epoch closes when the second starts; once the decoder has seen which
     // sentences an epoch carries, it closes each on its last sentence: all four come out.
     assert_eq!(drain_nmea(&nmea_stream(), &[]), 4);
@@ -130,6 +184,7 @@ proptest! {
     ) {
         drain_nmea(&bytes, &splits);
         drain_imu(&bytes, &splits);
+        drain_ubx(&bytes, &splits);
         let _ = LiveConfig::parse(&String::from_utf8_lossy(&bytes), "fuzz.toml");
     }
 
@@ -150,6 +205,20 @@ proptest! {
         } else {
             drain_imu(&b, &splits);
         }
+    }
+
+    /// Damaged UBX frames are skipped and the clean frames after them still decode.
+    #[test]
+    fn mutated_ubx_never_panics_and_recovers(
+        flips in proptest::collection::vec((any::<usize>(), any::<u8>()), 0..16),
+        cut in any::<usize>(),
+        splits in proptest::collection::vec(any::<usize>(), 0..4),
+    ) {
+        // The clean frames after the damage are later epochs (the decoder drops a repeated
+        // time of week).
+        let mut b = mutate(&ubx_stream(0), &flips, cut);
+        b.extend_from_slice(&ubx_stream(10));
+        prop_assert!(drain_ubx(&b, &splits) >= 3);
     }
 
     #[test]

@@ -44,7 +44,10 @@ fn check(bytes: &[u8]) {
         let s = &d.stats;
         assert_eq!(s.bytes_total, bytes.len() as u64);
         assert_eq!(s.bytes_in_records + s.bytes_skipped(), s.bytes_total);
-        assert!(d.imu.iter().all(|i| i.samples.iter().all(|x| x.is_finite())));
+        assert!(d
+            .imu
+            .iter()
+            .all(|i| i.samples.iter().all(|x| x.is_finite())));
         assert!(d.gnss.iter().all(|g| g.is_finite()));
     }
 }
@@ -97,6 +100,10 @@ proptest! {
 fn real_heads_decode() {
     for h in real_heads() {
         let d = read_bytes(h).expect("a real log head");
-        assert!(d.stats.bytes_in_records > h.len() as u64 / 2, "{:?}", d.stats);
+        assert!(
+            d.stats.bytes_in_records > h.len() as u64 / 2,
+            "{:?}",
+            d.stats
+        );
     }
 }

@@ -270,7 +270,10 @@ impl SourceCheck {
                 format!("{subject} {f:.1}x larger than {predicted}: {optimistic}")
             }
             Verdict::TooPessimistic => {
-                format!("{subject} {:.1}x smaller than {predicted}: {pessimistic}", 1.0 / f)
+                format!(
+                    "{subject} {:.1}x smaller than {predicted}: {pessimistic}",
+                    1.0 / f
+                )
             }
         }
     }
@@ -392,10 +395,7 @@ pub fn nees3(err: [&[f64]; 3], std: [&[f64]; 3], keep: &[bool]) -> Vec<f64> {
 
 /// Roll, pitch, yaw errors (deg) as attitude errors about north, east and down, using the
 /// solution's yaw (deg): for small tilts the body-x/y tilt (roll, pitch) turns with the heading.
-pub fn attitude_errors_ned(
-    rpy_err_deg: [&[f64]; 3],
-    yaw_deg: &[f64],
-) -> [Vec<f64>; 3] {
+pub fn attitude_errors_ned(rpy_err_deg: [&[f64]; 3], yaw_deg: &[f64]) -> [Vec<f64>; 3] {
     let n = rpy_err_deg[0].len();
     let mut out = [vec![f64::NAN; n], vec![f64::NAN; n], vec![f64::NAN; n]];
     for i in 0..n {
@@ -439,9 +439,7 @@ pub fn assess(
                 .status
                 .as_ref()
                 .is_some_and(|s| s.get(i) == Some(&Status::Aligning));
-            !aligning
-                && opt.start_s.is_none_or(|s| t[i] >= s)
-                && opt.end_s.is_none_or(|e| t[i] < e)
+            !aligning && opt.start_s.is_none_or(|s| t[i] >= s) && opt.end_s.is_none_or(|e| t[i] < e)
         })
         .collect();
     let gate = chi2_quantile(opt.gate_probability, DOF);
@@ -574,7 +572,12 @@ mod tests {
     #[test]
     fn slight_inflation_is_close_and_gross_outliers_are_named() {
         let c = nis_check(1.1, 4);
-        assert_eq!(c.check.verdict, Verdict::NearlyConsistent, "{}", c.figures());
+        assert_eq!(
+            c.check.verdict,
+            Verdict::NearlyConsistent,
+            "{}",
+            c.figures()
+        );
         // 15% of epochs 10x off, the rest consistent.
         let mut v = chi2_samples(2000, 1.0, 5);
         for x in v.iter_mut().step_by(7) {
@@ -632,7 +635,9 @@ mod tests {
         };
         assert_eq!(c.check.verdict, Verdict::Consistent, "{}", c.figures());
         // The same errors with the std claimed 3x too small.
-        let small = std.each_ref().map(|v| v.iter().map(|s| s / 3.0).collect::<Vec<_>>());
+        let small = std
+            .each_ref()
+            .map(|v| v.iter().map(|s| s / 3.0).collect::<Vec<_>>());
         let v = nees3(
             e.each_ref().map(|v| v.as_slice()),
             small.each_ref().map(|v| v.as_slice()),
@@ -644,7 +649,8 @@ mod tests {
         };
         assert_eq!(c.check.verdict, Verdict::TooOptimistic, "{}", c.figures());
         assert!(
-            c.sentence().starts_with("position errors 3.0x larger than the solution's std"),
+            c.sentence()
+                .starts_with("position errors 3.0x larger than the solution's std"),
             "{}",
             c.sentence()
         );

@@ -343,7 +343,10 @@ pub fn evaluate(args: &EvaluateArgs) -> Result<(Score, Consistency)> {
 
 /// The consistency verdict, one check per line with its figures below.
 pub fn print_consistency(c: &Consistency, out: &mut impl std::io::Write) -> std::io::Result<()> {
-    writeln!(out, "consistency (NIS per aiding source, NEES against the truth):")?;
+    writeln!(
+        out,
+        "consistency (NIS per aiding source, NEES against the truth):"
+    )?;
     for l in c.lines() {
         writeln!(out, "  {l}")?;
     }

@@ -13,7 +13,8 @@
 use navfuse_core::{GnssSample, ImuSample, Sample};
 use navfuse_filter::OutputRate;
 use navfuse_live::pipeline::run_sources;
-use navfuse_live::{Bounds, Counters, ImuLineDecoder, LiveError, SerialSource, Source};
+use navfuse_live::pipeline::Sinks;
+use navfuse_live::{Bounds, Counters, ImuLineDecoder, Lines, LiveError, SerialSource, Source};
 use navfuse_sim::{simulate, GnssConfig, ImuErrors, Scenario, SimConfig};
 use std::fmt::Write as _;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -74,7 +75,7 @@ fn f64_load(a: &AtomicU64) -> f64 {
 struct ImuLines {
     imu: Vec<ImuSample>,
     next: usize,
-    port: SerialSource<ImuLineDecoder>,
+    port: SerialSource<Lines<ImuLineDecoder>>,
     text: String,
     clock: Arc<AtomicU64>,
     /// Time of validity of the next GNSS epoch not yet sent (infinite when all are).
@@ -235,7 +236,12 @@ fn soak_one_hour_400hz_live_path_memory_flat() {
         Box::new(ImuLines {
             imu,
             next: 0,
-            port: SerialSource::new("imu_lines", "/nonexistent", 921_600, ImuLineDecoder::new()),
+            port: SerialSource::new(
+                "imu_lines",
+                "/nonexistent",
+                921_600,
+                Lines::new(ImuLineDecoder::new()),
+            ),
             text: String::with_capacity(256),
             clock: clock.clone(),
             gnss_next: gnss_next.clone(),
@@ -254,13 +260,17 @@ fn soak_one_hour_400hz_live_path_memory_flat() {
         idle_stop_s: Some(0.5),
         ..Bounds::default()
     };
+    let sinks = Sinks {
+        window_s: WINDOW_S,
+        rate: OutputRate::Hz(10.0),
+        out: out.clone(),
+        jsonl: None,
+        mavlink: None,
+    };
     let report = run_sources(
         &plan,
         sources,
-        WINDOW_S,
-        OutputRate::Hz(10.0),
-        &out,
-        None,
+        sinks,
         bounds,
         Arc::new(AtomicBool::new(false)),
     )
@@ -294,14 +304,23 @@ fn soak_one_hour_400hz_live_path_memory_flat() {
     let imu_c = &report.sources[0].counters;
     assert_eq!(imu_c.bad_lines, 0);
     assert_eq!(imu_c.samples as usize, n_imu + 1);
-    assert!(report.stats.gnss_pos_used as usize > n_gnss * 9 / 10, "{:?}", report.stats);
+    assert!(
+        report.stats.gnss_pos_used as usize > n_gnss * 9 / 10,
+        "{:?}",
+        report.stats
+    );
     let expected_rows = (duration_s * 10.0) as u64;
     assert!(report.rows + 20 >= expected_rows, "{} rows", report.rows);
 
     // The filter ran the whole hour: the last row is where the truth is.
     let (rows, _) = navfuse_io::solution::read(&out).expect("solution");
     let last = rows.last().expect("rows");
-    assert!((last.t_s - truth_end.t_s).abs() < 0.2, "{} vs {}", last.t_s, truth_end.t_s);
+    assert!(
+        (last.t_s - truth_end.t_s).abs() < 0.2,
+        "{} vs {}",
+        last.t_s,
+        truth_end.t_s
+    );
     let d = navfuse_core::wgs84::ned_offset(
         truth_end.lat_rad,
         truth_end.lon_rad,
