@@ -22,23 +22,6 @@ fn derived_config(base: &Path, dst: &Path, replace: (&str, &str), extra: &str) {
     std::fs::write(dst, format!("{text}\n{extra}\n")).unwrap();
 }
 
-fn replay_args<'a>(cfg: &'a Path, imu: &'a Path, gnss: &'a Path, out: &'a Path) -> Vec<&'a str> {
-    vec![
-        "replay",
-        "-q",
-        "--config",
-        cfg.to_str().unwrap(),
-        "--imu",
-        imu.to_str().unwrap(),
-        "--gnss",
-        gnss.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--out-rate",
-        "10",
-    ]
-}
-
 #[test]
 fn kfgins_lever_arm_estimated_from_zero() {
     let Some(data) = shared_data() else { return };
@@ -59,12 +42,12 @@ fn kfgins_lever_arm_estimated_from_zero() {
     );
     let run = |cfg: &Path, name: &str, smooth: bool| {
         let sol = dir.join(name);
-        let mut a = replay_args(cfg, &imu, &gnss, &sol);
-        a.extend(["--format", "kf-gins"]);
-        if smooth {
-            a.push("--smooth");
-        }
-        navfuse_ok(&a);
+        let extra: &[&str] = if smooth {
+            &["--format", "kf-gins", "--smooth"]
+        } else {
+            &["--format", "kf-gins"]
+        };
+        run_files("replay", cfg, &imu, &gnss, &sol, extra);
         (evaluate(&sol, &truth, &["--start", "456300"]), sol)
     };
     let (known, _) = run(&base, "known.csv", false);
@@ -121,7 +104,7 @@ fn drone_gnss_latency_estimated() {
         "[calibration]\ntime_offset = true",
     );
     let sol = dir.join("sol.csv");
-    let out = navfuse_ok(&replay_args(&cfg, &d.join("imu.csv"), &late, &sol));
+    let out = run_files("replay", &cfg, &d.join("imu.csv"), &late, &sol, &[]);
     let td = last_value(&sol, "gnss_time_offset_s");
     let sd = last_value(&sol, "gnss_time_offset_std_s");
     println!("drone_mems with fixes 0.2 s late: latency {td:.4} +- {sd:.4} s");
@@ -144,10 +127,14 @@ fn calibrate_prints_a_snippet_that_pastes() {
     let dir = scratch("cal-command");
     let sol = dir.join("sol.csv");
     let base = config("gnss-ins-sim-drone-mems.toml");
-    let (imu, gnss) = (d.join("imu.csv"), d.join("gnss.csv"));
-    let mut a = replay_args(&base, &imu, &gnss, &sol);
-    a[0] = "calibrate";
-    let out = navfuse_ok(&a);
+    let out = run_files(
+        "calibrate",
+        &base,
+        &d.join("imu.csv"),
+        &d.join("gnss.csv"),
+        &sol,
+        &[],
+    );
     let snippet = out
         .split("# TOML: paste into the sensor setup\n")
         .nth(1)
@@ -211,12 +198,11 @@ fn odometer_scale_recovered_through_an_outage() {
     let odo = sim.join("odo.csv");
     let run = |cfg: &Path, odo: Option<&Path>, name: &str| {
         let sol = dir.join(name);
-        let mut a = replay_args(cfg, &imu, &gnss, &sol);
-        a.extend(["--gnss-outage", "300:120"]);
+        let mut extra = vec!["--gnss-outage", "300:120"];
         if let Some(o) = odo {
-            a.extend(["--odo", o.to_str().unwrap()]);
+            extra.extend(["--odo", o.to_str().unwrap()]);
         }
-        let out = navfuse_ok(&a);
+        let out = run_files("replay", cfg, &imu, &gnss, &sol, &extra);
         let gap = num(
             &evaluate(&sol, &truth, &["--gaps", "300:120"]),
             &["gaps", "0", "max_horizontal_m"],

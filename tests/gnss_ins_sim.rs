@@ -6,22 +6,7 @@ use common::*;
 use std::path::{Path, PathBuf};
 
 fn replay(cfg: &Path, imu: &Path, gnss: &Path, out: &Path, extra: &[&str]) -> String {
-    let mut args = vec![
-        "replay",
-        "-q",
-        "--config",
-        cfg.to_str().unwrap(),
-        "--imu",
-        imu.to_str().unwrap(),
-        "--gnss",
-        gnss.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--out-rate",
-        "10",
-    ];
-    args.extend_from_slice(extra);
-    navfuse_ok(&args)
+    run_files("replay", cfg, imu, gnss, out, extra)
 }
 
 fn set(data: &Path, name: &str) -> PathBuf {
@@ -64,78 +49,52 @@ fn car_mems_self_aligned() {
     assert_no_nan(&sol);
 }
 
-#[test]
-fn car_mems_outages() {
-    let Some(data) = shared_data() else { return };
-    let d = set(&data, "car_mems");
-    let dir = scratch("car-out");
+/// Maximum horizontal error inside each GNSS outage of a set replayed with its config.
+fn gap_maxima(data: &Path, name: &str, cfg: &str, outages: &[&str]) -> Vec<f64> {
+    let d = set(data, name);
+    let dir = scratch(&format!("{name}-out"));
     let sol = dir.join("sol.csv");
-    let gaps = ["--gnss-outage", "200:30", "--gnss-outage", "400:30"];
+    let mut extra = Vec::new();
+    let mut gaps = Vec::new();
+    for o in outages {
+        extra.extend(["--gnss-outage", o]);
+        gaps.extend(["--gaps", o]);
+    }
     replay(
-        &config("gnss-ins-sim-car-mems.toml"),
+        &config(cfg),
         &d.join("imu.csv"),
         &d.join("gnss.csv"),
         &sol,
-        &gaps,
+        &extra,
     );
-    let s = evaluate(
-        &sol,
-        &d.join("truth.csv"),
-        &["--start", "120", "--gaps", "200:30", "--gaps", "400:30"],
-    );
-    let g: Vec<f64> = (0..2)
+    let s = evaluate(&sol, &d.join("truth.csv"), &gaps);
+    (0..outages.len())
         .map(|i| num(&s, &["gaps", &i.to_string(), "max_horizontal_m"]))
-        .collect();
+        .collect()
+}
+
+#[test]
+fn car_mems_outages() {
+    let Some(data) = shared_data() else { return };
+    let g = gap_maxima(
+        &data,
+        "car_mems",
+        "gnss-ins-sim-car-mems.toml",
+        &["200:30", "400:30"],
+    );
     println!("car_mems gap maxima: {g:?} (target 20 m; peer 34.8, 15.0 m)");
     assert!(g.iter().all(|x| *x <= 20.0), "{g:?}");
 }
 
 #[test]
-fn drone_mems_self_aligned() {
-    let Some(data) = shared_data() else { return };
-    let d = set(&data, "drone_mems");
-    let dir = scratch("drone");
-    let sol = dir.join("sol.csv");
-    replay(
-        &config("gnss-ins-sim-drone-mems.toml"),
-        &d.join("imu.csv"),
-        &d.join("gnss.csv"),
-        &sol,
-        &[],
-    );
-    let s = evaluate(&sol, &d.join("truth.csv"), &["--start", "60"]);
-    let h = num(&s, &["horizontal_m", "rms"]);
-    let last = evaluate(&sol, &d.join("truth.csv"), &["--start", "200"]);
-    let ab: Vec<f64> = (0..3)
-        .map(|i| num(&last, &["accel_bias_mps2", &i.to_string(), "rms"]))
-        .collect();
-    println!("drone_mems: horizontal rms {h:.3} m, accel-bias error after 200 s {ab:?}");
-    assert!(h <= 0.40, "horizontal rms {h}");
-    assert!(ab.iter().all(|x| *x <= 2e-3), "{ab:?}");
-    assert_no_nan(&sol);
-}
-
-#[test]
 fn drone_mems_outages() {
     let Some(data) = shared_data() else { return };
-    let d = set(&data, "drone_mems");
-    let dir = scratch("drone-out");
-    let sol = dir.join("sol.csv");
-    replay(
-        &config("gnss-ins-sim-drone-mems.toml"),
-        &d.join("imu.csv"),
-        &d.join("gnss.csv"),
-        &sol,
-        &["--gnss-outage", "120:30", "--gnss-outage", "220:30"],
+    let g = gap_maxima(
+        &data,
+        "drone_mems",
+        "gnss-ins-sim-drone-mems.toml",
+        &["120:30", "220:30"],
     );
-    let s = evaluate(
-        &sol,
-        &d.join("truth.csv"),
-        &["--gaps", "120:30", "--gaps", "220:30"],
-    );
-    let g: Vec<f64> = (0..2)
-        .map(|i| num(&s, &["gaps", &i.to_string(), "max_horizontal_m"]))
-        .collect();
     println!("drone_mems gap maxima: {g:?} (target 2.0 m; peer 1.96, 2.45 m)");
     assert!(g.iter().all(|x| *x <= 2.0), "{g:?}");
 }

@@ -4,22 +4,14 @@ mod common;
 use common::*;
 
 fn replay(d: &std::path::Path, cfg: &std::path::Path, gnss: &str, out: &std::path::Path) -> String {
-    navfuse_ok(&[
+    run_files(
         "replay",
-        "-q",
-        "--config",
-        cfg.to_str().unwrap(),
-        "--format",
-        "kf-gins",
-        "--imu",
-        d.join("IMU-synth.txt.gz").to_str().unwrap(),
-        "--gnss",
-        d.join(gnss).to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--out-rate",
-        "10",
-    ])
+        cfg,
+        &d.join("IMU-synth.txt.gz"),
+        &d.join(gnss),
+        out,
+        &["--format", "kf-gins"],
+    )
 }
 
 #[test]
@@ -155,24 +147,8 @@ fn smoother_closes_the_outages() {
         let cfg = config("kfgins-leador-a15.toml");
         let imu = d.join("IMU-synth.txt.gz");
         let g = d.join(gnss);
-        let mut args = vec![
-            "replay",
-            "-q",
-            "--config",
-            cfg.to_str().unwrap(),
-            "--imu",
-            imu.to_str().unwrap(),
-            "--gnss",
-            g.to_str().unwrap(),
-            "--out",
-            sol.to_str().unwrap(),
-            "--out-rate",
-            "10",
-        ];
-        if smooth {
-            args.push("--smooth");
-        }
-        navfuse_ok(&args);
+        let extra: &[&str] = if smooth { &["--smooth"] } else { &[] };
+        run_files("replay", &cfg, &imu, &g, &sol, extra);
         evaluate(&sol, &d.join("truth-synth-10hz.nav"), &gaps)
     };
     let fwd = run("GNSS-synth-outage3x60.txt", false, "f.csv");

@@ -159,3 +159,31 @@ pub fn last_value(solution: &Path, column: &str) -> f64 {
         .parse()
         .expect("a number")
 }
+
+/// `navfuse COMMAND -q --config CFG --imu IMU --gnss GNSS --out OUT --out-rate 10 EXTRA...`,
+/// which must succeed; its stdout.
+pub fn run_files(
+    command: &str,
+    cfg: &Path,
+    imu: &Path,
+    gnss: &Path,
+    out: &Path,
+    extra: &[&str],
+) -> String {
+    let mut args = vec![
+        command,
+        "-q",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--imu",
+        imu.to_str().unwrap(),
+        "--gnss",
+        gnss.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--out-rate",
+        "10",
+    ];
+    args.extend_from_slice(extra);
+    navfuse_ok(&args)
+}

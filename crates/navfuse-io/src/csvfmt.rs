@@ -131,13 +131,61 @@ const IMU_COLS: [&str; 7] = [
     "t_s", "gyro_x", "gyro_y", "gyro_z", "accel_x", "accel_y", "accel_z",
 ];
 
+/// Snapshot rates -> increments under a [`RateHold`] rule. The first sample only fixes the
+/// start time; a time that does not advance gives a zero-length sample (so the navigator sees
+/// and counts the fault), and one far back (a clock restart) starts afresh. Shared by the CSV
+/// file reader and the live IMU sources.
+#[derive(Debug, Default)]
+pub struct RateSampler {
+    hold: RateHold,
+    prev: Option<(f64, Vector3<f64>, Vector3<f64>)>,
+}
+
+impl RateSampler {
+    pub fn new(hold: RateHold) -> Self {
+        RateSampler { hold, prev: None }
+    }
+
+    /// The sample ending at `t`, for rates `w` (rad/s) and `f` (m/s^2) measured at `t`.
+    pub fn push(&mut self, t: f64, w: Vector3<f64>, f: Vector3<f64>) -> ImuSample {
+        let Some((t0, w0, f0)) = self.prev else {
+            self.prev = Some((t, w, f));
+            return ImuSample {
+                t_s: t,
+                dt_s: 0.0,
+                dtheta_b: Vector3::zeros(),
+                dvel_b: Vector3::zeros(),
+            };
+        };
+        // Negated so that a NaN time is a time fault too.
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
+        if !(t > t0) {
+            if t < t0 - crate::NEW_SEGMENT_BACKSTEP_S {
+                // A clock restart: this row starts a new segment.
+                self.prev = Some((t, w, f));
+            }
+            return ImuSample {
+                t_s: t,
+                dt_s: 0.0,
+                dtheta_b: w * 0.0,
+                dvel_b: f * 0.0,
+            };
+        }
+        self.prev = Some((t, w, f));
+        let (w, f) = match self.hold {
+            RateHold::Forward => (w0, f0),
+            RateHold::Backward => (w, f),
+        };
+        ImuSample::from_rates(t, t - t0, w, f)
+    }
+}
+
 /// Streams IMU rows from a CSV as increments. The first sample only fixes the start time.
 pub struct ImuCsvReader {
     rdr: CsvReader,
     cols: Columns,
     path: PathBuf,
-    hold: RateHold,
-    prev: Option<(f64, Vector3<f64>, Vector3<f64>)>,
+    rates: RateSampler,
     rec: csv::ByteRecord,
     pub skipped: SkipLog,
 }
@@ -161,8 +209,7 @@ impl ImuCsvReader {
             rdr,
             cols,
             path: path.to_path_buf(),
-            hold,
-            prev: None,
+            rates: RateSampler::new(hold),
             rec: csv::ByteRecord::new(),
             skipped: SkipLog::default(),
         })
@@ -203,37 +250,7 @@ impl Iterator for ImuCsvReader {
                     continue;
                 }
             };
-            let Some((t0, w0, f0)) = self.prev else {
-                self.prev = Some((t, w, f));
-                return Some(Ok(ImuSample {
-                    t_s: t,
-                    dt_s: 0.0,
-                    dtheta_b: Vector3::zeros(),
-                    dvel_b: Vector3::zeros(),
-                }));
-            };
-            // Negated so that a NaN time is a time fault too.
-            #[allow(clippy::neg_cmp_op_on_partial_ord)]
-            if !(t > t0) {
-                if t < t0 - crate::NEW_SEGMENT_BACKSTEP_S {
-                    // A clock restart: this row starts a new segment.
-                    self.prev = Some((t, w, f));
-                }
-                // Let the navigator see and count the time fault.
-                return Some(Ok(ImuSample {
-                    t_s: t,
-                    dt_s: 0.0,
-                    dtheta_b: w * 0.0,
-                    dvel_b: f * 0.0,
-                }));
-            }
-            self.prev = Some((t, w, f));
-            let dt = t - t0;
-            let (w, f) = match self.hold {
-                RateHold::Forward => (w0, f0),
-                RateHold::Backward => (w, f),
-            };
-            return Some(Ok(ImuSample::from_rates(t, dt, w, f)));
+            return Some(Ok(self.rates.push(t, w, f)));
         }
     }
 }

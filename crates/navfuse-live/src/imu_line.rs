@@ -8,45 +8,12 @@
 
 use crate::serial::LineDecoder;
 use nalgebra::Vector3;
-use navfuse_core::{ImuSample, Sample};
+use navfuse_core::Sample;
 
-/// Snapshot rates -> increments with the forward hold of the CSV file reader: the rates of
-/// sample k hold over `[t_k, t_k+1)`. Shared by the line protocol and MAVLink's IMU messages.
-#[derive(Debug, Default)]
-pub struct ForwardHold {
-    prev: Option<(f64, Vector3<f64>, Vector3<f64>)>,
-}
-
-impl ForwardHold {
-    /// The sample ending at `t` (rates `omega_ib_b` rad/s and `f_b` m/s^2 measured at `t`).
-    pub fn push(&mut self, t: f64, w: Vector3<f64>, f: Vector3<f64>) -> ImuSample {
-        let Some((t0, w0, f0)) = self.prev else {
-            self.prev = Some((t, w, f));
-            return ImuSample {
-                t_s: t,
-                dt_s: 0.0,
-                dtheta_b: Vector3::zeros(),
-                dvel_b: Vector3::zeros(),
-            };
-        };
-        // Written as in the CSV file reader: a NaN time is a time fault too.
-        #[allow(clippy::neg_cmp_op_on_partial_ord)]
-        if !(t > t0) {
-            if t < t0 - navfuse_io::NEW_SEGMENT_BACKSTEP_S {
-                self.prev = Some((t, w, f));
-            }
-            // A zero-length sample lets the navigator see and count the time fault.
-            return ImuSample {
-                t_s: t,
-                dt_s: 0.0,
-                dtheta_b: w * 0.0,
-                dvel_b: f * 0.0,
-            };
-        }
-        self.prev = Some((t, w, f));
-        ImuSample::from_rates(t, t - t0, w0, f0)
-    }
-}
+/// Snapshot rates -> increments with the forward hold of the CSV file reader (the same code):
+/// the rates of sample k hold over `[t_k, t_k+1)`. Shared by the line protocol and MAVLink's
+/// IMU messages.
+pub type ForwardHold = navfuse_io::csvfmt::RateSampler;
 
 /// Line -> IMU sample, with the forward hold.
 #[derive(Debug, Default)]
