@@ -715,7 +715,6 @@ impl Validator<'_> {
                 accel_bias_std: None,
                 gyro_scale_std: None,
                 accel_scale_std: None,
-                levelled: false,
             },
         ))
     }

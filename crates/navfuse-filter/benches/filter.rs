@@ -176,7 +176,6 @@ fn initial() -> Initial {
         accel_bias_std: None,
         gyro_scale_std: None,
         accel_scale_std: None,
-        levelled: false,
     }
 }
 

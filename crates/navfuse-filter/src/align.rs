@@ -373,11 +373,9 @@ impl<const N: usize> Engine<N> {
         let roll = (-f.y).atan2(-f.z);
         let pitch = f.x.atan2(f.y.hypot(f.z));
         let g = f.norm().max(1.0);
-        // At rest the tilt error is the horizontal accelerometer bias over g (carried as a
-        // correlation, see `Initial::levelled`) plus the noise of the mean.
+        let ba_std = self.params.imu.accel_bias_p0();
         let tilt_std = if static_s > 0.0 {
-            let vrw = self.params.imu.accel_vrw;
-            (vrw / static_s.sqrt() / g).max(0.01 * DEG)
+            (ba_std / g).max(0.01 * DEG)
         } else {
             5.0 * DEG
         };
@@ -475,7 +473,6 @@ impl<const N: usize> Engine<N> {
             accel_bias_std: None,
             gyro_scale_std: None,
             accel_scale_std: None,
-            levelled: at_rest,
         }
     }
 

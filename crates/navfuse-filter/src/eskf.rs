@@ -116,9 +116,6 @@ impl<const N: usize> Eskf<N> {
             set(SG, or_drift(init.gyro_scale_std, sg_std))?;
             set(SA, or_drift(init.accel_scale_std, sa_std))?;
         }
-        if init.levelled {
-            correlate_levelling(&mut p, &init.nav);
-        }
         let scale_psd = |d: Option<crate::params::Drift>| d.map_or(0.0, |d| d.psd());
         Ok(Eskf {
             nav: init.nav,
@@ -409,30 +406,6 @@ impl<const N: usize> Eskf<N> {
     }
 }
 
-/// Levelling at rest makes the measured specific force point up: with `C_nb_est = (I - [phi
-/// x]) C_nb_true` that gives `phi_N = b_E / g` and `phi_E = -b_N / g` for the horizontal
-/// accelerometer bias `b_n = C_nb b`. The tilt block becomes `J P_bb J^T` plus what the caller
-/// set (the levelling noise), with the matching cross-covariance `J P_bb`.
-fn correlate_levelling<const N: usize>(p: &mut SMatrix<f64, N, N>, nav: &NavState) {
-    let c = nav.c_nb();
-    let g = wgs84::normal_gravity(nav.lat_rad, nav.height_m);
-    let mut j = nalgebra::Matrix2x3::<f64>::zeros();
-    j.set_row(0, &(c.row(1) / g));
-    j.set_row(1, &(-c.row(0) / g));
-    let p_bb = p.fixed_view::<3, 3>(BA.start, BA.start).into_owned();
-    let cross = j * p_bb;
-    let tilt = cross * j.transpose();
-    for a in 0..2 {
-        for b in 0..2 {
-            p[(ATT.start + a, ATT.start + b)] += tilt[(a, b)];
-        }
-        for k in 0..3 {
-            p[(ATT.start + a, BA.start + k)] = cross[(a, k)];
-            p[(BA.start + k, ATT.start + a)] = cross[(a, k)];
-        }
-    }
-}
-
 /// Apply an error-state correction to a nominal state: position and velocity errors are
 /// subtracted, attitude rotated by `exp(phi)` on the navigation side, sensor errors added.
 pub fn apply_correction<const N: usize>(
@@ -466,73 +439,5 @@ pub fn apply_correction<const N: usize>(
         cal.odo_scale += dx[layout::odo_scale(N)];
         cal.baro_offset_m += dx[layout::baro_offset(N)];
         cal.mag_heading_rad += dx[layout::mag_heading(N)];
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::params::Drift;
-    use navfuse_core::rotation::quat_from_euler;
-    use navfuse_core::units::DEG;
-
-    fn initial(yaw_deg: f64, levelled: bool) -> Initial {
-        Initial {
-            nav: NavState {
-                lat_rad: 0.6,
-                lon_rad: 0.1,
-                height_m: 0.0,
-                v_n: Vector3::zeros(),
-                q_nb: quat_from_euler(0.0, 0.0, yaw_deg * DEG),
-            },
-            gyro_bias: Vector3::zeros(),
-            accel_bias: Vector3::zeros(),
-            gyro_scale: Vector3::zeros(),
-            accel_scale: Vector3::zeros(),
-            pos_std_m: Vector3::repeat(1.0),
-            vel_std_mps: Vector3::repeat(0.1),
-            att_std_rad: Vector3::new(1e-4, 1e-4, 0.1),
-            gyro_bias_std: None,
-            accel_bias_std: Some(Vector3::repeat(0.1)),
-            gyro_scale_std: None,
-            accel_scale_std: None,
-            levelled,
-        }
-    }
-
-    fn noise() -> ImuNoise {
-        let d = Drift::RandomWalk {
-            density: 1e-5,
-            std: 1e-3,
-        };
-        ImuNoise {
-            gyro_arw: 1e-4,
-            accel_vrw: 1e-3,
-            gyro_bias: d,
-            accel_bias: d,
-            gyro_bias_initial_std: None,
-            accel_bias_initial_std: None,
-            gyro_scale: None,
-            accel_scale: None,
-        }
-    }
-
-    /// Heading east, body x points east: levelling turns an x bias into a north tilt,
-    /// `phi_N = b_E / g`, and a y bias (pointing south) into `phi_E = -b_N / g = b_y / g`.
-    #[test]
-    fn levelling_correlates_tilt_with_the_horizontal_bias() {
-        let f = Eskf::<15>::new(&initial(90.0, true), &noise(), 0.0).unwrap();
-        let g = wgs84::normal_gravity(0.6, 0.0);
-        let var_b = 0.01;
-        let (n, e) = (ATT.start, ATT.start + 1);
-        assert!((f.p[(n, BA.start)] - var_b / g).abs() < 1e-9 * var_b);
-        assert!((f.p[(e, BA.start + 1)] - var_b / g).abs() < 1e-9 * var_b);
-        assert!(f.p[(n, BA.start + 1)].abs() < 1e-12 && f.p[(n, BA.start + 2)].abs() < 1e-12);
-        assert!((f.p[(n, n)] - (1e-8 + var_b / (g * g))).abs() < 1e-12);
-        // Still a covariance: symmetric, positive definite.
-        assert_eq!(f.p, f.p.transpose());
-        assert!(Cholesky::new(f.p).is_some());
-        let plain = Eskf::<15>::new(&initial(90.0, false), &noise(), 0.0).unwrap();
-        assert_eq!(plain.p[(n, BA.start)], 0.0);
     }
 }

@@ -121,10 +121,6 @@ pub struct Initial {
     pub accel_bias_std: Option<Vector3<f64>>,
     pub gyro_scale_std: Option<Vector3<f64>>,
     pub accel_scale_std: Option<Vector3<f64>>,
-    /// Roll and pitch come from levelling at rest: their errors are then the horizontal
-    /// accelerometer bias over g (plus `att_std_rad`, the part levelling leaves), and the
-    /// initial covariance carries that correlation.
-    pub levelled: bool,
 }
 
 /// GNSS aiding settings.

@@ -177,7 +177,6 @@ fn initial(run: &SimRun, errors: &ImuErrors, std: &InitialStd, rng: &mut StdRng)
         accel_bias_std: None,
         gyro_scale_std: None,
         accel_scale_std: None,
-        levelled: false,
     }
 }
 
