@@ -481,29 +481,26 @@ impl<const N: usize> Navigator<N> {
             s.dt_s = span;
             self.nominal_dt = 0.99 * self.nominal_dt + 0.01 * span;
         }
-        self.check_saturation(&s);
-        let (f_raw, w_raw) = (s.dvel_b / s.dt_s, s.dtheta_b / s.dt_s);
+        let inv_dt = 1.0 / s.dt_s;
+        let (f_raw, w_raw) = (s.dvel_b * inv_dt, s.dtheta_b * inv_dt);
+        self.check_saturation(s.t_s, &w_raw, &f_raw);
         self.still.push(s.t_s, &f_raw, &w_raw);
         self.advance(s, emit);
     }
 
-    fn check_saturation(&mut self, s: &ImuSample) {
+    /// Raw rate `w` (rad/s) and specific force `a` (m/s^2) of the sample ending at `t`.
+    fn check_saturation(&mut self, t: f64, w: &Vector3<f64>, a: &Vector3<f64>) {
         let f = &self.params.faults;
-        let w = s.dtheta_b / s.dt_s;
-        let a = s.dvel_b / s.dt_s;
         let sat = f.gyro_range_radps.is_some_and(|r| w.amax() >= r)
             || f.accel_range_mps2.is_some_and(|r| a.amax() >= r);
         if sat {
             self.stats.imu_saturated += 1;
             if self.stats.imu_saturated == 1 {
-                self.event(s.t_s, || {
-                    format!(
-                        "IMU at its range limit at {:.3} s (saturation): solution degraded",
-                        s.t_s
-                    )
+                self.event(t, || {
+                    format!("IMU at its range limit at {t:.3} s (saturation): solution degraded")
                 });
             }
-            self.saturated_until = s.t_s + 1.0;
+            self.saturated_until = t + 1.0;
         }
     }
 
@@ -607,12 +604,15 @@ impl<const N: usize> Navigator<N> {
 
     /// Stationary and constraint updates after a full IMU interval.
     fn after_predict(&mut self, t: f64) {
-        self.update_odo(t);
-        let c = self.params.nhc;
-        if c.enabled
-            && t - self.last_nhc_t >= c.interval_s
-            && self.eskf.nav.v_n.norm() > c.min_speed_mps
+        if !self.pending_odo.is_empty() {
+            self.update_odo(t);
+        }
+        // Every sample comes through here: test the switches before copying any parameters.
+        if self.params.nhc.enabled
+            && t - self.last_nhc_t >= self.params.nhc.interval_s
+            && self.eskf.nav.v_n.norm() > self.params.nhc.min_speed_mps
         {
+            let c = self.params.nhc;
             self.last_nhc_t = t;
             let gate = if self.gating {
                 chi2_quantile(self.params.gnss.gate_probability, 2)
@@ -632,8 +632,11 @@ impl<const N: usize> Navigator<N> {
                 self.stats.nhc_rejected += 1;
             }
         }
-        let z = self.params.zupt;
-        if z.enabled && t - self.last_zupt_t >= z.interval_s && self.is_stationary(t) {
+        if self.params.zupt.enabled
+            && t - self.last_zupt_t >= self.params.zupt.interval_s
+            && self.is_stationary(t)
+        {
+            let z = self.params.zupt;
             self.last_zupt_t = t;
             let gate = self.gate3;
             let v = zupt::update_zero_velocity(&mut self.eskf, z.vel_std_mps, gate);
