@@ -73,6 +73,26 @@ fn kfgins_lever_arm_estimated_from_zero() {
     for (e, t) in lever.iter().zip([0.136, -0.301, -0.184]) {
         assert!((e - t).abs() <= 0.02, "lever arm {lever:?}");
     }
+    // `calibrate --apply`: estimate (lever arm and latency), then replay with them fixed.
+    let applied = dir.join("applied.csv");
+    let out = run_files(
+        "calibrate",
+        &cfg,
+        &imu,
+        &gnss,
+        &applied,
+        &["--format", "kf-gins", "--apply"],
+    );
+    assert!(
+        out.contains("second pass with the estimates held fixed"),
+        "{out}"
+    );
+    let (ah, av, _) = rms(&evaluate(&applied, &truth, &["--start", "456300"]));
+    println!("  calibrate --apply, second pass: rms h/v {ah:.4}/{av:.4} m");
+    assert!(
+        ah <= 1.10 * kh && av <= 1.10 * kv,
+        "second pass h {ah} v {av}"
+    );
     let sh = num(&smoothed, &["horizontal_m", "rms"]);
     println!("  smoothed with the lever arm estimated: horizontal rms {sh:.4} m");
     assert!(sh <= 0.6 * eh, "smoothed {sh} vs forward {eh}");

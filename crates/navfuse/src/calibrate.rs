@@ -19,16 +19,36 @@ pub const TIME_OFFSET_STD_S: f64 = 0.1;
 /// Initial std of the odometer scale error: tyre wear and pressure stay within a few %.
 pub const ODO_SCALE_STD: f64 = 0.05;
 
-pub fn calibrate(mut args: ReplayArgs, out: &mut impl Write) -> Result<()> {
-    args.calibrate = true;
-    let summary = replay::replay(&args)?;
+#[derive(Debug, clap::Args)]
+pub struct CalibrateArgs {
+    #[command(flatten)]
+    pub replay: ReplayArgs,
+    /// Replay once more with the estimates held fixed and write that solution to --out (the
+    /// first pass's solution is replaced).
+    #[arg(long)]
+    pub apply: bool,
+}
+
+pub fn calibrate(args: CalibrateArgs, out: &mut impl Write) -> Result<()> {
+    let mut first = args.replay.clone();
+    first.calibrate = true;
+    let summary = replay::replay(&first)?;
     summary.print(out)?;
-    let Some(c) = &summary.calibration else {
+    let Some(c) = summary.calibration else {
         bail!("no calibration state was estimated");
     };
+    if args.apply {
+        let second = ReplayArgs {
+            apply_calibration: Some(c),
+            ..args.replay
+        };
+        writeln!(out)?;
+        writeln!(out, "second pass with the estimates held fixed:")?;
+        replay::replay(&second)?.print(out)?;
+    }
     writeln!(out)?;
     writeln!(out, "# TOML: paste into the sensor setup")?;
-    write!(out, "{}", snippet(c))?;
+    write!(out, "{}", snippet(&c))?;
     Ok(())
 }
 

@@ -39,7 +39,7 @@ pub enum Command {
     Allan(crate::allan::AllanArgs),
     /// Estimate the GNSS lever arm, GNSS latency and odometer scale from a replay (same
     /// inputs as `replay`) and print them with a TOML snippet.
-    Calibrate(ReplayArgs),
+    Calibrate(crate::calibrate::CalibrateArgs),
     /// Run live: serial IMU and GNSS sources through the filter to the solution CSV.
     Run(crate::live::RunArgs),
 }
@@ -139,6 +139,10 @@ pub struct ReplayArgs {
     /// Estimate the calibration states the config leaves fixed (set by `calibrate`).
     #[arg(skip)]
     pub calibrate: bool,
+    /// Replace the config's calibration values by these estimates and hold them fixed (the
+    /// second pass of `calibrate --apply`).
+    #[arg(skip)]
+    pub apply_calibration: Option<crate::replay::CalibrationResult>,
 }
 
 impl ReplayArgs {
@@ -162,6 +166,7 @@ impl ReplayArgs {
             smooth: false,
             smooth_grid_s: 1.0,
             calibrate: false,
+            apply_calibration: None,
         }
     }
 }

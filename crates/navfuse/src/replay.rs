@@ -407,6 +407,22 @@ fn replay_files(args: &ReplayArgs, imu_path: &Path, gnss_path: &Path) -> Result<
 /// `calibrate`: estimate every calibration the config leaves fixed, from these initial stds
 /// (the odometer scale only when wheel speeds are used).
 pub(crate) fn calibration_overrides(plan: &mut Plan, args: &ReplayArgs) {
+    if let Some(c) = &args.apply_calibration {
+        let (n, e) = (&mut plan.nav, &c.estimated);
+        if e.lever_arm_std_m.is_some() {
+            n.gnss.lever_arm_b = c.value.lever_arm_b;
+            n.cal.lever_arm_std_m = None;
+        }
+        if e.time_offset_std_s.is_some() {
+            n.gnss.delay_s = c.delay_s + c.value.time_offset_s;
+            n.cal.time_offset_std_s = None;
+        }
+        if e.odo_scale_std.is_some() {
+            n.odo.scale = c.value.odo_scale;
+            n.cal.odo_scale_std = None;
+        }
+        return;
+    }
     if !args.calibrate {
         return;
     }
