@@ -442,6 +442,7 @@ fn run(proto: Proto, junk: bool, gap: Option<Gap>) -> Run {
         gap.map(|g| (g, gnss_link.clone())),
         done_rx,
     );
+    let mut status = Vec::new();
     let report = navfuse_live::run(
         &plan,
         &cfg,
@@ -451,8 +452,34 @@ fn run(proto: Proto, junk: bool, gap: Option<Gap>) -> Run {
         },
         Arc::new(AtomicBool::new(false)),
         None,
+        Some(&mut status),
     )
     .expect("live run");
+    // One status line a second: state, GNSS age, accepted/rejected, IMU rate.
+    let status = String::from_utf8(status).expect("status text");
+    let lines: Vec<&str> = status.lines().collect();
+    println!(
+        "{} status lines in {:.1} s, last: {}",
+        lines.len(),
+        report.wall_s,
+        lines.last().unwrap_or(&"")
+    );
+    assert!(
+        lines.len() as f64 >= report.wall_s.floor() - 1.0,
+        "{} status lines in {:.1} s:\n{status}",
+        lines.len(),
+        report.wall_s
+    );
+    for l in &lines {
+        assert!(
+            l.starts_with("live: t ")
+                && l.contains(" s, ")
+                && l.contains("gnss age")
+                && l.contains(" used / ")
+                && l.ends_with(" Hz"),
+            "{l}"
+        );
+    }
     drop(done_tx);
     writer.join().expect("writer");
     drop(imu_slave);

@@ -101,13 +101,15 @@ pub fn sources(cfg: &LiveConfig) -> Result<Vec<Box<dyn Source>>, LiveError> {
 }
 
 /// Run the sources of `cfg` until `stop`, a bound, or idleness; returns the report.
-/// `jsonl` receives one JSON line per solution row when the config asks for it.
-pub fn run(
+/// `jsonl` receives one JSON line per solution row when the config asks for it, `status` a
+/// one-line status once a second.
+pub fn run<'a>(
     plan: &Plan,
     cfg: &LiveConfig,
     mut bounds: Bounds,
     stop: Arc<AtomicBool>,
-    jsonl: Option<&mut dyn Write>,
+    jsonl: Option<&'a mut dyn Write>,
+    status: Option<&'a mut dyn Write>,
 ) -> Result<LiveReport, LiveError> {
     if bounds.idle_stop_s.is_none() {
         bounds.idle_stop_s = cfg.merge.idle_stop_s;
@@ -132,6 +134,7 @@ pub fn run(
             out: cfg.sinks.csv.clone(),
             jsonl,
             mavlink: sink,
+            status,
         },
         bounds,
         stop,
@@ -162,6 +165,8 @@ pub struct Sinks<'a> {
     pub jsonl: Option<&'a mut dyn Write>,
     /// MAVLink to a ground station, if given.
     pub mavlink: Option<MavlinkSink>,
+    /// A one-line status once a second (state, GNSS age, accepted/rejected, IMU rate), if given.
+    pub status: Option<&'a mut dyn Write>,
 }
 
 /// Any set of sources -> the engine -> the sinks.
@@ -189,6 +194,7 @@ fn drive<const N: usize>(
         out,
         mut jsonl,
         mut mavlink,
+        mut status,
     } = sinks;
     let out: &Path = &out;
     let wall = Instant::now();
@@ -239,7 +245,10 @@ fn drive<const N: usize>(
     };
     let mut io_err: Option<std::io::Error> = None;
     let mut jsonl_err: Option<std::io::Error> = None;
+    // The newest row's time and state, for the status line.
+    let last_row = std::cell::Cell::new((f64::NAN, navfuse_filter::Status::Aligning));
     let mut emit = |r: &SolutionRow| {
+        last_row.set((r.t_s, r.status));
         report.rows += 1;
         if report.t_first.is_nan() {
             report.t_first = r.t_s;
@@ -274,6 +283,7 @@ fn drive<const N: usize>(
     let mut flush_err: Option<std::io::Error> = None;
     let mut last_rx = Instant::now();
     let mut last_flush = Instant::now();
+    let (mut last_gnss_t, mut imu_in_second) = (f64::NAN, 0u64);
     let reason = loop {
         if stop.load(Ordering::SeqCst) {
             break "interrupted";
@@ -294,6 +304,11 @@ fn drive<const N: usize>(
                 while bounds.max_samples.is_none_or(|m| fed < m) {
                     let Some(s) = window.pop_ready() else { break };
                     fed += 1;
+                    match &s {
+                        Sample::Imu(_) => imu_in_second += 1,
+                        Sample::Gnss(g) => last_gnss_t = g.t_s,
+                        _ => {}
+                    }
                     engine.push(mount(s), &mut emit);
                 }
             }
@@ -308,7 +323,23 @@ fn drive<const N: usize>(
             Err(RecvTimeoutError::Disconnected) => break "all sources ended",
         }
         if last_flush.elapsed() >= FLUSH_EVERY {
+            let second = last_flush.elapsed().as_secs_f64();
             last_flush = Instant::now();
+            if let Some(w) = status.as_mut() {
+                let (t, state) = last_row.get();
+                let st = engine.stats();
+                // A status line that cannot be written is not worth stopping the run for.
+                let _ = writeln!(
+                    w,
+                    "live: t {t:.2} s, {}, gnss age {:.1} s, gnss {} used / {} rejected, imu {:.0} Hz",
+                    state.as_str(),
+                    t - last_gnss_t,
+                    st.gnss_pos_used,
+                    st.gnss_pos_rejected,
+                    imu_in_second as f64 / second
+                );
+            }
+            imu_in_second = 0;
             if let Err(e) = shared.0.borrow_mut().flush() {
                 flush_err.get_or_insert(e);
             }

@@ -52,7 +52,8 @@ pub fn run(args: &RunArgs) -> Result<()> {
     let stdout = std::io::stdout();
     let report = {
         let mut out = stdout.lock();
-        navfuse_live::run(&plan, &cfg, bounds, stop, Some(&mut out))
+        let mut err = std::io::stderr();
+        navfuse_live::run(&plan, &cfg, bounds, stop, Some(&mut out), Some(&mut err))
             .with_context(|| format!("live run of {}", args.live.display()))?
     };
     let summary = summary(&report, &cfg);

@@ -266,6 +266,7 @@ fn soak_one_hour_400hz_live_path_memory_flat() {
         out: out.clone(),
         jsonl: None,
         mavlink: None,
+        status: None,
     };
     let report = run_sources(
         &plan,
