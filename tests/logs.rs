@@ -58,6 +58,21 @@ fn every_log_replays_without_nan() {
     }
 }
 
+/// `navfuse replay -q LOG --out OUT --out-rate 10 EXTRA...`, which must succeed; its stdout.
+fn replay_log(log: &Path, out: &Path, extra: &[&str]) -> String {
+    let mut args = vec![
+        "replay",
+        "-q",
+        log.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--out-rate",
+        "10",
+    ];
+    args.extend_from_slice(extra);
+    navfuse_ok(&args)
+}
+
 fn compare(log: &Path) -> serde_json::Value {
     let out = navfuse_ok(&["compare", "--json", log.to_str().unwrap()]);
     serde_json::from_str(&out).expect("compare --json prints JSON")
@@ -83,15 +98,11 @@ fn px4_sitl_mission_agrees_with_ekf2() {
     // default config gives none): the summary must say so.
     assert!(r <= 0.5 && p <= 0.5 && y <= 0.5, "attitude {r} {p} {y}");
     let sol = scratch("px4-wmm").join("sol.csv");
-    let out = navfuse_ok(&[
-        "replay",
-        "-q",
-        data.join("logs/px4_sitl_mission/px4_sitl_mission.ulg")
-            .to_str()
-            .unwrap(),
-        "--out",
-        sol.to_str().unwrap(),
-    ]);
+    let out = replay_log(
+        &data.join("logs/px4_sitl_mission/px4_sitl_mission.ulg"),
+        &sol,
+        &[],
+    );
     assert!(
         out.contains("magnetic declination 3.4") && out.contains("World Magnetic Model"),
         "{out}"
@@ -119,15 +130,7 @@ fn quadplane_telemetry_runs_degraded_and_follows_gnss() {
     let log = data.join("logs/ap_quadplane_sitl_tlog/ap_quadplane_sitl_tlog.tlog");
     let dir = scratch("quadplane");
     let out = dir.join("sol.csv");
-    let o = navfuse_ok(&[
-        "replay",
-        "-q",
-        log.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--out-rate",
-        "10",
-    ]);
+    let o = replay_log(&log, &out, &[]);
     assert!(
         o.contains("too slow for strapdown") && o.contains("degraded"),
         "{o}"
@@ -210,19 +213,11 @@ fn px4_barometer_holds_height_through_a_gnss_outage() {
     let outage = format!("{t0}:{dur}");
     let run = |cfg: &Path, name: &str| {
         let sol = dir.join(name);
-        let out = navfuse_ok(&[
-            "replay",
-            "-q",
-            log.to_str().unwrap(),
-            "--config",
-            cfg.to_str().unwrap(),
-            "--out",
-            sol.to_str().unwrap(),
-            "--out-rate",
-            "10",
-            "--gnss-outage",
-            &outage,
-        ]);
+        let out = replay_log(
+            &log,
+            &sol,
+            &["--config", cfg.to_str().unwrap(), "--gnss-outage", &outage],
+        );
         let s = evaluate(
             &sol,
             &reference,

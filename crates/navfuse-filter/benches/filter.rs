@@ -45,6 +45,18 @@ fn decay() -> Decay {
     }
 }
 
+fn noise() -> NoiseDensity {
+    NoiseDensity {
+        vel: 1e-6,
+        att: 1e-12,
+        bg: 1e-16,
+        ba: 1e-12,
+        sg: 1e-14,
+        sa: 1e-14,
+        baro: 1e-4,
+    }
+}
+
 /// Building `Phi` alone (environment, attitude matrix and the nonzero blocks).
 #[divan::bench]
 fn transition_new(b: divan::Bencher) {
@@ -60,15 +72,7 @@ fn transition_new(b: divan::Bencher) {
 /// `P <- Phi P Phi^T + Qd` alone, for a fixed `Phi` (the covariance_propagation benches
 /// include building `Phi`).
 fn propagate_only<const N: usize>(b: divan::Bencher) {
-    let q = NoiseDensity {
-        vel: 1e-6,
-        att: 1e-12,
-        bg: 1e-16,
-        ba: 1e-12,
-        sg: 1e-14,
-        sa: 1e-14,
-        baro: 1e-4,
-    };
+    let q = noise();
     let (f_b, w_b) = (
         Vector3::new(0.2, 0.1, -9.8),
         Vector3::new(0.001, -0.002, 0.05),
@@ -96,21 +100,8 @@ fn propagation_only_28(b: divan::Bencher) {
 }
 
 fn propagate<const N: usize>(b: divan::Bencher) {
-    let decay = Decay {
-        bg: 1e-4,
-        ba: 1e-4,
-        sg: 1e-4,
-        sa: 1e-4,
-    };
-    let q = NoiseDensity {
-        vel: 1e-6,
-        att: 1e-12,
-        bg: 1e-16,
-        ba: 1e-12,
-        sg: 1e-14,
-        sa: 1e-14,
-        baro: 1e-4,
-    };
+    let decay = decay();
+    let q = noise();
     let f_b = Vector3::new(0.2, 0.1, -9.8);
     let w_b = Vector3::new(0.001, -0.002, 0.05);
     let mut p = SMatrix::<f64, N, N>::identity() * 1e-4;

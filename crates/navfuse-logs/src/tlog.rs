@@ -203,6 +203,25 @@ struct Ctx<'a> {
     streams: &'a mut ImuStreams,
 }
 
+/// `scaled(...)` with the fields of any SCALED_IMU message.
+macro_rules! scaled_fields {
+    ($col:expr, $ctx:expr, $idx:expr, $m:expr) => {
+        scaled(
+            $col,
+            $ctx.streams,
+            $idx,
+            $m.time_boot_ms,
+            $m.xacc,
+            $m.yacc,
+            $m.zacc,
+            $m.xgyro,
+            $m.ygyro,
+            $m.zgyro,
+            [$m.xmag, $m.ymag, $m.zmag],
+        )
+    };
+}
+
 fn handle(col: &mut Collector, ctx: Ctx<'_>, msg: &MavMessage) {
     if let MavMessage::HEARTBEAT(hb) = msg {
         let autopilot = hb.autopilot as u32;
@@ -263,45 +282,10 @@ fn handle(col: &mut Collector, ctx: Ctx<'_>, msg: &MavMessage) {
             );
             push_mag_mgauss(col, 0, t, [m.xmag, m.ymag, m.zmag]);
         }
-        MavMessage::SCALED_IMU(m) => scaled(
-            col,
-            ctx.streams,
-            0,
-            m.time_boot_ms,
-            m.xacc,
-            m.yacc,
-            m.zacc,
-            m.xgyro,
-            m.ygyro,
-            m.zgyro,
-            [m.xmag, m.ymag, m.zmag],
-        ),
-        MavMessage::SCALED_IMU2(m) => scaled(
-            col,
-            ctx.streams,
-            1,
-            m.time_boot_ms,
-            m.xacc,
-            m.yacc,
-            m.zacc,
-            m.xgyro,
-            m.ygyro,
-            m.zgyro,
-            [m.xmag, m.ymag, m.zmag],
-        ),
-        MavMessage::SCALED_IMU3(m) => scaled(
-            col,
-            ctx.streams,
-            2,
-            m.time_boot_ms,
-            m.xacc,
-            m.yacc,
-            m.zacc,
-            m.xgyro,
-            m.ygyro,
-            m.zgyro,
-            [m.xmag, m.ymag, m.zmag],
-        ),
+        // The three SCALED_IMU messages have the same fields in different types.
+        MavMessage::SCALED_IMU(m) => scaled_fields!(col, ctx, 0, m),
+        MavMessage::SCALED_IMU2(m) => scaled_fields!(col, ctx, 1, m),
+        MavMessage::SCALED_IMU3(m) => scaled_fields!(col, ctx, 2, m),
         MavMessage::HIGHRES_IMU(m) => {
             let t = m.time_usec as f64 * US;
             let id = m.id;
