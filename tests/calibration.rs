@@ -93,6 +93,29 @@ fn kfgins_lever_arm_estimated_from_zero() {
         ah <= 1.10 * kh && av <= 1.10 * kv,
         "second pass h {ah} v {av}"
     );
+    // "Back within 10%": once the estimate has converged (horizontal 1-sigma below 3 mm, 1%
+    // of the lever arm), over the same stretch for both runs. The whole run includes the
+    // minutes when the estimate is still a centimetre off; it is bounded more loosely below.
+    let (t, sx, sy) = (
+        values(&sol, "time_s"),
+        values(&sol, "lever_arm_std_x_m"),
+        values(&sol, "lever_arm_std_y_m"),
+    );
+    let converged = (0..t.len())
+        .find(|&i| sx[i].max(sy[i]) < 0.003)
+        .map(|i| t[i])
+        .expect("the lever arm converges");
+    let from = converged.to_string();
+    let after = |sol: &Path| rms(&evaluate(sol, &truth, &["--start", &from]));
+    let ((kh2, kv2, _), (eh2, ev2, _)) = (after(&dir.join("known.csv")), after(&sol));
+    println!(
+        "  after convergence (t >= {converged:.0}): rms h/v {eh2:.4}/{ev2:.4} m vs known {kh2:.4}/{kv2:.4} m"
+    );
+    assert!(converged < 456_300.0 + 1200.0, "converged at {converged}");
+    assert!(
+        eh2 <= 1.10 * kh2 && ev2 <= 1.10 * kv2,
+        "after convergence h {eh2} vs {kh2}, v {ev2} vs {kv2}"
+    );
     let sh = num(&smoothed, &["horizontal_m", "rms"]);
     println!("  smoothed with the lever arm estimated: horizontal rms {sh:.4} m");
     assert!(sh <= 0.6 * eh, "smoothed {sh} vs forward {eh}");

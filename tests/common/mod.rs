@@ -145,6 +145,11 @@ pub fn copy_csv(src: &Path, dst: &Path, mut f: impl FnMut(usize, &mut Vec<String
 
 /// The value of `column` in the last row of a solution CSV.
 pub fn last_value(solution: &Path, column: &str) -> f64 {
+    *values(solution, column).last().expect("at least one row")
+}
+
+/// Every row's value of `column` in a solution CSV.
+pub fn values(solution: &Path, column: &str) -> Vec<f64> {
     let text = std::fs::read_to_string(solution).expect("read solution");
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().expect("header").split(',').collect();
@@ -152,12 +157,9 @@ pub fn last_value(solution: &Path, column: &str) -> f64 {
         .iter()
         .position(|h| *h == column)
         .unwrap_or_else(|| panic!("no column {column} in {}", solution.display()));
-    let last = lines.last().expect("at least one row");
-    last.split(',')
-        .nth(i)
-        .expect("cell")
-        .parse()
-        .expect("a number")
+    lines
+        .map(|l| l.split(',').nth(i).expect("cell").parse().expect("a number"))
+        .collect()
 }
 
 /// `navfuse COMMAND -q --config CFG --imu IMU --gnss GNSS --out OUT --out-rate 10 EXTRA...`,
