@@ -3,8 +3,9 @@
 
 use crate::aiding::{gate_and_apply, AidingStatus};
 use crate::eskf::Eskf;
-use crate::layout::{BG, VEL};
+use crate::layout::{has_scale, ATT, BG, SG, VEL};
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use navfuse_core::rotation::skew;
 use std::collections::VecDeque;
 
 /// Sliding-window stationarity detector on the raw IMU: the specific-force magnitude must be
@@ -90,7 +91,12 @@ pub fn update_zero_velocity<const N: usize>(
 }
 
 /// Zero angular rate relative to the Earth: the corrected gyro mean over the window must equal
-/// the Earth rate seen in the body frame; the residual is the gyro-bias error.
+/// the Earth rate seen in the body frame.
+///
+/// The residual is the gyro-bias error, plus the scale-factor error times the Earth rate the
+/// gyro sees, plus the Earth rate mis-resolved through the attitude error. On a tactical IMU
+/// the scale term is a third of the bias uncertainty (300 ppm of 15 deg/h is 0.005 deg/h):
+/// without its columns in `H` it would be booked as bias.
 pub fn update_zero_rate<const N: usize>(
     f: &mut Eskf<N>,
     mean_raw_rate_b: &Vector3<f64>,
@@ -99,13 +105,21 @@ pub fn update_zero_rate<const N: usize>(
 ) -> AidingStatus<3> {
     let one = Vector3::repeat(1.0);
     let corrected = (mean_raw_rate_b - f.gyro_bias).component_div(&(one + f.gyro_scale));
-    let earth_b = f.nav.q_nb.inverse() * navfuse_core::wgs84::omega_ie_n(f.nav.lat_rad);
-    // corrected = true rate + (bias truth - estimate), so the residual is the bias error
-    // state itself: H = I on the gyro-bias block.
+    let c_bn = f.nav.q_nb.inverse().to_rotation_matrix().into_inner();
+    let earth_n = navfuse_core::wgs84::omega_ie_n(f.nav.lat_rad);
+    let earth_b = c_bn * earth_n;
+    // corrected = rate + bias error + rate * scale error; with c_bn_est = c_bn (I + [phi x])
+    // the Earth rate estimate is earth_b - c_bn [earth_n x] phi.
     let y = corrected - earth_b;
     let mut h = SMatrix::<f64, 3, N>::zeros();
     h.fixed_view_mut::<3, 3>(0, BG.start)
         .copy_from(&Matrix3::identity());
+    h.fixed_view_mut::<3, 3>(0, ATT.start)
+        .copy_from(&(c_bn * skew(&earth_n)));
+    if has_scale(N) {
+        h.fixed_view_mut::<3, 3>(0, SG.start)
+            .copy_from(&Matrix3::from_diagonal(&earth_b));
+    }
     let r = Matrix3::identity() * (std * std);
     gate_and_apply(f, SVector::from(y), &h, &r, gate)
 }
