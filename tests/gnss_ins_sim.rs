@@ -96,10 +96,7 @@ fn drone_mems_outages() {
         &["120:30", "220:30"],
     );
     println!("drone_mems gap maxima: {g:?} (target 2.0 m; peer 1.96, 2.45 m)");
-    // Gap 2 meets the 2.0 m target; gap 1 (about 2.3 m) does not yet: the bound guards the
-    // present figure against regressions.
-    assert!(g[1] <= 2.0, "{g:?}");
-    assert!(g[0] <= 2.5, "{g:?}");
+    assert!(g.iter().all(|x| *x <= 2.0), "{g:?}");
 }
 
 #[test]

@@ -120,6 +120,8 @@ pub struct Engine<const N: usize> {
     pub no_position: bool,
     smooth_grid_s: Option<f64>,
     pub alignment: Option<Alignment>,
+    /// The levelling a yaw bank started from (its members differ in yaw only).
+    bank_decision: Option<Decision>,
 }
 
 impl<const N: usize> Engine<N> {
@@ -147,6 +149,7 @@ impl<const N: usize> Engine<N> {
             no_position: false,
             smooth_grid_s: None,
             alignment: None,
+            bank_decision: None,
         };
         if let Some(init) = initial {
             let nav = Navigator::new(init, params, rate)?;
@@ -530,6 +533,7 @@ impl<const N: usize> Engine<N> {
         });
         let t0 = self.moving_since.unwrap_or(d.t);
         self.phase = Phase::Bank(members, t0);
+        self.bank_decision = Some(d);
     }
 
     fn bank_winner(&self, elapsed: f64) -> Option<usize> {
@@ -548,13 +552,25 @@ impl<const N: usize> Engine<N> {
         let Phase::Bank(members, _) = &self.phase else {
             return;
         };
-        let init = members[best].0;
+        let mut init = members[best].0;
         let nav = &members[best].1;
         let (r, p, y) = euler_from_quat(&nav.eskf.nav.q_nb);
+        let att_std = nav.eskf.std3(crate::layout::ATT);
         if let Some(a) = &mut self.alignment {
             a.t_s = t;
             a.rpy_rad = Vector3::new(r, p, y);
-            a.att_std_rad = nav.eskf.std3(crate::layout::ATT);
+            a.att_std_rad = att_std;
+        }
+        // The member started up to half a spacing off in yaw, far outside the small-angle
+        // error model: the heading its updates converged to also mis-rotated the tilt and
+        // the accelerometer bias it learnt on the way. Replay from the start at the heading
+        // the updates found (the member's start turned by their sum), uncertain by the
+        // member's yaw std now and the gyro-bias drift over the bank.
+        if let Some(d) = self.bank_decision.take() {
+            let (_, _, yaw0) = euler_from_quat(&init.nav.q_nb);
+            let yaw = wgs84::wrap_pi(yaw0 + nav.eskf.yaw_corrections_rad);
+            let drift = self.params.imu.gyro_bias_p0() * (t - d.t).max(0.0);
+            init = self.initial_for(&d, yaw, att_std.z.hypot(drift));
         }
         self.run_from_buffer(&init, t, emit);
     }

@@ -69,6 +69,9 @@ pub struct Eskf<const N: usize> {
     pub accel_scale: Vector3<f64>,
     pub cal: Calibration,
     pub p: SMatrix<f64, N, N>,
+    /// Sum of the down components of the attitude corrections fed back so far (rad): how far
+    /// the updates have turned the heading the filter started from.
+    pub yaw_corrections_rad: f64,
     /// Time of the nominal state (s).
     pub t_s: f64,
     /// Last corrected body rate and specific force (for lever-arm terms and detectors).
@@ -125,6 +128,7 @@ impl<const N: usize> Eskf<N> {
             accel_scale: init.accel_scale,
             cal: Calibration::default(),
             p,
+            yaw_corrections_rad: 0.0,
             t_s,
             omega_ib_b: Vector3::zeros(),
             f_b: Vector3::zeros(),
@@ -333,6 +337,7 @@ impl<const N: usize> Eskf<N> {
 
     /// Closed-loop correction of the nominal state; the error state is zero afterwards.
     fn feedback(&mut self, dx: &SVector<f64, N>) {
+        self.yaw_corrections_rad += dx[ATT.start + 2];
         apply_correction::<N>(
             &mut self.nav,
             &mut self.gyro_bias,
