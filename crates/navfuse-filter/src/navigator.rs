@@ -57,6 +57,9 @@ pub struct SolutionRow {
     pub att_std_rad: Vector3<f64>,
     pub accel_bias_std: Vector3<f64>,
     pub gyro_bias_std: Vector3<f64>,
+    /// Body angular rate relative to the navigation frame (rad/s, body FRD): the corrected
+    /// gyro of the last sample less the Earth and transport rates.
+    pub rate_b_radps: Vector3<f64>,
     /// Calibration values (estimated or configured) and their std (zero when not estimated).
     pub cal: Calibration,
     pub cal_std: Calibration,
@@ -881,6 +884,10 @@ impl<const N: usize> Navigator<N> {
             att_std_rad: f.std3(ATT),
             accel_bias_std: f.std3(BA),
             gyro_bias_std: f.std3(BG),
+            rate_b_radps: f.omega_ib_b
+                - nav.q_nb.inverse()
+                    * navfuse_core::strapdown::Environment::at(nav.lat_rad, nav.height_m, &nav.v_n)
+                        .omega_in_n(),
             cal: f.cal,
             cal_std: f.cal_std(),
             gnss_pos_test_ratio: self.last_pos_ratio,

@@ -3,7 +3,8 @@
 //!
 //! At `rate_hz` of solution time: GLOBAL_POSITION_INT (lat/lon 1e-7 deg, heights in mm,
 //! NED velocity in cm/s, heading in cdeg) and ODOMETRY (position NED from the first row, body
-//! FRD velocity, attitude quaternion, position/velocity variances). A HEARTBEAT every second
+//! FRD velocity and angular rate, attitude quaternion, position/attitude/velocity/rate
+//! variances). A HEARTBEAT every second
 //! of wall time announces the system.
 //!
 //! Heights: navfuse carries ellipsoidal height; GLOBAL_POSITION_INT's `alt` is documented as
@@ -137,7 +138,8 @@ impl MavlinkSink {
                 vel[i] = var(r.vel_std_mps[k]);
             } else {
                 pose[i] = var(r.att_std_rad[k - 3]);
-                vel[i] = f32::NAN;
+                // The rate is the corrected gyro: uncertain by the gyro-bias estimate.
+                vel[i] = var(r.gyro_bias_std[k - 3]);
             }
         }
         self.send(&MavMessage::ODOMETRY(ODOMETRY_DATA {
@@ -149,15 +151,15 @@ impl MavlinkSink {
             vx: v_b.x as f32,
             vy: v_b.y as f32,
             vz: v_b.z as f32,
-            rollspeed: f32::NAN,
-            pitchspeed: f32::NAN,
-            yawspeed: f32::NAN,
+            rollspeed: r.rate_b_radps.x as f32,
+            pitchspeed: r.rate_b_radps.y as f32,
+            yawspeed: r.rate_b_radps.z as f32,
             pose_covariance: pose,
             velocity_covariance: vel,
             frame_id: MavFrame::MAV_FRAME_LOCAL_NED,
             child_frame_id: MavFrame::MAV_FRAME_BODY_FRD,
             reset_counter: 0,
-            estimator_type: MavEstimatorType::MAV_ESTIMATOR_TYPE_VIO,
+            estimator_type: MavEstimatorType::MAV_ESTIMATOR_TYPE_GPS_INS,
             quality: 0,
         }));
     }

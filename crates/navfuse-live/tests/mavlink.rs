@@ -401,6 +401,7 @@ fn sink_sends_global_position_int_and_odometry_at_the_configured_rate() {
             att_std_rad: Vector3::new(0.01, 0.01, 0.02),
             accel_bias_std: Vector3::zeros(),
             gyro_bias_std: Vector3::zeros(),
+            rate_b_radps: Vector3::new(0.0, 0.0, 0.1),
             cal: Default::default(),
             cal_std: Default::default(),
             gnss_pos_test_ratio: 0.0,
@@ -436,6 +437,11 @@ fn sink_sends_global_position_int_and_odometry_at_the_configured_rate() {
     assert_eq!(p.alt, 400_000);
     let o = &odo[5];
     assert!((o.x - 3.0).abs() < 0.01, "{}", o.x);
+    assert_eq!((o.rollspeed, o.pitchspeed, o.yawspeed), (0.0, 0.0, 0.1));
+    assert_eq!(
+        o.estimator_type,
+        mavlink::dialects::ardupilotmega::MavEstimatorType::MAV_ESTIMATOR_TYPE_GPS_INS
+    );
     // Body FRD velocity: heading east while moving north = moving to the left.
     assert!(
         (o.vy + 3.0).abs() < 1e-4 && o.vx.abs() < 1e-4,
