@@ -7,6 +7,8 @@
 //! used over the streaming period, as a share of one core (from /proc/PID/stat).
 //!
 //! Run: `cargo bench -p navfuse --bench live_latency` (env `LATENCY_SECONDS`, default 30).
+//! `NAVFUSE_BIN` runs another navfuse executable through the same harness (to compare two
+//! builds under the same load).
 
 use navfuse_live::serialport::{SerialPort, TTYPort};
 use std::collections::HashMap;
@@ -61,7 +63,9 @@ fn main() {
         ),
     )
     .expect("live config");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_navfuse"))
+    let bin =
+        std::env::var_os("NAVFUSE_BIN").unwrap_or_else(|| env!("CARGO_BIN_EXE_navfuse").into());
+    let mut child = Command::new(bin)
         .arg("run")
         .arg("--config")
         .arg(&sensor)
