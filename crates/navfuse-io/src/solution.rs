@@ -206,6 +206,11 @@ impl<W: Write> SolutionWriter<W> {
         self.out.write_all(&self.line)
     }
 
+    /// Flush the destination (rows written so far reach it).
+    pub fn flush(&mut self) -> std::io::Result<()> {
+        self.out.flush()
+    }
+
     pub fn finish(mut self) -> std::io::Result<W> {
         self.out.flush()?;
         Ok(self.out)

@@ -1,11 +1,11 @@
 //! Live operation: serial sources -> normalised samples -> bounded reorder window -> the same
 //! [`navfuse_filter::Engine`] replay drives -> the same solution CSV, flushed as it runs.
 //!
-//! Data flow (one thread per source, one for the filter):
+//! Data flow (one thread per source; the filter runs on the thread that read the sample):
 //!
 //! ```text
 //! port bytes -> lines -> decoder (ImuLineDecoder / NmeaDecoder), or frames (UbxDecoder) -> Sample
-//!      -> bounded channel -> ReorderWindow (time order) -> Engine -> SolutionWriter (+ JSON lines)
+//!      -> (one lock) ReorderWindow (time order) -> Engine -> JSON lines, SolutionWriter
 //! ```
 //!
 //! A MAVLink vehicle ([`MavlinkSource`], over UDP, TCP or serial) is one more source; the
@@ -76,6 +76,11 @@ pub trait Source: Send {
     fn name(&self) -> &str;
     /// The next sample, if one is ready.
     fn poll(&mut self) -> Result<Option<Sample>, LiveError>;
+    /// A sample already decoded from what the last `poll` read, without waiting or reading
+    /// (so the samples of one read go through the filter together).
+    fn ready(&mut self) -> Option<Sample> {
+        None
+    }
     /// The source's running counters (shared with the thread that reads them).
     fn counters(&self) -> Arc<Counters>;
     /// A line for the closing summary beyond the counters, if the source has one.

@@ -443,6 +443,10 @@ impl Source for MavlinkSource {
         Ok(self.ready.pop_front())
     }
 
+    fn ready(&mut self) -> Option<Sample> {
+        self.ready.pop_front()
+    }
+
     fn counters(&self) -> Arc<Counters> {
         self.counters.clone()
     }

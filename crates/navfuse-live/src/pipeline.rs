@@ -1,4 +1,10 @@
-//! Sources on their threads -> bounded channel -> reorder window -> engine -> sinks.
+//! Sources on their threads -> reorder window -> engine -> sinks.
+//!
+//! There is no filter thread: the source thread that read a sample takes the lock on the
+//! reorder window, the engine and the row sinks and runs the filter itself, so a sample goes
+//! from its port read to its JSON row without waking another thread. The calling thread keeps
+//! the once-a-second work (the status line; formatting and writing the CSV rows the sample path
+//! left in memory) and watches the stop conditions.
 
 use crate::config::LiveConfig;
 use crate::mav_sink::MavlinkSink;
@@ -7,25 +13,28 @@ use crate::merge::ReorderWindow;
 use crate::serial::{CounterValues, Counters, Lines, SerialSource};
 use crate::ubx::UbxDecoder;
 use crate::{ImuLineDecoder, LiveError, NmeaDecoder, Source};
+use nalgebra::UnitQuaternion;
 use navfuse_config::Plan;
 use navfuse_core::Sample;
-use navfuse_filter::{Alignment, Engine, Event, OutputRate, SolutionRow, Stats};
+use navfuse_filter::{Alignment, Engine, Event, OutputRate, SolutionRow, Stats, Status};
 use navfuse_io::solution::{OutRow, SolutionWriter};
-use std::cell::RefCell;
 use std::io::{BufWriter, Write};
 use std::path::Path;
-use std::rc::Rc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{sync_channel, RecvTimeoutError};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 use std::time::{Duration, Instant};
 
-/// Samples the channel between the source threads and the filter holds.
-pub const CHANNEL_CAPACITY: usize = 1024;
 /// Most samples the reorder window holds.
 pub const WINDOW_CAPACITY: usize = 8192;
-/// The solution file is flushed at least this often.
+/// The solution file is written at least this often.
 pub const FLUSH_EVERY: Duration = Duration::from_secs(1);
+/// CSV rows the sample path lets wait for the once-a-second write before it writes them itself
+/// (a run faster than real time).
+pub const CSV_SPILL_ROWS: usize = 1024;
+/// Buffer of the CSV file writer (bytes).
+const CSV_BUFFER: usize = 1 << 16;
+/// How often the calling thread looks at the stop conditions.
+const TICK: Duration = Duration::from_millis(100);
 
 /// When a run ends besides Ctrl-C.
 #[derive(Clone, Copy, Debug, Default)]
@@ -108,7 +117,7 @@ pub fn run<'a>(
     cfg: &LiveConfig,
     mut bounds: Bounds,
     stop: Arc<AtomicBool>,
-    jsonl: Option<&'a mut dyn Write>,
+    jsonl: Option<&'a mut (dyn Write + Send)>,
     status: Option<&'a mut dyn Write>,
 ) -> Result<LiveReport, LiveError> {
     if bounds.idle_stop_s.is_none() {
@@ -141,19 +150,6 @@ pub fn run<'a>(
     )
 }
 
-/// A `Write` shared between the solution writer and the periodic flush.
-#[derive(Clone)]
-struct Shared(Rc<RefCell<BufWriter<std::fs::File>>>);
-
-impl Write for Shared {
-    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
-        self.0.borrow_mut().write(b)
-    }
-    fn flush(&mut self) -> std::io::Result<()> {
-        self.0.borrow_mut().flush()
-    }
-}
-
 /// Where the solution goes, and how samples are merged before the engine.
 pub struct Sinks<'a> {
     /// Reorder window (s of sample time).
@@ -161,8 +157,8 @@ pub struct Sinks<'a> {
     pub rate: OutputRate,
     /// The solution CSV.
     pub out: std::path::PathBuf,
-    /// One JSON line per row, if given.
-    pub jsonl: Option<&'a mut dyn Write>,
+    /// One JSON line per row, if given (written from the source threads, hence `Send`).
+    pub jsonl: Option<&'a mut (dyn Write + Send)>,
     /// MAVLink to a ground station, if given.
     pub mavlink: Option<MavlinkSink>,
     /// A one-line status once a second (state, GNSS age, accepted/rejected, IMU rate), if given.
@@ -181,6 +177,214 @@ pub fn run_sources(
     navfuse_filter::with_state_count!(n, N => drive::<N>(plan, sources, sinks, bounds, stop), _ => Err(LiveError::States(n)))
 }
 
+/// A lock that a panicking holder left behind is still the data: take it.
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+/// JSON lines: rows are formatted into a reused buffer and written in one piece (then flushed)
+/// at the end of each batch of samples that one read delivered, so a row is on its way as soon
+/// as its sample is filtered, with one write per read.
+struct JsonLines<'a> {
+    out: &'a mut (dyn Write + Send),
+    buf: Vec<u8>,
+    fmt: ryu::Buffer,
+    /// A write failed: no more JSON lines (the run goes on, the CSV is the record).
+    failed: bool,
+}
+
+impl JsonLines<'_> {
+    fn row(&mut self, r: &SolutionRow) {
+        if !self.failed {
+            json_row(r, &mut self.fmt, &mut self.buf);
+        }
+    }
+
+    fn flush(&mut self) {
+        if self.buf.is_empty() {
+            return;
+        }
+        if !self.failed
+            && self
+                .out
+                .write_all(&self.buf)
+                .and_then(|()| self.out.flush())
+                .is_err()
+        {
+            self.failed = true;
+        }
+        self.buf.clear();
+    }
+}
+
+/// The solution CSV. Rows wait in memory (as [`OutRow`]s) and are formatted and written by the
+/// calling thread once a second, off the sample path; only when more than [`CSV_SPILL_ROWS`]
+/// wait does the sample path write them itself.
+struct CsvOut {
+    writer: SolutionWriter<BufWriter<std::fs::File>>,
+    /// The first error writing the CSV.
+    err: Option<std::io::Error>,
+}
+
+impl CsvOut {
+    /// Format and write `rows` (emptying it), then flush.
+    fn write_rows(&mut self, rows: &mut Vec<OutRow>) {
+        for r in rows.drain(..) {
+            if self.err.is_none() {
+                if let Err(e) = self.writer.write(&r) {
+                    self.err = Some(e);
+                }
+            }
+        }
+        if self.err.is_none() {
+            if let Err(e) = self.writer.flush() {
+                self.err = Some(e);
+            }
+        }
+    }
+}
+
+/// What the filter's rows go to.
+struct RowSinks<'a> {
+    /// Rows not yet in the CSV.
+    pending: Vec<OutRow>,
+    csv: &'a Mutex<CsvOut>,
+    json: Option<JsonLines<'a>>,
+    mavlink: Option<MavlinkSink>,
+    rows: u64,
+    t_first: f64,
+    t_last: f64,
+    /// The newest row's state, for the status line.
+    status: Status,
+}
+
+impl RowSinks<'_> {
+    fn row(&mut self, r: &SolutionRow) {
+        self.rows += 1;
+        if self.t_first.is_nan() {
+            self.t_first = r.t_s;
+        }
+        self.t_last = r.t_s;
+        self.status = r.status;
+        if let Some(j) = self.json.as_mut() {
+            j.row(r);
+        }
+        self.pending.push(to_out(r));
+        if let Some(m) = self.mavlink.as_mut() {
+            m.row(r);
+        }
+    }
+
+    /// End of a batch: the JSON lines out; the CSV rows only if too many wait.
+    fn end_batch(&mut self) {
+        if let Some(j) = self.json.as_mut() {
+            j.flush();
+        }
+        if self.pending.len() >= CSV_SPILL_ROWS {
+            lock(self.csv).write_rows(&mut self.pending);
+        }
+    }
+}
+
+/// The reorder window, the engine and the row sinks, behind one lock. Whichever source thread
+/// delivered a sample runs it through here, so a sample goes from its port read to its solution
+/// row on one thread.
+struct Core<'a, const N: usize> {
+    window: ReorderWindow,
+    engine: Engine<N>,
+    mounting: Option<UnitQuaternion<f64>>,
+    sinks: RowSinks<'a>,
+    max_samples: Option<u64>,
+    /// Samples fed to the engine.
+    fed: u64,
+    /// When a source last delivered a sample.
+    last_rx: Instant,
+    last_gnss_t: f64,
+    /// IMU samples fed since the last status line.
+    imu_in_second: u64,
+}
+
+impl<const N: usize> Core<'_, N> {
+    fn limit_reached(&self) -> bool {
+        self.max_samples.is_some_and(|m| self.fed >= m)
+    }
+
+    /// A sample from source `src`: into the window, and whatever it releases through the engine.
+    fn take(&mut self, src: usize, s: Sample) {
+        if self.limit_reached() {
+            return;
+        }
+        self.window.push(src, s);
+        while !self.limit_reached() {
+            let Some(s) = self.window.pop_ready() else {
+                break;
+            };
+            self.feed(s);
+        }
+    }
+
+    /// The end of the run: whatever the window holds, then the engine's last rows.
+    fn finish(&mut self) {
+        while !self.limit_reached() {
+            let Some(s) = self.window.drain() else {
+                break;
+            };
+            self.feed(s);
+        }
+        let Core { engine, sinks, .. } = self;
+        engine.finish(&mut |r| sinks.row(r));
+        sinks.end_batch();
+    }
+
+    fn feed(&mut self, s: Sample) {
+        self.fed += 1;
+        match &s {
+            Sample::Imu(_) => self.imu_in_second += 1,
+            Sample::Gnss(g) => self.last_gnss_t = g.t_s,
+            _ => {}
+        }
+        let s = match (s, self.mounting) {
+            (Sample::Imu(mut m), Some(q_bs)) => {
+                m.dtheta_b = q_bs * m.dtheta_b;
+                m.dvel_b = q_bs * m.dvel_b;
+                Sample::Imu(m)
+            }
+            (s, _) => s,
+        };
+        let Core { engine, sinks, .. } = self;
+        engine.push(s, &mut |r| sinks.row(r));
+    }
+}
+
+/// One source's thread: poll it; each sample, and the others the same read delivered, go
+/// through the core under one lock.
+fn read_source<const N: usize>(
+    i: usize,
+    src: &mut dyn Source,
+    core: &Mutex<Core<'_, N>>,
+    quit: &AtomicBool,
+    caller: &std::thread::Thread,
+) {
+    while !quit.load(Ordering::Relaxed) {
+        match src.poll() {
+            Ok(Some(s)) => {
+                let mut c = lock(core);
+                c.last_rx = Instant::now();
+                c.take(i, s);
+                while let Some(s) = src.ready() {
+                    c.take(i, s);
+                }
+                c.sinks.end_batch();
+                if c.limit_reached() {
+                    caller.unpark();
+                }
+            }
+            Ok(None) => {}
+            Err(_) => std::thread::sleep(Duration::from_millis(100)),
+        }
+    }
+}
+
 fn drive<const N: usize>(
     plan: &Plan,
     sources: Vec<Box<dyn Source>>,
@@ -192,8 +396,8 @@ fn drive<const N: usize>(
         window_s,
         rate,
         out,
-        mut jsonl,
-        mut mavlink,
+        jsonl,
+        mavlink,
         mut status,
     } = sinks;
     let out: &Path = &out;
@@ -203,184 +407,162 @@ fn drive<const N: usize>(
         source: e,
     };
     let file = std::fs::File::create(out).map_err(write_err)?;
-    let shared = Shared(Rc::new(RefCell::new(BufWriter::new(file))));
-    let mut writer =
-        SolutionWriter::with_columns(shared.clone(), plan.nav.cal.enabled()).map_err(write_err)?;
+    let csv = Mutex::new(CsvOut {
+        writer: SolutionWriter::with_columns(
+            BufWriter::with_capacity(CSV_BUFFER, file),
+            plan.nav.cal.enabled(),
+        )
+        .map_err(write_err)?,
+        err: None,
+    });
     let init = plan.initial.as_ref().map(|(_, i)| *i);
-    let mut engine = Engine::<N>::new(&plan.nav, plan.align, init.as_ref(), rate)?;
+    let engine = Engine::<N>::new(&plan.nav, plan.align, init.as_ref(), rate)?;
+    let core = Mutex::new(Core {
+        window: ReorderWindow::new(sources.len(), window_s, WINDOW_CAPACITY),
+        engine,
+        mounting: plan.mounting,
+        sinks: RowSinks {
+            pending: Vec::new(),
+            csv: &csv,
+            json: jsonl.map(|out| JsonLines {
+                out,
+                buf: Vec::with_capacity(1024),
+                fmt: ryu::Buffer::new(),
+                failed: false,
+            }),
+            mavlink,
+            rows: 0,
+            t_first: f64::NAN,
+            t_last: f64::NAN,
+            status: Status::Aligning,
+        },
+        max_samples: bounds.max_samples,
+        fed: 0,
+        last_rx: Instant::now(),
+        last_gnss_t: f64::NAN,
+        imu_in_second: 0,
+    });
+    let names: Vec<String> = sources.iter().map(|s| s.name().to_string()).collect();
+    let counters: Vec<Arc<Counters>> = sources.iter().map(|s| s.counters()).collect();
+    let quit = AtomicBool::new(false);
 
-    // Source threads.
-    let (tx, rx) = sync_channel::<(usize, Sample)>(CHANNEL_CAPACITY);
-    let quit = Arc::new(AtomicBool::new(false));
-    let mut names = Vec::new();
-    let mut counters: Vec<Arc<Counters>> = Vec::new();
-    let mut threads = Vec::new();
-    let n_sources = sources.len();
-    for (i, mut src) in sources.into_iter().enumerate() {
-        names.push(src.name().to_string());
-        counters.push(src.counters());
-        let (tx, quit) = (tx.clone(), quit.clone());
-        threads.push(std::thread::spawn(move || {
-            while !quit.load(Ordering::Relaxed) {
-                match src.poll() {
-                    Ok(Some(s)) => {
-                        if tx.send((i, s)).is_err() {
-                            break;
-                        }
-                    }
-                    Ok(None) => {}
-                    Err(_) => std::thread::sleep(Duration::from_millis(100)),
-                }
-            }
-            src.summary()
-        }));
-    }
-    drop(tx);
+    let (reason, summaries) = std::thread::scope(|scope| {
+        let caller = std::thread::current();
+        let threads: Vec<_> = sources
+            .into_iter()
+            .enumerate()
+            .map(|(i, mut src)| {
+                let (core, quit, caller) = (&core, &quit, caller.clone());
+                scope.spawn(move || {
+                    read_source(i, src.as_mut(), core, quit, &caller);
+                    src.summary()
+                })
+            })
+            .collect();
 
-    let mut window = ReorderWindow::new(n_sources, window_s, WINDOW_CAPACITY);
-    let mut report = LiveReport {
-        t_first: f64::NAN,
-        t_last: f64::NAN,
-        ..LiveReport::default()
-    };
-    let mut io_err: Option<std::io::Error> = None;
-    let mut jsonl_err: Option<std::io::Error> = None;
-    // The newest row's time and state, for the status line.
-    let last_row = std::cell::Cell::new((f64::NAN, navfuse_filter::Status::Aligning));
-    let mut emit = |r: &SolutionRow| {
-        last_row.set((r.t_s, r.status));
-        report.rows += 1;
-        if report.t_first.is_nan() {
-            report.t_first = r.t_s;
-        }
-        report.t_last = r.t_s;
-        if io_err.is_none() {
-            if let Err(e) = writer.write(&to_out(r)) {
-                io_err = Some(e);
+        // This thread: the status line and the CSV once a second, and the stop conditions.
+        let mut rows: Vec<OutRow> = Vec::new();
+        let mut last_flush = Instant::now();
+        let reason = loop {
+            if stop.load(Ordering::SeqCst) {
+                break "interrupted";
             }
-        }
-        if let Some(m) = mavlink.as_mut() {
-            m.row(r);
-        }
-        if let Some(j) = jsonl.as_mut() {
-            if jsonl_err.is_none() {
-                if let Err(e) = writeln!(j, "{}", json_row(r)) {
-                    jsonl_err = Some(e);
+            if bounds
+                .duration_s
+                .is_some_and(|d| wall.elapsed().as_secs_f64() >= d)
+            {
+                break "duration reached";
+            }
+            let (limit, idle_s) = {
+                let c = lock(&core);
+                (c.limit_reached(), c.last_rx.elapsed().as_secs_f64())
+            };
+            if limit {
+                break "sample limit reached";
+            }
+            if bounds.idle_stop_s.is_some_and(|d| idle_s >= d) {
+                break "no data from any source";
+            }
+            if threads.iter().all(|t| t.is_finished()) {
+                break "all sources ended";
+            }
+            let since_flush = last_flush.elapsed();
+            if since_flush >= FLUSH_EVERY {
+                last_flush = Instant::now();
+                let mut c = lock(&core);
+                let line = status.is_some().then(|| {
+                    let st = c.engine.stats();
+                    let t = c.sinks.t_last;
+                    format!(
+                        "live: t {t:.2} s, {}, gnss age {:.1} s, gnss {} used / {} rejected, imu {:.0} Hz",
+                        c.sinks.status.as_str(),
+                        t - c.last_gnss_t,
+                        st.gnss_pos_used,
+                        st.gnss_pos_rejected,
+                        c.imu_in_second as f64 / since_flush.as_secs_f64()
+                    )
+                });
+                c.imu_in_second = 0;
+                // Take the waiting rows; hold the CSV before letting the sample path go on, so
+                // that a spill of theirs cannot overtake these rows.
+                std::mem::swap(&mut c.sinks.pending, &mut rows);
+                let mut csv = lock(&csv);
+                drop(c);
+                csv.write_rows(&mut rows);
+                drop(csv);
+                if let (Some(w), Some(line)) = (status.as_mut(), line) {
+                    // A status line that cannot be written is not worth stopping the run for.
+                    let _ = writeln!(w, "{line}");
                 }
+                continue;
             }
-        }
-    };
-    let mounting = plan.mounting;
-    let mut fed = 0u64;
-    let mount = |s: Sample| match (s, mounting) {
-        (Sample::Imu(mut m), Some(q_bs)) => {
-            m.dtheta_b = q_bs * m.dtheta_b;
-            m.dvel_b = q_bs * m.dvel_b;
-            Sample::Imu(m)
-        }
-        (s, _) => s,
-    };
-    let mut flush_err: Option<std::io::Error> = None;
-    let mut last_rx = Instant::now();
-    let mut last_flush = Instant::now();
-    let (mut last_gnss_t, mut imu_in_second) = (f64::NAN, 0u64);
-    let reason = loop {
-        if stop.load(Ordering::SeqCst) {
-            break "interrupted";
-        }
-        if bounds
-            .duration_s
-            .is_some_and(|d| wall.elapsed().as_secs_f64() >= d)
-        {
-            break "duration reached";
-        }
-        if bounds.max_samples.is_some_and(|m| fed >= m) {
-            break "sample limit reached";
-        }
-        match rx.recv_timeout(Duration::from_millis(100)) {
-            Ok((i, s)) => {
-                last_rx = Instant::now();
-                window.push(i, s);
-                while bounds.max_samples.is_none_or(|m| fed < m) {
-                    let Some(s) = window.pop_ready() else { break };
-                    fed += 1;
-                    match &s {
-                        Sample::Imu(_) => imu_in_second += 1,
-                        Sample::Gnss(g) => last_gnss_t = g.t_s,
-                        _ => {}
-                    }
-                    engine.push(mount(s), &mut emit);
-                }
-            }
-            Err(RecvTimeoutError::Timeout) => {
-                if bounds
-                    .idle_stop_s
-                    .is_some_and(|d| last_rx.elapsed().as_secs_f64() >= d)
-                {
-                    break "no data from any source";
-                }
-            }
-            Err(RecvTimeoutError::Disconnected) => break "all sources ended",
-        }
-        if last_flush.elapsed() >= FLUSH_EVERY {
-            let second = last_flush.elapsed().as_secs_f64();
-            last_flush = Instant::now();
-            if let Some(w) = status.as_mut() {
-                let (t, state) = last_row.get();
-                let st = engine.stats();
-                // A status line that cannot be written is not worth stopping the run for.
-                let _ = writeln!(
-                    w,
-                    "live: t {t:.2} s, {}, gnss age {:.1} s, gnss {} used / {} rejected, imu {:.0} Hz",
-                    state.as_str(),
-                    t - last_gnss_t,
-                    st.gnss_pos_used,
-                    st.gnss_pos_rejected,
-                    imu_in_second as f64 / second
-                );
-            }
-            imu_in_second = 0;
-            if let Err(e) = shared.0.borrow_mut().flush() {
-                flush_err.get_or_insert(e);
-            }
-        }
-    };
-    quit.store(true, Ordering::Relaxed);
-    drop(rx);
-    while bounds.max_samples.is_none_or(|m| fed < m) {
-        let Some(s) = window.drain() else { break };
-        fed += 1;
-        engine.push(mount(s), &mut emit);
-    }
-    engine.finish(&mut emit);
-    let summaries: Vec<Option<String>> = threads
-        .into_iter()
-        .map(|t| t.join().ok().flatten())
-        .collect();
-    if let Some(e) = io_err.or(flush_err) {
+            std::thread::park_timeout(TICK.min(FLUSH_EVERY - since_flush));
+        };
+        quit.store(true, Ordering::Relaxed);
+        let summaries: Vec<Option<String>> = threads
+            .into_iter()
+            .map(|t| t.join().ok().flatten())
+            .collect();
+        (reason, summaries)
+    });
+
+    let mut core = core.into_inner().unwrap_or_else(PoisonError::into_inner);
+    core.finish();
+    let Core {
+        engine,
+        mut sinks,
+        fed,
+        window,
+        ..
+    } = core;
+    let mut csv = lock(&csv);
+    csv.write_rows(&mut sinks.pending);
+    if let Some(e) = csv.err.take() {
         return Err(write_err(e));
     }
-    writer.finish().map_err(write_err)?;
-    shared.0.borrow_mut().flush().map_err(write_err)?;
-    report.stats = engine.stats();
-    report.alignment = engine.alignment;
-    report.events = engine.events().to_vec();
-    report.states = N;
-    report.samples = fed;
-    report.late = window.late;
-    report.sources = names
-        .into_iter()
-        .zip(counters)
-        .zip(summaries)
-        .map(|((name, c), summary)| SourceReport {
-            name,
-            counters: c.get(),
-            summary,
-        })
-        .collect();
-    report.wall_s = wall.elapsed().as_secs_f64();
-    report.stop_reason = reason.to_string();
-    Ok(report)
+    Ok(LiveReport {
+        stats: engine.stats(),
+        alignment: engine.alignment,
+        events: engine.events().to_vec(),
+        states: N,
+        rows: sinks.rows,
+        t_first: sinks.t_first,
+        t_last: sinks.t_last,
+        samples: fed,
+        late: window.late,
+        sources: names
+            .into_iter()
+            .zip(counters)
+            .zip(summaries)
+            .map(|((name, c), summary)| SourceReport {
+                name,
+                counters: c.get(),
+                summary,
+            })
+            .collect(),
+        wall_s: wall.elapsed().as_secs_f64(),
+        stop_reason: reason.to_string(),
+    })
 }
 
 /// A filter row as the solution writer takes it (shared by replay and live sinks).
@@ -417,25 +599,133 @@ pub fn to_out(r: &SolutionRow) -> OutRow {
     }
 }
 
-/// One solution row as a JSON object (units in the key names, as in the CSV).
-fn json_row(r: &SolutionRow) -> serde_json::Value {
+/// One solution row as a JSON object on one line, appended to `out`: units in the key names,
+/// as in the CSV; keys in the order serde_json's map gives them; a non-finite number is null.
+fn json_row(r: &SolutionRow, fmt: &mut ryu::Buffer, out: &mut Vec<u8>) {
     use navfuse_core::units::DEG;
     let (roll, pitch, yaw) = navfuse_core::rotation::euler_from_quat(&r.nav.q_nb);
-    let num = |x: f64| {
+    let mut num = |out: &mut Vec<u8>, x: f64| {
         if x.is_finite() {
-            serde_json::json!(x)
+            out.extend_from_slice(fmt.format_finite(x).as_bytes());
         } else {
-            serde_json::Value::Null
+            out.extend_from_slice(b"null");
         }
     };
-    serde_json::json!({
-        "t_s": num(r.t_s),
-        "lat_deg": num(r.nav.lat_rad / DEG),
-        "lon_deg": num(r.nav.lon_rad / DEG),
-        "height_m": num(r.nav.height_m),
-        "vel_ned_mps": [num(r.nav.v_n.x), num(r.nav.v_n.y), num(r.nav.v_n.z)],
-        "rpy_deg": [num(roll / DEG), num(pitch / DEG), num(yaw / DEG)],
-        "pos_std_m": [num(r.pos_std_m.x), num(r.pos_std_m.y), num(r.pos_std_m.z)],
-        "status": r.status.as_str(),
-    })
+    let mut key = |out: &mut Vec<u8>, k: &str, x: f64| {
+        out.extend_from_slice(k.as_bytes());
+        num(out, x);
+    };
+    key(out, "{\"height_m\":", r.nav.height_m);
+    key(out, ",\"lat_deg\":", r.nav.lat_rad / DEG);
+    key(out, ",\"lon_deg\":", r.nav.lon_rad / DEG);
+    for (k, [a, b, c]) in [
+        (
+            ",\"pos_std_m\":[",
+            [r.pos_std_m.x, r.pos_std_m.y, r.pos_std_m.z],
+        ),
+        (",\"rpy_deg\":[", [roll / DEG, pitch / DEG, yaw / DEG]),
+    ] {
+        key(out, k, a);
+        key(out, ",", b);
+        key(out, ",", c);
+        out.push(b']');
+    }
+    out.extend_from_slice(b",\"status\":\"");
+    out.extend_from_slice(r.status.as_str().as_bytes());
+    key(out, "\",\"t_s\":", r.t_s);
+    key(out, ",\"vel_ned_mps\":[", r.nav.v_n.x);
+    key(out, ",", r.nav.v_n.y);
+    key(out, ",", r.nav.v_n.z);
+    out.extend_from_slice(b"]}\n");
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+    use navfuse_core::strapdown::NavState;
+    use navfuse_core::units::DEG;
+
+    fn row(t_s: f64, height_m: f64) -> SolutionRow {
+        let v = Vector3::new(0.25, -1.0e-7, 3.0);
+        SolutionRow {
+            t_s,
+            nav: NavState {
+                lat_rad: 45.123456789 * DEG,
+                lon_rad: -7.5 * DEG,
+                height_m,
+                v_n: Vector3::new(1.0, -0.000012345, 1.0e-300),
+                q_nb: UnitQuaternion::from_euler_angles(0.1, -0.2, 2.9),
+            },
+            accel_bias: v,
+            gyro_bias: v,
+            gyro_scale: v,
+            accel_scale: v,
+            pos_std_m: Vector3::new(1.0, 2.5e10, f64::INFINITY),
+            vel_std_mps: v,
+            att_std_rad: v,
+            accel_bias_std: v,
+            gyro_bias_std: v,
+            cal: Default::default(),
+            cal_std: Default::default(),
+            gnss_pos_test_ratio: 0.5,
+            gnss_vel_test_ratio: f64::NAN,
+            status: Status::DeadReckoning,
+        }
+    }
+
+    /// The row as it was built before: through serde_json's value type.
+    fn via_serde(r: &SolutionRow) -> serde_json::Value {
+        let (roll, pitch, yaw) = navfuse_core::rotation::euler_from_quat(&r.nav.q_nb);
+        let num = |x: f64| {
+            if x.is_finite() {
+                serde_json::json!(x)
+            } else {
+                serde_json::Value::Null
+            }
+        };
+        serde_json::json!({
+            "t_s": num(r.t_s),
+            "lat_deg": num(r.nav.lat_rad / DEG),
+            "lon_deg": num(r.nav.lon_rad / DEG),
+            "height_m": num(r.nav.height_m),
+            "vel_ned_mps": [num(r.nav.v_n.x), num(r.nav.v_n.y), num(r.nav.v_n.z)],
+            "rpy_deg": [num(roll / DEG), num(pitch / DEG), num(yaw / DEG)],
+            "pos_std_m": [num(r.pos_std_m.x), num(r.pos_std_m.y), num(r.pos_std_m.z)],
+            "status": r.status.as_str(),
+        })
+    }
+
+    #[test]
+    fn json_row_is_the_serde_json_object_on_one_line() {
+        let (mut fmt, mut out) = (ryu::Buffer::new(), Vec::new());
+        let rows = [
+            row(0.0025, 300.0),
+            row(1234.5, f64::NAN),
+            row(-0.0, -1.0e-9),
+        ];
+        for r in &rows {
+            json_row(r, &mut fmt, &mut out);
+        }
+        let text = String::from_utf8(out).expect("utf-8");
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines.len(), rows.len());
+        assert!(text.ends_with('\n'));
+        for (line, r) in lines.iter().zip(&rows) {
+            let v: serde_json::Value = serde_json::from_str(line).expect(line);
+            assert_eq!(v, via_serde(r), "{line}");
+            // The keys in the order serde_json wrote them.
+            let names: Vec<&str> = line
+                .match_indices("\":")
+                .map(|(i, _)| &line[line[..i].rfind('"').map_or(0, |j| j + 1)..i])
+                .collect();
+            let expected: Vec<String> = via_serde(r)
+                .as_object()
+                .expect("object")
+                .keys()
+                .cloned()
+                .collect();
+            assert_eq!(names, expected, "{line}");
+        }
+    }
 }

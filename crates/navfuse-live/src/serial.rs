@@ -362,6 +362,10 @@ impl<D: StreamDecoder> Source for SerialSource<D> {
         Ok(self.ready.pop_front())
     }
 
+    fn ready(&mut self) -> Option<Sample> {
+        self.ready.pop_front()
+    }
+
     fn counters(&self) -> Arc<Counters> {
         self.counters.clone()
     }

@@ -51,7 +51,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
     };
     let stdout = std::io::stdout();
     let report = {
-        let mut out = stdout.lock();
+        let mut out = std::io::stdout();
         let mut err = std::io::stderr();
         navfuse_live::run(&plan, &cfg, bounds, stop, Some(&mut out), Some(&mut err))
             .with_context(|| format!("live run of {}", args.live.display()))?
