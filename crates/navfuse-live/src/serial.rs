@@ -1,11 +1,14 @@
 //! A serial port as a source: open (and reopen with backoff), read with a short timeout,
 //! decode (lines through [`Lines`], binary frames through their own [`StreamDecoder`]), count
 //! what does not decode.
+//!
+//! On Unix the read timeout is the terminal's own (`VMIN = 0`, `VTIME` = [`READ_TIMEOUT`]): one
+//! blocking `read` per arrival, rather than the `ppoll` + `read` pair of `serialport`'s reader.
 
 use crate::{LiveError, Source};
 use navfuse_core::Sample;
 use std::collections::VecDeque;
-use std::io::{Read as _, Write as _};
+use std::io::Write as _;
 use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -201,12 +204,75 @@ pub enum Read {
     Closed,
 }
 
+#[cfg(unix)]
+type NativePort = serialport::TTYPort;
+#[cfg(windows)]
+type NativePort = serialport::COMPort;
+
+/// What one read of an open port gave.
+enum Got {
+    Data(usize),
+    /// Nothing within the timeout.
+    Nothing,
+}
+
+/// Let a read return after [`READ_TIMEOUT`] without data (`VMIN = 0`, `VTIME` in tenths of a
+/// second), so that a read is the only system call per arrival.
+#[cfg(unix)]
+fn set_read_timeout(port: &NativePort) -> std::io::Result<()> {
+    use nix::sys::termios::{tcgetattr, tcsetattr, SetArg, SpecialCharacterIndices};
+    use std::os::fd::AsRawFd;
+    let fd = port.as_raw_fd();
+    let mut t = tcgetattr(fd)?;
+    t.control_chars[SpecialCharacterIndices::VMIN as usize] = 0;
+    t.control_chars[SpecialCharacterIndices::VTIME as usize] =
+        (READ_TIMEOUT.as_millis() / 100).clamp(1, 255) as u8;
+    tcsetattr(fd, SetArg::TCSANOW, &t)?;
+    Ok(())
+}
+
+#[cfg(unix)]
+fn read_port(port: &mut NativePort, buf: &mut [u8]) -> std::io::Result<Got> {
+    use nix::poll::{poll, PollFd, PollFlags};
+    use std::os::fd::AsRawFd;
+    let fd = port.as_raw_fd();
+    match nix::unistd::read(fd, buf)? {
+        0 => {
+            // The timeout ran out, or the line hung up (a hung-up terminal reads 0 at once):
+            // a poll that does not wait tells which.
+            let mut p = [PollFd::new(fd, PollFlags::POLLIN)];
+            poll(&mut p, 0)?;
+            let gone = PollFlags::POLLHUP | PollFlags::POLLERR | PollFlags::POLLNVAL;
+            if p[0].revents().is_some_and(|r| r.intersects(gone)) {
+                Err(std::io::ErrorKind::BrokenPipe.into())
+            } else {
+                Ok(Got::Nothing)
+            }
+        }
+        n => Ok(Got::Data(n)),
+    }
+}
+
+#[cfg(windows)]
+fn set_read_timeout(_: &NativePort) -> std::io::Result<()> {
+    Ok(())
+}
+
+#[cfg(windows)]
+fn read_port(port: &mut NativePort, buf: &mut [u8]) -> std::io::Result<Got> {
+    use std::io::Read as _;
+    match port.read(buf)? {
+        0 => Err(std::io::ErrorKind::BrokenPipe.into()),
+        n => Ok(Got::Data(n)),
+    }
+}
+
 /// A serial port (or pty) that is opened lazily and reopened with exponential backoff
 /// whenever it fails, counting opens in [`Counters`].
 pub struct Port {
     path: String,
     baud: u32,
-    port: Option<Box<dyn serialport::SerialPort>>,
+    port: Option<NativePort>,
     opened_once: bool,
     next_try: Instant,
     backoff: Duration,
@@ -239,10 +305,12 @@ impl Port {
             std::thread::sleep((self.next_try - now).min(READ_TIMEOUT));
             return;
         }
-        match serialport::new(&self.path, self.baud)
+        let opened = serialport::new(&self.path, self.baud)
             .timeout(READ_TIMEOUT)
-            .open()
-        {
+            .open_native()
+            .map_err(|e| e.to_string())
+            .and_then(|p| set_read_timeout(&p).map(|()| p).map_err(|e| e.to_string()));
+        match opened {
             Ok(p) => {
                 if self.opened_once {
                     self.counters.reopens.fetch_add(1, Relaxed);
@@ -253,7 +321,7 @@ impl Port {
             }
             Err(e) => {
                 self.counters.open_failures.fetch_add(1, Relaxed);
-                self.last_error = Some(e.to_string());
+                self.last_error = Some(e);
                 self.next_try = now + self.backoff;
                 self.backoff = (self.backoff * 2).min(BACKOFF_MAX);
             }
@@ -273,12 +341,12 @@ impl Port {
             self.try_open();
             return Read::Nothing;
         };
-        match port.read(buf) {
-            Ok(0) => self.closed("port closed".into()),
-            Ok(n) => {
+        match read_port(port, buf) {
+            Ok(Got::Data(n)) => {
                 self.counters.bytes.fetch_add(n as u64, Relaxed);
                 Read::Data(n)
             }
+            Ok(Got::Nothing) => Read::Nothing,
             Err(e)
                 if matches!(
                     e.kind(),
