@@ -1,7 +1,7 @@
 //! Soak (issue 9 section 6): one hour of simulated 400 Hz MEMS IMU and 5 Hz GNSS through the
 //! live path, as fast as it goes: IMU rows as serial CSV lines through `SerialSource` and
-//! `ImuLineDecoder`, GNSS epochs arriving 50 ms after their time of validity, the bounded
-//! channel, the reorder window, the engine and the solution writer of `navfuse run`
+//! `ImuLineDecoder`, GNSS epochs arriving 50 ms after their time of validity, the reorder
+//! window, the engine, the waiting CSV rows and the solution writer of `navfuse run`
 //! (`navfuse_live::pipeline::run_sources`). The resident set size is read from
 //! /proc/self/status as the IMU source sends; after the warm-up it must not grow by more than
 //! [`RSS_GROWTH_BOUND_KB`].
@@ -31,7 +31,7 @@ const GNSS_LATENCY_S: f64 = 0.05;
 const GNSS_WAIT_S: f64 = 0.1;
 const WINDOW_S: f64 = 0.2;
 /// RSS is compared from this simulated time on: by then the filter has aligned and every
-/// buffer (channel, reorder window, writer) has reached its working size.
+/// buffer (reorder window, waiting CSV rows, writer) has reached its working size.
 const WARM_UP_S: f64 = 300.0;
 /// Allowed RSS growth after the warm-up. A leak of one 8-byte word per IMU sample over the
 /// remaining 55 minutes would be 1.32 M x 8 B = 10.6 MB; 4 MB catches that and leaves room
@@ -162,8 +162,8 @@ impl Source for LateGnss {
     }
 
     fn poll(&mut self) -> Result<Option<Sample>, LiveError> {
-        // The epoch returned last time is in the channel now (the source thread sends before
-        // it polls again): only now may the IMU source move past it.
+        // The epoch returned last time is in the reorder window now (the source thread hands it
+        // over before it polls again): only now may the IMU source move past it.
         let t_next = self.gnss.get(self.next).map_or(f64::INFINITY, |n| n.t_s);
         self.gnss_next.store(t_next.to_bits(), Ordering::Release);
         match self.gnss.get(self.next) {
