@@ -2,9 +2,11 @@
 //!
 //! There is no filter thread: the source thread that read a sample takes the lock on the
 //! reorder window, the engine and the row sinks and runs the filter itself, so a sample goes
-//! from its port read to its JSON row without waking another thread. The calling thread keeps
-//! the once-a-second work (the status line; formatting and writing the CSV rows the sample path
-//! left in memory) and watches the stop conditions.
+//! from its port read to its JSON row without waking another thread. If another thread holds
+//! that lock, the sample waits in an inbox that the holder empties before it lets go (see
+//! `Hub`), so no reader waits for the filter. The calling thread keeps the once-a-second work
+//! (the status line; formatting and writing the CSV rows the sample path left in memory) and
+//! watches the stop conditions.
 
 use crate::config::LiveConfig;
 use crate::mav_sink::MavlinkSink;
@@ -21,7 +23,7 @@ use navfuse_io::solution::{OutRow, SolutionWriter};
 use std::io::{BufWriter, Write};
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError, TryLockError};
 use std::time::{Duration, Instant};
 
 /// Most samples the reorder window holds.
@@ -31,6 +33,8 @@ pub const FLUSH_EVERY: Duration = Duration::from_secs(1);
 /// CSV rows the sample path lets wait for the once-a-second write before it writes them itself
 /// (a run faster than real time).
 pub const CSV_SPILL_ROWS: usize = 1024;
+/// Samples that wait for a busy core before a source thread waits for it too.
+pub const INBOX_CAPACITY: usize = 1024;
 /// Buffer of the CSV file writer (bytes).
 const CSV_BUFFER: usize = 1 << 16;
 /// How often the calling thread looks at the stop conditions.
@@ -297,7 +301,7 @@ struct Core<'a, const N: usize> {
     max_samples: Option<u64>,
     /// Samples fed to the engine.
     fed: u64,
-    /// When a source last delivered a sample.
+    /// When the last batch a source delivered was done.
     last_rx: Instant,
     last_gnss_t: f64,
     /// IMU samples fed since the last status line.
@@ -356,28 +360,90 @@ impl<const N: usize> Core<'_, N> {
     }
 }
 
-/// One source's thread: poll it; each sample, and the others the same read delivered, go
-/// through the core under one lock.
+/// The core and the samples on their way to it. A source thread puts what one read gave into
+/// the inbox and, if the core is free, runs the inbox through it itself (the common case: no
+/// other thread is woken). If another thread holds the core, that one takes the samples when it
+/// is done, so a reader goes back to its port at once even while the filter is busy (the
+/// alignment replaying its buffer), up to [`INBOX_CAPACITY`] waiting samples.
+struct Hub<'a, const N: usize> {
+    core: Mutex<Core<'a, N>>,
+    inbox: Mutex<Vec<(usize, Sample)>>,
+    /// The calling thread, woken when the sample limit is reached.
+    caller: std::thread::Thread,
+}
+
+impl<const N: usize> Hub<'_, N> {
+    /// Hand over samples from source `src`; `buf` is the thread's own batch buffer.
+    fn deliver(
+        &self,
+        src: usize,
+        samples: impl Iterator<Item = Sample>,
+        buf: &mut Vec<(usize, Sample)>,
+    ) {
+        let full = {
+            let mut q = lock(&self.inbox);
+            q.extend(samples.map(|s| (src, s)));
+            q.len() >= INBOX_CAPACITY
+        };
+        self.drain(full, buf);
+    }
+
+    /// Run the inbox through the core if the core is free (or, with `wait`, once it is), and
+    /// again while samples came in meanwhile from threads that found it busy.
+    fn drain(&self, mut wait: bool, buf: &mut Vec<(usize, Sample)>) {
+        loop {
+            let mut c = if wait {
+                lock(&self.core)
+            } else {
+                match self.core.try_lock() {
+                    Ok(c) => c,
+                    Err(TryLockError::Poisoned(p)) => p.into_inner(),
+                    // The holder looks at the inbox after it lets go of the core.
+                    Err(TryLockError::WouldBlock) => return,
+                }
+            };
+            let mut taken = false;
+            loop {
+                std::mem::swap(&mut *lock(&self.inbox), buf);
+                if buf.is_empty() {
+                    break;
+                }
+                taken = true;
+                for (i, s) in buf.drain(..) {
+                    c.take(i, s);
+                }
+            }
+            if taken {
+                c.sinks.end_batch();
+                // After the batch: one that ran long is the filter busy, not the sources idle.
+                c.last_rx = Instant::now();
+                if c.limit_reached() {
+                    self.caller.unpark();
+                }
+            }
+            drop(c);
+            if lock(&self.inbox).is_empty() {
+                return;
+            }
+            wait = false;
+        }
+    }
+}
+
+/// One source's thread: poll it; each sample, with the others the same read delivered, goes to
+/// the hub.
 fn read_source<const N: usize>(
     i: usize,
     src: &mut dyn Source,
-    core: &Mutex<Core<'_, N>>,
+    hub: &Hub<'_, N>,
     quit: &AtomicBool,
-    caller: &std::thread::Thread,
 ) {
+    let mut buf = Vec::new();
     while !quit.load(Ordering::Relaxed) {
         match src.poll() {
             Ok(Some(s)) => {
-                let mut c = lock(core);
-                c.last_rx = Instant::now();
-                c.take(i, s);
-                while let Some(s) = src.ready() {
-                    c.take(i, s);
-                }
-                c.sinks.end_batch();
-                if c.limit_reached() {
-                    caller.unpark();
-                }
+                let rest = std::iter::from_fn(|| src.ready());
+                hub.deliver(i, std::iter::once(s).chain(rest), &mut buf);
             }
             Ok(None) => {}
             Err(_) => std::thread::sleep(Duration::from_millis(100)),
@@ -417,7 +483,7 @@ fn drive<const N: usize>(
     });
     let init = plan.initial.as_ref().map(|(_, i)| *i);
     let engine = Engine::<N>::new(&plan.nav, plan.align, init.as_ref(), rate)?;
-    let core = Mutex::new(Core {
+    let core = Core {
         window: ReorderWindow::new(sources.len(), window_s, WINDOW_CAPACITY),
         engine,
         mounting: plan.mounting,
@@ -441,20 +507,24 @@ fn drive<const N: usize>(
         last_rx: Instant::now(),
         last_gnss_t: f64::NAN,
         imu_in_second: 0,
-    });
+    };
+    let hub = Hub {
+        core: Mutex::new(core),
+        inbox: Mutex::new(Vec::new()),
+        caller: std::thread::current(),
+    };
     let names: Vec<String> = sources.iter().map(|s| s.name().to_string()).collect();
     let counters: Vec<Arc<Counters>> = sources.iter().map(|s| s.counters()).collect();
     let quit = AtomicBool::new(false);
 
     let (reason, summaries) = std::thread::scope(|scope| {
-        let caller = std::thread::current();
         let threads: Vec<_> = sources
             .into_iter()
             .enumerate()
             .map(|(i, mut src)| {
-                let (core, quit, caller) = (&core, &quit, caller.clone());
+                let (hub, quit) = (&hub, &quit);
                 scope.spawn(move || {
-                    read_source(i, src.as_mut(), core, quit, &caller);
+                    read_source(i, src.as_mut(), hub, quit);
                     src.summary()
                 })
             })
@@ -462,6 +532,7 @@ fn drive<const N: usize>(
 
         // This thread: the status line and the CSV once a second, and the stop conditions.
         let mut rows: Vec<OutRow> = Vec::new();
+        let mut buf = Vec::new();
         let mut last_flush = Instant::now();
         let reason = loop {
             if stop.load(Ordering::SeqCst) {
@@ -474,9 +545,11 @@ fn drive<const N: usize>(
                 break "duration reached";
             }
             let (limit, idle_s) = {
-                let c = lock(&core);
+                let c = lock(&hub.core);
                 (c.limit_reached(), c.last_rx.elapsed().as_secs_f64())
             };
+            // Samples handed over while this thread held the core are this thread's to run.
+            hub.drain(false, &mut buf);
             if limit {
                 break "sample limit reached";
             }
@@ -489,19 +562,14 @@ fn drive<const N: usize>(
             let since_flush = last_flush.elapsed();
             if since_flush >= FLUSH_EVERY {
                 last_flush = Instant::now();
-                let mut c = lock(&core);
-                let line = status.is_some().then(|| {
-                    let st = c.engine.stats();
-                    let t = c.sinks.t_last;
-                    format!(
-                        "live: t {t:.2} s, {}, gnss age {:.1} s, gnss {} used / {} rejected, imu {:.0} Hz",
-                        c.sinks.status.as_str(),
-                        t - c.last_gnss_t,
-                        st.gnss_pos_used,
-                        st.gnss_pos_rejected,
-                        c.imu_in_second as f64 / since_flush.as_secs_f64()
-                    )
-                });
+                let mut c = lock(&hub.core);
+                let (t, state, gnss_t, stats) = (
+                    c.sinks.t_last,
+                    c.sinks.status,
+                    c.last_gnss_t,
+                    c.engine.stats(),
+                );
+                let imu_hz = c.imu_in_second as f64 / since_flush.as_secs_f64();
                 c.imu_in_second = 0;
                 // Take the waiting rows; hold the CSV before letting the sample path go on, so
                 // that a spill of theirs cannot overtake these rows.
@@ -510,9 +578,17 @@ fn drive<const N: usize>(
                 drop(c);
                 csv.write_rows(&mut rows);
                 drop(csv);
-                if let (Some(w), Some(line)) = (status.as_mut(), line) {
+                hub.drain(false, &mut buf);
+                if let Some(w) = status.as_mut() {
                     // A status line that cannot be written is not worth stopping the run for.
-                    let _ = writeln!(w, "{line}");
+                    let _ = writeln!(
+                        w,
+                        "live: t {t:.2} s, {}, gnss age {:.1} s, gnss {} used / {} rejected, imu {imu_hz:.0} Hz",
+                        state.as_str(),
+                        t - gnss_t,
+                        stats.gnss_pos_used,
+                        stats.gnss_pos_rejected,
+                    );
                 }
                 continue;
             }
@@ -526,7 +602,11 @@ fn drive<const N: usize>(
         (reason, summaries)
     });
 
+    let Hub { core, inbox, .. } = hub;
     let mut core = core.into_inner().unwrap_or_else(PoisonError::into_inner);
+    for (i, s) in inbox.into_inner().unwrap_or_else(PoisonError::into_inner) {
+        core.take(i, s);
+    }
     core.finish();
     let Core {
         engine,

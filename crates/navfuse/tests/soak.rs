@@ -162,8 +162,9 @@ impl Source for LateGnss {
     }
 
     fn poll(&mut self) -> Result<Option<Sample>, LiveError> {
-        // The epoch returned last time is in the reorder window now (the source thread hands it
-        // over before it polls again): only now may the IMU source move past it.
+        // The epoch returned last time has been handed over now (the source thread does that
+        // before it polls again), ahead of any IMU line sent later: only now may the IMU
+        // source move past it.
         let t_next = self.gnss.get(self.next).map_or(f64::INFINITY, |n| n.t_s);
         self.gnss_next.store(t_next.to_bits(), Ordering::Release);
         match self.gnss.get(self.next) {
@@ -343,4 +344,104 @@ fn soak_one_hour_400hz_live_path_memory_flat() {
         end <= base + RSS_GROWTH_BOUND_KB,
         "RSS grew from {base} kB to {end} kB (bound {RSS_GROWTH_BOUND_KB} kB)"
     );
+}
+
+/// Every sample of a merged list, one per poll, as fast as the pipeline takes them; after a
+/// poll that came late (the filter ran long on this thread) it pauses, so that the calling
+/// thread's idle check lands right after the long batch.
+struct Listed {
+    samples: std::vec::IntoIter<Sample>,
+    last_poll: Option<Instant>,
+    counters: Arc<Counters>,
+}
+
+impl Source for Listed {
+    fn name(&self) -> &str {
+        "listed"
+    }
+
+    fn poll(&mut self) -> Result<Option<Sample>, LiveError> {
+        if self
+            .last_poll
+            .is_some_and(|t| t.elapsed() > Duration::from_millis(50))
+        {
+            std::thread::sleep(Duration::from_millis(30));
+        }
+        self.last_poll = Some(Instant::now());
+        match self.samples.next() {
+            Some(s) => {
+                self.counters.samples.fetch_add(1, Ordering::Relaxed);
+                Ok(Some(s))
+            }
+            None => {
+                std::thread::sleep(Duration::from_millis(5));
+                Ok(None)
+            }
+        }
+    }
+
+    fn counters(&self) -> Arc<Counters> {
+        self.counters.clone()
+    }
+}
+
+/// Regression (issue 5, found by the soak once the filter ran on the source thread): the
+/// alignment decision replays a minute of buffered samples through the yaw bank in one push,
+/// far longer than the idle bound here. That is the filter busy, not the sources idle: the run
+/// must go on to the last sample.
+#[test]
+fn issue5_long_alignment_batch_is_not_idle_sources() {
+    let mut cfg = SimConfig::new(Scenario::car(150.0));
+    cfg.imu_rate_hz = IMU_RATE_HZ;
+    cfg.imu_errors = ImuErrors::mems();
+    let mut gnss_cfg = GnssConfig::standalone();
+    gnss_cfg.rate_hz = GNSS_RATE_HZ;
+    cfg.gnss = Some(gnss_cfg);
+    cfg.truth_rate_hz = 1.0;
+    cfg.integration.max_ode_step_s = 1.0 / IMU_RATE_HZ;
+    cfg.seed = 12;
+    let run = simulate(&cfg).expect("simulate");
+    let mut samples: Vec<Sample> = run.imu.iter().map(|s| Sample::Imu(*s)).collect();
+    samples.extend(run.gnss.iter().map(|g| Sample::Gnss(*g)));
+    // GNSS before IMU at equal times, as the merge orders them.
+    samples.sort_by(|a, b| {
+        let rank = |s: &Sample| u8::from(matches!(s, Sample::Imu(_)));
+        a.t_s().total_cmp(&b.t_s()).then(rank(a).cmp(&rank(b)))
+    });
+    let n = samples.len() as u64;
+
+    let plan = navfuse_config::parse(CONFIG, "soak.toml").expect("config");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let report = run_sources(
+        &plan,
+        vec![Box::new(Listed {
+            samples: samples.into_iter(),
+            last_poll: None,
+            counters: Arc::new(Counters::default()),
+        })],
+        Sinks {
+            window_s: WINDOW_S,
+            rate: OutputRate::Hz(10.0),
+            out: dir.path().join("sol.csv"),
+            jsonl: None,
+            mavlink: None,
+            status: None,
+        },
+        Bounds {
+            idle_stop_s: Some(0.2),
+            ..Bounds::default()
+        },
+        Arc::new(AtomicBool::new(false)),
+    )
+    .expect("live run");
+    println!(
+        "{} of {n} samples in {:.2} s wall, alignment {:?}, stop: {}",
+        report.samples,
+        report.wall_s,
+        report.alignment.map(|a| a.method),
+        report.stop_reason
+    );
+    assert!(report.alignment.is_some());
+    assert_eq!(report.stop_reason, "no data from any source");
+    assert_eq!(report.samples, n);
 }
