@@ -746,6 +746,7 @@ mod tests {
             att_std_rad: v,
             accel_bias_std: v,
             gyro_bias_std: v,
+            rate_b_radps: v,
             cal: Default::default(),
             cal_std: Default::default(),
             gnss_pos_test_ratio: 0.5,
