@@ -158,7 +158,13 @@ pub fn values(solution: &Path, column: &str) -> Vec<f64> {
         .position(|h| *h == column)
         .unwrap_or_else(|| panic!("no column {column} in {}", solution.display()));
     lines
-        .map(|l| l.split(',').nth(i).expect("cell").parse().expect("a number"))
+        .map(|l| {
+            l.split(',')
+                .nth(i)
+                .expect("cell")
+                .parse()
+                .expect("a number")
+        })
         .collect()
 }
 
