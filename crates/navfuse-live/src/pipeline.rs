@@ -3,10 +3,10 @@
 //! There is no filter thread: the source thread that read a sample takes the lock on the
 //! reorder window, the engine and the row sinks and runs the filter itself, so a sample goes
 //! from its port read to its JSON row without waking another thread. If another thread holds
-//! that lock, the sample waits in an inbox that the holder empties before it lets go (see
-//! `Hub`), so no reader waits for the filter. The calling thread keeps the once-a-second work
-//! (the status line; formatting and writing the CSV rows the sample path left in memory) and
-//! watches the stop conditions.
+//! that lock, the sample waits in an inbox that the holder empties before it lets go, so no
+//! reader waits for the filter; aiding samples wait there for the next IMU sample (see `Hub`).
+//! The calling thread keeps the once-a-second work (the status line; formatting and writing the
+//! CSV rows the sample path left in memory) and watches the stop conditions.
 
 use crate::config::LiveConfig;
 use crate::mav_sink::MavlinkSink;
@@ -31,10 +31,12 @@ pub const WINDOW_CAPACITY: usize = 8192;
 /// The solution file is written at least this often.
 pub const FLUSH_EVERY: Duration = Duration::from_secs(1);
 /// CSV rows the sample path lets wait for the once-a-second write before it writes them itself
-/// (a run faster than real time).
+/// (a run faster than real time, or the alignment's replay of its buffer).
 pub const CSV_SPILL_ROWS: usize = 1024;
 /// Samples that wait for a busy core before a source thread waits for it too.
 pub const INBOX_CAPACITY: usize = 1024;
+/// JSON bytes a long batch lets gather before it writes them.
+const JSON_BUFFER: usize = 1 << 16;
 /// Buffer of the CSV file writer (bytes).
 const CSV_BUFFER: usize = 1 << 16;
 /// How often the calling thread looks at the stop conditions.
@@ -201,6 +203,10 @@ impl JsonLines<'_> {
     fn row(&mut self, r: &SolutionRow) {
         if !self.failed {
             json_row(r, &mut self.fmt, &mut self.buf);
+            if self.buf.len() >= JSON_BUFFER {
+                // A long batch (the alignment's replay): out in pieces.
+                self.flush();
+            }
         }
     }
 
@@ -274,18 +280,18 @@ impl RowSinks<'_> {
             j.row(r);
         }
         self.pending.push(to_out(r));
+        if self.pending.len() >= CSV_SPILL_ROWS {
+            lock(self.csv).write_rows(&mut self.pending);
+        }
         if let Some(m) = self.mavlink.as_mut() {
             m.row(r);
         }
     }
 
-    /// End of a batch: the JSON lines out; the CSV rows only if too many wait.
+    /// End of a batch: the JSON lines out.
     fn end_batch(&mut self) {
         if let Some(j) = self.json.as_mut() {
             j.flush();
-        }
-        if self.pending.len() >= CSV_SPILL_ROWS {
-            lock(self.csv).write_rows(&mut self.pending);
         }
     }
 }
@@ -361,10 +367,17 @@ impl<const N: usize> Core<'_, N> {
 }
 
 /// The core and the samples on their way to it. A source thread puts what one read gave into
-/// the inbox and, if the core is free, runs the inbox through it itself (the common case: no
-/// other thread is woken). If another thread holds the core, that one takes the samples when it
-/// is done, so a reader goes back to its port at once even while the filter is busy (the
-/// alignment replaying its buffer), up to [`INBOX_CAPACITY`] waiting samples.
+/// the inbox and, if that held an IMU sample and the core is free, runs the inbox through the
+/// core itself (the common case: no other thread is woken). If another thread holds the core,
+/// that one takes the samples when it is done, so a reader goes back to its port at once even
+/// while the filter is busy (the alignment replaying its buffer), up to [`INBOX_CAPACITY`]
+/// waiting samples.
+///
+/// IMU samples pace the filter: rows come with them, so aiding samples (GNSS, baro, mag) wait
+/// for the next IMU delivery, or the calling thread's next look (at most [`TICK`]), rather than
+/// have their reader run the filter. A GNSS reader then never runs the filter and keeps up with
+/// its port; IMU samples that a GNSS epoch releases from the reorder window come out with the
+/// next IMU sample (one IMU interval more on top of the window's wait).
 struct Hub<'a, const N: usize> {
     core: Mutex<Core<'a, N>>,
     inbox: Mutex<Vec<(usize, Sample)>>,
@@ -380,12 +393,16 @@ impl<const N: usize> Hub<'_, N> {
         samples: impl Iterator<Item = Sample>,
         buf: &mut Vec<(usize, Sample)>,
     ) {
-        let full = {
+        let (imu, full) = {
             let mut q = lock(&self.inbox);
+            let before = q.len();
             q.extend(samples.map(|s| (src, s)));
-            q.len() >= INBOX_CAPACITY
+            let imu = q[before..].iter().any(|(_, s)| matches!(s, Sample::Imu(_)));
+            (imu, q.len() >= INBOX_CAPACITY)
         };
-        self.drain(full, buf);
+        if imu || full {
+            self.drain(full, buf);
+        }
     }
 
     /// Run the inbox through the core if the core is free (or, with `wait`, once it is), and
