@@ -294,6 +294,10 @@ fn stream(
                 if let Some((g, link)) = &gap {
                     if tg >= g.from && tg < g.to {
                         if gnss.is_some() {
+                            // What the device sent before it goes away must have had the time
+                            // to be read: closing the pty discards unread bytes, and a reader
+                            // woken a millisecond late (a loaded machine) lost the last epochs.
+                            std::thread::sleep(Duration::from_millis(100));
                             // The device goes away: both ends closed, the path gone.
                             *gnss = None;
                             let _ = std::fs::remove_file(link);
