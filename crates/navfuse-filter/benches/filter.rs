@@ -258,6 +258,74 @@ fn replay<const N: usize>(b: divan::Bencher, scale: bool) {
         });
 }
 
+/// The error-state filter alone over kfgins-track: predict every IMU interval (split at GNSS
+/// epochs) and the gated GNSS position update, without the navigator's work around it
+/// (still detection and zero-velocity updates, time-fault and saturation checks, health
+/// check, output rows). Set against `kfgins_replay_15` it shows what that work costs.
+fn eskf_only<const N: usize>(b: divan::Bencher, scale: bool) {
+    let Some(data) = kfgins() else { return };
+    let n_imu = data.iter().filter(|s| matches!(s, Sample::Imu(_))).count();
+    let p = params(scale);
+    let gate = navfuse_filter::chi2::chi2_quantile(p.gnss.gate_probability, 3);
+    b.counter(divan::counter::ItemsCount::new(n_imu))
+        .bench_local(|| {
+            let mut f = navfuse_filter::Eskf::<N>::new(&initial(), &p.imu, 0.0).expect("eskf");
+            let mut started = false;
+            let mut pending: Option<GnssSample> = None;
+            let mut used = 0usize;
+            for s in data {
+                match s {
+                    Sample::Gnss(g) => pending = Some(*g),
+                    Sample::Imu(s) if !started => {
+                        started = true;
+                        f.t_s = s.t_s;
+                    }
+                    Sample::Imu(s) => {
+                        let mut s = *s;
+                        s.dt_s = s.t_s - f.t_s;
+                        match pending.take() {
+                            Some(g) if g.t_s > f.t_s && g.t_s <= s.t_s => {
+                                let rest = if g.t_s < s.t_s - 1e-9 {
+                                    let (a, rest) = s.split_at(g.t_s);
+                                    f.predict(&a);
+                                    Some(rest)
+                                } else {
+                                    f.predict(&s);
+                                    None
+                                };
+                                let u = navfuse_filter::gnss::update_position(
+                                    &mut f, &g, &p.gnss, gate,
+                                );
+                                used += usize::from(u.accepted());
+                                if let Some(rest) = rest {
+                                    f.predict(&rest);
+                                }
+                            }
+                            g => {
+                                pending = g.filter(|g| g.t_s > s.t_s);
+                                f.predict(&s);
+                            }
+                        }
+                    }
+                    _ => {}
+                }
+            }
+            used
+        });
+}
+
+/// 15 states, filter alone (items = IMU samples).
+#[divan::bench(sample_count = 3, sample_size = 1)]
+fn kfgins_eskf_only_15(b: divan::Bencher) {
+    eskf_only::<15>(b, false);
+}
+
+/// 21 states, filter alone.
+#[divan::bench(sample_count = 3, sample_size = 1)]
+fn kfgins_eskf_only_21(b: divan::Bencher) {
+    eskf_only::<21>(b, true);
+}
+
 /// The whole 56-minute kfgins-track through the 15-state filter (items = IMU samples).
 #[divan::bench(sample_count = 3, sample_size = 1)]
 fn kfgins_replay_15(b: divan::Bencher) {

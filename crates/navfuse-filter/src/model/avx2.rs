@@ -197,7 +197,10 @@ pub(super) fn propagate<const N: usize>(
     let mut lo = [[0.0; 12]; NAV];
     for (c, lc) in lo.iter_mut().enumerate() {
         let wc = &w[c];
+        // Two accumulators per block (navigation columns of W, bias columns of W), summed at
+        // the end: the chains of dependent multiply-adds are half as long.
         let (mut r, mut v, mut a) = (z, z, z);
+        let (mut v2, mut a2) = (z, z);
         let fma = |x: f64, col: V, acc: V| _mm256_fmadd_pd(_mm256_set1_pd(x), col, acc);
         for k in 0..3 {
             let x = wc[r0 + k];
@@ -211,16 +214,17 @@ pub(super) fn propagate<const N: usize>(
                 a = fma(x, phir[k], a);
             }
         }
+        let mut r2 = z;
         for k in 0..3 {
             let x = wc[v0 + k];
             if c < v0 {
-                r = fma(x, rv[k], r);
+                r2 = fma(x, rv[k], r2);
             }
             if c < a0 {
-                v = fma(x, vv[k], v);
+                v2 = fma(x, vv[k], v2);
             }
             if k != 2 {
-                a = fma(x, phiv[k], a);
+                a2 = fma(x, phiv[k], a2);
             }
         }
         for k in 0..3 {
@@ -231,9 +235,9 @@ pub(super) fn propagate<const N: usize>(
             a = fma(x, phiphi[k], a);
         }
         for k in 0..3 {
-            a = fma(wc[g0 + k], phibg[k], a);
+            a2 = fma(wc[g0 + k], phibg[k], a2);
             if c < a0 {
-                v = fma(wc[b0 + k], vba[k], v);
+                v2 = fma(wc[b0 + k], vba[k], v2);
             }
             if scale {
                 a = fma(wc[SG.start + k], phisg[k], a);
@@ -243,9 +247,10 @@ pub(super) fn propagate<const N: usize>(
             }
         }
         let qc = &qn[c];
-        store(lc, r0, _mm256_add_pd(r, load(qc, r0)));
-        store(lc, v0, _mm256_add_pd(v, load(qc, v0)));
-        store(lc, a0, _mm256_add_pd(a, load(qc, a0)));
+        let sum = |x: V, y: V, at: usize| _mm256_add_pd(_mm256_add_pd(x, y), load(qc, at));
+        store(lc, r0, sum(r, r2, r0));
+        store(lc, v0, sum(v, v2, v0));
+        store(lc, a0, sum(a, a2, a0));
     }
     // Entry (i, c) of the navigation block, from its lower triangle.
     let nav = |i: usize, c: usize| if i >= c { lo[c][i] } else { lo[i][c] };
@@ -293,8 +298,20 @@ pub(super) fn propagate<const N: usize>(
         store(out, 0, _mm256_setr_pd(up(0), up(1), up(2), up(3)));
         store(out, 4, _mm256_setr_pd(up(4), up(5), up(6), up(7)));
         let djv = _mm256_set1_pd(dj);
-        let scaled =
-            |ch: usize| _mm256_mul_pd(_mm256_mul_pd(djv, load(&d, chunk_at(ch, N))), old[ch]);
+        // Qd's diagonal entry goes into every chunk that holds row j (chunks overlap at the
+        // end), in registers: a scalar add after the vector store would wait on a store
+        // that cannot forward to it.
+        let qj = _mm256_set1_pd(qdiag[j]);
+        let lane = _mm256_setr_epi64x(0, 1, 2, 3);
+        let scaled = |ch: usize| {
+            let o = chunk_at(ch, N);
+            let hit = _mm256_castsi256_pd(_mm256_cmpeq_epi64(
+                lane,
+                _mm256_set1_epi64x(j as i64 - o as i64),
+            ));
+            let x = _mm256_mul_pd(_mm256_mul_pd(djv, load(&d, o)), old[ch]);
+            _mm256_add_pd(x, _mm256_and_pd(hit, qj))
+        };
         store(
             out,
             8,
@@ -303,6 +320,5 @@ pub(super) fn propagate<const N: usize>(
         for ch in 3..nc {
             store(out, chunk_at(ch, N), scaled(ch));
         }
-        out[j] += qdiag[j];
     }
 }
