@@ -49,6 +49,53 @@ fn car_mems_self_aligned() {
     assert_no_nan(&sol);
 }
 
+/// The accelerometer-bias errors over the second half of each MEMS set stay within three
+/// times the filter's own std there (an overconfident or biased estimate fails). The printed
+/// stds are what the data let the filter know: at the last row the forward filter has used
+/// every measurement, so its std there is also the smoothed one.
+#[test]
+fn accel_bias_errors_agree_with_the_filter_std() {
+    let Some(data) = shared_data() else { return };
+    for (name, cfg, start) in [
+        ("car_mems", "gnss-ins-sim-car-mems.toml", 322.0),
+        ("drone_mems", "gnss-ins-sim-drone-mems.toml", 200.0),
+    ] {
+        let d = set(&data, name);
+        let dir = scratch(&format!("{name}-bias"));
+        let sol = dir.join("sol.csv");
+        replay(
+            &config(cfg),
+            &d.join("imu.csv"),
+            &d.join("gnss.csv"),
+            &sol,
+            &[],
+        );
+        let s = evaluate(&sol, &d.join("truth.csv"), &["--start", &start.to_string()]);
+        let t = values(&sol, "time_s");
+        for (i, axis) in ["x", "y", "z"].into_iter().enumerate() {
+            let rms = num(&s, &["accel_bias_mps2", &i.to_string(), "rms"]);
+            let std = values(&sol, &format!("accel_bias_std_{axis}_mps2"));
+            let late: Vec<f64> = t
+                .iter()
+                .zip(&std)
+                .filter(|(t, _)| **t >= start)
+                .map(|(_, s)| *s)
+                .collect();
+            let mean_std = late.iter().sum::<f64>() / late.len() as f64;
+            let end_std = *std.last().expect("rows");
+            println!(
+                "{name} accel bias {axis}: error rms {rms:.2e}, filter std {mean_std:.2e} \
+                 (at the end {end_std:.2e}) m/s^2"
+            );
+            assert!(rms.is_finite() && mean_std > 0.0, "{name} {axis}");
+            assert!(
+                rms <= 3.0 * mean_std,
+                "{name} {axis}: {rms} vs std {mean_std}"
+            );
+        }
+    }
+}
+
 /// Maximum horizontal error inside each GNSS outage of a set replayed with its config.
 fn gap_maxima(data: &Path, name: &str, cfg: &str, outages: &[&str]) -> Vec<f64> {
     let d = set(data, name);
