@@ -323,13 +323,18 @@ impl<const N: usize> Eskf<N> {
     ) -> Result<(), FilterError> {
         let chol = Cholesky::new(inn.s).ok_or(FilterError::NotPositiveDefinite)?;
         // K = P H^T S^-1, computed as (S^-1 H P)^T since S and P are symmetric.
-        let k: SMatrix<f64, N, M> = chol.solve(&(h * self.p)).transpose();
+        let hp = h * self.p;
+        let k: SMatrix<f64, N, M> = chol.solve(&hp).transpose();
         let dx = k * inn.y;
         if let Some(r) = &mut self.recorder {
             r.on_update(&self.p, &dx);
         }
-        let ikh = SMatrix::<f64, N, N>::identity() - k * h;
-        self.p = ikh * self.p * ikh.transpose() + k * r * k.transpose();
+        // Joseph form (I - K H) P (I - K H)^T + K R K^T, evaluated through rank-M products
+        // instead of two dense N x N x N ones: A = (I - K H) P = P - K (H P), then
+        // A (I - K H)^T = A - (A H^T) K^T. The same expression, about N / (4 M) of the work.
+        let a = self.p - k * hp;
+        let aht = a * h.transpose();
+        self.p = a - aht * k.transpose() + k * r * k.transpose();
         self.p = (self.p + self.p.transpose()) * 0.5;
         self.feedback(&dx);
         Ok(())
@@ -444,5 +449,86 @@ pub fn apply_correction<const N: usize>(
         cal.odo_scale += dx[layout::odo_scale(N)];
         cal.baro_offset_m += dx[layout::baro_offset(N)];
         cal.mag_heading_rad += dx[layout::mag_heading(N)];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::Drift;
+    use nalgebra::{Matrix3, SMatrix, Vector3};
+
+    fn filter<const N: usize>() -> Eskf<N> {
+        let gm = |std: f64| Drift::GaussMarkov { std, tau_s: 3600.0 };
+        let scale = N > layout::CORE;
+        let imu = ImuNoise {
+            gyro_arw: 1e-4,
+            accel_vrw: 1e-3,
+            gyro_bias: gm(1e-5),
+            accel_bias: gm(1e-3),
+            gyro_bias_initial_std: None,
+            accel_bias_initial_std: None,
+            gyro_scale: scale.then(|| gm(1e-4)),
+            accel_scale: scale.then(|| gm(1e-4)),
+        };
+        let init = Initial {
+            nav: NavState {
+                lat_rad: 0.7,
+                lon_rad: 0.2,
+                height_m: 100.0,
+                v_n: Vector3::new(3.0, -1.0, 0.1),
+                q_nb: rotation::quat_from_euler(0.02, -0.01, 1.0),
+            },
+            gyro_bias: Vector3::zeros(),
+            accel_bias: Vector3::zeros(),
+            gyro_scale: Vector3::zeros(),
+            accel_scale: Vector3::zeros(),
+            pos_std_m: Vector3::repeat(1.0),
+            vel_std_mps: Vector3::repeat(0.1),
+            att_std_rad: Vector3::repeat(0.01),
+            gyro_bias_std: None,
+            accel_bias_std: None,
+            gyro_scale_std: None,
+            accel_scale_std: None,
+        };
+        let mut f = Eskf::<N>::new(&init, &imu, 0.0).expect("filter");
+        // A fully coupled, well-conditioned covariance.
+        let a = SMatrix::<f64, N, N>::from_fn(|r, c| ((r * 7 + c * 3) % 11) as f64 * 0.01);
+        f.p = a * a.transpose() + SMatrix::<f64, N, N>::identity() * 0.1;
+        f
+    }
+
+    /// The rank-M evaluation of the Joseph form equals the textbook dense one.
+    fn joseph_matches_dense<const N: usize>() {
+        let mut f = filter::<N>();
+        let p0 = f.p;
+        let h = SMatrix::<f64, 3, N>::from_fn(|r, c| {
+            if c == r {
+                1.0
+            } else {
+                ((r + 2 * c) % 5) as f64 * 0.1 - 0.2
+            }
+        });
+        let r = Matrix3::from_diagonal(&Vector3::new(0.04, 0.09, 0.01));
+        let inn = f
+            .innovation(Vector3::new(0.3, -0.2, 0.1), &h, &r)
+            .expect("innovation");
+        let k = p0 * h.transpose() * inn.s.try_inverse().expect("S invertible");
+        let ikh = SMatrix::<f64, N, N>::identity() - k * h;
+        let dense = ikh * p0 * ikh.transpose() + k * r * k.transpose();
+        f.apply(&inn, &h, &r).expect("apply");
+        let err = (f.p - dense).amax() / dense.amax();
+        assert!(err < 1e-12, "relative difference {err:e}");
+        assert_eq!(f.p, f.p.transpose());
+    }
+
+    #[test]
+    fn joseph_update_matches_the_dense_form_15() {
+        joseph_matches_dense::<15>();
+    }
+
+    #[test]
+    fn joseph_update_matches_the_dense_form_21() {
+        joseph_matches_dense::<21>();
     }
 }
