@@ -96,6 +96,119 @@ fn accel_bias_errors_agree_with_the_filter_std() {
     }
 }
 
+/// Rows of a CSV file with a header, as numbers by column name.
+fn table(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).expect("read csv");
+    let mut lines = text.lines();
+    let header = lines
+        .next()
+        .expect("header")
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|x| x.parse().expect("number")).collect())
+        .collect();
+    (header, rows)
+}
+
+/// A copy of a set's GNSS file with fresh noise: truth at each epoch plus white noise at the
+/// epoch's stated std (how the generator made the file; metres to degrees with the radii at
+/// the first fix, as it did).
+fn redraw_gnss(set: &Path, out: &Path, seed: u64) {
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, StandardNormal};
+    let (gh, gnss) = table(&set.join("gnss.csv"));
+    let (th, truth) = table(&set.join("truth.csv"));
+    let col = |h: &[String], name: &str| h.iter().position(|x| x == name).expect(name);
+    let tc = |name| col(&th, name);
+    let lat0 = truth[0][tc("lat_deg")].to_radians();
+    let (rm, rn) = navfuse_core::wgs84::radii(lat0);
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    let mut n = || -> f64 { StandardNormal.sample(&mut rng) };
+    let mut text = gh.join(",") + "\n";
+    let mut k = 0;
+    for g in &gnss {
+        while truth[k][tc("t_s")] < g[0] - 1e-6 {
+            k += 1;
+        }
+        let t = &truth[k];
+        assert!(
+            (t[tc("t_s")] - g[0]).abs() < 1e-6,
+            "GNSS epochs lie on truth rows"
+        );
+        let std = |name| g[col(&gh, name)];
+        let h = t[tc("height_m")];
+        let row = [
+            g[0],
+            t[tc("lat_deg")] + (std("std_n") * n() / (rm + h)).to_degrees(),
+            t[tc("lon_deg")] + (std("std_e") * n() / ((rn + h) * lat0.cos())).to_degrees(),
+            h - std("std_d") * n(),
+            t[tc("vel_n")] + std("std_vn") * n(),
+            t[tc("vel_e")] + std("std_ve") * n(),
+            t[tc("vel_d")] + std("std_vd") * n(),
+        ];
+        let mut cells: Vec<String> = row.iter().map(|x| format!("{x:.12}")).collect();
+        cells.extend(g[7..].iter().map(|x| x.to_string()));
+        text += &(cells.join(",") + "\n");
+    }
+    std::fs::write(out, text).expect("write gnss");
+}
+
+/// Monte Carlo over the GNSS noise on the real sets: each set's own IMU with eight fresh GNSS
+/// draws. Over the draws the horizontal second-half accelerometer-bias error is about the
+/// filter's own std: the filter's figure is what the data let it know, and the issue's
+/// bounds (3e-3 car, 5e-4 drone) are met by some draws and missed by others (printed).
+#[test]
+fn accel_bias_over_fresh_gnss_noise() {
+    let Some(data) = shared_data() else { return };
+    for (name, cfg, start, bound) in [
+        ("car_mems", "gnss-ins-sim-car-mems.toml", 322.0, 3e-3),
+        ("drone_mems", "gnss-ins-sim-drone-mems.toml", 200.0, 5e-4),
+    ] {
+        let d = set(&data, name);
+        let dir = scratch(&format!("{name}-mc"));
+        let draws = 8;
+        let (mut rms, mut std) = ([0.0; 3], [0.0; 3]);
+        let mut within = [0usize; 3];
+        for seed in 0..draws {
+            let gnss = dir.join(format!("gnss-{seed}.csv"));
+            let sol = dir.join(format!("sol-{seed}.csv"));
+            redraw_gnss(&d, &gnss, 7 + seed);
+            replay(&config(cfg), &d.join("imu.csv"), &gnss, &sol, &[]);
+            let s = evaluate(&sol, &d.join("truth.csv"), &["--start", &start.to_string()]);
+            let t = values(&sol, "time_s");
+            for (i, axis) in ["x", "y", "z"].into_iter().enumerate() {
+                let e = num(&s, &["accel_bias_mps2", &i.to_string(), "rms"]);
+                let sd: Vec<f64> = values(&sol, &format!("accel_bias_std_{axis}_mps2"))
+                    .into_iter()
+                    .zip(&t)
+                    .filter(|(_, t)| **t >= start)
+                    .map(|(s, _)| s)
+                    .collect();
+                rms[i] += e * e / draws as f64;
+                std[i] += sd.iter().sum::<f64>() / sd.len() as f64 / draws as f64;
+                within[i] += usize::from(e <= bound);
+            }
+        }
+        for (i, axis) in ["x", "y", "z"].into_iter().enumerate() {
+            let r = rms[i].sqrt();
+            println!(
+                "{name} accel bias {axis} over {draws} GNSS draws: error rms {r:.2e}, filter std \
+                 {:.2e} m/s^2, within {bound:e} in {} of {draws}",
+                std[i], within[i]
+            );
+            // The IMU is the same in every draw, so its own share of the error does not
+            // average out: a factor of three either way.
+            assert!(
+                r <= 3.0 * std[i] && r >= std[i] / 3.0,
+                "{name} {axis}: {r} vs {}",
+                std[i]
+            );
+        }
+    }
+}
+
 /// Maximum horizontal error inside each GNSS outage of a set replayed with its config.
 fn gap_maxima(data: &Path, name: &str, cfg: &str, outages: &[&str]) -> Vec<f64> {
     let d = set(data, name);
