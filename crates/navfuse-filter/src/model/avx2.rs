@@ -256,12 +256,10 @@ pub(super) fn propagate<const N: usize>(
     let nav = |i: usize, c: usize| if i >= c { lo[c][i] } else { lo[i][c] };
 
     // Columns 0..9: navigation rows from the block above, the rows below from the bias rows
-    // of W scaled (Phi P Phi^T there is d_i (Phi P)[c][i]) plus Qd.
+    // of W scaled (Phi P Phi^T there is d_i (Phi P)[c][i]) plus Qd. The chunks below are kept
+    // (`bt`) for the bias columns' navigation rows, their transposes.
+    let mut bt = [[z; MAX_CHUNKS]; NAV];
     for c in 0..NAV {
-        let below = |ch: usize| {
-            let o = chunk_at(ch, N);
-            _mm256_fmadd_pd(load(&d, chunk_at(ch, N)), load(&w[c], o), load(&qn[c], o))
-        };
         let out = &mut p[c];
         store(
             out,
@@ -273,52 +271,87 @@ pub(super) fn propagate<const N: usize>(
             4,
             _mm256_setr_pd(nav(4, c), nav(5, c), nav(6, c), nav(7, c)),
         );
-        store(
-            out,
-            8,
-            _mm256_blend_pd::<0b0001>(below(2), _mm256_set1_pd(nav(8, c))),
-        );
-        for ch in 3..nc {
-            store(out, chunk_at(ch, N), below(ch));
-        }
-    }
-    // Columns from BG on: the navigation rows are the transposes of the entries just formed
-    // (the same arithmetic), the rest d_i d_j P_ij.
-    for j in g0..N {
-        let old: [V; MAX_CHUNKS] = std::array::from_fn(|ch| {
-            if ch < nc {
-                load(&p[j], chunk_at(ch, N))
-            } else {
-                z
-            }
-        });
-        let dj = d[j];
-        let up = |r: usize| dj.mul_add(w[r][j], qn[r][j]);
-        let out = &mut p[j];
-        store(out, 0, _mm256_setr_pd(up(0), up(1), up(2), up(3)));
-        store(out, 4, _mm256_setr_pd(up(4), up(5), up(6), up(7)));
-        let djv = _mm256_set1_pd(dj);
-        // Qd's diagonal entry goes into every chunk that holds row j (chunks overlap at the
-        // end), in registers: a scalar add after the vector store would wait on a store
-        // that cannot forward to it.
-        let qj = _mm256_set1_pd(qdiag[j]);
-        let lane = _mm256_setr_epi64x(0, 1, 2, 3);
-        let scaled = |ch: usize| {
+        for ch in 2..nc {
             let o = chunk_at(ch, N);
-            let hit = _mm256_castsi256_pd(_mm256_cmpeq_epi64(
-                lane,
-                _mm256_set1_epi64x(j as i64 - o as i64),
-            ));
-            let x = _mm256_mul_pd(_mm256_mul_pd(djv, load(&d, o)), old[ch]);
-            _mm256_add_pd(x, _mm256_and_pd(hit, qj))
-        };
+            bt[c][ch] = _mm256_fmadd_pd(load(&d, o), load(&w[c], o), load(&qn[c], o));
+        }
         store(
             out,
             8,
-            _mm256_blend_pd::<0b0001>(scaled(2), _mm256_set1_pd(up(8))),
+            _mm256_blend_pd::<0b0001>(bt[c][2], _mm256_set1_pd(nav(8, c))),
         );
         for ch in 3..nc {
-            store(out, chunk_at(ch, N), scaled(ch));
+            store(out, chunk_at(ch, N), bt[c][ch]);
         }
     }
+    // Columns from BG on, in the order the chunks hold them: the navigation rows are the
+    // transposes of the entries just formed (4x4 register transposes of chunk `ch` of
+    // columns 0..4 and 4..8; row 8 by the same fused multiply-add as its mirror), the rest
+    // d_i d_j P_ij.
+    let lane = _mm256_setr_epi64x(0, 1, 2, 3);
+    let mut next = g0;
+    for ch in 2..nc {
+        let o = chunk_at(ch, N);
+        let t0 = transpose4([bt[0][ch], bt[1][ch], bt[2][ch], bt[3][ch]]);
+        let t1 = transpose4([bt[4][ch], bt[5][ch], bt[6][ch], bt[7][ch]]);
+        for l in 0..4 {
+            let j = o + l;
+            // Row 8 is a navigation row; overlapping chunks hold some columns twice.
+            if j < next {
+                continue;
+            }
+            next = j + 1;
+            let old: [V; MAX_CHUNKS] = std::array::from_fn(|k| {
+                if k < nc {
+                    load(&p[j], chunk_at(k, N))
+                } else {
+                    z
+                }
+            });
+            let dj = d[j];
+            let out = &mut p[j];
+            store(out, 0, t0[l]);
+            store(out, 4, t1[l]);
+            let djv = _mm256_set1_pd(dj);
+            // Qd's diagonal entry goes into every chunk that holds row j (chunks overlap at
+            // the end), in registers: a scalar add after the vector store would wait on a
+            // store that cannot forward to it.
+            let qj = _mm256_set1_pd(qdiag[j]);
+            let scaled = |k: usize| {
+                let o = chunk_at(k, N);
+                let hit = _mm256_castsi256_pd(_mm256_cmpeq_epi64(
+                    lane,
+                    _mm256_set1_epi64x(j as i64 - o as i64),
+                ));
+                let x = _mm256_mul_pd(_mm256_mul_pd(djv, load(&d, o)), old[k]);
+                _mm256_add_pd(x, _mm256_and_pd(hit, qj))
+            };
+            let row8 = dj.mul_add(w[8][j], qn[8][j]);
+            store(
+                out,
+                8,
+                _mm256_blend_pd::<0b0001>(scaled(2), _mm256_set1_pd(row8)),
+            );
+            for k in 3..nc {
+                store(out, chunk_at(k, N), scaled(k));
+            }
+        }
+    }
+}
+
+/// Transpose of a 4x4 block held as four column vectors: lane `l` of result `i` is lane `i`
+/// of input `l`.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+fn transpose4(c: [V; 4]) -> [V; 4] {
+    let lo01 = _mm256_unpacklo_pd(c[0], c[1]);
+    let hi01 = _mm256_unpackhi_pd(c[0], c[1]);
+    let lo23 = _mm256_unpacklo_pd(c[2], c[3]);
+    let hi23 = _mm256_unpackhi_pd(c[2], c[3]);
+    [
+        _mm256_permute2f128_pd::<0x20>(lo01, lo23),
+        _mm256_permute2f128_pd::<0x20>(hi01, hi23),
+        _mm256_permute2f128_pd::<0x31>(lo01, lo23),
+        _mm256_permute2f128_pd::<0x31>(hi01, hi23),
+    ]
 }
