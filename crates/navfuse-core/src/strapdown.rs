@@ -104,6 +104,19 @@ impl Environment {
     #[inline]
     fn from_lat(l: &Lat, h: f64, v_n: &Vector3<f64>) -> Self {
         let (inv_rmh, inv_rnh) = (1.0 / (l.rm + h), 1.0 / (l.rn + h));
+        Self::with_reciprocals(l, h, inv_rmh, inv_rnh, l.s / l.c, v_n)
+    }
+
+    /// [`Environment::from_lat`] with `1 / (rm + h)`, `1 / (rn + h)` and `tan lat` given.
+    #[inline]
+    fn with_reciprocals(
+        l: &Lat,
+        h: f64,
+        inv_rmh: f64,
+        inv_rnh: f64,
+        tan_lat: f64,
+        v_n: &Vector3<f64>,
+    ) -> Self {
         Environment {
             rm: l.rm,
             rn: l.rn,
@@ -111,7 +124,7 @@ impl Environment {
             omega_en_n: Vector3::new(
                 v_n.y * inv_rnh,
                 -v_n.x * inv_rmh,
-                -v_n.y * (l.s / l.c) * inv_rnh,
+                -v_n.y * tan_lat * inv_rnh,
             ),
             g_n: Vector3::new(0.0, 0.0, l.gravity(h)),
             sin_lat: l.s,
@@ -300,32 +313,38 @@ pub fn mechanise_at(
     // Extrapolated mid-interval position.
     let h_mid = h - 0.5 * v_mid0.z * dt;
     let lat_mid = lat + 0.5 * v_mid0.x * dt * inv_rmh0;
-    let env_mid = Environment::from_lat(&near.at(lat_mid), h_mid, &v_mid0);
+    let l_mid = near.at(lat_mid);
+    let inv_rmh_mid = 1.0 / (l_mid.rm + h_mid);
+    let inv_rnh_mid = 1.0 / (l_mid.rn + h_mid);
+    let inv_c_mid = 1.0 / l_mid.c;
+    let env_mid = Environment::with_reciprocals(
+        &l_mid,
+        h_mid,
+        inv_rmh_mid,
+        inv_rnh_mid,
+        l_mid.s * inv_c_mid,
+        &v_mid0,
+    );
     let v_new = s.v_n + dv_n(&env_mid, &v_mid0);
 
-    // Position: trapezoidal velocity, radii at the mid-interval latitude and height.
+    // Position: trapezoidal velocity, radii at the mid-interval point the velocity update
+    // used. That point lies off the midpoint of the new position by half the second pass's
+    // velocity change times dt (a few nanometres at 50 Hz and 1 g), which moves the radii
+    // by parts in 1e16: the same step as iterating the radii at the new midpoint,
+    // without its five divisions.
     let v_avg = 0.5 * (s.v_n + v_new);
     let h_new = h - v_avg.z * dt;
-    let h_avg = 0.5 * (h + h_new);
-    let dn = v_avg.x * dt;
-    let lat_est = lat + dn / (env0.rm + h_avg);
-    let rm_mid = near.at(0.5 * (lat + lat_est)).rm;
-    let lat_new = lat + dn / (rm_mid + h_avg);
-    let lat_avg = 0.5 * (lat + lat_new);
-    let l_avg = near.at(lat_avg);
-    let inv_rmh_avg = 1.0 / (l_avg.rm + h_avg);
-    let inv_rnh_avg = 1.0 / (l_avg.rn + h_avg);
-    let inv_c_avg = 1.0 / l_avg.c;
-    let lon_new = s.lon_rad + v_avg.y * dt * inv_rnh_avg * inv_c_avg;
+    let lat_new = lat + v_avg.x * dt * inv_rmh_mid;
+    let lon_new = s.lon_rad + v_avg.y * dt * inv_rnh_mid * inv_c_mid;
 
     // Attitude: body rotation with coning correction, navigation-frame rotation over the
     // interval at the mid-interval position and velocity.
     let rot_b = cur.dtheta_b + pdth.cross(&cur.dtheta_b) * INV_12;
     let q_body = s.q_nb.quaternion() * quat_exp_small(&rot_b);
     let omega_in_avg = Vector3::new(
-        wgs84::OMEGA_IE * l_avg.c + v_avg.y * inv_rnh_avg,
-        -v_avg.x * inv_rmh_avg,
-        -wgs84::OMEGA_IE * l_avg.s - v_avg.y * (l_avg.s * inv_c_avg) * inv_rnh_avg,
+        wgs84::OMEGA_IE * l_mid.c + v_avg.y * inv_rnh_mid,
+        -v_avg.x * inv_rmh_mid,
+        -wgs84::OMEGA_IE * l_mid.s - v_avg.y * (l_mid.s * inv_c_mid) * inv_rnh_mid,
     );
     let q = quat_exp_small(&(-omega_in_avg * dt)) * q_body;
     // |q| differs from one by rounding only: one Newton step of 1/sqrt from 1 normalises
