@@ -70,6 +70,10 @@ pub struct Environment {
     /// Sine and cosine of the latitude the quantities were evaluated at.
     pub sin_lat: f64,
     pub cos_lat: f64,
+    /// `1 / (rm + h)`, `1 / (rn + h)` and `1 / cos lat`, for the error model too.
+    pub inv_rm_h: f64,
+    pub inv_rn_h: f64,
+    pub sec_lat: f64,
 }
 
 impl Environment {
@@ -90,6 +94,9 @@ impl Environment {
             g_n: Vector3::new(0.0, 0.0, wgs84::normal_gravity(lat, h)),
             sin_lat: s,
             cos_lat: c,
+            inv_rm_h: 1.0 / (rm + h),
+            inv_rn_h: 1.0 / (rn + h),
+            sec_lat: 1.0 / c,
         }
     }
 
@@ -104,19 +111,20 @@ impl Environment {
     #[inline]
     fn from_lat(l: &Lat, h: f64, v_n: &Vector3<f64>) -> Self {
         let (inv_rmh, inv_rnh) = (1.0 / (l.rm + h), 1.0 / (l.rn + h));
-        Self::with_reciprocals(l, h, inv_rmh, inv_rnh, l.s / l.c, v_n)
+        Self::with_reciprocals(l, h, inv_rmh, inv_rnh, 1.0 / l.c, v_n)
     }
 
-    /// [`Environment::from_lat`] with `1 / (rm + h)`, `1 / (rn + h)` and `tan lat` given.
+    /// [`Environment::from_lat`] with `1 / (rm + h)`, `1 / (rn + h)` and `1 / cos lat` given.
     #[inline]
     fn with_reciprocals(
         l: &Lat,
         h: f64,
         inv_rmh: f64,
         inv_rnh: f64,
-        tan_lat: f64,
+        sec_lat: f64,
         v_n: &Vector3<f64>,
     ) -> Self {
+        let tan_lat = l.s * sec_lat;
         Environment {
             rm: l.rm,
             rn: l.rn,
@@ -129,6 +137,9 @@ impl Environment {
             g_n: Vector3::new(0.0, 0.0, l.gravity(h)),
             sin_lat: l.s,
             cos_lat: l.c,
+            inv_rm_h: inv_rmh,
+            inv_rn_h: inv_rnh,
+            sec_lat,
         }
     }
 
@@ -291,7 +302,7 @@ pub fn mechanise_at(
             rn: env0.rn,
         },
     );
-    let inv_rmh0 = 1.0 / (env0.rm + h);
+    let inv_rmh0 = env0.inv_rm_h;
 
     // Specific-force increment at the start of the interval, rotation compensation and
     // two-sample sculling included, resolved in the start-of-interval navigation frame.
@@ -317,14 +328,8 @@ pub fn mechanise_at(
     let inv_rmh_mid = 1.0 / (l_mid.rm + h_mid);
     let inv_rnh_mid = 1.0 / (l_mid.rn + h_mid);
     let inv_c_mid = 1.0 / l_mid.c;
-    let env_mid = Environment::with_reciprocals(
-        &l_mid,
-        h_mid,
-        inv_rmh_mid,
-        inv_rnh_mid,
-        l_mid.s * inv_c_mid,
-        &v_mid0,
-    );
+    let env_mid =
+        Environment::with_reciprocals(&l_mid, h_mid, inv_rmh_mid, inv_rnh_mid, inv_c_mid, &v_mid0);
     let v_new = s.v_n + dv_n(&env_mid, &v_mid0);
 
     // Position: trapezoidal velocity, radii at the mid-interval point the velocity update

@@ -26,6 +26,10 @@ use navfuse_core::rotation::skew;
 use navfuse_core::strapdown::Environment;
 use navfuse_core::NavState;
 
+/// The Gaussian mean radius `sqrt(rm rn)` is `b / a^2 rn^2` (both radii are powers of the same
+/// `1 / w`): no square root per step.
+const GAUSS_K: f64 = navfuse_core::wgs84::B / (navfuse_core::wgs84::A * navfuse_core::wgs84::A);
+
 /// The nonzero 3x3 blocks of `Phi = I + F dt` (identity included in the diagonal blocks).
 #[derive(Clone, Copy, Debug)]
 pub struct Transition {
@@ -100,10 +104,9 @@ impl Transition {
         let h = s.height_m;
         let (vn, ve, vd) = (s.v_n.x, s.v_n.y, s.v_n.z);
         // Reciprocals once; every block below multiplies.
-        let irm = 1.0 / (env.rm + h);
-        let irn = 1.0 / (env.rn + h);
+        let (irm, irn) = (env.inv_rm_h, env.inv_rn_h);
         let (sl, cl) = (env.sin_lat, env.cos_lat);
-        let sec = 1.0 / cl;
+        let sec = env.sec_lat;
         let tl = sl * sec;
         let sec2 = sec * sec;
         let (irm2, irn2, irmn) = (irm * irm, irn * irn, irm * irn);
@@ -133,7 +136,7 @@ impl Transition {
             (ve * vd + vn * ve * tl) * irn2,
             2.0 * we * ve * sl * irm,
             0.0,
-            -ve * ve * irn2 - vn * vn * irm2 + 2.0 * g / ((env.rm * env.rn).sqrt() + h),
+            -ve * ve * irn2 - vn * vn * irm2 + 2.0 * g / (GAUSS_K * env.rn * env.rn + h),
         );
         let f_vv = Matrix3::new(
             vd * irm,
