@@ -229,17 +229,62 @@ impl NearLat {
             return Lat::from_sin_cos(s, c);
         }
         let l = &self.at0;
-        // sin d = d and cos d = 1 - d^2 / 2 to within d^3 / 6 < 2e-19.
-        let hd2 = 0.5 * d * d;
+        let (s, c) = near_sin_cos(l.s, l.c, d);
         let eps = d * (self.k1 + self.k2 * d);
         let rn_f = eps * (0.5 + 0.375 * eps);
         Lat {
-            s: l.s + (l.c * d - l.s * hd2),
-            c: l.c - (l.s * d + l.c * hd2),
+            s,
+            c,
             inv_w: l.inv_w + l.inv_w * rn_f,
             rm: l.rm + l.rm * (eps * (1.5 + 1.875 * eps)),
             rn: l.rn + l.rn * rn_f,
         }
+    }
+}
+
+/// Sine and cosine of `x0 + d` from those of `x0` for |d| < 1e-6: sin d = d and
+/// cos d = 1 - d^2 / 2 to within d^3 / 6 < 2e-19.
+#[inline]
+fn near_sin_cos(s0: f64, c0: f64, d: f64) -> (f64, f64) {
+    let hd2 = 0.5 * d * d;
+    (s0 + (c0 * d - s0 * hd2), c0 - (s0 * d + c0 * hd2))
+}
+
+/// Sine and cosine of a latitude that moves little from one call to the next (once per IMU
+/// sample): the last libm evaluation is kept and latitudes within 1e-6 rad of it (6 m) are
+/// reached by angle addition, as the mechanisation does within an interval.
+#[derive(Clone, Copy, Debug)]
+pub struct LatTrig {
+    lat0: f64,
+    s0: f64,
+    c0: f64,
+}
+
+impl Default for LatTrig {
+    fn default() -> Self {
+        // NaN: the first call evaluates afresh.
+        LatTrig {
+            lat0: f64::NAN,
+            s0: 0.0,
+            c0: 1.0,
+        }
+    }
+}
+
+impl LatTrig {
+    #[inline]
+    pub fn sin_cos(&mut self, lat: f64) -> (f64, f64) {
+        let d = lat - self.lat0;
+        if d.abs() < 1e-6 {
+            return near_sin_cos(self.s0, self.c0, d);
+        }
+        let (s, c) = lat.sin_cos();
+        *self = LatTrig {
+            lat0: lat,
+            s0: s,
+            c0: c,
+        };
+        (s, c)
     }
 }
 
@@ -574,6 +619,25 @@ mod tests {
                 assert!(a.q_nb.angle_to(&b.q_nb) < 1e-15, "q");
             }
         }
+    }
+
+    /// The cached latitude sine and cosine agree with libm along a drive north and after jumps.
+    #[test]
+    fn latitude_trig_cache_matches_libm() {
+        let mut t = LatTrig::default();
+        let mut lat = 0.6;
+        for k in 0..20_000 {
+            // 15 m/s north at 200 Hz, and a feedback jump now and then.
+            lat += 1.2e-8 + if k % 997 == 0 { 3e-6 } else { 0.0 };
+            let (s, c) = t.sin_cos(lat);
+            let (s_ref, c_ref) = lat.sin_cos();
+            assert!(
+                (s - s_ref).abs() < 4e-16 && (c - c_ref).abs() < 4e-16,
+                "{k}"
+            );
+        }
+        let (s, c) = t.sin_cos(f64::NAN);
+        assert!(s.is_nan() && c.is_nan());
     }
 
     /// A stationary error-free IMU at 45 deg latitude, levelled and pointing north-east,

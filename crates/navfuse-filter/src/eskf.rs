@@ -5,7 +5,7 @@ use crate::layout::{self, has_cal, has_scale, ATT, BA, BG, CAL_LEN, POS, SA, SG,
 use crate::model::{Decay, NoiseDensity, Transition};
 use crate::params::{CalibrationParams, ImuNoise, Initial};
 use nalgebra::{Cholesky, SMatrix, SVector, Vector3};
-use navfuse_core::strapdown::{mechanise, Increment, Strapdown};
+use navfuse_core::strapdown::{mechanise, Increment, LatTrig, Strapdown};
 use navfuse_core::{rotation, wgs84, ImuSample, NavState};
 
 /// Filter construction and numerical errors.
@@ -81,6 +81,8 @@ pub struct Eskf<const N: usize> {
     /// Forward-pass recording for the smoother, when enabled.
     pub(crate) recorder: Option<Box<crate::smoother::Recorder<N>>>,
     strapdown: Strapdown,
+    /// Sine and cosine of the latitude, carried from sample to sample.
+    trig: LatTrig,
     noise: NoiseDensity,
     decay: Decay,
 }
@@ -135,6 +137,7 @@ impl<const N: usize> Eskf<N> {
             scratch: SMatrix::zeros(),
             recorder: None,
             strapdown: Strapdown::new(),
+            trig: LatTrig::default(),
             noise: NoiseDensity {
                 vel: imu.accel_vrw * imu.accel_vrw,
                 att: imu.gyro_arw * imu.gyro_arw,
@@ -248,7 +251,7 @@ impl<const N: usize> Eskf<N> {
         }
         // The environment and attitude matrix at the start of the interval serve both the
         // error model and the mechanisation: evaluated once.
-        let (sl, cl) = self.nav.lat_rad.sin_cos();
+        let (sl, cl) = self.trig.sin_cos(self.nav.lat_rad);
         let env = navfuse_core::strapdown::Environment::from_sin_cos(
             sl,
             cl,

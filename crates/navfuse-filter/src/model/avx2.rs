@@ -256,9 +256,13 @@ pub(super) fn propagate<const N: usize>(
     let nav = |i: usize, c: usize| if i >= c { lo[c][i] } else { lo[i][c] };
 
     // Columns 0..9: navigation rows from the block above, the rows below from the bias rows
-    // of W scaled (Phi P Phi^T there is d_i (Phi P)[c][i]) plus Qd. The chunks below are kept
-    // (`bt`) for the bias columns' navigation rows, their transposes.
-    let mut bt = [[z; MAX_CHUNKS]; NAV];
+    // of W scaled (Phi P Phi^T there is d_i (Phi P)[c][i]) plus Qd. `below` is evaluated
+    // again for the bias columns' navigation rows, their transposes: the same fused
+    // multiply-add on the same operands, so the same numbers, and no table to clear.
+    let below = |c: usize, ch: usize| {
+        let o = chunk_at(ch, N);
+        _mm256_fmadd_pd(load(&d, o), load(&w[c], o), load(&qn[c], o))
+    };
     for c in 0..NAV {
         let out = &mut p[c];
         store(
@@ -271,17 +275,13 @@ pub(super) fn propagate<const N: usize>(
             4,
             _mm256_setr_pd(nav(4, c), nav(5, c), nav(6, c), nav(7, c)),
         );
-        for ch in 2..nc {
-            let o = chunk_at(ch, N);
-            bt[c][ch] = _mm256_fmadd_pd(load(&d, o), load(&w[c], o), load(&qn[c], o));
-        }
         store(
             out,
             8,
-            _mm256_blend_pd::<0b0001>(bt[c][2], _mm256_set1_pd(nav(8, c))),
+            _mm256_blend_pd::<0b0001>(below(c, 2), _mm256_set1_pd(nav(8, c))),
         );
         for ch in 3..nc {
-            store(out, chunk_at(ch, N), bt[c][ch]);
+            store(out, chunk_at(ch, N), below(c, ch));
         }
     }
     // Columns from BG on, in the order the chunks hold them: the navigation rows are the
@@ -292,8 +292,8 @@ pub(super) fn propagate<const N: usize>(
     let mut next = g0;
     for ch in 2..nc {
         let o = chunk_at(ch, N);
-        let t0 = transpose4([bt[0][ch], bt[1][ch], bt[2][ch], bt[3][ch]]);
-        let t1 = transpose4([bt[4][ch], bt[5][ch], bt[6][ch], bt[7][ch]]);
+        let t0 = transpose4([below(0, ch), below(1, ch), below(2, ch), below(3, ch)]);
+        let t1 = transpose4([below(4, ch), below(5, ch), below(6, ch), below(7, ch)]);
         for l in 0..4 {
             let j = o + l;
             // Row 8 is a navigation row; overlapping chunks hold some columns twice.
