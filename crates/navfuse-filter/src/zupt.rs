@@ -66,11 +66,15 @@ impl StillDetector {
         (self.sum_f2 / n - mean * mean).max(0.0) * n / (n - 1.0)
     }
 
-    /// Whether the window looks at rest: specific-force std and mean rate within the limits
-    /// (compared squared: this runs every sample).
+    /// Whether the window looks at rest: specific-force std and mean rate within the limits.
+    /// This runs every sample, so both tests are multiplied out of their divisions:
+    /// var = (n sum f^2 - (sum f)^2) / (n (n - 1)) and |mean w|^2 = |sum w|^2 / n^2.
     pub fn at_rest(&self, accel_std_mps2: f64, gyro_rate_radps: f64) -> bool {
-        self.accel_var() <= accel_std_mps2 * accel_std_mps2
-            && self.mean_rate().norm_squared() <= gyro_rate_radps * gyro_rate_radps
+        let n = self.samples.len() as f64;
+        let spread = n * self.sum_f2 - self.sum_f * self.sum_f;
+        n >= 2.0
+            && spread <= accel_std_mps2 * accel_std_mps2 * (n * (n - 1.0))
+            && self.sum_w.norm_squared() <= (gyro_rate_radps * n) * (gyro_rate_radps * n)
     }
 
     /// Mean raw angular rate over the window (rad/s).
@@ -129,4 +133,37 @@ pub fn update_zero_rate<const N: usize>(
     }
     let r = Matrix3::identity() * (std * std);
     gate_and_apply(f, SVector::from(y), &h, &r, gate)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The division-free test agrees with the variance and mean it stands for, on windows
+    /// of steady and moving data, at and around the thresholds.
+    #[test]
+    fn at_rest_matches_the_variance_and_mean_rate() {
+        let mut d = StillDetector::new(1.0);
+        let mut x = 0.3_f64;
+        let mut checked = 0;
+        for k in 0..4000 {
+            // A deterministic wobble: quiet stretches and busy ones.
+            x = (x * 3.7 + 0.11).fract();
+            let busy = (k / 500) % 2 == 1;
+            let amp = if busy { 0.2 } else { 0.004 };
+            let f = Vector3::new(0.01, -0.02, -9.8 + amp * (x - 0.5));
+            let w = Vector3::new(0.0, 0.001 * (x - 0.5), if busy { 0.05 } else { 2e-4 });
+            d.push(k as f64 * 0.01, &f, &w);
+            for (accel_std, rate) in [(0.001, 1e-3), (0.003, 3e-4), (0.05, 0.06)] {
+                let reference = d.accel_var() <= accel_std * accel_std
+                    && d.mean_rate().norm_squared() <= rate * rate;
+                assert_eq!(d.at_rest(accel_std, rate), reference, "sample {k}");
+                checked += usize::from(reference);
+            }
+        }
+        assert!(
+            checked > 1000,
+            "the quiet stretches count as at rest ({checked})"
+        );
+    }
 }
