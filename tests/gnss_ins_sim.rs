@@ -71,18 +71,11 @@ fn accel_bias_errors_agree_with_the_filter_std() {
             &[],
         );
         let s = evaluate(&sol, &d.join("truth.csv"), &["--start", &start.to_string()]);
-        let t = values(&sol, "time_s");
         for (i, axis) in ["x", "y", "z"].into_iter().enumerate() {
             let rms = num(&s, &["accel_bias_mps2", &i.to_string(), "rms"]);
-            let std = values(&sol, &format!("accel_bias_std_{axis}_mps2"));
-            let late: Vec<f64> = t
-                .iter()
-                .zip(&std)
-                .filter(|(t, _)| **t >= start)
-                .map(|(_, s)| *s)
-                .collect();
-            let mean_std = late.iter().sum::<f64>() / late.len() as f64;
-            let end_std = *std.last().expect("rows");
+            let column = format!("accel_bias_std_{axis}_mps2");
+            let mean_std = mean_from(&sol, &column, start);
+            let end_std = last_value(&sol, &column);
             println!(
                 "{name} accel bias {axis}: error rms {rms:.2e}, filter std {mean_std:.2e} \
                  (at the end {end_std:.2e}) m/s^2"
@@ -96,20 +89,15 @@ fn accel_bias_errors_agree_with_the_filter_std() {
     }
 }
 
-/// Rows of a CSV file with a header, as numbers by column name.
-fn table(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
-    let text = std::fs::read_to_string(path).expect("read csv");
-    let mut lines = text.lines();
-    let header = lines
-        .next()
-        .expect("header")
-        .split(',')
-        .map(str::to_string)
+/// Mean of a solution column over the rows from `start_s` on.
+fn mean_from(solution: &Path, column: &str, start_s: f64) -> f64 {
+    let late: Vec<f64> = values(solution, "time_s")
+        .into_iter()
+        .zip(values(solution, column))
+        .filter(|(t, _)| *t >= start_s)
+        .map(|(_, x)| x)
         .collect();
-    let rows = lines
-        .map(|l| l.split(',').map(|x| x.parse().expect("number")).collect())
-        .collect();
-    (header, rows)
+    late.iter().sum::<f64>() / late.len() as f64
 }
 
 /// A copy of a set's GNSS file with fresh noise: truth at each epoch plus white noise at the
@@ -118,38 +106,38 @@ fn table(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 fn redraw_gnss(set: &Path, out: &Path, seed: u64) {
     use rand::SeedableRng;
     use rand_distr::{Distribution, StandardNormal};
-    let (gh, gnss) = table(&set.join("gnss.csv"));
-    let (th, truth) = table(&set.join("truth.csv"));
-    let col = |h: &[String], name: &str| h.iter().position(|x| x == name).expect(name);
-    let tc = |name| col(&th, name);
-    let lat0 = truth[0][tc("lat_deg")].to_radians();
+    const STD: [&str; 6] = ["std_n", "std_e", "std_d", "std_vn", "std_ve", "std_vd"];
+    const TRUTH: [&str; 6] = ["lat_deg", "lon_deg", "height_m", "vel_n", "vel_e", "vel_d"];
+    let (gnss, truth) = (set.join("gnss.csv"), set.join("truth.csv"));
+    let g_t = values(&gnss, "t_s");
+    let std = STD.map(|c| values(&gnss, c));
+    let t_t = values(&truth, "t_s");
+    let tr = TRUTH.map(|c| values(&truth, c));
+    let lat0 = tr[0][0].to_radians();
     let (rm, rn) = navfuse_core::wgs84::radii(lat0);
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
     let mut n = || -> f64 { StandardNormal.sample(&mut rng) };
-    let mut text = gh.join(",") + "\n";
+    // The GNSS file's columns carry the truth file's names.
+    let mut text = format!("t_s,{},{}\n", TRUTH.join(","), STD.join(","));
     let mut k = 0;
-    for g in &gnss {
-        while truth[k][tc("t_s")] < g[0] - 1e-6 {
+    for (e, &t) in g_t.iter().enumerate() {
+        while t_t[k] < t - 1e-6 {
             k += 1;
         }
-        let t = &truth[k];
-        assert!(
-            (t[tc("t_s")] - g[0]).abs() < 1e-6,
-            "GNSS epochs lie on truth rows"
-        );
-        let std = |name| g[col(&gh, name)];
-        let h = t[tc("height_m")];
+        assert!((t_t[k] - t).abs() < 1e-6, "GNSS epochs lie on truth rows");
+        let sd = |i: usize| std[i][e];
+        let h = tr[2][k];
         let row = [
-            g[0],
-            t[tc("lat_deg")] + (std("std_n") * n() / (rm + h)).to_degrees(),
-            t[tc("lon_deg")] + (std("std_e") * n() / ((rn + h) * lat0.cos())).to_degrees(),
-            h - std("std_d") * n(),
-            t[tc("vel_n")] + std("std_vn") * n(),
-            t[tc("vel_e")] + std("std_ve") * n(),
-            t[tc("vel_d")] + std("std_vd") * n(),
+            t,
+            tr[0][k] + (sd(0) * n() / (rm + h)).to_degrees(),
+            tr[1][k] + (sd(1) * n() / ((rn + h) * lat0.cos())).to_degrees(),
+            h - sd(2) * n(),
+            tr[3][k] + sd(3) * n(),
+            tr[4][k] + sd(4) * n(),
+            tr[5][k] + sd(5) * n(),
         ];
         let mut cells: Vec<String> = row.iter().map(|x| format!("{x:.12}")).collect();
-        cells.extend(g[7..].iter().map(|x| x.to_string()));
+        cells.extend((0..6).map(|i| sd(i).to_string()));
         text += &(cells.join(",") + "\n");
     }
     std::fs::write(out, text).expect("write gnss");
@@ -177,17 +165,11 @@ fn accel_bias_over_fresh_gnss_noise() {
             redraw_gnss(&d, &gnss, 7 + seed);
             replay(&config(cfg), &d.join("imu.csv"), &gnss, &sol, &[]);
             let s = evaluate(&sol, &d.join("truth.csv"), &["--start", &start.to_string()]);
-            let t = values(&sol, "time_s");
             for (i, axis) in ["x", "y", "z"].into_iter().enumerate() {
                 let e = num(&s, &["accel_bias_mps2", &i.to_string(), "rms"]);
-                let sd: Vec<f64> = values(&sol, &format!("accel_bias_std_{axis}_mps2"))
-                    .into_iter()
-                    .zip(&t)
-                    .filter(|(_, t)| **t >= start)
-                    .map(|(s, _)| s)
-                    .collect();
+                let sd = mean_from(&sol, &format!("accel_bias_std_{axis}_mps2"), start);
                 rms[i] += e * e / draws as f64;
-                std[i] += sd.iter().sum::<f64>() / sd.len() as f64 / draws as f64;
+                std[i] += sd / draws as f64;
                 within[i] += usize::from(e <= bound);
             }
         }
