@@ -7,7 +7,7 @@ use nalgebra::{SMatrix, Vector3};
 use navfuse_core::rotation::quat_from_euler;
 use navfuse_core::strapdown::{mechanise, Increment};
 use navfuse_core::{GnssSample, ImuSample, NavState, Sample};
-use navfuse_filter::model::{Decay, NoiseDensity, Transition};
+use navfuse_filter::model::{Decay, NoiseDensity, Scratch, Transition};
 use navfuse_filter::{Drift, Engine, GnssParams, ImuNoise, Initial, NavigatorParams, OutputRate};
 use std::sync::OnceLock;
 
@@ -79,7 +79,7 @@ fn propagate_only<const N: usize>(b: divan::Bencher) {
     );
     let t = Transition::new(&state(), &f_b, &w_b, &decay(), 0.005);
     let mut p = SMatrix::<f64, N, N>::identity() * 1e-4;
-    let mut scratch = SMatrix::<f64, N, N>::zeros();
+    let mut scratch = Scratch::<N>::default();
     b.bench_local(|| divan::black_box(&t).propagate(&mut p, &mut scratch, &q, 0.005));
 }
 
@@ -105,7 +105,7 @@ fn propagate<const N: usize>(b: divan::Bencher) {
     let f_b = Vector3::new(0.2, 0.1, -9.8);
     let w_b = Vector3::new(0.001, -0.002, 0.05);
     let mut p = SMatrix::<f64, N, N>::identity() * 1e-4;
-    let mut scratch = SMatrix::<f64, N, N>::zeros();
+    let mut scratch = Scratch::<N>::default();
     let s = state();
     b.bench_local(|| {
         let t = Transition::new(divan::black_box(&s), &f_b, &w_b, &decay, 0.005);

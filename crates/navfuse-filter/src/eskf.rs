@@ -77,7 +77,7 @@ pub struct Eskf<const N: usize> {
     /// Last corrected body rate and specific force (for lever-arm terms and detectors).
     pub omega_ib_b: Vector3<f64>,
     pub f_b: Vector3<f64>,
-    scratch: SMatrix<f64, N, N>,
+    scratch: crate::model::Scratch<N>,
     /// Forward-pass recording for the smoother, when enabled.
     pub(crate) recorder: Option<Box<crate::smoother::Recorder<N>>>,
     strapdown: Strapdown,
@@ -134,7 +134,7 @@ impl<const N: usize> Eskf<N> {
             t_s,
             omega_ib_b: Vector3::zeros(),
             f_b: Vector3::zeros(),
-            scratch: SMatrix::zeros(),
+            scratch: Default::default(),
             recorder: None,
             strapdown: Strapdown::new(),
             trig: LatTrig::default(),

@@ -74,6 +74,37 @@ pub struct Decay {
     pub sa: f64,
 }
 
+/// Rows of the position, velocity and attitude blocks: the part of `P` that `Phi` mixes.
+const NAV: usize = layout::ATT.end;
+
+/// Working memory of [`Transition::propagate`], kept by its caller from one call to the next.
+/// The kernels write every entry they read before reading it, so nothing is cleared per call
+/// (clearing these tables took a few percent of each propagation).
+#[derive(Clone, Debug)]
+pub struct Scratch<const N: usize> {
+    /// Rows POS, VEL, ATT of `Phi P`.
+    w: [[f64; N]; NAV],
+    /// AVX2 kernel: the navigation block of the result by columns (lower triangle, rows
+    /// 9..12 spare), `Qd`'s navigation columns, and the rest of `Qd`'s diagonal.
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+    lo: [[f64; 12]; NAV],
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+    qn: [[f64; N]; NAV],
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+    qdiag: [f64; N],
+}
+
+impl<const N: usize> Default for Scratch<N> {
+    fn default() -> Self {
+        Scratch {
+            w: [[0.0; N]; NAV],
+            lo: [[0.0; 12]; NAV],
+            qn: [[0.0; N]; NAV],
+            qdiag: [0.0; N],
+        }
+    }
+}
+
 impl Transition {
     /// Build `Phi` at state `s` for specific force `f_b` and rate `omega_ib_b` over `dt`.
     #[inline]
@@ -230,12 +261,12 @@ impl Transition {
         out
     }
 
-    /// `P <- Phi P Phi^T + Qd`, exactly symmetric, without allocation. `scratch` holds the
-    /// nine rows of `Phi P` (it avoids a stack temporary per call); `P` must be symmetric.
+    /// `P <- Phi P Phi^T + Qd`, exactly symmetric, without allocation; `P` must be
+    /// symmetric. `scratch` is working memory kept by the caller (see [`Scratch`]).
     pub fn propagate<const N: usize>(
         &self,
         p: &mut SMatrix<f64, N, N>,
-        scratch: &mut SMatrix<f64, N, N>,
+        scratch: &mut Scratch<N>,
         q: &NoiseDensity,
         dt: f64,
     ) {
@@ -246,11 +277,11 @@ impl Transition {
             // run time.
             #[allow(unsafe_code)]
             unsafe {
-                avx2::propagate(self, &mut p.data.0, &mut scratch.data.0, q, dt)
+                avx2::propagate(self, &mut p.data.0, scratch, q, dt)
             };
             return;
         }
-        propagate_kernel::<N>(self, &mut p.data.0, &mut scratch.data.0, q, dt);
+        propagate_kernel::<N>(self, &mut p.data.0, &mut scratch.w, q, dt);
     }
 
     /// Adds `Qd = (Q + (E Q + Q E^T) / 2) dt` to the lower triangle of `p` (stored by
@@ -552,7 +583,7 @@ fn mul_add3(acc: &mut [V4; 3], w: [f64; 3], x: &V4) {
 #[inline(always)]
 fn stage2_block<const N: usize, const FROM: usize>(
     p: &mut [[f64; N]; N],
-    w: &[[f64; N]; N],
+    w: &[[f64; N]; NAV],
     phi: &PhiColumns<N>,
     d: &[f64; N],
     blk: usize,
@@ -615,7 +646,7 @@ fn stage2_block<const N: usize, const FROM: usize>(
 fn propagate_kernel<const N: usize>(
     t: &Transition,
     p: &mut [[f64; N]; N],
-    w: &mut [[f64; N]; N],
+    w: &mut [[f64; N]; NAV],
     q: &NoiseDensity,
     dt: f64,
 ) {
@@ -725,7 +756,7 @@ mod tests {
         });
         let p0 = a * a.transpose();
         let mut p = p0;
-        let mut scratch = SMatrix::<f64, N, N>::zeros();
+        let mut scratch = Scratch::<N>::default();
         let q = NoiseDensity {
             vel: 0.0,
             att: 0.0,
@@ -743,7 +774,7 @@ mod tests {
         );
         // The portable build of the kernel (no FMA) too, whatever this CPU has.
         let mut p2 = p0;
-        propagate_kernel::<N>(&t, &mut p2.data.0, &mut scratch.data.0, &q, 0.005);
+        propagate_kernel::<N>(&t, &mut p2.data.0, &mut scratch.w, &q, 0.005);
         assert!(
             (p2 - dense).norm() < 1e-12 * dense.norm(),
             "portable kernel != dense"
@@ -853,7 +884,7 @@ mod tests {
                     let mut p = SMatrix::<f64, N, N>::identity() * 1e-4;
                     p[(r, c)] = f64::NAN;
                     p[(c, r)] = f64::NAN;
-                    let mut s = p;
+                    let mut s = Scratch::<N>::default();
                     for _ in 0..3 {
                         t.propagate(&mut p, &mut s, &q, 0.005);
                     }
@@ -886,7 +917,7 @@ mod tests {
             0.01,
         );
         let mut p = SMatrix::<f64, 21, 21>::zeros();
-        let mut s = p;
+        let mut s = Scratch::default();
         let q = NoiseDensity {
             vel: 1e-4,
             att: 1e-8,

@@ -17,15 +17,13 @@
 // Chunk loops index several arrays (accumulators, offsets) by the same chunk number.
 #![allow(clippy::needless_range_loop)]
 
-use super::{chunk_at, NoiseDensity, Transition, MAX_CHUNKS};
+use super::{chunk_at, NoiseDensity, Scratch, Transition, MAX_CHUNKS, NAV};
 use crate::layout::{has_scale, ATT, BA, BG, POS, SA, SG, VEL};
 use nalgebra::Matrix3;
 use std::arch::x86_64::*;
+use std::sync::atomic::{compiler_fence, Ordering};
 
 type V = __m256d;
-
-/// Rows of the position, velocity and attitude blocks: the part of `P` that `Phi` mixes.
-const NAV: usize = ATT.end;
 
 /// Four entries of `x` from `at`.
 #[inline]
@@ -91,7 +89,7 @@ fn block_row<const N: usize>(
 pub(super) fn propagate<const N: usize>(
     t: &Transition,
     p: &mut [[f64; N]; N],
-    w: &mut [[f64; N]; N],
+    sc: &mut Scratch<N>,
     q: &NoiseDensity,
     dt: f64,
 ) {
@@ -101,78 +99,39 @@ pub(super) fn propagate<const N: usize>(
     assert!((BA.end..=4 * MAX_CHUNKS).contains(&N) && chunk_at(2, N) == 8);
     let nc = N.div_ceil(4);
     let scale = has_scale(N);
-    let (r0, v0, a0, g0, b0) = (POS.start, VEL.start, ATT.start, BG.start, BA.start);
+    let (r0, v0, a0, g0) = (POS.start, VEL.start, ATT.start, BG.start);
 
     // Diagonal factors of the bias, scale and calibration rows. Stored first, read as
     // chunks in stage 2, when these scalar stores have long retired.
     let d = t.row_factors::<N>();
     // Qd by columns: the navigation columns whole (their lower triangles are read), the rest
     // diagonal.
-    let mut qn = [[0.0; N]; NAV];
-    let mut qdiag = [0.0; N];
+    // Each entry is handed over once, and the same entries every call: assigned into the
+    // scratch, whose other entries stay zero from its creation (no clearing per call).
+    let (qn, qdiag) = (&mut sc.qn, &mut sc.qdiag);
     t.process_noise_lower::<N>(q, dt, &mut |row, col, x| {
         if col < NAV {
-            qn[col][row] += x;
+            qn[col][row] = x;
         } else {
-            qdiag[row] += x;
+            qdiag[row] = x;
         }
     });
+    let (qn, qdiag) = (&sc.qn, &sc.qdiag);
+    let w = &mut sc.w;
 
-    // Stage 1: rows POS, VEL, ATT of W = Phi P (P's columns are its rows).
+    // Stage 1: rows POS, VEL, ATT of W = Phi P (P's columns are its rows), one function per
+    // row so that each row's sparsity pattern is a constant.
+    pos_row::<N, 0>(t, p, &mut w[r0]);
+    pos_row::<N, 1>(t, p, &mut w[r0 + 1]);
+    pos_row::<N, 2>(t, p, &mut w[r0 + 2]);
+    vel_row::<N, 0>(t, p, &mut w[v0]);
+    vel_row::<N, 1>(t, p, &mut w[v0 + 1]);
+    vel_row::<N, 2>(t, p, &mut w[v0 + 2]);
+    att_row::<N, 0>(t, p, &mut w[a0]);
+    att_row::<N, 1>(t, p, &mut w[a0 + 1]);
+    att_row::<N, 2>(t, p, &mut w[a0 + 2]);
+
     let z = _mm256_setzero_pd();
-    let all = [true; 3];
-    for m in 0..3 {
-        let mut y = [z; MAX_CHUNKS];
-        // I + f_rr dt: no (north, east) entry, no down row beyond the diagonal.
-        let rr = [
-            [true, false, true],
-            [true, true, true],
-            [false, false, true],
-        ];
-        block_row(&mut y, p, &t.rr, rr[m], m, r0);
-        axpy(&mut y, t.rv, &p[v0 + m]);
-        for c in 0..nc {
-            store(&mut w[r0 + m], chunk_at(c, N), y[c]);
-        }
-    }
-    for m in 0..3 {
-        let mut y = [z; MAX_CHUNKS];
-        // f_vr has no longitude column; the skew block no diagonal.
-        block_row(&mut y, p, &t.vr, [true, false, true], m, r0);
-        block_row(&mut y, p, &t.vv, all, m, v0);
-        block_row(&mut y, p, &t.vphi, [m != 0, m != 1, m != 2], m, a0);
-        block_row(&mut y, p, &t.vba, all, m, b0);
-        if scale {
-            block_row(&mut y, p, &t.vsa, all, m, SA.start);
-        }
-        for c in 0..nc {
-            store(&mut w[v0 + m], chunk_at(c, N), y[c]);
-        }
-    }
-    for m in 0..3 {
-        let mut y = [z; MAX_CHUNKS];
-        let phir = [
-            [true, false, true],
-            [false, false, true],
-            [true, false, true],
-        ];
-        let phiv = [
-            [false, true, false],
-            [true, false, false],
-            [false, true, false],
-        ];
-        block_row(&mut y, p, &t.phir, phir[m], m, r0);
-        block_row(&mut y, p, &t.phiv, phiv[m], m, v0);
-        block_row(&mut y, p, &t.phiphi, all, m, a0);
-        block_row(&mut y, p, &t.phibg, all, m, g0);
-        if scale {
-            block_row(&mut y, p, &t.phisg, all, m, SG.start);
-        }
-        for c in 0..nc {
-            store(&mut w[a0 + m], chunk_at(c, N), y[c]);
-        }
-    }
-
     // Stage 2: the navigation rows of Phi P Phi^T = W Phi^T, column c = sum_k W[c][k]
     // Phi[:, k], as three 3-row blocks (position, velocity, attitude; lane 3 unused), formed
     // only from the block that holds the diagonal down. Columns of Phi that the model keeps
@@ -186,72 +145,41 @@ pub(super) fn propagate<const N: usize>(
     } else {
         ([z; 3], [z; 3])
     };
+    // As products with unit vectors: a blend into zero compiles to a register `vmovq`,
+    // which valgrind (used to count this kernel's instructions) cannot decode.
+    let rvb = _mm256_set1_pd(t.rv);
     let rv = [
-        _mm256_setr_pd(t.rv, 0.0, 0.0, 0.0),
-        _mm256_setr_pd(0.0, t.rv, 0.0, 0.0),
-        _mm256_setr_pd(0.0, 0.0, t.rv, 0.0),
+        _mm256_mul_pd(rvb, _mm256_setr_pd(1.0, 0.0, 0.0, 0.0)),
+        _mm256_mul_pd(rvb, _mm256_setr_pd(0.0, 1.0, 0.0, 0.0)),
+        _mm256_mul_pd(rvb, _mm256_setr_pd(0.0, 0.0, 1.0, 0.0)),
     ];
     // lo[c][i]: row i of column c, Qd included, for the blocks at and below c's (rows 9..12
     // scratch). Its loads come after all nine columns are stored, so they forward even where
     // they span two of these overlapping stores.
-    let mut lo = [[0.0; 12]; NAV];
-    for (c, lc) in lo.iter_mut().enumerate() {
-        let wc = &w[c];
-        // Two accumulators per block (navigation columns of W, bias columns of W), summed at
-        // the end: the chains of dependent multiply-adds are half as long.
-        let (mut r, mut v, mut a) = (z, z, z);
-        let (mut v2, mut a2) = (z, z);
-        let fma = |x: f64, col: V, acc: V| _mm256_fmadd_pd(_mm256_set1_pd(x), col, acc);
-        for k in 0..3 {
-            let x = wc[r0 + k];
-            if c < v0 {
-                r = fma(x, rr[k], r);
-            }
-            if k != 1 {
-                if c < a0 {
-                    v = fma(x, vr[k], v);
-                }
-                a = fma(x, phir[k], a);
-            }
-        }
-        let mut r2 = z;
-        for k in 0..3 {
-            let x = wc[v0 + k];
-            if c < v0 {
-                r2 = fma(x, rv[k], r2);
-            }
-            if c < a0 {
-                v2 = fma(x, vv[k], v2);
-            }
-            if k != 2 {
-                a2 = fma(x, phiv[k], a2);
-            }
-        }
-        for k in 0..3 {
-            let x = wc[a0 + k];
-            if c < a0 {
-                v = fma(x, vphi[k], v);
-            }
-            a = fma(x, phiphi[k], a);
-        }
-        for k in 0..3 {
-            a2 = fma(wc[g0 + k], phibg[k], a2);
-            if c < a0 {
-                v2 = fma(wc[b0 + k], vba[k], v2);
-            }
-            if scale {
-                a = fma(wc[SG.start + k], phisg[k], a);
-                if c < a0 {
-                    v = fma(wc[SA.start + k], vsa[k], v);
-                }
-            }
-        }
-        let qc = &qn[c];
-        let sum = |x: V, y: V, at: usize| _mm256_add_pd(_mm256_add_pd(x, y), load(qc, at));
-        store(lc, r0, sum(r, r2, r0));
-        store(lc, v0, sum(v, v2, v0));
-        store(lc, a0, sum(a, a2, a0));
-    }
+    let cols = PhiColumns {
+        rr,
+        vr,
+        phir,
+        vv,
+        phiv,
+        vphi,
+        phiphi,
+        phibg,
+        vba,
+        phisg,
+        vsa,
+        rv,
+    };
+    let lo = &mut sc.lo;
+    nav_column::<N, 0>(&cols, &w[0], &qn[0], &mut lo[0]);
+    nav_column::<N, 1>(&cols, &w[1], &qn[1], &mut lo[1]);
+    nav_column::<N, 2>(&cols, &w[2], &qn[2], &mut lo[2]);
+    nav_column::<N, 3>(&cols, &w[3], &qn[3], &mut lo[3]);
+    nav_column::<N, 4>(&cols, &w[4], &qn[4], &mut lo[4]);
+    nav_column::<N, 5>(&cols, &w[5], &qn[5], &mut lo[5]);
+    nav_column::<N, 6>(&cols, &w[6], &qn[6], &mut lo[6]);
+    nav_column::<N, 7>(&cols, &w[7], &qn[7], &mut lo[7]);
+    nav_column::<N, 8>(&cols, &w[8], &qn[8], &mut lo[8]);
     // Entry (i, c) of the navigation block, from its lower triangle.
     let nav = |i: usize, c: usize| if i >= c { lo[c][i] } else { lo[i][c] };
 
@@ -263,27 +191,33 @@ pub(super) fn propagate<const N: usize>(
         let o = chunk_at(ch, N);
         _mm256_fmadd_pd(load(&d, o), load(&w[c], o), load(&qn[c], o))
     };
-    for c in 0..NAV {
-        let out = &mut p[c];
-        store(
-            out,
-            0,
-            _mm256_setr_pd(nav(0, c), nav(1, c), nav(2, c), nav(3, c)),
-        );
-        store(
-            out,
-            4,
-            _mm256_setr_pd(nav(4, c), nav(5, c), nav(6, c), nav(7, c)),
-        );
-        store(
-            out,
-            8,
-            _mm256_blend_pd::<0b0001>(below(c, 2), _mm256_set1_pd(nav(8, c))),
-        );
-        for ch in 3..nc {
-            store(out, chunk_at(ch, N), below(c, ch));
-        }
+    // One expansion per column (a literal `c`): which triangle each entry comes from is then
+    // known at compile time, and the entries are loaded from fixed places.
+    macro_rules! nav_columns {
+        ($($c:literal)*) => {$({
+            let c = $c;
+            let out = &mut p[c];
+            store(
+                out,
+                0,
+                _mm256_setr_pd(nav(0, c), nav(1, c), nav(2, c), nav(3, c)),
+            );
+            store(
+                out,
+                4,
+                _mm256_setr_pd(nav(4, c), nav(5, c), nav(6, c), nav(7, c)),
+            );
+            store(
+                out,
+                8,
+                _mm256_blend_pd::<0b0001>(below(c, 2), _mm256_set1_pd(nav(8, c))),
+            );
+            for ch in 3..nc {
+                store(out, chunk_at(ch, N), below(c, ch));
+            }
+        })*};
     }
+    nav_columns!(0 1 2 3 4 5 6 7 8);
     // Columns from BG on, in the order the chunks hold them: the navigation rows are the
     // transposes of the entries just formed (4x4 register transposes of chunk `ch` of
     // columns 0..4 and 4..8; row 8 by the same fused multiply-add as its mirror), the rest
@@ -294,12 +228,14 @@ pub(super) fn propagate<const N: usize>(
         let o = chunk_at(ch, N);
         let t0 = transpose4([below(0, ch), below(1, ch), below(2, ch), below(3, ch)]);
         let t1 = transpose4([below(4, ch), below(5, ch), below(6, ch), below(7, ch)]);
-        for l in 0..4 {
+        // One expansion per lane (a literal `l`), so that `t0[l]` and `t1[l]` stay in
+        // registers.
+        macro_rules! bias_columns {
+            ($($l:literal)*) => {$({
+            let l = $l;
             let j = o + l;
             // Row 8 is a navigation row; overlapping chunks hold some columns twice.
-            if j < next {
-                continue;
-            }
+            if j >= next {
             next = j + 1;
             let old: [V; MAX_CHUNKS] = std::array::from_fn(|k| {
                 if k < nc {
@@ -335,8 +271,172 @@ pub(super) fn propagate<const N: usize>(
             for k in 3..nc {
                 store(out, chunk_at(k, N), scaled(k));
             }
+            }
+            })*};
+        }
+        bias_columns!(0 1 2 3);
+    }
+}
+
+/// Row `M` of the position block of `W = Phi P`: `I + f_rr dt` has no (north, east) entry
+/// and no down row beyond the diagonal.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+fn pos_row<const N: usize, const M: usize>(t: &Transition, p: &[[f64; N]; N], out: &mut [f64; N]) {
+    let rr = [
+        [true, false, true],
+        [true, true, true],
+        [false, false, true],
+    ];
+    let mut y = [_mm256_setzero_pd(); MAX_CHUNKS];
+    block_row(&mut y, p, &t.rr, rr[M], M, POS.start);
+    axpy(&mut y, t.rv, &p[VEL.start + M]);
+    store_row(out, &y);
+}
+
+/// Row `M` of the velocity block: `f_vr` has no longitude column, the skew block no diagonal.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+fn vel_row<const N: usize, const M: usize>(t: &Transition, p: &[[f64; N]; N], out: &mut [f64; N]) {
+    let mut y = [_mm256_setzero_pd(); MAX_CHUNKS];
+    let all = [true; 3];
+    block_row(&mut y, p, &t.vr, [true, false, true], M, POS.start);
+    block_row(&mut y, p, &t.vv, all, M, VEL.start);
+    block_row(&mut y, p, &t.vphi, [M != 0, M != 1, M != 2], M, ATT.start);
+    block_row(&mut y, p, &t.vba, all, M, BA.start);
+    if has_scale(N) {
+        block_row(&mut y, p, &t.vsa, all, M, SA.start);
+    }
+    store_row(out, &y);
+}
+
+/// Row `M` of the attitude block (`f_phir` and `f_phiv` are sparse, see `Transition::at`).
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+fn att_row<const N: usize, const M: usize>(t: &Transition, p: &[[f64; N]; N], out: &mut [f64; N]) {
+    let phir = [
+        [true, false, true],
+        [false, false, true],
+        [true, false, true],
+    ];
+    let phiv = [
+        [false, true, false],
+        [true, false, false],
+        [false, true, false],
+    ];
+    let mut y = [_mm256_setzero_pd(); MAX_CHUNKS];
+    let all = [true; 3];
+    block_row(&mut y, p, &t.phir, phir[M], M, POS.start);
+    block_row(&mut y, p, &t.phiv, phiv[M], M, VEL.start);
+    block_row(&mut y, p, &t.phiphi, all, M, ATT.start);
+    block_row(&mut y, p, &t.phibg, all, M, BG.start);
+    if has_scale(N) {
+        block_row(&mut y, p, &t.phisg, all, M, SG.start);
+    }
+    store_row(out, &y);
+}
+
+/// Store a row of `W` chunk by chunk.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+fn store_row<const N: usize>(out: &mut [f64; N], y: &[V; MAX_CHUNKS]) {
+    for c in 0..N.div_ceil(4) {
+        store(out, chunk_at(c, N), y[c]);
+    }
+    // A barrier for the compiler only: the next row loads its rows of P again instead of
+    // keeping them from this one (spilled to the stack, each would cost a store).
+    compiler_fence(Ordering::SeqCst);
+}
+
+/// The blocks of `Phi` by columns (lane 3 zero), for stage 2.
+struct PhiColumns {
+    rr: [V; 3],
+    vr: [V; 3],
+    phir: [V; 3],
+    vv: [V; 3],
+    phiv: [V; 3],
+    vphi: [V; 3],
+    phiphi: [V; 3],
+    phibg: [V; 3],
+    vba: [V; 3],
+    phisg: [V; 3],
+    vsa: [V; 3],
+    /// The position/velocity block's diagonal `dt`, as three unit columns.
+    rv: [V; 3],
+}
+
+/// Column `C` of the navigation rows of `W Phi^T` (`sum_k W[C][k] Phi[:, k]`), from the block
+/// that holds the diagonal down, as three 3-row blocks (lane 3 unused) into `lc`, `Qd` added.
+/// Columns of `Phi` that the model keeps zero (`f_vr` and `f_phir` in longitude, `f_phiv`
+/// in down) are skipped.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+fn nav_column<const N: usize, const C: usize>(
+    f: &PhiColumns,
+    wc: &[f64; N],
+    qc: &[f64; N],
+    lc: &mut [f64; 12],
+) {
+    let z = _mm256_setzero_pd();
+    let (r0, v0, a0, g0, b0) = (POS.start, VEL.start, ATT.start, BG.start, BA.start);
+    // Two accumulators per block (navigation columns of W, bias columns of W), summed at the
+    // end: the chains of dependent multiply-adds are half as long.
+    let (mut r, mut v, mut a) = (z, z, z);
+    let (mut v2, mut a2) = (z, z);
+    let fma = |x: f64, col: V, acc: V| _mm256_fmadd_pd(_mm256_set1_pd(x), col, acc);
+    for k in 0..3 {
+        let x = wc[r0 + k];
+        if C < v0 {
+            r = fma(x, f.rr[k], r);
+        }
+        if k != 1 {
+            if C < a0 {
+                v = fma(x, f.vr[k], v);
+            }
+            a = fma(x, f.phir[k], a);
         }
     }
+    let mut r2 = z;
+    for k in 0..3 {
+        let x = wc[v0 + k];
+        if C < v0 {
+            r2 = fma(x, f.rv[k], r2);
+        }
+        if C < a0 {
+            v2 = fma(x, f.vv[k], v2);
+        }
+        if k != 2 {
+            a2 = fma(x, f.phiv[k], a2);
+        }
+    }
+    for k in 0..3 {
+        let x = wc[a0 + k];
+        if C < a0 {
+            v = fma(x, f.vphi[k], v);
+        }
+        a = fma(x, f.phiphi[k], a);
+    }
+    for k in 0..3 {
+        a2 = fma(wc[g0 + k], f.phibg[k], a2);
+        if C < a0 {
+            v2 = fma(wc[b0 + k], f.vba[k], v2);
+        }
+        if has_scale(N) {
+            a = fma(wc[SG.start + k], f.phisg[k], a);
+            if C < a0 {
+                v = fma(wc[SA.start + k], f.vsa[k], v);
+            }
+        }
+    }
+    let sum = |x: V, y: V, at: usize| _mm256_add_pd(_mm256_add_pd(x, y), load(qc, at));
+    // Blocks above the diagonal one are not formed; their entries come from the mirror.
+    if C < v0 {
+        store(lc, r0, sum(r, r2, r0));
+    }
+    if C < a0 {
+        store(lc, v0, sum(v, v2, v0));
+    }
+    store(lc, a0, sum(a, a2, a0));
 }
 
 /// Transpose of a 4x4 block held as four column vectors: lane `l` of result `i` is lane `i`
