@@ -267,6 +267,7 @@ impl<const N: usize> Eskf<N> {
             &self.omega_ib_b,
             &self.decay,
             dt,
+            layout::has_scale(N),
         );
         phi.propagate(&mut self.p, &mut self.scratch, &self.noise, dt);
         self.strapdown.step_at(&mut self.nav, &env, &c_nb, &inc);

@@ -22,7 +22,6 @@
 
 use crate::layout::{self, has_cal, has_scale, ATT, BA, BG, CAL_LEN, POS, SA, SG, VEL};
 use nalgebra::{Matrix3, SMatrix, Vector3};
-use navfuse_core::rotation::skew;
 use navfuse_core::strapdown::Environment;
 use navfuse_core::NavState;
 
@@ -117,12 +116,16 @@ impl Transition {
     ) -> Self {
         let (sl, cl) = s.lat_rad.sin_cos();
         let env = Environment::from_sin_cos(sl, cl, s.height_m, &s.v_n);
-        Self::at(s, &env, &s.c_nb(), f_b, omega_ib_b, decay, dt)
+        Self::at(s, &env, &s.c_nb(), f_b, omega_ib_b, decay, dt, true)
     }
 
     /// [`Transition::new`] with the environment at `s` and its attitude matrix given (the
     /// filter computes both once per sample and shares them with the mechanisation).
+    /// `scale`: whether the scale-factor blocks are wanted (21 states and more); without,
+    /// `vsa` and `phisg` are left zero, which is what a filter without those states reads
+    /// (it reads nothing there).
     #[inline]
+    #[allow(clippy::too_many_arguments)]
     pub fn at(
         s: &NavState,
         env: &Environment,
@@ -131,6 +134,7 @@ impl Transition {
         omega_ib_b: &Vector3<f64>,
         decay: &Decay,
         dt: f64,
+        scale: bool,
     ) -> Self {
         let h = s.height_m;
         let (vn, ve, vd) = (s.v_n.x, s.v_n.y, s.v_n.z);
@@ -144,78 +148,111 @@ impl Transition {
         let we = navfuse_core::wgs84::OMEGA_IE;
         let g = env.g_n.z;
         let f_n = c_nb * f_b;
-        let omega_in_n = env.omega_ie_n + env.omega_en_n;
-        let i3 = Matrix3::identity();
-
-        let f_rr = Matrix3::new(
-            -vd * irm,
+        let w = env.omega_ie_n + env.omega_en_n;
+        // The blocks of `I + F dt` entry by entry: the entries of F (Shin 2005, with the
+        // Gaussian radius in the gravity term) times dt, the structural zeros written as
+        // zeros rather than multiplied out. The same products as forming F and scaling it.
+        let rr = Matrix3::new(
+            1.0 + (-vd * irm) * dt,
             0.0,
-            vn * irm, //
-            ve * tl * irn,
-            -(vd + vn * tl) * irn,
-            ve * irn, //
+            (vn * irm) * dt,
+            (ve * tl * irn) * dt,
+            1.0 + (-(vd + vn * tl) * irn) * dt,
+            (ve * irn) * dt,
             0.0,
             0.0,
-            0.0,
+            1.0,
         );
-        let f_vr = Matrix3::new(
-            -2.0 * ve * we * cl * irm - ve * ve * sec2 * irmn,
+        let vr = Matrix3::new(
+            (-2.0 * ve * we * cl * irm - ve * ve * sec2 * irmn) * dt,
             0.0,
-            vn * vd * irm2 - ve * ve * tl * irn2,
-            2.0 * we * (vn * cl - vd * sl) * irm + vn * ve * sec2 * irmn,
+            (vn * vd * irm2 - ve * ve * tl * irn2) * dt,
+            (2.0 * we * (vn * cl - vd * sl) * irm + vn * ve * sec2 * irmn) * dt,
             0.0,
-            (ve * vd + vn * ve * tl) * irn2,
-            2.0 * we * ve * sl * irm,
+            ((ve * vd + vn * ve * tl) * irn2) * dt,
+            (2.0 * we * ve * sl * irm) * dt,
             0.0,
-            -ve * ve * irn2 - vn * vn * irm2 + 2.0 * g / (GAUSS_K * env.rn * env.rn + h),
+            (-ve * ve * irn2 - vn * vn * irm2 + 2.0 * g / (GAUSS_K * env.rn * env.rn + h)) * dt,
         );
-        let f_vv = Matrix3::new(
-            vd * irm,
-            -2.0 * (we * sl + ve * tl * irn),
-            vn * irm,
-            2.0 * we * sl + ve * tl * irn,
-            (vd + vn * tl) * irn,
-            2.0 * we * cl + ve * irn,
-            -2.0 * vn * irm,
-            -2.0 * (we * cl + ve * irn),
-            0.0,
+        let vv = Matrix3::new(
+            1.0 + (vd * irm) * dt,
+            (-2.0 * (we * sl + ve * tl * irn)) * dt,
+            (vn * irm) * dt,
+            (2.0 * we * sl + ve * tl * irn) * dt,
+            1.0 + ((vd + vn * tl) * irn) * dt,
+            (2.0 * we * cl + ve * irn) * dt,
+            (-2.0 * vn * irm) * dt,
+            (-2.0 * (we * cl + ve * irn)) * dt,
+            1.0,
         );
-        let f_phir = Matrix3::new(
-            -we * sl * irm,
+        let phir = Matrix3::new(
+            (-we * sl * irm) * dt,
             0.0,
-            ve * irn2,
+            (ve * irn2) * dt,
             0.0,
             0.0,
-            -vn * irm2,
-            -we * cl * irm - ve * sec2 * irmn,
+            (-vn * irm2) * dt,
+            (-we * cl * irm - ve * sec2 * irmn) * dt,
             0.0,
-            -ve * tl * irn2,
+            (-ve * tl * irn2) * dt,
         );
-        let f_phiv = Matrix3::new(
+        let phiv = Matrix3::new(
             0.0,
-            irn,
+            irn * dt,
             0.0, //
-            -irm,
+            -irm * dt,
             0.0,
             0.0, //
             0.0,
-            -tl * irn,
+            (-tl * irn) * dt,
             0.0,
+        );
+        let vphi = Matrix3::new(
+            0.0,
+            -f_n.z * dt,
+            f_n.y * dt,
+            f_n.z * dt,
+            0.0,
+            -f_n.x * dt,
+            -f_n.y * dt,
+            f_n.x * dt,
+            0.0,
+        );
+        // I - [omega_in_n x] dt.
+        let phiphi = Matrix3::new(
+            1.0,
+            w.z * dt,
+            -(w.y * dt),
+            -(w.z * dt),
+            1.0,
+            w.x * dt,
+            w.y * dt,
+            -(w.x * dt),
+            1.0,
         );
         let c_nb_dt = c_nb * dt;
+        // C dt diag(x), column by column.
+        let scaled = |m: &Matrix3<f64>, x: &Vector3<f64>| {
+            Matrix3::from_columns(&[m.column(0) * x.x, m.column(1) * x.y, m.column(2) * x.z])
+        };
+        let (vsa, phisg) = if scale {
+            (scaled(&c_nb_dt, f_b), scaled(&-c_nb_dt, omega_ib_b))
+        } else {
+            (Matrix3::zeros(), Matrix3::zeros())
+        };
         Transition {
-            rr: i3 + f_rr * dt,
+            rr,
             rv: dt,
-            vr: f_vr * dt,
-            vv: i3 + f_vv * dt,
-            vphi: skew(&f_n) * dt,
+            vr,
+            vv,
+            vphi,
             vba: c_nb_dt,
-            vsa: c_nb_dt * Matrix3::from_diagonal(f_b),
-            phir: f_phir * dt,
-            phiv: f_phiv * dt,
-            phiphi: i3 - skew(&omega_in_n) * dt,
+            vsa,
+            phir,
+            phiv,
+            phiphi,
             phibg: -c_nb_dt,
-            phisg: -c_nb_dt * Matrix3::from_diagonal(omega_ib_b),
+            phisg,
             d_bg: 1.0 - decay.bg * dt,
             d_ba: 1.0 - decay.ba * dt,
             d_sg: 1.0 - decay.sg * dt,
