@@ -44,11 +44,11 @@ impl ImuSample {
 
     /// True when every field is finite and the interval not negative.
     pub fn is_finite(&self) -> bool {
-        self.t_s.is_finite()
-            && self.dt_s.is_finite()
-            && self.dt_s >= 0.0
-            && self.dtheta_b.iter().all(|x| x.is_finite())
-            && self.dvel_b.iter().all(|x| x.is_finite())
+        // x * 0 is 0 for finite x and NaN otherwise: one branch-free sum instead of eight
+        // tests (this runs for every sample).
+        let z = |v: &Vector3<f64>| (v.x * 0.0 + v.y * 0.0) + v.z * 0.0;
+        let zero = (self.t_s * 0.0 + self.dt_s * 0.0) + (z(&self.dtheta_b) + z(&self.dvel_b));
+        zero == 0.0 && self.dt_s >= 0.0
     }
 
     /// Split into the part up to `t` and the rest, assuming constant rates over the interval
