@@ -9,7 +9,16 @@
 //!   zero), not copied into a table first;
 //! - every column of the new `P` is assembled in registers and leaves in whole 4-lane stores:
 //!   the part above the diagonal is taken from the lower triangle while assembling, so there
-//!   is no mirror pass, and `Qd` is added on the way.
+//!   is no mirror pass, and `Qd` is added on the way;
+//! - each row of `Phi P` and each navigation column of the result is its own instantiation
+//!   (const generics, or a macro with a literal index), so that its sparsity pattern is a
+//!   constant rather than a table tested at run time;
+//! - tables written before they are read live in the caller's [`Scratch`], not cleared per
+//!   call.
+//!
+//! Its cost is counted in executed instructions (valgrind's callgrind on the
+//! `propagation_only_*` benches), which this host's timing noise does not move: 1505 per call
+//! at 15 states, 2563 at 21.
 //!
 //! The result is exactly symmetric: each pair `(i, j)`, `(j, i)` is the same arithmetic on
 //! the same operands.
