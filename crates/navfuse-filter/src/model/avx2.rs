@@ -231,60 +231,74 @@ pub(super) fn propagate<const N: usize>(
     // transposes of the entries just formed (4x4 register transposes of chunk `ch` of
     // columns 0..4 and 4..8; row 8 by the same fused multiply-add as its mirror), the rest
     // d_i d_j P_ij.
-    let lane = _mm256_setr_epi64x(0, 1, 2, 3);
     let mut next = g0;
-    for ch in 2..nc {
-        let o = chunk_at(ch, N);
-        let t0 = transpose4([below(0, ch), below(1, ch), below(2, ch), below(3, ch)]);
-        let t1 = transpose4([below(4, ch), below(5, ch), below(6, ch), below(7, ch)]);
-        // One expansion per lane (a literal `l`), so that `t0[l]` and `t1[l]` stay in
-        // registers.
-        macro_rules! bias_columns {
-            ($($l:literal)*) => {$({
+    // One expansion per lane `l` of a chunk starting at row `o` (literals, so that `t0[l]`
+    // and `t1[l]` stay in registers and which chunks hold row j is known when compiling).
+    macro_rules! bias_columns {
+        ($o:ident, $t0:ident, $t1:ident; $($l:literal)*) => {$({
             let l = $l;
-            let j = o + l;
+            let j = $o + l;
             // Row 8 is a navigation row; overlapping chunks hold some columns twice.
             if j >= next {
-            next = j + 1;
-            let old: [V; MAX_CHUNKS] = std::array::from_fn(|k| {
-                if k < nc {
-                    load(&p[j], chunk_at(k, N))
-                } else {
-                    z
+                next = j + 1;
+                let old: [V; MAX_CHUNKS] = std::array::from_fn(|k| {
+                    if k < nc {
+                        load(&p[j], chunk_at(k, N))
+                    } else {
+                        z
+                    }
+                });
+                let dj = d[j];
+                let out = &mut p[j];
+                store(out, 0, $t0[l]);
+                store(out, 4, $t1[l]);
+                let djv = _mm256_set1_pd(dj);
+                // Qd's diagonal entry goes into every chunk that holds row j (chunks overlap
+                // at the end), in registers: a scalar add after the vector store would wait
+                // on a store that cannot forward to it.
+                let qj = _mm256_set1_pd(qdiag[j]);
+                let scaled = |k: usize| {
+                    let o = chunk_at(k, N);
+                    let x = _mm256_mul_pd(_mm256_mul_pd(djv, load(&d, o)), old[k]);
+                    if (o..o + 4).contains(&j) {
+                        let lane = _mm256_setr_epi64x(0, 1, 2, 3);
+                        let hit = _mm256_castsi256_pd(_mm256_cmpeq_epi64(
+                            lane,
+                            _mm256_set1_epi64x(j as i64 - o as i64),
+                        ));
+                        _mm256_add_pd(x, _mm256_and_pd(hit, qj))
+                    } else {
+                        x
+                    }
+                };
+                let row8 = dj.mul_add(w[8][j], qn[8][j]);
+                store(
+                    out,
+                    8,
+                    _mm256_blend_pd::<0b0001>(scaled(2), _mm256_set1_pd(row8)),
+                );
+                for k in 3..nc {
+                    store(out, chunk_at(k, N), scaled(k));
                 }
-            });
-            let dj = d[j];
-            let out = &mut p[j];
-            store(out, 0, t0[l]);
-            store(out, 4, t1[l]);
-            let djv = _mm256_set1_pd(dj);
-            // Qd's diagonal entry goes into every chunk that holds row j (chunks overlap at
-            // the end), in registers: a scalar add after the vector store would wait on a
-            // store that cannot forward to it.
-            let qj = _mm256_set1_pd(qdiag[j]);
-            let scaled = |k: usize| {
-                let o = chunk_at(k, N);
-                let hit = _mm256_castsi256_pd(_mm256_cmpeq_epi64(
-                    lane,
-                    _mm256_set1_epi64x(j as i64 - o as i64),
-                ));
-                let x = _mm256_mul_pd(_mm256_mul_pd(djv, load(&d, o)), old[k]);
-                _mm256_add_pd(x, _mm256_and_pd(hit, qj))
-            };
-            let row8 = dj.mul_add(w[8][j], qn[8][j]);
-            store(
-                out,
-                8,
-                _mm256_blend_pd::<0b0001>(scaled(2), _mm256_set1_pd(row8)),
-            );
-            for k in 3..nc {
-                store(out, chunk_at(k, N), scaled(k));
             }
-            }
-            })*};
-        }
-        bias_columns!(0 1 2 3);
+        })*};
     }
+    // One expansion per chunk from the one that holds row 9 (rows 8..12) down.
+    macro_rules! bias_chunks {
+        ($($ch:literal)*) => {$({
+            let ch = $ch;
+            if ch < nc {
+                let o = chunk_at(ch, N);
+                let t0 = transpose4([below(0, ch), below(1, ch), below(2, ch), below(3, ch)]);
+                let t1 = transpose4([below(4, ch), below(5, ch), below(6, ch), below(7, ch)]);
+                bias_columns!(o, t0, t1; 0 1 2 3);
+            }
+        })*};
+    }
+    const _: () = assert!(MAX_CHUNKS == 7);
+    bias_chunks!(2 3 4 5 6);
+    // The last expansion's update of `next` is not read.
+    let _ = next;
 }
 
 /// Row `M` of the position block of `W = Phi P`: `I + f_rr dt` has no (north, east) entry
