@@ -326,6 +326,10 @@ pub fn mechanise(s: &NavState, prev: Option<&Increment>, cur: &Increment) -> Nav
 /// [`mechanise`] with the start-of-interval environment and attitude matrix supplied by the
 /// caller (the filter computes both once per sample for its error model too). `env0` must be
 /// the environment at `s` and `c_nb` its attitude matrix.
+///
+/// Inlined into its callers, so that a caller compiled for a wider instruction set (the
+/// filter's AVX2 build of its prediction) compiles this for it too.
+#[inline(always)]
 pub fn mechanise_at(
     s: &NavState,
     env0: &Environment,
@@ -449,6 +453,7 @@ impl Strapdown {
 
     /// [`Strapdown::step`] with the start-of-interval environment and attitude matrix given
     /// (see [`mechanise_at`]).
+    #[inline]
     pub fn step_at(
         &mut self,
         s: &mut NavState,

@@ -240,6 +240,31 @@ impl<const N: usize> Eskf<N> {
 
     /// Propagate the nominal state and covariance over one IMU interval ending at `s.t_s`.
     pub fn predict(&mut self, s: &ImuSample) {
+        #[cfg(target_arch = "x86_64")]
+        if crate::model::fma_available() {
+            // SAFETY: the one precondition of calling a `#[target_feature]` function is that
+            // the CPU has those features; `fma_available` has just checked AVX2 and FMA.
+            #[allow(unsafe_code)]
+            unsafe {
+                self.predict_avx2(s)
+            };
+            return;
+        }
+        self.predict_any(s);
+    }
+
+    /// [`Eskf::predict`] compiled for AVX2 and FMA (the environment, `Phi` and the
+    /// mechanisation inlined). The same operations in three-operand vector instructions:
+    /// no multiply and add is fused (Rust does not contract), so the results are
+    /// bit-identical to the baseline build's; about a fifth fewer instructions.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn predict_avx2(&mut self, s: &ImuSample) {
+        self.predict_any(s);
+    }
+
+    #[inline(always)]
+    fn predict_any(&mut self, s: &ImuSample) {
         let inc = self.corrected(s);
         let dt = inc.dt_s;
         let inv_dt = 1.0 / dt;
@@ -390,33 +415,39 @@ impl<const N: usize> Eskf<N> {
         // off-diagonal block is coupled to a diagonal one through the velocity and attitude
         // rows of Phi, and any update spreads it at once), so the diagonal stands for the
         // whole matrix: N checks per sample instead of N^2.
-        // Branch-free: x * 0 is 0 for finite x and NaN otherwise; a negative or NaN diagonal
-        // entry fails `d >= 0`.
-        let sensor = self.gyro_bias * 0.0
-            + self.accel_bias * 0.0
-            + self.gyro_scale * 0.0
-            + self.accel_scale * 0.0
-            + self.cal.lever_arm_b
-                * (self.cal.time_offset_s
-                    + self.cal.odo_scale
-                    + self.cal.baro_offset_m
-                    + self.cal.mag_heading_rad)
-                * 0.0;
-        let mut zero = sensor.x + sensor.y + sensor.z;
-        let mut nonneg = true;
+        // Branch-free, one add per value: a sum is finite exactly when every term is (short
+        // of an overflow, which only terms beyond 1e306 reach: unhealthy anyway), and the
+        // diagonal's sign is its minimum's (a NaN, which the minimum passes over, is in the
+        // sum). This runs for every sample.
+        let (n, c) = (&self.nav, &self.cal);
+        let mut sum = n.lat_rad
+            + n.lon_rad
+            + n.height_m
+            + n.v_n.sum()
+            + n.q_nb.coords.sum()
+            + self.gyro_bias.sum()
+            + self.accel_bias.sum()
+            + self.gyro_scale.sum()
+            + self.accel_scale.sum()
+            + c.lever_arm_b.sum()
+            + c.time_offset_s
+            + c.odo_scale
+            + c.baro_offset_m
+            + c.mag_heading_rad;
+        let mut min = f64::INFINITY;
         for i in 0..N {
             let d = self.p[(i, i)];
-            zero += d * 0.0;
-            nonneg &= d >= 0.0;
+            sum += d;
+            min = if d < min { d } else { min };
         }
         // The calibration states are constants, uncoupled in Phi: a non-finite entry in
         // their columns would stay off the diagonal, so those columns are checked whole.
         if has_cal(N) {
             for c in N - CAL_LEN..N {
-                zero += self.p.column(c).sum() * 0.0;
+                sum += self.p.column(c).sum();
             }
         }
-        self.nav.is_finite() && zero == 0.0 && nonneg
+        sum.is_finite() && min >= 0.0
     }
 }
 

@@ -123,8 +123,9 @@ impl Transition {
     /// filter computes both once per sample and shares them with the mechanisation).
     /// `scale`: whether the scale-factor blocks are wanted (21 states and more); without,
     /// `vsa` and `phisg` are left zero, which is what a filter without those states reads
-    /// (it reads nothing there).
-    #[inline]
+    /// (it reads nothing there). Always inlined: the filter's AVX2 build of its prediction
+    /// compiles it for that instruction set.
+    #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     pub fn at(
         s: &NavState,
@@ -445,7 +446,7 @@ fn add_block_lower(
 /// standard library caches the CPUID answer).
 #[cfg(target_arch = "x86_64")]
 #[inline]
-fn fma_available() -> bool {
+pub(crate) fn fma_available() -> bool {
     std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
 }
 
