@@ -240,31 +240,43 @@ impl<const N: usize> Eskf<N> {
 
     /// Propagate the nominal state and covariance over one IMU interval ending at `s.t_s`.
     pub fn predict(&mut self, s: &ImuSample) {
+        self.predict_then(s, false);
+    }
+
+    /// [`Eskf::predict`], then [`Eskf::is_healthy`], in one call (the navigator's per-sample
+    /// path: both run in the same instruction-set build).
+    pub fn predict_and_check(&mut self, s: &ImuSample) -> bool {
+        self.predict_then(s, true)
+    }
+
+    #[inline(always)]
+    fn predict_then(&mut self, s: &ImuSample, check: bool) -> bool {
         #[cfg(target_arch = "x86_64")]
         if crate::model::fma_available() {
             // SAFETY: the one precondition of calling a `#[target_feature]` function is that
             // the CPU has those features; `fma_available` has just checked AVX2 and FMA.
             #[allow(unsafe_code)]
-            unsafe {
-                self.predict_avx2(s)
-            };
-            return;
+            return unsafe { self.predict_avx2(s, check) };
         }
-        self.predict_any(s);
+        self.predict_any::<false>(s);
+        !check || self.is_healthy()
     }
 
-    /// [`Eskf::predict`] compiled for AVX2 and FMA (the environment, `Phi` and the
-    /// mechanisation inlined). The same operations in three-operand vector instructions:
-    /// no multiply and add is fused (Rust does not contract), so the results are
-    /// bit-identical to the baseline build's; about a fifth fewer instructions.
+    /// [`Eskf::predict_then`] compiled for AVX2 and FMA (the environment, `Phi`, the
+    /// mechanisation and the health check inlined, the propagation kernel called directly).
+    /// The same operations in three-operand vector instructions: no multiply and add is
+    /// fused (Rust does not contract), so the results are bit-identical to the baseline
+    /// build's, with about a fifth fewer instructions.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    fn predict_avx2(&mut self, s: &ImuSample) {
-        self.predict_any(s);
+    fn predict_avx2(&mut self, s: &ImuSample, check: bool) -> bool {
+        self.predict_any::<true>(s);
+        !check || self.is_healthy()
     }
 
+    /// `AVX2`: called from [`Eskf::predict_avx2`], so the AVX2 kernel runs without a check.
     #[inline(always)]
-    fn predict_any(&mut self, s: &ImuSample) {
+    fn predict_any<const AVX2: bool>(&mut self, s: &ImuSample) {
         let inc = self.corrected(s);
         let dt = inc.dt_s;
         let inv_dt = 1.0 / dt;
@@ -294,6 +306,17 @@ impl<const N: usize> Eskf<N> {
             dt,
             layout::has_scale(N),
         );
+        #[cfg(target_arch = "x86_64")]
+        if AVX2 {
+            // SAFETY: `AVX2` is true only in `predict_avx2`, which runs after the check.
+            #[allow(unsafe_code)]
+            unsafe {
+                phi.propagate_avx2(&mut self.p, &mut self.scratch, &self.noise, dt)
+            };
+        } else {
+            phi.propagate(&mut self.p, &mut self.scratch, &self.noise, dt);
+        }
+        #[cfg(not(target_arch = "x86_64"))]
         phi.propagate(&mut self.p, &mut self.scratch, &self.noise, dt);
         self.strapdown.step_at(&mut self.nav, &env, &c_nb, &inc);
         self.t_s = s.t_s;
@@ -410,6 +433,7 @@ impl<const N: usize> Eskf<N> {
 
     /// Whether the state, the biases and the covariance diagonal are finite and the diagonal
     /// non-negative (a NaN anywhere in P reaches the diagonal within a few steps).
+    #[inline(always)]
     pub fn is_healthy(&self) -> bool {
         // A non-finite covariance entry reaches the diagonal within a few steps (every
         // off-diagonal block is coupled to a diagonal one through the velocity and attitude

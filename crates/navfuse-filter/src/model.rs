@@ -322,6 +322,24 @@ impl Transition {
         propagate_kernel::<N>(self, &mut p.data.0, &mut scratch.w, q, dt);
     }
 
+    /// [`Transition::propagate`] without the CPU check, for a caller that has made it.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[allow(unsafe_code)]
+    #[inline]
+    pub(crate) unsafe fn propagate_avx2<const N: usize>(
+        &self,
+        p: &mut SMatrix<f64, N, N>,
+        scratch: &mut Scratch<N>,
+        q: &NoiseDensity,
+        dt: f64,
+    ) {
+        // SAFETY: the caller guarantees AVX2 and FMA.
+        unsafe { avx2::propagate(self, &mut p.data.0, scratch, q, dt) }
+    }
+
     /// Adds `Qd = (Q + (E Q + Q E^T) / 2) dt` to the lower triangle of `p` (stored by
     /// columns, `p[col][row]`), with `E = Phi - I` and `Q = G Qc G^T` block-diagonal. This is
     /// the trapezoidal integral of `Phi(t) Q Phi(t)^T` over the step, correct to second order

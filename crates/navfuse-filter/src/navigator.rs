@@ -599,8 +599,7 @@ impl<const N: usize> Navigator<N> {
                 self.next_out_t = ((self.next_out_t * hz).round() + 1.0) / hz;
             }
         }
-        self.eskf.predict(s);
-        if !self.eskf.is_healthy() {
+        if !self.eskf.predict_and_check(s) {
             self.recover(s.t_s);
         }
     }
