@@ -425,6 +425,30 @@ impl<const N: usize> Navigator<N> {
     }
 
     fn process_imu(&mut self, s: ImuSample, emit: &mut impl FnMut(&SolutionRow)) {
+        #[cfg(target_arch = "x86_64")]
+        if crate::model::fma_available() {
+            // SAFETY: the one precondition of calling a `#[target_feature]` function is that
+            // the CPU has those features; `fma_available` has just checked AVX2 and FMA.
+            #[allow(unsafe_code)]
+            unsafe {
+                self.process_imu_avx2(s, emit)
+            };
+            return;
+        }
+        self.process_imu_any(s, emit);
+    }
+
+    /// The per-sample path (checks, still detector, prediction, constraint updates) compiled
+    /// for AVX2 and FMA, as [`Eskf::predict`] is: the same operations, so the same results,
+    /// in fewer instructions. The functions it calls on every sample are inlined into it.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn process_imu_avx2(&mut self, s: ImuSample, emit: &mut impl FnMut(&SolutionRow)) {
+        self.process_imu_any(s, emit);
+    }
+
+    #[inline(always)]
+    fn process_imu_any(&mut self, s: ImuSample, emit: &mut impl FnMut(&SolutionRow)) {
         if !self.started {
             self.start(s.t_s, s.dt_s);
             self.emit_if_due(s.t_s, emit);
@@ -492,6 +516,7 @@ impl<const N: usize> Navigator<N> {
     }
 
     /// Raw rate `w` (rad/s) and specific force `a` (m/s^2) of the sample ending at `t`.
+    #[inline(always)]
     fn check_saturation(&mut self, t: f64, w: &Vector3<f64>, a: &Vector3<f64>) {
         let f = &self.params.faults;
         let sat = f.gyro_range_radps.is_some_and(|r| w.amax() >= r)
@@ -549,6 +574,7 @@ impl<const N: usize> Navigator<N> {
     }
 
     /// Predict over `s`, splitting at GNSS epochs inside it, emitting rows on schedule.
+    #[inline(always)]
     fn advance(&mut self, mut s: ImuSample, emit: &mut impl FnMut(&SolutionRow)) {
         loop {
             let t0 = s.t_s - s.dt_s;
@@ -605,6 +631,7 @@ impl<const N: usize> Navigator<N> {
     }
 
     /// Stationary and constraint updates after a full IMU interval.
+    #[inline(always)]
     fn after_predict(&mut self, t: f64) {
         if !self.pending_odo.is_empty() {
             self.update_odo(t);
@@ -693,11 +720,9 @@ impl<const N: usize> Navigator<N> {
     }
 
     /// IMU steady over the window, and GNSS and filter speed both small.
+    #[inline(always)]
     fn is_stationary(&self, t: f64) -> bool {
         let z = &self.params.zupt;
-        if !self.still.full() || !self.still.at_rest(z.accel_std_mps2, z.gyro_rate_radps) {
-            return false;
-        }
         // A recent GNSS speed vouches for the stop. Without one (an outage, or data without
         // GNSS velocity) the IMU detector and the filter's own speed must both agree: a car
         // parked through an outage keeps its zero-velocity updates, a vehicle cruising at a
@@ -706,7 +731,7 @@ impl<const N: usize> Navigator<N> {
         // filter that has drifted into a false motion (an IMU that did not feel a landing)
         // is exactly what the update must correct; the gate still guards it.
         let speed = self.eskf.nav.v_n.norm();
-        match self.gnss_speed {
+        let slow = match self.gnss_speed {
             Some((tg, v, sd)) if self.gnss_measured_speed && t - tg <= 0.5 => {
                 v < z.max_speed_mps + 2.0 * sd
             }
@@ -714,7 +739,10 @@ impl<const N: usize> Navigator<N> {
                 v < z.max_speed_mps + 2.0 * sd && speed < 2.0 * z.max_speed_mps
             }
             _ => speed < z.max_speed_mps,
-        }
+        };
+        // The speeds first: they are cheaper than the window test and rule out most samples
+        // of a moving vehicle.
+        slow && self.still.full() && self.still.at_rest(z.accel_std_mps2, z.gyro_rate_radps)
     }
 
     /// Non-finite state or covariance: restore the last good state and a fresh covariance.
@@ -900,6 +928,7 @@ impl<const N: usize> Navigator<N> {
     }
 
     /// Emit the row at `t` if the schedule wants one there.
+    #[inline(always)]
     fn emit_if_due(&mut self, t: f64, emit: &mut impl FnMut(&SolutionRow)) {
         match self.rate {
             OutputRate::Imu => emit(&self.current()),

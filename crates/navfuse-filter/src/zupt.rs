@@ -27,6 +27,7 @@ impl StillDetector {
         }
     }
 
+    #[inline(always)]
     pub fn push(&mut self, t: f64, f_b: &Vector3<f64>, omega_b: &Vector3<f64>) {
         let fm = f_b.norm();
         self.samples.push_back((t, fm, *omega_b));
@@ -49,6 +50,7 @@ impl StillDetector {
     }
 
     /// Whether the window spans (most of) its length.
+    #[inline(always)]
     pub fn full(&self) -> bool {
         match (self.samples.front(), self.samples.back()) {
             (Some(a), Some(b)) => b.0 - a.0 >= 0.9 * self.window_s,
@@ -69,6 +71,7 @@ impl StillDetector {
     /// Whether the window looks at rest: specific-force std and mean rate within the limits.
     /// This runs every sample, so both tests are multiplied out of their divisions:
     /// var = (n sum f^2 - (sum f)^2) / (n (n - 1)) and |mean w|^2 = |sum w|^2 / n^2.
+    #[inline(always)]
     pub fn at_rest(&self, accel_std_mps2: f64, gyro_rate_radps: f64) -> bool {
         let n = self.samples.len() as f64;
         let spread = n * self.sum_f2 - self.sum_f * self.sum_f;
