@@ -17,8 +17,8 @@
 //!   call.
 //!
 //! Its cost is counted in executed instructions (valgrind's callgrind on the
-//! `propagation_only_*` benches), which this host's timing noise does not move: 1505 per call
-//! at 15 states, 2563 at 21.
+//! `propagation_only_*` benches), which this host's timing noise does not move: 1390 per call
+//! at 15 states, 2117 at 21.
 //!
 //! The result is exactly symmetric: each pair `(i, j)`, `(j, i)` is the same arithmetic on
 //! the same operands.
