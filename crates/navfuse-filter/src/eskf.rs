@@ -266,7 +266,7 @@ impl<const N: usize> Eskf<N> {
     /// mechanisation and the health check inlined, the propagation kernel called directly).
     /// The same operations in three-operand vector instructions: no multiply and add is
     /// fused (Rust does not contract), so the results are bit-identical to the baseline
-    /// build's, with about a fifth fewer instructions.
+    /// build's, with about a quarter fewer instructions.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     fn predict_avx2(&mut self, s: &ImuSample, check: bool) -> bool {
