@@ -373,6 +373,36 @@ impl<const N: usize> Eskf<N> {
         h: &SMatrix<f64, M, N>,
         r: &SMatrix<f64, M, M>,
     ) -> Result<(), FilterError> {
+        #[cfg(target_arch = "x86_64")]
+        if crate::model::fma_available() {
+            // SAFETY: the one precondition of calling a `#[target_feature]` function is that
+            // the CPU has those features; `fma_available` has just checked AVX2 and FMA.
+            #[allow(unsafe_code)]
+            return unsafe { self.apply_avx2(inn, h, r) };
+        }
+        self.apply_any(inn, h, r)
+    }
+
+    /// [`Eskf::apply`] compiled for AVX2 and FMA, as [`Eskf::predict_avx2`] is (the matrix
+    /// products inlined; the same operations, so the same results).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn apply_avx2<const M: usize>(
+        &mut self,
+        inn: &Innovation<M>,
+        h: &SMatrix<f64, M, N>,
+        r: &SMatrix<f64, M, M>,
+    ) -> Result<(), FilterError> {
+        self.apply_any(inn, h, r)
+    }
+
+    #[inline(always)]
+    fn apply_any<const M: usize>(
+        &mut self,
+        inn: &Innovation<M>,
+        h: &SMatrix<f64, M, N>,
+        r: &SMatrix<f64, M, M>,
+    ) -> Result<(), FilterError> {
         let chol = Cholesky::new(inn.s).ok_or(FilterError::NotPositiveDefinite)?;
         // K = P H^T S^-1, computed as (S^-1 H P)^T since S and P are symmetric.
         let hp = h * self.p;
