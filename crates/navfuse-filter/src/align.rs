@@ -2,6 +2,9 @@
 //!
 //! * At rest: roll and pitch from the mean specific force, the gyro bias from the mean rate,
 //!   and yaw by gyrocompassing when the gyro noise and bias make it meaningful.
+//! * In motion (no rest before the vehicle moves): the attitude from the specific force
+//!   against the GNSS-observed change of velocity over a window ([`crate::inmotion`]); tilt
+//!   always, yaw too when the vehicle accelerated or turned enough.
 //! * Otherwise yaw comes from a bank of full filters started at evenly spaced headings and
 //!   weighted by the likelihood of their GNSS innovations (the idea of the autopilots' yaw
 //!   estimators); once one dominates with a small heading std, the winner is re-run from the
@@ -9,6 +12,7 @@
 
 use crate::navigator::{Event, Navigator, OutputRate, SolutionRow, Stats};
 use crate::params::{Initial, NavigatorParams};
+use crate::inmotion::MotionAlign;
 use crate::zupt::StillDetector;
 use crate::FilterError;
 use nalgebra::Vector3;
@@ -63,6 +67,10 @@ pub enum AlignMethod {
     YawBank { static_s: f64, hypotheses: usize },
     /// Levelling plus the magnetometer heading.
     Magnetometer { static_s: f64 },
+    /// Attitude in motion from the specific force and the GNSS velocity change over a window.
+    InMotion { window_s: f64 },
+    /// Tilt in motion as above, yaw from the bank of hypotheses.
+    InMotionBank { window_s: f64, hypotheses: usize },
 }
 
 /// The alignment result, for the summary.
@@ -122,6 +130,10 @@ pub struct Engine<const N: usize> {
     pub alignment: Option<Alignment>,
     /// The levelling a yaw bank started from (its members differ in yaw only).
     bank_decision: Option<Decision>,
+    /// The in-motion alignment's window, and whether the first GNSS speed showed motion
+    /// (then what the IMU called a rest was a steady cruise).
+    motion: MotionAlign,
+    first_speed_moving: Option<bool>,
 }
 
 impl<const N: usize> Engine<N> {
@@ -150,6 +162,8 @@ impl<const N: usize> Engine<N> {
             smooth_grid_s: None,
             alignment: None,
             bank_decision: None,
+            motion: MotionAlign::new(),
+            first_speed_moving: None,
         };
         if let Some(init) = initial {
             let nav = Navigator::new(init, params, rate)?;
@@ -175,7 +189,7 @@ impl<const N: usize> Engine<N> {
             Phase::Collect => {
                 self.buffer.push(s);
                 self.observe(&s);
-                if let Some(decision) = self.decide(s.t_s()) {
+                if let Some(decision) = self.decide(s.t_s(), matches!(s, Sample::Gnss(_))) {
                     self.begin(decision, emit);
                 }
             }
@@ -294,6 +308,7 @@ impl<const N: usize> Engine<N> {
                     *sw *= 200.0 / *n as f64;
                     *n = 200;
                 }
+                self.motion.imu(imu);
                 if !self.still.full() {
                     return;
                 }
@@ -320,9 +335,22 @@ impl<const N: usize> Engine<N> {
                 if self.first_fix.is_none() {
                     self.first_fix = Some(*g);
                 }
+                let mut valid = *g;
+                valid.t_s -= self.params.gnss.delay_s;
+                self.motion.gnss(&valid);
                 // Moving when the ground speed is significantly above a walking pace.
                 let speed = crate::gnss::ground_speed(self.last_fix.as_ref(), g, &self.params.gnss);
-                if speed.is_some_and(|(v, sd)| v - 3.0 * sd > 0.1) && self.moving_since.is_none() {
+                let moving = speed.is_some_and(|(v, sd)| v - 3.0 * sd > 0.1);
+                if speed.is_some() && self.first_speed_moving.is_none() {
+                    self.first_speed_moving = Some(moving);
+                    if moving {
+                        // Moving at the first speed GNSS could measure: the IMU's steady
+                        // window was a smooth cruise, not a rest.
+                        self.rest = RestMean::default();
+                        self.mag_rest = (Vector3::zeros(), 0);
+                    }
+                }
+                if moving && self.moving_since.is_none() {
                     self.moving_since = Some(g.t_s);
                 }
                 self.last_fix = Some(*g);
@@ -332,17 +360,72 @@ impl<const N: usize> Engine<N> {
     }
 
     /// Decide whether enough is known to start, and how.
-    fn decide(&self, t: f64) -> Option<Decision> {
+    fn decide(&self, t: f64, new_epoch: bool) -> Option<Decision> {
         self.first_fix?;
         let rest = self.rest.duration();
-        let moving = self.moving_since.is_some();
-        if !(moving
-            || rest >= self.align.max_static_s
-            || self.buffer.len() >= self.align.max_buffer)
-        {
+        let full = self.buffer.len() >= self.align.max_buffer;
+        if self.moving_since.is_some() && rest < self.align.min_static_s && !full {
+            // Moving without a rest to level on: the in-motion alignment, at GNSS epochs.
+            return if new_epoch {
+                self.motion_decision(t)
+            } else {
+                None
+            };
+        }
+        if !(self.moving_since.is_some() || rest >= self.align.max_static_s || full) {
             return None;
         }
         Some(self.level_decision(t))
+    }
+
+    /// The in-motion alignment once its window says enough: the whole attitude when yaw is
+    /// well determined, else the tilt with the yaw bank; `None` while it waits.
+    fn motion_decision(&self, t: f64) -> Option<Decision> {
+        // The gyro bias is unknown in motion: the window may turn b0 by at most a degree.
+        let bg = self.params.imu.gyro_bias_p0().max(1e-9);
+        let window_s = (MOTION_MAX_TURN_RAD / bg).clamp(MOTION_SHORTEST_S, MOTION_WINDOW_S);
+        let w = self.motion.window_s();
+        if w < window_s {
+            return None;
+        }
+        let Some(fix) = self.motion.solve(MOTION_MIN_PAIRS) else {
+            // Too few usable fixes (gaps): level on the last window at the limit.
+            return (w >= MOTION_MAX_S).then(|| self.level_decision(t));
+        };
+        let g = wgs84::normal_gravity(fix_lat(&self.first_fix), 0.0);
+        // Tilt: the fit's uncertainty, and no better than the turn-on accelerometer bias
+        // allows (the bias is inside alpha, as in levelling).
+        let tilt_std = fix
+            .att_std_rad
+            .x
+            .max(fix.att_std_rad.y)
+            .max(self.params.imu.accel_bias_p0() / g)
+            .max(MOTION_MIN_TILT_STD);
+        let yaw_std = fix.att_std_rad.z.max(MOTION_MIN_YAW_STD);
+        // Yaw unobserved so far (a steady course): the bank takes it from here, as it can
+        // resolve it as soon as the vehicle turns or changes speed.
+        let yaw_known = yaw_std <= MOTION_MAX_YAW_STD;
+        let (roll, pitch, yaw) = euler_from_quat(&fix.q_nb);
+        if std::env::var_os("NAVFUSE_DEBUG_ALIGN").is_some() {
+            eprintln!(
+                "motion t0 {:.2} w {:.1} n {} rpy {:.3} {:.3} {:.3} std {:.3} {:.3} {:.3} v {:.2} {:.2} {:.2} vstd {:.2}",
+                fix.t0_s, w, fix.pairs, roll / DEG, pitch / DEG, yaw / DEG,
+                fix.att_std_rad.x / DEG, fix.att_std_rad.y / DEG, fix.att_std_rad.z / DEG,
+                fix.v_n.x, fix.v_n.y, fix.v_n.z, fix.vel_std_mps.x
+            );
+        }
+        Some(Decision {
+            t,
+            roll,
+            pitch,
+            yaw: yaw_known.then_some(yaw),
+            tilt_std,
+            yaw_std: if yaw_known { yaw_std } else { f64::NAN },
+            mean_rate: None,
+            static_s: 0.0,
+            by_mag: false,
+            motion: Some((fix.window_s, fix.v_n, fix.vel_std_mps)),
+        })
     }
 
     fn level_decision(&self, t: f64) -> Decision {
@@ -391,6 +474,7 @@ impl<const N: usize> Engine<N> {
             mean_rate: w,
             static_s,
             by_mag: false,
+            motion: None,
         };
         if let Some(w) = w {
             // Gyrocompass: the levelled horizontal rate points north.
@@ -436,12 +520,18 @@ impl<const N: usize> Engine<N> {
             q_nb,
         };
         let at_rest = d.static_s > 0.0;
-        let vel_std = match (fix.vel_n_mps, fix.vel_std_mps) {
+        let mut vel_std = match (fix.vel_n_mps, fix.vel_std_mps) {
             (Some(_), Some(s)) => s,
             (Some(_), None) => self.params.gnss.vel_std_mps,
             (None, _) if at_rest => Vector3::repeat(0.1),
             (None, _) => Vector3::repeat(3.0),
         };
+        let mut nav = nav;
+        if let Some((_, v, std)) = d.motion {
+            // The in-motion fit's start velocity (from positions when GNSS has no velocity).
+            nav.v_n = v;
+            vel_std = std;
+        }
         // Gyro bias from the mean rate at rest, less the Earth rate seen at this attitude.
         let gyro_bias = d.mean_rate.map_or(Vector3::zeros(), |w| {
             w - q_nb.inverse() * wgs84::omega_ie_n(fix.lat_rad)
@@ -481,7 +571,9 @@ impl<const N: usize> Engine<N> {
     fn begin(&mut self, d: Decision, emit: &mut impl FnMut(&SolutionRow)) {
         if let Some(yaw) = d.yaw {
             let init = self.initial_for(&d, yaw, d.yaw_std);
-            let method = if d.by_mag {
+            let method = if let Some((window_s, ..)) = d.motion {
+                AlignMethod::InMotion { window_s }
+            } else if d.by_mag {
                 AlignMethod::Magnetometer {
                     static_s: d.static_s,
                 }
@@ -521,11 +613,18 @@ impl<const N: usize> Engine<N> {
             }
             members.push((init, nav));
         }
-        self.alignment = Some(Alignment {
-            method: AlignMethod::YawBank {
+        let method = match d.motion {
+            Some((window_s, ..)) => AlignMethod::InMotionBank {
+                window_s,
+                hypotheses: k,
+            },
+            None => AlignMethod::YawBank {
                 static_s: d.static_s,
                 hypotheses: k,
             },
+        };
+        self.alignment = Some(Alignment {
+            method,
             t_s: f64::NAN,
             rpy_rad: Vector3::new(d.roll, d.pitch, f64::NAN),
             att_std_rad: Vector3::new(d.tilt_std, d.tilt_std, 0.5 * spacing),
@@ -599,7 +698,9 @@ impl<const N: usize> Engine<N> {
     }
 }
 
-/// The member with the highest likelihood, and its normalised weight.
+/// The member with the highest likelihood, and the normalised weight of the members that
+/// agree with it. Members started at neighbouring headings converge to the same one and then
+/// share the likelihood: the weight of that heading is their sum, not the best one's share.
 fn best_member<const N: usize>(members: &[(Initial, Navigator<N>)]) -> (usize, f64) {
     let ll: Vec<f64> = members
         .iter()
@@ -613,8 +714,21 @@ fn best_member<const N: usize>(members: &[(Initial, Navigator<N>)]) -> (usize, f
         .collect();
     let max = ll.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
     let best = ll.iter().position(|&l| l == max).unwrap_or(0);
-    let sum: f64 = ll.iter().map(|l| (l - max).exp()).sum();
-    (best, 1.0 / sum.max(1.0))
+    let yaw = |n: &Navigator<N>| euler_from_quat(&n.eskf.nav.q_nb).2;
+    let (yaw_best, std_best) = (
+        yaw(&members[best].1),
+        members[best].1.eskf.std3(crate::layout::ATT).z,
+    );
+    let (mut sum, mut agree) = (0.0, 0.0);
+    for ((_, n), l) in members.iter().zip(&ll) {
+        let w = (l - max).exp();
+        sum += w;
+        let tol = 3.0 * std_best.hypot(n.eskf.std3(crate::layout::ATT).z);
+        if w > 0.0 && wgs84::wrap_pi(yaw(n) - yaw_best).abs() <= tol {
+            agree += w;
+        }
+    }
+    (best, agree / sum.max(1.0))
 }
 
 fn feed<const N: usize>(nav: &mut Navigator<N>, s: Sample, emit: &mut impl FnMut(&SolutionRow)) {
@@ -638,6 +752,25 @@ struct Decision {
     mean_rate: Option<Vector3<f64>>,
     static_s: f64,
     by_mag: bool,
+    /// In motion: the window (s), the start velocity and its std.
+    motion: Option<(f64, Vector3<f64>, Vector3<f64>)>,
+}
+
+/// In-motion alignment: the window (shorter when the unknown gyro bias would turn the body
+/// frame by more than `MOTION_MAX_TURN_RAD` over it, down to `MOTION_SHORTEST_S`), fewest
+/// vector pairs, the longest wait for them, the yaw std below which its yaw is used (else the
+/// bank), and the smallest stds it claims.
+const MOTION_WINDOW_S: f64 = 10.0;
+const MOTION_SHORTEST_S: f64 = 3.0;
+const MOTION_MIN_PAIRS: usize = 5;
+const MOTION_MAX_S: f64 = 30.0;
+const MOTION_MAX_TURN_RAD: f64 = 1.0 * DEG;
+const MOTION_MAX_YAW_STD: f64 = 5.0 * DEG;
+const MOTION_MIN_TILT_STD: f64 = 0.05 * DEG;
+const MOTION_MIN_YAW_STD: f64 = 0.2 * DEG;
+
+fn fix_lat(f: &Option<GnssSample>) -> f64 {
+    f.map_or(0.0, |g| g.lat_rad)
 }
 
 use crate::eskf::Eskf;

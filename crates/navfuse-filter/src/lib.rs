@@ -13,6 +13,7 @@ pub mod baro;
 pub mod chi2;
 pub mod eskf;
 pub mod gnss;
+pub mod inmotion;
 pub mod layout;
 pub mod mag;
 pub mod model;

@@ -99,6 +99,15 @@ impl Summary {
                 } => {
                     format!("levelling ({static_s:.1} s at rest) and a bank of {hypotheses} yaw hypotheses on GNSS")
                 }
+                AlignMethod::InMotion { window_s } => {
+                    format!("in motion, attitude from specific force against GNSS velocity change over {window_s:.1} s")
+                }
+                AlignMethod::InMotionBank {
+                    window_s,
+                    hypotheses,
+                } => {
+                    format!("in motion, tilt from specific force against GNSS velocity change over {window_s:.1} s, yaw from a bank of {hypotheses} hypotheses on GNSS")
+                }
             };
             writeln!(out, "alignment: {method}")?;
             if a.t_s.is_finite() {
