@@ -64,12 +64,15 @@ def run(binary, cfg, st, start, out):
         cmd += ["--start", str(start)]
     p = subprocess.run(cmd, capture_output=True, text=True)
     text = p.stdout + p.stderr
-    aligned = re.search(r"alignment done at ([-0-9.]+) s", text)
+    # The last alignment counts: a realignment replaces a first attempt GNSS disagreed with.
+    aligned = (re.findall(r"(?:re)?alignment done at ([-0-9.]+) s", text) or [None])[-1]
+    realigned = re.search(r"realignments: (\d+)", text)
     resets = re.search(r"gnss resets: (\d+)", text)
     rej = re.search(r"gnss position: (\d+) used, (\d+) rejected", text)
     method = re.search(r"alignment: (.*)", text)
     return dict(ok=p.returncode == 0, text=text,
-                aligned=float(aligned.group(1)) if aligned else None,
+                aligned=float(aligned) if aligned else None,
+                realigned=int(realigned.group(1)) if realigned else 0,
                 resets=int(resets.group(1)) if resets else -1,
                 rejected=int(rej.group(2)) if rej else -1,
                 method=method.group(1)[:40] if method else "?")
@@ -111,7 +114,7 @@ def main():
         print(f"\n{name}: from rest aligned at {rest['aligned']}, resets {rest['resets']}, "
               f"rejected {rest['rejected']} ({rest['method']})")
         print(f"{'start':>9} {'align_s':>7} {'roll':>6} {'pitch':>6} {'yaw':>6} {'hor_m':>7} "
-              f"{'rest_m':>7} {'ratio':>5} {'resets':>6} {'rej':>4}  method")
+              f"{'rest_m':>7} {'ratio':>5} {'resets':>6} {'rej':>4} {'realign':>7}  method")
         for s in starts:
             sol = os.path.join(tmp, f"{name}-{s}.csv")
             r = run(a.bin, cfg, st, s, sol)
@@ -127,7 +130,7 @@ def main():
             h, hr = m["horizontal_m"]["rms"], ref["horizontal_m"]["rms"]
             print(f"{s:>9} {r['aligned'] - s:7.1f} {m['roll_deg']['rms']:6.3f} "
                   f"{m['pitch_deg']['rms']:6.3f} {m['yaw_deg']['rms']:6.3f} {h:7.3f} {hr:7.3f} "
-                  f"{h / max(hr, 1e-9):5.2f} {r['resets']:6d} {r['rejected']:4d}  {r['method']}")
+                  f"{h / max(hr, 1e-9):5.2f} {r['resets']:6d} {r['rejected']:4d} {r['realigned']:7d}  {r['method']}")
             sys.stdout.flush()
     return 0
 

@@ -10,9 +10,9 @@
 //!   estimators); once one dominates with a small heading std, the winner is re-run from the
 //!   start of the buffered data so that every row comes from one filter.
 
+use crate::inmotion::MotionAlign;
 use crate::navigator::{Event, Navigator, OutputRate, SolutionRow, Stats};
 use crate::params::{Initial, NavigatorParams};
-use crate::inmotion::MotionAlign;
 use crate::zupt::StillDetector;
 use crate::FilterError;
 use nalgebra::Vector3;
@@ -134,6 +134,47 @@ pub struct Engine<const N: usize> {
     /// (then what the IMU called a rest was a steady cruise).
     motion: MotionAlign,
     first_speed_moving: Option<bool>,
+    /// Watches the GNSS innovations after an alignment or a reset.
+    monitor: Option<Monitor>,
+    /// While realigning: the navigator that keeps the output going meanwhile.
+    retiring: Option<Box<Navigator<N>>>,
+    /// Navigators replaced by a realignment: their counters up to it, events and smoothing.
+    retired: Vec<Retired<N>>,
+    /// Alignments after the first one (each a realignment), and rows up to this time written.
+    pub realignments: Vec<Alignment>,
+    emitted_until: f64,
+    resets_seen: u64,
+}
+
+/// A navigator replaced by a realignment.
+struct Retired<const N: usize> {
+    stats: Stats,
+    events: Vec<Event>,
+    smoothed: Vec<crate::smoother::Smoothed<N>>,
+    until_s: f64,
+}
+
+impl Monitor {
+    fn new(checks: u64, resets: u64) -> Self {
+        Monitor {
+            checks,
+            resets,
+            seen: 0,
+            rejected: 0,
+            nis_sum: 0.0,
+        }
+    }
+}
+
+/// GNSS position checks counted after an alignment or a reset, once the vehicle moves (an
+/// attitude error shows in the innovations only then).
+#[derive(Clone, Copy, Debug)]
+struct Monitor {
+    checks: u64,
+    resets: u64,
+    seen: u32,
+    rejected: u32,
+    nis_sum: f64,
 }
 
 impl<const N: usize> Engine<N> {
@@ -164,6 +205,12 @@ impl<const N: usize> Engine<N> {
             bank_decision: None,
             motion: MotionAlign::new(),
             first_speed_moving: None,
+            monitor: None,
+            retiring: None,
+            retired: Vec::new(),
+            realignments: Vec::new(),
+            emitted_until: f64::NEG_INFINITY,
+            resets_seen: 0,
         };
         if let Some(init) = initial {
             let nav = Navigator::new(init, params, rate)?;
@@ -184,9 +231,24 @@ impl<const N: usize> Engine<N> {
 
     /// Feed one sample in time order.
     pub fn push(&mut self, s: Sample, emit: &mut impl FnMut(&SolutionRow)) {
+        let until = &mut self.emitted_until;
+        let mut out = |r: &SolutionRow| {
+            if r.t_s > *until {
+                *until = r.t_s;
+                emit(r);
+            }
+        };
         match &mut self.phase {
-            Phase::Run(nav) => feed(nav, s, emit),
+            Phase::Run(nav) => {
+                feed(nav, s, &mut out);
+                if self.monitor.is_some() || nav.stats.gnss_resets != self.resets_seen {
+                    self.watch(s.t_s());
+                }
+            }
             Phase::Collect => {
+                if let Some(old) = &mut self.retiring {
+                    feed(old, s, &mut out);
+                }
                 self.buffer.push(s);
                 self.observe(&s);
                 if let Some(decision) = self.decide(s.t_s(), matches!(s, Sample::Gnss(_))) {
@@ -194,6 +256,9 @@ impl<const N: usize> Engine<N> {
                 }
             }
             Phase::Bank(members, t0) => {
+                if let Some(old) = &mut self.retiring {
+                    feed(old, s, &mut out);
+                }
                 self.buffer.push(s);
                 let t0 = *t0;
                 for (_, nav) in members.iter_mut() {
@@ -208,8 +273,113 @@ impl<const N: usize> Engine<N> {
         }
     }
 
+    /// After an alignment or a GNSS reset: are the GNSS innovations consistent with the
+    /// attitude? Persistent rejection or a mean NIS far above its dof means the attitude is
+    /// wrong (resets fix position and velocity, not attitude): align again, in motion.
+    fn watch(&mut self, t: f64) {
+        let Phase::Run(nav) = &self.phase else { return };
+        let (checks, ratio) = nav.position_checks();
+        let resets = nav.stats.gnss_resets;
+        let Some(m) = &mut self.monitor else {
+            // Not watching: start on a reset (while realignments are left).
+            if resets != self.resets_seen && self.realignments.len() < MAX_REALIGNMENTS {
+                self.monitor = Some(Monitor::new(checks, resets));
+            }
+            self.resets_seen = resets;
+            return;
+        };
+        if resets > m.resets {
+            // Reset while watching: the alignment (or the last reset) did not hold.
+            self.realign(t);
+            return;
+        }
+        if checks == m.checks {
+            return;
+        }
+        m.checks = checks;
+        if nav.eskf.nav.v_n.norm() < MONITOR_MIN_SPEED_MPS {
+            return;
+        }
+        m.seen += 1;
+        if ratio > 1.0 {
+            m.rejected += 1;
+        }
+        m.nis_sum += ratio * nav.gate3();
+        if m.seen < MONITOR_EPOCHS {
+            return;
+        }
+        let mean = m.nis_sum / (3.0 * m.seen as f64);
+        if m.rejected > MONITOR_MAX_REJECTED || mean > MONITOR_MAX_NIS_PER_DOF {
+            self.realign(t);
+        } else {
+            self.monitor = None;
+        }
+    }
+
+    /// Start aligning again; the current navigator carries the output (status `realigning`)
+    /// until the new alignment is decided, then the new one takes over.
+    fn realign(&mut self, t: f64) {
+        self.monitor = None;
+        let Phase::Run(mut nav) = std::mem::replace(&mut self.phase, Phase::Collect) else {
+            return;
+        };
+        nav.realigning = true;
+        nav.event(t, || {
+            format!("GNSS inconsistent with the attitude at {t:.3} s: aligning again in motion")
+        });
+        self.retired.push(Retired {
+            stats: nav.stats,
+            events: Vec::new(),
+            smoothed: Vec::new(),
+            until_s: f64::NAN,
+        });
+        self.retiring = Some(nav);
+        self.buffer.clear();
+        self.first_fix = None;
+        self.still.clear();
+        self.rest = RestMean::default();
+        self.last_window = (Vector3::zeros(), Vector3::zeros(), 0);
+        self.moving_since = None;
+        self.last_fix = None;
+        self.mag_rest = (Vector3::zeros(), 0);
+        self.bank_decision = None;
+        self.motion = MotionAlign::new();
+        self.first_speed_moving = None;
+        self.resets_seen = 0;
+        // A placeholder until decided, so that the summary counts the attempt.
+        self.realignments.push(Alignment {
+            method: AlignMethod::InMotion { window_s: 0.0 },
+            t_s: f64::NAN,
+            rpy_rad: Vector3::repeat(f64::NAN),
+            att_std_rad: Vector3::repeat(f64::NAN),
+        });
+    }
+
+    /// The alignment being decided: the first one, or the latest realignment.
+    fn set_alignment(&mut self, a: Alignment) {
+        match self.realignments.last_mut() {
+            Some(r) => *r = a,
+            None => self.alignment = Some(a),
+        }
+    }
+
+    fn alignment_mut(&mut self) -> Option<&mut Alignment> {
+        match self.realignments.last_mut() {
+            Some(r) => Some(r),
+            None => self.alignment.as_mut(),
+        }
+    }
+
     /// End of stream: flush the delayed horizon; a bank still undecided runs on its best member.
     pub fn finish(&mut self, emit: &mut impl FnMut(&SolutionRow)) {
+        if let Some(mut old) = self.retiring.take() {
+            // The stream ended before a realignment was decided: the old navigator finishes.
+            old.realigning = false;
+            self.retired.pop();
+            self.realignments.pop();
+            self.buffer.clear();
+            self.phase = Phase::Run(old);
+        }
         if let Phase::Bank(members, _) = &self.phase {
             if !members.is_empty() {
                 let best = best_member(members).0;
@@ -252,7 +422,12 @@ impl<const N: usize> Engine<N> {
             }
         }
         if let Phase::Run(nav) = &mut self.phase {
-            nav.finish(emit);
+            let until = self.emitted_until;
+            nav.finish(&mut |r| {
+                if r.t_s > until {
+                    emit(r)
+                }
+            });
         }
     }
 
@@ -264,12 +439,23 @@ impl<const N: usize> Engine<N> {
         }
     }
 
-    /// Smoothed corrections of the run (call after [`Engine::finish`]).
+    /// Smoothed corrections of the run (call after [`Engine::finish`]): each navigator's own
+    /// over the rows it wrote.
     pub fn smoothed(&mut self) -> Vec<crate::smoother::Smoothed<N>> {
-        match &mut self.phase {
-            Phase::Run(nav) => nav.smoothed(),
-            _ => Vec::new(),
+        let mut out = Vec::new();
+        let mut from = f64::NEG_INFINITY;
+        for r in &mut self.retired {
+            out.extend(
+                std::mem::take(&mut r.smoothed)
+                    .into_iter()
+                    .filter(|x| x.t_s > from && x.t_s <= r.until_s),
+            );
+            from = r.until_s;
         }
+        if let Phase::Run(nav) = &mut self.phase {
+            out.extend(nav.smoothed().into_iter().filter(|x| x.t_s > from));
+        }
+        out
     }
 
     /// The running navigator, once there is one.
@@ -280,12 +466,21 @@ impl<const N: usize> Engine<N> {
         }
     }
 
+    /// Counters of the whole run: every navigator's, up to where the next took over.
     pub fn stats(&self) -> Stats {
-        self.navigator().map(|n| n.stats).unwrap_or_default()
+        let now = self.navigator().map(|n| n.stats).unwrap_or_default();
+        self.retired.iter().fold(now, |a, r| a.merged(&r.stats))
     }
 
-    pub fn events(&self) -> &[Event] {
-        self.navigator().map_or(&[], |n| &n.events)
+    pub fn events(&self) -> Vec<Event> {
+        let mut out: Vec<Event> = self.retired.iter().flat_map(|r| r.events.clone()).collect();
+        if let Some(old) = &self.retiring {
+            out.extend(old.events.iter().cloned());
+        }
+        if let Some(n) = self.navigator() {
+            out.extend(n.events.iter().cloned());
+        }
+        out
     }
 
     /// True while no navigator has started (no usable GNSS fix yet, or still deciding).
@@ -589,7 +784,7 @@ impl<const N: usize> Engine<N> {
             } else {
                 d.t
             };
-            self.alignment = Some(Alignment {
+            self.set_alignment(Alignment {
                 method,
                 t_s: aligned_at,
                 rpy_rad: Vector3::new(d.roll, d.pitch, yaw),
@@ -623,7 +818,7 @@ impl<const N: usize> Engine<N> {
                 hypotheses: k,
             },
         };
-        self.alignment = Some(Alignment {
+        self.set_alignment(Alignment {
             method,
             t_s: f64::NAN,
             rpy_rad: Vector3::new(d.roll, d.pitch, f64::NAN),
@@ -654,7 +849,8 @@ impl<const N: usize> Engine<N> {
         let nav = &members[best].1;
         let (r, p, y) = euler_from_quat(&nav.eskf.nav.q_nb);
         let att_std = nav.eskf.std3(crate::layout::ATT);
-        if let Some(a) = &mut self.alignment {
+        let yaw_corrections = nav.eskf.yaw_corrections_rad;
+        if let Some(a) = self.alignment_mut() {
             a.t_s = t;
             a.rpy_rad = Vector3::new(r, p, y);
             a.att_std_rad = att_std;
@@ -666,7 +862,7 @@ impl<const N: usize> Engine<N> {
         // member's yaw std now and the gyro-bias drift over the bank.
         if let Some(d) = self.bank_decision.take() {
             let (_, _, yaw0) = euler_from_quat(&init.nav.q_nb);
-            let yaw = wgs84::wrap_pi(yaw0 + nav.eskf.yaw_corrections_rad);
+            let yaw = wgs84::wrap_pi(yaw0 + yaw_corrections);
             let drift = self.params.imu.gyro_bias_p0() * (t - d.t).max(0.0);
             init = self.initial_for(&d, yaw, att_std.z.hypot(drift));
         }
@@ -687,13 +883,38 @@ impl<const N: usize> Engine<N> {
         if let Some(g) = self.smooth_grid_s {
             nav.smooth(g);
         }
+        if let Some(mut old) = self.retiring.take() {
+            // A realignment decided: the old navigator's output ends here.
+            if let Some(r) = self.retired.last_mut() {
+                r.events = std::mem::take(&mut old.events);
+                r.smoothed = old.smoothed();
+                r.until_s = self.emitted_until;
+            }
+        }
         let t0 = self.first_fix.map_or(f64::NEG_INFINITY, |g| g.t_s);
+        // Rows the old navigator already wrote (while realigning) are not written again.
+        let mut until = self.emitted_until;
+        let mut out = |r: &SolutionRow| {
+            if r.t_s > until {
+                until = r.t_s;
+                emit(r);
+            }
+        };
         for s in std::mem::take(&mut self.buffer) {
             if matches!(s, Sample::Imu(_)) && s.t_s() < t0 {
                 continue;
             }
-            feed(&mut nav, s, emit);
+            feed(&mut nav, s, &mut out);
         }
+        self.emitted_until = until;
+        if self
+            .alignment
+            .is_some_and(|a| a.method != AlignMethod::Given)
+            && self.realignments.len() < MAX_REALIGNMENTS
+        {
+            self.monitor = Some(Monitor::new(nav.position_checks().0, nav.stats.gnss_resets));
+        }
+        self.resets_seen = nav.stats.gnss_resets;
         self.phase = Phase::Run(Box::new(nav));
     }
 }
@@ -755,6 +976,16 @@ struct Decision {
     /// In motion: the window (s), the start velocity and its std.
     motion: Option<(f64, Vector3<f64>, Vector3<f64>)>,
 }
+
+/// The alignment monitor: position checks it judges (made while faster than the speed
+/// below), the most of them rejected and the largest mean NIS per dof it accepts (the
+/// chi-square 99.9% bound of the mean over 30 dof is 1.9: this allows receivers whose std is
+/// optimistic by half), and the most realignments in one run.
+const MONITOR_EPOCHS: u32 = 10;
+const MONITOR_MIN_SPEED_MPS: f64 = 1.0;
+const MONITOR_MAX_REJECTED: u32 = 3;
+const MONITOR_MAX_NIS_PER_DOF: f64 = 4.0;
+const MAX_REALIGNMENTS: usize = 3;
 
 /// In-motion alignment: the window (shorter when the unknown gyro bias would turn the body
 /// frame by more than `MOTION_MAX_TURN_RAD` over it, down to `MOTION_SHORTEST_S`), fewest

@@ -178,12 +178,7 @@ impl MotionAlign {
             return;
         }
         let pos_n = wgs84::ned_offset(
-            o.lat_rad,
-            o.lon_rad,
-            o.height_m,
-            g.lat_rad,
-            g.lon_rad,
-            g.height_m,
+            o.lat_rad, o.lon_rad, o.height_m, g.lat_rad, g.lon_rad, g.height_m,
         );
         // Place the epoch between IMU samples with the latest rates (a fraction of a sample).
         let x = g.t_s - self.t;
@@ -236,8 +231,8 @@ impl MotionAlign {
             if !(dt > 0.0 && dt <= MAX_INTERVAL_S) {
                 continue;
             }
-            let u = w[0].c_n0_n * (w[1].pos_n - w[0].pos_n) / dt
-                + (w[1].grav_int - w[0].grav_int) / dt;
+            let u =
+                w[0].c_n0_n * (w[1].pos_n - w[0].pos_n) / dt + (w[1].grav_int - w[0].grav_int) / dt;
             let a = (w[1].alpha_int - w[0].alpha_int) / dt;
             out.intervals.push((u, a));
         }

@@ -23,6 +23,8 @@ use std::collections::VecDeque;
 pub enum Status {
     /// The initial attitude is still being determined.
     Aligning,
+    /// GNSS disagreed with the attitude: aligning again, the output still inertial-aided.
+    Realigning,
     /// Aided and healthy.
     Nominal,
     /// No accepted GNSS for a while: inertial only.
@@ -35,6 +37,7 @@ impl Status {
     pub fn as_str(&self) -> &'static str {
         match self {
             Status::Aligning => "aligning",
+            Status::Realigning => "realigning",
             Status::Nominal => "nominal",
             Status::DeadReckoning => "dead_reckoning",
             Status::Degraded => "degraded",
@@ -211,6 +214,8 @@ pub struct Navigator<const N: usize> {
     /// Gate and reset measurements (off inside a yaw-hypothesis bank, where every member must
     /// see every measurement for its likelihood).
     pub gating: bool,
+    /// Rows report `realigning` (set by the alignment stage while it aligns again).
+    pub realigning: bool,
     /// Sum of GNSS innovation log-likelihoods (yaw-hypothesis weights).
     pub log_likelihood: f64,
     /// Record the forward pass for the smoother, with snapshots this far apart (s).
@@ -259,6 +264,7 @@ impl<const N: usize> Navigator<N> {
             last_good: None,
             aligned_at: f64::NEG_INFINITY,
             gating: true,
+            realigning: false,
             log_likelihood: 0.0,
             smooth_grid_s: None,
             stats: Stats::default(),
@@ -268,7 +274,20 @@ impl<const N: usize> Navigator<N> {
         })
     }
 
-    fn event(&mut self, t_s: f64, what: impl FnOnce() -> String) {
+    /// GNSS position checks so far (used and rejected) and the latest one's test ratio.
+    pub fn position_checks(&self) -> (u64, f64) {
+        (
+            self.stats.gnss_pos_used + self.stats.gnss_pos_rejected,
+            self.last_pos_ratio,
+        )
+    }
+
+    /// The GNSS position gate (chi-square, 3 dof).
+    pub fn gate3(&self) -> f64 {
+        self.gate3
+    }
+
+    pub(crate) fn event(&mut self, t_s: f64, what: impl FnOnce() -> String) {
         if self.events.len() < MAX_EVENTS {
             self.events.push(Event { t_s, what: what() });
         }
@@ -802,7 +821,11 @@ impl<const N: usize> Navigator<N> {
         if pos.accepted() {
             self.last_pos_accept_t = t;
             self.last_good = Some((t, self.eskf.nav));
-        } else if self.gating && t - self.last_pos_accept_t > self.params.faults.reset_after_s {
+        } else if self.gating
+            && !self.realigning
+            && t - self.last_pos_accept_t > self.params.faults.reset_after_s
+        {
+            // (While realigning the attitude is known wrong: a new alignment, not a reset.)
             self.reset_to_gnss(g);
             return;
         }
@@ -884,6 +907,8 @@ impl<const N: usize> Navigator<N> {
     fn status(&self, t: f64) -> Status {
         if t < self.aligned_at {
             Status::Aligning
+        } else if self.realigning {
+            Status::Realigning
         } else if t - self.last_pos_accept_t > self.params.faults.dead_reckoning_after_s {
             Status::DeadReckoning
         } else if self.params.faults.low_rate_imu

@@ -13,6 +13,8 @@ use std::path::{Path, PathBuf};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Status {
     Aligning,
+    /// GNSS disagreed with the attitude: the filter is aligning again.
+    Realigning,
     Nominal,
     /// No accepted GNSS for 3 s: the solution coasts on the IMU.
     DeadReckoning,
@@ -22,8 +24,9 @@ pub enum Status {
 }
 
 impl Status {
-    pub const ALL: [Status; 5] = [
+    pub const ALL: [Status; 6] = [
         Status::Aligning,
+        Status::Realigning,
         Status::Nominal,
         Status::DeadReckoning,
         Status::Degraded,
@@ -33,6 +36,7 @@ impl Status {
     pub fn parse(cell: &[u8]) -> Status {
         match cell {
             b"aligning" => Status::Aligning,
+            b"realigning" => Status::Realigning,
             b"nominal" => Status::Nominal,
             b"dead_reckoning" => Status::DeadReckoning,
             b"degraded" => Status::Degraded,
@@ -44,6 +48,7 @@ impl Status {
     pub fn name(self) -> &'static str {
         match self {
             Status::Aligning => "aligning",
+            Status::Realigning => "realigning",
             Status::Nominal => "nominal",
             Status::DeadReckoning => "dead_reckoning",
             Status::Degraded => "degraded",

@@ -158,6 +158,7 @@ fn status_rgb(s: Option<Status>) -> (u8, u8, u8) {
     match s {
         Some(Status::DeadReckoning) => (255, 127, 14),
         Some(Status::Aligning) => (140, 140, 140),
+        Some(Status::Realigning) => (188, 189, 34),
         Some(Status::Degraded) => (214, 39, 40),
         Some(Status::Other) => (148, 103, 189),
         Some(Status::Nominal) | None => (31, 119, 180),

@@ -27,6 +27,8 @@ pub struct Summary {
     pub t_last: f64,
     pub states: usize,
     pub alignment: Option<Alignment>,
+    /// Alignments made again in motion after GNSS disagreed with the attitude.
+    pub realignments: Vec<Alignment>,
     pub events: Vec<Event>,
     pub segments: Vec<Segment>,
     /// Lines about the source (log format, IMU chosen, degraded mode).
@@ -64,6 +66,7 @@ impl Summary {
             seg.stats = st;
             seg.alignment = nav.alignment;
         }
+        self.realignments.extend(nav.realignments.iter().copied());
         if self.alignment.is_none() {
             self.alignment = nav.alignment;
         }
@@ -117,6 +120,21 @@ impl Summary {
                     a.t_s, std.x, std.y, std.z
                 )?;
             }
+        }
+        if !self.realignments.is_empty() {
+            writeln!(
+                out,
+                "realignments: {} (GNSS disagreed with the attitude)",
+                self.realignments.len()
+            )?;
+        }
+        for a in &self.realignments {
+            let (r, p, y) = (a.rpy_rad.x / DEG, a.rpy_rad.y / DEG, a.rpy_rad.z / DEG);
+            writeln!(
+                out,
+                "realignment done at {:.3} s: roll {r:.3} pitch {p:.3} yaw {y:.3} deg",
+                a.t_s
+            )?;
         }
         writeln!(
             out,
