@@ -4,11 +4,14 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// The reference data beside the checkout, or `None` (the caller prints the skip line).
+/// The reference data beside the checkout, or `None` after a visible skip line. In CI
+/// (`CI` set) the data must be there: a missing copy fails rather than skips.
 pub fn shared_data() -> Option<PathBuf> {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
     if p.is_dir() {
         Some(p)
+    } else if std::env::var_os("CI").is_some() {
+        panic!("../shared/data not found, and CI must not skip the tests that need it");
     } else {
         println!("skipped: ../shared/data not found");
         None

@@ -155,8 +155,9 @@ struct Retired<const N: usize> {
 }
 
 impl Monitor {
-    fn new(checks: u64, resets: u64) -> Self {
+    fn new(since_s: f64, checks: u64, resets: u64) -> Self {
         Monitor {
+            since_s,
             checks,
             resets,
             seen: 0,
@@ -170,6 +171,7 @@ impl Monitor {
 /// attitude error shows in the innovations only then).
 #[derive(Clone, Copy, Debug)]
 struct Monitor {
+    since_s: f64,
     checks: u64,
     resets: u64,
     seen: u32,
@@ -283,7 +285,7 @@ impl<const N: usize> Engine<N> {
         let Some(m) = &mut self.monitor else {
             // Not watching: start on a reset (while realignments are left).
             if resets != self.resets_seen && self.realignments.len() < MAX_REALIGNMENTS {
-                self.monitor = Some(Monitor::new(checks, resets));
+                self.monitor = Some(Monitor::new(t, checks, resets));
             }
             self.resets_seen = resets;
             return;
@@ -305,7 +307,7 @@ impl<const N: usize> Engine<N> {
             m.rejected += 1;
         }
         m.nis_sum += ratio * nav.gate3();
-        if m.seen < MONITOR_EPOCHS {
+        if m.seen < MONITOR_EPOCHS || t - m.since_s < MONITOR_S {
             return;
         }
         let mean = m.nis_sum / (3.0 * m.seen as f64);
@@ -837,6 +839,17 @@ impl<const N: usize> Engine<N> {
         let yaw_std = members[best].1.eskf.std3(crate::layout::ATT).z;
         let decided =
             weight >= self.align.collapse_weight && yaw_std <= self.align.collapse_yaw_std_rad;
+        if decided && std::env::var_os("NAVFUSE_DEBUG_ALIGN").is_some() {
+            for (i, (_, n)) in members.iter().enumerate() {
+                eprintln!(
+                    "member {i} ll {:.1} yaw {:.2} std {:.2} corr {:.2}",
+                    n.log_likelihood,
+                    euler_from_quat(&n.eskf.nav.q_nb).2 / DEG,
+                    n.eskf.std3(crate::layout::ATT).z / DEG,
+                    n.eskf.yaw_corrections_rad / DEG
+                );
+            }
+        }
         (decided || elapsed >= self.align.max_bank_s || self.buffer.len() >= self.align.max_buffer)
             .then_some(best)
     }
@@ -912,7 +925,11 @@ impl<const N: usize> Engine<N> {
             .is_some_and(|a| a.method != AlignMethod::Given)
             && self.realignments.len() < MAX_REALIGNMENTS
         {
-            self.monitor = Some(Monitor::new(nav.position_checks().0, nav.stats.gnss_resets));
+            self.monitor = Some(Monitor::new(
+                nav.eskf.t_s,
+                nav.position_checks().0,
+                nav.stats.gnss_resets,
+            ));
         }
         self.resets_seen = nav.stats.gnss_resets;
         self.phase = Phase::Run(Box::new(nav));
@@ -978,10 +995,13 @@ struct Decision {
 }
 
 /// The alignment monitor: position checks it judges (made while faster than the speed
-/// below), the most of them rejected and the largest mean NIS per dof it accepts (the
+/// below, at least `MONITOR_EPOCHS` of them), the most of them rejected and the largest mean NIS per dof it accepts (the
 /// chi-square 99.9% bound of the mean over 30 dof is 1.9: this allows receivers whose std is
 /// optimistic by half), and the most realignments in one run.
 const MONITOR_EPOCHS: u32 = 10;
+/// ... over at least this long (a reset fixes position at once; a wrong attitude takes a
+/// while to pull it away again).
+const MONITOR_S: f64 = 20.0;
 const MONITOR_MIN_SPEED_MPS: f64 = 1.0;
 const MONITOR_MAX_REJECTED: u32 = 3;
 const MONITOR_MAX_NIS_PER_DOF: f64 = 4.0;

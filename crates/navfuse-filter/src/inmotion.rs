@@ -317,3 +317,120 @@ struct Pairs {
     intervals: Vec<(Vector3<f64>, Vector3<f64>)>,
     v0: Option<Vector3<f64>>,
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+    use navfuse_core::rotation::quat_log;
+    use navfuse_core::units::DEG;
+    use navfuse_sim::{simulate, GnssConfig, ImuErrors, Scenario, SimConfig, SimRun};
+
+    /// The simulated car (60 s at rest, then straight legs, turns, hills and stops).
+    fn car(imu: ImuErrors, gnss: GnssConfig, seed: u64) -> SimRun {
+        let mut cfg = SimConfig::new(Scenario::car(300.0));
+        cfg.imu_errors = imu;
+        cfg.gnss = Some(gnss);
+        cfg.seed = seed;
+        simulate(&cfg).expect("simulation")
+    }
+
+    /// Fit a window of `window_s` starting at the first fix at or after `start_s`.
+    fn fit(run: &SimRun, start_s: f64, window_s: f64) -> Option<(MotionFix, f64)> {
+        let mut a = MotionAlign::new();
+        let mut gi = run.gnss.iter().filter(|g| g.t_s >= start_s).peekable();
+        let first = *gi.next()?;
+        a.gnss(&first);
+        for s in run.imu.iter().filter(|s| s.t_s > first.t_s) {
+            while let Some(g) = gi.peek() {
+                if g.t_s > s.t_s {
+                    break;
+                }
+                a.gnss(g);
+                gi.next();
+            }
+            a.imu(s);
+            if a.window_s() >= window_s {
+                break;
+            }
+        }
+        let fix = a.solve(5)?;
+        Some((fix, first.t_s))
+    }
+
+    /// Attitude error about N, E, D of the fit at its `t0_s` against the truth (rad).
+    fn error(run: &SimRun, fix: &MotionFix) -> Vector3<f64> {
+        let truth = run
+            .truth
+            .iter()
+            .min_by(|a, b| {
+                (a.t_s - fix.t0_s)
+                    .abs()
+                    .total_cmp(&(b.t_s - fix.t0_s).abs())
+            })
+            .expect("truth");
+        quat_log(&(fix.q_nb * truth.q_nb().inverse()))
+    }
+
+    /// Error-free IMU and GNSS velocity: the fit finds tilt to a few millidegrees anywhere,
+    /// and yaw once the window holds a change of speed or course; its std covers its error.
+    #[test]
+    fn error_free_car_from_any_start() {
+        let gnss = GnssConfig::new(1.0, Vector3::repeat(0.01)).with_velocity(Vector3::repeat(0.01));
+        let run = car(ImuErrors::error_free(), gnss, 1);
+        let mut yaw_found = 0;
+        for start in (70..290).step_by(10) {
+            let (fix, _) = fit(&run, start as f64, 10.0).expect("a fit");
+            let e = error(&run, &fix);
+            assert!(e.x.abs().max(e.y.abs()) < 0.01 * DEG, "start {start}: tilt error {e}");
+            for k in 0..3 {
+                assert!(
+                    e[k].abs() <= 3.0 * fix.att_std_rad[k] + 1e-6,
+                    "start {start}: axis {k} error {} against std {}",
+                    e[k] / DEG,
+                    fix.att_std_rad[k] / DEG
+                );
+            }
+            if fix.att_std_rad.z < 1.0 * DEG {
+                yaw_found += 1;
+            }
+        }
+        assert!(yaw_found >= 8, "yaw resolved from {yaw_found} of 22 starts");
+    }
+
+    /// MEMS IMU and position-only GNSS (1 m): tilt within the turn-on accelerometer bias'
+    /// reach, start velocity recovered, and every error within three times the claimed std.
+    #[test]
+    fn mems_car_without_gnss_velocity() {
+        for seed in [11, 12, 13] {
+            let run = car(ImuErrors::mems(), GnssConfig::new(1.0, Vector3::repeat(1.0)), seed);
+            for start in [75.0, 110.0, 150.0, 200.0, 250.0] {
+                let (fix, t_fix) = fit(&run, start, 10.0).expect("a fit");
+                let e = error(&run, &fix);
+                assert!(e.x.abs().max(e.y.abs()) < 1.0 * DEG, "seed {seed} start {start}: tilt {e}");
+                for k in 0..3 {
+                    assert!(
+                        e[k].abs() <= 3.0 * fix.att_std_rad[k].max(0.3 * DEG),
+                        "seed {seed} start {start}: axis {k} error {} deg against std {} deg",
+                        e[k] / DEG,
+                        fix.att_std_rad[k] / DEG
+                    );
+                }
+                let v = run
+                    .truth
+                    .iter()
+                    .find(|r| r.t_s >= t_fix - 1e-9)
+                    .expect("truth")
+                    .v_n;
+                let dv = fix.v_n - v;
+                for k in 0..3 {
+                    assert!(
+                        dv[k].abs() <= 3.0 * fix.vel_std_mps[k],
+                        "seed {seed} start {start}: velocity error {dv} against std {}",
+                        fix.vel_std_mps
+                    );
+                }
+            }
+        }
+    }
+}
