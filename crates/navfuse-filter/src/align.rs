@@ -307,11 +307,18 @@ impl<const N: usize> Engine<N> {
             m.rejected += 1;
         }
         m.nis_sum += ratio * nav.gate3();
+        // Rejections beyond chance: no need to wait for the window (nor for a reset).
+        if m.rejected > MONITOR_MAX_REJECTED
+            && f64::from(m.rejected) > MONITOR_MAX_REJECTED_SHARE * f64::from(m.seen)
+        {
+            self.realign(t);
+            return;
+        }
         if m.seen < MONITOR_EPOCHS || t - m.since_s < MONITOR_S {
             return;
         }
-        let mean = m.nis_sum / (3.0 * m.seen as f64);
-        if m.rejected > MONITOR_MAX_REJECTED || mean > MONITOR_MAX_NIS_PER_DOF {
+        let mean = m.nis_sum / (3.0 * f64::from(m.seen));
+        if mean > MONITOR_MAX_NIS_PER_DOF {
             self.realign(t);
         } else {
             self.monitor = None;
@@ -603,14 +610,6 @@ impl<const N: usize> Engine<N> {
         // resolve it as soon as the vehicle turns or changes speed.
         let yaw_known = yaw_std <= MOTION_MAX_YAW_STD;
         let (roll, pitch, yaw) = euler_from_quat(&fix.q_nb);
-        if std::env::var_os("NAVFUSE_DEBUG_ALIGN").is_some() {
-            eprintln!(
-                "motion t0 {:.2} w {:.1} n {} rpy {:.3} {:.3} {:.3} std {:.3} {:.3} {:.3} v {:.2} {:.2} {:.2} vstd {:.2}",
-                fix.t0_s, w, fix.pairs, roll / DEG, pitch / DEG, yaw / DEG,
-                fix.att_std_rad.x / DEG, fix.att_std_rad.y / DEG, fix.att_std_rad.z / DEG,
-                fix.v_n.x, fix.v_n.y, fix.v_n.z, fix.vel_std_mps.x
-            );
-        }
         Some(Decision {
             t,
             roll,
@@ -839,17 +838,6 @@ impl<const N: usize> Engine<N> {
         let yaw_std = members[best].1.eskf.std3(crate::layout::ATT).z;
         let decided =
             weight >= self.align.collapse_weight && yaw_std <= self.align.collapse_yaw_std_rad;
-        if decided && std::env::var_os("NAVFUSE_DEBUG_ALIGN").is_some() {
-            for (i, (_, n)) in members.iter().enumerate() {
-                eprintln!(
-                    "member {i} ll {:.1} yaw {:.2} std {:.2} corr {:.2}",
-                    n.log_likelihood,
-                    euler_from_quat(&n.eskf.nav.q_nb).2 / DEG,
-                    n.eskf.std3(crate::layout::ATT).z / DEG,
-                    n.eskf.yaw_corrections_rad / DEG
-                );
-            }
-        }
         (decided || elapsed >= self.align.max_bank_s || self.buffer.len() >= self.align.max_buffer)
             .then_some(best)
     }
@@ -994,16 +982,18 @@ struct Decision {
     motion: Option<(f64, Vector3<f64>, Vector3<f64>)>,
 }
 
-/// The alignment monitor: position checks it judges (made while faster than the speed
-/// below, at least `MONITOR_EPOCHS` of them), the most of them rejected and the largest mean NIS per dof it accepts (the
-/// chi-square 99.9% bound of the mean over 30 dof is 1.9: this allows receivers whose std is
-/// optimistic by half), and the most realignments in one run.
+/// The alignment monitor: the position checks it judges are made while faster than
+/// `MONITOR_MIN_SPEED_MPS`, at least `MONITOR_EPOCHS` of them over at least `MONITOR_S` (a
+/// reset fixes position at once; a wrong attitude takes a while to pull it away again). More
+/// than `MONITOR_MAX_REJECTED` rejected, and more than `MONITOR_MAX_REJECTED_SHARE` of those
+/// seen, realigns at once; at the end of the window a mean NIS per dof above
+/// `MONITOR_MAX_NIS_PER_DOF` does (the chi-square 99.9% bound of the mean over 30 dof is 1.9:
+/// this allows receivers whose std is optimistic by half). At most `MAX_REALIGNMENTS` a run.
 const MONITOR_EPOCHS: u32 = 10;
-/// ... over at least this long (a reset fixes position at once; a wrong attitude takes a
-/// while to pull it away again).
 const MONITOR_S: f64 = 20.0;
 const MONITOR_MIN_SPEED_MPS: f64 = 1.0;
 const MONITOR_MAX_REJECTED: u32 = 3;
+const MONITOR_MAX_REJECTED_SHARE: f64 = 0.3;
 const MONITOR_MAX_NIS_PER_DOF: f64 = 4.0;
 const MAX_REALIGNMENTS: usize = 3;
 

@@ -382,7 +382,10 @@ mod tests {
         for start in (70..290).step_by(10) {
             let (fix, _) = fit(&run, start as f64, 10.0).expect("a fit");
             let e = error(&run, &fix);
-            assert!(e.x.abs().max(e.y.abs()) < 0.01 * DEG, "start {start}: tilt error {e}");
+            assert!(
+                e.x.abs().max(e.y.abs()) < 0.01 * DEG,
+                "start {start}: tilt error {e}"
+            );
             for k in 0..3 {
                 assert!(
                     e[k].abs() <= 3.0 * fix.att_std_rad[k] + 1e-6,
@@ -403,11 +406,18 @@ mod tests {
     #[test]
     fn mems_car_without_gnss_velocity() {
         for seed in [11, 12, 13] {
-            let run = car(ImuErrors::mems(), GnssConfig::new(1.0, Vector3::repeat(1.0)), seed);
+            let run = car(
+                ImuErrors::mems(),
+                GnssConfig::new(1.0, Vector3::repeat(1.0)),
+                seed,
+            );
             for start in [75.0, 110.0, 150.0, 200.0, 250.0] {
                 let (fix, t_fix) = fit(&run, start, 10.0).expect("a fit");
                 let e = error(&run, &fix);
-                assert!(e.x.abs().max(e.y.abs()) < 1.0 * DEG, "seed {seed} start {start}: tilt {e}");
+                assert!(
+                    e.x.abs().max(e.y.abs()) < 1.0 * DEG,
+                    "seed {seed} start {start}: tilt {e}"
+                );
                 for k in 0..3 {
                     assert!(
                         e[k].abs() <= 3.0 * fix.att_std_rad[k].max(0.3 * DEG),
