@@ -33,6 +33,7 @@ pub mod gnss;
 pub mod imu;
 pub mod odo;
 pub mod profile;
+pub mod random;
 pub mod sim;
 pub mod trajectory;
 

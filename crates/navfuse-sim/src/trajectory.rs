@@ -427,10 +427,15 @@ mod tests {
     /// Body rates and acceleration agree with finite differences of attitude and velocity.
     #[test]
     fn analytic_derivatives_match_finite_differences() {
-        for sc in [Scenario::car(400.0), Scenario::drone(200.0)] {
+        let mut scenarios = vec![Scenario::car(400.0), Scenario::drone(200.0)];
+        for seed in [3, 1_000_003] {
+            scenarios.push(Scenario::stop_and_go(600.0, seed));
+            scenarios.push(Scenario::drone_seeded(300.0, seed));
+        }
+        for sc in scenarios {
             let tr = &sc.trajectory;
             let h = 1e-5;
-            for i in 0..400 {
+            for i in 0..(sc.duration_s / 0.4937) as usize {
                 let t = 0.5 + i as f64 * 0.4937;
                 if t > sc.duration_s {
                     break;

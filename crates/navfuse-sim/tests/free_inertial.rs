@@ -74,6 +74,31 @@ fn drone_300_s_free_inertial_stays_within_5_cm() {
     assert!(e.horiz_max_m < 0.05, "horizontal error {} m", e.horiz_max_m);
 }
 
+/// The seeded scenarios are as exact: stops, creeping and braking (stop-and-go car) and
+/// hovers with yawing on the spot (seeded drone) leave nothing the mechanisation would not
+/// integrate back.
+#[test]
+fn seeded_scenarios_free_inertial_stay_within_5_cm() {
+    for (name, sc, rate) in [
+        ("stop-and-go 600 s", Scenario::stop_and_go(600.0, 83), 100.0),
+        (
+            "seeded drone 300 s",
+            Scenario::drone_seeded(300.0, 83),
+            200.0,
+        ),
+    ] {
+        let mut cfg = SimConfig::new(sc);
+        cfg.imu_rate_hz = rate;
+        let e = free_inertial(&simulate(&cfg).expect("valid config"));
+        report(name, &e);
+        assert!(
+            e.horiz_max_m < 0.05,
+            "{name}: horizontal error {} m",
+            e.horiz_max_m
+        );
+    }
+}
+
 /// What remains at 100 Hz is the mechanisation's own second-order algorithm error, not the
 /// simulator's: it shrinks about fourfold when the IMU rate doubles.
 #[test]
