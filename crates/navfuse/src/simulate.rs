@@ -33,6 +33,12 @@ pub enum ScenarioKind {
     Drone,
     /// At rest, level, heading north.
     Static,
+    /// A stop-and-go car drawn from --seed: stops of 5-60 s, creeping at 1-5 cm/s, braking,
+    /// turns, hills (navfuse-sim `Scenario::stop_and_go`).
+    StopAndGo,
+    /// A multirotor flight drawn from --seed: take-off after 5-40 s, turns, climbs, yaw
+    /// excursions, hovers (navfuse-sim `Scenario::drone_seeded`).
+    DroneSeeded,
 }
 
 impl ScenarioKind {
@@ -41,6 +47,8 @@ impl ScenarioKind {
             ScenarioKind::Car => "car",
             ScenarioKind::Drone => "drone",
             ScenarioKind::Static => "static",
+            ScenarioKind::StopAndGo => "stop-and-go",
+            ScenarioKind::DroneSeeded => "drone-seeded",
         }
     }
 }
@@ -86,7 +94,8 @@ pub struct SimulateArgs {
     /// IMU error preset.
     #[arg(long, value_enum, default_value_t = ImuGrade::Mems)]
     pub imu_grade: ImuGrade,
-    /// Seed of every random draw: the same arguments and seed give identical files.
+    /// Seed of every random draw (sensor noise, and the path of the seeded scenarios): the
+    /// same arguments and seed give identical files.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// GNSS position noise std north, east, down (m).
@@ -135,6 +144,8 @@ fn sim_config(args: &SimulateArgs) -> Result<SimConfig> {
         ScenarioKind::Car => Scenario::car(args.duration_s),
         ScenarioKind::Drone => Scenario::drone(args.duration_s),
         ScenarioKind::Static => Scenario::static_(args.duration_s),
+        ScenarioKind::StopAndGo => Scenario::stop_and_go(args.duration_s, args.seed),
+        ScenarioKind::DroneSeeded => Scenario::drone_seeded(args.duration_s, args.seed),
     };
     let mut cfg = SimConfig::new(scenario);
     cfg.imu_rate_hz = args.imu_rate_hz;
@@ -501,6 +512,26 @@ mod tests {
             let a = std::fs::read(d1.path().join(name)).expect("read");
             let b = std::fs::read(d2.path().join(name)).expect("read");
             assert!(a == b, "{name} differs between identical runs");
+        }
+    }
+
+    /// The seeded scenarios take their path from --seed: the same seed gives the same truth,
+    /// another seed another path.
+    #[test]
+    fn seeded_scenarios_follow_the_seed() {
+        for scenario in [ScenarioKind::StopAndGo, ScenarioKind::DroneSeeded] {
+            let dirs: Vec<_> = (0..3).map(|_| tempfile::tempdir().expect("dir")).collect();
+            for (d, seed) in dirs.iter().zip([5, 5, 6]) {
+                let mut a = args(d.path());
+                a.scenario = scenario;
+                a.duration_s = 60.0;
+                a.seed = seed;
+                a.gzip = false;
+                simulate(&a).expect("simulate");
+            }
+            let truth = |i: usize| std::fs::read(dirs[i].path().join("truth.csv")).expect("read");
+            assert!(truth(0) == truth(1), "{scenario:?}: same seed, other truth");
+            assert!(truth(0) != truth(2), "{scenario:?}: other seed, same truth");
         }
     }
 
