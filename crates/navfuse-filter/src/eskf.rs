@@ -443,6 +443,17 @@ impl<const N: usize> Eskf<N> {
         self.recorder = Some(r);
     }
 
+    /// The state was just set rather than propagated (a reset, a realignment): the smoother
+    /// ends its current piece here and starts a new one at this epoch (see
+    /// [`crate::smoother`]). Call it after changing `nav`, the biases or `p`, at `t_s`
+    /// of the new state. A no-op when not recording.
+    pub fn mark_discontinuity(&mut self) {
+        if let Some(mut r) = self.recorder.take() {
+            r.restart(self);
+            self.recorder = Some(r);
+        }
+    }
+
     /// The recorded snapshots, the current epoch closed last.
     pub fn take_recording(&mut self) -> Vec<crate::smoother::Snapshot<N>> {
         let Some(mut r) = self.recorder.take() else {

@@ -495,6 +495,7 @@ impl<const N: usize> Navigator<N> {
                 self.event(t_prev, || format!("IMU gap of {span:.3} s after {t_prev:.6} s: too long to coast, strapdown restarted"));
                 self.eskf.restart_strapdown();
                 self.eskf.t_s = s.t_s - s.dt_s;
+                self.eskf.mark_discontinuity();
                 self.drop_stale();
             } else {
                 self.event(t_prev, || {
@@ -535,6 +536,13 @@ impl<const N: usize> Navigator<N> {
     /// Record this run for [`Navigator::smoothed`], with snapshots `grid_s` apart.
     pub fn smooth(&mut self, grid_s: f64) {
         self.smooth_grid_s = Some(grid_s);
+    }
+
+    /// The state was set from outside the filter (a realignment): smooth what came before
+    /// and what follows as separate pieces. Call after setting the state, at its epoch. The
+    /// navigator's own resets (to GNSS, after divergence, after a long IMU gap) call it.
+    pub fn mark_discontinuity(&mut self) {
+        self.eskf.mark_discontinuity();
     }
 
     /// The smoothed corrections of the recorded run (empty when not recording).
@@ -787,6 +795,7 @@ impl<const N: usize> Navigator<N> {
         }
         self.eskf.p = fresh.p;
         self.eskf.restart_strapdown();
+        self.eskf.mark_discontinuity();
     }
 
     fn update_gnss(&mut self, g: &GnssSample) {
@@ -854,6 +863,7 @@ impl<const N: usize> Navigator<N> {
             reset(VEL, g.vel_std_mps.unwrap_or(self.params.gnss.vel_std_mps));
         }
         f.restart_strapdown();
+        f.mark_discontinuity();
         self.last_pos_accept_t = g.t_s;
     }
 
