@@ -157,3 +157,69 @@ fn truncated_gzip_is_an_error_and_leaves_no_output() {
     assert!(o.stderr.contains("imu.csv.gz"), "{}", o.stderr);
     assert!(!dir.join("sol.csv").exists(), "no half-written output");
 }
+
+/// Issue 18, item 6: `--start` away from `[initial] time_s` is an error naming both times and
+/// the two ways out, and writes nothing; within one IMU interval it runs.
+#[test]
+fn issue_18_start_away_from_initial_time_is_an_error() {
+    let dir = scratch("start-initial");
+    let (c, i, g) = write_set(&dir, &[]);
+    let cfg = dir.join("timed.toml");
+    std::fs::write(&cfg, format!("{CFG}time_s = 0.0\n")).unwrap();
+    let out = dir.join("sol.csv");
+    let replay = |start: &str| {
+        navfuse(&[
+            "replay",
+            "-q",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--imu",
+            i.to_str().unwrap(),
+            "--gnss",
+            g.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--start",
+            start,
+        ])
+    };
+    let o = replay("2");
+    assert!(!o.ok, "--start 2 with time_s = 0 must fail:\n{}", o.stdout);
+    for want in [
+        "--start 2 s",
+        "[initial] time_s = 0 s",
+        "drop the [initial] section",
+        "--start 0",
+    ] {
+        assert!(o.stderr.contains(want), "no {want:?} in:\n{}", o.stderr);
+    }
+    let left: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains("sol.csv"))
+        .collect();
+    assert!(left.is_empty(), "output left behind: {left:?}");
+    // Within one IMU interval (10 ms) of time_s, and at it: runs.
+    for start in ["0", "0.01"] {
+        let o = replay(start);
+        assert!(o.ok, "--start {start}: {}", o.stderr);
+    }
+    // Without time_s the state applies at the first sample used, as before.
+    let o = run(&dir, &c, &i, &g);
+    assert!(o.ok, "{}", o.stderr);
+    // Live, a recorded time means nothing: refused before any source is opened.
+    let live = dir.join("no-such-live.toml");
+    let o = navfuse(&[
+        "run",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--live",
+        live.to_str().unwrap(),
+    ]);
+    assert!(!o.ok);
+    assert!(
+        o.stderr.contains("[initial] time_s = 0 s") && o.stderr.contains("drop the [initial]"),
+        "{}",
+        o.stderr
+    );
+}

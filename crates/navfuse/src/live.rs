@@ -42,6 +42,16 @@ pub fn run(args: &RunArgs) -> Result<()> {
         }
     }
     let plan = navfuse_config::load(&args.config)?;
+    if let Some((Some(t), _)) = &plan.initial {
+        // A live run starts now, on the sensors' clock: a state valid at a recorded time
+        // would be applied wherever the vehicle is when the first sample arrives.
+        bail!(
+            "{}: [initial] time_s = {t} s belongs to a recording; a live run applies [initial] \
+             at its first sample. Either drop the [initial] section so the filter aligns \
+             itself, or drop time_s if the state holds when the run starts",
+            args.config.display()
+        );
+    }
     let cfg = navfuse_live::LiveConfig::load(&args.live)?;
     let stop = navfuse_live::stop_on_ctrl_c()?;
     let bounds = navfuse_live::Bounds {

@@ -496,6 +496,7 @@ pub(crate) fn run_pipeline(
             plan,
             rate,
             samples,
+            args.start,
             &mut writer,
             summary,
             progress.as_ref(),
@@ -559,10 +560,40 @@ impl Sink<'_> {
     }
 }
 
+/// The config's `[initial]` state holds at its `time_s` only: the run must start there.
+/// `first_t` is the first IMU sample the run uses, `interval_s` the IMU interval, `start`
+/// the `--start` given.
+fn check_initial_time(
+    time_s: f64,
+    first_t: f64,
+    interval_s: f64,
+    start: Option<f64>,
+) -> Result<()> {
+    if (first_t - time_s).abs() <= interval_s * (1.0 + 1e-6) {
+        return Ok(());
+    }
+    let (starts, from) = match start {
+        Some(s) => (format!("--start {s} s"), s),
+        None => (
+            format!("the input's first IMU sample at {first_t} s"),
+            first_t,
+        ),
+    };
+    bail!(
+        "{starts} is {:.3} s away from the config's [initial] time_s = {time_s} s (more than one \
+         IMU interval, {interval_s} s): the initial state holds at {time_s} s only. Either drop \
+         the [initial] section from the config so the filter aligns itself, or start where the \
+         state holds: --start {time_s} (or set [initial] time_s, and the state, to the start)",
+        from - time_s
+    )
+}
+
+#[allow(clippy::too_many_arguments)]
 fn drive<const N: usize>(
     plan: &Plan,
     rate: OutputRate,
     samples: impl Iterator<Item = Result<Sample, ReadError>>,
+    start: Option<f64>,
     writer: &mut SolutionWriter<BufWriter<std::fs::File>>,
     summary: &mut Summary,
     progress: Option<&indicatif::ProgressBar>,
@@ -588,9 +619,25 @@ fn drive<const N: usize>(
     let mut emit = |r: &SolutionRow| sink.borrow_mut().row(r);
     let mut count = 0u64;
     let mut last_imu_t = f64::NAN;
+    // [initial] time_s against the first IMU sample, checked once the IMU interval is known
+    // (the configured rate, else the first two samples). Nothing is written on an error.
+    let mut initial_check = plan.initial.as_ref().and_then(|(t, _)| *t);
+    let mut first_imu_t = f64::NAN;
     for s in samples {
         let s = s?;
         if let Sample::Imu(imu) = s {
+            if let Some(time_s) = initial_check {
+                let configured = plan.imu_rate_hz.map(|hz| 1.0 / hz);
+                if first_imu_t.is_nan() {
+                    first_imu_t = imu.t_s;
+                }
+                let interval =
+                    configured.or((imu.t_s > first_imu_t).then(|| imu.t_s - first_imu_t));
+                if let Some(dt) = interval {
+                    check_initial_time(time_s, first_imu_t, dt, start)?;
+                    initial_check = None;
+                }
+            }
             if imu.t_s < last_imu_t - navfuse_io::NEW_SEGMENT_BACKSTEP_S {
                 // The recording clock restarted: finish this segment, align afresh for the next.
                 nav.finish(&mut emit);
