@@ -165,20 +165,20 @@ fn issue_18_start_away_from_initial_time_is_an_error() {
     let dir = scratch("start-initial");
     let (c, i, g) = write_set(&dir, &[]);
     let cfg = dir.join("timed.toml");
-    std::fs::write(&cfg, format!("{CFG}time_s = 0.0\n")).unwrap();
+    std::fs::write(&cfg, format!("{CFG}time_s = 0.0\n")).expect("write config");
     let out = dir.join("sol.csv");
     let replay = |start: &str| {
         navfuse(&[
             "replay",
             "-q",
             "--config",
-            cfg.to_str().unwrap(),
+            cfg.to_str().expect("UTF-8 path"),
             "--imu",
-            i.to_str().unwrap(),
+            i.to_str().expect("UTF-8 path"),
             "--gnss",
-            g.to_str().unwrap(),
+            g.to_str().expect("UTF-8 path"),
             "--out",
-            out.to_str().unwrap(),
+            out.to_str().expect("UTF-8 path"),
             "--start",
             start,
         ])
@@ -194,8 +194,13 @@ fn issue_18_start_away_from_initial_time_is_an_error() {
         assert!(o.stderr.contains(want), "no {want:?} in:\n{}", o.stderr);
     }
     let left: Vec<_> = std::fs::read_dir(&dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .expect("scratch dir")
+        .map(|e| {
+            e.expect("dir entry")
+                .file_name()
+                .to_string_lossy()
+                .into_owned()
+        })
         .filter(|n| n.contains("sol.csv"))
         .collect();
     assert!(left.is_empty(), "output left behind: {left:?}");
@@ -212,9 +217,9 @@ fn issue_18_start_away_from_initial_time_is_an_error() {
     let o = navfuse(&[
         "run",
         "--config",
-        cfg.to_str().unwrap(),
+        cfg.to_str().expect("UTF-8 path"),
         "--live",
-        live.to_str().unwrap(),
+        live.to_str().expect("UTF-8 path"),
     ]);
     assert!(!o.ok);
     assert!(

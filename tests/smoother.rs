@@ -76,13 +76,13 @@ fn issue_18_smoothing_across_gnss_resets_is_never_worse_than_forward() {
         "--seed",
         "7",
         "--out",
-        sim.to_str().unwrap(),
+        sim.to_str().expect("UTF-8 path"),
     ]);
     let gnss = dir.join("gnss-jump.csv");
     copy_csv(&sim.join("gnss.csv"), &gnss, |_, c| {
-        let t: f64 = c[0].parse().unwrap();
+        let t: f64 = c[0].parse().expect("time");
         if (200.0..220.0).contains(&t) {
-            let lat: f64 = c[1].parse().unwrap();
+            let lat: f64 = c[1].parse().expect("latitude");
             c[1] = format!("{:.12}", lat + 50.0 / 111_000.0);
         }
         true
@@ -114,7 +114,7 @@ fn issue_18_smoothing_kfgins_track_mems_outages_never_worse_than_forward() {
     let d = data.join("kfgins-track-mems");
     let dir = scratch("smooth-mems");
     let cfg = dir.join("mems.toml");
-    std::fs::write(&cfg, KFGINS_TRACK_MEMS).unwrap();
+    std::fs::write(&cfg, KFGINS_TRACK_MEMS).expect("write config");
     let out = forward_vs_smoothed(
         &dir,
         &cfg,

@@ -85,7 +85,8 @@ fn feed(nav: &mut Navigator<15>, t0: f64, t1: f64) {
 }
 
 fn navigator() -> Navigator<15> {
-    let mut nav = Navigator::<15>::new(&initial(), &params(), OutputRate::Imu).unwrap();
+    let mut nav =
+        Navigator::<15>::new(&initial(), &params(), OutputRate::Imu).expect("15-state model");
     nav.smooth(1.0);
     nav
 }
@@ -105,7 +106,10 @@ fn a_marked_discontinuity_splits_the_backward_pass() {
     feed(&mut nav, 5.01, 10.0);
     let sm = nav.smoothed();
     assert_eq!(piece_starts(&sm), vec![0.0, 5.0]);
-    let k = sm.iter().rposition(|s| s.starts_piece).unwrap();
+    let k = sm
+        .iter()
+        .rposition(|s| s.starts_piece)
+        .expect("a piece start");
     assert_eq!(sm[k - 1].dx.norm(), 0.0, "the earlier piece ends afresh");
     assert!(sm[0].dx.norm() > 0.0, "the earlier piece is smoothed");
     assert!(sm.windows(2).all(|w| w[0].t_s <= w[1].t_s));
@@ -122,8 +126,11 @@ fn a_replacing_navigator_continues_the_recording() {
     let sm = new.smoothed();
     assert_eq!(piece_starts(&sm), vec![0.0, 5.0]);
     assert!(sm.windows(2).all(|w| w[0].t_s <= w[1].t_s));
-    let k = sm.iter().rposition(|s| s.starts_piece).unwrap();
+    let k = sm
+        .iter()
+        .rposition(|s| s.starts_piece)
+        .expect("a piece start");
     assert_eq!(sm[k - 1].dx.norm(), 0.0);
     assert!(sm[0].dx.norm() > 0.0);
-    assert!((sm.last().unwrap().t_s - 10.0).abs() < 1e-9);
+    assert!((sm.last().expect("snapshots").t_s - 10.0).abs() < 1e-9);
 }

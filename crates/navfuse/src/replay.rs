@@ -632,7 +632,7 @@ fn drive<const N: usize>(
                     first_imu_t = imu.t_s;
                 }
                 let interval =
-                    configured.or((imu.t_s > first_imu_t).then(|| imu.t_s - first_imu_t));
+                    configured.or((imu.t_s > first_imu_t).then_some(imu.t_s - first_imu_t));
                 if let Some(dt) = interval {
                     check_initial_time(time_s, first_imu_t, dt, start)?;
                     initial_check = None;
