@@ -220,6 +220,8 @@ pub struct Navigator<const N: usize> {
     pub log_likelihood: f64,
     /// Record the forward pass for the smoother, with snapshots this far apart (s).
     smooth_grid_s: Option<f64>,
+    /// The recording of the navigator this one replaced (see [`Navigator::continue_recording`]).
+    earlier: Vec<crate::smoother::Snapshot<N>>,
     pub stats: Stats,
     pub events: Vec<Event>,
     last_pos_ratio: f64,
@@ -267,6 +269,7 @@ impl<const N: usize> Navigator<N> {
             realigning: false,
             log_likelihood: 0.0,
             smooth_grid_s: None,
+            earlier: Vec::new(),
             stats: Stats::default(),
             events: Vec::new(),
             last_pos_ratio: f64::NAN,
@@ -514,6 +517,7 @@ impl<const N: usize> Navigator<N> {
                 self.event(t_prev, || format!("IMU gap of {span:.3} s after {t_prev:.6} s: too long to coast, strapdown restarted"));
                 self.eskf.restart_strapdown();
                 self.eskf.t_s = s.t_s - s.dt_s;
+                self.eskf.mark_discontinuity();
                 self.drop_stale();
             } else {
                 self.event(t_prev, || {
@@ -556,9 +560,34 @@ impl<const N: usize> Navigator<N> {
         self.smooth_grid_s = Some(grid_s);
     }
 
-    /// The smoothed corrections of the recorded run (empty when not recording).
+    /// The state was set from outside the filter (a realignment): smooth what came before
+    /// and what follows as separate pieces. Call after setting the state, at its epoch. The
+    /// navigator's own resets (to GNSS, after divergence, after a long IMU gap) call it.
+    pub fn mark_discontinuity(&mut self) {
+        self.eskf.mark_discontinuity();
+    }
+
+    /// This navigator replaces `older` (a realignment that starts a fresh filter): keep
+    /// `older`'s recording as the earlier pieces of this one, so that [`Navigator::smoothed`]
+    /// covers the rows both emitted. Snapshots of `older` after this navigator's first one are
+    /// dropped (its rows there are superseded).
+    pub fn continue_recording(&mut self, older: &mut Navigator<N>) {
+        let mut snaps = std::mem::take(&mut older.earlier);
+        snaps.extend(older.eskf.take_recording());
+        snaps.append(&mut self.earlier);
+        self.earlier = snaps;
+    }
+
+    /// The smoothed corrections of the recorded run (empty when not recording), each piece
+    /// on its own.
     pub fn smoothed(&mut self) -> Vec<crate::smoother::Smoothed<N>> {
-        crate::smoother::rts(&self.eskf.take_recording())
+        let mut snaps = std::mem::take(&mut self.earlier);
+        let own = self.eskf.take_recording();
+        if let Some(first) = own.first() {
+            snaps.retain(|s| s.t_s <= first.t_s);
+        }
+        snaps.extend(own);
+        crate::smoother::rts(&snaps)
     }
 
     fn start(&mut self, t: f64, dt: f64) {
@@ -806,6 +835,7 @@ impl<const N: usize> Navigator<N> {
         }
         self.eskf.p = fresh.p;
         self.eskf.restart_strapdown();
+        self.eskf.mark_discontinuity();
     }
 
     fn update_gnss(&mut self, g: &GnssSample) {
@@ -877,6 +907,7 @@ impl<const N: usize> Navigator<N> {
             reset(VEL, g.vel_std_mps.unwrap_or(self.params.gnss.vel_std_mps));
         }
         f.restart_strapdown();
+        f.mark_discontinuity();
         self.last_pos_accept_t = g.t_s;
     }
 
