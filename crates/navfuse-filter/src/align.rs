@@ -449,20 +449,26 @@ impl<const N: usize> Engine<N> {
     }
 
     /// Smoothed corrections of the run (call after [`Engine::finish`]): each navigator's own
-    /// over the rows it wrote.
+    /// over the rows it wrote, each a piece of its own (a realignment is a discontinuity).
     pub fn smoothed(&mut self) -> Vec<crate::smoother::Smoothed<N>> {
         let mut out = Vec::new();
         let mut from = f64::NEG_INFINITY;
+        let mut append = |out: &mut Vec<crate::smoother::Smoothed<N>>,
+                          pieces: Vec<crate::smoother::Smoothed<N>>,
+                          until: f64,
+                          from: &mut f64| {
+            let first = out.len();
+            out.extend(pieces.into_iter().filter(|x| x.t_s > *from && x.t_s <= until));
+            if let Some(x) = out.get_mut(first) {
+                x.starts_piece = true;
+            }
+            *from = until;
+        };
         for r in &mut self.retired {
-            out.extend(
-                std::mem::take(&mut r.smoothed)
-                    .into_iter()
-                    .filter(|x| x.t_s > from && x.t_s <= r.until_s),
-            );
-            from = r.until_s;
+            append(&mut out, std::mem::take(&mut r.smoothed), r.until_s, &mut from);
         }
         if let Phase::Run(nav) = &mut self.phase {
-            out.extend(nav.smoothed().into_iter().filter(|x| x.t_s > from));
+            append(&mut out, nav.smoothed(), f64::INFINITY, &mut from);
         }
         out
     }
