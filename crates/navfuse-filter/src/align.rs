@@ -453,7 +453,7 @@ impl<const N: usize> Engine<N> {
     pub fn smoothed(&mut self) -> Vec<crate::smoother::Smoothed<N>> {
         let mut out = Vec::new();
         let mut from = f64::NEG_INFINITY;
-        let mut append = |out: &mut Vec<crate::smoother::Smoothed<N>>,
+        let append = |out: &mut Vec<crate::smoother::Smoothed<N>>,
                           pieces: Vec<crate::smoother::Smoothed<N>>,
                           until: f64,
                           from: &mut f64| {
