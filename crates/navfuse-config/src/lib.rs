@@ -70,6 +70,9 @@ pub struct BaroSection {
     pub offset_rw_m_per_sqrt_s: Option<f64>,
     /// Use the barometer, not the GNSS, for height.
     pub height_reference: Option<bool>,
+    /// Chi-square gate probability of this source's innovations, (0, 1); the GNSS one when
+    /// absent.
+    pub gate_probability: Option<f64>,
 }
 
 /// Wheel-speed aiding (needs an odometer input; the vehicle frame is `[nhc] mounting_rpy_deg`).
@@ -82,6 +85,9 @@ pub struct OdometerSection {
     pub speed_std_mps: Option<f64>,
     /// Known scale error: measured = (1 + scale) true.
     pub scale: Option<f64>,
+    /// Chi-square gate probability of this source's innovations, (0, 1); the GNSS one when
+    /// absent.
+    pub gate_probability: Option<f64>,
 }
 
 /// Calibration states estimated from the data, each switched on by its flag.
@@ -112,6 +118,9 @@ pub struct NhcSection {
     pub lateral_std_mps: Option<f64>,
     pub vertical_std_mps: Option<f64>,
     pub min_speed_mps: Option<f64>,
+    /// Chi-square gate probability of this source's innovations, (0, 1); the GNSS one when
+    /// absent.
+    pub gate_probability: Option<f64>,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -121,6 +130,9 @@ pub struct MagSection {
     /// East of true north.
     pub declination_deg: Option<f64>,
     pub heading_std_deg: Option<f64>,
+    /// Chi-square gate probability of this source's innovations, (0, 1); the GNSS one when
+    /// absent.
+    pub gate_probability: Option<f64>,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -133,6 +145,9 @@ pub struct ZuptSection {
     pub max_speed_mps: Option<f64>,
     pub vel_std_mps: Option<f64>,
     pub rate_std_dph: Option<f64>,
+    /// Chi-square gate probability of the zero-velocity and zero-rate updates against the
+    /// filter's prediction, (0, 1); the GNSS one when absent.
+    pub gate_probability: Option<f64>,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -295,6 +310,42 @@ impl Validator<'_> {
             key: key.to_string(),
             value: format!("{value:?}"),
             msg: msg.to_string(),
+        }
+    }
+
+    /// Line (1-based) where `key` is assigned inside `[section]`, for messages about keys
+    /// that several sections share.
+    fn line_in(&self, section: &str, key: &str) -> usize {
+        let header = format!("[{section}]");
+        let mut inside = false;
+        for (i, l) in self.text.lines().enumerate() {
+            let l = l.trim_start();
+            if l.starts_with('[') {
+                inside = l.trim_end().starts_with(&header);
+            } else if inside && l.starts_with(key) && l[key.len()..].trim_start().starts_with('=') {
+                return i + 1;
+            }
+        }
+        0
+    }
+
+    /// A source's gate probability: inside (0, 1), else the GNSS gate's.
+    fn gate_probability(
+        &self,
+        section: &str,
+        v: Option<f64>,
+        gnss: f64,
+    ) -> Result<f64, ConfigError> {
+        match v {
+            None => Ok(gnss),
+            Some(p) if p.is_finite() && p > 0.0 && p < 1.0 => Ok(p),
+            Some(p) => Err(ConfigError::Invalid {
+                path: self.path.to_string(),
+                line: self.line_in(section, "gate_probability"),
+                key: format!("{section}.gate_probability"),
+                value: format!("{p:?}"),
+                msg: "accepted range is (0, 1)".to_string(),
+            }),
         }
     }
 
@@ -522,6 +573,8 @@ impl Validator<'_> {
         if let Some(v) = z.rate_std_dph {
             zupt.rate_std_radps = self.range("rate_std_dph", v, 0.0, 3600.0)? * DEG_PER_H;
         }
+        zupt.gate_probability =
+            self.gate_probability("zupt", z.gate_probability, gnss.gate_probability)?;
 
         let a = &f.align;
         let mut align = AlignParams::default();
@@ -579,6 +632,8 @@ impl Validator<'_> {
         if let Some(v) = c.min_speed_mps {
             nhc.min_speed_mps = self.range("min_speed_mps", v, 0.0, 100.0)?;
         }
+        nhc.gate_probability =
+            self.gate_probability("nhc", c.gate_probability, gnss.gate_probability)?;
         let m = &f.mag;
         let mut mag = MagParams::default();
         if let Some(v) = m.enabled {
@@ -590,6 +645,8 @@ impl Validator<'_> {
         if let Some(v) = m.heading_std_deg {
             mag.heading_std_rad = self.positive("heading_std_deg", v, 180.0)? * DEG;
         }
+        mag.gate_probability =
+            self.gate_probability("mag", m.gate_probability, gnss.gate_probability)?;
         let o = &f.odometer;
         let mut odo = OdoParams::default();
         if let Some(v) = o.enabled {
@@ -604,6 +661,8 @@ impl Validator<'_> {
         if let Some(v) = o.scale {
             odo.scale = self.range("scale", v, -0.5, 0.5)?;
         }
+        odo.gate_probability =
+            self.gate_probability("odometer", o.gate_probability, gnss.gate_probability)?;
         let c = &f.calibration;
         let flag = |on: Option<bool>, std: Option<f64>, key: &str, default: f64, hi: f64| {
             let std = std.map(|v| self.positive(key, v, hi)).transpose()?;
@@ -644,6 +703,8 @@ impl Validator<'_> {
         if let Some(v) = b.height_reference {
             baro.height_reference = v;
         }
+        baro.gate_probability =
+            self.gate_probability("baro", b.gate_probability, gnss.gate_probability)?;
         let mut gnss = gnss;
         if baro.enabled {
             // As the height reference the offset cannot be observed: hold it.
@@ -666,6 +727,7 @@ impl Validator<'_> {
                 zupt,
                 quality,
                 faults,
+                record_innovations: false,
             },
             align,
             mounting,
@@ -764,6 +826,45 @@ mod tests {
     }
 
     #[test]
+    fn gate_probabilities_default_to_the_gnss_one_and_are_checked() {
+        let p = parse(&format!("{MIN}[gnss]\ngate_probability = 0.99\n"), "t.toml").unwrap();
+        let n = &p.nav;
+        for g in [
+            n.zupt.gate_probability,
+            n.nhc.gate_probability,
+            n.odo.gate_probability,
+            n.mag.gate_probability,
+            n.baro.gate_probability,
+        ] {
+            assert_eq!(g, 0.99);
+        }
+        let text = format!("{MIN}[zupt]\ngate_probability = 0.999\n[nhc]\ngate_probability = 0.9\n[odometer]\ngate_probability = 0.95\n[mag]\ngate_probability = 0.5\n[baro]\ngate_probability = 0.99\n");
+        let n = parse(&text, "t.toml").unwrap().nav;
+        assert_eq!(
+            [
+                n.zupt.gate_probability,
+                n.nhc.gate_probability,
+                n.odo.gate_probability,
+                n.mag.gate_probability,
+                n.baro.gate_probability
+            ],
+            [0.999, 0.9, 0.95, 0.5, 0.99]
+        );
+        for bad in ["0", "1", "1.5", "-0.1", "nan"] {
+            let text =
+                format!("{MIN}[gnss]\ngate_probability = 0.99\n[nhc]\ngate_probability = {bad}\n");
+            let e = parse(&text, "t.toml").unwrap_err().to_string();
+            // MIN has 7 lines, then [gnss] (8), its key (9), [nhc] (10), the bad key (11).
+            assert!(
+                e.contains("t.toml:11")
+                    && e.contains("nhc.gate_probability")
+                    && e.contains("(0, 1)"),
+                "{bad}: {e}"
+            );
+        }
+    }
+
+    #[test]
     fn bias_model_must_be_chosen() {
         let text = MIN.replace("gyro_bias_corr_time_s = 100\n", "");
         let e = parse(&text, "t.toml").unwrap_err().to_string();
@@ -831,10 +932,20 @@ pub fn describe(p: &Plan) -> String {
             "none (the filter aligns itself)"
         }
     );
+    let n = &p.nav;
     let _ = writeln!(
         s,
         "zero-velocity updates: {}",
-        if p.nav.zupt.enabled { "on" } else { "off" }
+        if n.zupt.enabled { "on" } else { "off" }
+    );
+    let _ = writeln!(
+        s,
+        "gate probabilities: zero-velocity and zero-rate {}, non-holonomic {}, wheel speed {}, magnetometer {}, barometer {}",
+        n.zupt.gate_probability,
+        n.nhc.gate_probability,
+        n.odo.gate_probability,
+        n.mag.gate_probability,
+        n.baro.gate_probability
     );
     let c = &p.nav.cal;
     let est = |x: Option<f64>, unit: &str| {

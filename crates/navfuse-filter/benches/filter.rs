@@ -186,6 +186,7 @@ fn params(scale: bool) -> NavigatorParams {
         odo: Default::default(),
         baro: Default::default(),
         cal: Default::default(),
+        record_innovations: false,
     }
 }
 

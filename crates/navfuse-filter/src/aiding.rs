@@ -66,6 +66,18 @@ pub fn gate_and_apply<const N: usize, const M: usize>(
     r: &SMatrix<f64, M, M>,
     gate: f64,
 ) -> AidingStatus<M> {
+    gate_and_apply_holding(f, y, h, r, gate, 0..0)
+}
+
+/// [`gate_and_apply`] leaving the states in `held` uncorrected ([`Eskf::apply_holding`]).
+pub fn gate_and_apply_holding<const N: usize, const M: usize>(
+    f: &mut Eskf<N>,
+    y: SVector<f64, M>,
+    h: &SMatrix<f64, M, N>,
+    r: &SMatrix<f64, M, M>,
+    gate: f64,
+    held: std::ops::Range<usize>,
+) -> AidingStatus<M> {
     if !y.iter().all(|v| v.is_finite()) || !r.iter().all(|v| v.is_finite()) {
         return AidingStatus::rejected(Rejection::Numerical, y);
     }
@@ -83,8 +95,85 @@ pub fn gate_and_apply<const N: usize, const M: usize>(
     };
     if test_ratio > 1.0 {
         status.rejected = Some(Rejection::Gate);
-    } else if f.apply(&inn, h, r).is_err() {
+    } else if held.is_empty() && f.apply(&inn, h, r).is_err()
+        || !held.is_empty() && f.apply_holding(&inn, h, r, held).is_err()
+    {
         status.rejected = Some(Rejection::Numerical);
     }
     status
+}
+
+/// The aiding sources, as the innovation log names them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Source {
+    GnssPos,
+    GnssVel,
+    /// Zero-velocity update.
+    Zupt,
+    /// Zero-angular-rate update.
+    Zaru,
+    /// Non-holonomic constraint.
+    Nhc,
+    /// Wheel speed.
+    Odo,
+    /// Magnetometer heading.
+    Mag,
+    /// Barometric height.
+    Baro,
+}
+
+impl Source {
+    pub const ALL: [Source; 8] = [
+        Source::GnssPos,
+        Source::GnssVel,
+        Source::Zupt,
+        Source::Zaru,
+        Source::Nhc,
+        Source::Odo,
+        Source::Mag,
+        Source::Baro,
+    ];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Source::GnssPos => "gnss_pos",
+            Source::GnssVel => "gnss_vel",
+            Source::Zupt => "zupt",
+            Source::Zaru => "zaru",
+            Source::Nhc => "nhc",
+            Source::Odo => "odo",
+            Source::Mag => "mag",
+            Source::Baro => "baro",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Source> {
+        Source::ALL.into_iter().find(|x| x.as_str() == s)
+    }
+}
+
+/// One aiding update as the innovation log keeps it: the source, its degrees of freedom, the
+/// normalised innovation squared, the gate's test ratio (NIS over the threshold) and the
+/// verdict. A numerical rejection has an infinite NIS and test ratio.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct InnovationRecord {
+    pub t_s: f64,
+    pub source: Source,
+    pub dof: usize,
+    pub nis: f64,
+    pub test_ratio: f64,
+    pub accepted: bool,
+}
+
+impl InnovationRecord {
+    pub fn new<const M: usize>(t_s: f64, source: Source, st: &AidingStatus<M>) -> Self {
+        InnovationRecord {
+            t_s,
+            source,
+            dof: M,
+            nis: st.nis,
+            test_ratio: st.test_ratio,
+            accepted: st.accepted(),
+        }
+    }
 }

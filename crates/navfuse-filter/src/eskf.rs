@@ -403,10 +403,28 @@ impl<const N: usize> Eskf<N> {
         h: &SMatrix<f64, M, N>,
         r: &SMatrix<f64, M, M>,
     ) -> Result<(), FilterError> {
+        self.apply_holding(inn, h, r, 0..0)
+    }
+
+    /// [`Eskf::apply`] with the states in `held` treated as consider states (Schmidt): their
+    /// gain rows are zero, so the measurement corrects the others but leaves these and their
+    /// variance as they were, while the Joseph form keeps the covariance right for that gain.
+    /// For pseudo-measurements that do not observe the held states themselves and would only
+    /// move them through correlations they cannot vouch for.
+    pub fn apply_holding<const M: usize>(
+        &mut self,
+        inn: &Innovation<M>,
+        h: &SMatrix<f64, M, N>,
+        r: &SMatrix<f64, M, M>,
+        held: std::ops::Range<usize>,
+    ) -> Result<(), FilterError> {
         let chol = Cholesky::new(inn.s).ok_or(FilterError::NotPositiveDefinite)?;
         // K = P H^T S^-1, computed as (S^-1 H P)^T since S and P are symmetric.
         let hp = h * self.p;
-        let k: SMatrix<f64, N, M> = chol.solve(&hp).transpose();
+        let mut k: SMatrix<f64, N, M> = chol.solve(&hp).transpose();
+        for i in held {
+            k.row_mut(i).fill(0.0);
+        }
         let dx = k * inn.y;
         if let Some(r) = &mut self.recorder {
             r.on_update(&self.p, &dx);

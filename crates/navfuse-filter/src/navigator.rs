@@ -7,13 +7,13 @@
 //! queue before they reach the filter, so a fix stamped `t` (valid at `t - delay_s`) is
 //! always in the filter's future when it arrives.
 
-use crate::aiding::{AidingStatus, Rejection};
+use crate::aiding::{AidingStatus, InnovationRecord, Rejection, Source};
 use crate::chi2::chi2_quantile;
 use crate::eskf::{Calibration, Eskf, FilterError};
 use crate::gnss;
 use crate::layout::{ATT, BA, BG, POS, VEL};
 use crate::params::{Initial, NavigatorParams};
-use crate::zupt::{self, StillDetector};
+use crate::zupt::{self, RestModel, StillDetector};
 use nalgebra::Vector3;
 use navfuse_core::{wgs84, GnssSample, ImuSample, NavState, OdoSample};
 use std::collections::VecDeque;
@@ -86,7 +86,10 @@ pub struct Stats {
     pub gnss_quality: u64,
     pub gnss_stale: u64,
     pub gnss_resets: u64,
-    pub zupt_updates: u64,
+    pub zupt_used: u64,
+    pub zupt_rejected: u64,
+    pub zaru_used: u64,
+    pub zaru_rejected: u64,
     pub numerical_rejections: u64,
     pub covariance_resets: u64,
     pub mag_used: u64,
@@ -118,7 +121,10 @@ impl Stats {
             gnss_quality: self.gnss_quality + o.gnss_quality,
             gnss_stale: self.gnss_stale + o.gnss_stale,
             gnss_resets: self.gnss_resets + o.gnss_resets,
-            zupt_updates: self.zupt_updates + o.zupt_updates,
+            zupt_used: self.zupt_used + o.zupt_used,
+            zupt_rejected: self.zupt_rejected + o.zupt_rejected,
+            zaru_used: self.zaru_used + o.zaru_used,
+            zaru_rejected: self.zaru_rejected + o.zaru_rejected,
             numerical_rejections: self.numerical_rejections + o.numerical_rejections,
             covariance_resets: self.covariance_resets + o.covariance_resets,
             mag_used: self.mag_used + o.mag_used,
@@ -175,12 +181,36 @@ fn nominal_calibration(p: &NavigatorParams) -> Calibration {
     }
 }
 
+/// Chi-square NIS thresholds of each source, from its gate probability and dimension.
+#[derive(Clone, Copy, Debug)]
+struct Gates {
+    gnss: f64,
+    zupt: f64,
+    nhc: f64,
+    odo: f64,
+    mag: f64,
+    baro: f64,
+}
+
+impl Gates {
+    fn new(p: &NavigatorParams) -> Self {
+        Gates {
+            gnss: chi2_quantile(p.gnss.gate_probability, 3),
+            zupt: chi2_quantile(p.zupt.gate_probability, 3),
+            nhc: chi2_quantile(p.nhc.gate_probability, 2),
+            odo: chi2_quantile(p.odo.gate_probability, 1),
+            mag: chi2_quantile(p.mag.gate_probability, 1),
+            baro: chi2_quantile(p.baro.gate_probability, 1),
+        }
+    }
+}
+
 /// Generic over the error-state size `N` (see [`crate::layout`]).
 pub struct Navigator<const N: usize> {
     pub eskf: Eskf<N>,
     params: NavigatorParams,
     init: Initial,
-    gate3: f64,
+    gates: Gates,
     delayed: VecDeque<ImuSample>,
     pending: VecDeque<GnssSample>,
     pending_odo: VecDeque<OdoSample>,
@@ -219,6 +249,8 @@ pub struct Navigator<const N: usize> {
     pub events: Vec<Event>,
     last_pos_ratio: f64,
     last_vel_ratio: f64,
+    /// Every aiding update since the run started, when `record_innovations` is set.
+    innovations: Vec<InnovationRecord>,
 }
 
 impl<const N: usize> Navigator<N> {
@@ -231,7 +263,7 @@ impl<const N: usize> Navigator<N> {
         Ok(Navigator {
             eskf: Eskf::new(init, &params.imu, f64::NAN)?
                 .with_calibration(nominal_calibration(params), &params.cal)?,
-            gate3: chi2_quantile(params.gnss.gate_probability, 3),
+            gates: Gates::new(params),
             params: *params,
             init: *init,
             delayed: VecDeque::new(),
@@ -265,7 +297,33 @@ impl<const N: usize> Navigator<N> {
             events: Vec::new(),
             last_pos_ratio: f64::NAN,
             last_vel_ratio: f64::NAN,
+            innovations: Vec::new(),
         })
+    }
+
+    /// The aiding updates recorded so far (empty unless `record_innovations` is set).
+    pub fn innovations(&self) -> &[InnovationRecord] {
+        &self.innovations
+    }
+
+    /// A source's gate, or none inside a yaw-hypothesis bank.
+    #[inline]
+    fn gate(&self, threshold: f64) -> f64 {
+        if self.gating {
+            threshold
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// Keep the record of one update (never for a yaw-hypothesis member: only the navigator
+    /// that runs logs).
+    #[inline]
+    fn record<const M: usize>(&mut self, t_s: f64, source: Source, st: &AidingStatus<M>) {
+        if self.params.record_innovations && self.gating {
+            self.innovations
+                .push(InnovationRecord::new(t_s, source, st));
+        }
     }
 
     fn event(&mut self, t_s: f64, what: impl FnOnce() -> String) {
@@ -285,11 +343,7 @@ impl<const N: usize> Navigator<N> {
             return;
         }
         self.last_mag_t = m.t_s;
-        let gate = if self.gating {
-            chi2_quantile(self.params.gnss.gate_probability, 1)
-        } else {
-            f64::INFINITY
-        };
+        let gate = self.gate(self.gates.mag);
         if let Some(st) = crate::mag::update_heading(
             &mut self.eskf,
             &m.field_b_t,
@@ -297,6 +351,7 @@ impl<const N: usize> Navigator<N> {
             p.heading_std_rad,
             gate,
         ) {
+            self.record(m.t_s, Source::Mag, &st);
             if st.accepted() {
                 self.stats.mag_used += 1;
             } else {
@@ -326,12 +381,9 @@ impl<const N: usize> Navigator<N> {
             return;
         }
         self.last_baro_t = b.t_s;
-        let gate = if self.gating {
-            chi2_quantile(self.params.gnss.gate_probability, 1)
-        } else {
-            f64::INFINITY
-        };
+        let gate = self.gate(self.gates.baro);
         let st = crate::baro::update_height(&mut self.eskf, alt, p.std_m, gate);
+        self.record(b.t_s, Source::Baro, &st);
         if st.accepted() {
             self.stats.baro_used += 1;
         } else {
@@ -643,11 +695,7 @@ impl<const N: usize> Navigator<N> {
         {
             let c = self.params.nhc;
             self.last_nhc_t = t;
-            let gate = if self.gating {
-                chi2_quantile(self.params.gnss.gate_probability, 2)
-            } else {
-                f64::INFINITY
-            };
+            let gate = self.gate(self.gates.nhc);
             let st = crate::nhc::update(
                 &mut self.eskf,
                 &c.q_vb,
@@ -655,32 +703,55 @@ impl<const N: usize> Navigator<N> {
                 c.vertical_std_mps,
                 gate,
             );
+            self.record(t, Source::Nhc, &st);
             if st.accepted() {
                 self.stats.nhc_used += 1;
             } else {
                 self.stats.nhc_rejected += 1;
             }
         }
-        if self.params.zupt.enabled
-            && t - self.last_zupt_t >= self.params.zupt.interval_s
-            && self.is_stationary(t)
-        {
-            let z = self.params.zupt;
-            self.last_zupt_t = t;
-            let gate = self.gate3;
-            let v = zupt::update_zero_velocity(&mut self.eskf, z.vel_std_mps, gate);
-            if v.accepted() {
-                self.stats.zupt_updates += 1;
-                // The zero-rate update uses the window mean, so windows must not overlap or
-                // the same gyro noise is counted several times (an overconfident gyro bias).
-                if t - self.last_zaru_t >= z.window_s {
-                    self.last_zaru_t = t;
-                    let mean_w = self.still.mean_rate();
-                    // Gyro noise of the window mean and the vehicle's own residual turning.
-                    let std =
-                        (self.params.imu.gyro_arw / z.window_s.sqrt()).hypot(z.rate_std_radps);
-                    let _ = zupt::update_zero_rate(&mut self.eskf, &mean_w, std, gate);
-                }
+        if self.params.zupt.enabled && t - self.last_zupt_t >= self.params.zupt.interval_s {
+            self.update_stationary(t);
+        }
+    }
+
+    /// Zero-velocity and zero-rate updates when the detector finds the window still: the
+    /// velocity std grows with the motion the window cannot rule out, and both updates are
+    /// gated against the filter's prediction (even inside a yaw bank: a false stop is no
+    /// hypothesis to weigh).
+    fn update_stationary(&mut self, t: f64) {
+        let Some(still) = self.stationary(t) else {
+            return;
+        };
+        let z = self.params.zupt;
+        // The detector walks its window: run it once per interval whatever it finds.
+        self.last_zupt_t = t;
+        if !still.still() {
+            return;
+        }
+        let std = z
+            .vel_std_mps
+            .hypot(still.residual_accel_mps2 * self.still.window_s());
+        let v = zupt::update_zero_velocity(&mut self.eskf, std, self.gates.zupt);
+        self.record(t, Source::Zupt, &v);
+        if !v.accepted() {
+            self.stats.zupt_rejected += 1;
+            return;
+        }
+        self.stats.zupt_used += 1;
+        // The zero-rate update uses the window mean, so windows must not overlap or the same
+        // gyro noise is counted several times (an overconfident gyro bias).
+        if t - self.last_zaru_t >= z.window_s {
+            self.last_zaru_t = t;
+            // Gyro noise of the window mean and the vehicle's own residual turning.
+            let std = (self.params.imu.gyro_arw / z.window_s.sqrt()).hypot(z.rate_std_radps);
+            let w =
+                zupt::update_zero_rate(&mut self.eskf, &still.mean_rate_b, std, self.gates.zupt);
+            self.record(t, Source::Zaru, &w);
+            if w.accepted() {
+                self.stats.zaru_used += 1;
+            } else {
+                self.stats.zaru_rejected += 1;
             }
         }
     }
@@ -698,11 +769,7 @@ impl<const N: usize> Navigator<N> {
                 continue;
             }
             self.last_odo_t = s.t_s;
-            let gate = if self.gating {
-                chi2_quantile(self.params.gnss.gate_probability, 1)
-            } else {
-                f64::INFINITY
-            };
+            let gate = self.gate(self.gates.odo);
             let st = crate::odo::update_speed(
                 &mut self.eskf,
                 &self.params.nhc.q_vb,
@@ -711,6 +778,7 @@ impl<const N: usize> Navigator<N> {
                 o.speed_std_mps,
                 gate,
             );
+            self.record(t, Source::Odo, &st);
             if st.accepted() {
                 self.stats.odo_used += 1;
             } else {
@@ -719,14 +787,17 @@ impl<const N: usize> Navigator<N> {
         }
     }
 
-    /// IMU steady over the window, and GNSS and filter speed both small.
-    #[inline(always)]
-    fn is_stationary(&self, t: f64) -> bool {
+    /// The detector's verdict on the window, when GNSS and filter speed are both small and
+    /// the window passes the coarse limits (`None` otherwise: the detector did not run).
+    fn stationary(&self, t: f64) -> Option<zupt::Stillness> {
         let z = &self.params.zupt;
         // A recent GNSS speed vouches for the stop. Without one (an outage, or data without
         // GNSS velocity) the IMU detector and the filter's own speed must both agree: a car
         // parked through an outage keeps its zero-velocity updates, a vehicle cruising at a
-        // steady speed does not get them.
+        // steady speed does not get them. The filter's speed is taken with its uncertainty:
+        // deep in an outage a stopped car's velocity may be off by metres per second, and the
+        // stop is what brings it back (the update's gate against the predicted velocity still
+        // has the last word).
         // A fresh measured GNSS velocity at rest is believed over the filter's own speed: a
         // filter that has drifted into a false motion (an IMU that did not feel a landing)
         // is exactly what the update must correct; the gate still guards it.
@@ -738,11 +809,20 @@ impl<const N: usize> Navigator<N> {
             Some((tg, v, sd)) if t - tg <= 2.0 => {
                 v < z.max_speed_mps + 2.0 * sd && speed < 2.0 * z.max_speed_mps
             }
-            _ => speed < z.max_speed_mps,
+            _ => {
+                let p = &self.eskf.p;
+                let (i, j, k) = (VEL.start, VEL.start + 1, VEL.start + 2);
+                let vel_std = ((p[(i, i)] + p[(j, j)] + p[(k, k)]) / 3.0).max(0.0).sqrt();
+                speed < z.max_speed_mps + 2.0 * vel_std
+            }
         };
-        // The speeds first: they are cheaper than the window test and rule out most samples
+        // The speeds first: they are cheaper than the window tests and rule out most samples
         // of a moving vehicle.
-        slow && self.still.full() && self.still.at_rest(z.accel_std_mps2, z.gyro_rate_radps)
+        if !(slow && self.still.full() && self.still.at_rest(z.accel_std_mps2, z.gyro_rate_radps)) {
+            return None;
+        }
+        let model = RestModel::from_filter(&self.eskf, &self.params.imu, self.nominal_dt);
+        self.still.stillness(&model)
     }
 
     /// Non-finite state or covariance: restore the last good state and a fresh covariance.
@@ -791,12 +871,9 @@ impl<const N: usize> Navigator<N> {
 
     fn update_gnss(&mut self, g: &GnssSample) {
         let t = g.t_s;
-        let gate = if self.gating {
-            self.gate3
-        } else {
-            f64::INFINITY
-        };
+        let gate = self.gate(self.gates.gnss);
         let pos = gnss::update_position(&mut self.eskf, g, &self.params.gnss, gate);
+        self.record(t, Source::GnssPos, &pos);
         self.log_likelihood += pos.log_likelihood().max(-1e6);
         self.count_pos(&pos);
         if pos.accepted() {
@@ -808,6 +885,7 @@ impl<const N: usize> Navigator<N> {
         }
         if self.params.gnss.use_velocity {
             if let Some(vel) = gnss::update_velocity(&mut self.eskf, g, &self.params.gnss, gate) {
+                self.record(t, Source::GnssVel, &vel);
                 self.log_likelihood += vel.log_likelihood().max(-1e6);
                 self.last_vel_ratio = vel.test_ratio;
                 match vel.rejected {

@@ -178,6 +178,9 @@ pub struct ZuptParams {
     /// 14 deg/h). Against a tactical gyro (0.2 deg/h noise in a 1 s window) the update would
     /// otherwise take that motion for gyro bias; against a MEMS gyro it changes nothing.
     pub rate_std_radps: f64,
+    /// Gate of the zero-velocity and zero-rate updates against the filter's prediction:
+    /// chi-square probability of the NIS threshold (the config defaults it to the GNSS one).
+    pub gate_probability: f64,
 }
 
 impl Default for ZuptParams {
@@ -191,6 +194,7 @@ impl Default for ZuptParams {
             vel_std_mps: 0.02,
             interval_s: 0.1,
             rate_std_radps: 5.0 * navfuse_core::units::DEG_PER_H,
+            gate_probability: GnssParams::default().gate_probability,
         }
     }
 }
@@ -255,6 +259,9 @@ pub struct MagParams {
     pub heading_std_rad: f64,
     /// Minimum spacing of heading updates (s).
     pub interval_s: f64,
+    /// Innovation gate: chi-square probability of the NIS threshold (the config defaults it
+    /// to the GNSS one).
+    pub gate_probability: f64,
 }
 
 impl MagParams {
@@ -271,6 +278,7 @@ impl Default for MagParams {
             declination_rad: None,
             heading_std_rad: 5.0 * navfuse_core::units::DEG,
             interval_s: 0.5,
+            gate_probability: GnssParams::default().gate_probability,
         }
     }
 }
@@ -288,6 +296,9 @@ pub struct NhcParams {
     /// Applied only above this speed (m/s) and at most this often (s).
     pub min_speed_mps: f64,
     pub interval_s: f64,
+    /// Innovation gate: chi-square probability of the NIS threshold (the config defaults it
+    /// to the GNSS one).
+    pub gate_probability: f64,
 }
 
 impl Default for NhcParams {
@@ -299,6 +310,7 @@ impl Default for NhcParams {
             vertical_std_mps: 0.1,
             min_speed_mps: 1.0,
             interval_s: 0.1,
+            gate_probability: GnssParams::default().gate_probability,
         }
     }
 }
@@ -316,6 +328,9 @@ pub struct OdoParams {
     pub scale: f64,
     /// Minimum spacing of updates (s).
     pub interval_s: f64,
+    /// Innovation gate: chi-square probability of the NIS threshold (the config defaults it
+    /// to the GNSS one).
+    pub gate_probability: f64,
 }
 
 impl Default for OdoParams {
@@ -326,6 +341,7 @@ impl Default for OdoParams {
             speed_std_mps: 0.05,
             scale: 0.0,
             interval_s: 0.05,
+            gate_probability: GnssParams::default().gate_probability,
         }
     }
 }
@@ -372,6 +388,9 @@ pub struct BaroParams {
     pub height_reference: bool,
     /// Minimum spacing of updates (s).
     pub interval_s: f64,
+    /// Innovation gate: chi-square probability of the NIS threshold (the config defaults it
+    /// to the GNSS one).
+    pub gate_probability: f64,
 }
 
 impl Default for BaroParams {
@@ -382,6 +401,7 @@ impl Default for BaroParams {
             offset_rw_mps: 0.02,
             height_reference: false,
             interval_s: 0.1,
+            gate_probability: GnssParams::default().gate_probability,
         }
     }
 }
@@ -399,6 +419,9 @@ pub struct NavigatorParams {
     pub odo: OdoParams,
     pub baro: BaroParams,
     pub cal: CalibrationParams,
+    /// Keep a record of every aiding update ([`crate::aiding::InnovationRecord`]) for the
+    /// innovation log. Off, the update paths test this one flag and keep nothing.
+    pub record_innovations: bool,
 }
 
 impl NavigatorParams {

@@ -249,6 +249,7 @@ fn run_one(seed: u64, errors: &ImuErrors, std: &InitialStd) -> RunResult {
         odo: Default::default(),
         baro: Default::default(),
         cal: Default::default(),
+        record_innovations: false,
     };
     let mut nav = Navigator::<15>::new(&init, &params, OutputRate::Imu).expect("15-state model");
 

@@ -4,6 +4,7 @@
 
 pub mod csvfmt;
 pub mod error;
+pub mod innovations;
 pub mod kfgins;
 pub mod merge;
 pub mod solution;

@@ -126,6 +126,10 @@ pub struct ReplayArgs {
     /// Drop GNSS epochs in [START, START+DURATION); repeatable.
     #[arg(long = "gnss-outage", value_name = "START:DURATION")]
     pub gnss_outage: Vec<Window>,
+    /// Also write the innovation log here: one row per aiding update (time_s, source, dof,
+    /// nis, test_ratio, accepted).
+    #[arg(long, value_name = "FILE")]
+    pub innovations: Option<PathBuf>,
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
@@ -162,6 +166,7 @@ impl ReplayArgs {
             start: None,
             end: None,
             gnss_outage: Vec::new(),
+            innovations: None,
             quiet: true,
             smooth: false,
             smooth_grid_s: 1.0,

@@ -33,6 +33,8 @@ pub struct Summary {
     pub notes: Vec<String>,
     /// Final calibration values and std, when any is estimated (last segment).
     pub calibration: Option<CalibrationResult>,
+    /// Every aiding update of the run, when the innovation log was asked for.
+    pub innovations: Vec<navfuse_filter::aiding::InnovationRecord>,
 }
 
 /// The calibration a run ended with.
@@ -68,6 +70,9 @@ impl Summary {
             self.alignment = nav.alignment;
         }
         self.events.extend(nav.events().iter().cloned());
+        if let Some(n) = nav.navigator() {
+            self.innovations.extend_from_slice(n.innovations());
+        }
         self.stats = self.stats.merged(&st);
         if let (Some(c), Some(n)) = (&mut self.calibration, nav.navigator()) {
             let row = n.current();
@@ -138,7 +143,16 @@ impl Summary {
             s.gnss_vel_used, s.gnss_vel_rejected
         )?;
         writeln!(out, "gnss resets: {}", s.gnss_resets)?;
-        writeln!(out, "zero-velocity updates: {}", s.zupt_updates)?;
+        writeln!(
+            out,
+            "zero-velocity updates: {} used, {} rejected",
+            s.zupt_used, s.zupt_rejected
+        )?;
+        writeln!(
+            out,
+            "zero-rate updates: {} used, {} rejected",
+            s.zaru_used, s.zaru_rejected
+        )?;
         if s.nhc_used + s.nhc_rejected > 0 {
             writeln!(
                 out,
@@ -464,6 +478,9 @@ pub(crate) fn run_pipeline(
     out: &Path,
     summary: &mut Summary,
 ) -> Result<()> {
+    let mut plan = plan.clone();
+    plan.nav.record_innovations = args.innovations.is_some();
+    let plan = &plan;
     let tmp = AtomicFile::create(out)?;
     let mut writer = SolutionWriter::with_columns(
         BufWriter::with_capacity(1 << 20, tmp.file()?),
@@ -511,7 +528,39 @@ pub(crate) fn run_pipeline(
         .with_context(|| format!("writing {}", out.display()))?;
     tmp.commit(file)?;
     summary.states = n;
+    if let Some(path) = &args.innovations {
+        write_innovations(path, &summary.innovations)?;
+    }
     Ok(())
+}
+
+/// The innovation log, written atomically like the solution.
+fn write_innovations(
+    path: &Path,
+    records: &[navfuse_filter::aiding::InnovationRecord],
+) -> Result<()> {
+    let tmp = AtomicFile::create(path)?;
+    let mut w = navfuse_io::innovations::InnovationWriter::new(BufWriter::with_capacity(
+        1 << 20,
+        tmp.file()?,
+    ))
+    .with_context(|| format!("writing {}", path.display()))?;
+    for r in records {
+        w.write(
+            r.t_s,
+            r.source.as_str(),
+            r.dof,
+            r.nis,
+            r.test_ratio,
+            r.accepted,
+        )
+        .with_context(|| format!("writing {}", path.display()))?;
+    }
+    let file = w
+        .finish()
+        .and_then(|w| w.into_inner().map_err(|e| e.into_error()))
+        .with_context(|| format!("writing {}", path.display()))?;
+    tmp.commit(file)
 }
 
 /// Where solution rows go: straight to the writer, or (smoothing) held per segment until the
