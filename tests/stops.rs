@@ -258,6 +258,29 @@ fn issue18_innovation_log_has_every_enabled_source() {
         ],
     );
     let counts = check_log(&log);
+    // The consistency verdict judges every source of the log.
+    let verdict = navfuse_ok(&[
+        "evaluate",
+        "--solution",
+        dir.join("sol.csv").to_str().unwrap(),
+        "--truth",
+        sim.join("truth.csv").to_str().unwrap(),
+        "--config",
+        cfg.to_str().unwrap(),
+        "--innovations",
+        log.to_str().unwrap(),
+    ]);
+    for subject in [
+        "GNSS position innovations",
+        "GNSS velocity innovations",
+        "zero-velocity innovations",
+        "zero-rate innovations",
+        "non-holonomic innovations",
+        "wheel-speed innovations",
+    ] {
+        assert!(verdict.contains(subject), "no {subject:?} in:\n{verdict}");
+    }
+    assert!(!verdict.contains("not judged"), "{verdict}");
     for (source, line) in [
         ("gnss_pos", "gnss position"),
         ("gnss_vel", "gnss velocity"),

@@ -12,7 +12,10 @@
 //!   means the gate was off (an infinite gate) and the NIS is lost; such rows and `aligning`
 //!   rows are left out.
 //! * Zero-velocity, magnetometer and non-holonomic updates have no column: they cannot be
-//!   judged from a solution (see [`MISSING`]).
+//!   judged from a solution (see [`MISSING`]), only from the innovation log the replay writes
+//!   with `--innovations` ([`assess_with_innovations`]): one NIS per update of every source,
+//!   with its degrees of freedom, rejected updates included. With the log, the GNSS checks
+//!   come from it too (every update, not one per change of a held column).
 //! * The std columns are the diagonal of the covariance only, so the NEES here ignores the
 //!   correlations between axes; attitude errors (roll, pitch, yaw) are turned into tilt about
 //!   north and east with the solution's yaw before being divided by the N/E/D attitude std.
@@ -30,6 +33,7 @@ use crate::report::SummaryRow;
 use crate::table::{names, SolutionTable, Status};
 use navfuse_core::units::DEG;
 use navfuse_filter::chi2::chi2_quantile;
+use navfuse_io::innovations::InnovationRow;
 use navfuse_io::TrajectoryRow;
 
 /// Two-sided band probability of the per-sample and mean bounds.
@@ -179,6 +183,12 @@ fn verdict(c: &ChiSquareCheck) -> Verdict {
 pub enum Quantity {
     GnssPositionNis,
     GnssVelocityNis,
+    ZeroVelocityNis,
+    ZeroRateNis,
+    NhcNis,
+    OdometerNis,
+    MagnetometerNis,
+    BaroNis,
     PositionNees,
     VelocityNees,
     AttitudeNees,
@@ -189,6 +199,12 @@ impl Quantity {
         match self {
             Quantity::GnssPositionNis => "GNSS position NIS",
             Quantity::GnssVelocityNis => "GNSS velocity NIS",
+            Quantity::ZeroVelocityNis => "zero-velocity NIS",
+            Quantity::ZeroRateNis => "zero-rate NIS",
+            Quantity::NhcNis => "non-holonomic NIS",
+            Quantity::OdometerNis => "wheel-speed NIS",
+            Quantity::MagnetometerNis => "magnetometer heading NIS",
+            Quantity::BaroNis => "barometric height NIS",
             Quantity::PositionNees => "position NEES",
             Quantity::VelocityNees => "velocity NEES",
             Quantity::AttitudeNees => "attitude NEES",
@@ -196,7 +212,25 @@ impl Quantity {
     }
 
     fn is_nis(self) -> bool {
-        matches!(self, Quantity::GnssPositionNis | Quantity::GnssVelocityNis)
+        !matches!(
+            self,
+            Quantity::PositionNees | Quantity::VelocityNees | Quantity::AttitudeNees
+        )
+    }
+
+    /// The check of an innovation-log source name (`gnss_pos`, `zupt`, ...).
+    pub fn of_source(name: &str) -> Option<Quantity> {
+        Some(match name {
+            "gnss_pos" => Quantity::GnssPositionNis,
+            "gnss_vel" => Quantity::GnssVelocityNis,
+            "zupt" => Quantity::ZeroVelocityNis,
+            "zaru" => Quantity::ZeroRateNis,
+            "nhc" => Quantity::NhcNis,
+            "odo" => Quantity::OdometerNis,
+            "mag" => Quantity::MagnetometerNis,
+            "baro" => Quantity::BaroNis,
+            _ => return None,
+        })
     }
 
     /// The subject of the verdict sentence and the likely causes each way.
@@ -211,6 +245,38 @@ impl Quantity {
                 "GNSS velocity innovations",
                 "GNSS velocity std too optimistic, or lever arm / latency unmodelled",
                 "GNSS velocity std too pessimistic: GNSS velocity is under-weighted",
+            ),
+            Quantity::ZeroVelocityNis => (
+                "zero-velocity innovations",
+                "the stops are less still than the update's std allows (creep, or a detector too \
+                 permissive)",
+                "zero-velocity std too pessimistic: the stops are stiller than it allows",
+            ),
+            Quantity::ZeroRateNis => (
+                "zero-rate innovations",
+                "the stopped vehicle turns more than `[zupt] rate_std_dph`, or the gyro noise is \
+                 understated",
+                "zero-rate std too pessimistic: `[zupt] rate_std_dph` could be smaller",
+            ),
+            Quantity::NhcNis => (
+                "non-holonomic innovations",
+                "lateral / vertical std too small, or the mounting rotation is off",
+                "lateral / vertical std too pessimistic: the constraint is under-weighted",
+            ),
+            Quantity::OdometerNis => (
+                "wheel-speed innovations",
+                "speed std too small, or the scale or lever arm is off",
+                "speed std too pessimistic: the odometer is under-weighted",
+            ),
+            Quantity::MagnetometerNis => (
+                "magnetometer heading innovations",
+                "heading std too small, or declination / interference unmodelled",
+                "heading std too pessimistic: the magnetometer is under-weighted",
+            ),
+            Quantity::BaroNis => (
+                "barometric height innovations",
+                "baro std too small, or its offset drifts faster than modelled",
+                "baro std too pessimistic: the barometer is under-weighted",
             ),
             Quantity::PositionNees | Quantity::VelocityNees | Quantity::AttitudeNees => (
                 match self {
@@ -426,10 +492,57 @@ pub fn effective_samples(v: &[f64]) -> f64 {
     (n as f64 * (1.0 - rho) / (1.0 + rho)).max(1.0)
 }
 
+/// One check per source of an innovation log, in the log's source order: the NIS of every
+/// update inside the time window (rejected ones too: the gate truncates a consistent
+/// distribution only beyond its probability), at the source's degrees of freedom. The mean
+/// bounds use the effective sample count, since updates of a pseudo-measurement made from
+/// overlapping windows (zero velocity at 10 Hz over a 1 s window) are not independent.
+pub fn innovation_checks(rows: &[InnovationRow], opt: &Options) -> Vec<SourceCheck> {
+    let mut order: Vec<(&str, usize)> = Vec::new();
+    for r in rows {
+        if !order.iter().any(|(s, _)| *s == r.source) {
+            order.push((&r.source, r.dof));
+        }
+    }
+    order
+        .into_iter()
+        .filter_map(|(source, dof)| {
+            let quantity = Quantity::of_source(source)?;
+            let nis: Vec<f64> = rows
+                .iter()
+                .filter(|r| {
+                    r.source == source
+                        && r.dof == dof
+                        && opt.start_s.is_none_or(|s| r.t_s >= s)
+                        && opt.end_s.is_none_or(|e| r.t_s < e)
+                })
+                .map(|r| r.nis)
+                .filter(|x| x.is_finite())
+                .collect();
+            let n_eff = effective_samples(&nis);
+            Some(SourceCheck {
+                quantity,
+                check: check(&nis, dof, Some(n_eff)),
+            })
+        })
+        .collect()
+}
+
 /// The consistency of a solution, with the NEES when a reference is given.
 pub fn assess(
     sol: &SolutionTable,
     reference: Option<&[TrajectoryRow]>,
+    opt: &Options,
+) -> Consistency {
+    assess_with_innovations(sol, reference, None, opt)
+}
+
+/// [`assess`] with the run's innovation log: every source it holds is judged, the GNSS ones
+/// from the log rather than the solution's test-ratio columns.
+pub fn assess_with_innovations(
+    sol: &SolutionTable,
+    reference: Option<&[TrajectoryRow]>,
+    innovations: Option<&[InnovationRow]>,
     opt: &Options,
 ) -> Consistency {
     let t = sol.t_s();
@@ -444,10 +557,16 @@ pub fn assess(
         .collect();
     let gate = chi2_quantile(opt.gate_probability, DOF);
     let mut out = Consistency::default();
+    if let Some(rows) = innovations {
+        out.checks = innovation_checks(rows, opt);
+    }
     for (col, q) in [
         (names::POS_TEST_RATIO, Quantity::GnssPositionNis),
         (names::VEL_TEST_RATIO, Quantity::GnssVelocityNis),
     ] {
+        if innovations.is_some() {
+            break;
+        }
         if let Some(r) = sol.col_with_values(col) {
             let nis = nis_from_ratios(r, &keep, gate);
             out.checks.push(SourceCheck {
@@ -486,7 +605,9 @@ pub fn assess(
             push(Quantity::AttitudeNees, att, sol.triple(names::ATT_STD));
         }
     }
-    out.notes.push(MISSING.to_string());
+    if innovations.is_none() {
+        out.notes.push(MISSING.to_string());
+    }
     out
 }
 
@@ -585,6 +706,59 @@ mod tests {
         }
         let c = check(&v, DOF, None);
         assert_eq!(c.verdict, Verdict::Outliers);
+    }
+
+    /// Every source of a log gets its own check at its own degrees of freedom: a consistent
+    /// one, and one whose innovations are twice their predicted size.
+    #[test]
+    fn innovation_log_sources_are_judged_per_source() {
+        let mut rows = Vec::new();
+        let mut rng = rand::rngs::StdRng::seed_from_u64(18);
+        for k in 0..2000 {
+            let t = k as f64 * 0.1;
+            let z: f64 = rng.sample(StandardNormal);
+            rows.push(InnovationRow {
+                t_s: t,
+                source: "odo".into(),
+                dof: 1,
+                nis: z * z,
+                test_ratio: z * z / 15.1,
+                accepted: true,
+            });
+            let (a, b): (f64, f64) = (rng.sample(StandardNormal), rng.sample(StandardNormal));
+            let nis = 4.0 * (a * a + b * b);
+            rows.push(InnovationRow {
+                t_s: t,
+                source: "nhc".into(),
+                dof: 2,
+                nis,
+                test_ratio: nis / 18.4,
+                accepted: nis < 18.4,
+            });
+        }
+        let c = innovation_checks(&rows, &Options::default());
+        assert_eq!(c.len(), 2);
+        assert_eq!(c[0].quantity, Quantity::OdometerNis);
+        assert_eq!(c[0].check.dof, 1);
+        assert_eq!(
+            c[0].check.verdict,
+            Verdict::Consistent,
+            "{}",
+            c[0].figures()
+        );
+        assert_eq!(c[1].quantity, Quantity::NhcNis);
+        assert_eq!(c[1].check.dof, 2);
+        assert_eq!(
+            c[1].check.verdict,
+            Verdict::TooOptimistic,
+            "{}",
+            c[1].figures()
+        );
+        assert!(
+            c[1].sentence().contains("2.0x larger"),
+            "{}",
+            c[1].sentence()
+        );
     }
 
     #[test]

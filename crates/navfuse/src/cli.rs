@@ -207,6 +207,10 @@ pub struct EvaluateArgs {
     /// consistency check recovers the NIS; the filter's default gate without it.
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// The run's innovation log (`replay --innovations`): judge every aiding source in it,
+    /// GNSS included, from one NIS per update.
+    #[arg(long, value_name = "FILE")]
+    pub innovations: Option<PathBuf>,
     /// Machine-readable output.
     #[arg(long)]
     pub json: bool,

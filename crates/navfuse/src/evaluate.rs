@@ -336,7 +336,12 @@ pub fn evaluate(args: &EvaluateArgs) -> Result<(Score, Consistency)> {
         start_s: args.start,
         end_s: args.end,
     };
-    let c = consistency::assess(&table, Some(&truth), &opt);
+    let innovations = match &args.innovations {
+        Some(p) => Some(navfuse_io::innovations::read(p)?.0),
+        None => None,
+    };
+    let c =
+        consistency::assess_with_innovations(&table, Some(&truth), innovations.as_deref(), &opt);
     s.consistency = Some(c.checks.iter().map(ConsistencyLine::new).collect());
     Ok((s, c))
 }
