@@ -150,6 +150,7 @@ pub struct Engine<const N: usize> {
 struct Retired<const N: usize> {
     stats: Stats,
     events: Vec<Event>,
+    innovations: Vec<crate::aiding::InnovationRecord>,
     smoothed: Vec<crate::smoother::Smoothed<N>>,
     until_s: f64,
 }
@@ -339,6 +340,7 @@ impl<const N: usize> Engine<N> {
         self.retired.push(Retired {
             stats: nav.stats,
             events: Vec::new(),
+            innovations: Vec::new(),
             smoothed: Vec::new(),
             until_s: f64::NAN,
         });
@@ -454,18 +456,27 @@ impl<const N: usize> Engine<N> {
         let mut out = Vec::new();
         let mut from = f64::NEG_INFINITY;
         let append = |out: &mut Vec<crate::smoother::Smoothed<N>>,
-                          pieces: Vec<crate::smoother::Smoothed<N>>,
-                          until: f64,
-                          from: &mut f64| {
+                      pieces: Vec<crate::smoother::Smoothed<N>>,
+                      until: f64,
+                      from: &mut f64| {
             let first = out.len();
-            out.extend(pieces.into_iter().filter(|x| x.t_s > *from && x.t_s <= until));
+            out.extend(
+                pieces
+                    .into_iter()
+                    .filter(|x| x.t_s > *from && x.t_s <= until),
+            );
             if let Some(x) = out.get_mut(first) {
                 x.starts_piece = true;
             }
             *from = until;
         };
         for r in &mut self.retired {
-            append(&mut out, std::mem::take(&mut r.smoothed), r.until_s, &mut from);
+            append(
+                &mut out,
+                std::mem::take(&mut r.smoothed),
+                r.until_s,
+                &mut from,
+            );
         }
         if let Phase::Run(nav) = &mut self.phase {
             append(&mut out, nav.smoothed(), f64::INFINITY, &mut from);
@@ -485,6 +496,26 @@ impl<const N: usize> Engine<N> {
     pub fn stats(&self) -> Stats {
         let now = self.navigator().map(|n| n.stats).unwrap_or_default();
         self.retired.iter().fold(now, |a, r| a.merged(&r.stats))
+    }
+
+    /// The aiding updates recorded (see `record_innovations`): each navigator's over the
+    /// time it carried the output.
+    pub fn innovations(&self) -> Vec<crate::aiding::InnovationRecord> {
+        let mut out = Vec::new();
+        let mut from = f64::NEG_INFINITY;
+        for r in &self.retired {
+            out.extend(
+                r.innovations
+                    .iter()
+                    .filter(|x| x.t_s > from && x.t_s <= r.until_s)
+                    .copied(),
+            );
+            from = r.until_s;
+        }
+        if let Some(n) = self.navigator() {
+            out.extend(n.innovations().iter().filter(|x| x.t_s > from).copied());
+        }
+        out
     }
 
     pub fn events(&self) -> Vec<Event> {
@@ -894,6 +925,7 @@ impl<const N: usize> Engine<N> {
             // A realignment decided: the old navigator's output ends here.
             if let Some(r) = self.retired.last_mut() {
                 r.events = std::mem::take(&mut old.events);
+                r.innovations = old.innovations().to_vec();
                 r.smoothed = old.smoothed();
                 r.until_s = self.emitted_until;
             }

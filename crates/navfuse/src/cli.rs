@@ -126,6 +126,10 @@ pub struct ReplayArgs {
     /// Drop GNSS epochs in [START, START+DURATION); repeatable.
     #[arg(long = "gnss-outage", value_name = "START:DURATION")]
     pub gnss_outage: Vec<Window>,
+    /// Also write the innovation log here: one row per aiding update (time_s, source, dof,
+    /// nis, test_ratio, accepted).
+    #[arg(long, value_name = "FILE")]
+    pub innovations: Option<PathBuf>,
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
@@ -162,6 +166,7 @@ impl ReplayArgs {
             start: None,
             end: None,
             gnss_outage: Vec::new(),
+            innovations: None,
             quiet: true,
             smooth: false,
             smooth_grid_s: 1.0,
@@ -202,6 +207,10 @@ pub struct EvaluateArgs {
     /// consistency check recovers the NIS; the filter's default gate without it.
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// The run's innovation log (`replay --innovations`): judge every aiding source in it,
+    /// GNSS included, from one NIS per update.
+    #[arg(long, value_name = "FILE")]
+    pub innovations: Option<PathBuf>,
     /// Machine-readable output.
     #[arg(long)]
     pub json: bool,
