@@ -873,8 +873,11 @@ impl<const N: usize> Engine<N> {
         };
         let (best, weight) = best_member(members);
         let yaw_std = members[best].1.eskf.std3(crate::layout::ATT).z;
-        let decided =
-            weight >= self.align.collapse_weight && yaw_std <= self.align.collapse_yaw_std_rad;
+        // Never on the claimed std alone: the winner's recent innovations must fit too.
+        let consistent = members[best].1.recent_pos_nis <= BANK_MAX_RECENT_NIS_PER_DOF;
+        let decided = weight >= self.align.collapse_weight
+            && yaw_std <= self.align.collapse_yaw_std_rad
+            && consistent;
         (decided || elapsed >= self.align.max_bank_s || self.buffer.len() >= self.align.max_buffer)
             .then_some(best)
     }
@@ -1030,10 +1033,14 @@ struct Decision {
 const MONITOR_EPOCHS: u32 = 10;
 const MONITOR_S: f64 = 20.0;
 const MONITOR_MIN_SPEED_MPS: f64 = 1.0;
-const MONITOR_MAX_REJECTED: u32 = 3;
-const MONITOR_MAX_REJECTED_SHARE: f64 = 0.3;
+const MONITOR_MAX_REJECTED: u32 = 5;
+const MONITOR_MAX_REJECTED_SHARE: f64 = 0.5;
 const MONITOR_MAX_NIS_PER_DOF: f64 = 4.0;
 const MAX_REALIGNMENTS: usize = 3;
+/// A yaw-bank member collapses the bank only while its recent GNSS position NIS per dof (an
+/// average over about ten epochs, 30 dof) is below this: the chi-square 99% bound of such a
+/// mean is 1.7, so this allows a receiver whose std is optimistic by a quarter.
+const BANK_MAX_RECENT_NIS_PER_DOF: f64 = 2.5;
 
 /// In-motion alignment: the window (shorter when the unknown gyro bias would turn the body
 /// frame by more than `MOTION_MAX_TURN_RAD` over it, down to `MOTION_SHORTEST_S`), fewest
