@@ -32,6 +32,7 @@ fn params() -> NavigatorParams {
         odo: Default::default(),
         baro: Default::default(),
         cal: Default::default(),
+        record_innovations: false,
     };
     p.zupt.enabled = false;
     p
