@@ -299,3 +299,14 @@ fn px4_x8_fixedwing_starts_in_motion() {
     assert!(h <= 2.0, "horizontal rms {h} m");
     assert_no_nan(&sol);
 }
+
+#[test]
+fn kfgins_track_mems_starts_in_motion() {
+    let Some(data) = shared_data() else { return };
+    check(&kfgins(
+        &data,
+        "kfgins-track-mems",
+        "kfgins-track-mems.toml",
+        false,
+    ));
+}

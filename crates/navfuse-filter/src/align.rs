@@ -90,6 +90,11 @@ struct RestMean {
     t_start: f64,
     t_end: f64,
     n: usize,
+    /// Sums of the raw specific force and rate over the rest, and when the window was last
+    /// compared with their means.
+    sum_f: Vector3<f64>,
+    sum_w: Vector3<f64>,
+    checked_t: f64,
 }
 
 impl RestMean {
@@ -561,6 +566,11 @@ impl<const N: usize> Engine<N> {
                     }
                     self.rest.t_end = imu.t_s;
                     self.rest.n += 1;
+                    self.rest.sum_f += f;
+                    self.rest.sum_w += w;
+                    if self.pulls_away(imu.t_s, imu.dt_s) {
+                        self.moving_since = Some(imu.t_s);
+                    }
                 } else if !at_rest && self.moving_since.is_none() {
                     self.moving_since = Some(imu.t_s);
                 }
@@ -598,6 +608,38 @@ impl<const N: usize> Engine<N> {
             }
             _ => {}
         }
+    }
+
+    /// Whether the window has left the rest: its mean specific force or rate is off the
+    /// rest's own mean by far more than the IMU noise allows. A gentle pull-away or a creep
+    /// tilts the specific force long before it changes its magnitude (which is all the
+    /// coarse still test sees), and levelling on it would tilt the attitude by the
+    /// acceleration over g.
+    fn pulls_away(&mut self, t: f64, dt: f64) -> bool {
+        let w = self.still.window_s();
+        if t - self.rest.checked_t < REST_CHECK_S || t - self.rest.t_start < 2.0 * w {
+            return false;
+        }
+        self.rest.checked_t = t;
+        let n = self.rest.n as f64;
+        let imu = &self.params.imu;
+        let rate = 1.0 / dt;
+        let (va, vw) = (imu.accel_vrw.powi(2) * rate, imu.gyro_arw.powi(2) * rate);
+        let m = crate::zupt::RestModel {
+            accel_std: va.sqrt(),
+            gyro_std: vw.sqrt(),
+            accel_bias: Vector3::zeros(),
+            accel_scale: Vector3::zeros(),
+            gyro_bias: Vector3::zeros(),
+            gyro_scale: Vector3::zeros(),
+            f_rest_b: self.rest.sum_f / n,
+            w_rest_b: self.rest.sum_w / n,
+            f_rest_cov: nalgebra::Matrix3::identity() * (va / n),
+            w_rest_cov: nalgebra::Matrix3::identity() * (vw / n),
+        };
+        self.still
+            .stillness(&m)
+            .is_some_and(|st| st.accel_mean.max(st.gyro_mean) > REST_LEFT_RATIO)
     }
 
     /// Decide whether enough is known to start, and how.
@@ -1022,6 +1064,12 @@ struct Decision {
     /// In motion: the window (s), the start velocity and its std.
     motion: Option<(f64, Vector3<f64>, Vector3<f64>)>,
 }
+
+/// The rest is compared with its own mean every `REST_CHECK_S`; a window whose mean is off
+/// it by `REST_LEFT_RATIO` times the detector's 99.9% gate (an 8 sigma departure, so that
+/// hours of rest give no false alarm) has left it.
+const REST_CHECK_S: f64 = 0.25;
+const REST_LEFT_RATIO: f64 = 4.0;
 
 /// The alignment monitor: the position checks it judges are made while faster than
 /// `MONITOR_MIN_SPEED_MPS`, at least `MONITOR_EPOCHS` of them over at least `MONITOR_S` (a
