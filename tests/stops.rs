@@ -6,13 +6,9 @@ mod common;
 use common::*;
 use std::path::{Path, PathBuf};
 
-/// The shared data, or `None` (skipped) outside CI.
+/// The shared data, or `None` (skipped; under CI a missing copy fails in `shared_data`).
 fn data() -> Option<PathBuf> {
-    let d = shared_data();
-    if d.is_none() && std::env::var("CI").is_ok_and(|v| v == "true") {
-        panic!("CI=true but ../shared/data is missing");
-    }
-    d
+    shared_data()
 }
 
 /// A copy of a config with zero-velocity updates off (the configs used here have no [zupt]).
