@@ -149,6 +149,8 @@ pub struct Engine<const N: usize> {
     pub realignments: Vec<Alignment>,
     emitted_until: f64,
     resets_seen: u64,
+    /// Samples before this time are not replayed into the navigator (its first fix).
+    start_s: f64,
 }
 
 /// A navigator replaced by a realignment.
@@ -219,6 +221,7 @@ impl<const N: usize> Engine<N> {
             realignments: Vec::new(),
             emitted_until: f64::NEG_INFINITY,
             resets_seen: 0,
+            start_s: f64::NEG_INFINITY,
         };
         if let Some(init) = initial {
             let nav = Navigator::new(init, params, rate)?;
@@ -699,7 +702,7 @@ impl<const N: usize> Engine<N> {
             mean_rate: None,
             static_s: 0.0,
             by_mag: false,
-            motion: Some((fix.window_s, fix.v_n, fix.vel_std_mps)),
+            motion: Some((fix.window_s, fix.v_n, fix.vel_std_mps, fix.origin)),
         })
     }
 
@@ -783,7 +786,11 @@ impl<const N: usize> Engine<N> {
     }
 
     fn initial_for(&self, d: &Decision, yaw: f64, yaw_std: f64) -> Initial {
-        let fix = self.first_fix.expect("decided only with a fix");
+        let fix = d
+            .motion
+            .map(|m| m.3)
+            .or(self.first_fix)
+            .expect("decided only with a fix");
         let q_nb = quat_from_euler(d.roll, d.pitch, yaw);
         let lever_n = q_nb * self.params.gnss.lever_arm_b;
         let (rm, rn) = wgs84::radii(fix.lat_rad);
@@ -802,7 +809,7 @@ impl<const N: usize> Engine<N> {
             (None, _) => Vector3::repeat(3.0),
         };
         let mut nav = nav;
-        if let Some((_, v, std)) = d.motion {
+        if let Some((_, v, std, _)) = d.motion {
             // The in-motion fit's start velocity (from positions when GNSS has no velocity).
             nav.v_n = v;
             vel_std = std;
@@ -844,6 +851,12 @@ impl<const N: usize> Engine<N> {
     }
 
     fn begin(&mut self, d: Decision, emit: &mut impl FnMut(&SolutionRow)) {
+        // The navigator starts at the fix its initial state comes from.
+        self.start_s = d
+            .motion
+            .map(|m| m.3.t_s)
+            .or(self.first_fix.map(|g| g.t_s))
+            .unwrap_or(f64::NEG_INFINITY);
         if let Some(yaw) = d.yaw {
             let init = self.initial_for(&d, yaw, d.yaw_std);
             let method = if let Some((window_s, ..)) = d.motion {
@@ -915,11 +928,9 @@ impl<const N: usize> Engine<N> {
         };
         let (best, weight) = best_member(members);
         let yaw_std = members[best].1.eskf.std3(crate::layout::ATT).z;
-        // Never on the claimed std alone: the winner's recent innovations must fit too.
-        let consistent = members[best].1.recent_pos_nis <= BANK_MAX_RECENT_NIS_PER_DOF;
-        let decided = weight >= self.align.collapse_weight
-            && yaw_std <= self.align.collapse_yaw_std_rad
-            && consistent;
+        // (Not on the claimed std alone: the monitor then judges the innovations that follow.)
+        let decided =
+            weight >= self.align.collapse_weight && yaw_std <= self.align.collapse_yaw_std_rad;
         (decided || elapsed >= self.align.max_bank_s || self.buffer.len() >= self.align.max_buffer)
             .then_some(best)
     }
@@ -975,7 +986,7 @@ impl<const N: usize> Engine<N> {
                 r.until_s = self.emitted_until;
             }
         }
-        let t0 = self.first_fix.map_or(f64::NEG_INFINITY, |g| g.t_s);
+        let t0 = self.start_s;
         // Rows the old navigator already wrote (while realigning) are not written again.
         let mut until = self.emitted_until;
         let mut out = |r: &SolutionRow| {
@@ -985,7 +996,7 @@ impl<const N: usize> Engine<N> {
             }
         };
         for s in std::mem::take(&mut self.buffer) {
-            if matches!(s, Sample::Imu(_)) && s.t_s() < t0 {
+            if s.t_s() < t0 {
                 continue;
             }
             feed(&mut nav, s, &mut out);
@@ -1061,8 +1072,9 @@ struct Decision {
     mean_rate: Option<Vector3<f64>>,
     static_s: f64,
     by_mag: bool,
-    /// In motion: the window (s), the start velocity and its std.
-    motion: Option<(f64, Vector3<f64>, Vector3<f64>)>,
+    /// In motion: the window (s), the start velocity and its std, and the window's first fix
+    /// (where the navigator starts: a hole in the IMU stream restarts the window).
+    motion: Option<(f64, Vector3<f64>, Vector3<f64>, GnssSample)>,
 }
 
 /// The rest is compared with its own mean every `REST_CHECK_S`; a window whose mean is off
@@ -1077,18 +1089,16 @@ const REST_LEFT_RATIO: f64 = 4.0;
 /// than `MONITOR_MAX_REJECTED` rejected, and more than `MONITOR_MAX_REJECTED_SHARE` of those
 /// seen, realigns at once; at the end of the window a mean NIS per dof above
 /// `MONITOR_MAX_NIS_PER_DOF` does (the chi-square 99.9% bound of the mean over 30 dof is 1.9:
-/// this allows receivers whose std is optimistic by half). At most `MAX_REALIGNMENTS` a run.
+/// this allows receivers whose std is optimistic by up to three times, which are common, and
+/// catches an attitude that pulls the solution away from every fix). At most
+/// `MAX_REALIGNMENTS` a run.
 const MONITOR_EPOCHS: u32 = 10;
 const MONITOR_S: f64 = 20.0;
 const MONITOR_MIN_SPEED_MPS: f64 = 1.0;
 const MONITOR_MAX_REJECTED: u32 = 5;
 const MONITOR_MAX_REJECTED_SHARE: f64 = 0.5;
-const MONITOR_MAX_NIS_PER_DOF: f64 = 4.0;
+const MONITOR_MAX_NIS_PER_DOF: f64 = 10.0;
 const MAX_REALIGNMENTS: usize = 3;
-/// A yaw-bank member collapses the bank only while its recent GNSS position NIS per dof (an
-/// average over about ten epochs, 30 dof) is below this: the chi-square 99% bound of such a
-/// mean is 1.7, so this allows a receiver whose std is optimistic by a quarter.
-const BANK_MAX_RECENT_NIS_PER_DOF: f64 = 2.5;
 
 /// In-motion alignment: the window (shorter when the unknown gyro bias would turn the body
 /// frame by more than `MOTION_MAX_TURN_RAD` over it, down to `MOTION_SHORTEST_S`), fewest

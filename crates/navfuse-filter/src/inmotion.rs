@@ -45,7 +45,9 @@ struct Epoch {
 /// The attitude (and start velocity) found over a window.
 #[derive(Clone, Copy, Debug)]
 pub struct MotionFix {
-    /// Time the attitude applies at: the first IMU sample after the first fix (s).
+    /// The window's first fix, and the time the attitude applies at: the first IMU sample
+    /// after it (s).
+    pub origin: GnssSample,
     pub t0_s: f64,
     pub q_nb: UnitQuaternion<f64>,
     /// Std of the attitude error about N, E, D (rad).
@@ -80,6 +82,8 @@ pub struct MotionAlign {
     epochs: Vec<Epoch>,
 }
 
+/// Longest IMU interval integrated; a longer hole restarts the window (s).
+const MAX_IMU_GAP_S: f64 = 1.0;
 /// Longest gap between fixes that still makes a mean-velocity interval (s).
 const MAX_INTERVAL_S: f64 = 2.5;
 /// Most epochs kept (a 20 Hz receiver over a long window).
@@ -133,7 +137,10 @@ impl MotionAlign {
             return;
         }
         let dt = s.t_s - self.t;
-        if !(dt > 0.0 && dt < 1.0) {
+        if !(dt > 0.0 && dt < MAX_IMU_GAP_S) {
+            // A hole in the IMU stream (or time going back): the integrals cannot span it.
+            // Start the window again at the next fix.
+            *self = MotionAlign::new();
             return;
         }
         // Velocity increment resolved at mid-interval (rotation compensation).
@@ -297,6 +304,7 @@ impl MotionAlign {
             }
         };
         Some(MotionFix {
+            origin: self.origin?,
             t0_s: self.t0,
             q_nb,
             att_std_rad: att_std,

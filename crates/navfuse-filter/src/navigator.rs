@@ -248,8 +248,6 @@ pub struct Navigator<const N: usize> {
     pub realigning: bool,
     /// Sum of GNSS innovation log-likelihoods (yaw-hypothesis weights).
     pub log_likelihood: f64,
-    /// GNSS position NIS per dof, averaged over about the last ten epochs (NaN before any).
-    pub recent_pos_nis: f64,
     /// Record the forward pass for the smoother, with snapshots this far apart (s).
     smooth_grid_s: Option<f64>,
     /// The recording of the navigator this one replaced (see [`Navigator::continue_recording`]).
@@ -302,7 +300,6 @@ impl<const N: usize> Navigator<N> {
             gating: true,
             realigning: false,
             log_likelihood: 0.0,
-            recent_pos_nis: f64::NAN,
             smooth_grid_s: None,
             earlier: Vec::new(),
             stats: Stats::default(),
@@ -927,15 +924,6 @@ impl<const N: usize> Navigator<N> {
         let pos = gnss::update_position(&mut self.eskf, g, &self.params.gnss, gate);
         self.record(t, Source::GnssPos, &pos);
         self.log_likelihood += pos.log_likelihood().max(-1e6);
-        if pos.nis.is_finite() {
-            // About the last ten epochs: what a yaw-bank member is judged by at its collapse.
-            let per_dof = pos.nis / 3.0;
-            self.recent_pos_nis = if self.recent_pos_nis.is_nan() {
-                per_dof
-            } else {
-                0.9 * self.recent_pos_nis + 0.1 * per_dof
-            };
-        }
         self.count_pos(&pos);
         if pos.accepted() {
             self.last_pos_accept_t = t;
