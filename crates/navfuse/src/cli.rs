@@ -146,6 +146,23 @@ pub struct ReplayArgs {
 }
 
 impl ReplayArgs {
+    /// Every file the replay reads, with its flag: an output must be none of them.
+    pub fn inputs(&self) -> Vec<crate::output::Named<'_>> {
+        let mut v: Vec<crate::output::Named<'_>> =
+            self.logs.iter().map(|p| ("LOG", p.as_path())).collect();
+        for (flag, p) in [
+            ("--config", &self.config),
+            ("--imu", &self.imu),
+            ("--gnss", &self.gnss),
+            ("--odo", &self.odo),
+        ] {
+            if let Some(p) = p {
+                v.push((flag, p.as_path()));
+            }
+        }
+        v
+    }
+
     /// No inputs chosen yet, no progress bar, every option at its default: for commands
     /// that run a replay themselves (set the inputs with struct update syntax).
     pub fn quiet_to(out: PathBuf) -> Self {

@@ -53,6 +53,10 @@ pub fn run(args: &RunArgs) -> Result<()> {
         );
     }
     let cfg = navfuse_live::LiveConfig::load(&args.live)?;
+    crate::output::refuse_overwrite(
+        &[("--config", &args.config), ("--live", &args.live)],
+        &[("[sinks] csv", &cfg.sinks.csv)],
+    )?;
     let stop = navfuse_live::stop_on_ctrl_c()?;
     let bounds = navfuse_live::Bounds {
         duration_s: args.duration_s,
@@ -117,6 +121,7 @@ pub fn summary(r: &navfuse_live::LiveReport, cfg: &navfuse_live::LiveConfig) -> 
             t_last: r.t_last,
             stats: r.stats,
             alignment: r.alignment,
+            no_position: false,
         }],
         notes,
         ..Summary::default()

@@ -187,14 +187,10 @@ fn replay_data(path: &Path, data: &LogData, args: &ReplayArgs, out: &Path) -> Re
         Ok(Sample::Imu(i)) => start.is_none_or(|t| i.t_s >= t) && end.is_none_or(|t| i.t_s <= t),
         _ => true,
     });
-    replay::run_pipeline(&plan, stream, args, out, &mut summary)?;
+    let pending = replay::run_pipeline(&plan, stream, args, out, &mut summary)?;
     summary.wall_s = wall.elapsed().as_secs_f64();
-    if summary.stats.imu_samples == 0 {
-        bail!(
-            "{}: no usable IMU samples in the selected time span",
-            path.display()
-        );
-    }
+    replay::check_solution(&mut summary, args, &plan, path, 0)?;
+    pending.commit()?;
     Ok(summary)
 }
 
@@ -261,6 +257,16 @@ fn write_onboard(rows: &[TrajectoryRow], out: &Path) -> Result<()> {
 /// per segment, with the mean vertical offset removed (MSL heights on both sides, but the
 /// autopilot's height reference differs from ours by an offset).
 pub fn compare(args: &CompareArgs) -> Result<(Summary, Score, String)> {
+    let mut inputs = vec![("LOG", args.log.as_path())];
+    if let Some(c) = &args.config {
+        inputs.push(("--config", c.as_path()));
+    }
+    let outputs: Vec<crate::output::Named> =
+        [("--out", &args.out), ("--out-onboard", &args.out_onboard)]
+            .into_iter()
+            .filter_map(|(f, p)| p.as_deref().map(|p| (f, p)))
+            .collect();
+    crate::output::refuse_overwrite(&inputs, &outputs)?;
     let data = read(&args.log)?;
     let tmp = std::env::temp_dir().join(format!("navfuse-compare-{}.csv", std::process::id()));
     let out = args.out.clone().unwrap_or_else(|| tmp.clone());
@@ -365,6 +371,11 @@ pub fn batch(args: &ReplayArgs) -> Result<Vec<BatchRow>> {
                 .map_or_else(|| "log".into(), |s| s.to_string_lossy().into_owned());
             let out = args.out.join(format!("{name}.csv"));
             let result = (|| {
+                let mut inputs = vec![("LOG", f.as_path())];
+                if let Some(c) = &args.config {
+                    inputs.push(("--config", c.as_path()));
+                }
+                crate::output::refuse_overwrite(&inputs, &[("--out", &out)])?;
                 let data = read(f)?;
                 let mut a = args.clone();
                 a.quiet = true;

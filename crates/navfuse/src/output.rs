@@ -43,10 +43,80 @@ impl AtomicFile {
     }
 }
 
+/// A complete output still under its temporary name: [`Pending::commit`] moves it into place
+/// once the run is known to have produced a solution; dropped, it is removed.
+#[must_use = "an output is only written by commit()"]
+pub struct Pending {
+    tmp: AtomicFile,
+    file: File,
+}
+
+impl Pending {
+    pub fn new(tmp: AtomicFile, file: File) -> Self {
+        Pending { tmp, file }
+    }
+
+    pub fn commit(self) -> Result<()> {
+        self.tmp.commit(self.file)
+    }
+}
+
 impl Drop for AtomicFile {
     fn drop(&mut self) {
         if !self.committed {
             let _ = std::fs::remove_file(&self.tmp);
         }
     }
+}
+
+/// A file a command reads or writes, with the flag that named it (for the error message).
+pub type Named<'a> = (&'a str, &'a Path);
+
+/// Refuse a run whose outputs would replace one of its inputs, or each other, before anything
+/// is written. Two paths are the same file when they name the same device and inode (hard
+/// links, and symlinks, which are followed) or canonicalise to the same path. Outputs that do
+/// not exist yet cannot be an input.
+pub fn refuse_overwrite(inputs: &[Named], outputs: &[Named]) -> Result<()> {
+    for (k, (oflag, out)) in outputs.iter().enumerate() {
+        for (iflag, input) in inputs {
+            if same_file(out, input) {
+                anyhow::bail!(
+                    "{oflag} {} is the same file as the input {iflag} {}: refusing to \
+                     overwrite an input; give {oflag} another path",
+                    out.display(),
+                    input.display()
+                );
+            }
+        }
+        for (oflag2, out2) in &outputs[..k] {
+            if out == out2 || same_file(out, out2) {
+                anyhow::bail!(
+                    "{oflag} {} and {oflag2} {} are the same file: give each output its own path",
+                    out.display(),
+                    out2.display()
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Whether `a` and `b` are one file (both must exist).
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    let (Ok(ma), Ok(mb)) = (std::fs::metadata(a), std::fs::metadata(b)) else {
+        return false;
+    };
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        if ma.dev() == mb.dev() && ma.ino() == mb.ino() {
+            return true;
+        }
+    }
+    #[cfg(not(unix))]
+    let _ = (ma, mb);
+    matches!(
+        (std::fs::canonicalize(a), std::fs::canonicalize(b)),
+        (Ok(x), Ok(y)) if x == y
+    )
 }

@@ -1,7 +1,7 @@
 //! `navfuse replay`: sources -> time-ordered merge -> navigator -> solution CSV.
 
 use crate::cli::{InputFormat, ReplayArgs, Window};
-use crate::output::AtomicFile;
+use crate::output::{refuse_overwrite, AtomicFile, Pending};
 use anyhow::{bail, Context, Result};
 use navfuse_config::Plan;
 use navfuse_core::units::DEG;
@@ -18,6 +18,9 @@ use std::time::Instant;
 #[derive(Debug, Default)]
 pub struct Summary {
     pub stats: Stats,
+    /// IMU samples read from the input in the selected span (the filter's count starts at
+    /// alignment).
+    pub imu_read: u64,
     pub rows: u64,
     pub gnss_in_file: usize,
     pub gnss_excluded: usize,
@@ -55,6 +58,9 @@ pub struct Segment {
     pub t_last: f64,
     pub stats: Stats,
     pub alignment: Option<Alignment>,
+    /// No GNSS fix and no `[initial]` position: the rows start at an arbitrary origin
+    /// (latitude 0, longitude 0, height 0).
+    pub no_position: bool,
 }
 
 impl Summary {
@@ -65,6 +71,7 @@ impl Summary {
             seg.t_last = t_last;
             seg.stats = st;
             seg.alignment = nav.alignment;
+            seg.no_position = nav.no_position;
         }
         self.realignments.extend(nav.realignments.iter().copied());
         if self.alignment.is_none() {
@@ -315,6 +322,15 @@ fn open_inputs(
             )
         }
     };
+    if gnss.is_empty() && gskip.count > 0 {
+        // A file of nothing but unreadable lines is not a run without GNSS.
+        bail!(
+            "{}: no GNSS epoch could be read ({} lines skipped; first: {})",
+            gnss_path.display(),
+            gskip.count,
+            gskip.first.first().map_or("", String::as_str)
+        );
+    }
     Ok((imu, gnss, gskip, imu_skips))
 }
 
@@ -353,6 +369,12 @@ pub fn replay(args: &ReplayArgs) -> Result<Summary> {
             bail!("--out-rate must be a positive number of Hz, got {hz}");
         }
     }
+    if let (Some(s), Some(e)) = (args.start, args.end) {
+        if !(s < e) {
+            bail!("--start {s} is not before --end {e}: the time span is empty");
+        }
+    }
+    refuse_overwrite(&args.inputs(), &[("--out", &args.out)])?;
     match (args.logs.as_slice(), &args.imu, &args.gnss) {
         ([log], None, None) if !log.is_dir() => crate::logs::replay_log(log, args, &args.out),
         ([], Some(imu), Some(gnss)) => replay_files(args, imu, gnss),
@@ -410,7 +432,7 @@ fn replay_files(args: &ReplayArgs, imu_path: &Path, gnss_path: &Path) -> Result<
         gnss_excluded,
         ..Summary::default()
     };
-    run_pipeline(&plan, samples, args, &args.out, &mut summary)?;
+    let pending = run_pipeline(&plan, samples, args, &args.out, &mut summary)?;
     summary.wall_s = wall.elapsed().as_secs_f64();
     summary
         .skipped
@@ -419,15 +441,12 @@ fn replay_files(args: &ReplayArgs, imu_path: &Path, gnss_path: &Path) -> Result<
         summary.skipped.push((p.display().to_string(), skip));
     }
     let imu_log = imu_skips.lock().map(|s| s.clone()).unwrap_or_default();
+    let unreadable = imu_log.count;
     summary
         .skipped
         .push((imu_path.display().to_string(), imu_log));
-    if summary.stats.imu_samples == 0 {
-        bail!(
-            "{}: no usable IMU samples in the selected time span",
-            imu_path.display()
-        );
-    }
+    check_solution(&mut summary, args, &plan, imu_path, unreadable)?;
+    pending.commit()?;
     Ok(summary)
 }
 
@@ -490,7 +509,7 @@ pub(crate) fn run_pipeline(
     args: &ReplayArgs,
     out: &Path,
     summary: &mut Summary,
-) -> Result<()> {
+) -> Result<Pending> {
     let tmp = AtomicFile::create(out)?;
     let mut writer = SolutionWriter::with_columns(
         BufWriter::with_capacity(1 << 20, tmp.file()?),
@@ -537,8 +556,79 @@ pub(crate) fn run_pipeline(
         .finish()
         .and_then(|w| w.into_inner().map_err(|e| e.into_error()))
         .with_context(|| format!("writing {}", out.display()))?;
-    tmp.commit(file)?;
     summary.states = n;
+    Ok(Pending::new(tmp, file))
+}
+
+/// A run that produced no navigation solution is an error saying why (and its output is
+/// never committed). `imu` names the IMU input, `unreadable` counts its lines that could not
+/// be read. A run where only some segments lack a position says so in its notes.
+pub(crate) fn check_solution(
+    summary: &mut Summary,
+    args: &ReplayArgs,
+    plan: &Plan,
+    imu: &Path,
+    unreadable: u64,
+) -> Result<()> {
+    if summary.imu_read == 0 {
+        let span = match (args.start, args.end) {
+            (None, None) => String::new(),
+            (s, e) => format!(
+                " (--start {} .. --end {})",
+                s.map_or("-".into(), |s| s.to_string()),
+                e.map_or("-".into(), |e| e.to_string())
+            ),
+        };
+        let why = if unreadable > 0 {
+            format!(
+                "; {unreadable} lines could not be read: is it the format you meant (--format)?"
+            )
+        } else {
+            String::new()
+        };
+        bail!(
+            "{}: no usable IMU sample in the selected time span{span}{why}",
+            imu.display()
+        );
+    }
+    // No fix at all in an input without GNSS (a bench recording) still estimates attitude,
+    // velocity and biases, and says in the notes that the position is arbitrary; with GNSS in
+    // the input but none used, the run means nothing.
+    let lost = summary.segments.iter().filter(|g| g.no_position).count();
+    if lost > 0 && lost == summary.segments.len() && summary.gnss_in_file > 0 {
+        bail!(
+            "no GNSS fix was used ({} epochs in the file, {} excluded by --gnss-outage/--start/--end) \
+             and the config has no [initial] position: nothing places the solution on Earth",
+            summary.gnss_in_file,
+            summary.gnss_excluded
+        );
+    }
+    for (i, g) in summary.segments.iter().enumerate() {
+        if g.no_position {
+            summary.notes.push(format!(
+                "warning: segment {} ({:.3} .. {:.3} s) had no GNSS fix: its rows start at an \
+                 arbitrary origin (latitude 0, longitude 0, height 0)",
+                i + 1,
+                g.t_first,
+                g.t_last
+            ));
+        }
+    }
+    if summary.rows == 0 || summary.stats.imu_samples == 0 {
+        let (t0, t1) = (
+            summary.segments.first().map_or(f64::NAN, |g| g.t_first),
+            summary.segments.last().map_or(f64::NAN, |g| g.t_last),
+        );
+        bail!(
+            "{}: alignment never completed over the {} IMU samples read ({t0:.3} .. {t1:.3} s, \
+             {} GNSS epochs in the span), so there is no solution: a static start needs a rest \
+             of at least {} s, a moving one GNSS velocity; or give an [initial] state",
+            imu.display(),
+            summary.imu_read,
+            summary.gnss_in_file - summary.gnss_excluded,
+            plan.align.min_static_s
+        );
+    }
     Ok(())
 }
 
@@ -702,6 +792,7 @@ fn drive<const N: usize>(
     if let Some(e) = sink.io_err {
         return Err(e).context("writing the solution");
     }
+    summary.imu_read = count;
     summary.rows = sink.rows;
     summary.t_first = sink.first_t;
     summary.t_last = sink.last_t;

@@ -172,6 +172,24 @@ fn score_rows(group: &str, s: &Score) -> Vec<SummaryRow> {
 
 pub fn report(args: &ReportArgs) -> Result<()> {
     let tracks = track_formats(&args.track)?;
+    let mut inputs = vec![("SOLUTION", args.solution.as_path())];
+    for (flag, p) in [
+        ("--reference", &args.reference),
+        ("--onboard", &args.onboard),
+        ("--gnss", &args.gnss),
+        ("--config", &args.config),
+    ] {
+        if let Some(p) = p {
+            inputs.push((flag, p.as_path()));
+        }
+    }
+    let mut outputs: Vec<crate::output::Named> = args
+        .track
+        .iter()
+        .map(|p| ("--track", p.as_path()))
+        .collect();
+    outputs.push(("--out", &args.out));
+    crate::output::refuse_overwrite(&inputs, &outputs)?;
     let gate_probability = crate::evaluate::gate_probability(args.config.as_deref())?;
     let sol = read_solution(&args.solution)?;
     let reference = match &args.reference {
@@ -231,6 +249,15 @@ pub fn report(args: &ReportArgs) -> Result<()> {
             bail!("figure {} drew nothing", f.name);
         }
     }
+    // The files the report writes into --out must not be inputs either.
+    let files: Vec<PathBuf> = report
+        .figures
+        .iter()
+        .map(|f| args.out.join(format!("{}.svg", f.name)))
+        .chain([args.out.join(navfuse_report::report::HTML_NAME)])
+        .collect();
+    let outputs: Vec<crate::output::Named> = files.iter().map(|p| ("--out", p.as_path())).collect();
+    crate::output::refuse_overwrite(&inputs, &outputs)?;
     let written = report
         .write(&args.out)
         .with_context(|| format!("writing the report into {}", args.out.display()))?;
@@ -243,6 +270,9 @@ pub fn report(args: &ReportArgs) -> Result<()> {
 
 pub fn track(args: &TrackArgs) -> Result<()> {
     let tracks = track_formats(&args.out)?;
+    let outputs: Vec<crate::output::Named> =
+        args.out.iter().map(|p| ("--out", p.as_path())).collect();
+    crate::output::refuse_overwrite(&[("SOLUTION", &args.solution)], &outputs)?;
     let sol = read_solution(&args.solution)?;
     write_tracks(&sol, &tracks)
 }

@@ -1,0 +1,296 @@
+//! Issue 25: never destroy or fake a user's result. An output that is an input (by path, by
+//! symlink or by hard link) is refused before anything is written; a run that produces no
+//! navigation solution exits non-zero with the reason and leaves no output file (nor a
+//! temporary one).
+
+mod common;
+use common::*;
+use std::path::{Path, PathBuf};
+
+const IMU_CFG: &str = "[imu]\ngyro_arw_deg_per_sqrt_h = 0.3\naccel_vrw_mps_per_sqrt_h = 0.1\ngyro_bias_std_dph = 10\ngyro_bias_corr_time_s = 100\naccel_bias_std_mps2 = 0.05\naccel_bias_corr_time_s = 100\n";
+const INITIAL: &str = "[initial]\nlat_deg = 37.4\nlon_deg = -122.1\nheight_m = 30\nroll_deg = 0\npitch_deg = 0\nyaw_deg = 30\n";
+
+struct Set {
+    dir: PathBuf,
+    cfg: PathBuf,
+    imu: PathBuf,
+    gnss: PathBuf,
+}
+
+/// 5 s level and at rest, as CSV; the config with `[initial]` when `initial`.
+fn set(name: &str, initial: bool) -> Set {
+    let dir = scratch(name);
+    let cfg = dir.join("c.toml");
+    let text = if initial {
+        format!("{IMU_CFG}{INITIAL}")
+    } else {
+        IMU_CFG.to_string()
+    };
+    std::fs::write(&cfg, text).expect("write config");
+    let mut imu = String::from("t_s,gyro_x,gyro_y,gyro_z,accel_x,accel_y,accel_z\n");
+    for k in 0..500 {
+        imu.push_str(&format!("{:.2},0,0,0,0,0,-9.79931\n", k as f64 * 0.01));
+    }
+    let imu_p = dir.join("imu.csv");
+    std::fs::write(&imu_p, imu).expect("write imu");
+    let mut gnss = String::from("t_s,lat_deg,lon_deg,height_m,std_n,std_e,std_d\n");
+    for k in 0..5 {
+        gnss.push_str(&format!("{k}.0,37.4,-122.1,30,1,1,2\n"));
+    }
+    let gnss_p = dir.join("gnss.csv");
+    std::fs::write(&gnss_p, gnss).expect("write gnss");
+    Set {
+        dir,
+        cfg,
+        imu: imu_p,
+        gnss: gnss_p,
+    }
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("UTF-8 path")
+}
+
+/// `navfuse COMMAND --config --imu --gnss --out OUT EXTRA...`
+fn replay_to(command: &str, st: &Set, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        command,
+        "-q",
+        "--config",
+        s(&st.cfg),
+        "--imu",
+        s(&st.imu),
+        "--gnss",
+        s(&st.gnss),
+        "--out",
+        s(out),
+    ];
+    args.extend_from_slice(extra);
+    navfuse(&args)
+}
+
+/// The names in `dir`, sorted.
+fn listing(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .expect("scratch dir")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+/// Every file of `dir` with its bytes, to show that nothing changed.
+fn snapshot(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    listing(dir)
+        .into_iter()
+        .map(|n| {
+            let b = std::fs::read(dir.join(&n)).unwrap_or_default();
+            (n, b)
+        })
+        .collect()
+}
+
+fn assert_refused(o: &Output, want: &[&str]) {
+    assert_eq!(
+        o.code,
+        Some(1),
+        "stdout:\n{}\nstderr:\n{}",
+        o.stdout,
+        o.stderr
+    );
+    for w in want {
+        assert!(o.stderr.contains(w), "no {w:?} in:\n{}", o.stderr);
+    }
+}
+
+#[cfg(unix)]
+#[test]
+fn issue_25_replay_out_equal_to_an_input_is_refused() {
+    let st = set("out-is-input", true);
+    let odo = st.dir.join("odo.csv");
+    std::fs::write(&odo, "t_s,speed_mps\n0,0\n1,0\n").expect("write odo");
+    // The input itself, a symlink to it, a hard link to it, and a path through `..`.
+    std::os::unix::fs::symlink(&st.gnss, st.dir.join("gnss-link.csv")).expect("symlink");
+    std::fs::hard_link(&st.cfg, st.dir.join("cfg-hard.toml")).expect("hard link");
+    std::fs::create_dir(st.dir.join("sub")).expect("mkdir");
+    let before = snapshot(&st.dir);
+    let cases: [(PathBuf, &str); 5] = [
+        (st.imu.clone(), "--imu"),
+        (st.dir.join("gnss-link.csv"), "--gnss"),
+        (st.dir.join("cfg-hard.toml"), "--config"),
+        (st.dir.join("sub/../imu.csv"), "--imu"),
+        (odo.clone(), "--odo"),
+    ];
+    for (out, flag) in &cases {
+        let o = replay_to("replay", &st, out, &["--odo", s(&odo)]);
+        assert_refused(&o, &["refusing to overwrite an input", flag]);
+        assert_eq!(
+            snapshot(&st.dir),
+            before,
+            "--out {}: files changed",
+            out.display()
+        );
+    }
+    // calibrate reads the same inputs.
+    let o = replay_to("calibrate", &st, &st.imu, &[]);
+    assert_refused(&o, &["refusing to overwrite an input", "--imu"]);
+    assert_eq!(snapshot(&st.dir), before);
+    // A drone log given as LOG is an input too (refused before the log is read).
+    let log = st.dir.join("flight.ulg");
+    std::fs::write(&log, b"not really a log").expect("write log");
+    let before = snapshot(&st.dir);
+    let o = navfuse(&["replay", "-q", s(&log), "--out", s(&log)]);
+    assert_refused(&o, &["refusing to overwrite an input", "LOG"]);
+    assert_eq!(snapshot(&st.dir), before);
+    // A different file is fine.
+    let o = replay_to("replay", &st, &st.dir.join("sol.csv"), &[]);
+    assert!(o.ok, "{}", o.stderr);
+}
+
+#[cfg(unix)]
+#[test]
+fn issue_25_compare_report_and_track_outputs_equal_to_an_input_are_refused() {
+    let dir = scratch("compare-out");
+    let log = dir.join("flight.ulg");
+    std::fs::write(&log, b"not really a log").expect("write log");
+    std::fs::hard_link(&log, dir.join("hard.csv")).expect("hard link");
+    let sol = dir.join("sol.csv");
+    std::fs::write(&sol, "t_s,lat_deg,lon_deg,height_m\n0,37.4,-122.1,30\n").expect("write");
+    std::os::unix::fs::symlink(&sol, dir.join("sol.geojson")).expect("symlink");
+    let before = snapshot(&dir);
+    let o = navfuse(&["compare", s(&log), "--out", s(&dir.join("hard.csv"))]);
+    assert_refused(&o, &["--out", "refusing to overwrite an input"]);
+    let o = navfuse(&["compare", s(&log), "--out-onboard", s(&log)]);
+    assert_refused(&o, &["--out-onboard", "refusing to overwrite an input"]);
+    let same = dir.join("x.csv");
+    let o = navfuse(&[
+        "compare",
+        s(&log),
+        "--out",
+        s(&same),
+        "--out-onboard",
+        s(&same),
+    ]);
+    assert_refused(&o, &["are the same file"]);
+    let o = navfuse(&["track", s(&sol), "--out", s(&dir.join("sol.geojson"))]);
+    assert_refused(&o, &["refusing to overwrite an input", "SOLUTION"]);
+    let o = navfuse(&[
+        "report",
+        s(&sol),
+        "--out",
+        s(&dir.join("r")),
+        "--track",
+        s(&dir.join("sol.geojson")),
+    ]);
+    assert_refused(&o, &["refusing to overwrite an input", "--track"]);
+    assert_eq!(snapshot(&dir), before, "nothing written, nothing changed");
+}
+
+/// A failed run leaves neither the output nor its temporary file.
+fn assert_nothing_left(dir: &Path) {
+    let left: Vec<_> = listing(dir)
+        .into_iter()
+        .filter(|n| n.contains("sol.csv"))
+        .collect();
+    assert!(left.is_empty(), "output left behind: {left:?}");
+}
+
+#[test]
+fn issue_25_all_gnss_excluded_without_initial_fails() {
+    let st = set("no-fix", false);
+    let out = st.dir.join("sol.csv");
+    let o = replay_to("replay", &st, &out, &["--gnss-outage", "0:100"]);
+    assert_refused(&o, &["no GNSS fix", "no [initial] position"]);
+    assert_nothing_left(&st.dir);
+}
+
+#[test]
+fn issue_25_alignment_never_completed_fails() {
+    // 5 s at rest without [initial] is shorter than the static alignment needs.
+    let st = set("no-align", false);
+    let out = st.dir.join("sol.csv");
+    let o = replay_to("replay", &st, &out, &[]);
+    assert_refused(&o, &["alignment never completed", "500 IMU samples"]);
+    assert_nothing_left(&st.dir);
+}
+
+#[test]
+fn issue_25_empty_time_span_fails_and_writes_nothing() {
+    let st = set("span", true);
+    let out = st.dir.join("sol.csv");
+    let o = replay_to("replay", &st, &out, &["--start", "200", "--end", "100"]);
+    assert_refused(&o, &["--start 200 is not before --end 100"]);
+    assert_nothing_left(&st.dir);
+    let o = replay_to("replay", &st, &out, &["--start", "200"]);
+    assert_refused(
+        &o,
+        &[
+            "no usable IMU sample in the selected time span",
+            "--start 200",
+        ],
+    );
+    assert_nothing_left(&st.dir);
+}
+
+#[test]
+fn issue_25_wrong_format_fails_and_writes_nothing() {
+    // A CSV set with a temperature column, read as KF-GINS text: no line is an IMU record.
+    let st = set("format", true);
+    let mut text = String::from("t_s,gyro_x,gyro_y,gyro_z,accel_x,accel_y,accel_z,temp_c\n");
+    for k in 0..500 {
+        text.push_str(&format!("{:.2},0,0,0,0,0,-9.79931,20\n", k as f64 * 0.01));
+    }
+    std::fs::write(&st.imu, text).expect("write imu");
+    let out = st.dir.join("sol.csv");
+    let o = replay_to("replay", &st, &out, &["--format", "kf-gins"]);
+    assert_refused(
+        &o,
+        &[
+            "no usable IMU sample",
+            "lines could not be read",
+            "--format",
+        ],
+    );
+    assert_nothing_left(&st.dir);
+    // Read as what it is, it runs.
+    let o = replay_to("replay", &st, &out, &["--format", "csv"]);
+    assert!(o.ok, "{}", o.stderr);
+}
+
+#[test]
+fn issue_25_garbage_kfgins_gnss_is_an_error() {
+    let dir = scratch("garbage-gnss");
+    let cfg = dir.join("c.toml");
+    std::fs::write(&cfg, format!("{IMU_CFG}{INITIAL}")).expect("write config");
+    let imu = dir.join("imu.txt");
+    let mut text = String::new();
+    for k in 0..500 {
+        text.push_str(&format!("{:.2} 0 0 0 0 0 -0.0979931\n", k as f64 * 0.01));
+    }
+    std::fs::write(&imu, text).expect("write imu");
+    let gnss = dir.join("gnss.txt");
+    let garbage: String = (0..70).map(|k| format!("{k} xx {}\n", k * 3)).collect();
+    std::fs::write(&gnss, garbage).expect("write gnss");
+    let out = dir.join("sol.csv");
+    let o = navfuse(&[
+        "replay",
+        "-q",
+        "--config",
+        s(&cfg),
+        "--imu",
+        s(&imu),
+        "--gnss",
+        s(&gnss),
+        "--out",
+        s(&out),
+    ]);
+    assert_refused(
+        &o,
+        &[
+            "gnss.txt",
+            "no GNSS epoch could be read",
+            "70 lines skipped",
+        ],
+    );
+    assert_nothing_left(&dir);
+}
