@@ -294,3 +294,105 @@ fn issue_25_garbage_kfgins_gnss_is_an_error() {
     );
     assert_nothing_left(&dir);
 }
+
+#[test]
+fn issue_25_out_rate_is_capped_at_the_imu_rate() {
+    let st = set("out-rate", true);
+    let out = st.dir.join("sol.csv");
+    let o = replay_to("replay", &st, &out, &["--out-rate", "1e9"]);
+    assert!(o.ok, "{}", o.stderr);
+    assert!(
+        o.stdout.contains(
+            "warning: --out-rate 1000000000 Hz is above the IMU rate (measured on the file's \
+             first samples): rows at the IMU rate, 100.000 Hz"
+        ),
+        "{}",
+        o.stdout
+    );
+    let rows: f64 = summary_line(&o.stdout, "solution rows")
+        .parse()
+        .expect("a count");
+    assert!(rows <= 500.0, "{rows} rows from 500 IMU samples");
+    // At the IMU rate: no warning.
+    let o = replay_to("replay", &st, &out, &["--out-rate", "100"]);
+    assert!(
+        o.ok && !o.stdout.contains("warning: --out-rate"),
+        "{}",
+        o.stdout
+    );
+}
+
+/// A replay interrupted by SIGINT or SIGTERM (its IMU input a pipe that never ends) exits
+/// 130 and leaves neither the solution nor its `.sol.csv.PID.tmp`.
+#[cfg(unix)]
+#[test]
+fn issue_25_interrupted_replay_leaves_no_temporary_file() {
+    use std::io::Write;
+    use std::time::{Duration, Instant};
+    for signal in ["INT", "TERM"] {
+        let st = set(&format!("signal-{signal}"), true);
+        let fifo = st.dir.join("imu-pipe.csv");
+        let made = std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .expect("mkfifo");
+        assert!(made.success());
+        // Held open for reading and writing, the pipe never ends and never refuses a write.
+        // It starts with a comment line (the input's first bytes are read once on their own
+        // to look for gzip).
+        let mut pipe = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .open(&fifo)
+            .expect("open pipe");
+        let mut text = String::from("#\nt_s,gyro_x,gyro_y,gyro_z,accel_x,accel_y,accel_z\n");
+        for k in 0..300 {
+            text.push_str(&format!("{:.2},0,0,0,0,0,-9.79931\n", k as f64 * 0.01));
+        }
+        pipe.write_all(text.as_bytes()).expect("write pipe");
+        pipe.flush().expect("flush pipe");
+        let out = st.dir.join("sol.csv");
+        let child = std::process::Command::new(env!("CARGO_BIN_EXE_navfuse"))
+            .args([
+                "replay",
+                "-q",
+                "--format",
+                "csv",
+                "--config",
+                s(&st.cfg),
+                "--imu",
+                s(&fifo),
+                "--gnss",
+                s(&st.gnss),
+                "--out",
+                s(&out),
+            ])
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("spawn navfuse");
+        let tmp = format!(".sol.csv.{}.tmp", child.id());
+        let deadline = Instant::now() + Duration::from_secs(20);
+        while !st.dir.join(&tmp).exists() {
+            assert!(Instant::now() < deadline, "no {tmp} appeared");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        // Let the replay reach the end of what was written and wait on the pipe.
+        std::thread::sleep(Duration::from_millis(300));
+        let killed = std::process::Command::new("kill")
+            .arg(format!("-{signal}"))
+            .arg(child.id().to_string())
+            .status()
+            .expect("kill");
+        assert!(killed.success());
+        let o = child.wait_with_output().expect("wait navfuse");
+        drop(pipe);
+        assert_eq!(
+            o.status.code(),
+            Some(130),
+            "SIG{signal}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert_nothing_left(&st.dir);
+    }
+}

@@ -20,6 +20,9 @@ use std::process::ExitCode;
 
 /// Run one command; errors become exit code 1 in `main`.
 pub fn run(cli: Cli) -> Result<ExitCode> {
+    if !matches!(cli.command, Command::Run(_)) {
+        output::remove_temporaries_on_signal()?;
+    }
     match cli.command {
         Command::Replay(args) if args.logs.len() > 1 || args.logs.iter().any(|p| p.is_dir()) => {
             let rows = logs::batch(&args)?;

@@ -147,7 +147,15 @@ fn replay_data(path: &Path, data: &LogData, args: &ReplayArgs, out: &Path) -> Re
     }
     replay::calibration_overrides(&mut plan, args);
     let rate = data.imu[imu_k].nominal_rate_hz;
-    let mut summary = Summary::default();
+    let (out_rate, rate_note) = replay::cap_out_rate(args.out_rate, rate, "the log's nominal rate");
+    let args = &ReplayArgs {
+        out_rate,
+        ..args.clone()
+    };
+    let mut summary = Summary {
+        notes: rate_note.into_iter().collect(),
+        ..Summary::default()
+    };
     if rate < MIN_STRAPDOWN_RATE_HZ {
         degrade(&mut plan);
         summary.notes.push(format!(
@@ -270,11 +278,14 @@ pub fn compare(args: &CompareArgs) -> Result<(Summary, Score, String)> {
     let data = read(&args.log)?;
     let tmp = std::env::temp_dir().join(format!("navfuse-compare-{}.csv", std::process::id()));
     let out = args.out.clone().unwrap_or_else(|| tmp.clone());
+    // 10 Hz rows, or a row per sample of a slower IMU (its rate is 0 when unknown).
+    let imu_hz = data.imu[pick_imu(&data, args.imu_instance, &args.log)?].nominal_rate_hz;
+    let out_hz = if imu_hz > 0.0 { imu_hz.min(10.0) } else { 10.0 };
     let rargs = ReplayArgs {
         logs: vec![args.log.clone()],
         config: args.config.clone(),
         imu_instance: args.imu_instance,
-        out_rate: Some(10.0),
+        out_rate: Some(out_hz),
         ..ReplayArgs::quiet_to(out.clone())
     };
     let summary = replay_data(&args.log, &data, &rargs, &out);

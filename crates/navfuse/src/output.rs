@@ -4,6 +4,32 @@
 use anyhow::{Context, Result};
 use std::fs::File;
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+/// Temporary files not yet moved into place, removed by the SIGINT/SIGTERM handler.
+static OPEN_TMP: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+fn forget(tmp: &Path) {
+    if let Ok(mut v) = OPEN_TMP.lock() {
+        v.retain(|p| p != tmp);
+    }
+}
+
+/// On SIGINT or SIGTERM remove every temporary output and exit with 130 (the shell's code
+/// for an interrupted command), so an interrupted run leaves nothing behind. Not for `run`,
+/// which installs its own handler to stop cleanly and keep the solution it wrote.
+pub fn remove_temporaries_on_signal() -> Result<()> {
+    ctrlc::set_handler(|| {
+        if let Ok(v) = OPEN_TMP.lock() {
+            for p in v.iter() {
+                let _ = std::fs::remove_file(p);
+            }
+        }
+        eprintln!("interrupted: no output written");
+        std::process::exit(130);
+    })
+    .context("installing the SIGINT/SIGTERM handler")
+}
 
 pub struct AtomicFile {
     tmp: PathBuf,
@@ -20,6 +46,9 @@ impl AtomicFile {
         tmp_name.push(name);
         tmp_name.push(format!(".{}.tmp", std::process::id()));
         let tmp = target.with_file_name(tmp_name);
+        if let Ok(mut v) = OPEN_TMP.lock() {
+            v.push(tmp.clone());
+        }
         Ok(AtomicFile {
             tmp,
             target: target.to_path_buf(),
@@ -39,6 +68,7 @@ impl AtomicFile {
         std::fs::rename(&self.tmp, &self.target)
             .with_context(|| format!("renaming to {}", self.target.display()))?;
         self.committed = true;
+        forget(&self.tmp);
         Ok(())
     }
 }
@@ -65,6 +95,7 @@ impl Drop for AtomicFile {
     fn drop(&mut self) {
         if !self.committed {
             let _ = std::fs::remove_file(&self.tmp);
+            forget(&self.tmp);
         }
     }
 }

@@ -393,6 +393,21 @@ fn replay_files(args: &ReplayArgs, imu_path: &Path, gnss_path: &Path) -> Result<
     let mut plan = navfuse_config::load(config)?;
     let wall = Instant::now();
     let (imu, gnss_all, gskip, imu_skips) = open_inputs(args.format, imu_path, gnss_path)?;
+    let (imu, imu_hz, from) = match (args.out_rate, plan.imu_rate_hz) {
+        (None, _) => (imu, None, ""),
+        (Some(_), Some(hz)) => (imu, Some(hz), "[imu] rate_hz in the config"),
+        (Some(_), None) => {
+            let (imu, hz) = measured_rate(imu);
+            (imu, hz, "measured on the file's first samples")
+        }
+    };
+    let (out_rate, rate_note) = imu_hz.map_or((args.out_rate, None), |hz| {
+        cap_out_rate(args.out_rate, hz, from)
+    });
+    let args = &ReplayArgs {
+        out_rate,
+        ..args.clone()
+    };
     let odo = match &args.odo {
         Some(p) => Some(csvfmt::read_odometer(p)?),
         None => None,
@@ -430,6 +445,7 @@ fn replay_files(args: &ReplayArgs, imu_path: &Path, gnss_path: &Path) -> Result<
     let mut summary = Summary {
         gnss_in_file,
         gnss_excluded,
+        notes: rate_note.into_iter().collect(),
         ..Summary::default()
     };
     let pending = run_pipeline(&plan, samples, args, &args.out, &mut summary)?;
@@ -703,6 +719,47 @@ fn check_initial_time(
          state holds: --start {time_s} (or set [initial] time_s, and the state, to the start)",
         from - time_s
     )
+}
+
+/// `--out-rate` capped at the IMU rate (`imu_hz`, found as `from` says): the rate to use and,
+/// when capped, a warning for the summary. A clamp rather than an error: one `--out-rate`
+/// serves a batch of logs whose IMUs differ (telemetry logs carry 1-4 Hz), and rows between
+/// IMU samples carry nothing of their own (the prediction advanced to the epoch), while an
+/// unbounded rate once filled a disk (issue 25). 1% above the rate passes, for clock jitter.
+pub(crate) fn cap_out_rate(
+    out_hz: Option<f64>,
+    imu_hz: f64,
+    from: &str,
+) -> (Option<f64>, Option<String>) {
+    match out_hz {
+        Some(hz) if imu_hz > 0.0 && hz > imu_hz * 1.01 => (
+            Some(imu_hz),
+            Some(format!(
+                "warning: --out-rate {hz} Hz is above the IMU rate ({from}): rows at the IMU \
+                 rate, {imu_hz:.3} Hz"
+            )),
+        ),
+        _ => (out_hz, None),
+    }
+}
+
+/// The IMU rate of a file: the median of its first intervals (robust to a gap or a
+/// repeated stamp). Reads up to 64 samples and puts them back in front of the stream.
+fn measured_rate(imu: ImuIter) -> (ImuIter, Option<f64>) {
+    let mut imu = imu;
+    let head: Vec<_> = imu.by_ref().take(64).collect();
+    let t: Vec<f64> = head
+        .iter()
+        .filter_map(|s| s.as_ref().ok().map(|s| s.t_s))
+        .collect();
+    let mut dt: Vec<f64> = t
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .filter(|d| d.is_finite() && *d > 0.0)
+        .collect();
+    dt.sort_by(f64::total_cmp);
+    let hz = dt.get(dt.len() / 2).map(|d| 1.0 / d);
+    (Box::new(head.into_iter().chain(imu)), hz)
 }
 
 #[allow(clippy::too_many_arguments)]
