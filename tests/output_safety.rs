@@ -396,3 +396,50 @@ fn issue_25_interrupted_replay_leaves_no_temporary_file() {
         assert_nothing_left(&st.dir);
     }
 }
+
+/// `run` with serial ports that do not exist: exit 1 naming each port and the OS error, and
+/// no NaN in the status lines or the summary.
+#[test]
+fn issue_25_live_run_without_a_solution_fails_naming_the_port() {
+    let st = set("live-missing", false);
+    let live = st.dir.join("live.toml");
+    let imu_port = st.dir.join("no-such-imu-port");
+    let gnss_port = st.dir.join("no-such-gnss-port");
+    std::fs::write(
+        &live,
+        format!(
+            "[sources.imu_serial]\nport = {:?}\nbaud = 115200\n\n[sources.gnss_nmea]\nport = {:?}\nbaud = 9600\n\n[sinks]\ncsv = {:?}\n",
+            s(&imu_port),
+            s(&gnss_port),
+            s(&st.dir.join("live.csv"))
+        ),
+    )
+    .expect("write live config");
+    let o = navfuse(&[
+        "run",
+        "--config",
+        s(&st.cfg),
+        "--live",
+        s(&live),
+        "--duration-s",
+        "1.5",
+    ]);
+    assert_eq!(
+        o.code,
+        Some(1),
+        "stdout:\n{}\nstderr:\n{}",
+        o.stdout,
+        o.stderr
+    );
+    for want in [
+        "produced no navigation solution",
+        "no-such-imu-port",
+        "no-such-gnss-port",
+        "No such file",
+    ] {
+        assert!(o.stderr.contains(want), "no {want:?} in:\n{}", o.stderr);
+    }
+    for text in [&o.stdout, &o.stderr] {
+        assert!(!text.contains("NaN"), "NaN printed:\n{text}");
+    }
+}

@@ -645,11 +645,22 @@ fn drive<const N: usize>(
                 hub.drain(false, &mut buf);
                 if let Some(w) = status.as_mut() {
                     // A status line that cannot be written is not worth stopping the run for.
+                    // Before the first row and the first fix there is no time or age to show.
+                    let t_text = if t.is_finite() {
+                        format!("{t:.2} s")
+                    } else {
+                        "- (no solution yet)".to_string()
+                    };
+                    let age = t - gnss_t;
+                    let age_text = if age.is_finite() {
+                        format!("{age:.1} s")
+                    } else {
+                        "- (no fix yet)".to_string()
+                    };
                     let _ = writeln!(
                         w,
-                        "live: t {t:.2} s, {}, gnss age {:.1} s, gnss {} used / {} rejected, imu {imu_hz:.0} Hz",
+                        "live: t {t_text}, {}, gnss age {age_text}, gnss {} used / {} rejected, imu {imu_hz:.0} Hz",
                         state.as_str(),
-                        t - gnss_t,
                         stats.gnss_pos_used,
                         stats.gnss_pos_rejected,
                     );

@@ -488,6 +488,14 @@ impl<D: StreamDecoder> Source for SerialSource<D> {
     fn counters(&self) -> Arc<Counters> {
         self.counters.clone()
     }
+
+    /// The port, and why it last failed to open or read, when it did.
+    fn summary(&self) -> Option<String> {
+        self.port
+            .last_error
+            .as_ref()
+            .map(|e| format!("port {}: last error: {e}", self.port.path))
+    }
 }
 
 #[cfg(test)]

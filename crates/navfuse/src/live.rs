@@ -76,7 +76,42 @@ pub fn run(args: &RunArgs) -> Result<()> {
     } else {
         summary.print(&mut stdout.lock())?;
     }
+    if report.rows == 0 {
+        bail!("{}", no_solution(&report));
+    }
     Ok(())
+}
+
+/// Why a live run produced no solution row: the sources that delivered nothing, each with
+/// its port and last error when it has one.
+fn no_solution(r: &navfuse_live::LiveReport) -> String {
+    let silent: Vec<String> = r
+        .sources
+        .iter()
+        .filter(|s| s.counters.samples == 0)
+        .map(|s| {
+            let mut t = format!("source {} delivered no sample", s.name);
+            if s.counters.open_failures > 0 {
+                t.push_str(&format!(" ({} failed opens)", s.counters.open_failures));
+            }
+            if let Some(x) = &s.summary {
+                t.push_str(&format!("; {x}"));
+            }
+            t
+        })
+        .collect();
+    let why = if silent.is_empty() {
+        format!(
+            "{} samples reached the filter but alignment never completed",
+            r.samples
+        )
+    } else {
+        silent.join("; ")
+    };
+    format!(
+        "the live run produced no navigation solution ({}): {why}",
+        r.stop_reason
+    )
 }
 
 /// The live report in the replay's summary form, source counters as notes.

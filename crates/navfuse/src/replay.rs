@@ -143,13 +143,17 @@ impl Summary {
                 a.t_s
             )?;
         }
-        writeln!(
-            out,
-            "time span: {:.3} .. {:.3} s ({:.1} s)",
-            self.t_first,
-            self.t_last,
-            self.t_last - self.t_first
-        )?;
+        if self.t_first.is_finite() && self.t_last.is_finite() {
+            writeln!(
+                out,
+                "time span: {:.3} .. {:.3} s ({:.1} s)",
+                self.t_first,
+                self.t_last,
+                self.t_last - self.t_first
+            )?;
+        } else {
+            writeln!(out, "time span: none (no solution row)")?;
+        }
         writeln!(out, "imu samples: {}", s.imu_samples)?;
         writeln!(
             out,
