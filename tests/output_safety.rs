@@ -443,3 +443,39 @@ fn issue_25_live_run_without_a_solution_fails_naming_the_port() {
         assert!(!text.contains("NaN"), "NaN printed:\n{text}");
     }
 }
+
+/// `evaluate` of a solution with a NaN row scores the finite rows and says how many it
+/// skipped, instead of printing `rms NaN m`.
+#[test]
+fn issue_25_evaluate_skips_non_finite_rows() {
+    let st = set("evaluate-nan", true);
+    let sol = st.dir.join("sol.csv");
+    let o = replay_to("replay", &st, &sol, &["--out-rate", "10"]);
+    assert!(o.ok, "{}", o.stderr);
+    let nan = st.dir.join("nan.csv");
+    copy_csv(&sol, &nan, |i, cells| {
+        if i == 10 {
+            cells[1] = "NaN".into();
+        }
+        true
+    });
+    let truth = st.dir.join("truth.csv");
+    let mut text =
+        String::from("t_s,lat_deg,lon_deg,height_m,vel_n,vel_e,vel_d,roll_deg,pitch_deg,yaw_deg\n");
+    for k in 0..50 {
+        text.push_str(&format!(
+            "{:.1},37.4,-122.1,30,0,0,0,0,0,30\n",
+            k as f64 * 0.1
+        ));
+    }
+    std::fs::write(&truth, text).expect("write truth");
+    let o = navfuse(&["evaluate", "--solution", s(&nan), "--truth", s(&truth)]);
+    assert!(o.ok, "{}", o.stderr);
+    assert!(o.stdout.contains("rms"), "{}", o.stdout);
+    assert!(!o.stdout.contains("NaN"), "NaN printed:\n{}", o.stdout);
+    assert!(
+        o.stderr.contains("1 rows with non-finite values skipped"),
+        "{}",
+        o.stderr
+    );
+}

@@ -318,9 +318,46 @@ pub fn read_reference(path: &Path, format: Option<TruthFormat>) -> Result<Vec<Tr
     Ok(rows)
 }
 
+/// Whether every value a row carries is finite.
+fn finite_row(r: &TrajectoryRow) -> bool {
+    let v = |x: &Option<Vector3<f64>>| x.is_none_or(|x| x.iter().all(|c| c.is_finite()));
+    [r.t_s, r.lat_rad, r.lon_rad, r.height_m]
+        .iter()
+        .all(|x| x.is_finite())
+        && [
+            &r.vel_n_mps,
+            &r.rpy_rad,
+            &r.accel_bias_mps2,
+            &r.gyro_bias_radps,
+            &r.pos_std_m,
+            &r.vel_std_mps,
+            &r.att_std_rad,
+        ]
+        .into_iter()
+        .all(v)
+}
+
 pub fn evaluate(args: &EvaluateArgs) -> Result<(Score, Consistency)> {
     let gate_probability = gate_probability(args.config.as_deref())?;
-    let (sol, _) = navfuse_io::solution::read(&args.solution)?;
+    let (sol, skipped) = navfuse_io::solution::read(&args.solution)?;
+    if skipped.count > 0 {
+        eprintln!(
+            "warning: {}: {} unreadable rows skipped (first: {})",
+            args.solution.display(),
+            skipped.count,
+            skipped.first.first().map_or("", String::as_str)
+        );
+    }
+    // A row with a NaN would make every RMS NaN: score the finite rows, as report does.
+    let (sol, bad): (Vec<_>, Vec<_>) = sol.into_iter().partition(finite_row);
+    if !bad.is_empty() {
+        eprintln!(
+            "warning: {}: {} rows with non-finite values skipped (first at t = {} s)",
+            args.solution.display(),
+            bad.len(),
+            bad[0].t_s
+        );
+    }
     if sol.len() < 2 {
         bail!("{}: fewer than two solution rows", args.solution.display());
     }
