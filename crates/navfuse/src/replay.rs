@@ -374,7 +374,8 @@ pub fn replay(args: &ReplayArgs) -> Result<Summary> {
         }
     }
     if let (Some(s), Some(e)) = (args.start, args.end) {
-        if !(s < e) {
+        // NaN compares as no order: an empty span too.
+        if s.partial_cmp(&e) != Some(std::cmp::Ordering::Less) {
             bail!("--start {s} is not before --end {e}: the time span is empty");
         }
     }
