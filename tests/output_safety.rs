@@ -478,4 +478,25 @@ fn issue_25_evaluate_skips_non_finite_rows() {
         "{}",
         o.stderr
     );
+    // A gap outside the data has no maximum (before: `max horizontal 0.0000 m over 0 epochs`).
+    let o = navfuse(&[
+        "evaluate",
+        "--solution",
+        s(&sol),
+        "--truth",
+        s(&truth),
+        "--gaps",
+        "100:10",
+        "--gaps",
+        "1:2",
+    ]);
+    assert!(o.ok, "{}", o.stderr);
+    assert!(
+        o.stdout
+            .contains("gap 100:10: no reference epoch in the window (outside the scored data)"),
+        "{}",
+        o.stdout
+    );
+    assert!(o.stdout.contains("gap 1:2: max horizontal"), "{}", o.stdout);
+    assert!(!o.stdout.contains("over 0 epochs"), "{}", o.stdout);
 }

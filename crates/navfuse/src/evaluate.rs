@@ -422,6 +422,15 @@ pub fn print(s: &Score, out: &mut impl std::io::Write) -> std::io::Result<()> {
         )?;
     }
     for g in &s.gaps {
+        if g.epochs == 0 {
+            // A maximum over nothing is not 0 m.
+            writeln!(
+                out,
+                "gap {}:{}: no reference epoch in the window (outside the scored data)",
+                g.start_s, g.duration_s
+            )?;
+            continue;
+        }
         writeln!(
             out,
             "gap {}:{}: max horizontal {:.4} m over {} epochs",
