@@ -4,6 +4,32 @@
 use anyhow::{Context, Result};
 use std::fs::File;
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+/// Temporary files not yet moved into place, removed by the SIGINT/SIGTERM handler.
+static OPEN_TMP: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+fn forget(tmp: &Path) {
+    if let Ok(mut v) = OPEN_TMP.lock() {
+        v.retain(|p| p != tmp);
+    }
+}
+
+/// On SIGINT or SIGTERM remove every temporary output and exit with 130 (the shell's code
+/// for an interrupted command), so an interrupted run leaves nothing behind. Not for `run`,
+/// which installs its own handler to stop cleanly and keep the solution it wrote.
+pub fn remove_temporaries_on_signal() -> Result<()> {
+    ctrlc::set_handler(|| {
+        if let Ok(v) = OPEN_TMP.lock() {
+            for p in v.iter() {
+                let _ = std::fs::remove_file(p);
+            }
+        }
+        eprintln!("interrupted: no output written");
+        std::process::exit(130);
+    })
+    .context("installing the SIGINT/SIGTERM handler")
+}
 
 pub struct AtomicFile {
     tmp: PathBuf,
@@ -20,6 +46,9 @@ impl AtomicFile {
         tmp_name.push(name);
         tmp_name.push(format!(".{}.tmp", std::process::id()));
         let tmp = target.with_file_name(tmp_name);
+        if let Ok(mut v) = OPEN_TMP.lock() {
+            v.push(tmp.clone());
+        }
         Ok(AtomicFile {
             tmp,
             target: target.to_path_buf(),
@@ -39,7 +68,26 @@ impl AtomicFile {
         std::fs::rename(&self.tmp, &self.target)
             .with_context(|| format!("renaming to {}", self.target.display()))?;
         self.committed = true;
+        forget(&self.tmp);
         Ok(())
+    }
+}
+
+/// A complete output still under its temporary name: [`Pending::commit`] moves it into place
+/// once the run is known to have produced a solution; dropped, it is removed.
+#[must_use = "an output is only written by commit()"]
+pub struct Pending {
+    tmp: AtomicFile,
+    file: File,
+}
+
+impl Pending {
+    pub fn new(tmp: AtomicFile, file: File) -> Self {
+        Pending { tmp, file }
+    }
+
+    pub fn commit(self) -> Result<()> {
+        self.tmp.commit(self.file)
     }
 }
 
@@ -47,6 +95,59 @@ impl Drop for AtomicFile {
     fn drop(&mut self) {
         if !self.committed {
             let _ = std::fs::remove_file(&self.tmp);
+            forget(&self.tmp);
         }
     }
+}
+
+/// A file a command reads or writes, with the flag that named it (for the error message).
+pub type Named<'a> = (&'a str, &'a Path);
+
+/// Refuse a run whose outputs would replace one of its inputs, or each other, before anything
+/// is written. Two paths are the same file when they name the same device and inode (hard
+/// links, and symlinks, which are followed) or canonicalise to the same path. Outputs that do
+/// not exist yet cannot be an input.
+pub fn refuse_overwrite(inputs: &[Named], outputs: &[Named]) -> Result<()> {
+    for (k, (oflag, out)) in outputs.iter().enumerate() {
+        for (iflag, input) in inputs {
+            if same_file(out, input) {
+                anyhow::bail!(
+                    "{oflag} {} is the same file as the input {iflag} {}: refusing to \
+                     overwrite an input; give {oflag} another path",
+                    out.display(),
+                    input.display()
+                );
+            }
+        }
+        for (oflag2, out2) in &outputs[..k] {
+            if out == out2 || same_file(out, out2) {
+                anyhow::bail!(
+                    "{oflag} {} and {oflag2} {} are the same file: give each output its own path",
+                    out.display(),
+                    out2.display()
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Whether `a` and `b` are one file (both must exist).
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    let (Ok(ma), Ok(mb)) = (std::fs::metadata(a), std::fs::metadata(b)) else {
+        return false;
+    };
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        if ma.dev() == mb.dev() && ma.ino() == mb.ino() {
+            return true;
+        }
+    }
+    #[cfg(not(unix))]
+    let _ = (ma, mb);
+    matches!(
+        (std::fs::canonicalize(a), std::fs::canonicalize(b)),
+        (Ok(x), Ok(y)) if x == y
+    )
 }

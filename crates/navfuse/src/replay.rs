@@ -1,7 +1,7 @@
 //! `navfuse replay`: sources -> time-ordered merge -> navigator -> solution CSV.
 
 use crate::cli::{InputFormat, ReplayArgs, Window};
-use crate::output::AtomicFile;
+use crate::output::{refuse_overwrite, AtomicFile, Pending};
 use anyhow::{bail, Context, Result};
 use navfuse_config::Plan;
 use navfuse_core::units::DEG;
@@ -18,6 +18,9 @@ use std::time::Instant;
 #[derive(Debug, Default)]
 pub struct Summary {
     pub stats: Stats,
+    /// IMU samples read from the input in the selected span (the filter's count starts at
+    /// alignment).
+    pub imu_read: u64,
     pub rows: u64,
     pub gnss_in_file: usize,
     pub gnss_excluded: usize,
@@ -57,6 +60,9 @@ pub struct Segment {
     pub t_last: f64,
     pub stats: Stats,
     pub alignment: Option<Alignment>,
+    /// No GNSS fix and no `[initial]` position: the rows start at an arbitrary origin
+    /// (latitude 0, longitude 0, height 0).
+    pub no_position: bool,
 }
 
 impl Summary {
@@ -67,6 +73,7 @@ impl Summary {
             seg.t_last = t_last;
             seg.stats = st;
             seg.alignment = nav.alignment;
+            seg.no_position = nav.no_position;
         }
         self.realignments.extend(nav.realignments.iter().copied());
         if self.alignment.is_none() {
@@ -139,13 +146,17 @@ impl Summary {
                 a.t_s
             )?;
         }
-        writeln!(
-            out,
-            "time span: {:.3} .. {:.3} s ({:.1} s)",
-            self.t_first,
-            self.t_last,
-            self.t_last - self.t_first
-        )?;
+        if self.t_first.is_finite() && self.t_last.is_finite() {
+            writeln!(
+                out,
+                "time span: {:.3} .. {:.3} s ({:.1} s)",
+                self.t_first,
+                self.t_last,
+                self.t_last - self.t_first
+            )?;
+        } else {
+            writeln!(out, "time span: none (no solution row)")?;
+        }
         writeln!(out, "imu samples: {}", s.imu_samples)?;
         writeln!(
             out,
@@ -327,6 +338,15 @@ fn open_inputs(
             )
         }
     };
+    if gnss.is_empty() && gskip.count > 0 {
+        // A file of nothing but unreadable lines is not a run without GNSS.
+        bail!(
+            "{}: no GNSS epoch could be read ({} lines skipped; first: {})",
+            gnss_path.display(),
+            gskip.count,
+            gskip.first.first().map_or("", String::as_str)
+        );
+    }
     Ok((imu, gnss, gskip, imu_skips))
 }
 
@@ -365,6 +385,17 @@ pub fn replay(args: &ReplayArgs) -> Result<Summary> {
             bail!("--out-rate must be a positive number of Hz, got {hz}");
         }
     }
+    if let (Some(s), Some(e)) = (args.start, args.end) {
+        // NaN compares as no order: an empty span too.
+        if s.partial_cmp(&e) != Some(std::cmp::Ordering::Less) {
+            bail!("--start {s} is not before --end {e}: the time span is empty");
+        }
+    }
+    let mut outputs = vec![("--out", args.out.as_path())];
+    if let Some(p) = &args.innovations {
+        outputs.push(("--innovations", p.as_path()));
+    }
+    refuse_overwrite(&args.inputs(), &outputs)?;
     match (args.logs.as_slice(), &args.imu, &args.gnss) {
         ([log], None, None) if !log.is_dir() => crate::logs::replay_log(log, args, &args.out),
         ([], Some(imu), Some(gnss)) => replay_files(args, imu, gnss),
@@ -383,6 +414,21 @@ fn replay_files(args: &ReplayArgs, imu_path: &Path, gnss_path: &Path) -> Result<
     let mut plan = navfuse_config::load(config)?;
     let wall = Instant::now();
     let (imu, gnss_all, gskip, imu_skips) = open_inputs(args.format, imu_path, gnss_path)?;
+    let (imu, imu_hz, from) = match (args.out_rate, plan.imu_rate_hz) {
+        (None, _) => (imu, None, ""),
+        (Some(_), Some(hz)) => (imu, Some(hz), "[imu] rate_hz in the config"),
+        (Some(_), None) => {
+            let (imu, hz) = measured_rate(imu);
+            (imu, hz, "measured on the file's first samples")
+        }
+    };
+    let (out_rate, rate_note) = imu_hz.map_or((args.out_rate, None), |hz| {
+        cap_out_rate(args.out_rate, hz, from)
+    });
+    let args = &ReplayArgs {
+        out_rate,
+        ..args.clone()
+    };
     let odo = match &args.odo {
         Some(p) => Some(csvfmt::read_odometer(p)?),
         None => None,
@@ -420,9 +466,10 @@ fn replay_files(args: &ReplayArgs, imu_path: &Path, gnss_path: &Path) -> Result<
     let mut summary = Summary {
         gnss_in_file,
         gnss_excluded,
+        notes: rate_note.into_iter().collect(),
         ..Summary::default()
     };
-    run_pipeline(&plan, samples, args, &args.out, &mut summary)?;
+    let pending = run_pipeline(&plan, samples, args, &args.out, &mut summary)?;
     summary.wall_s = wall.elapsed().as_secs_f64();
     summary
         .skipped
@@ -431,15 +478,13 @@ fn replay_files(args: &ReplayArgs, imu_path: &Path, gnss_path: &Path) -> Result<
         summary.skipped.push((p.display().to_string(), skip));
     }
     let imu_log = imu_skips.lock().map(|s| s.clone()).unwrap_or_default();
+    let unreadable = imu_log.count;
     summary
         .skipped
         .push((imu_path.display().to_string(), imu_log));
-    if summary.stats.imu_samples == 0 {
-        bail!(
-            "{}: no usable IMU samples in the selected time span",
-            imu_path.display()
-        );
-    }
+    check_solution(&mut summary, args, &plan, imu_path, unreadable)?;
+    pending.commit()?;
+    write_innovations_if_asked(args, &summary)?;
     Ok(summary)
 }
 
@@ -502,7 +547,7 @@ pub(crate) fn run_pipeline(
     args: &ReplayArgs,
     out: &Path,
     summary: &mut Summary,
-) -> Result<()> {
+) -> Result<Pending> {
     let mut plan = plan.clone();
     plan.nav.record_innovations = args.innovations.is_some();
     let plan = &plan;
@@ -552,12 +597,89 @@ pub(crate) fn run_pipeline(
         .finish()
         .and_then(|w| w.into_inner().map_err(|e| e.into_error()))
         .with_context(|| format!("writing {}", out.display()))?;
-    tmp.commit(file)?;
     summary.states = n;
-    if let Some(path) = &args.innovations {
-        write_innovations(path, &summary.innovations)?;
+    Ok(Pending::new(tmp, file))
+}
+
+/// A run that produced no navigation solution is an error saying why (and its output is
+/// never committed). `imu` names the IMU input, `unreadable` counts its lines that could not
+/// be read. A run where only some segments lack a position says so in its notes.
+pub(crate) fn check_solution(
+    summary: &mut Summary,
+    args: &ReplayArgs,
+    plan: &Plan,
+    imu: &Path,
+    unreadable: u64,
+) -> Result<()> {
+    if summary.imu_read == 0 {
+        let span = match (args.start, args.end) {
+            (None, None) => String::new(),
+            (s, e) => format!(
+                " (--start {} .. --end {})",
+                s.map_or("-".into(), |s| s.to_string()),
+                e.map_or("-".into(), |e| e.to_string())
+            ),
+        };
+        let why = if unreadable > 0 {
+            format!(
+                "; {unreadable} lines could not be read: is it the format you meant (--format)?"
+            )
+        } else {
+            String::new()
+        };
+        bail!(
+            "{}: no usable IMU sample in the selected time span{span}{why}",
+            imu.display()
+        );
+    }
+    // No fix at all in an input without GNSS (a bench recording) still estimates attitude,
+    // velocity and biases, and says in the notes that the position is arbitrary; with GNSS in
+    // the input but none used, the run means nothing.
+    let lost = summary.segments.iter().filter(|g| g.no_position).count();
+    if lost > 0 && lost == summary.segments.len() && summary.gnss_in_file > 0 {
+        bail!(
+            "no GNSS fix was used ({} epochs in the file, {} excluded by --gnss-outage/--start/--end) \
+             and the config has no [initial] position: nothing places the solution on Earth",
+            summary.gnss_in_file,
+            summary.gnss_excluded
+        );
+    }
+    for (i, g) in summary.segments.iter().enumerate() {
+        if g.no_position {
+            summary.notes.push(format!(
+                "warning: segment {} ({:.3} .. {:.3} s) had no GNSS fix: its rows start at an \
+                 arbitrary origin (latitude 0, longitude 0, height 0)",
+                i + 1,
+                g.t_first,
+                g.t_last
+            ));
+        }
+    }
+    if summary.rows == 0 || summary.stats.imu_samples == 0 {
+        let (t0, t1) = (
+            summary.segments.first().map_or(f64::NAN, |g| g.t_first),
+            summary.segments.last().map_or(f64::NAN, |g| g.t_last),
+        );
+        bail!(
+            "{}: alignment never completed over the {} IMU samples read ({t0:.3} .. {t1:.3} s, \
+             {} GNSS epochs in the span), so there is no solution: a static start needs a rest \
+             of at least {} s, a moving one GNSS velocity; or give an [initial] state",
+            imu.display(),
+            summary.imu_read,
+            summary.gnss_in_file - summary.gnss_excluded,
+            plan.align.min_static_s
+        );
     }
     Ok(())
+}
+
+/// The innovation log when `--innovations` asks for it (after the solution is committed: a
+/// failed run writes neither).
+pub(crate) fn write_innovations_if_asked(args: &ReplayArgs, summary: &Summary) -> Result<()> {
+    match &args.innovations {
+        Some(path) => write_innovations(path, &summary.innovations),
+        None => Ok(()),
+    }
 }
 
 /// The innovation log, written atomically like the solution.
@@ -662,6 +784,47 @@ fn check_initial_time(
     )
 }
 
+/// `--out-rate` capped at the IMU rate (`imu_hz`, found as `from` says): the rate to use and,
+/// when capped, a warning for the summary. A clamp rather than an error: one `--out-rate`
+/// serves a batch of logs whose IMUs differ (telemetry logs carry 1-4 Hz), and rows between
+/// IMU samples carry nothing of their own (the prediction advanced to the epoch), while an
+/// unbounded rate once filled a disk (issue 25). 1% above the rate passes, for clock jitter.
+pub(crate) fn cap_out_rate(
+    out_hz: Option<f64>,
+    imu_hz: f64,
+    from: &str,
+) -> (Option<f64>, Option<String>) {
+    match out_hz {
+        Some(hz) if imu_hz > 0.0 && hz > imu_hz * 1.01 => (
+            Some(imu_hz),
+            Some(format!(
+                "warning: --out-rate {hz} Hz is above the IMU rate ({from}): rows at the IMU \
+                 rate, {imu_hz:.3} Hz"
+            )),
+        ),
+        _ => (out_hz, None),
+    }
+}
+
+/// The IMU rate of a file: the median of its first intervals (robust to a gap or a
+/// repeated stamp). Reads up to 64 samples and puts them back in front of the stream.
+fn measured_rate(imu: ImuIter) -> (ImuIter, Option<f64>) {
+    let mut imu = imu;
+    let head: Vec<_> = imu.by_ref().take(64).collect();
+    let t: Vec<f64> = head
+        .iter()
+        .filter_map(|s| s.as_ref().ok().map(|s| s.t_s))
+        .collect();
+    let mut dt: Vec<f64> = t
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .filter(|d| d.is_finite() && *d > 0.0)
+        .collect();
+    dt.sort_by(f64::total_cmp);
+    let hz = dt.get(dt.len() / 2).map(|d| 1.0 / d);
+    (Box::new(head.into_iter().chain(imu)), hz)
+}
+
 #[allow(clippy::too_many_arguments)]
 fn drive<const N: usize>(
     plan: &Plan,
@@ -749,6 +912,7 @@ fn drive<const N: usize>(
     if let Some(e) = sink.io_err {
         return Err(e).context("writing the solution");
     }
+    summary.imu_read = count;
     summary.rows = sink.rows;
     summary.t_first = sink.first_t;
     summary.t_last = sink.last_t;
