@@ -9,6 +9,9 @@
 //!   weighted by the likelihood of their GNSS innovations (the idea of the autopilots' yaw
 //!   estimators); once one dominates with a small heading std, the winner is re-run from the
 //!   start of the buffered data so that every row comes from one filter.
+//! * After an alignment, and after every reset to GNSS, the GNSS innovations are watched: an
+//!   attitude they disagree with is aligned again in motion (status `realigning` meanwhile),
+//!   since a reset fixes position and velocity but not attitude.
 
 use crate::inmotion::MotionAlign;
 use crate::navigator::{Event, Navigator, OutputRate, SolutionRow, Stats};
