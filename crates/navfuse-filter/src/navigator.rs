@@ -250,8 +250,6 @@ pub struct Navigator<const N: usize> {
     pub log_likelihood: f64,
     /// Record the forward pass for the smoother, with snapshots this far apart (s).
     smooth_grid_s: Option<f64>,
-    /// The recording of the navigator this one replaced (see [`Navigator::continue_recording`]).
-    earlier: Vec<crate::smoother::Snapshot<N>>,
     pub stats: Stats,
     pub events: Vec<Event>,
     last_pos_ratio: f64,
@@ -301,7 +299,6 @@ impl<const N: usize> Navigator<N> {
             realigning: false,
             log_likelihood: 0.0,
             smooth_grid_s: None,
-            earlier: Vec::new(),
             stats: Stats::default(),
             events: Vec::new(),
             last_pos_ratio: f64::NAN,
@@ -612,34 +609,18 @@ impl<const N: usize> Navigator<N> {
         self.smooth_grid_s = Some(grid_s);
     }
 
-    /// The state was set from outside the filter (a realignment): smooth what came before
-    /// and what follows as separate pieces. Call after setting the state, at its epoch. The
-    /// navigator's own resets (to GNSS, after divergence, after a long IMU gap) call it.
+    /// The state was set from outside the filter: smooth what came before and what follows as
+    /// separate pieces. Call after setting the state, at its epoch. The navigator's own resets
+    /// (to GNSS, after divergence, after a long IMU gap) call it; a realignment starts a new
+    /// navigator, whose pieces `Engine::smoothed` keeps apart.
     pub fn mark_discontinuity(&mut self) {
         self.eskf.mark_discontinuity();
-    }
-
-    /// This navigator replaces `older` (a realignment that starts a fresh filter): keep
-    /// `older`'s recording as the earlier pieces of this one, so that [`Navigator::smoothed`]
-    /// covers the rows both emitted. Snapshots of `older` after this navigator's first one are
-    /// dropped (its rows there are superseded).
-    pub fn continue_recording(&mut self, older: &mut Navigator<N>) {
-        let mut snaps = std::mem::take(&mut older.earlier);
-        snaps.extend(older.eskf.take_recording());
-        snaps.append(&mut self.earlier);
-        self.earlier = snaps;
     }
 
     /// The smoothed corrections of the recorded run (empty when not recording), each piece
     /// on its own.
     pub fn smoothed(&mut self) -> Vec<crate::smoother::Smoothed<N>> {
-        let mut snaps = std::mem::take(&mut self.earlier);
-        let own = self.eskf.take_recording();
-        if let Some(first) = own.first() {
-            snaps.retain(|s| s.t_s <= first.t_s);
-        }
-        snaps.extend(own);
-        crate::smoother::rts(&snaps)
+        crate::smoother::rts(&self.eskf.take_recording())
     }
 
     fn start(&mut self, t: f64, dt: f64) {

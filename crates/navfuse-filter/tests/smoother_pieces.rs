@@ -115,23 +115,3 @@ fn a_marked_discontinuity_splits_the_backward_pass() {
     assert!(sm[0].dx.norm() > 0.0, "the earlier piece is smoothed");
     assert!(sm.windows(2).all(|w| w[0].t_s <= w[1].t_s));
 }
-
-#[test]
-fn a_replacing_navigator_continues_the_recording() {
-    let mut old = navigator();
-    feed(&mut old, 0.0, 6.0);
-    // The new filter starts at 5 s: the old one's snapshots after that are superseded.
-    let mut new = navigator();
-    feed(&mut new, 5.0, 10.0);
-    new.continue_recording(&mut old);
-    let sm = new.smoothed();
-    assert_eq!(piece_starts(&sm), vec![0.0, 5.0]);
-    assert!(sm.windows(2).all(|w| w[0].t_s <= w[1].t_s));
-    let k = sm
-        .iter()
-        .rposition(|s| s.starts_piece)
-        .expect("a piece start");
-    assert_eq!(sm[k - 1].dx.norm(), 0.0);
-    assert!(sm[0].dx.norm() > 0.0);
-    assert!((sm.last().expect("snapshots").t_s - 10.0).abs() < 1e-9);
-}
