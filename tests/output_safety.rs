@@ -415,6 +415,9 @@ fn issue_25_live_run_without_a_solution_fails_naming_the_port() {
         ),
     )
     .expect("write live config");
+    // The solution of an earlier run under the same name must survive a run that has none.
+    let earlier = "time_s,lat_deg\n1.0,47.0\n";
+    std::fs::write(st.dir.join("live.csv"), earlier).expect("write earlier solution");
     let o = navfuse(&[
         "run",
         "--config",
@@ -442,6 +445,8 @@ fn issue_25_live_run_without_a_solution_fails_naming_the_port() {
     for text in [&o.stdout, &o.stderr] {
         assert!(!text.contains("NaN"), "NaN printed:\n{text}");
     }
+    let after = std::fs::read_to_string(st.dir.join("live.csv")).expect("earlier solution");
+    assert_eq!(after, earlier, "a run without a solution replaced the earlier file");
 }
 
 /// `evaluate` of a solution with a NaN row scores the finite rows and says how many it

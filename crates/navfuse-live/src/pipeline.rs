@@ -22,7 +22,7 @@ use navfuse_core::Sample;
 use navfuse_filter::{Alignment, Engine, Event, OutputRate, SolutionRow, Stats, Status};
 use navfuse_io::solution::{OutRow, SolutionWriter};
 use std::io::{BufWriter, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError, TryLockError};
 use std::time::{Duration, Instant};
@@ -271,24 +271,51 @@ impl JsonLines<'_> {
 /// The solution CSV. Rows wait in memory (as [`OutRow`]s) and are formatted and written by the
 /// calling thread once a second, off the sample path; only when more than [`CSV_SPILL_ROWS`]
 /// wait does the sample path write them itself.
+/// The solution CSV, created at its first row: a run that never produces a solution leaves
+/// no header-only file behind and does not truncate the file of an earlier run.
 struct CsvOut {
-    writer: SolutionWriter<BufWriter<std::fs::File>>,
-    /// The first error writing the CSV.
+    path: PathBuf,
+    calibration: bool,
+    writer: Option<SolutionWriter<BufWriter<std::fs::File>>>,
+    /// The first error creating or writing the CSV.
     err: Option<std::io::Error>,
 }
 
 impl CsvOut {
     /// Format and write `rows` (emptying it), then flush.
     fn write_rows(&mut self, rows: &mut Vec<OutRow>) {
+        if rows.is_empty() || self.err.is_some() {
+            rows.clear();
+            return;
+        }
+        if self.writer.is_none() {
+            let opened = std::fs::File::create(&self.path).and_then(|f| {
+                SolutionWriter::with_columns(
+                    BufWriter::with_capacity(CSV_BUFFER, f),
+                    self.calibration,
+                )
+            });
+            match opened {
+                Ok(w) => self.writer = Some(w),
+                Err(e) => {
+                    self.err = Some(e);
+                    rows.clear();
+                    return;
+                }
+            }
+        }
+        let Some(writer) = self.writer.as_mut() else {
+            return;
+        };
         for r in rows.drain(..) {
             if self.err.is_none() {
-                if let Err(e) = self.writer.write(&r) {
+                if let Err(e) = writer.write(&r) {
                     self.err = Some(e);
                 }
             }
         }
         if self.err.is_none() {
-            if let Err(e) = self.writer.flush() {
+            if let Err(e) = writer.flush() {
                 self.err = Some(e);
             }
         }
@@ -536,13 +563,22 @@ fn drive<const N: usize>(
         path: out.display().to_string(),
         source: e,
     };
-    let file = std::fs::File::create(out).map_err(write_err)?;
+    // The file itself is created at the first row; its directory is checked now so that a
+    // wrong path fails before the sensors are opened.
+    let dir = match out.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        return Err(write_err(std::io::Error::new(
+            std::io::ErrorKind::NotFound,
+            format!("directory {} does not exist", dir.display()),
+        )));
+    }
     let csv = Mutex::new(CsvOut {
-        writer: SolutionWriter::with_columns(
-            BufWriter::with_capacity(CSV_BUFFER, file),
-            plan.nav.cal.enabled(),
-        )
-        .map_err(write_err)?,
+        path: out.to_path_buf(),
+        calibration: plan.nav.cal.enabled(),
+        writer: None,
         err: None,
     });
     let init = plan.initial.as_ref().map(|(_, i)| *i);
