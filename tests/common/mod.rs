@@ -10,12 +10,18 @@ pub fn shared_data() -> Option<PathBuf> {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
     if p.is_dir() {
         Some(p)
-    } else if std::env::var_os("CI").is_some() {
+    } else if data_required() {
         panic!("../shared/data not found, and CI must not skip the tests that need it");
     } else {
         println!("skipped: ../shared/data not found");
         None
     }
+}
+
+/// Whether the reference data must be there: `.ci/run` sets `NAVFUSE_REQUIRE_DATA`, and a
+/// CI service's own `CI` counts too.
+pub fn data_required() -> bool {
+    std::env::var_os("NAVFUSE_REQUIRE_DATA").is_some() || std::env::var_os("CI").is_some()
 }
 
 /// The repository root.

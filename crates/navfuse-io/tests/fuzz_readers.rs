@@ -140,6 +140,11 @@ fn real_heads() -> Vec<Vec<u8>> {
 fn real_or_skip() -> Option<Vec<Vec<u8>>> {
     let h = real_heads();
     if h.is_empty() {
+        // `.ci/run` sets NAVFUSE_REQUIRE_DATA: CI fails rather than skips without the data.
+        assert!(
+            std::env::var_os("NAVFUSE_REQUIRE_DATA").is_none() && std::env::var_os("CI").is_none(),
+            "../shared/data not found, and CI must not skip the tests that need it"
+        );
         println!("skipped: ../shared/data not found");
         None
     } else {

@@ -32,6 +32,11 @@ fn navfuse(args: &[&str], tmp: &Path) -> String {
 /// The car_mems directory, or `None` (printing why) when the shared data is absent.
 fn car_mems() -> Option<String> {
     if !Path::new(DATA).is_dir() {
+        // `.ci/run` sets NAVFUSE_REQUIRE_DATA: CI fails rather than skips without the data.
+        assert!(
+            std::env::var_os("NAVFUSE_REQUIRE_DATA").is_none() && std::env::var_os("CI").is_none(),
+            "../shared/data not found, and CI must not skip the tests that need it"
+        );
         println!("skipped: ../shared/data not found");
         return None;
     }

@@ -17,6 +17,10 @@ pub fn logs_dir() -> Option<&'static Path> {
     let p = Path::new(LOGS_DIR);
     if p.is_dir() {
         Some(p)
+    } else if std::env::var_os("NAVFUSE_REQUIRE_DATA").is_some() || std::env::var_os("CI").is_some()
+    {
+        // `.ci/run` sets NAVFUSE_REQUIRE_DATA: CI fails rather than skips without the data.
+        panic!("../shared/data not found, and CI must not skip the tests that need it");
     } else {
         println!("skipped: ../shared/data not found");
         None
