@@ -6,8 +6,8 @@
 use navfuse_core::{BaroSample, GnssSample, ImuSample, MagSample, Vector3};
 
 use crate::types::{
-    HeightRef, ImuInstance, ImuKind, LogData, LogFormat, OnboardEstimate, ReadStats, Segment,
-    SkipReason, GAP_FACTOR,
+    HeightRef, ImuInstance, ImuKind, LogData, LogFormat, OnboardEstimate, Params, ReadStats,
+    Segment, SkipReason, GAP_FACTOR,
 };
 
 /// A backwards step of the clock larger than this (s) starts a new segment, if the clock
@@ -85,6 +85,7 @@ pub(crate) struct Collector {
     vel: Vec<Item<Vector3<f64>>>,
     att: Vec<Item<[f64; 3]>>,
     utc_s: Option<f64>,
+    pub params: Params,
 }
 
 /// Unix times outside this range (years 2000 to 2100) are not a real clock.
@@ -115,6 +116,7 @@ impl Collector {
             vel: Vec::new(),
             att: Vec::new(),
             utc_s: None,
+            params: Params::default(),
         }
     }
 
@@ -139,6 +141,11 @@ impl Collector {
         self.mark_t.push(t);
         self.mark_seq.push(self.seq);
         self.mark_t.len() - 1
+    }
+
+    /// The latest autopilot time seen (for records that carry none of their own).
+    pub fn last_time(&self) -> Option<f64> {
+        self.mark_t.iter().rev().copied().find(|t| t.is_finite())
     }
 
     /// Index of the IMU stream `name`, created on first use.
@@ -244,6 +251,7 @@ impl Collector {
             vel,
             att,
             utc_s,
+            params,
         } = self;
 
         let mut clock = Clock::build(&mark_t, &mark_seq);
@@ -330,6 +338,7 @@ impl Collector {
             stats,
             vehicle,
             firmware,
+            params,
         }
     }
 }

@@ -35,6 +35,7 @@ enum Kind {
     Ekf,
     Att,
     Msg,
+    Parm,
     Other,
 }
 
@@ -93,6 +94,7 @@ fn classify(name: &str) -> (Kind, u32) {
         (_, "XKF1") | (_, "NKF1") => (Kind::Ekf, 0),
         (_, "ATT") => (Kind::Att, 0),
         (_, "MSG") => (Kind::Msg, 0),
+        (_, "PARM") => (Kind::Parm, 0),
         _ => (Kind::Other, 0),
     }
 }
@@ -111,6 +113,7 @@ fn labels_for(kind: Kind) -> &'static [&'static str] {
         Kind::Ekf => &["C", "Roll", "Pitch", "Yaw", "VN", "VE", "VD"],
         Kind::Att => &["Roll", "Pitch", "Yaw"],
         Kind::Msg => &["Message"],
+        Kind::Parm => &["Name", "Value"],
         Kind::Fmt | Kind::Other => &[],
     }
 }
@@ -456,6 +459,16 @@ fn handle(
             if let (Some(r), Some(p), Some(y)) = (get(0), get(1), get(2)) {
                 col.push_att(2, t, [r * DEG, p * DEG, y * DEG]);
             }
+        }
+        Kind::Parm => {
+            // All parameters at the start of the log, then one record per change.
+            let name = fmt.idx[0]
+                .and_then(|i| values.get(i))
+                .and_then(FieldValue::as_str);
+            if let (Some(name), Some(v)) = (name, get(1)) {
+                col.params.set(name.trim_end_matches('\0'), v, Some(t));
+            }
+            col.mark(t);
         }
         Kind::Fmt | Kind::Msg | Kind::Other => {
             col.mark(t);

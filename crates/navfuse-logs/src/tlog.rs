@@ -248,6 +248,7 @@ fn handle(col: &mut Collector, ctx: Ctx<'_>, msg: &MavMessage) {
             | MavMessage::SYSTEM_TIME(_)
             | MavMessage::STATUSTEXT(_)
             | MavMessage::AUTOPILOT_VERSION(_)
+            | MavMessage::PARAM_VALUE(_)
     );
     if !sensor {
         return;
@@ -362,6 +363,14 @@ fn handle(col: &mut Collector, ctx: Ctx<'_>, msg: &MavMessage) {
                     .get_or_insert_with(|| frame.trim().to_string());
             }
         }
+        MavMessage::PARAM_VALUE(m) => {
+            let name = m.param_id.to_str().unwrap_or("").trim_end_matches('\0');
+            let value = param_value(ctx.ap.autopilot, m.param_value, m.param_type as u32);
+            // A ground station reads the whole list when it connects (and again later): the
+            // first value is the one at the start, a different later one a change.
+            let t = col.last_time().unwrap_or(0.0);
+            col.params.set(name, value, Some(t));
+        }
         MavMessage::AUTOPILOT_VERSION(m) => {
             let name = match ctx.ap.autopilot {
                 Some(MAV_AUTOPILOT_ARDUPILOTMEGA) => "ArduPilot",
@@ -373,6 +382,25 @@ fn handle(col: &mut Collector, ctx: Ctx<'_>, msg: &MavMessage) {
                 .get_or_insert_with(|| format!("{name} {v}"));
         }
         _ => {}
+    }
+}
+
+/// A `PARAM_VALUE` as a number. ArduPilot sends every type as the float of its value; PX4
+/// packs integer types byte-wise into the float's four bytes (MAVLink's `PARAM_ENCODE_BYTEWISE`).
+fn param_value(autopilot: Option<u32>, raw: f32, param_type: u32) -> f64 {
+    const REAL32: u32 = 9;
+    const REAL64: u32 = 10;
+    if autopilot != Some(MAV_AUTOPILOT_PX4) || matches!(param_type, REAL32 | REAL64) {
+        return f64::from(raw);
+    }
+    let b = raw.to_le_bytes();
+    match param_type {
+        1 => f64::from(b[0]),                             // UINT8
+        2 => f64::from(b[0] as i8),                       // INT8
+        3 => f64::from(u16::from_le_bytes([b[0], b[1]])), // UINT16
+        4 => f64::from(i16::from_le_bytes([b[0], b[1]])), // INT16
+        5 => f64::from(u32::from_le_bytes(b)),            // UINT32
+        _ => f64::from(i32::from_le_bytes(b)),            // INT32 (64-bit types do not fit)
     }
 }
 
@@ -431,6 +459,17 @@ mod tests {
         0xfe, 0x09, 0x21, 0x01, 0x01, 0x00, 0x00, 0x00, 0x00, 0x00, 0x02, 0x03, 0x51, 0x04, 0x03,
         0x28, 0x06,
     ];
+
+    #[test]
+    fn px4_integer_parameters_are_bytewise_and_ardupilot_ones_are_floats() {
+        let packed = f32::from_le_bytes(110i32.to_le_bytes());
+        assert_eq!(param_value(Some(MAV_AUTOPILOT_PX4), packed, 6), 110.0);
+        assert_eq!(param_value(Some(MAV_AUTOPILOT_PX4), 0.25, 9), 0.25);
+        assert_eq!(
+            param_value(Some(MAV_AUTOPILOT_ARDUPILOTMEGA), 220.0, 4),
+            220.0
+        );
+    }
 
     #[test]
     fn v1_frame_sized_and_checked() {

@@ -253,6 +253,85 @@ impl ReadStats {
     }
 }
 
+/// One autopilot parameter: its value when the log starts and every change during the log.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Param {
+    /// The value in force at the start of the log (the first one recorded).
+    pub value: f64,
+    /// Later changes: autopilot time (s) at which each was seen, and the new value.
+    pub changes: Vec<(f64, f64)>,
+}
+
+impl Param {
+    /// The value in force at autopilot time `t_s`.
+    pub fn at(&self, t_s: f64) -> f64 {
+        self.changes
+            .iter()
+            .take_while(|(t, _)| *t <= t_s)
+            .last()
+            .map_or(self.value, |(_, v)| *v)
+    }
+}
+
+/// The autopilot's parameters as the log recorded them (ULog parameter messages, DataFlash
+/// `PARM`, MAVLink `PARAM_VALUE`), by name.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Params {
+    values: BTreeMap<String, Param>,
+}
+
+impl Params {
+    /// The value at the start of the log.
+    pub fn get(&self, name: &str) -> Option<f64> {
+        self.values.get(name).map(|p| p.value)
+    }
+
+    /// The parameter with its changes.
+    pub fn param(&self, name: &str) -> Option<&Param> {
+        self.values.get(name)
+    }
+
+    pub fn len(&self) -> usize {
+        self.values.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.values.is_empty()
+    }
+
+    pub fn iter(&self) -> impl Iterator<Item = (&str, &Param)> {
+        self.values.iter().map(|(k, v)| (k.as_str(), v))
+    }
+
+    /// Record `name = value`, seen at autopilot time `t_s` (`None`: in the log's header,
+    /// before any data). The first value seen is the start value; a header value replaces it
+    /// (a header can list a parameter twice, the later wins); a value during the log that
+    /// differs from the one in force is a change. Non-finite values are not parameters.
+    pub(crate) fn set(&mut self, name: &str, value: f64, t_s: Option<f64>) {
+        if !value.is_finite() || name.is_empty() {
+            return;
+        }
+        match (self.values.get_mut(name), t_s) {
+            (None, _) => {
+                self.values.insert(
+                    name.to_string(),
+                    Param {
+                        value,
+                        changes: Vec::new(),
+                    },
+                );
+            }
+            (Some(p), None) => p.value = value,
+            (Some(p), Some(t)) => {
+                let now = p.changes.last().map_or(p.value, |(_, v)| *v);
+                if now != value {
+                    p.changes.push((t, value));
+                }
+            }
+        }
+    }
+}
+
 /// Everything read from one log.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LogData {
@@ -282,6 +361,29 @@ pub struct LogData {
     /// UTC (Unix seconds) near the start, when the log states one: the receiver's UTC time
     /// (ULog, DataFlash) or the ground station's receive stamp (tlog).
     pub utc_s: Option<f64>,
+    /// The autopilot's parameters.
+    pub params: Params,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn params_keep_the_start_value_and_each_change() {
+        let mut p = Params::default();
+        p.set("GPS_DELAY_MS", 220.0, None);
+        p.set("GPS_DELAY_MS", 200.0, None);
+        p.set("GPS_DELAY_MS", 200.0, Some(5.0));
+        p.set("GPS_DELAY_MS", 150.0, Some(9.0));
+        p.set("BAD", f64::NAN, None);
+        let d = p.param("GPS_DELAY_MS").expect("recorded");
+        assert_eq!(d.value, 200.0);
+        assert_eq!(d.changes, vec![(9.0, 150.0)]);
+        assert_eq!((d.at(8.0), d.at(9.0)), (200.0, 150.0));
+        assert_eq!(p.get("BAD"), None);
+        assert_eq!(p.len(), 1);
+    }
 }
 
 impl LogData {

@@ -15,7 +15,7 @@ use nalgebra::Quaternion;
 use navfuse_core::rotation::euler_from_quat;
 use navfuse_core::{BaroSample, GnssFix, GnssSample, MagSample, UnitQuaternion, Vector3};
 use px4_ulog::stream_parser::model::{
-    DataMessage, FlattenedFieldType, FlattenedFormat, InfoMessage, ParameterMessage,
+    DataMessage, FlattenedFieldType, FlattenedFormat, InfoMessage, LogStage, ParameterMessage,
 };
 use px4_ulog::stream_parser::LogParser;
 
@@ -400,6 +400,9 @@ struct Sink {
     mav_type: Option<i32>,
     streams: HashMap<String, usize>,
     last_accel: HashMap<u8, (f64, Vector3<f64>)>,
+    /// Time of the latest data record read: a parameter change in the data section carries no
+    /// time of its own.
+    last_t_s: Option<f64>,
 }
 
 impl Sink {
@@ -433,6 +436,9 @@ impl Sink {
         let Some(time) = ts_of(t).get(d).map(|v| v * US) else {
             return;
         };
+        if time.is_finite() {
+            self.last_t_s = Some(time);
+        }
         self.col.begin_record();
         // Re-borrow the topic (the stream lookup below needs &mut self).
         let t: &Topic = match self.topics.get(&m.msg_id) {
@@ -693,6 +699,15 @@ impl Sink {
         if let ParameterMessage::Int32("MAV_TYPE", v, _) = p {
             self.mav_type.get_or_insert(*v);
         }
+        let (name, value, stage) = match p {
+            ParameterMessage::Float(n, v, s) => (*n, f64::from(*v), s),
+            ParameterMessage::Int32(n, v, s) => (*n, f64::from(*v), s),
+        };
+        let t = match stage {
+            LogStage::Definitions => None,
+            LogStage::Data => Some(self.last_t_s.unwrap_or(0.0)),
+        };
+        self.col.params.set(name, value, t);
     }
 }
 
@@ -776,6 +791,7 @@ pub(crate) fn read(bytes: &[u8]) -> Result<LogData, LogError> {
         mav_type: None,
         streams: HashMap::new(),
         last_accel: HashMap::new(),
+        last_t_s: None,
     });
     {
         let mut on_data = |m: &DataMessage| sink.borrow_mut().on_data(m);

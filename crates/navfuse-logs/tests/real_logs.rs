@@ -620,3 +620,53 @@ fn info_summarises_each_log() {
         }
     }
 }
+
+/// The parameters each log carries: counts and the values issue 23 names (ArduPilot's board
+/// trim in radians, PX4's GNSS delay in ms), so the readers' parameter decoding is pinned.
+#[test]
+fn parameters_are_read_from_every_format() {
+    let Some(all) = cases() else { return };
+    for c in all {
+        let p = &c.data.params;
+        let names = [
+            "AHRS_TRIM_X",
+            "AHRS_TRIM_Y",
+            "AHRS_ORIENTATION",
+            "GPS_DELAY_MS",
+            "EKF2_GPS_DELAY",
+            "SENS_BOARD_ROT",
+            "GPS_POS1_X",
+            "EKF2_GPS_POS_X",
+        ];
+        let shown: Vec<String> = names
+            .iter()
+            .filter_map(|n| p.get(n).map(|v| format!("{n}={v}")))
+            .collect();
+        let changed = p.iter().filter(|(_, v)| !v.changes.is_empty()).count();
+        println!(
+            "{}: {} parameters ({changed} changed): {}",
+            c.name,
+            p.len(),
+            shown.join(" ")
+        );
+        // Every log but the bruno tlog (its ground station never read the list) has the
+        // whole list.
+        if c.name != "ap_copter_tlog_bruno" {
+            assert!(p.len() > 250, "{}: only {} parameters", c.name, p.len());
+        }
+        let deg = |n: &str| p.get(n).map(|v| v / DEG);
+        match c.name.as_str() {
+            "ap_copter_cuavv5_a" | "ap_copter_cuavv5_b" => {
+                assert!((deg("AHRS_TRIM_X").unwrap() + 2.673).abs() < 0.001);
+            }
+            "ap_copter_matekh743" => {
+                assert!((deg("AHRS_TRIM_X").unwrap() + 3.848).abs() < 0.001);
+                assert!((deg("AHRS_TRIM_Y").unwrap() - 1.713).abs() < 0.001);
+            }
+            n if n.starts_with("px4_") && n != "px4_auavx21_bench" => {
+                assert_eq!(p.get("EKF2_GPS_DELAY"), Some(110.0), "{n}");
+            }
+            _ => {}
+        }
+    }
+}
