@@ -58,6 +58,7 @@ mod dataflash;
 mod error;
 mod info;
 pub mod mavmsg;
+pub mod setup;
 mod tlog;
 mod types;
 mod ulog;
