@@ -286,6 +286,95 @@ pub fn parse(text: &str, path: &str) -> Result<Plan, ConfigError> {
     Validator { text, path }.plan(&file)
 }
 
+/// A key given from outside the file, e.g. by the vehicle's own parameters in a log.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Layer {
+    pub section: String,
+    pub key: String,
+    pub value: LayerValue,
+    /// Where it came from, e.g. `EKF2_GPS_DELAY = 110 ms`.
+    pub from: String,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LayerValue {
+    Scalar(f64),
+    Vec3([f64; 3]),
+}
+
+/// Which value a layered key took, and from where.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Origin {
+    /// `section.key`.
+    pub key: String,
+    pub from: String,
+}
+
+/// `text` merged with `layer`: where the file sets a key and `file_wins`, the file's value
+/// stays; otherwise the layer's value is written in (with a comment naming where it came
+/// from). The file's own comments, order and layout are kept (toml_edit), so the result is
+/// a config a user can read and edit. Also returns, per layered key, the value's origin.
+pub fn layered_text(
+    text: &str,
+    path: &str,
+    layer: &[Layer],
+    file_wins: bool,
+) -> Result<(String, Vec<Origin>), ConfigError> {
+    let mut doc: toml_edit::DocumentMut =
+        text.parse()
+            .map_err(|e: toml_edit::TomlError| ConfigError::Syntax {
+                path: path.to_string(),
+                msg: e.to_string().trim_end().to_string(),
+            })?;
+    let mut origins = Vec::new();
+    for l in layer {
+        let key = format!("{}.{}", l.section, l.key);
+        let section = doc
+            .entry(&l.section)
+            .or_insert_with(toml_edit::table)
+            .as_table_like_mut()
+            .ok_or_else(|| ConfigError::Syntax {
+                path: path.to_string(),
+                msg: format!("`{}` is not a section", l.section),
+            })?;
+        if file_wins && section.contains_key(&l.key) {
+            origins.push(Origin {
+                key,
+                from: path.to_string(),
+            });
+            continue;
+        }
+        let mut value = match l.value {
+            LayerValue::Scalar(x) => toml_edit::Value::from(x),
+            LayerValue::Vec3(v) => toml_edit::Value::Array(v.iter().copied().collect()),
+        };
+        value.decor_mut().set_suffix(format!("  # from {}", l.from));
+        section.insert(&l.key, toml_edit::Item::Value(value));
+        origins.push(Origin {
+            key,
+            from: l.from.clone(),
+        });
+    }
+    Ok((doc.to_string(), origins))
+}
+
+/// [`parse`] of `text` with `layer` merged in as [`layered_text`] does. The file is checked
+/// on its own first, so that its errors name its own lines.
+pub fn parse_layered(
+    text: &str,
+    path: &str,
+    layer: &[Layer],
+    file_wins: bool,
+) -> Result<(Plan, Vec<Origin>), ConfigError> {
+    let plan = parse(text, path)?;
+    if layer.is_empty() {
+        return Ok((plan, Vec::new()));
+    }
+    let (merged, origins) = layered_text(text, path, layer, file_wins)?;
+    let plan = parse(&merged, &format!("{path} with the log's parameters"))?;
+    Ok((plan, origins))
+}
+
 struct Validator<'a> {
     text: &'a str,
     path: &'a str,
@@ -791,6 +880,38 @@ mod tests {
     use super::*;
 
     const MIN: &str = "[imu]\ngyro_arw_deg_per_sqrt_h = 0.1\naccel_vrw_mps_per_sqrt_h = 0.05\ngyro_bias_std_dph = 10\ngyro_bias_corr_time_s = 100\naccel_bias_std_mps2 = 0.01\naccel_bias_corr_time_s = 100\n";
+
+    #[test]
+    fn layers_fill_what_the_file_leaves_and_the_file_wins() {
+        let text = "# my car\n[gnss]\ndelay_s = 0.05 # measured\n";
+        let layer = [
+            Layer {
+                section: "gnss".into(),
+                key: "delay_s".into(),
+                value: LayerValue::Scalar(0.11),
+                from: "EKF2_GPS_DELAY = 110 ms".into(),
+            },
+            Layer {
+                section: "gnss".into(),
+                key: "lever_arm_m".into(),
+                value: LayerValue::Vec3([0.0, 0.3, 0.0]),
+                from: "EKF2_GPS_POS_*".into(),
+            },
+        ];
+        let (plan, origins) = parse_layered(text, "car.toml", &layer, true).unwrap();
+        assert_eq!(plan.nav.gnss.delay_s, 0.05);
+        assert_eq!(plan.nav.gnss.lever_arm_b, Vector3::new(0.0, 0.3, 0.0));
+        assert_eq!(origins[0].from, "car.toml");
+        assert_eq!(origins[1].from, "EKF2_GPS_POS_*");
+        let (plan, _) = parse_layered(text, "car.toml", &layer, false).unwrap();
+        assert_eq!(plan.nav.gnss.delay_s, 0.11);
+        let (merged, _) = layered_text(text, "car.toml", &layer, false).unwrap();
+        assert!(merged.contains("# my car") && merged.contains("# from EKF2_GPS_DELAY"));
+        // The file's own errors name its own lines.
+        let bad = "[gnss]\n\ndelay_s = 9.0\n";
+        let e = parse_layered(bad, "bad.toml", &layer, true).unwrap_err();
+        assert!(e.to_string().starts_with("bad.toml:3:"), "{e}");
+    }
 
     #[test]
     fn minimal_config_parses_to_si() {

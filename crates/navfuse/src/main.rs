@@ -7,8 +7,26 @@ fn main() -> std::process::ExitCode {
     match navfuse::run(cli) {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", chain(&e));
             std::process::ExitCode::from(1)
         }
     }
+}
+
+/// The error and its causes, `outer: inner`, leaving out a cause that the message so far
+/// already ends with (library errors include their source in their own text, so that they
+/// read whole on their own).
+fn chain(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if out.ends_with(&text) {
+            continue;
+        }
+        if !out.is_empty() {
+            out.push_str(": ");
+        }
+        out.push_str(&text);
+    }
+    out
 }
