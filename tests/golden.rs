@@ -120,17 +120,21 @@ fn golden_dir() -> PathBuf {
 }
 
 /// The summary lines that describe results (counts and alignment), without times of the
-/// wall clock or paths of this machine.
-fn summary_of(stdout: &str) -> Vec<String> {
+/// wall clock, and with this machine's paths written as `{repo}` and `{data}`.
+fn summary_of(stdout: &str, data: &Path) -> Vec<String> {
+    let (repo, data) = (repo(), data.to_path_buf());
+    let (repo, data) = (repo.to_string_lossy(), data.to_string_lossy());
     stdout
         .lines()
-        .filter(|l| {
-            !(l.starts_with("wall time")
-                || l.starts_with("skipped lines in")
-                || l.contains('/')
-                || l.trim().is_empty())
+        .filter(|l| !(l.starts_with("wall time") || l.trim().is_empty()))
+        .map(|l| {
+            let l = if data.is_empty() {
+                l.to_string()
+            } else {
+                l.replace(&*data, "{data}")
+            };
+            l.replace(&*repo, "{repo}")
         })
-        .map(str::to_string)
         .collect()
 }
 
@@ -217,7 +221,7 @@ fn run_case(case: &Case, data: &Path, dir: &Path) -> String {
         case.name, o.stdout, o.stderr
     );
     let rows = std::fs::read_to_string(&out).expect("read solution");
-    render(&summary_of(&o.stdout), &rows)
+    render(&summary_of(&o.stdout, data), &rows)
 }
 
 #[test]
@@ -257,18 +261,14 @@ fn replays_match_their_golden_summaries() {
             (a.to_string(), b.to_string())
         };
         let ((ws, wr), (gs, gr)) = (split(&want), split(&got));
+        // Summary lines that went and came (an inserted line does not shift the rest).
         let mut diffs = Vec::new();
-        for (a, b) in ws.lines().zip(gs.lines()) {
-            if a != b {
-                diffs.push(format!("summary: was `{a}`, now `{b}`"));
-            }
+        let (wl, gl): (Vec<&str>, Vec<&str>) = (ws.lines().collect(), gs.lines().collect());
+        for a in wl.iter().filter(|a| !gl.contains(a)) {
+            diffs.push(format!("summary: no longer `{a}`"));
         }
-        if ws.lines().count() != gs.lines().count() {
-            diffs.push(format!(
-                "summary: {} lines, now {}",
-                ws.lines().count(),
-                gs.lines().count()
-            ));
+        for b in gl.iter().filter(|b| !wl.contains(b)) {
+            diffs.push(format!("summary: now `{b}`"));
         }
         diffs.extend(compare_rows(&wr, &gr));
         if !diffs.is_empty() {

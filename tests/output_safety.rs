@@ -446,7 +446,10 @@ fn issue_25_live_run_without_a_solution_fails_naming_the_port() {
         assert!(!text.contains("NaN"), "NaN printed:\n{text}");
     }
     let after = std::fs::read_to_string(st.dir.join("live.csv")).expect("earlier solution");
-    assert_eq!(after, earlier, "a run without a solution replaced the earlier file");
+    assert_eq!(
+        after, earlier,
+        "a run without a solution replaced the earlier file"
+    );
 }
 
 /// `evaluate` of a solution with a NaN row scores the finite rows and says how many it

@@ -175,7 +175,7 @@ fn ardupilot(p: &Params, out: &mut LogSetup) {
             });
         }
     }
-    if let Some(o) = p.get("AHRS_ORIENTATION") {
+    if let Some(o) = p.get("AHRS_ORIENTATION").filter(|o| *o != 0.0) {
         out.notes.push(SetupNote {
             param: "AHRS_ORIENTATION".into(),
             value: o,
@@ -217,7 +217,8 @@ fn px4(p: &Params, out: &mut LogSetup) {
         "SENS_BOARD_Y_OFF",
         "SENS_BOARD_Z_OFF",
     ] {
-        if let Some(v) = p.get(n) {
+        // Zero is no rotation: nothing to say.
+        if let Some(v) = p.get(n).filter(|v| *v != 0.0) {
             out.notes.push(SetupNote {
                 param: n.into(),
                 value: v,
@@ -280,7 +281,9 @@ mod tests {
             s.get("gnss", "delay_s").unwrap().value,
             SetupNumber::Scalar(0.12)
         );
-        assert_eq!(s.notes.len(), 1, "orientation noted, not applied");
+        assert!(s.notes.is_empty(), "a zero orientation is not worth a note");
+        let r = from_params(&params(&[("AHRS_ORIENTATION", 2.0)]));
+        assert_eq!(r.notes.len(), 1, "orientation noted, not applied");
     }
 
     #[test]

@@ -267,4 +267,7 @@ pub enum ConfigCommand {
     Check { file: PathBuf },
     /// Print an annotated template with every key (redirect it to a file).
     Init,
+    /// Print the sensor setup a drone log's parameters give (board trim, lever arm, GNSS
+    /// delay) over its autopilot's default, as a TOML file to edit (redirect it to a file).
+    FromLog { log: PathBuf },
 }

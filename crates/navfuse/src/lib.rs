@@ -56,6 +56,9 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Config(cli::ConfigCommand::Init) => {
             print!("{}", include_str!("../../../configs/template.toml"))
         }
+        Command::Config(cli::ConfigCommand::FromLog { log }) => {
+            print!("{}", logs::setup_toml(&log)?)
+        }
         Command::Info(args) => print!("{}", logs::info(&args.log)?),
         Command::Compare(args) => {
             let (summary, score, _) = logs::compare(&args)?;

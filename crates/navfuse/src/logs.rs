@@ -20,13 +20,110 @@ const MIN_STRAPDOWN_RATE_HZ: f64 = 50.0;
 const PX4_DEFAULT: &str = include_str!("../../../configs/px4-default.toml");
 const ARDUPILOT_DEFAULT: &str = include_str!("../../../configs/ardupilot-default.toml");
 
-/// The config to use for a log: the user's, else the autopilot family's default.
-fn plan_for(format: LogFormat, config: Option<&Path>) -> Result<Plan> {
-    Ok(match (config, format) {
-        (Some(p), _) => navfuse_config::load(p)?,
-        (None, LogFormat::Ulog) => navfuse_config::parse(PX4_DEFAULT, "configs/px4-default.toml")?,
-        (None, _) => navfuse_config::parse(ARDUPILOT_DEFAULT, "configs/ardupilot-default.toml")?,
-    })
+/// The keys a log's parameters set (as config layers), what the mapping found, and the
+/// autopilot family (from the parameter names, else from the format).
+fn log_layer(
+    data: &LogData,
+) -> (
+    Vec<navfuse_config::Layer>,
+    navfuse_logs::setup::LogSetup,
+    navfuse_logs::setup::Autopilot,
+) {
+    use navfuse_logs::setup::{self, Autopilot, SetupNumber};
+    let found = setup::from_params(&data.params);
+    let layer = found
+        .values
+        .iter()
+        .map(|v| navfuse_config::Layer {
+            section: v.section.to_string(),
+            key: v.key.to_string(),
+            value: match v.value {
+                SetupNumber::Scalar(x) => navfuse_config::LayerValue::Scalar(x),
+                SetupNumber::Vec3(x) => navfuse_config::LayerValue::Vec3(x),
+            },
+            from: v.from.clone(),
+        })
+        .collect();
+    let family = Autopilot::of(&data.params).unwrap_or(match data.format {
+        LogFormat::Ulog => Autopilot::Px4,
+        _ => Autopilot::ArduPilot,
+    });
+    (layer, found, family)
+}
+
+/// The built-in config of an autopilot family, and its name.
+fn default_config(family: navfuse_logs::setup::Autopilot) -> (&'static str, &'static str) {
+    match family {
+        navfuse_logs::setup::Autopilot::Px4 => (PX4_DEFAULT, "configs/px4-default.toml"),
+        navfuse_logs::setup::Autopilot::ArduPilot => {
+            (ARDUPILOT_DEFAULT, "configs/ardupilot-default.toml")
+        }
+    }
+}
+
+/// The config to use for a log, and one line per key the vehicle's own parameters touch.
+/// Precedence: the user's TOML over the log's parameters over the autopilot family's default.
+fn plan_for(data: &LogData, config: Option<&Path>) -> Result<(Plan, Vec<String>)> {
+    let (layer, found, family) = log_layer(data);
+    let (text, name, file_wins) = match config {
+        Some(p) => (
+            std::fs::read_to_string(p).with_context(|| p.display().to_string())?,
+            p.display().to_string(),
+            true,
+        ),
+        None => {
+            let (text, name) = default_config(family);
+            (text.to_string(), name.to_string(), false)
+        }
+    };
+    let (plan, origins) = navfuse_config::parse_layered(&text, &name, &layer, file_wins)?;
+    let mut notes: Vec<String> = origins
+        .iter()
+        .map(|o| {
+            if o.from == name {
+                format!("setup {}: from {name}, over the log's parameters", o.key)
+            } else {
+                format!("setup {}: from the log's parameters ({})", o.key, o.from)
+            }
+        })
+        .collect();
+    notes.extend(
+        found
+            .notes
+            .iter()
+            // Parameters are 32-bit floats: print them as such (1e-6, not 9.99999997e-7).
+            .map(|n| {
+                format!(
+                    "setup: {} = {} not used: {}",
+                    n.param, n.value as f32, n.why
+                )
+            }),
+    );
+    Ok((plan, notes))
+}
+
+/// The setup a log's parameters give over its autopilot's default, as a TOML file
+/// (`navfuse config from-log`).
+pub fn setup_toml(path: &Path) -> Result<String> {
+    let data = read(path)?;
+    let (layer, found, family) = log_layer(&data);
+    let (base, name) = default_config(family);
+    let (text, _) = navfuse_config::layered_text(base, name, &layer, false)?;
+    let file = path.file_name().map_or_else(
+        || path.display().to_string(),
+        |f| f.to_string_lossy().into_owned(),
+    );
+    let mut head = format!(
+        "# Sensor setup of {file} from its {} parameters over {name}.\n",
+        family.name()
+    );
+    for n in &found.notes {
+        head.push_str(&format!(
+            "# {} = {}: not used, {}\n",
+            n.param, n.value, n.why
+        ));
+    }
+    Ok(head + &text)
 }
 
 /// Read a log, or fail with one sentence.
@@ -137,7 +234,7 @@ pub fn replay_log(path: &Path, args: &ReplayArgs, out: &Path) -> Result<Summary>
 fn replay_data(path: &Path, data: &LogData, args: &ReplayArgs, out: &Path) -> Result<Summary> {
     let wall = std::time::Instant::now();
     let imu_k = pick_imu(&data, args.imu_instance, path)?;
-    let mut plan = plan_for(data.format, args.config.as_deref())?;
+    let (mut plan, setup_notes) = plan_for(data, args.config.as_deref())?;
     // Logs carry no wheel speeds; without a barometer its offset state is not wanted.
     plan.nav.odo.enabled = false;
     if data.baro.is_empty() && plan.nav.baro.enabled {
@@ -153,7 +250,7 @@ fn replay_data(path: &Path, data: &LogData, args: &ReplayArgs, out: &Path) -> Re
         ..args.clone()
     };
     let mut summary = Summary {
-        notes: rate_note.into_iter().collect(),
+        notes: rate_note.into_iter().chain(setup_notes).collect(),
         ..Summary::default()
     };
     if rate < MIN_STRAPDOWN_RATE_HZ {
