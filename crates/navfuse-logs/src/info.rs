@@ -30,6 +30,13 @@ pub struct LogInfo {
     pub truncated: bool,
     /// Things a user of this log should know (low IMU rate, damage, reboots).
     pub warnings: Vec<String>,
+    /// How many parameters the log carries, and the autopilot whose names they use.
+    pub params: usize,
+    pub autopilot: Option<crate::setup::Autopilot>,
+    /// The parameters navfuse reads (present in the log): name, start value, changes.
+    pub used_params: Vec<(String, f64, usize)>,
+    /// The setup they give: `section.key = value (from ...)`.
+    pub setup: Vec<String>,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -181,6 +188,38 @@ pub fn info(log: &LogData) -> LogInfo {
         skipped: log.stats.skipped.iter().map(|(r, c)| (*r, *c)).collect(),
         truncated: log.stats.truncated,
         warnings,
+        params: log.params.len(),
+        autopilot: crate::setup::Autopilot::of(&log.params),
+        used_params: crate::setup::Autopilot::of(&log.params)
+            .map(|a| {
+                crate::setup::used_params(a)
+                    .iter()
+                    .filter_map(|n| {
+                        log.params
+                            .param(n)
+                            .map(|p| (n.to_string(), p.value, p.changes.len()))
+                    })
+                    .collect()
+            })
+            .unwrap_or_default(),
+        setup: {
+            let s = crate::setup::from_params(&log.params);
+            s.values
+                .iter()
+                .map(|v| {
+                    let value = match v.value {
+                        crate::setup::SetupNumber::Scalar(x) => format!("{x}"),
+                        crate::setup::SetupNumber::Vec3([a, b, c]) => format!("[{a}, {b}, {c}]"),
+                    };
+                    format!("[{}] {} = {value} (from {})", v.section, v.key, v.from)
+                })
+                .chain(
+                    s.notes
+                        .iter()
+                        .map(|n| format!("{} = {}: not used, {}", n.param, n.value as f32, n.why)),
+                )
+                .collect()
+        },
     }
 }
 
@@ -244,6 +283,27 @@ impl fmt::Display for LogInfo {
                     Some(o) => writeln!(f, " (first at byte {o})")?,
                     None => writeln!(f)?,
                 }
+            }
+        }
+        match self.autopilot {
+            Some(a) => writeln!(f, "parameters: {} ({} names)", self.params, a.name())?,
+            None => writeln!(f, "parameters: {}", self.params)?,
+        }
+        for (n, v, changes) in &self.used_params {
+            // Parameters are 32-bit floats: printed as such.
+            write!(f, "  {n:<18} {}", *v as f32)?;
+            match changes {
+                0 => writeln!(f)?,
+                k => writeln!(f, "  (changed {k} times during the log)")?,
+            }
+        }
+        if !self.setup.is_empty() {
+            writeln!(
+                f,
+                "setup from the parameters (under a --config, over the default):"
+            )?;
+            for s in &self.setup {
+                writeln!(f, "  {s}")?;
             }
         }
         for w in &self.warnings {
