@@ -62,12 +62,14 @@ mod tests {
         let zurich = declination(47.3977 * DEG, 8.5456 * DEG, 488.0, Some(1_710_773_360.0))
             .expect("in range");
         assert!((zurich.0 / DEG - 3.2).abs() < 0.3, "{}", zurich.1);
-        let sf = declination(37.77 * DEG, -122.42 * DEG, 0.0, Some(1_735_689_600.0)).unwrap();
+        let sf =
+            declination(37.77 * DEG, -122.42 * DEG, 0.0, Some(1_735_689_600.0)).expect("in range");
         assert!((sf.0 / DEG - 13.0).abs() < 0.4, "{}", sf.1);
-        let old = declination(47.3977 * DEG, 8.5456 * DEG, 488.0, Some(1_370_000_000.0)).unwrap();
+        let old = declination(47.3977 * DEG, 8.5456 * DEG, 488.0, Some(1_370_000_000.0))
+            .expect("in range");
         assert!(old.1.contains("evaluated on 2020-01-01"), "{}", old.1);
         assert!(declination(47.0 * DEG, 8.0 * DEG, 0.0, None)
-            .unwrap()
+            .expect("in range")
             .1
             .contains("no date"));
     }

@@ -1,5 +1,10 @@
 //! Output files are written to a temporary name beside the target and renamed on success, so
 //! a failed run never leaves a half-written file that looks complete.
+//!
+//! One policy for where outputs go, in every command: a missing parent directory of an output
+//! file, or a missing output directory (`--out-dir`), is created ([`create_parents`],
+//! [`create_out_dir`]); directories created for a run that then fails are removed again
+//! when they are still empty.
 
 use anyhow::{Context, Result};
 use std::fs::File;
@@ -8,6 +13,85 @@ use std::sync::Mutex;
 
 /// Temporary files not yet moved into place, removed by the SIGINT/SIGTERM handler.
 static OPEN_TMP: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+/// Directories created for outputs not yet committed, removed (when empty) by the handler.
+static CREATED_DIRS: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+/// Create the missing directories above the output file `path` (the policy of every
+/// command). Returns the directories created, outermost first.
+pub fn create_parents(path: &Path) -> Result<Vec<PathBuf>> {
+    match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => create_out_dir(dir),
+        _ => Ok(Vec::new()),
+    }
+}
+
+/// Create the output directory `dir` and any missing directory above it. Returns the
+/// directories created, outermost first.
+pub fn create_out_dir(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut missing = Vec::new();
+    let mut d = Some(dir);
+    while let Some(p) = d.filter(|p| !p.as_os_str().is_empty() && !p.exists()) {
+        missing.push(p.to_path_buf());
+        d = p.parent();
+    }
+    missing.reverse();
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("creating the directory {}", dir.display()))?;
+    if let Ok(mut v) = CREATED_DIRS.lock() {
+        v.extend(missing.iter().cloned());
+    }
+    Ok(missing)
+}
+
+/// Remove directories made by [`create_parents`] for an output that was not written, innermost
+/// first, each only when empty.
+fn remove_created(dirs: &[PathBuf]) {
+    for d in dirs.iter().rev() {
+        let _ = std::fs::remove_dir(d);
+    }
+    if let Ok(mut v) = CREATED_DIRS.lock() {
+        v.retain(|p| !dirs.contains(p));
+    }
+}
+
+/// The directories made for an output that is now written stay.
+fn keep_created(dirs: &[PathBuf]) {
+    if let Ok(mut v) = CREATED_DIRS.lock() {
+        v.retain(|p| !dirs.contains(p));
+    }
+}
+
+/// A number with `sig` significant digits, in scientific notation when it is small or large
+/// (`5e-5`, `1.5e-4`, `0.003`, `12.5`, `2.5e6`): never rounded to zero, trailing zeros
+/// dropped. Private to the binary for now (a shared helper is planned in a library crate).
+pub fn fmt_sig(x: f64, sig: usize) -> String {
+    let sig = sig.max(1);
+    if !x.is_finite() || x == 0.0 {
+        return format!("{x}");
+    }
+    let trim = |s: &str| -> String {
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s.to_string()
+        }
+    };
+    // The exponent after rounding to `sig` digits (9.9996 at 4 digits is 10.00).
+    let sci = format!("{:.*e}", sig - 1, x);
+    let (mantissa, exp) = sci.split_once('e').expect("{:e} has an exponent");
+    let exp: i32 = exp.parse().expect("{:e} exponent is an integer");
+    if !(-3..6).contains(&exp) {
+        return format!("{}e{exp}", trim(mantissa));
+    }
+    let decimals = (sig as i32 - 1 - exp).max(0) as usize;
+    trim(&format!("{x:.decimals$}"))
+}
+
+/// [`fmt_sig`] of each element, comma-separated in brackets: `[0.136, -0.301, 5e-5]`.
+pub fn fmt_sig3(v: &[f64], sig: usize) -> String {
+    let parts: Vec<String> = v.iter().map(|x| fmt_sig(*x, sig)).collect();
+    format!("[{}]", parts.join(", "))
+}
 
 fn forget(tmp: &Path) {
     if let Ok(mut v) = OPEN_TMP.lock() {
@@ -25,6 +109,11 @@ pub fn remove_temporaries_on_signal() -> Result<()> {
                 let _ = std::fs::remove_file(p);
             }
         }
+        if let Ok(v) = CREATED_DIRS.lock() {
+            for d in v.iter().rev() {
+                let _ = std::fs::remove_dir(d);
+            }
+        }
         eprintln!("interrupted: no output written");
         std::process::exit(130);
     })
@@ -35,9 +124,12 @@ pub struct AtomicFile {
     tmp: PathBuf,
     target: PathBuf,
     committed: bool,
+    /// Directories created for this output (removed again, when empty, if it is not written).
+    created: Vec<PathBuf>,
 }
 
 impl AtomicFile {
+    /// A temporary file beside `target`, whose missing parent directories are created.
     pub fn create(target: &Path) -> Result<Self> {
         let name = target
             .file_name()
@@ -46,6 +138,7 @@ impl AtomicFile {
         tmp_name.push(name);
         tmp_name.push(format!(".{}.tmp", std::process::id()));
         let tmp = target.with_file_name(tmp_name);
+        let created = create_parents(target)?;
         if let Ok(mut v) = OPEN_TMP.lock() {
             v.push(tmp.clone());
         }
@@ -53,6 +146,7 @@ impl AtomicFile {
             tmp,
             target: target.to_path_buf(),
             committed: false,
+            created,
         })
     }
 
@@ -69,6 +163,7 @@ impl AtomicFile {
             .with_context(|| format!("renaming to {}", self.target.display()))?;
         self.committed = true;
         forget(&self.tmp);
+        keep_created(&self.created);
         Ok(())
     }
 }
@@ -96,6 +191,7 @@ impl Drop for AtomicFile {
         if !self.committed {
             let _ = std::fs::remove_file(&self.tmp);
             forget(&self.tmp);
+            remove_created(&self.created);
         }
     }
 }
@@ -150,4 +246,25 @@ pub fn same_file(a: &Path, b: &Path) -> bool {
         (std::fs::canonicalize(a), std::fs::canonicalize(b)),
         (Ok(x), Ok(y)) if x == y
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fmt_sig;
+
+    #[test]
+    fn small_values_keep_their_digits() {
+        assert_eq!(fmt_sig(5e-5, 4), "5e-5");
+        assert_eq!(fmt_sig(1.5e-4, 4), "1.5e-4");
+        assert_eq!(fmt_sig(-2.346e-7, 3), "-2.35e-7");
+        assert_eq!(fmt_sig(0.003, 4), "0.003");
+        assert_eq!(fmt_sig(0.027, 4), "0.027");
+        assert_eq!(fmt_sig(0.136, 4), "0.136");
+        assert_eq!(fmt_sig(14400.0, 4), "14400");
+        assert_eq!(fmt_sig(9.99996, 4), "10");
+        assert_eq!(fmt_sig(0.3, 4), "0.3");
+        assert_eq!(fmt_sig(2.5e6, 4), "2.5e6");
+        assert_eq!(fmt_sig(0.0, 4), "0");
+        assert_eq!(fmt_sig(f64::NAN, 4), "NaN");
+    }
 }
