@@ -162,42 +162,60 @@ fn drone_gnss_latency_estimated() {
 }
 
 /// `navfuse calibrate` prints the estimates and a TOML snippet that parses and, pasted into
-/// the config, gives a config the checker accepts.
+/// the config, gives a config the checker accepts. Without `--apply` it writes no solution
+/// (and refuses `--out`); estimates within 2 sigma of zero are not offered (issue 25).
 #[test]
 fn calibrate_prints_a_snippet_that_pastes() {
     let Some(data) = shared_data() else { return };
     let d = data.join("gnss-ins-sim").join("drone_mems");
     let dir = scratch("cal-command");
-    let sol = dir.join("sol.csv");
     let base = config("gnss-ins-sim-drone-mems.toml");
-    let out = run_files(
+    let (imu, gnss) = (d.join("imu.csv"), d.join("gnss.csv"));
+    let out = navfuse_ok(&[
         "calibrate",
-        &base,
-        &d.join("imu.csv"),
-        &d.join("gnss.csv"),
-        &sol,
-        &[],
-    );
+        "-q",
+        "--config",
+        base.to_str().unwrap(),
+        "--imu",
+        imu.to_str().unwrap(),
+        "--gnss",
+        gnss.to_str().unwrap(),
+        "--out-rate",
+        "10",
+    ]);
     let snippet = out
         .split("# TOML: paste into the sensor setup\n")
         .nth(1)
         .unwrap_or_else(|| panic!("no snippet in:\n{out}"));
     let v: toml::Value = toml::from_str(snippet).expect("snippet is TOML");
-    let delay = v["gnss"]["delay_s"].as_float().unwrap();
-    let lever = v["gnss"]["lever_arm_m"].as_array().unwrap();
+    let offered = v["gnss"].as_table().unwrap();
+    let delay = offered.get("delay_s").map(|x| x.as_float().unwrap());
+    let lever = offered
+        .get("lever_arm_m")
+        .map(|x| x.as_array().unwrap().clone());
     println!(
-        "calibrate on drone_mems (no lever arm, no latency): delay {delay} s, lever arm {lever:?}"
+        "calibrate on drone_mems (no lever arm, no latency): delay {delay:?} s, lever arm {lever:?}"
     );
-    assert!(delay.abs() <= 0.02, "latency of clean data {delay}");
-    assert!(lever.iter().all(|x| x.as_float().unwrap().abs() <= 0.2));
+    // Near zero on clean data: offered only when significant, and then small.
+    match delay {
+        Some(delay) => assert!(delay.abs() <= 0.02, "latency of clean data {delay}"),
+        None => assert!(snippet.contains("# delay_s not offered"), "{snippet}"),
+    }
+    match &lever {
+        Some(l) => assert!(l.iter().all(|x| x.as_float().unwrap().abs() <= 0.2)),
+        None => assert!(snippet.contains("# lever_arm_m not offered"), "{snippet}"),
+    }
     // Pasting it: the base config's [gnss] keys replaced by the snippet's.
     let text = std::fs::read_to_string(&base).unwrap();
     let mut merged: toml::Table = toml::from_str(&text).unwrap();
-    let gnss = merged
+    let gnss_table = merged
         .entry("gnss")
         .or_insert(toml::Value::Table(Default::default()));
-    for (k, val) in v["gnss"].as_table().unwrap() {
-        gnss.as_table_mut().unwrap().insert(k.clone(), val.clone());
+    for (k, val) in offered {
+        gnss_table
+            .as_table_mut()
+            .unwrap()
+            .insert(k.clone(), val.clone());
     }
     let pasted = dir.join("pasted.toml");
     std::fs::write(&pasted, toml::to_string(&merged).unwrap()).unwrap();

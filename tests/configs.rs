@@ -109,10 +109,17 @@ fn config_init_template_checks_and_documents_every_key() {
     let p = dir.join("t.toml");
     std::fs::write(&p, &tmpl).unwrap();
     assert!(navfuse_ok(&["config", "check", p.to_str().unwrap()]).contains(": ok"));
-    // Uncommenting every line must still be a valid config: the template names real keys.
-    let all: String = tmpl
+    // Issue 25, item 10: the header says which grade the values are, and that a file
+    // without [imu] gets the built-in MEMS defaults (which differ).
+    let (header, body) = tmpl.split_once("\n\n").expect("a header paragraph");
+    assert!(
+        header.contains("tactical-grade") && header.contains("built-in consumer-MEMS defaults"),
+        "{header}"
+    );
+    // Uncommenting every line below the header must still be a valid config: the template
+    // names real keys.
+    let all: String = body
         .lines()
-        .filter(|l| !l.starts_with("# navfuse") && !l.starts_with("# `navfuse"))
         .map(|l| l.strip_prefix("# ").unwrap_or(l))
         .collect::<Vec<_>>()
         .join("\n");

@@ -131,8 +131,8 @@ fn issue_25_replay_out_equal_to_an_input_is_refused() {
             out.display()
         );
     }
-    // calibrate reads the same inputs.
-    let o = replay_to("calibrate", &st, &st.imu, &[]);
+    // calibrate reads the same inputs (its --out is the --apply pass's solution).
+    let o = replay_to("calibrate", &st, &st.imu, &["--apply"]);
     assert_refused(&o, &["refusing to overwrite an input", "--imu"]);
     assert_eq!(snapshot(&st.dir), before);
     // A drone log given as LOG is an input too (refused before the log is read).
@@ -210,8 +210,116 @@ fn issue_25_alignment_never_completed_fails() {
     let st = set("no-align", false);
     let out = st.dir.join("sol.csv");
     let o = replay_to("replay", &st, &out, &[]);
-    assert_refused(&o, &["alignment never completed", "500 IMU samples"]);
+    assert_refused(
+        &o,
+        &[
+            "alignment never completed",
+            "500 IMU samples",
+            "the IMU data lasts 4.99 s, shorter than the 5 s at rest that levelling needs",
+            "GNSS never showed the vehicle moving (fastest 0 m/s)",
+        ],
+    );
     assert_nothing_left(&st.dir);
+}
+
+/// Issue 25, item 8: "no usable IMU samples in the selected time span" was the message for an
+/// unaligned run, a malformed file and a wrong format alike. Each cause has its own sentence,
+/// and no sentence serves two causes.
+#[test]
+fn issue_25_each_no_solution_cause_has_its_own_message() {
+    let header = "t_s,gyro_x,gyro_y,gyro_z,accel_x,accel_y,accel_z\n";
+    let rest = |seconds: usize| -> String {
+        let mut t = String::from(header);
+        for k in 0..seconds * 100 {
+            t.push_str(&format!("{:.2},0,0,0,0,0,-9.79931\n", k as f64 * 0.01));
+        }
+        t
+    };
+    let mut garbage = String::from(header);
+    for k in 0..50 {
+        garbage.push_str(&format!("{k}.0,x,0,0,0,0,-9.8\n"));
+    }
+    // With a temperature column, no line of this CSV has the KF-GINS layout.
+    let mut temp = String::from("t_s,gyro_x,gyro_y,gyro_z,accel_x,accel_y,accel_z,temp_c\n");
+    for k in 0..500 {
+        temp.push_str(&format!("{:.2},0,0,0,0,0,-9.79931,20\n", k as f64 * 0.01));
+    }
+    let mut tab = String::new();
+    for k in 0..50 {
+        tab.push_str(&format!("{:.2} 0 0 0 0 0 -0.098\n", k as f64 * 0.01));
+    }
+    // (case, IMU text, extra flags, with [initial], the sentence of its own)
+    let cases: [(&str, String, &[&str], bool, &str); 6] = [
+        (
+            "span",
+            rest(5),
+            &["--start", "200"],
+            true,
+            "no IMU sample in the selected time span",
+        ),
+        (
+            "format",
+            temp,
+            &["--format", "kf-gins"],
+            true,
+            "none of its 501 lines is an IMU record, but it starts with a header row as csv \
+             files do: wrong format? give --format csv",
+        ),
+        ("format-other-way", tab, &["--format", "csv"], true, ""),
+        (
+            "malformed",
+            garbage,
+            &[],
+            true,
+            "the file is malformed: none of its 50 lines could be read as an IMU sample (first: ",
+        ),
+        (
+            "empty",
+            header.to_string(),
+            &[],
+            true,
+            "the input holds no IMU sample",
+        ),
+        (
+            "no-north",
+            rest(30),
+            &[],
+            false,
+            "the gyros are too noisy to find north at rest (gyrocompass yaw std",
+        ),
+    ];
+    let own: Vec<&str> = cases
+        .iter()
+        .map(|c| c.4)
+        .filter(|w| !w.is_empty())
+        .collect();
+    for (name, imu, extra, initial, want) in &cases {
+        let st = set(&format!("cause-{name}"), *initial);
+        std::fs::write(&st.imu, imu).expect("write imu");
+        let out = st.dir.join("sol.csv");
+        let o = replay_to("replay", &st, &out, extra);
+        assert_eq!(o.code, Some(1), "{name}: {}\n{}", o.stdout, o.stderr);
+        assert_nothing_left(&st.dir);
+        if want.is_empty() {
+            // A KF-GINS file read as CSV fails on its header, naming the file: not one of the
+            // no-solution sentences.
+            assert!(o.stderr.contains("imu.csv"), "{name}: {}", o.stderr);
+            continue;
+        }
+        assert!(
+            o.stderr.contains(want),
+            "{name}: no {want:?} in:\n{}",
+            o.stderr
+        );
+        for other in own.iter().filter(|w| *w != want) {
+            assert!(
+                !o.stderr.contains(other),
+                "{name}: another cause's sentence {other:?} in:\n{}",
+                o.stderr
+            );
+        }
+        assert!(!o.stderr.contains("no usable IMU sample"), "{}", o.stderr);
+    }
 }
 
 #[test]
@@ -225,8 +333,8 @@ fn issue_25_empty_time_span_fails_and_writes_nothing() {
     assert_refused(
         &o,
         &[
-            "no usable IMU sample in the selected time span",
-            "--start 200",
+            "no IMU sample in the selected time span (--start 200 .. --end -)",
+            "the input's IMU samples cover 0.000 .. 4.990 s",
         ],
     );
     assert_nothing_left(&st.dir);
@@ -246,9 +354,9 @@ fn issue_25_wrong_format_fails_and_writes_nothing() {
     assert_refused(
         &o,
         &[
-            "no usable IMU sample",
-            "lines could not be read",
-            "--format",
+            "read as kf-gins, none of its 501 lines is an IMU record",
+            "header row",
+            "give --format csv",
         ],
     );
     assert_nothing_left(&st.dir);

@@ -25,9 +25,12 @@ pub struct AllanArgs {
     /// Input format; told apart by content when omitted.
     #[arg(long, value_enum)]
     pub format: Option<InputFormat>,
-    /// Write allan.svg, allan.csv and imu-noise.toml into this directory.
-    #[arg(long)]
-    pub out: Option<PathBuf>,
+    /// Write allan.svg, allan.csv and imu-noise.toml into this directory (created if missing).
+    #[arg(long, alias = "out", value_name = "DIR")]
+    pub out_dir: Option<PathBuf>,
+    /// No `wrote FILE` lines (the global `-q/--quiet`).
+    #[arg(skip)]
+    pub quiet: bool,
 }
 
 fn stream(path: &Path, format: InputFormat) -> Result<Recording> {
@@ -95,8 +98,8 @@ pub fn allan(args: &AllanArgs) -> Result<()> {
     let snippet = a.toml_snippet(&name);
     // Files first: a closed stdout (`| head`) must not lose them.
     let mut written = Vec::new();
-    if let Some(dir) = &args.out {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    if let Some(dir) = &args.out_dir {
+        crate::output::create_out_dir(dir)?;
         let fig = a.figure(&format!("Overlapping Allan deviation: {name}"));
         let svg = fig.to_svg()?;
         for (file, text) in [
@@ -115,7 +118,7 @@ pub fn allan(args: &AllanArgs) -> Result<()> {
     }
     let mut out = std::io::stdout().lock();
     write!(out, "{}\n{snippet}", a.table())?;
-    for p in written {
+    for p in written.iter().filter(|_| !args.quiet) {
         writeln!(out, "wrote {}", p.display())?;
     }
     Ok(())

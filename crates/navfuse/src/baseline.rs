@@ -60,16 +60,17 @@ pub struct BaselineArgs {
     #[arg(long = "gnss-outage", value_name = "START:DURATION", requires = "gnss")]
     pub gnss_outage: Vec<Window>,
     /// Run the seed accel filter on --imu, the seed speed filter on --gnss and the full filter
-    /// (--config) on both, and print distance travelled and speed of each against --truth.
-    #[arg(long, requires_all = ["config", "imu", "gnss", "truth"])]
+    /// (--config) on both, and print distance travelled and speed of each against --reference.
+    #[arg(long, requires_all = ["config", "imu", "gnss", "reference"])]
     pub compare: bool,
     /// Full-filter sensor setup (TOML, as for `navfuse replay`); only with --compare. The seed
     /// filters' settings are --seed-config.
     #[arg(long, requires = "compare")]
     pub config: Option<PathBuf>,
-    /// Truth trajectory (CSV with named columns or KF-GINS .nav, guessed); only with --compare.
-    #[arg(long, requires = "compare")]
-    pub truth: Option<PathBuf>,
+    /// Reference (truth) trajectory (CSV with named columns or KF-GINS .nav, guessed); only
+    /// with --compare.
+    #[arg(long, alias = "truth", value_name = "FILE", requires = "compare")]
+    pub reference: Option<PathBuf>,
     /// Print the resolved filter settings to stderr first (and, with --compare, the full
     /// filter's replay summary).
     #[arg(long, short)]
@@ -245,9 +246,9 @@ impl Drop for TempPath {
 fn run_compare(args: &BaselineArgs, cfg: &SeedKfConfig) -> Result<Comparison> {
     // clap enforces these with --compare; checked again for callers building the args in code.
     let (Some(imu), Some(gnss), Some(truth), Some(config)) =
-        (&args.imu, &args.gnss, &args.truth, &args.config)
+        (&args.imu, &args.gnss, &args.reference, &args.config)
     else {
-        bail!("--compare needs --config, --imu, --gnss and --truth");
+        bail!("--compare needs --config, --imu, --gnss and --reference");
     };
     let accel = run_imu(imu, args.format, cfg)?;
     let (speed, gnss_speed_epochs, gnss_speed_removed) =
@@ -565,7 +566,8 @@ mod tests {
                 duration: 30.0
             }]
         );
-        // Each of --config, --imu, --gnss, --truth is required with --compare.
+        // Each of --config, --imu, --gnss, --reference (here by its old name --truth) is required
+        // with --compare.
         for drop in [2, 4, 6, 8] {
             let args: Vec<&str> = full
                 .iter()
@@ -575,7 +577,7 @@ mod tests {
                 .collect();
             assert!(Wrap::try_parse_from(&args).is_err(), "{args:?}");
         }
-        // --config and --truth belong to --compare; the seed settings are --seed-config.
+        // --config and --reference belong to --compare; the seed settings are --seed-config.
         assert!(Wrap::try_parse_from(["x", "--speed", "a.csv", "--config", "s.toml"]).is_err());
         assert!(Wrap::try_parse_from(["x", "--imu", "a.csv", "--truth", "t.csv"]).is_err());
         assert!(Wrap::try_parse_from(["x", "--imu", "a.csv", "--gnss-outage", "1:2"]).is_err());

@@ -1,4 +1,24 @@
 //! Command-line interface (clap). Raw arguments become validated options in each command.
+//!
+//! One vocabulary across commands (issue 25, item 10). The same concept has the same flag
+//! in every command's `--help`; older names stay accepted as hidden aliases so that scripts
+//! keep working:
+//!
+//! | concept | flag | hidden aliases |
+//! |---|---|---|
+//! | reference (truth) trajectory | `--reference FILE` | `--truth` |
+//! | its format | `--reference-format kf-gins\|csv` | `--truth-format` |
+//! | GNSS outage windows (dropped by replay, scored by evaluate) | `--gnss-outage START:DURATION` (repeatable) | `--gaps` |
+//! | the one file a command writes | `--out FILE` | |
+//! | the directory a command writes several files into | `--out-dir DIR` | `--out` |
+//! | no progress bar, no `wrote FILE` lines | `-q`/`--quiet` (every command) | |
+//! | sensor setup | `--config FILE` | |
+//! | input format of IMU/GNSS files | `--format kf-gins\|csv` | |
+//! | time span | `--start T`, `--end T` (s, the input's time base) | |
+//!
+//! `--gnss-outage` keeps the name most scripts used: the windows that `evaluate` scores are
+//! the outages that `replay` made. A missing parent directory of any output, or a missing
+//! `--out-dir`, is created, the same way in every command (`crate::output::create_parents`).
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
@@ -10,6 +30,9 @@ use std::path::PathBuf;
     about = "GPS/INS fusion: strapdown + error-state EKF with drifting bias states"
 )]
 pub struct Cli {
+    /// No progress bar and no `wrote FILE` lines (results, warnings and errors still print).
+    #[arg(long, short, global = true)]
+    pub quiet: bool,
     #[command(subcommand)]
     pub command: Command,
 }
@@ -79,7 +102,7 @@ impl std::str::FromStr for Window {
             .trim()
             .parse()
             .map_err(|_| format!("DURATION is not a number: {b:?}"))?;
-        if !start.is_finite() || !(duration.is_finite() && duration > 0.0) {
+        if !(start.is_finite() && duration.is_finite() && duration > 0.0) {
             return Err(format!(
                 "need a finite START and a positive DURATION, got {s:?}"
             ));
@@ -112,8 +135,11 @@ pub struct ReplayArgs {
     #[arg(long)]
     pub imu_instance: Option<u32>,
     /// Solution CSV to write.
-    #[arg(long)]
-    pub out: PathBuf,
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// With several logs (or a directory of logs): write each solution to DIR/NAME.csv.
+    #[arg(long, value_name = "DIR")]
+    pub out_dir: Option<PathBuf>,
     /// Output rate (Hz); rows at every IMU sample when omitted.
     #[arg(long)]
     pub out_rate: Option<f64>,
@@ -130,8 +156,8 @@ pub struct ReplayArgs {
     /// nis, test_ratio, accepted).
     #[arg(long, value_name = "FILE")]
     pub innovations: Option<PathBuf>,
-    /// No progress bar.
-    #[arg(long, short)]
+    /// No progress bar (the global `-q/--quiet`).
+    #[arg(skip)]
     pub quiet: bool,
     /// Run a backward Rauch-Tung-Striebel pass and write the smoothed solution.
     #[arg(long)]
@@ -178,7 +204,8 @@ impl ReplayArgs {
             odo: None,
             format: None,
             imu_instance: None,
-            out,
+            out: Some(out),
+            out_dir: None,
             out_rate: None,
             start: None,
             end: None,
@@ -189,6 +216,30 @@ impl ReplayArgs {
             smooth_grid_s: 1.0,
             calibrate: false,
             apply_calibration: None,
+        }
+    }
+
+    /// The solution file of a single replay.
+    pub fn out_file(&self) -> anyhow::Result<&std::path::Path> {
+        match (&self.out, &self.out_dir) {
+            (Some(p), _) => Ok(p),
+            (None, Some(_)) => anyhow::bail!(
+                "--out-dir is for several logs (or a directory of logs); give --out FILE.csv \
+                 for the solution of one replay"
+            ),
+            (None, None) => anyhow::bail!("give --out FILE.csv: the solution to write"),
+        }
+    }
+
+    /// The output directory of a batch replay: `--out-dir`, or `--out` as scripts gave it
+    /// before `--out-dir` existed.
+    pub fn batch_dir(&self) -> anyhow::Result<&std::path::Path> {
+        match (&self.out_dir, &self.out) {
+            (Some(d), _) => Ok(d),
+            (None, Some(d)) => Ok(d),
+            (None, None) => {
+                anyhow::bail!("give --out-dir DIR: each log's solution goes to DIR/NAME.csv")
+            }
         }
     }
 }
@@ -206,20 +257,22 @@ pub struct EvaluateArgs {
     /// Solution CSV written by `navfuse replay`.
     #[arg(long)]
     pub solution: PathBuf,
-    /// Reference trajectory.
-    #[arg(long)]
-    pub truth: PathBuf,
-    #[arg(long, value_enum)]
-    pub truth_format: Option<TruthFormat>,
+    /// Reference (truth) trajectory: KF-GINS `.nav` or CSV, told apart by content.
+    #[arg(long, alias = "truth", value_name = "FILE")]
+    pub reference: PathBuf,
+    /// Format of --reference; told apart by content when omitted.
+    #[arg(long, alias = "truth-format", value_enum)]
+    pub reference_format: Option<TruthFormat>,
     /// Score only reference epochs at or after this time.
     #[arg(long)]
     pub start: Option<f64>,
     /// Score only reference epochs before this time.
     #[arg(long)]
     pub end: Option<f64>,
-    /// Report the maximum horizontal error inside each window; repeatable.
-    #[arg(long = "gaps", value_name = "START:DURATION")]
-    pub gaps: Vec<Window>,
+    /// Report the maximum horizontal error inside each GNSS outage window (the windows given
+    /// to `replay --gnss-outage`); repeatable.
+    #[arg(long = "gnss-outage", alias = "gaps", value_name = "START:DURATION")]
+    pub gnss_outage: Vec<Window>,
     /// The run's sensor setup, for its GNSS gate (`gnss.gate_probability`), from which the
     /// consistency check recovers the NIS; the filter's default gate without it.
     #[arg(long)]
@@ -250,10 +303,10 @@ pub struct CompareArgs {
     #[arg(long)]
     pub imu_instance: Option<u32>,
     /// Also write the replayed solution here.
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
     /// Write the onboard estimate in the solution CSV columns.
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     pub out_onboard: Option<PathBuf>,
     /// Machine-readable output.
     #[arg(long)]

@@ -361,8 +361,8 @@ pub fn evaluate(args: &EvaluateArgs) -> Result<(Score, Consistency)> {
     if sol.len() < 2 {
         bail!("{}: fewer than two solution rows", args.solution.display());
     }
-    let truth = read_reference(&args.truth, args.truth_format)?;
-    let mut s = score(&sol, &truth, args.start, args.end, &args.gaps);
+    let truth = read_reference(&args.reference, args.reference_format)?;
+    let mut s = score(&sol, &truth, args.start, args.end, &args.gnss_outage);
     if s.epochs == 0 && s.gaps.iter().all(|g| g.epochs == 0) {
         bail!("the solution and the reference do not overlap in time (after --start/--end)");
     }
@@ -396,19 +396,20 @@ pub fn print_consistency(c: &Consistency, out: &mut impl std::io::Write) -> std:
 }
 
 pub fn print(s: &Score, out: &mut impl std::io::Write) -> std::io::Result<()> {
+    use crate::output::fmt_sig;
+    // Significant digits: a millimetre error is not `0.0000` km, nor a 1e-5 bias `0.00`.
+    let rm = |v: RmsMax, unit: &str| {
+        format!(
+            "rms {} {unit}, max {} {unit}",
+            fmt_sig(v.rms, 4),
+            fmt_sig(v.max, 4)
+        )
+    };
     writeln!(out, "epochs scored: {}", s.epochs)?;
-    writeln!(
-        out,
-        "horizontal position: rms {:.4} m, max {:.4} m",
-        s.horizontal_m.rms, s.horizontal_m.max
-    )?;
-    writeln!(
-        out,
-        "vertical position: rms {:.4} m, max {:.4} m",
-        s.vertical_m.rms, s.vertical_m.max
-    )?;
+    writeln!(out, "horizontal position: {}", rm(s.horizontal_m, "m"))?;
+    writeln!(out, "vertical position: {}", rm(s.vertical_m, "m"))?;
     if let Some(v) = s.velocity_mps {
-        writeln!(out, "velocity: rms {:.4} m/s, max {:.4} m/s", v.rms, v.max)?;
+        writeln!(out, "velocity: {}", rm(v, "m/s"))?;
     }
     for (name, v) in [
         ("roll", s.roll_deg),
@@ -416,14 +417,16 @@ pub fn print(s: &Score, out: &mut impl std::io::Write) -> std::io::Result<()> {
         ("yaw", s.yaw_deg),
     ] {
         if let Some(v) = v {
-            writeln!(out, "{name}: rms {:.4} deg, max {:.4} deg", v.rms, v.max)?;
+            writeln!(out, "{name}: {}", rm(v, "deg"))?;
         }
     }
     if let Some(ab) = &s.accel_bias_mps2 {
         writeln!(
             out,
-            "accel bias error rms: x {:.2e} y {:.2e} z {:.2e} m/s^2",
-            ab[0].rms, ab[1].rms, ab[2].rms
+            "accel bias error rms: x {} y {} z {} m/s^2",
+            fmt_sig(ab[0].rms, 3),
+            fmt_sig(ab[1].rms, 3),
+            fmt_sig(ab[2].rms, 3)
         )?;
     }
     for g in &s.gaps {
@@ -438,8 +441,11 @@ pub fn print(s: &Score, out: &mut impl std::io::Write) -> std::io::Result<()> {
         }
         writeln!(
             out,
-            "gap {}:{}: max horizontal {:.4} m over {} epochs",
-            g.start_s, g.duration_s, g.max_horizontal_m, g.epochs
+            "gap {}:{}: max horizontal {} m over {} epochs",
+            g.start_s,
+            g.duration_s,
+            crate::output::fmt_sig(g.max_horizontal_m, 4),
+            g.epochs
         )?;
     }
     Ok(())

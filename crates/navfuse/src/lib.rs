@@ -5,6 +5,7 @@ pub mod allan;
 pub mod baseline;
 pub mod calibrate;
 pub mod cli;
+pub mod describe;
 pub mod evaluate;
 pub mod geomag;
 pub mod live;
@@ -23,24 +24,47 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
     if !matches!(cli.command, Command::Run(_)) {
         output::remove_temporaries_on_signal()?;
     }
+    let quiet = cli.quiet;
     match cli.command {
-        Command::Replay(args) if args.logs.len() > 1 || args.logs.iter().any(|p| p.is_dir()) => {
+        Command::Replay(mut args)
+            if !args.logs.is_empty()
+                && (args.logs.len() > 1
+                    || args.out_dir.is_some()
+                    || args.logs.iter().any(|p| p.is_dir())) =>
+        {
+            args.quiet |= quiet;
             let rows = logs::batch(&args)?;
             logs::print_batch(&rows, &mut std::io::stdout().lock())?;
             if rows.iter().all(|r| r.result.is_err()) {
                 anyhow::bail!("no log replayed");
             }
         }
-        Command::Replay(args) => {
+        Command::Replay(mut args) => {
+            args.quiet |= quiet;
             let summary = replay::replay(&args)?;
             summary.print(&mut std::io::stdout().lock())?;
         }
-        Command::Calibrate(args) => calibrate::calibrate(args, &mut std::io::stdout().lock())?,
+        Command::Calibrate(mut args) => {
+            args.replay.quiet |= quiet;
+            calibrate::calibrate(args, &mut std::io::stdout().lock())?
+        }
         Command::Baseline(args) => baseline::baseline(&args)?,
-        Command::Simulate(args) => simulate::simulate(&args)?,
-        Command::Report(args) => report::report(&args)?,
-        Command::Track(args) => report::track(&args)?,
-        Command::Allan(args) => allan::allan(&args)?,
+        Command::Simulate(mut args) => {
+            args.quiet |= quiet;
+            simulate::simulate(&args)?
+        }
+        Command::Report(mut args) => {
+            args.quiet |= quiet;
+            report::report(&args)?
+        }
+        Command::Track(mut args) => {
+            args.quiet |= quiet;
+            report::track(&args)?
+        }
+        Command::Allan(mut args) => {
+            args.quiet |= quiet;
+            allan::allan(&args)?
+        }
         Command::Run(args) => live::run(&args)?,
         Command::Config(cli::ConfigCommand::Check { file }) => {
             if navfuse_live::LiveConfig::is_live_file(&file) {
@@ -50,7 +74,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             } else {
                 let plan = navfuse_config::load(&file)?;
                 println!("{}: ok", file.display());
-                println!("{}", navfuse_config::describe(&plan));
+                println!("{}", describe::describe(&plan));
             }
         }
         Command::Config(cli::ConfigCommand::Init) => {
@@ -60,6 +84,10 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Compare(args) => {
             let (summary, score, _) = logs::compare(&args)?;
             if args.json {
+                // The JSON holds the score; partial trouble with the log still goes to stderr.
+                for w in summary.trouble() {
+                    eprintln!("{w}");
+                }
                 println!("{}", serde_json::to_string_pretty(&score)?);
             } else {
                 summary.print(&mut std::io::stdout().lock())?;

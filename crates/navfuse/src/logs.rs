@@ -136,7 +136,7 @@ pub fn replay_log(path: &Path, args: &ReplayArgs, out: &Path) -> Result<Summary>
 /// Replay a log already read.
 fn replay_data(path: &Path, data: &LogData, args: &ReplayArgs, out: &Path) -> Result<Summary> {
     let wall = std::time::Instant::now();
-    let imu_k = pick_imu(&data, args.imu_instance, path)?;
+    let imu_k = pick_imu(data, args.imu_instance, path)?;
     let mut plan = plan_for(data.format, args.config.as_deref())?;
     // Logs carry no wheel speeds; without a barometer its offset state is not wanted.
     plan.nav.odo.enabled = false;
@@ -184,6 +184,12 @@ fn replay_data(path: &Path, data: &LogData, args: &ReplayArgs, out: &Path) -> Re
         data.format,
         data.segments.len()
     ));
+    summary.trouble = log_trouble(data);
+    let imu_t = data.imu[imu_k].samples.iter().map(|s| s.t_s);
+    let (t0, t1) = imu_t.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), t| {
+        (a.min(t), b.max(t))
+    });
+    summary.imu_input_span = (t0 <= t1).then_some((t0, t1));
     let start = args.start;
     let keep = |g: &GnssSample| {
         g.fix.fix_type.is_none_or(|f| f >= 3) && replay::keep_gnss(args, start, g.t_s)
@@ -191,16 +197,45 @@ fn replay_data(path: &Path, data: &LogData, args: &ReplayArgs, out: &Path) -> Re
     summary.gnss_in_file = data.gnss.len();
     summary.gnss_excluded = data.gnss.iter().filter(|g| !keep(g)).count();
     let end = args.end;
-    let stream = samples(&data, imu_k, keep, &plan).filter(move |s| match s {
+    let stream = samples(data, imu_k, keep, &plan).filter(move |s| match s {
         Ok(Sample::Imu(i)) => start.is_none_or(|t| i.t_s >= t) && end.is_none_or(|t| i.t_s <= t),
         _ => true,
     });
     let pending = replay::run_pipeline(&plan, stream, args, out, &mut summary)?;
     summary.wall_s = wall.elapsed().as_secs_f64();
-    replay::check_solution(&mut summary, args, &plan, path, 0)?;
+    let input = replay::ImuInput {
+        path,
+        format: None,
+        unreadable: Default::default(),
+    };
+    replay::check_solution(&mut summary, args, &plan, &input)?;
     pending.commit()?;
     replay::write_innovations_if_asked(args, &summary)?;
     Ok(summary)
+}
+
+/// A log's partial trouble, as `info` reports it: a cut tail, bytes that could not be decoded.
+fn log_trouble(data: &LogData) -> Vec<String> {
+    let mut v = Vec::new();
+    let st = &data.stats;
+    if st.truncated {
+        v.push(
+            "warning: the log is cut: its last record is incomplete (replayed up to there)"
+                .to_string(),
+        );
+    }
+    let undecoded: u64 = st
+        .skipped
+        .iter()
+        .filter(|(r, _)| **r != navfuse_logs::SkipReason::Truncated)
+        .map(|(_, c)| c.bytes)
+        .sum();
+    if undecoded > 0 {
+        v.push(format!(
+            "warning: {undecoded} bytes of the log could not be decoded and were skipped"
+        ));
+    }
+    v
 }
 
 /// `navfuse info LOG`.
@@ -228,12 +263,12 @@ fn onboard_rows(data: &LogData) -> Vec<TrajectoryRow> {
         .collect()
 }
 
-/// Write the onboard estimate in the solution CSV columns (attitude and velocity where known).
+/// Write the onboard estimate in the solution CSV columns (attitude and velocity where known),
+/// atomically like every output.
 fn write_onboard(rows: &[TrajectoryRow], out: &Path) -> Result<()> {
     use std::io::Write;
-    let mut f = std::io::BufWriter::new(
-        std::fs::File::create(out).with_context(|| format!("creating {}", out.display()))?,
-    );
+    let tmp = crate::output::AtomicFile::create(out)?;
+    let mut f = std::io::BufWriter::new(tmp.file()?);
     writeln!(
         f,
         "time_s,lat_deg,lon_deg,height_m,vel_n_mps,vel_e_mps,vel_d_mps,roll_deg,pitch_deg,yaw_deg"
@@ -258,8 +293,11 @@ fn write_onboard(rows: &[TrajectoryRow], out: &Path) -> Result<()> {
             opt(a.map(|a| a.z / deg)),
         )?;
     }
-    f.flush()?;
-    Ok(())
+    let f = f
+        .into_inner()
+        .map_err(|e| e.into_error())
+        .with_context(|| format!("writing {}", out.display()))?;
+    tmp.commit(f)
 }
 
 /// `navfuse compare LOG`: replay, then score against the onboard estimate after alignment,
@@ -358,8 +396,8 @@ pub struct BatchRow {
     pub result: Result<(Summary, Option<Score>)>,
 }
 
-/// `navfuse replay LOG... --out DIR`: every log (or every log in a directory) in parallel,
-/// each solution written to DIR/<name>.csv.
+/// `navfuse replay LOG... --out-dir DIR`: every log (or every log in a directory) in
+/// parallel, each solution written to DIR/<name>.csv.
 pub fn batch(args: &ReplayArgs) -> Result<Vec<BatchRow>> {
     use rayon::prelude::*;
     let mut files = Vec::new();
@@ -373,21 +411,21 @@ pub fn batch(args: &ReplayArgs) -> Result<Vec<BatchRow>> {
     if files.is_empty() {
         bail!("no logs found in {:?}", args.logs);
     }
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
+    let dir = args.batch_dir()?;
+    crate::output::create_out_dir(dir)?;
     let rows = files
         .par_iter()
         .map(|f| {
             let name = f
                 .file_stem()
                 .map_or_else(|| "log".into(), |s| s.to_string_lossy().into_owned());
-            let out = args.out.join(format!("{name}.csv"));
+            let out = dir.join(format!("{name}.csv"));
             let result = (|| {
                 let mut inputs = vec![("LOG", f.as_path())];
                 if let Some(c) = &args.config {
                     inputs.push(("--config", c.as_path()));
                 }
-                crate::output::refuse_overwrite(&inputs, &[("--out", &out)])?;
+                crate::output::refuse_overwrite(&inputs, &[("--out-dir", &out)])?;
                 let data = read(f)?;
                 let mut a = args.clone();
                 a.quiet = true;
@@ -446,6 +484,15 @@ pub fn print_batch(rows: &[BatchRow], out: &mut impl std::io::Write) -> std::io:
                 )?;
             }
             Err(e) => writeln!(out, "{:<48} error: {e:#}", r.log)?,
+        }
+    }
+    // A cut log or skipped bytes: said below the table, per log.
+    for r in rows {
+        if let Ok((s, _)) = &r.result {
+            for w in s.trouble() {
+                let w = w.strip_prefix("warning: ").unwrap_or(&w);
+                writeln!(out, "warning: {}: {w}", r.log)?;
+            }
         }
     }
     Ok(())

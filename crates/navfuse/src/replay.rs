@@ -40,6 +40,69 @@ pub struct Summary {
     pub calibration: Option<CalibrationResult>,
     /// Every aiding update of the run, when the innovation log was asked for.
     pub innovations: Vec<navfuse_filter::aiding::InnovationRecord>,
+    /// First and last IMU time in the input before `--start`/`--end` (to say why a span is
+    /// empty).
+    pub imu_input_span: Option<(f64, f64)>,
+    /// What the alignment had to work with, to say why it never completed.
+    pub seen: Seen,
+    /// Partial trouble with the input (a cut log, undecodable bytes), one warning each.
+    pub trouble: Vec<String>,
+}
+
+/// What the stream offered the alignment: GNSS epochs, the fastest GNSS ground speed, the
+/// first fix's latitude, magnetometer samples.
+#[derive(Debug, Clone, Copy)]
+pub struct Seen {
+    pub gnss: u64,
+    pub max_speed_mps: f64,
+    pub lat_rad: Option<f64>,
+    pub mag: u64,
+    last_fix: Option<GnssSample>,
+}
+
+impl Default for Seen {
+    fn default() -> Self {
+        Seen {
+            gnss: 0,
+            max_speed_mps: f64::NAN,
+            lat_rad: None,
+            mag: 0,
+            last_fix: None,
+        }
+    }
+}
+
+impl Seen {
+    fn push(&mut self, s: &Sample) {
+        match s {
+            Sample::Gnss(g) if g.is_finite() => {
+                self.gnss += 1;
+                self.lat_rad.get_or_insert(g.lat_rad);
+                let speed = match (g.vel_n_mps, &self.last_fix) {
+                    (Some(v), _) => Some(v.x.hypot(v.y)),
+                    (None, Some(p)) if g.t_s > p.t_s => {
+                        let (rm, rn) = navfuse_core::wgs84::radii(p.lat_rad);
+                        let dn = (g.lat_rad - p.lat_rad) * (rm + p.height_m);
+                        let de = navfuse_core::wgs84::wrap_pi(g.lon_rad - p.lon_rad)
+                            * (rn + p.height_m)
+                            * p.lat_rad.cos();
+                        Some(dn.hypot(de) / (g.t_s - p.t_s))
+                    }
+                    _ => None,
+                };
+                if let Some(v) = speed.filter(|v| v.is_finite()) {
+                    self.max_speed_mps = if self.max_speed_mps.is_nan() {
+                        v
+                    } else {
+                        self.max_speed_mps.max(v)
+                    };
+                }
+                self.last_fix = Some(*g);
+            }
+            Sample::Mag(_) => self.mag += 1,
+            _ => {}
+        }
+    }
 }
 
 /// The calibration a run ended with.
@@ -89,10 +152,30 @@ impl Summary {
         }
     }
 
+    /// The run's partial trouble, one `warning: ...` line each: a cut log, undecodable bytes,
+    /// unreadable lines of an input file (for summaries that are not printed whole, such as
+    /// the batch table).
+    pub fn trouble(&self) -> Vec<String> {
+        let mut v = self.trouble.clone();
+        for (file, log) in &self.skipped {
+            if log.count > 0 {
+                v.push(format!(
+                    "warning: {file}: {} lines could not be read and were skipped (first: {})",
+                    log.count,
+                    log.first.first().map_or("", String::as_str)
+                ));
+            }
+        }
+        v
+    }
+
     pub fn print(&self, out: &mut impl Write) -> std::io::Result<()> {
         let s = &self.stats;
         for n in &self.notes {
             writeln!(out, "{n}")?;
+        }
+        for t in &self.trouble {
+            writeln!(out, "{t}")?;
         }
         writeln!(out, "error states: {}", self.states)?;
         if let Some(a) = &self.alignment {
@@ -124,10 +207,14 @@ impl Summary {
             };
             writeln!(out, "alignment: {method}")?;
             if a.t_s.is_finite() {
+                use crate::output::fmt_sig;
                 writeln!(
                     out,
-                    "alignment done at {:.3} s: roll {r:.3} pitch {p:.3} yaw {y:.3} deg, std {:.3} {:.3} {:.3} deg",
-                    a.t_s, std.x, std.y, std.z
+                    "alignment done at {:.3} s: roll {r:.3} pitch {p:.3} yaw {y:.3} deg, std {} {} {} deg",
+                    a.t_s,
+                    fmt_sig(std.x, 3),
+                    fmt_sig(std.y, 3),
+                    fmt_sig(std.z, 3)
                 )?;
             }
         }
@@ -291,17 +378,18 @@ pub(crate) fn detect_format(imu: &Path) -> Result<InputFormat> {
 
 type ImuIter = Box<dyn Iterator<Item = Result<ImuSample, ReadError>> + Send>;
 
-/// Open the IMU and GNSS inputs of one format.
-fn open_inputs(
-    format: Option<InputFormat>,
-    imu_path: &Path,
-    gnss_path: &Path,
-) -> Result<(
+/// The opened inputs: the IMU stream, the GNSS epochs, the GNSS file's skipped lines, the
+/// IMU file's skipped lines (filled when the stream ends) and the format they were read as.
+type Inputs = (
     ImuIter,
     Vec<GnssSample>,
     SkipLog,
     std::sync::Arc<std::sync::Mutex<SkipLog>>,
-)> {
+    InputFormat,
+);
+
+/// Open the IMU and GNSS inputs of one format.
+fn open_inputs(format: Option<InputFormat>, imu_path: &Path, gnss_path: &Path) -> Result<Inputs> {
     let format = match format {
         Some(f) => f,
         None => {
@@ -347,7 +435,7 @@ fn open_inputs(
             gskip.first.first().map_or("", String::as_str)
         );
     }
-    Ok((imu, gnss, gskip, imu_skips))
+    Ok((imu, gnss, gskip, imu_skips, format))
 }
 
 /// Copies a reader's skip log out when the reader finishes, so the summary can report it.
@@ -391,16 +479,17 @@ pub fn replay(args: &ReplayArgs) -> Result<Summary> {
             bail!("--start {s} is not before --end {e}: the time span is empty");
         }
     }
-    let mut outputs = vec![("--out", args.out.as_path())];
+    let out = args.out_file()?;
+    let mut outputs = vec![("--out", out)];
     if let Some(p) = &args.innovations {
         outputs.push(("--innovations", p.as_path()));
     }
     refuse_overwrite(&args.inputs(), &outputs)?;
     match (args.logs.as_slice(), &args.imu, &args.gnss) {
-        ([log], None, None) if !log.is_dir() => crate::logs::replay_log(log, args, &args.out),
+        ([log], None, None) if !log.is_dir() => crate::logs::replay_log(log, args, out),
         ([], Some(imu), Some(gnss)) => replay_files(args, imu, gnss),
         ([], _, _) => bail!("give a log file, or both --imu and --gnss"),
-        ([_, ..], None, None) => bail!("several logs are replayed by `run` as a batch"),
+        ([_, ..], None, None) => bail!("several logs are replayed as a batch, with --out-dir"),
         _ => bail!("give either a log file or --imu/--gnss files, not both"),
     }
 }
@@ -413,7 +502,7 @@ fn replay_files(args: &ReplayArgs, imu_path: &Path, gnss_path: &Path) -> Result<
         .context("--config is required with --imu/--gnss")?;
     let mut plan = navfuse_config::load(config)?;
     let wall = Instant::now();
-    let (imu, gnss_all, gskip, imu_skips) = open_inputs(args.format, imu_path, gnss_path)?;
+    let (imu, gnss_all, gskip, imu_skips, format) = open_inputs(args.format, imu_path, gnss_path)?;
     let (imu, imu_hz, from) = match (args.out_rate, plan.imu_rate_hz) {
         (None, _) => (imu, None, ""),
         (Some(_), Some(hz)) => (imu, Some(hz), "[imu] rate_hz in the config"),
@@ -447,8 +536,23 @@ fn replay_files(args: &ReplayArgs, imu_path: &Path, gnss_path: &Path) -> Result<
     let gnss_excluded = gnss_in_file - gnss.len();
 
     let mounting = plan.mounting;
+    // The input's first and last IMU time before the span is applied (f64 bits, NaN: none).
+    let input_span = std::sync::Arc::new([
+        std::sync::atomic::AtomicU64::new(f64::NAN.to_bits()),
+        std::sync::atomic::AtomicU64::new(f64::NAN.to_bits()),
+    ]);
+    let span_in = input_span.clone();
     let imu = imu.filter(move |s| match s {
-        Ok(s) => start.is_none_or(|t0| s.t_s >= t0 - 1e-9) && end.is_none_or(|t1| s.t_s <= t1),
+        Ok(s) => {
+            if s.t_s.is_finite() {
+                use std::sync::atomic::Ordering::Relaxed;
+                if f64::from_bits(span_in[0].load(Relaxed)).is_nan() {
+                    span_in[0].store(s.t_s.to_bits(), Relaxed);
+                }
+                span_in[1].store(s.t_s.to_bits(), Relaxed);
+            }
+            start.is_none_or(|t0| s.t_s >= t0 - 1e-9) && end.is_none_or(|t1| s.t_s <= t1)
+        }
         Err(_) => true,
     });
     let imu = imu.map(move |s| s.map(|s| mount(s, mounting)));
@@ -469,8 +573,14 @@ fn replay_files(args: &ReplayArgs, imu_path: &Path, gnss_path: &Path) -> Result<
         notes: rate_note.into_iter().collect(),
         ..Summary::default()
     };
-    let pending = run_pipeline(&plan, samples, args, &args.out, &mut summary)?;
+    let pending = run_pipeline(&plan, samples, args, args.out_file()?, &mut summary)?;
     summary.wall_s = wall.elapsed().as_secs_f64();
+    let [a, b] = &*input_span;
+    let (a, b) = (
+        f64::from_bits(a.load(std::sync::atomic::Ordering::Relaxed)),
+        f64::from_bits(b.load(std::sync::atomic::Ordering::Relaxed)),
+    );
+    summary.imu_input_span = (a.is_finite() && b.is_finite()).then_some((a, b));
     summary
         .skipped
         .push((gnss_path.display().to_string(), gskip));
@@ -478,11 +588,15 @@ fn replay_files(args: &ReplayArgs, imu_path: &Path, gnss_path: &Path) -> Result<
         summary.skipped.push((p.display().to_string(), skip));
     }
     let imu_log = imu_skips.lock().map(|s| s.clone()).unwrap_or_default();
-    let unreadable = imu_log.count;
     summary
         .skipped
-        .push((imu_path.display().to_string(), imu_log));
-    check_solution(&mut summary, args, &plan, imu_path, unreadable)?;
+        .push((imu_path.display().to_string(), imu_log.clone()));
+    let input = ImuInput {
+        path: imu_path,
+        format: Some(format),
+        unreadable: imu_log,
+    };
+    check_solution(&mut summary, args, &plan, &input)?;
     pending.commit()?;
     write_innovations_if_asked(args, &summary)?;
     Ok(summary)
@@ -601,36 +715,35 @@ pub(crate) fn run_pipeline(
     Ok(Pending::new(tmp, file))
 }
 
-/// A run that produced no navigation solution is an error saying why (and its output is
-/// never committed). `imu` names the IMU input, `unreadable` counts its lines that could not
-/// be read. A run where only some segments lack a position says so in its notes.
+/// The IMU input of a run, for the reason a run has no solution.
+pub(crate) struct ImuInput<'a> {
+    pub path: &'a Path,
+    /// The format it was read as (files; `None` for a drone log).
+    pub format: Option<InputFormat>,
+    /// Its lines that could not be read.
+    pub unreadable: SkipLog,
+}
+
+fn format_name(f: InputFormat) -> &'static str {
+    match f {
+        InputFormat::KfGins => "kf-gins",
+        InputFormat::Csv => "csv",
+    }
+}
+
+/// A run that produced no navigation solution is an error saying why, in one sentence of its
+/// own for each cause (issue 25, item 8): no IMU sample in the span, a wrong `--format`, a
+/// malformed file, an empty file, no GNSS fix, an alignment that never completed (and why).
+/// Its output is never committed. A run where only some segments lack a position says so in
+/// its notes.
 pub(crate) fn check_solution(
     summary: &mut Summary,
     args: &ReplayArgs,
     plan: &Plan,
-    imu: &Path,
-    unreadable: u64,
+    imu: &ImuInput,
 ) -> Result<()> {
     if summary.imu_read == 0 {
-        let span = match (args.start, args.end) {
-            (None, None) => String::new(),
-            (s, e) => format!(
-                " (--start {} .. --end {})",
-                s.map_or("-".into(), |s| s.to_string()),
-                e.map_or("-".into(), |e| e.to_string())
-            ),
-        };
-        let why = if unreadable > 0 {
-            format!(
-                "; {unreadable} lines could not be read: is it the format you meant (--format)?"
-            )
-        } else {
-            String::new()
-        };
-        bail!(
-            "{}: no usable IMU sample in the selected time span{span}{why}",
-            imu.display()
-        );
+        bail!("{}", no_imu_reason(summary, args, imu));
     }
     // No fix at all in an input without GNSS (a bench recording) still estimates attitude,
     // velocity and biases, and says in the notes that the position is arbitrary; with GNSS in
@@ -656,21 +769,123 @@ pub(crate) fn check_solution(
         }
     }
     if summary.rows == 0 || summary.stats.imu_samples == 0 {
-        let (t0, t1) = (
-            summary.segments.first().map_or(f64::NAN, |g| g.t_first),
-            summary.segments.last().map_or(f64::NAN, |g| g.t_last),
-        );
-        bail!(
-            "{}: alignment never completed over the {} IMU samples read ({t0:.3} .. {t1:.3} s, \
-             {} GNSS epochs in the span), so there is no solution: a static start needs a rest \
-             of at least {} s, a moving one GNSS velocity; or give an [initial] state",
-            imu.display(),
-            summary.imu_read,
-            summary.gnss_in_file - summary.gnss_excluded,
-            plan.align.min_static_s
-        );
+        bail!("{}", alignment_reason(summary, plan, imu.path));
     }
     Ok(())
+}
+
+/// Why no IMU sample reached the filter: an empty span, a file read in the wrong format, a
+/// malformed file, or a file without data lines.
+fn no_imu_reason(summary: &Summary, args: &ReplayArgs, imu: &ImuInput) -> String {
+    let path = imu.path.display();
+    let bad = &imu.unreadable;
+    if let Some((t0, t1)) = summary.imu_input_span {
+        let span = format!(
+            "--start {} .. --end {}",
+            args.start.map_or("-".into(), |s| s.to_string()),
+            args.end.map_or("-".into(), |e| e.to_string())
+        );
+        return format!(
+            "{path}: no IMU sample in the selected time span ({span}): the input's IMU samples \
+             cover {t0:.3} .. {t1:.3} s"
+        );
+    }
+    if bad.count > 0 {
+        let first = bad.first.first().map_or("", String::as_str);
+        let looks = detect_format(imu.path).ok();
+        if let (Some(used), Some(looks)) = (imu.format, looks) {
+            if used != looks {
+                let why = match looks {
+                    InputFormat::Csv => "it starts with a header row",
+                    InputFormat::KfGins => "it has no header row",
+                };
+                return format!(
+                    "{path}: read as {}, none of its {} lines is an IMU record, but {why} as {} \
+                     files do: wrong format? give --format {}",
+                    format_name(used),
+                    bad.count,
+                    format_name(looks),
+                    format_name(looks)
+                );
+            }
+        }
+        return format!(
+            "{path}: the file is malformed: none of its {} lines could be read as an IMU \
+             sample (first: {first})",
+            bad.count
+        );
+    }
+    format!("{path}: the input holds no IMU sample")
+}
+
+/// A GNSS ground speed above which the track shows the heading (m/s), for the message.
+const MOVING_MPS: f64 = 0.5;
+
+/// Why the alignment never completed: what it needed and what the data lacked.
+fn alignment_reason(summary: &Summary, plan: &Plan, imu: &Path) -> String {
+    use crate::output::fmt_sig;
+    let (t0, t1) = (
+        summary.segments.first().map_or(f64::NAN, |g| g.t_first),
+        summary.segments.last().map_or(f64::NAN, |g| g.t_last),
+    );
+    let seen = &summary.seen;
+    let need_s = plan.align.min_static_s;
+    let mut why = Vec::new();
+    let length = t1 - t0;
+    if length.is_nan() || length < need_s {
+        why.push(format!(
+            "the IMU data lasts {} s, shorter than the {} s at rest that levelling needs",
+            fmt_sig(length.max(0.0), 3),
+            fmt_sig(need_s, 3)
+        ));
+    } else {
+        // Gyrocompassing over the whole span, the best case: can the gyros see north?
+        let imu_p = &plan.nav.imu;
+        let bg = imu_p.gyro_bias_p0();
+        let horiz = navfuse_core::wgs84::OMEGA_IE * seen.lat_rad.unwrap_or(0.0).cos();
+        let yaw_std =
+            (bg * bg + imu_p.gyro_arw * imu_p.gyro_arw / length).sqrt() / horiz.max(1e-12);
+        if yaw_std > plan.align.gyrocompass_max_yaw_std_rad {
+            why.push(format!(
+                "the gyros are too noisy to find north at rest (gyrocompass yaw std {} deg, \
+                 limit {} deg)",
+                fmt_sig(yaw_std / DEG, 3),
+                fmt_sig(plan.align.gyrocompass_max_yaw_std_rad / DEG, 3)
+            ));
+        }
+    }
+    if seen.mag == 0 || !plan.nav.mag.enabled {
+        why.push("no magnetometer heading".to_string());
+    }
+    if seen.gnss == 0 {
+        why.push("no GNSS fix in the span to find the heading by".to_string());
+    } else if seen.max_speed_mps.is_nan() || seen.max_speed_mps < MOVING_MPS {
+        why.push(format!(
+            "GNSS never showed the vehicle moving (fastest {} m/s), so no heading could be \
+             told from its track",
+            if seen.max_speed_mps.is_nan() {
+                "unknown".to_string()
+            } else {
+                fmt_sig(seen.max_speed_mps, 2)
+            }
+        ));
+    } else {
+        why.push(format!(
+            "the motion (GNSS up to {} m/s) never settled the heading",
+            fmt_sig(seen.max_speed_mps, 2)
+        ));
+    }
+    format!(
+        "{}: alignment never completed over the {} IMU samples read ({t0:.3} .. {t1:.3} s, \
+         {} GNSS epochs in the span): {}; so there is no solution. Give an [initial] state, or \
+         start with a rest of at least {} s, then move faster than walking pace for GNSS to \
+         show the heading",
+        imu.display(),
+        summary.imu_read,
+        summary.gnss_in_file - summary.gnss_excluded,
+        why.join(", "),
+        fmt_sig(need_s, 3)
+    )
 }
 
 /// The innovation log when `--innovations` asks for it (after the solution is committed: a
@@ -893,16 +1108,17 @@ fn drive<const N: usize>(
                     ..Segment::default()
                 });
             }
-            if imu.t_s.is_finite() && !(imu.t_s < last_imu_t) {
+            if imu.t_s.is_finite() && (last_imu_t.is_nan() || imu.t_s >= last_imu_t) {
                 last_imu_t = imu.t_s;
             }
             count += 1;
-            if count % 65_536 == 0 {
+            if count.is_multiple_of(65_536) {
                 if let Some(pb) = progress {
                     pb.set_message(format!("t = {:.1} s, {} samples", imu.t_s, count));
                 }
             }
         }
+        summary.seen.push(&s);
         nav.push(s, &mut emit);
     }
     nav.finish(&mut emit);

@@ -17,10 +17,11 @@ use std::path::{Path, PathBuf};
 pub struct ReportArgs {
     /// Solution CSV written by `navfuse replay`.
     pub solution: PathBuf,
-    /// Reference trajectory (truth): KF-GINS `.nav` or CSV, told apart by content.
-    #[arg(long)]
+    /// Reference (truth) trajectory: KF-GINS `.nav` or CSV, told apart by content.
+    #[arg(long, alias = "truth", value_name = "FILE")]
     pub reference: Option<PathBuf>,
-    #[arg(long, value_enum)]
+    /// Format of --reference; told apart by content when omitted.
+    #[arg(long, alias = "truth-format", value_enum)]
     pub reference_format: Option<TruthFormat>,
     /// Another estimate to compare with (an autopilot's onboard EKF exported as a trajectory
     /// CSV or `.nav`), drawn in the track and the time plots.
@@ -29,9 +30,9 @@ pub struct ReportArgs {
     /// GNSS fixes to draw in the track: KF-GINS text or CSV, told apart by content.
     #[arg(long)]
     pub gnss: Option<PathBuf>,
-    /// Output directory: one SVG per figure and report.html.
-    #[arg(long)]
-    pub out: PathBuf,
+    /// Output directory (created if missing): one SVG per figure and report.html.
+    #[arg(long, alias = "out", value_name = "DIR")]
+    pub out_dir: PathBuf,
     /// Also write the track as a map file (.geojson, .kml or .gpx); repeatable.
     #[arg(long, value_name = "FILE")]
     pub track: Vec<PathBuf>,
@@ -39,6 +40,9 @@ pub struct ReportArgs {
     /// consistency verdict recovers the NIS; the filter's default gate without it.
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// No `wrote FILE` lines (the global `-q/--quiet`).
+    #[arg(skip)]
+    pub quiet: bool,
 }
 
 #[derive(Debug, Args)]
@@ -48,6 +52,9 @@ pub struct TrackArgs {
     /// Track file to write (.geojson, .kml or .gpx); repeatable.
     #[arg(long, value_name = "FILE", required = true)]
     pub out: Vec<PathBuf>,
+    /// No `track: FILE` lines (the global `-q/--quiet`).
+    #[arg(skip)]
+    pub quiet: bool,
 }
 
 /// True when the first non-empty, non-comment line starts with a letter (a CSV header row);
@@ -114,10 +121,13 @@ fn track_formats(paths: &[PathBuf]) -> Result<Vec<(PathBuf, TrackFormat)>> {
         .collect()
 }
 
-fn write_tracks(sol: &SolutionTable, tracks: &[(PathBuf, TrackFormat)]) -> Result<()> {
+fn write_tracks(sol: &SolutionTable, tracks: &[(PathBuf, TrackFormat)], quiet: bool) -> Result<()> {
     for (p, f) in tracks {
+        crate::output::create_parents(p)?;
         let n = track::write(sol, p, *f)?;
-        println!("track: {} ({}, {n} stretches)", p.display(), f.name());
+        if !quiet {
+            println!("track: {} ({}, {n} stretches)", p.display(), f.name());
+        }
     }
     Ok(())
 }
@@ -129,10 +139,12 @@ fn score_rows(group: &str, s: &Score) -> Vec<SummaryRow> {
         "epochs scored",
         format!("{}", s.epochs),
     )];
+    use crate::output::fmt_sig;
     let rm = |v: RmsMax, unit: &str, digits: usize| {
         format!(
-            "rms {:.*} {unit}, max {:.*} {unit}",
-            digits, v.rms, digits, v.max
+            "rms {} {unit}, max {} {unit}",
+            fmt_sig(v.rms, digits),
+            fmt_sig(v.max, digits)
         )
     };
     out.push(SummaryRow::new(
@@ -162,8 +174,10 @@ fn score_rows(group: &str, s: &Score) -> Vec<SummaryRow> {
             group,
             "accel bias rms (x, y, z)",
             format!(
-                "{:.2e}, {:.2e}, {:.2e} m/s^2",
-                ab[0].rms, ab[1].rms, ab[2].rms
+                "{}, {}, {} m/s^2",
+                fmt_sig(ab[0].rms, 3),
+                fmt_sig(ab[1].rms, 3),
+                fmt_sig(ab[2].rms, 3)
             ),
         ));
     }
@@ -188,7 +202,7 @@ pub fn report(args: &ReportArgs) -> Result<()> {
         .iter()
         .map(|p| ("--track", p.as_path()))
         .collect();
-    outputs.push(("--out", &args.out));
+    outputs.push(("--out-dir", &args.out_dir));
     crate::output::refuse_overwrite(&inputs, &outputs)?;
     let gate_probability = crate::evaluate::gate_probability(args.config.as_deref())?;
     let sol = read_solution(&args.solution)?;
@@ -249,22 +263,25 @@ pub fn report(args: &ReportArgs) -> Result<()> {
             bail!("figure {} drew nothing", f.name);
         }
     }
-    // The files the report writes into --out must not be inputs either.
+    // The files the report writes into --out-dir must not be inputs either.
+    let dir = &args.out_dir;
     let files: Vec<PathBuf> = report
         .figures
         .iter()
-        .map(|f| args.out.join(format!("{}.svg", f.name)))
-        .chain([args.out.join(navfuse_report::report::HTML_NAME)])
+        .map(|f| dir.join(format!("{}.svg", f.name)))
+        .chain([dir.join(navfuse_report::report::HTML_NAME)])
         .collect();
-    let outputs: Vec<crate::output::Named> = files.iter().map(|p| ("--out", p.as_path())).collect();
+    let outputs: Vec<crate::output::Named> =
+        files.iter().map(|p| ("--out-dir", p.as_path())).collect();
     crate::output::refuse_overwrite(&inputs, &outputs)?;
+    crate::output::create_out_dir(dir)?;
     let written = report
-        .write(&args.out)
-        .with_context(|| format!("writing the report into {}", args.out.display()))?;
-    for p in &written {
+        .write(dir)
+        .with_context(|| format!("writing the report into {}", dir.display()))?;
+    for p in written.iter().filter(|_| !args.quiet) {
         println!("wrote {}", p.display());
     }
-    write_tracks(&sol, &tracks)?;
+    write_tracks(&sol, &tracks, args.quiet)?;
     Ok(())
 }
 
@@ -274,5 +291,5 @@ pub fn track(args: &TrackArgs) -> Result<()> {
         args.out.iter().map(|p| ("--out", p.as_path())).collect();
     crate::output::refuse_overwrite(&[("SOLUTION", &args.solution)], &outputs)?;
     let sol = read_solution(&args.solution)?;
-    write_tracks(&sol, &tracks)
+    write_tracks(&sol, &tracks, args.quiet)
 }

@@ -121,8 +121,11 @@ pub struct SimulateArgs {
     #[arg(long)]
     pub gzip: bool,
     /// Output directory (created if missing; existing files of the same names are replaced).
-    #[arg(long)]
-    pub out: PathBuf,
+    #[arg(long, alias = "out", value_name = "DIR")]
+    pub out_dir: PathBuf,
+    /// No `wrote FILE` lines (the global `-q/--quiet`).
+    #[arg(skip)]
+    pub quiet: bool,
 }
 
 fn vec3(v: &[f64], what: &str) -> Result<Vector3<f64>> {
@@ -186,12 +189,12 @@ fn write_file(
     tmp.commit(file)
 }
 
-/// Run the simulation and write the data set into `args.out`.
+/// Run the simulation and write the data set into `args.out_dir`.
 pub fn simulate(args: &SimulateArgs) -> Result<()> {
     let cfg = sim_config(args)?;
     let run = run_simulation(&cfg).context("invalid simulation settings")?;
-    let dir = &args.out;
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let dir = &args.out_dir;
+    crate::output::create_out_dir(dir)?;
 
     let mut written = Vec::new();
     let imu_name = if args.gzip { "imu.csv.gz" } else { "imu.csv" };
@@ -251,7 +254,7 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
         run.gnss.len(),
         run.truth.len()
     )?;
-    for p in &written {
+    for p in written.iter().filter(|_| !args.quiet) {
         let size = std::fs::metadata(p).map_or(0, |m| m.len());
         writeln!(out, "wrote {} ({size} bytes)", p.display())?;
     }
@@ -466,7 +469,8 @@ mod tests {
             gzip: true,
             odo_scale: None,
             odo_std_mps: 0.02,
-            out: out.to_path_buf(),
+            out_dir: out.to_path_buf(),
+            quiet: true,
         }
     }
 

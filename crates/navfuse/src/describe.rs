@@ -1,0 +1,107 @@
+//! `navfuse config check`: the resolved sensor setup printed back with its units. Every value
+//! in significant digits (`5e-5 m/s^2`, `1.5e-4 m/s^2` for 15 mGal), never rounded to zero
+//! (issue 25, item 9).
+
+use crate::output::{fmt_sig, fmt_sig3};
+use navfuse_config::Plan;
+use navfuse_core::units::{DEG_PER_H, DEG_PER_SQRT_H, MPS_PER_SQRT_H, PPM};
+use navfuse_filter::Drift;
+use std::fmt::Write;
+
+/// Significant digits of the printed values.
+const SIG: usize = 4;
+
+fn sig(x: f64) -> String {
+    fmt_sig(x, SIG)
+}
+
+fn drift(d: &Drift, unit: f64, name: &str) -> String {
+    match *d {
+        Drift::GaussMarkov { std, tau_s } => format!(
+            "Gauss-Markov, std {} {name}, correlation time {} s",
+            sig(std / unit),
+            sig(tau_s)
+        ),
+        Drift::RandomWalk { density, std } => format!(
+            "random walk {} {name}/sqrt(s), initial std {} {name}",
+            sig(density / unit),
+            sig(std / unit)
+        ),
+    }
+}
+
+/// The setup, one line per part, as `config check` prints it.
+pub fn describe(p: &Plan) -> String {
+    let i = &p.nav.imu;
+    let mut s = String::new();
+    let _ = writeln!(s, "error states: {}", p.nav.state_count());
+    let _ = writeln!(
+        s,
+        "gyro ARW {} deg/sqrt(h), accel VRW {} m/s/sqrt(h)",
+        sig(i.gyro_arw / DEG_PER_SQRT_H),
+        sig(i.accel_vrw / MPS_PER_SQRT_H)
+    );
+    let _ = writeln!(
+        s,
+        "gyro bias: {}, initial std {} deg/h",
+        drift(&i.gyro_bias, DEG_PER_H, "deg/h"),
+        sig(i.gyro_bias_p0() / DEG_PER_H)
+    );
+    let _ = writeln!(
+        s,
+        "accel bias: {}, initial std {} m/s^2",
+        drift(&i.accel_bias, 1.0, "m/s^2"),
+        sig(i.accel_bias_p0())
+    );
+    if let (Some(g), Some(a)) = (i.gyro_scale, i.accel_scale) {
+        let _ = writeln!(s, "gyro scale: {}", drift(&g, PPM, "ppm"));
+        let _ = writeln!(s, "accel scale: {}", drift(&a, PPM, "ppm"));
+    }
+    let g = &p.nav.gnss;
+    let _ = writeln!(
+        s,
+        "gnss lever arm {} m (body FRD), fallback std {} m, delay {} s, gate probability {}",
+        fmt_sig3(g.lever_arm_b.as_slice(), SIG),
+        fmt_sig3(g.pos_std_m.as_slice(), SIG),
+        sig(g.delay_s),
+        g.gate_probability
+    );
+    let _ = writeln!(
+        s,
+        "initial state: {}",
+        if p.initial.is_some() {
+            "given"
+        } else {
+            "none (the filter aligns itself)"
+        }
+    );
+    let n = &p.nav;
+    let _ = writeln!(
+        s,
+        "zero-velocity updates: {}",
+        if n.zupt.enabled { "on" } else { "off" }
+    );
+    let _ = writeln!(
+        s,
+        "gate probabilities: zero-velocity and zero-rate {}, non-holonomic {}, wheel speed {}, magnetometer {}, barometer {}",
+        n.zupt.gate_probability,
+        n.nhc.gate_probability,
+        n.odo.gate_probability,
+        n.mag.gate_probability,
+        n.baro.gate_probability
+    );
+    let c = &p.nav.cal;
+    let est = |x: Option<f64>, unit: &str| {
+        x.map_or("fixed".to_string(), |s| {
+            format!("estimated, initial std {} {unit}", sig(s))
+        })
+    };
+    let _ = writeln!(
+        s,
+        "calibration: lever arm {}, gnss time offset {}, odometer scale {}",
+        est(c.lever_arm_std_m, "m"),
+        est(c.time_offset_std_s, "s"),
+        est(c.odo_scale_std, "")
+    );
+    s
+}
