@@ -37,16 +37,17 @@ config=$root/data/sample-car/config.toml
 for sc in car drone; do
     if [ $sc = car ]; then dur=600; gaps="200:30 400:30"; else dur=300; gaps="120:30 220:30"; fi
     half=$((dur / 2))
-    outage=(); scored=()
-    for g in $gaps; do outage+=(--gnss-outage "$g"); scored+=(--gaps "$g"); done
+    # The same windows: dropped by replay, scored by evaluate.
+    outage=()
+    for g in $gaps; do outage+=(--gnss-outage "$g"); done
     for s in $(seq 1 "$seeds"); do
         d=$tmp/$sc$s
-        "$bin" simulate --scenario $sc --duration-s $dur --imu-grade mems --seed "$s" --out "$d" >/dev/null
+        "$bin" simulate --scenario $sc --duration-s $dur --imu-grade mems --seed "$s" --out-dir "$d" >/dev/null
         "$bin" replay -q --config "$config" --imu "$d/imu.csv" --gnss "$d/gnss.csv" --out "$d/sol.csv" >/dev/null
         "$bin" replay -q --config "$config" --imu "$d/imu.csv" --gnss "$d/gnss.csv" --out "$d/gap.csv" "${outage[@]}" >/dev/null
-        "$bin" evaluate --json --solution "$d/sol.csv" --truth "$d/truth.csv" --start 30 --end 180 >"$d/early.json"
-        "$bin" evaluate --json --solution "$d/sol.csv" --truth "$d/truth.csv" --start $half >"$d/late.json"
-        "$bin" evaluate --json --solution "$d/gap.csv" --truth "$d/truth.csv" "${scored[@]}" >"$d/gaps.json"
+        "$bin" evaluate --json --solution "$d/sol.csv" --reference "$d/truth.csv" --start 30 --end 180 >"$d/early.json"
+        "$bin" evaluate --json --solution "$d/sol.csv" --reference "$d/truth.csv" --start $half >"$d/late.json"
+        "$bin" evaluate --json --solution "$d/gap.csv" --reference "$d/truth.csv" "${outage[@]}" >"$d/gaps.json"
     done
     python3 - "$tmp" $sc "$seeds" <<'PY'
 import json, sys

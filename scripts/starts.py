@@ -80,7 +80,7 @@ def run(binary, cfg, st, start, out):
 
 def score(binary, st, sol, start):
     cmd = [binary, "evaluate", "--json", "--solution", sol,
-           "--truth", os.path.join(DATA, st["truth"]), "--truth-format", st["truth_fmt"],
+           "--reference", os.path.join(DATA, st["truth"]), "--reference-format", st["truth_fmt"],
            "--start", str(start)]
     p = subprocess.run(cmd, capture_output=True, text=True)
     if p.returncode != 0:
