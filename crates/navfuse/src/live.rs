@@ -57,6 +57,8 @@ pub fn run(args: &RunArgs) -> Result<()> {
         &[("--config", &args.config), ("--live", &args.live)],
         &[("[sinks] csv", &cfg.sinks.csv)],
     )?;
+    // The same directory policy as every command: a missing parent of the CSV is created.
+    crate::output::create_parents(&cfg.sinks.csv)?;
     let stop = navfuse_live::stop_on_ctrl_c()?;
     let bounds = navfuse_live::Bounds {
         duration_s: args.duration_s,
