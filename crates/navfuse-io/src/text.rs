@@ -11,9 +11,30 @@ use crate::error::ReadError;
 use std::fs::File;
 use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 
 const CHUNK: usize = 256 * 1024;
+
+/// Bytes read from input files so far by this process (compressed bytes for gzip files), for
+/// a progress bar: a caller that knows its files' sizes gets the fraction done.
+static BYTES_READ: AtomicU64 = AtomicU64::new(0);
+
+/// See [`BYTES_READ`].
+pub fn bytes_read() -> u64 {
+    BYTES_READ.load(Ordering::Relaxed)
+}
+
+/// A file whose reads are counted in [`BYTES_READ`].
+struct Counted(File);
+
+impl Read for Counted {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.0.read(buf)?;
+        BYTES_READ.fetch_add(n as u64, Ordering::Relaxed);
+        Ok(n)
+    }
+}
 /// Decompressed chunks in flight between the inflating thread and the reader.
 const IN_FLIGHT: usize = 4;
 
@@ -32,7 +53,7 @@ fn open_unbuffered(path: &Path, threaded: bool) -> Result<Box<dyn Read + Send>, 
     let mut f = File::open(path).map_err(|e| ReadError::io(path, e))?;
     let mut magic = [0u8; 2];
     let n = read_fully(&mut f, &mut magic).map_err(|e| ReadError::io(path, e))?;
-    let f = File::open(path).map_err(|e| ReadError::io(path, e))?;
+    let f = Counted(File::open(path).map_err(|e| ReadError::io(path, e))?);
     if n == 2 && magic == [0x1f, 0x8b] {
         if threaded {
             Ok(Box::new(ThreadedGunzip::spawn(f)))
@@ -80,7 +101,7 @@ struct ThreadedGunzip {
 }
 
 impl ThreadedGunzip {
-    fn spawn(f: File) -> Self {
+    fn spawn(f: impl Read + Send + 'static) -> Self {
         let (tx, rx) = sync_channel::<std::io::Result<Vec<u8>>>(IN_FLIGHT);
         let (recycle, returned) = sync_channel::<Vec<u8>>(IN_FLIGHT + 2);
         std::thread::spawn(move || {

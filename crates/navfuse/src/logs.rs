@@ -298,7 +298,8 @@ fn replay_data(path: &Path, data: &LogData, args: &ReplayArgs, out: &Path) -> Re
         Ok(Sample::Imu(i)) => start.is_none_or(|t| i.t_s >= t) && end.is_none_or(|t| i.t_s <= t),
         _ => true,
     });
-    let pending = replay::run_pipeline(&plan, stream, args, out, &mut summary)?;
+    let extent = replay::Extent::Samples(data.imu[imu_k].samples.len() as u64);
+    let pending = replay::run_pipeline(&plan, stream, args, out, &mut summary, extent)?;
     summary.wall_s = wall.elapsed().as_secs_f64();
     let input = replay::ImuInput {
         path,
@@ -510,6 +511,17 @@ pub fn batch(args: &ReplayArgs) -> Result<Vec<BatchRow>> {
     }
     let dir = args.batch_dir()?;
     crate::output::create_out_dir(dir)?;
+    // On a terminal: logs done out of all, and time left (each log's own bar is off).
+    let bar = (!args.quiet && std::io::IsTerminal::is_terminal(&std::io::stderr())).then(|| {
+        let pb = indicatif::ProgressBar::new(files.len() as u64);
+        pb.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:30} {pos}/{len} logs  {elapsed} elapsed, {eta} left",
+            )
+            .expect("static template"),
+        );
+        pb
+    });
     let rows = files
         .par_iter()
         .map(|f| {
@@ -530,12 +542,18 @@ pub fn batch(args: &ReplayArgs) -> Result<Vec<BatchRow>> {
                 let score = agreement(&data, &out)?;
                 Ok((summary, score))
             })();
+            if let Some(pb) = &bar {
+                pb.inc(1);
+            }
             BatchRow {
                 log: f.display().to_string(),
                 result,
             }
         })
         .collect();
+    if let Some(pb) = &bar {
+        pb.finish_and_clear();
+    }
     Ok(rows)
 }
 

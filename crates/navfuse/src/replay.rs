@@ -502,6 +502,7 @@ fn replay_files(args: &ReplayArgs, imu_path: &Path, gnss_path: &Path) -> Result<
         .context("--config is required with --imu/--gnss")?;
     let mut plan = navfuse_config::load(config)?;
     let wall = Instant::now();
+    let extent = Extent::files(&[imu_path, gnss_path]);
     let (imu, gnss_all, gskip, imu_skips, format) = open_inputs(args.format, imu_path, gnss_path)?;
     let (imu, imu_hz, from) = match (args.out_rate, plan.imu_rate_hz) {
         (None, _) => (imu, None, ""),
@@ -573,7 +574,7 @@ fn replay_files(args: &ReplayArgs, imu_path: &Path, gnss_path: &Path) -> Result<
         notes: rate_note.into_iter().collect(),
         ..Summary::default()
     };
-    let pending = run_pipeline(&plan, samples, args, args.out_file()?, &mut summary)?;
+    let pending = run_pipeline(&plan, samples, args, args.out_file()?, &mut summary, extent)?;
     summary.wall_s = wall.elapsed().as_secs_f64();
     let [a, b] = &*input_span;
     let (a, b) = (
@@ -654,6 +655,45 @@ pub(crate) fn mount(
     s
 }
 
+/// How much input a run has, for the progress bar's percentage and time left.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Extent {
+    /// Input files of this many bytes, counted as they are read from this count on
+    /// ([`navfuse_io::text::bytes_read`]).
+    FileBytes { total: u64, from: u64 },
+    /// This many IMU samples (a log read whole).
+    Samples(u64),
+}
+
+impl Extent {
+    /// The files' total size, counted from now.
+    pub(crate) fn files(paths: &[&Path]) -> Extent {
+        let total = paths
+            .iter()
+            .filter_map(|p| std::fs::metadata(p).ok())
+            .map(|m| m.len())
+            .sum();
+        Extent::FileBytes {
+            total,
+            from: navfuse_io::text::bytes_read(),
+        }
+    }
+
+    /// Fraction done after `samples` IMU samples.
+    fn fraction(self, samples: u64) -> f64 {
+        let f = match self {
+            Extent::FileBytes { total, from } => {
+                (navfuse_io::text::bytes_read().saturating_sub(from)) as f64 / total.max(1) as f64
+            }
+            Extent::Samples(n) => samples as f64 / n.max(1) as f64,
+        };
+        f.clamp(0.0, 1.0)
+    }
+}
+
+/// Steps of the progress bar (per mille, for a steady percentage).
+const PROGRESS_STEPS: u64 = 1000;
+
 /// Samples -> engine -> solution file (written atomically), for any source.
 pub(crate) fn run_pipeline(
     plan: &Plan,
@@ -661,6 +701,7 @@ pub(crate) fn run_pipeline(
     args: &ReplayArgs,
     out: &Path,
     summary: &mut Summary,
+    extent: Extent,
 ) -> Result<Pending> {
     let mut plan = plan.clone();
     plan.nav.record_innovations = args.innovations.is_some();
@@ -672,13 +713,16 @@ pub(crate) fn run_pipeline(
     )
     .with_context(|| format!("writing {}", out.display()))?;
     let rate = args.out_rate.map_or(OutputRate::Imu, OutputRate::Hz);
+    // On a terminal only: percentage, time left and the input time reached.
     let progress = (!args.quiet && std::io::stderr().is_terminal()).then(|| {
-        let pb = indicatif::ProgressBar::new_spinner();
+        let pb = indicatif::ProgressBar::new(PROGRESS_STEPS);
         pb.set_style(
-            indicatif::ProgressStyle::with_template("{spinner} {elapsed} {msg}")
-                .expect("static template"),
+            indicatif::ProgressStyle::with_template(
+                "{bar:30} {percent:>3}%  {elapsed} elapsed, {eta} left  {msg}",
+            )
+            .expect("static template"),
         );
-        pb
+        (pb, extent)
     });
     let n = plan.nav.state_count();
     if plan.nav.cal.enabled() {
@@ -703,7 +747,7 @@ pub(crate) fn run_pipeline(
             progress.as_ref(),
             smooth,
         ), _ => Err(anyhow::anyhow!("unsupported error-state count {n}")));
-    if let Some(pb) = &progress {
+    if let Some((pb, _)) = &progress {
         pb.finish_and_clear();
     }
     result?;
@@ -1048,7 +1092,7 @@ fn drive<const N: usize>(
     start: Option<f64>,
     writer: &mut SolutionWriter<BufWriter<std::fs::File>>,
     summary: &mut Summary,
-    progress: Option<&indicatif::ProgressBar>,
+    progress: Option<&(indicatif::ProgressBar, Extent)>,
     smooth: Option<f64>,
 ) -> Result<()> {
     let init = plan.initial.as_ref().map(|(_, i)| *i);
@@ -1112,14 +1156,23 @@ fn drive<const N: usize>(
                 last_imu_t = imu.t_s;
             }
             count += 1;
-            if count.is_multiple_of(65_536) {
-                if let Some(pb) = progress {
-                    pb.set_message(format!("t = {:.1} s, {} samples", imu.t_s, count));
+            if count.is_multiple_of(16_384) {
+                if let Some((pb, extent)) = progress {
+                    let done = extent.fraction(count) * PROGRESS_STEPS as f64;
+                    pb.set_position(done as u64);
+                    pb.set_message(format!("t = {:.1} s", imu.t_s));
                 }
             }
         }
         summary.seen.push(&s);
         nav.push(s, &mut emit);
+    }
+    if let Some((pb, _)) = progress {
+        pb.set_position(PROGRESS_STEPS);
+        if smooth.is_some() {
+            // The backward pass has no input to count: say what the wait is for.
+            pb.set_message("smoothing (backward pass)");
+        }
     }
     nav.finish(&mut emit);
     sink.borrow_mut().end_segment(&mut nav);
