@@ -221,6 +221,7 @@ mod tests {
             pos_std_m: None,
             vel_n_mps: vel,
             vel_std_mps: None,
+            vel_axes: navfuse_core::VelAxes::Ned,
             fix: Default::default(),
         };
         let s = gnss_speed_series(&[

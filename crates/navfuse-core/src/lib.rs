@@ -24,5 +24,7 @@ pub mod units;
 pub mod wgs84;
 
 pub use nalgebra::{Matrix3, UnitQuaternion, Vector3};
-pub use sample::{BaroSample, GnssFix, GnssSample, ImuSample, MagSample, OdoSample, Sample};
+pub use sample::{
+    BaroSample, GnssFix, GnssSample, ImuSample, MagSample, OdoSample, Sample, VelAxes,
+};
 pub use strapdown::{NavState, Strapdown};

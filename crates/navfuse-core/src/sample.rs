@@ -82,6 +82,37 @@ pub struct GnssFix {
     pub hdop: Option<f64>,
 }
 
+/// Which NED axes a GNSS velocity measures.
+///
+/// A receiver that reports speed and course over ground says nothing of the vertical: its
+/// epochs are [`VelAxes::Horizontal`], and the filter updates north and east only. No source
+/// fills an axis it does not measure with a guess.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum VelAxes {
+    /// North, east and down (UBX NAV-PVT, PX4 and ArduPilot GPS records, CSV with `vel_d`).
+    #[default]
+    Ned,
+    /// North and east only (NMEA RMC/VTG, MAVLink GPS_RAW_INT, CSV without `vel_d`). The down
+    /// components of [`GnssSample::vel_n_mps`] and [`GnssSample::vel_std_mps`] are then 0 and
+    /// mean nothing: read them through [`VelAxes::measures`].
+    Horizontal,
+}
+
+impl VelAxes {
+    /// The number of axes measured: north and east always, down for [`VelAxes::Ned`].
+    pub const fn count(self) -> usize {
+        match self {
+            VelAxes::Ned => 3,
+            VelAxes::Horizontal => 2,
+        }
+    }
+
+    /// Whether NED axis `k` (0 north, 1 east, 2 down) is measured.
+    pub const fn measures(self, k: usize) -> bool {
+        k < self.count()
+    }
+}
+
 /// One GNSS epoch: antenna position, optional NED velocity, optional per-epoch std.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GnssSample {
@@ -96,6 +127,8 @@ pub struct GnssSample {
     pub vel_n_mps: Option<Vector3<f64>>,
     /// Velocity std north, east, down (m/s), if the data has it.
     pub vel_std_mps: Option<Vector3<f64>>,
+    /// The axes `vel_n_mps` (and `vel_std_mps`) measure.
+    pub vel_axes: VelAxes,
     pub fix: GnssFix,
 }
 
@@ -110,6 +143,22 @@ impl GnssSample {
             && ok(&self.pos_std_m)
             && ok(&self.vel_n_mps)
             && ok(&self.vel_std_mps)
+    }
+
+    /// The velocity when all three axes are measured (`None` for a horizontal-only one).
+    pub fn vel_ned_mps(&self) -> Option<Vector3<f64>> {
+        self.vel_n_mps.filter(|_| self.vel_axes == VelAxes::Ned)
+    }
+
+    /// Speed (m/s) over the measured axes of the velocity, and the mean std per axis over
+    /// them (with `default_std` when the epoch has none): the 3-D speed of a full velocity,
+    /// the ground speed of a horizontal one.
+    pub fn measured_speed(&self, default_std: &Vector3<f64>) -> Option<(f64, f64)> {
+        let v = self.vel_n_mps?;
+        let s = self.vel_std_mps.unwrap_or(*default_std);
+        let k = self.vel_axes.count();
+        let sum = |x: &Vector3<f64>| x.iter().take(k).map(|a| a * a).sum::<f64>();
+        Some((sum(&v).sqrt(), (sum(&s) / k as f64).sqrt()))
     }
 }
 
@@ -161,6 +210,37 @@ impl Sample {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_horizontal_velocity_speaks_for_north_and_east_only() {
+        let mut g = GnssSample {
+            t_s: 0.0,
+            lat_rad: 0.0,
+            lon_rad: 0.0,
+            height_m: 0.0,
+            pos_std_m: None,
+            vel_n_mps: Some(Vector3::new(3.0, 4.0, 0.0)),
+            vel_std_mps: Some(Vector3::new(0.1, 0.1, 0.0)),
+            vel_axes: VelAxes::Horizontal,
+            fix: GnssFix::default(),
+        };
+        assert_eq!(g.vel_ned_mps(), None);
+        let (v, s) = g.measured_speed(&Vector3::repeat(9.0)).expect("velocity");
+        assert!(
+            (v - 5.0).abs() < 1e-12 && (s - 0.1).abs() < 1e-12,
+            "{v} {s}"
+        );
+        assert!(VelAxes::Horizontal.measures(1) && !VelAxes::Horizontal.measures(2));
+        g.vel_axes = VelAxes::Ned;
+        g.vel_n_mps = Some(Vector3::new(2.0, 3.0, 6.0));
+        g.vel_std_mps = None;
+        assert_eq!(g.vel_ned_mps(), g.vel_n_mps);
+        let (v, s) = g.measured_speed(&Vector3::repeat(0.2)).expect("velocity");
+        assert!(
+            (v - 7.0).abs() < 1e-12 && (s - 0.2).abs() < 1e-12,
+            "{v} {s}"
+        );
+    }
 
     #[test]
     fn split_preserves_totals() {

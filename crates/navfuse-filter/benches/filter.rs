@@ -6,7 +6,7 @@
 use nalgebra::{SMatrix, Vector3};
 use navfuse_core::rotation::quat_from_euler;
 use navfuse_core::strapdown::{mechanise, Increment};
-use navfuse_core::{GnssSample, ImuSample, NavState, Sample};
+use navfuse_core::{GnssSample, ImuSample, NavState, Sample, VelAxes};
 use navfuse_filter::model::{Decay, NoiseDensity, Scratch, Transition};
 use navfuse_filter::{Drift, Engine, GnssParams, ImuNoise, Initial, NavigatorParams, OutputRate};
 use std::sync::OnceLock;
@@ -202,13 +202,14 @@ fn gnss_position_velocity_update(b: divan::Bencher) {
         pos_std_m: Some(Vector3::new(0.01, 0.01, 0.02)),
         vel_n_mps: Some(f.nav.v_n),
         vel_std_mps: Some(Vector3::repeat(0.01)),
+        vel_axes: VelAxes::Ned,
         fix: Default::default(),
     };
     b.bench_local(|| {
         g.height_m += 1e-9;
         let a = navfuse_filter::gnss::update_position(&mut f, &g, &p.gnss, f64::INFINITY);
-        let v = navfuse_filter::gnss::update_velocity(&mut f, &g, &p.gnss, f64::INFINITY);
-        (a.nis, v.map(|v| v.nis))
+        let v = navfuse_filter::gnss::update_velocity(&mut f, &g, &p.gnss, |_| f64::INFINITY);
+        (a.nis, v.map(|v| v.nis()))
     });
 }
 

@@ -21,7 +21,7 @@ use crate::FilterError;
 use nalgebra::Vector3;
 use navfuse_core::rotation::{euler_from_quat, quat_from_euler};
 use navfuse_core::units::DEG;
-use navfuse_core::{wgs84, GnssSample, NavState, Sample};
+use navfuse_core::{wgs84, GnssSample, NavState, Sample, VelAxes};
 
 /// Alignment settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -428,6 +428,7 @@ impl<const N: usize> Engine<N> {
                         pos_std_m: Some(Vector3::repeat(1.0e4)),
                         vel_n_mps: None,
                         vel_std_mps: None,
+                        vel_axes: VelAxes::Ned,
                         fix: Default::default(),
                     });
                 }
@@ -805,17 +806,22 @@ impl<const N: usize> Engine<N> {
             q_nb,
         };
         let at_rest = d.static_s > 0.0;
+        // A velocity not measured: about 0 at rest, anything a vehicle does otherwise.
+        let unknown_std = if at_rest { 0.1 } else { 3.0 };
         let mut vel_std = match (fix.vel_n_mps, fix.vel_std_mps) {
             (Some(_), Some(s)) => s,
             (Some(_), None) => self.params.gnss.vel_std_mps,
-            (None, _) if at_rest => Vector3::repeat(0.1),
-            (None, _) => Vector3::repeat(3.0),
+            (None, _) => Vector3::repeat(unknown_std),
         };
         let mut nav = nav;
         if let Some((_, v, std, _)) = d.motion {
             // The in-motion fit's start velocity (from positions when GNSS has no velocity).
             nav.v_n = v;
             vel_std = std;
+        }
+        if fix.vel_n_mps.is_some() && !fix.vel_axes.measures(2) {
+            // A horizontal-only velocity says nothing of the vertical one (taken as 0).
+            vel_std.z = vel_std.z.max(unknown_std);
         }
         // Gyro bias from the mean rate at rest, less the Earth rate seen at this attitude.
         let gyro_bias = d.mean_rate.map_or(Vector3::zeros(), |w| {

@@ -19,6 +19,12 @@
 //! each taken about the centroid of all intervals so that the unknown start velocity drops
 //! out; it is then recovered from the fit.
 //!
+//! A horizontal-only GNSS velocity (speed and course over ground) enters the velocity form with
+//! a down velocity of 0: over the window the vertical of each pair is dominated by gravity's
+//! integral (`g t`), which a road's climb of a metre or two per second moves by well under a
+//! degree of tilt, far less than the position form's noise would. The filter's updates that
+//! follow use north and east only, and the start velocity's down std is widened to match.
+//!
 //! The gyro bias is not known yet: the window is kept short enough that it turns `b0` by a
 //! small angle (the caller bounds the window by the gyro's turn-on bias).
 

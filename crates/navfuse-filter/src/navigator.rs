@@ -187,7 +187,10 @@ fn nominal_calibration(p: &NavigatorParams) -> Calibration {
 /// Chi-square NIS thresholds of each source, from its gate probability and dimension.
 #[derive(Clone, Copy, Debug)]
 struct Gates {
+    /// GNSS position and full (3-D) velocity.
     gnss: f64,
+    /// GNSS horizontal-only velocity (2 dof).
+    gnss_horizontal: f64,
     zupt: f64,
     nhc: f64,
     odo: f64,
@@ -199,6 +202,7 @@ impl Gates {
     fn new(p: &NavigatorParams) -> Self {
         Gates {
             gnss: chi2_quantile(p.gnss.gate_probability, 3),
+            gnss_horizontal: chi2_quantile(p.gnss.gate_probability, 2),
             zupt: chi2_quantile(p.zupt.gate_probability, 3),
             nhc: chi2_quantile(p.nhc.gate_probability, 2),
             odo: chi2_quantile(p.odo.gate_probability, 1),
@@ -339,9 +343,13 @@ impl<const N: usize> Navigator<N> {
     /// that runs logs).
     #[inline]
     fn record<const M: usize>(&mut self, t_s: f64, source: Source, st: &AidingStatus<M>) {
+        self.keep(InnovationRecord::new(t_s, source, st));
+    }
+
+    #[inline]
+    fn keep(&mut self, record: InnovationRecord) {
         if self.params.record_innovations && self.gating {
-            self.innovations
-                .push(InnovationRecord::new(t_s, source, st));
+            self.innovations.push(record);
         }
     }
 
@@ -452,10 +460,10 @@ impl<const N: usize> Navigator<N> {
                 return;
             }
         }
-        if let Some(v) = g.vel_n_mps {
-            // A measured velocity: its 3-D speed (a drone descending vertically is not at rest).
-            let sd = g.vel_std_mps.unwrap_or(self.params.gnss.vel_std_mps);
-            self.gnss_speed = Some((g.t_s, v.norm(), sd.norm() / 3f64.sqrt()));
+        if let Some((v, sd)) = g.measured_speed(&self.params.gnss.vel_std_mps) {
+            // A measured velocity: its 3-D speed (a drone descending vertically is not at rest),
+            // or the ground speed when only that is measured.
+            self.gnss_speed = Some((g.t_s, v, sd));
             self.gnss_measured_speed = true;
         } else if let Some((v, sd)) =
             gnss::ground_speed(self.last_gnss.as_ref(), &g, &self.params.gnss)
@@ -918,11 +926,13 @@ impl<const N: usize> Navigator<N> {
             return;
         }
         if self.params.gnss.use_velocity {
+            let (gate3, gate2) = (gate, self.gate(self.gates.gnss_horizontal));
+            let gate = |dof: usize| if dof == 2 { gate2 } else { gate3 };
             if let Some(vel) = gnss::update_velocity(&mut self.eskf, g, &self.params.gnss, gate) {
-                self.record(t, Source::GnssVel, &vel);
+                self.keep(vel.record(t));
                 self.log_likelihood += vel.log_likelihood().max(-1e6);
-                self.last_vel_ratio = vel.test_ratio;
-                match vel.rejected {
+                self.last_vel_ratio = vel.test_ratio();
+                match vel.rejected() {
                     None => self.stats.gnss_vel_used += 1,
                     Some(Rejection::Numerical) => {
                         self.stats.gnss_vel_rejected += 1;
@@ -962,8 +972,13 @@ impl<const N: usize> Navigator<N> {
         };
         reset(POS, pos_std);
         if let Some(v) = g.vel_n_mps {
-            f.nav.v_n = v;
-            reset(VEL, g.vel_std_mps.unwrap_or(self.params.gnss.vel_std_mps));
+            // Only the axes measured: a horizontal-only velocity leaves the vertical as it is.
+            let k = g.vel_axes.count();
+            f.nav.v_n.rows_mut(0, k).copy_from(&v.rows(0, k));
+            reset(
+                VEL.start..VEL.start + k,
+                g.vel_std_mps.unwrap_or(self.params.gnss.vel_std_mps),
+            );
         }
         f.restart_strapdown();
         f.mark_discontinuity();

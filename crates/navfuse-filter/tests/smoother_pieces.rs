@@ -3,7 +3,7 @@
 //! and nothing of a later piece reaches an earlier one.
 
 use nalgebra::{UnitQuaternion, Vector3};
-use navfuse_core::{wgs84, GnssSample, ImuSample, NavState};
+use navfuse_core::{wgs84, GnssSample, ImuSample, NavState, VelAxes};
 use navfuse_filter::smoother::Smoothed;
 use navfuse_filter::{Drift, ImuNoise, Initial, Navigator, NavigatorParams, OutputRate};
 
@@ -78,6 +78,7 @@ fn feed(nav: &mut Navigator<15>, t0: f64, t1: f64) {
                 pos_std_m: Some(Vector3::new(1.0, 1.0, 2.0)),
                 vel_n_mps: None,
                 vel_std_mps: None,
+                vel_axes: VelAxes::Ned,
                 fix: Default::default(),
             });
         }

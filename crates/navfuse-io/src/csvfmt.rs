@@ -11,7 +11,7 @@ use crate::error::{ReadError, SkipLog};
 use crate::trajectory::TrajectoryRow;
 use nalgebra::Vector3;
 use navfuse_core::units::DEG;
-use navfuse_core::{GnssFix, GnssSample, ImuSample, OdoSample};
+use navfuse_core::{GnssFix, GnssSample, ImuSample, OdoSample, VelAxes};
 use std::path::{Path, PathBuf};
 
 /// Which interval a rate row describes.
@@ -362,6 +362,7 @@ fn gnss(input: Input) -> Result<(Vec<GnssSample>, SkipLog), ReadError> {
             vel_n_mps: cols.vec3(rec, 4)?,
             pos_std_m: cols.vec3(rec, 7)?,
             vel_std_mps: cols.vec3(rec, 10)?,
+            vel_axes: VelAxes::Ned,
             fix: GnssFix {
                 fix_type: small(13)?,
                 num_sats: small(14)?,

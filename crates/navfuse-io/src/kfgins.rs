@@ -13,7 +13,7 @@ use crate::text::{parse_fields, Lines};
 use crate::trajectory::TrajectoryRow;
 use nalgebra::Vector3;
 use navfuse_core::units::DEG;
-use navfuse_core::{GnssSample, ImuSample};
+use navfuse_core::{GnssSample, ImuSample, VelAxes};
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 
@@ -211,6 +211,7 @@ fn gnss_lines(mut lines: Lines, path: &Path) -> Result<(Vec<GnssSample>, SkipLog
                     pos_std_m: Some(Vector3::new(v[4], v[5], v[6])),
                     vel_n_mps: vel,
                     vel_std_mps: vel_std,
+                    vel_axes: VelAxes::Ned,
                     fix: Default::default(),
                 })
             }

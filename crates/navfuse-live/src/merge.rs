@@ -139,7 +139,7 @@ impl ReorderWindow {
 mod tests {
     use super::*;
     use nalgebra::Vector3;
-    use navfuse_core::{GnssSample, ImuSample};
+    use navfuse_core::{GnssSample, ImuSample, VelAxes};
 
     fn imu(t: f64) -> Sample {
         Sample::Imu(ImuSample::from_rates(
@@ -158,6 +158,7 @@ mod tests {
             pos_std_m: None,
             vel_n_mps: None,
             vel_std_mps: None,
+            vel_axes: VelAxes::Ned,
             fix: Default::default(),
         })
     }

@@ -23,7 +23,7 @@ use crate::config::GnssTime;
 use crate::serial::{LineDecoder, RxTime};
 use nalgebra::Vector3;
 use navfuse_core::units::DEG;
-use navfuse_core::{GnssFix, GnssSample, Sample};
+use navfuse_core::{GnssFix, GnssSample, Sample, VelAxes};
 use nmea::sentences::gsa::GsaMode2;
 use nmea::sentences::FixType;
 use nmea::ParseResult;
@@ -130,6 +130,7 @@ impl NmeaDecoder {
             pos_std_m: p.pos_std,
             vel_n_mps: p.vel_n,
             vel_std_mps: None,
+            vel_axes: VelAxes::Ned,
             fix,
         })
     }

@@ -16,7 +16,7 @@ use crate::config::GnssTime;
 use crate::serial::{Counters, RxTime, StreamDecoder};
 use nalgebra::Vector3;
 use navfuse_core::units::DEG;
-use navfuse_core::{GnssFix, GnssSample, Sample};
+use navfuse_core::{GnssFix, GnssSample, Sample, VelAxes};
 use std::collections::VecDeque;
 use std::sync::atomic::Ordering::Relaxed;
 use ublox::nav_pvt::common::NavPvtFlags;
@@ -111,6 +111,7 @@ impl PvtTime {
             pos_std_m: (h > 0.0 && v > 0.0).then(|| Vector3::new(h, h, v)),
             vel_n_mps: Some(Vector3::new(p.vel_north(), p.vel_east(), p.vel_down())),
             vel_std_mps: (s > 0.0).then(|| Vector3::new(s, s, s)),
+            vel_axes: VelAxes::Ned,
             fix: GnssFix {
                 fix_type: Some(fix_type),
                 num_sats: Some(p.num_satellites()),

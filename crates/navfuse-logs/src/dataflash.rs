@@ -9,7 +9,7 @@
 use std::sync::Arc;
 
 use ardupilot_binlog::{FieldValue, MessageFormat};
-use navfuse_core::{BaroSample, GnssFix, GnssSample, MagSample, Vector3};
+use navfuse_core::{BaroSample, GnssFix, GnssSample, MagSample, Vector3, VelAxes};
 
 use crate::assemble::{Collector, ImuRaw, PosRec};
 use crate::convert::{fix_from_mavlink, CELSIUS_ZERO_K, DEG, DEG_E7, MILLI_GAUSS, MS, US};
@@ -374,6 +374,7 @@ fn handle(
                     pos_std_m: None,
                     vel_n_mps,
                     vel_std_mps: None,
+                    vel_axes: VelAxes::Ned,
                     fix: GnssFix {
                         fix_type: get(1).map(|s| fix_from_mavlink(s.clamp(0.0, 255.0) as u8)),
                         num_sats: get(2).map(|n| n.clamp(0.0, 255.0) as u8),

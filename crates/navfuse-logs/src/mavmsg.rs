@@ -6,7 +6,7 @@ use mavlink::dialects::ardupilotmega::{
     MavMessage, GPS2_RAW_DATA, GPS_RAW_INT_DATA, HIGHRES_IMU_DATA, SCALED_PRESSURE_DATA,
 };
 use mavlink::{calculate_crc, MavlinkVersion, Message};
-use navfuse_core::{BaroSample, GnssFix, GnssSample, MagSample, Vector3};
+use navfuse_core::{BaroSample, GnssFix, GnssSample, MagSample, Vector3, VelAxes};
 
 use crate::convert::{
     fix_from_mavlink, CDEG, CDEG_C, CELSIUS_ZERO_K, CM, DEG_E7, GAUSS, HPA, MILLI_G, MILLI_GAUSS,
@@ -241,6 +241,7 @@ fn gps(m: GpsFields) -> GnssSample {
         pos_std_m,
         vel_n_mps,
         vel_std_mps,
+        vel_axes: VelAxes::Ned,
         fix: GnssFix {
             fix_type: Some(fix_from_mavlink(m.fix_type)),
             num_sats: (m.satellites_visible != u8::MAX).then_some(m.satellites_visible),

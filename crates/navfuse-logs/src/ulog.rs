@@ -13,7 +13,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use nalgebra::Quaternion;
 use navfuse_core::rotation::euler_from_quat;
-use navfuse_core::{BaroSample, GnssFix, GnssSample, MagSample, UnitQuaternion, Vector3};
+use navfuse_core::{BaroSample, GnssFix, GnssSample, MagSample, UnitQuaternion, Vector3, VelAxes};
 use px4_ulog::stream_parser::model::{
     DataMessage, FlattenedFieldType, FlattenedFormat, InfoMessage, ParameterMessage,
 };
@@ -572,6 +572,7 @@ impl Sink {
                         pos_std_m,
                         vel_n_mps,
                         vel_std_mps,
+                        vel_axes: VelAxes::Ned,
                         fix: GnssFix {
                             fix_type: fix
                                 .and_then(|f| f.get(d))

@@ -6,7 +6,7 @@
 
 use crate::SimError;
 use nalgebra::{Matrix3, Vector3};
-use navfuse_core::{wgs84, GnssFix, GnssSample};
+use navfuse_core::{wgs84, GnssFix, GnssSample, VelAxes};
 use rand::rngs::StdRng;
 use rand::Rng;
 use rand_distr::StandardNormal;
@@ -148,6 +148,7 @@ pub(crate) fn epoch(cfg: &GnssConfig, truth: &EpochTruth<'_>, rng: &mut StdRng) 
         pos_std_m: Some(cfg.pos_std_m),
         vel_n_mps: vel,
         vel_std_mps: cfg.vel_std_mps,
+        vel_axes: VelAxes::Ned,
         fix: GnssFix {
             fix_type: Some(3),
             num_sats: None,

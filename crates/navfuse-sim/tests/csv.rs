@@ -70,6 +70,7 @@ fn csv_round_trip() {
         .map(|g| navfuse_core::GnssSample {
             vel_n_mps: None,
             vel_std_mps: None,
+            vel_axes: navfuse_core::VelAxes::Ned,
             ..*g
         })
         .collect();
