@@ -167,21 +167,29 @@ fn offline_gnss(
         "t_s,lat_deg,lon_deg,height_m,vel_n,vel_e,vel_d,std_n,std_e,std_d,std_vn,std_ve,std_vd,fix_type,num_sats\n",
     );
     let mut n = 0;
-    let opt = |v: Option<navfuse_core::Vector3<f64>>| {
-        v.map_or(",,".to_string(), |v| format!("{},{},{}", v.x, v.y, v.z))
-    };
     let small = |v: Option<u8>| v.map_or(String::new(), |v| v.to_string());
     for smp in q {
         let Sample::Gnss(g) = smp else { continue };
+        // A down component the receiver does not measure is left empty, as the reader wants.
+        let opt = |v: Option<navfuse_core::Vector3<f64>>, axes: navfuse_core::VelAxes| {
+            v.map_or(",,".to_string(), |v| {
+                let d = if axes.measures(2) {
+                    v.z.to_string()
+                } else {
+                    String::new()
+                };
+                format!("{},{},{d}", v.x, v.y)
+            })
+        };
         s.push_str(&format!(
             "{},{},{},{},{},{},{},{},{}\n",
             g.t_s,
             g.lat_rad / DEG,
             g.lon_rad / DEG,
             g.height_m,
-            opt(g.vel_n_mps),
-            opt(g.pos_std_m),
-            opt(g.vel_std_mps),
+            opt(g.vel_n_mps, g.vel_axes),
+            opt(g.pos_std_m, navfuse_core::VelAxes::Ned),
+            opt(g.vel_std_mps, g.vel_axes),
             small(g.fix.fix_type),
             small(g.fix.num_sats),
         ));

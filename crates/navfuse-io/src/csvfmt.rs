@@ -3,6 +3,8 @@
 //!   rates, by default each row holding over `[t_k, t_k+1)` (see [`RateHold`]);
 //! - `gnss.csv`: `t_s, lat_deg, lon_deg, height_m`, optional `vel_n, vel_e, vel_d` (m/s),
 //!   `std_n, std_e, std_d` (m), `std_vn, std_ve, std_vd` (m/s), `fix_type, num_sats, hdop`;
+//!   a row with `vel_n, vel_e` but no `vel_d` (column absent or cell empty) has a
+//!   horizontal-only velocity ([`VelAxes::Horizontal`]; its `std_vd` is not read);
 //! - `odo.csv`: `t_s, speed_mps` (wheel speed, forward);
 //! - `truth.csv` / reference: `t_s, lat_deg, lon_deg, height_m`, optional velocity,
 //!   `roll_deg, pitch_deg, yaw_deg`, `accel_bias_x..z` (m/s^2), `gyro_bias_x..z` (rad/s).
@@ -354,15 +356,29 @@ fn gnss(input: Input) -> Result<(Vec<GnssSample>, SkipLog), ReadError> {
                     .map(|x| x as u8)
             })
         };
+        // North and east without down: a horizontal-only velocity, nothing made up for down.
+        let horizontal = |i| -> Result<Option<Vector3<f64>>, String> {
+            Ok(match (cols.get(rec, i)?, cols.get(rec, i + 1)?) {
+                (Some(n), Some(e)) => Some(Vector3::new(n, e, 0.0)),
+                _ => None,
+            })
+        };
+        let (vel_n_mps, vel_std_mps, vel_axes) = match cols.vec3(rec, 4)? {
+            Some(v) => (Some(v), cols.vec3(rec, 10)?, VelAxes::Ned),
+            None => match horizontal(4)? {
+                Some(v) => (Some(v), horizontal(10)?, VelAxes::Horizontal),
+                None => (None, None, VelAxes::Ned),
+            },
+        };
         Ok(GnssSample {
             t_s: req(0)?,
             lat_rad: req(1)? * DEG,
             lon_rad: req(2)? * DEG,
             height_m: req(3)?,
-            vel_n_mps: cols.vec3(rec, 4)?,
+            vel_n_mps,
             pos_std_m: cols.vec3(rec, 7)?,
-            vel_std_mps: cols.vec3(rec, 10)?,
-            vel_axes: VelAxes::Ned,
+            vel_std_mps,
+            vel_axes,
             fix: GnssFix {
                 fix_type: small(13)?,
                 num_sats: small(14)?,
@@ -467,4 +483,32 @@ fn trajectory(
             att_std_rad: cols.vec3(rec, 22)?.map(|v| v * DEG),
         })
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Issue 25, item 11: a row without `vel_d` measures north and east only; it is not read
+    /// as a down velocity of 0.
+    #[test]
+    fn issue_25_gnss_rows_without_vel_d_are_horizontal_only() {
+        let text = "t_s,lat_deg,lon_deg,height_m,vel_n,vel_e,vel_d,std_vn,std_ve,std_vd\n\
+                    0,37,-122,10,1,2,-0.5,0.1,0.1,0.2\n\
+                    1,37,-122,10,1,2,,0.1,0.1,\n\
+                    2,37,-122,10,,,,,,\n";
+        let (g, skipped) = read_gnss_bytes(text.as_bytes()).expect("gnss");
+        assert_eq!(skipped.count, 0);
+        assert_eq!(g[0].vel_axes, VelAxes::Ned);
+        assert_eq!(g[0].vel_ned_mps(), Some(Vector3::new(1.0, 2.0, -0.5)));
+        assert_eq!(g[1].vel_axes, VelAxes::Horizontal);
+        assert_eq!(g[1].vel_ned_mps(), None);
+        assert_eq!(g[1].vel_n_mps.map(|v| (v.x, v.y)), Some((1.0, 2.0)));
+        assert_eq!(g[1].vel_std_mps.map(|v| (v.x, v.y)), Some((0.1, 0.1)));
+        assert_eq!(g[2].vel_n_mps, None);
+        // Without the column at all.
+        let text = "t_s,lat_deg,lon_deg,height_m,vel_n,vel_e\n0,37,-122,10,3,4\n";
+        let (g, _) = read_gnss_bytes(text.as_bytes()).expect("gnss");
+        assert_eq!(g[0].vel_axes, VelAxes::Horizontal);
+    }
 }

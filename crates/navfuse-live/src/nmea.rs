@@ -12,9 +12,11 @@
 //!   or, arriving after an epoch was released, is that epoch's late sentence (receivers send it
 //!   after GGA), and later epochs wait for it. PDOP has no field in the sample and is not used.
 //! * Height: GGA altitude (above mean sea level) plus the geoid separation, i.e. ellipsoidal.
-//! * Velocity: north/east from speed over ground and true course; NMEA has no vertical
-//!   velocity, so the down component is reported as 0 (a car or a slow vehicle; the filter
-//!   weighs it with the config's `gnss.vel_std_mps`).
+//! * Velocity: north/east from speed over ground and true course, a horizontal-only velocity
+//!   ([`VelAxes::Horizontal`]): NMEA has no vertical velocity, and none is made up (the filter
+//!   updates north and east only, with the config's `gnss.vel_std_mps`, since NMEA carries no
+//!   velocity std either).
+//! * Position std: GST's latitude, longitude and altitude std when the receiver sends GST.
 //! * Epoch completion: an epoch is released as soon as it holds the sentence kinds the previous
 //!   epoch held (so after the first epoch there is no extra second of latency), or when a
 //!   sentence of a later time arrives.
@@ -130,7 +132,7 @@ impl NmeaDecoder {
             pos_std_m: p.pos_std,
             vel_n_mps: p.vel_n,
             vel_std_mps: None,
-            vel_axes: VelAxes::Ned,
+            vel_axes: VelAxes::Horizontal,
             fix,
         })
     }
@@ -293,6 +295,8 @@ impl NmeaDecoder {
     }
 }
 
+/// North and east velocity from speed over ground and true course; the down component is not
+/// measured (0, and the epoch says [`VelAxes::Horizontal`]).
 fn velocity(sog_kn: f32, cog_deg: f32) -> Vector3<f64> {
     let v = f64::from(sog_kn) * KNOT_MPS;
     let c = f64::from(cog_deg) * DEG;
@@ -380,6 +384,7 @@ mod tests {
         assert!((g0.lon_rad / DEG + 122.1).abs() < 1e-12);
         let v = g0.vel_n_mps.expect("vel");
         assert!(v.x.abs() < 1e-9 && (v.y - 10.0 * KNOT_MPS).abs() < 1e-9);
+        assert_eq!(g0.vel_axes, VelAxes::Horizontal);
         assert_eq!(g0.pos_std_m, Some(Vector3::new(1.5, 1.5, 3.0)));
         assert!(feed(&mut d, &rmc("010001.00")).is_none());
         // Later epochs close as soon as their kinds are complete.
@@ -404,6 +409,33 @@ mod tests {
     }
     fn rmc(t: &str) -> String {
         format!("$GPRMC,{t},A,3724.0000000,N,12206.0000000,W,10.0,90.0,010125,,,A")
+    }
+
+    /// Issue 25, item 11: speed and course over ground (RMC or VTG) measure north and east
+    /// only; the epoch says so instead of claiming a down velocity of 0.
+    #[test]
+    fn issue_25_rmc_and_vtg_give_a_horizontal_only_velocity() {
+        let vtg = "$GPVTG,45.0,T,,M,10.0,N,18.5,K,A";
+        let mut d = NmeaDecoder::new(0.0);
+        let mut out = Vec::new();
+        for body in [gga("000000.00"), rmc("000000.00"), gga("000001.00")] {
+            out.extend(feed(&mut d, &body));
+        }
+        out.extend(feed(&mut d, &rmc("000001.00")));
+        out.extend(feed(&mut d, &gga("000002.00")));
+        out.extend(feed(&mut d, vtg));
+        assert_eq!(out.len(), 3);
+        let last = out[2];
+        for g in &out {
+            assert_eq!(g.vel_axes, VelAxes::Horizontal, "{g:?}");
+            assert_eq!(g.vel_ned_mps(), None);
+            assert_eq!(g.vel_std_mps, None);
+        }
+        let v = last.vel_n_mps.expect("VTG velocity");
+        let h = 10.0 * KNOT_MPS / std::f64::consts::SQRT_2;
+        assert!((v.x - h).abs() < 1e-6 && (v.y - h).abs() < 1e-6, "{v:?}");
+        let (speed, _) = last.measured_speed(&Vector3::repeat(0.1)).expect("speed");
+        assert!((speed - 10.0 * KNOT_MPS).abs() < 1e-6);
     }
 
     /// GSA follows GGA (as receivers send it) and carries the fix mode: a 2-D fix or none must

@@ -67,7 +67,7 @@ use std::path::Path;
 
 pub use error::{LogError, LogErrorKind};
 pub use info::{info, GnssInfo, ImuInfo, LogInfo, MessageRate};
-pub use mavmsg::{VEL_D_UNKNOWN_STD_MPS, VEL_H_ASSUMED_STD_MPS};
+pub use mavmsg::VEL_H_ASSUMED_STD_MPS;
 pub use types::{
     HeightRef, ImuInstance, ImuKind, LogData, LogFormat, OnboardEstimate, ReadStats, Segment,
     SkipCount, SkipReason, GAP_FACTOR,

@@ -23,9 +23,6 @@ pub const CRC_LEN: usize = 2;
 pub const SIGNATURE_LEN: usize = 13;
 pub const IFLAG_SIGNED: u8 = 0x01;
 
-/// `GPS_RAW_INT` has no vertical velocity. The down component of [`GnssSample::vel_n_mps`] is
-/// then 0 with this std (m/s), i.e. unknown: a filter weighting by the std ignores it.
-pub const VEL_D_UNKNOWN_STD_MPS: f64 = 1.0e3;
 /// Horizontal velocity std (m/s) assumed for `GPS_RAW_INT` when it carries no `vel_acc`
 /// (MAVLink v1 and older autopilots): typical of the u-blox receivers these vehicles fly.
 pub const VEL_H_ASSUMED_STD_MPS: f64 = 0.5;
@@ -214,6 +211,8 @@ pub fn gps2_raw(m: &GPS2_RAW_DATA) -> GnssSample {
     gps(gps_fields!(m))
 }
 
+/// `GPS_RAW_INT` (and `GPS2_RAW`) carry ground speed and course, no vertical velocity: the
+/// epoch's velocity is horizontal-only ([`VelAxes::Horizontal`]).
 fn gps(m: GpsFields) -> GnssSample {
     const UNKNOWN_U16: u16 = u16::MAX;
     let vel_n_mps = (m.vel != UNKNOWN_U16 && m.cog != UNKNOWN_U16).then(|| {
@@ -227,7 +226,7 @@ fn gps(m: GpsFields) -> GnssSample {
         } else {
             VEL_H_ASSUMED_STD_MPS
         };
-        Vector3::new(h, h, VEL_D_UNKNOWN_STD_MPS)
+        Vector3::new(h, h, 0.0)
     });
     let pos_std_m = (m.h_acc > 0 && m.v_acc > 0).then(|| {
         let h = f64::from(m.h_acc) * MM;
@@ -241,7 +240,7 @@ fn gps(m: GpsFields) -> GnssSample {
         pos_std_m,
         vel_n_mps,
         vel_std_mps,
-        vel_axes: VelAxes::Ned,
+        vel_axes: VelAxes::Horizontal,
         fix: GnssFix {
             fix_type: Some(fix_from_mavlink(m.fix_type)),
             num_sats: (m.satellites_visible != u8::MAX).then_some(m.satellites_visible),

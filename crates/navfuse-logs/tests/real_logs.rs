@@ -242,13 +242,10 @@ fn first_and_last_gnss_fixes_match_export() {
             assert_close(&what("ve"), v.y, ex.get(r, "ve_mps").unwrap(), 1e-6);
             match ex.get(r, "vd_mps") {
                 Some(vd) => assert_close(&what("vd"), v.z, vd, 1e-6),
-                // No vertical velocity in GPS_RAW_INT: zero with a huge std.
+                // No vertical velocity in GPS_RAW_INT: a horizontal-only velocity.
                 None => {
-                    assert_eq!(v.z, 0.0);
-                    assert_eq!(
-                        g.vel_std_mps.unwrap().z,
-                        navfuse_logs::VEL_D_UNKNOWN_STD_MPS
-                    );
+                    assert_eq!(g.vel_axes, navfuse_core::VelAxes::Horizontal);
+                    assert_eq!(g.vel_ned_mps(), None);
                 }
             }
             assert_eq!(

@@ -107,10 +107,12 @@ fn px4_telemetry_uses_highres_imu_and_refuses_raw_counts() {
     let g = d.gnss[0];
     assert!((g.lat_rad.to_degrees() - 47.397742).abs() < 1e-9);
     assert!((g.height_m - 488.0).abs() < 1e-9);
+    // No vertical velocity in GPS_RAW_INT: north and east only (issue 25, item 11).
+    assert_eq!(g.vel_axes, navfuse_core::VelAxes::Horizontal);
     let v = g.vel_n_mps.unwrap();
-    assert!(v.x.abs() < 1e-9 && (v.y - 2.5).abs() < 1e-9 && v.z == 0.0);
+    assert!(v.x.abs() < 1e-9 && (v.y - 2.5).abs() < 1e-9);
     let vs = g.vel_std_mps.unwrap();
-    assert!((vs.x - 0.3).abs() < 1e-12 && vs.z == navfuse_logs::VEL_D_UNKNOWN_STD_MPS);
+    assert!((vs.x - 0.3).abs() < 1e-12 && (vs.y - 0.3).abs() < 1e-12);
     let ps = g.pos_std_m.unwrap();
     assert!((ps.x - 0.8).abs() < 1e-12 && (ps.z - 1.5).abs() < 1e-12);
     assert_eq!(g.fix.fix_type, Some(8));

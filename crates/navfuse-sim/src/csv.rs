@@ -71,14 +71,20 @@ pub fn write_gnss_csv(w: &mut impl Write, gnss: &[GnssSample]) -> io::Result<()>
             g.lon_rad / DEG,
             g.height_m
         )?;
+        // An axis the velocity does not measure is left empty (read back as not measured).
+        let down = |x: f64, precise: bool| match (g.vel_axes.measures(2), precise) {
+            (false, _) => String::new(),
+            (true, true) => format!("{x:.6}"),
+            (true, false) => format!("{x}"),
+        };
         if let (true, Some(v)) = (with_vel, g.vel_n_mps) {
-            write!(w, ",{:.6},{:.6},{:.6}", v.x, v.y, v.z)?;
+            write!(w, ",{:.6},{:.6},{}", v.x, v.y, down(v.z, true))?;
         }
         let p = g.pos_std_m.unwrap_or(nan3);
         write!(w, ",{},{},{}", p.x, p.y, p.z)?;
         if with_vel {
             let v = g.vel_std_mps.unwrap_or(nan3);
-            write!(w, ",{},{},{}", v.x, v.y, v.z)?;
+            write!(w, ",{},{},{}", v.x, v.y, down(v.z, false))?;
         }
         writeln!(w)?;
     }
