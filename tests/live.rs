@@ -4,7 +4,8 @@
 //! device's own CSV layout (reordered fields, deg/s, g, a millisecond time); junk bytes and bad
 //! frames in the GNSS stream are survived and counted; a GNSS port that goes away and comes back
 //! is reopened while the filter coasts; a VectorNav sensor without time of its own, paced in
-//! real time, runs on host time. Loopback only (pty pairs), bounded in time.
+//! real time, runs on host time; NMEA's horizontal-only velocity does as well as UBX's full one
+//! on gnss-ins-sim's car. Loopback only (pty pairs), bounded in time.
 
 mod common;
 
@@ -86,11 +87,12 @@ fn nmea_epochs(gnss: &[String]) -> Vec<(f64, Vec<String>)> {
         .collect()
 }
 
-/// A NAV-PVT payload (92 bytes, UBX protocol 23) for one gnss.csv row: iTOW = t_s, 3D fix.
+/// A NAV-PVT payload (92 bytes, UBX protocol 23) for one gnss.csv row: iTOW = t_s, 3D fix,
+/// the row's std as hAcc, vAcc and sAcc.
 fn nav_pvt(row: &str) -> Vec<u8> {
     let c: Vec<f64> = row.split(',').map(|x| x.parse().expect("number")).collect();
     let (t, lat, lon, h, vn, ve, vd) = (c[0], c[1], c[2], c[3], c[4], c[5], c[6]);
-    let (sn, sd) = (c[7], c[9]);
+    let (sn, sd, svn) = (c[7], c[9], c[10]);
     let mut p = vec![0u8; 92];
     let mut put = |at: usize, b: &[u8]| p[at..at + b.len()].copy_from_slice(b);
     let i32e = |x: f64, k: f64| ((x * k).round() as i32).to_le_bytes();
@@ -106,7 +108,7 @@ fn nav_pvt(row: &str) -> Vec<u8> {
     put(52, &i32e(ve, 1e3));
     put(56, &i32e(vd, 1e3));
     put(60, &i32e(vn.hypot(ve), 1e3));
-    put(68, &100u32.to_le_bytes()); // sAcc 0.1 m/s
+    put(68, &((svn * 1e3).round() as u32).to_le_bytes()); // sAcc: the file's std_vn
     p
 }
 
@@ -698,10 +700,8 @@ fn statuses(p: &Path) -> Vec<(f64, String)> {
         .collect()
 }
 
-/// gnss-ins-sim's car drive (../shared/data) as a device with its own line layout:
-/// semicolon-separated, a sequence number first, accel (g) and gyro (deg/s) fields out of order,
-/// the device time in whole milliseconds in the middle, a status word last.
-fn car_mems_reordered(data: &Path) -> Drive {
+/// gnss-ins-sim's car drive (../shared/data), its IMU rows streamed as they are.
+fn car_mems_drive(data: &Path) -> Drive {
     let d = data.join("gnss-ins-sim/car_mems");
     let read = |f: &str| std::fs::read_to_string(d.join(f)).expect("car_mems");
     let imu: Vec<String> = read("imu.csv").lines().map(str::to_string).collect();
@@ -710,6 +710,20 @@ fn car_mems_reordered(data: &Path) -> Drive {
         .skip(1)
         .map(str::to_string)
         .collect();
+    Drive {
+        config: repo().join("configs/gnss-ins-sim-car-mems.toml"),
+        imu_lines: imu.iter().map(|r| (row_time(r), r.clone())).collect(),
+        imu,
+        gnss,
+        imu_source: ImuSerialConfig::default(),
+    }
+}
+
+/// gnss-ins-sim's car drive (../shared/data) as a device with its own line layout:
+/// semicolon-separated, a sequence number first, accel (g) and gyro (deg/s) fields out of order,
+/// the device time in whole milliseconds in the middle, a status word last.
+fn car_mems_reordered(data: &Path) -> Drive {
+    let Drive { imu, gnss, .. } = car_mems_drive(data);
     let mut lines = vec![(
         f64::NEG_INFINITY,
         "n;az_g;gx_dps;ay_g;t_ms;gy_dps;ax_g;gz_dps;status".to_string(),
@@ -783,6 +797,54 @@ fn live_csv_layout_reordered_deg_g_ms_matches_offline_replay() {
     assert_eq!(rep.stats.imu_samples, r.offline_imu_samples);
     assert_eq!(rep.sources[1].counters.samples as usize, r.gnss_epochs);
     assert_same_solution(&r);
+}
+
+/// Issue 25, item 11: no source invents a component it does not measure. NMEA's RMC gives
+/// speed and course over ground, nothing vertical; the car climbs and descends at up to
+/// 1.4 m/s, so a down velocity of 0 weighed at the config's 0.05 m/s got whole velocity
+/// epochs rejected (their good horizontal part with them). Streamed as GGA/RMC/GST, car_mems
+/// must now be as accurate horizontally as the same epochs sent as UBX NAV-PVT (within 5%),
+/// and a horizontal velocity update is a 2-dof one that the gate keeps.
+#[test]
+fn issue_25_nmea_horizontal_velocity_is_as_good_as_ubx() {
+    let Some(data) = common::shared_data() else {
+        return;
+    };
+    let truth = data.join("gnss-ins-sim/car_mems/truth.csv");
+    let horizontal = |r: &Run| {
+        let s = common::evaluate(&r.live_csv, &truth, &[]);
+        common::num(&s, &["horizontal_m", "rms"])
+    };
+    let nmea = run_drive(car_mems_drive(&data), Proto::Nmea, false, None);
+    let ubx = run_drive(car_mems_drive(&data), Proto::Ubx, false, None);
+    for (name, r) in [("nmea", &nmea), ("ubx", &ubx)] {
+        let st = &r.report.stats;
+        println!(
+            "car_mems over a pty as {name}: {} epochs; velocity {} used, {} rejected; \
+             position {} used, {} rejected; horizontal rms {:.3} m",
+            r.gnss_epochs,
+            st.gnss_vel_used,
+            st.gnss_vel_rejected,
+            st.gnss_pos_used,
+            st.gnss_pos_rejected,
+            horizontal(r)
+        );
+        assert_eq!(r.report.stop_reason, "no data from any source");
+        assert_same_solution(r);
+    }
+    let (h_nmea, h_ubx) = (horizontal(&nmea), horizontal(&ubx));
+    assert!(
+        h_nmea <= 1.05 * h_ubx,
+        "NMEA horizontal rms {h_nmea:.3} m, UBX {h_ubx:.3} m"
+    );
+    // The white noise is as stated: a consistent filter rejects (next to) nothing.
+    let st = &nmea.report.stats;
+    assert!(
+        st.gnss_vel_rejected * 100 <= st.gnss_vel_used,
+        "{} of {} NMEA velocity epochs rejected",
+        st.gnss_vel_rejected,
+        st.gnss_vel_used + st.gnss_vel_rejected
+    );
 }
 
 /// Linear interpolation in a table of (x, y) sorted by x; `None` outside it.
