@@ -343,6 +343,44 @@ fn imu_hole_duplicates_and_time_going_back() {
     assert!(num(&s, &["horizontal_m", "rms"]) <= 2.0);
 }
 
+/// Issue 25, item 11: the drone's GNSS velocity with its down component removed (as a
+/// receiver of speed and course over ground gives it; `vel_d` empty) is a horizontal-only
+/// velocity: the filter keeps the full set's accuracy, and a ground speed near 0 while the
+/// drone climbs or descends does not claim a stop (each false claim was a zero-velocity update
+/// for the gate to reject).
+#[test]
+fn issue_25_drone_mems_with_horizontal_only_gnss_velocity() {
+    let Some(data) = shared_data() else { return };
+    let d = set(&data, "drone_mems");
+    let dir = scratch("horizontal");
+    let gnss = dir.join("gnss.csv");
+    copy_csv(&d.join("gnss.csv"), &gnss, |_, c| {
+        // vel_d and std_vd.
+        c[6].clear();
+        c[12].clear();
+        true
+    });
+    let cfg = config("gnss-ins-sim-drone-mems.toml");
+    let run = |g: &Path, name: &str| {
+        let sol = dir.join(name);
+        let out = replay(&cfg, &d.join("imu.csv"), g, &sol, &[]);
+        let h = num(
+            &evaluate(&sol, &d.join("truth.csv"), &["--start", "60"]),
+            &["horizontal_m", "rms"],
+        );
+        (h, numbers(summary_line(&out, "zero-velocity updates")))
+    };
+    let (full, _) = run(&d.join("gnss.csv"), "full.csv");
+    let (horizontal, zupt) = run(&gnss, "horizontal.csv");
+    println!(
+        "drone_mems horizontal rms: full GNSS velocity {full:.3} m, horizontal-only \
+         {horizontal:.3} m; zero-velocity updates {zupt:?} (used, rejected)"
+    );
+    assert!(horizontal <= 1.05 * full, "{horizontal} vs {full}");
+    assert!(zupt[0] > 100.0, "the drone's stops still found: {zupt:?}");
+    assert_eq!(zupt[1], 0.0, "false stops claimed: {zupt:?}");
+}
+
 #[test]
 fn drone_mems_gnss_latency() {
     let Some(data) = shared_data() else { return };

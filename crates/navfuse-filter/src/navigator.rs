@@ -461,10 +461,11 @@ impl<const N: usize> Navigator<N> {
             }
         }
         if let Some((v, sd)) = g.measured_speed(&self.params.gnss.vel_std_mps) {
-            // A measured velocity: its 3-D speed (a drone descending vertically is not at rest),
-            // or the ground speed when only that is measured.
+            // A measured velocity: its 3-D speed (a drone descending vertically is not at rest).
+            // A ground speed alone cannot vouch for a stop (a drone climbing straight up has
+            // none): the filter's own speed must agree, as for speeds from successive fixes.
             self.gnss_speed = Some((g.t_s, v, sd));
-            self.gnss_measured_speed = true;
+            self.gnss_measured_speed = g.vel_axes.measures(2);
         } else if let Some((v, sd)) =
             gnss::ground_speed(self.last_gnss.as_ref(), &g, &self.params.gnss)
         {
