@@ -7,6 +7,7 @@ pub mod error;
 pub mod innovations;
 pub mod kfgins;
 pub mod merge;
+pub mod numfmt;
 pub mod solution;
 pub mod text;
 pub mod trajectory;
@@ -18,6 +19,7 @@ pub use error::{ReadError, SkipLog};
 /// Smaller steps back are glitches: those samples are skipped and counted.
 pub const NEW_SEGMENT_BACKSTEP_S: f64 = 10.0;
 pub use merge::Merged;
+pub use numfmt::{fmt_sig, Sig};
 
 /// The name errors give to input read from memory (the `*_bytes` / `from_bytes` readers).
 pub const MEMORY: &str = "<memory>";
