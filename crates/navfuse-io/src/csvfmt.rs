@@ -1,16 +1,21 @@
-//! The generic CSV formats, columns found by header name (extra columns are ignored):
-//! - `imu.csv`: `t_s, gyro_x, gyro_y, gyro_z` (rad/s), `accel_x, accel_y, accel_z` (m/s^2);
+//! The generic CSV formats, columns found by header name in the one vocabulary of
+//! [`crate::columns`] (canonical names and their aliases; extra columns are ignored):
+//! - `imu.csv`: time, `gyro_x, gyro_y, gyro_z` (rad/s), `accel_x, accel_y, accel_z` (m/s^2);
 //!   rates, by default each row holding over `[t_k, t_k+1)` (see [`RateHold`]);
-//! - `gnss.csv`: `t_s, lat_deg, lon_deg, height_m`, optional `vel_n, vel_e, vel_d` (m/s),
-//!   `std_n, std_e, std_d` (m), `std_vn, std_ve, std_vd` (m/s), `fix_type, num_sats, hdop`;
-//! - `odo.csv`: `t_s, speed_mps` (wheel speed, forward);
-//! - `truth.csv` / reference: `t_s, lat_deg, lon_deg, height_m`, optional velocity,
-//!   `roll_deg, pitch_deg, yaw_deg`, `accel_bias_x..z` (m/s^2), `gyro_bias_x..z` (rad/s).
+//! - `gnss.csv`: time, `lat_deg, lon_deg`, a height (`height_m`, or `alt_m`), optional NED
+//!   velocity, position and velocity std, `fix_type, num_sats, hdop`;
+//! - `odo.csv`: time, `speed_mps` (wheel speed, forward);
+//! - trajectories (truth, an onboard estimate, a solution): time, `lat_deg, lon_deg`,
+//!   optional height (`height_m`, or `alt_m` on another datum: see [`Vertical`]), velocity,
+//!   roll/pitch/yaw, accel and gyro bias, position/velocity/attitude std.
+//!
+//! Time may be written `time_s` (navfuse's writers) or `t_s` (the simulator, gnss-ins-sim and
+//! the log exports); every alias and its unit is listed in [`crate::columns`].
 
+use crate::columns::{self, Found, Quantity, Vertical};
 use crate::error::{ReadError, SkipLog};
-use crate::trajectory::TrajectoryRow;
+use crate::trajectory::{Trajectory, TrajectoryRow};
 use nalgebra::Vector3;
-use navfuse_core::units::DEG;
 use navfuse_core::{GnssFix, GnssSample, ImuSample, OdoSample};
 use std::path::{Path, PathBuf};
 
@@ -24,28 +29,26 @@ pub enum RateHold {
     Backward,
 }
 
-/// Column lookup by header name.
+/// Column lookup by quantity; values come back in SI.
 struct Columns {
-    idx: Vec<Option<usize>>,
+    idx: Vec<Option<Found>>,
+    names: Vec<Quantity>,
 }
 
 impl Columns {
-    fn new(headers: &csv::StringRecord, names: &[&str]) -> Self {
-        let idx = names
-            .iter()
-            .map(|n| {
-                headers
-                    .iter()
-                    .position(|h| h.trim().eq_ignore_ascii_case(n))
-            })
-            .collect();
-        Columns { idx }
+    fn new(headers: &csv::StringRecord, names: &[Quantity]) -> Self {
+        let idx = names.iter().map(|q| q.find(headers.iter())).collect();
+        Columns {
+            idx,
+            names: names.to_vec(),
+        }
     }
 
-    fn require(&self, names: &[&str], upto: usize, path: &Path) -> Result<(), ReadError> {
-        let missing: Vec<&str> = (0..upto)
+    /// The first `upto` quantities must all be there.
+    fn require(&self, upto: usize, path: &Path) -> Result<(), ReadError> {
+        let missing: Vec<String> = (0..upto)
             .filter(|&i| self.idx[i].is_none())
-            .map(|i| names[i])
+            .map(|i| self.names[i].describe())
             .collect();
         if missing.is_empty() {
             Ok(())
@@ -57,11 +60,21 @@ impl Columns {
         }
     }
 
-    /// Value of column `i`; `Ok(None)` when the column is absent or the cell empty.
+    fn has(&self, i: usize) -> bool {
+        self.idx[i].is_some()
+    }
+
+    /// The name of quantity `i` as the file writes it (the canonical one when absent).
+    fn name(&self, i: usize) -> &'static str {
+        self.idx[i].map_or(self.names[i].canonical(), |f| f.name)
+    }
+
+    /// Value of quantity `i` in SI; `Ok(None)` when the column is absent or the cell empty.
     fn get(&self, rec: &csv::ByteRecord, i: usize) -> Result<Option<f64>, String> {
-        let Some(c) = self.idx[i] else {
+        let Some(found) = self.idx[i] else {
             return Ok(None);
         };
+        let c = found.index;
         let Some(cell) = rec.get(c) else {
             return Err(format!("row has no column {}", c + 1));
         };
@@ -72,8 +85,14 @@ impl Columns {
             return Ok(None);
         }
         s.parse::<f64>()
-            .map(Some)
+            .map(|x| Some(x * found.to_si))
             .map_err(|_| format!("column {} is not a number: {s:?}", c + 1))
+    }
+
+    /// Value of quantity `i`, which must be in the row.
+    fn req(&self, rec: &csv::ByteRecord, i: usize) -> Result<f64, String> {
+        self.get(rec, i)?
+            .ok_or_else(|| format!("empty {}", self.name(i)))
     }
 
     fn vec3(&self, rec: &csv::ByteRecord, i: usize) -> Result<Option<Vector3<f64>>, String> {
@@ -127,8 +146,14 @@ fn open_csv(input: Input) -> Result<(CsvReader, csv::StringRecord), ReadError> {
     Ok((rdr, headers))
 }
 
-const IMU_COLS: [&str; 7] = [
-    "t_s", "gyro_x", "gyro_y", "gyro_z", "accel_x", "accel_y", "accel_z",
+const IMU_COLS: [Quantity; 7] = [
+    columns::TIME,
+    columns::GYRO[0],
+    columns::GYRO[1],
+    columns::GYRO[2],
+    columns::ACCEL[0],
+    columns::ACCEL[1],
+    columns::ACCEL[2],
 ];
 
 /// Snapshot rates -> increments under a [`RateHold`] rule. The first sample only fixes the
@@ -204,7 +229,7 @@ impl ImuCsvReader {
         let path = input.path();
         let (rdr, headers) = open_csv(input)?;
         let cols = Columns::new(&headers, &IMU_COLS);
-        cols.require(&IMU_COLS, 7, path)?;
+        cols.require(7, path)?;
         Ok(ImuCsvReader {
             rdr,
             cols,
@@ -216,7 +241,7 @@ impl ImuCsvReader {
     }
 
     fn parse(&self) -> Result<(f64, Vector3<f64>, Vector3<f64>), String> {
-        let t = self.cols.get(&self.rec, 0)?.ok_or("empty t_s")?;
+        let t = self.cols.req(&self.rec, 0)?;
         let w = self.cols.vec3(&self.rec, 1)?.ok_or("empty gyro cell")?;
         let f = self.cols.vec3(&self.rec, 4)?.ok_or("empty accel cell")?;
         Ok((t, w, f))
@@ -287,7 +312,7 @@ fn for_each_record<T, R: std::io::Read>(
     Ok((out, skipped))
 }
 
-const ODO_COLS: [&str; 2] = ["t_s", "speed_mps"];
+const ODO_COLS: [Quantity; 2] = [columns::TIME, columns::SPEED];
 
 /// Read a whole wheel-speed CSV. Rows with a non-finite value are skipped and counted.
 pub fn read_odometer(path: &Path) -> Result<(Vec<OdoSample>, SkipLog), ReadError> {
@@ -303,18 +328,16 @@ fn odometer(input: Input) -> Result<(Vec<OdoSample>, SkipLog), ReadError> {
     let path = input.path();
     let (mut rdr, headers) = open_csv(input)?;
     let cols = Columns::new(&headers, &ODO_COLS);
-    cols.require(&ODO_COLS, 2, path)?;
+    cols.require(2, path)?;
     for_each_record(path, &mut rdr, |rec| -> Result<OdoSample, String> {
         let req = |i| {
-            cols.get(rec, i)
-                .and_then(|v| v.ok_or_else(|| format!("empty {}", ODO_COLS[i])))
-                .and_then(|v: f64| {
-                    if v.is_finite() {
-                        Ok(v)
-                    } else {
-                        Err(format!("non-finite {}", ODO_COLS[i]))
-                    }
-                })
+            cols.req(rec, i).and_then(|v: f64| {
+                if v.is_finite() {
+                    Ok(v)
+                } else {
+                    Err(format!("non-finite {}", cols.name(i)))
+                }
+            })
         };
         Ok(OdoSample {
             t_s: req(0)?,
@@ -323,9 +346,24 @@ fn odometer(input: Input) -> Result<(Vec<OdoSample>, SkipLog), ReadError> {
     })
 }
 
-const GNSS_COLS: [&str; 16] = [
-    "t_s", "lat_deg", "lon_deg", "height_m", "vel_n", "vel_e", "vel_d", "std_n", "std_e", "std_d",
-    "std_vn", "std_ve", "std_vd", "fix_type", "num_sats", "hdop",
+const GNSS_COLS: [Quantity; 17] = [
+    columns::TIME,
+    columns::LAT,
+    columns::LON,
+    columns::VEL[0],
+    columns::VEL[1],
+    columns::VEL[2],
+    columns::POS_STD[0],
+    columns::POS_STD[1],
+    columns::POS_STD[2],
+    columns::VEL_STD[0],
+    columns::VEL_STD[1],
+    columns::VEL_STD[2],
+    columns::FIX_TYPE,
+    columns::NUM_SATS,
+    columns::HDOP,
+    columns::HEIGHT,
+    columns::ALT,
 ];
 
 /// Read a whole GNSS CSV.
@@ -342,12 +380,23 @@ fn gnss(input: Input) -> Result<(Vec<GnssSample>, SkipLog), ReadError> {
     let path = input.path();
     let (mut rdr, headers) = open_csv(input)?;
     let cols = Columns::new(&headers, &GNSS_COLS);
-    cols.require(&GNSS_COLS, 4, path)?;
+    cols.require(3, path)?;
+    // A fix needs a height: the ellipsoidal one, else the altitude the receiver gives.
+    let height = if cols.has(15) {
+        15
+    } else if cols.has(16) {
+        16
+    } else {
+        return Err(ReadError::Format {
+            path: path.to_path_buf(),
+            msg: format!(
+                "missing column(s) {}, or {}",
+                columns::HEIGHT.describe(),
+                columns::ALT.describe()
+            ),
+        });
+    };
     for_each_record(path, &mut rdr, |rec| -> Result<GnssSample, String> {
-        let req = |i| {
-            cols.get(rec, i)
-                .and_then(|v| v.ok_or_else(|| format!("empty {}", GNSS_COLS[i])))
-        };
         let small = |i| {
             cols.get(rec, i).map(|v| {
                 v.filter(|x| x.is_finite() && *x >= 0.0 && *x < 256.0)
@@ -355,115 +404,233 @@ fn gnss(input: Input) -> Result<(Vec<GnssSample>, SkipLog), ReadError> {
             })
         };
         Ok(GnssSample {
-            t_s: req(0)?,
-            lat_rad: req(1)? * DEG,
-            lon_rad: req(2)? * DEG,
-            height_m: req(3)?,
-            vel_n_mps: cols.vec3(rec, 4)?,
-            pos_std_m: cols.vec3(rec, 7)?,
-            vel_std_mps: cols.vec3(rec, 10)?,
+            t_s: cols.req(rec, 0)?,
+            lat_rad: cols.req(rec, 1)?,
+            lon_rad: cols.req(rec, 2)?,
+            height_m: cols.req(rec, height)?,
+            vel_n_mps: cols.vec3(rec, 3)?,
+            pos_std_m: cols.vec3(rec, 6)?,
+            vel_std_mps: cols.vec3(rec, 9)?,
             fix: GnssFix {
-                fix_type: small(13)?,
-                num_sats: small(14)?,
-                hdop: cols.get(rec, 15)?,
+                fix_type: small(12)?,
+                num_sats: small(13)?,
+                hdop: cols.get(rec, 14)?,
             },
         })
     })
 }
 
-/// Column names of a trajectory CSV, by role, with the scale of each block to SI.
-pub struct TrajectorySchema {
-    /// t, lat_deg, lon_deg, height; then triples: velocity, roll/pitch/yaw (deg), accel bias,
-    /// gyro bias, position std, velocity std, attitude std (deg).
-    pub names: [&'static str; 25],
-    /// Multiplier taking the gyro-bias columns to rad/s.
-    pub gyro_bias_to_si: f64,
-}
-
-/// The reference / truth CSV schema (as in the gnss-ins-sim sets).
-pub const TRUTH_SCHEMA: TrajectorySchema = TrajectorySchema {
-    names: [
-        "t_s",
-        "lat_deg",
-        "lon_deg",
-        "height_m",
-        "vel_n",
-        "vel_e",
-        "vel_d",
-        "roll_deg",
-        "pitch_deg",
-        "yaw_deg",
-        "accel_bias_x",
-        "accel_bias_y",
-        "accel_bias_z",
-        "gyro_bias_x",
-        "gyro_bias_y",
-        "gyro_bias_z",
-        "std_n",
-        "std_e",
-        "std_d",
-        "std_vn",
-        "std_ve",
-        "std_vd",
-        "roll_std_deg",
-        "pitch_std_deg",
-        "yaw_std_deg",
-    ],
-    gyro_bias_to_si: 1.0,
-};
+/// The quantities of a trajectory CSV, in the order [`trajectory`] reads them.
+const TRAJECTORY_COLS: [Quantity; 26] = [
+    columns::TIME,
+    columns::LAT,
+    columns::LON,
+    columns::VEL[0],
+    columns::VEL[1],
+    columns::VEL[2],
+    columns::RPY[0],
+    columns::RPY[1],
+    columns::RPY[2],
+    columns::ACCEL_BIAS[0],
+    columns::ACCEL_BIAS[1],
+    columns::ACCEL_BIAS[2],
+    columns::GYRO_BIAS[0],
+    columns::GYRO_BIAS[1],
+    columns::GYRO_BIAS[2],
+    columns::POS_STD[0],
+    columns::POS_STD[1],
+    columns::POS_STD[2],
+    columns::VEL_STD[0],
+    columns::VEL_STD[1],
+    columns::VEL_STD[2],
+    columns::ATT_STD[0],
+    columns::ATT_STD[1],
+    columns::ATT_STD[2],
+    columns::HEIGHT,
+    columns::ALT,
+];
 
 /// Read a reference trajectory CSV (truth or an exported onboard estimate).
 pub fn read_truth(path: &Path) -> Result<(Vec<TrajectoryRow>, SkipLog), ReadError> {
-    read_trajectory(path, &TRUTH_SCHEMA)
+    read_trajectory(path).map(|t| (t.rows, t.skipped))
 }
 
 /// [`read_truth`] over bytes held in memory.
 pub fn read_truth_bytes(bytes: &[u8]) -> Result<(Vec<TrajectoryRow>, SkipLog), ReadError> {
-    read_trajectory_bytes(bytes, &TRUTH_SCHEMA)
+    read_trajectory_bytes(bytes).map(|t| (t.rows, t.skipped))
 }
 
-/// Read any trajectory CSV described by `schema`; only the first four columns are required.
-pub fn read_trajectory(
-    path: &Path,
-    schema: &TrajectorySchema,
-) -> Result<(Vec<TrajectoryRow>, SkipLog), ReadError> {
-    trajectory(Input::File(path), schema)
+/// Read any trajectory CSV: a solution, a truth, an onboard estimate, in any of the
+/// vocabulary's names. Time, latitude and longitude are required; a row without them is
+/// skipped. The height is optional (`NaN` where absent): [`Trajectory::vertical`] says which
+/// one the file has.
+pub fn read_trajectory(path: &Path) -> Result<Trajectory, ReadError> {
+    trajectory(Input::File(path))
 }
 
 /// [`read_trajectory`] over bytes held in memory.
-pub fn read_trajectory_bytes(
-    bytes: &[u8],
-    schema: &TrajectorySchema,
-) -> Result<(Vec<TrajectoryRow>, SkipLog), ReadError> {
-    trajectory(Input::Bytes(bytes), schema)
+pub fn read_trajectory_bytes(bytes: &[u8]) -> Result<Trajectory, ReadError> {
+    trajectory(Input::Bytes(bytes))
 }
 
-fn trajectory(
-    input: Input,
-    schema: &TrajectorySchema,
-) -> Result<(Vec<TrajectoryRow>, SkipLog), ReadError> {
-    let names = &schema.names;
+fn trajectory(input: Input) -> Result<Trajectory, ReadError> {
     let path = input.path();
     let (mut rdr, headers) = open_csv(input)?;
-    let cols = Columns::new(&headers, names);
-    cols.require(names, 4, path)?;
-    for_each_record(path, &mut rdr, |rec| -> Result<TrajectoryRow, String> {
-        let req = |i| {
-            cols.get(rec, i)
-                .and_then(|v| v.ok_or_else(|| format!("empty {}", names[i])))
-        };
-        Ok(TrajectoryRow {
-            t_s: req(0)?,
-            lat_rad: req(1)? * DEG,
-            lon_rad: req(2)? * DEG,
-            height_m: req(3)?,
-            vel_n_mps: cols.vec3(rec, 4)?,
-            rpy_rad: cols.vec3(rec, 7)?.map(|v| v * DEG),
-            accel_bias_mps2: cols.vec3(rec, 10)?,
-            gyro_bias_radps: cols.vec3(rec, 13)?.map(|v| v * schema.gyro_bias_to_si),
-            pos_std_m: cols.vec3(rec, 16)?,
-            vel_std_mps: cols.vec3(rec, 19)?,
-            att_std_rad: cols.vec3(rec, 22)?.map(|v| v * DEG),
-        })
+    let cols = Columns::new(&headers, &TRAJECTORY_COLS);
+    cols.require(3, path)?;
+    let (vertical, height) = if cols.has(24) {
+        (Vertical::Ellipsoid, Some(24))
+    } else if cols.has(25) {
+        (Vertical::OtherDatum, Some(25))
+    } else {
+        (Vertical::None, None)
+    };
+    let (rows, skipped) =
+        for_each_record(path, &mut rdr, |rec| -> Result<TrajectoryRow, String> {
+            Ok(TrajectoryRow {
+                t_s: cols.req(rec, 0)?,
+                lat_rad: cols.req(rec, 1)?,
+                lon_rad: cols.req(rec, 2)?,
+                height_m: match height {
+                    Some(i) => cols.get(rec, i)?.unwrap_or(f64::NAN),
+                    None => f64::NAN,
+                },
+                vel_n_mps: cols.vec3(rec, 3)?,
+                rpy_rad: cols.vec3(rec, 6)?,
+                accel_bias_mps2: cols.vec3(rec, 9)?,
+                gyro_bias_radps: cols.vec3(rec, 12)?,
+                pos_std_m: cols.vec3(rec, 15)?,
+                vel_std_mps: cols.vec3(rec, 18)?,
+                att_std_rad: cols.vec3(rec, 21)?,
+            })
+        })?;
+    Ok(Trajectory {
+        rows,
+        skipped,
+        vertical,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use navfuse_core::units::{DEG, DEG_PER_H};
+
+    /// The header of the shipped onboard estimates (PX4 / ArduPilot exports): `t_s`, `alt_m`,
+    /// `vn_mps`, attitude in radians; rows before the first fix have no position.
+    #[test]
+    fn reads_an_onboard_estimate_export() {
+        let text = b"t_s,lat_deg,lon_deg,alt_m,vn_mps,ve_mps,vd_mps,roll_rad,pitch_rad,yaw_rad\n\
+                     0.5,,,,0.1,0.2,0.3,0.01,0.02,0.03\n\
+                     1.0,47.5,8.5,423.5,1,2,3,0.1,0.2,-1.4\n";
+        let t = read_trajectory_bytes(text).expect("reads");
+        assert_eq!(t.vertical, Vertical::OtherDatum);
+        assert_eq!(t.rows.len(), 1);
+        assert_eq!(t.skipped.count, 1, "the row without a position");
+        let r = &t.rows[0];
+        assert_eq!((r.t_s, r.height_m), (1.0, 423.5));
+        assert!((r.lat_rad - 47.5 * DEG).abs() < 1e-15);
+        assert_eq!(r.vel_n_mps, Some(Vector3::new(1.0, 2.0, 3.0)));
+        assert_eq!(r.rpy_rad, Some(Vector3::new(0.1, 0.2, -1.4)));
+    }
+
+    /// A reference without any height reads, for horizontal-only scoring.
+    #[test]
+    fn a_reference_without_height_reads() {
+        let t = read_trajectory_bytes(b"time_s,lat_deg,lon_deg\n0,1,2\n1,1,2\n").expect("reads");
+        assert_eq!(t.vertical, Vertical::None);
+        assert_eq!(t.rows.len(), 2);
+        assert!(t.rows[0].height_m.is_nan());
+        // An empty height cell is no height for that row only.
+        let t =
+            read_trajectory_bytes(b"t_s,lat_deg,lon_deg,alt_m\n0,1,2,\n1,1,2,5\n").expect("reads");
+        assert_eq!(t.rows.len(), 2);
+        assert!(t.rows[0].height_m.is_nan());
+        assert_eq!(t.rows[1].height_m, 5.0);
+        let e = read_trajectory_bytes(b"t_s,lat_deg\n0,1\n").expect_err("no longitude");
+        assert!(
+            e.to_string().contains("missing column(s) lon_deg (or lon)"),
+            "{e}"
+        );
+    }
+
+    /// The simulator's truth (gnss-ins-sim names, gyro bias in rad/s) and the solution's
+    /// columns (deg/h) give the same rows.
+    #[test]
+    fn simulator_and_solution_names_agree() {
+        let sim = b"t_s,lat_deg,lon_deg,height_m,vel_n,vel_e,vel_d,roll_deg,pitch_deg,yaw_deg,\
+accel_bias_x,accel_bias_y,accel_bias_z,gyro_bias_x,gyro_bias_y,gyro_bias_z\n\
+1,30,114,20,1,2,3,4,5,6,0.1,0.2,0.3,0.0001,0.0002,0.0003\n";
+        let b = [0.0001, 0.0002, 0.0003].map(|x| x / DEG_PER_H);
+        let sol = format!(
+            "time_s,lat_deg,lon_deg,height_m,vel_n_mps,vel_e_mps,vel_d_mps,roll_deg,pitch_deg,\
+yaw_deg,accel_bias_x_mps2,accel_bias_y_mps2,accel_bias_z_mps2,gyro_bias_x_dph,gyro_bias_y_dph,\
+gyro_bias_z_dph\n1,30,114,20,1,2,3,4,5,6,0.1,0.2,0.3,{},{},{}\n",
+            b[0], b[1], b[2]
+        );
+        let a = read_trajectory_bytes(sim).expect("sim").rows[0];
+        let s = read_trajectory_bytes(sol.as_bytes()).expect("sol").rows[0];
+        let (ga, gs) = (a.gyro_bias_radps.expect("a"), s.gyro_bias_radps.expect("s"));
+        assert!((ga - gs).norm() < 1e-15, "{ga} {gs}");
+        assert_eq!(a.rpy_rad, s.rpy_rad);
+        assert_eq!(a.vel_n_mps, s.vel_n_mps);
+        assert_eq!(a.accel_bias_mps2, s.accel_bias_mps2);
+    }
+
+    /// The log exports' GNSS and IMU names.
+    #[test]
+    fn reads_log_export_gnss_and_imu() {
+        let gps = b"t_s,lat_deg,lon_deg,alt_m,vn_mps,ve_mps,vd_mps,fix_type,hdop,eph_m,nsat\n\
+                    86.7,-15.84,-47.92,1029.8,1.0,0,-2.4,3,0.9,,8\n";
+        let (g, skipped) = read_gnss_bytes(gps).expect("gnss");
+        assert_eq!(skipped.count, 0);
+        assert_eq!(g[0].height_m, 1029.8);
+        assert_eq!(g[0].vel_n_mps, Some(Vector3::new(1.0, 0.0, -2.4)));
+        assert_eq!((g[0].fix.fix_type, g[0].fix.num_sats), (Some(3), Some(8)));
+        let imu = b"t_s,gx_rads,gy_rads,gz_rads,ax_mps2,ay_mps2,az_mps2\n\
+                    0,0,0,0.1,0,0,-9.8\n0.01,0,0,0.1,0,0,-9.8\n";
+        let s: Vec<ImuSample> = ImuCsvReader::from_bytes(imu, RateHold::Forward)
+            .expect("imu")
+            .collect::<Result<_, _>>()
+            .expect("rows");
+        assert_eq!(s.len(), 2);
+        assert!((s[1].dtheta_b.z - 0.001).abs() < 1e-12);
+        let e = read_gnss_bytes(b"t_s,lat_deg,lon_deg\n0,1,2\n").expect_err("no height");
+        assert!(e.to_string().contains("height_m"), "{e}");
+    }
+
+    /// What the trajectory writer writes, every trajectory reader reads back.
+    #[test]
+    fn written_trajectories_read_back() {
+        let rows: Vec<TrajectoryRow> = (0..3)
+            .map(|k| TrajectoryRow {
+                t_s: 1.7e9 + k as f64 * 0.1,
+                lat_rad: 47.0 * DEG,
+                lon_rad: 8.0 * DEG,
+                height_m: 400.0 + k as f64,
+                vel_n_mps: (k > 0).then(|| Vector3::new(1.0, 2.0, 3.0)),
+                rpy_rad: Some(Vector3::new(0.1, -0.2, 3.0)),
+                ..TrajectoryRow::default()
+            })
+            .collect();
+        for v in [Vertical::Ellipsoid, Vertical::OtherDatum, Vertical::None] {
+            let mut buf = Vec::new();
+            crate::trajectory::write_csv(&mut buf, &rows, v).expect("write");
+            let t = read_trajectory_bytes(&buf).expect("read");
+            assert_eq!(t.vertical, v);
+            assert_eq!(t.rows.len(), 3);
+            for (a, b) in rows.iter().zip(&t.rows) {
+                assert_eq!(a.t_s, b.t_s);
+                assert!((a.lat_rad - b.lat_rad).abs() < 1e-15);
+                assert_eq!(a.vel_n_mps, b.vel_n_mps);
+                let (ra, rb) = (a.rpy_rad.expect("a"), b.rpy_rad.expect("b"));
+                assert!((ra - rb).norm() < 1e-15);
+                if v == Vertical::None {
+                    assert!(b.height_m.is_nan());
+                } else {
+                    assert_eq!(a.height_m, b.height_m);
+                }
+            }
+        }
+    }
 }

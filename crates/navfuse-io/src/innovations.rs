@@ -144,19 +144,20 @@ mod tests {
 
     #[test]
     fn rows_read_back_as_written() {
-        let dir = tempfile::tempdir().unwrap();
+        let dir = tempfile::tempdir().expect("tempdir");
         let p = dir.path().join("inn.csv");
-        let mut w = InnovationWriter::new(std::fs::File::create(&p).unwrap()).unwrap();
-        w.write(1.5, "gnss_pos", 3, 2.25, 0.1, true).unwrap();
+        let mut w =
+            InnovationWriter::new(std::fs::File::create(&p).expect("create")).expect("header");
+        w.write(1.5, "gnss_pos", 3, 2.25, 0.1, true).expect("row");
         w.write(2.0, "zupt", 3, f64::INFINITY, f64::INFINITY, false)
-            .unwrap();
-        w.finish().unwrap();
-        let text = std::fs::read_to_string(&p).unwrap();
+            .expect("row");
+        w.finish().expect("finish");
+        let text = std::fs::read_to_string(&p).expect("read");
         assert_eq!(
             text,
             "time_s,source,dof,nis,test_ratio,accepted\n1.5,gnss_pos,3,2.25,0.1,1\n2.0,zupt,3,,,0\n"
         );
-        let (rows, skip) = read(&p).unwrap();
+        let (rows, skip) = read(&p).expect("reads");
         assert_eq!(skip.count, 0);
         assert_eq!(rows.len(), 2);
         assert_eq!(rows[0].source, "gnss_pos");

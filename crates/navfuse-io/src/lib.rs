@@ -2,6 +2,7 @@
 //! body FRD, the file's own time base); writers turn solution rows into files. Nothing here
 //! sees a covariance.
 
+pub mod columns;
 pub mod csvfmt;
 pub mod error;
 pub mod innovations;
@@ -23,4 +24,5 @@ pub use numfmt::{fmt_sig, Sig};
 
 /// The name errors give to input read from memory (the `*_bytes` / `from_bytes` readers).
 pub const MEMORY: &str = "<memory>";
-pub use trajectory::TrajectoryRow;
+pub use columns::Vertical;
+pub use trajectory::{Trajectory, TrajectoryRow};

@@ -217,44 +217,13 @@ impl<W: Write> SolutionWriter<W> {
     }
 }
 
-/// Read a solution CSV back (for evaluate and report).
+/// Read a solution CSV back (for evaluate and report). Any trajectory CSV of the column
+/// vocabulary reads (see [`csvfmt::read_trajectory`]).
 pub fn read(path: &Path) -> Result<(Vec<TrajectoryRow>, SkipLog), ReadError> {
-    csvfmt::read_trajectory(path, &SCHEMA)
+    csvfmt::read_trajectory(path).map(|t| (t.rows, t.skipped))
 }
 
 /// [`read`] over bytes held in memory.
 pub fn read_bytes(bytes: &[u8]) -> Result<(Vec<TrajectoryRow>, SkipLog), ReadError> {
-    csvfmt::read_trajectory_bytes(bytes, &SCHEMA)
+    csvfmt::read_trajectory_bytes(bytes).map(|t| (t.rows, t.skipped))
 }
-
-/// The solution columns by role, for [`csvfmt::read_trajectory`].
-pub const SCHEMA: csvfmt::TrajectorySchema = csvfmt::TrajectorySchema {
-    names: [
-        COLUMNS[0],
-        COLUMNS[1],
-        COLUMNS[2],
-        COLUMNS[3],
-        COLUMNS[4],
-        COLUMNS[5],
-        COLUMNS[6],
-        COLUMNS[7],
-        COLUMNS[8],
-        COLUMNS[9],
-        COLUMNS[10],
-        COLUMNS[11],
-        COLUMNS[12],
-        COLUMNS[13],
-        COLUMNS[14],
-        COLUMNS[15],
-        COLUMNS[16],
-        COLUMNS[17],
-        COLUMNS[18],
-        COLUMNS[19],
-        COLUMNS[20],
-        COLUMNS[21],
-        COLUMNS[22],
-        COLUMNS[23],
-        COLUMNS[24],
-    ],
-    gyro_bias_to_si: DEG_PER_H,
-};

@@ -116,11 +116,23 @@ pub fn errors(est: &[TrajectoryRow], reference: &[TrajectoryRow]) -> ErrorSeries
         let Some(r) = interpolate(reference, &yaw, s.t_s, &mut k) else {
             continue;
         };
-        let d = ned_offset(
-            r.lat_rad, r.lon_rad, r.height_m, s.lat_rad, s.lon_rad, s.height_m,
-        );
+        // Without a height on one side, horizontal errors only (both at the known height).
+        let both = r.height_m.is_finite() && s.height_m.is_finite();
+        let h = [r.height_m, s.height_m, 0.0]
+            .into_iter()
+            .find(|h| h.is_finite())
+            .unwrap_or(0.0);
+        let (hr, hs) = if both {
+            (r.height_m, s.height_m)
+        } else {
+            (h, h)
+        };
+        let d = ned_offset(r.lat_rad, r.lon_rad, hr, s.lat_rad, s.lon_rad, hs);
         for j in 0..3 {
             e.pos_m[j][i] = d[j];
+        }
+        if !both {
+            e.pos_m[2][i] = f64::NAN;
         }
         if let (Some(a), Some(b)) = (s.vel_n_mps, r.vel_n_mps) {
             for j in 0..3 {
@@ -181,6 +193,17 @@ mod tests {
         assert!(e.att_deg[2][0].abs() < 1e-9, "{}", e.att_deg[2][0]);
         assert!(e.pos_m[0][1].is_nan(), "a 4 s reference gap is not bridged");
         assert!(e.pos_m[0][2].is_nan(), "outside the reference span");
+        assert_eq!(e.epochs(), 1);
+    }
+
+    /// A reference without heights gives horizontal errors and no down error.
+    #[test]
+    fn no_reference_height_scores_horizontally() {
+        let mut reference = vec![row(0.0, 45.0, 0.0), row(1.0, 45.0, 0.0)];
+        reference.iter_mut().for_each(|r| r.height_m = f64::NAN);
+        let e = errors(&[row(0.5, 45.0 + 1e-5, 0.0)], &reference);
+        assert!((e.pos_m[0][0] - 1.1113).abs() < 1e-3, "{}", e.pos_m[0][0]);
+        assert!(e.pos_m[2][0].is_nan());
         assert_eq!(e.epochs(), 1);
     }
 }

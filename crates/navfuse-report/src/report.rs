@@ -159,18 +159,28 @@ pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ReportError>
 pub struct LocalGrid {
     r0_e: Vector3<f64>,
     c_ne: Matrix3<f64>,
+    h0_m: f64,
 }
 
 impl LocalGrid {
+    /// The plane at a point; without a height (`NaN`), at height 0.
     pub fn new(lat_rad: f64, lon_rad: f64, height_m: f64) -> LocalGrid {
+        let h0_m = if height_m.is_finite() { height_m } else { 0.0 };
         LocalGrid {
-            r0_e: lla_to_ecef(lat_rad, lon_rad, height_m),
+            r0_e: lla_to_ecef(lat_rad, lon_rad, h0_m),
             c_ne: c_ne(lat_rad, lon_rad),
+            h0_m,
         }
     }
 
-    /// North, east, down (m) of a point.
+    /// North, east, down (m) of a point; without a height, north and east at the origin's
+    /// height and down `NaN`.
     pub fn ned(&self, lat_rad: f64, lon_rad: f64, height_m: f64) -> Vector3<f64> {
+        if !height_m.is_finite() {
+            let mut v = self.ned(lat_rad, lon_rad, self.h0_m);
+            v.z = f64::NAN;
+            return v;
+        }
         self.c_ne * (lla_to_ecef(lat_rad, lon_rad, height_m) - self.r0_e)
     }
 }

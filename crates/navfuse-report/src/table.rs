@@ -1,10 +1,13 @@
 //! The solution CSV read back column by column, every documented column included (the
 //! `status` text, the test ratios and the bias sigmas that [`navfuse_io::solution::read`]
-//! leaves out). Columns are found by header name; an empty cell is `NaN` here.
+//! leaves out). Columns are found by any name of the column vocabulary
+//! ([`navfuse_io::columns`]: `t_s` for `time_s`, `alt_m` for `height_m`, `roll_rad` for
+//! `roll_deg`...) and converted to the solution's units; an empty cell is `NaN` here.
 
 use crate::error::ReportError;
 use nalgebra::Vector3;
 use navfuse_core::units::{DEG, DEG_PER_H};
+use navfuse_io::columns;
 use navfuse_io::solution::COLUMNS;
 use navfuse_io::{SkipLog, TrajectoryRow};
 use std::path::{Path, PathBuf};
@@ -107,7 +110,8 @@ fn index(name: &str) -> Option<usize> {
 }
 
 impl SolutionTable {
-    /// Read a solution CSV (gzip accepted). Needs `time_s`, `lat_deg`, `lon_deg`, `height_m`.
+    /// Read a solution CSV (gzip accepted), or any trajectory CSV of the vocabulary. Needs a
+    /// time, `lat_deg` and `lon_deg`; without a height the height column is all `NaN`.
     pub fn read(path: &Path) -> Result<SolutionTable, ReportError> {
         let inner = navfuse_io::text::open(path)?;
         let mut rdr = csv::ReaderBuilder::new()
@@ -122,20 +126,33 @@ impl SolutionTable {
                 msg: format!("cannot read the header row: {e}"),
             })?
             .clone();
-        // File column of each COLUMNS entry.
-        let file_col: Vec<Option<usize>> = COLUMNS
+        // File column of each COLUMNS entry, and the factor to the solution's unit.
+        let heads = || headers.iter().map(|h| std::str::from_utf8(h).unwrap_or(""));
+        let found: Vec<Option<(usize, f64)>> = COLUMNS
             .iter()
-            .map(|n| {
-                headers
-                    .iter()
-                    .position(|h| h.eq_ignore_ascii_case(n.as_bytes()))
+            .map(|n| match columns::by_canonical(n) {
+                Some(q) => {
+                    let f = q.find(heads()).or_else(|| {
+                        // An altitude on another datum stands in for the height in plots.
+                        (*n == names::HEIGHT)
+                            .then(|| columns::ALT.find(heads()))
+                            .flatten()
+                    });
+                    f.map(|f| (f.index, f.to_si / q.canonical_to_si()))
+                }
+                None => heads()
+                    .position(|h| h.trim().eq_ignore_ascii_case(n))
+                    .map(|i| (i, 1.0)),
             })
             .collect();
-        let required = [names::TIME, names::LAT, names::LON, names::HEIGHT];
-        let missing: Vec<&str> = required
+        let file_col: Vec<Option<usize>> = found.iter().map(|f| f.map(|f| f.0)).collect();
+        let scale: Vec<f64> = found.iter().map(|f| f.map_or(1.0, |f| f.1)).collect();
+        let required = [names::TIME, names::LAT, names::LON];
+        let missing: Vec<String> = required
             .iter()
             .copied()
             .filter(|n| index(n).and_then(|i| file_col[i]).is_none())
+            .map(|n| columns::by_canonical(n).map_or(n.to_string(), |q| q.describe()))
             .collect();
         if !missing.is_empty() {
             return Err(ReportError::Format {
@@ -185,7 +202,8 @@ impl SolutionTable {
                     let s = std::str::from_utf8(cell).map_err(|_| "not UTF-8".to_string())?;
                     row[i] = s
                         .parse::<f64>()
-                        .map_err(|_| format!("{} is not a number: {s:?}", COLUMNS[i]))?;
+                        .map_err(|_| format!("{} is not a number: {s:?}", COLUMNS[i]))?
+                        * scale[i];
                 }
                 for &i in &required_idx {
                     if !row[i].is_finite() {
@@ -247,7 +265,7 @@ impl SolutionTable {
         let t = self.t_s();
         let lat = self.col(names::LAT).unwrap_or(&[]);
         let lon = self.col(names::LON).unwrap_or(&[]);
-        let h = self.col(names::HEIGHT).unwrap_or(&[]);
+        let h = self.col(names::HEIGHT);
         let v3 = |n: [&str; 3], scale: f64, i: usize| -> Option<Vector3<f64>> {
             let [a, b, c] = self.triple(n)?;
             let v = Vector3::new(a[i], b[i], c[i]);
@@ -258,7 +276,7 @@ impl SolutionTable {
                 t_s: t[i],
                 lat_rad: lat[i] * DEG,
                 lon_rad: lon[i] * DEG,
-                height_m: h[i],
+                height_m: h.map_or(f64::NAN, |h| h[i]),
                 vel_n_mps: v3(names::VEL, 1.0, i),
                 rpy_rad: v3(names::RPY, DEG, i),
                 accel_bias_mps2: v3(names::ACCEL_BIAS, 1.0, i),
