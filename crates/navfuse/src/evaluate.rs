@@ -7,7 +7,7 @@ use anyhow::{bail, Result};
 use nalgebra::Vector3;
 use navfuse_core::units::DEG;
 use navfuse_core::wgs84::{ned_offset, wrap_pi};
-use navfuse_io::TrajectoryRow;
+use navfuse_io::{TrajectoryRow, Vertical};
 use navfuse_report::consistency::{self, Consistency};
 use serde::Serialize;
 use std::path::Path;
@@ -52,6 +52,10 @@ pub struct Score {
     /// Accelerometer-bias error per axis (m/s^2), when the reference carries the injected bias.
     pub accel_bias_mps2: Option<[RmsMax; 3]>,
     pub gaps: Vec<GapScore>,
+    /// How the vertical was scored when not as it is: the reference's altitude is on another
+    /// datum (mean offset removed), or the reference has no height (horizontal only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub vertical_note: Option<&'static str>,
     /// NIS and NEES against chi-square bounds (evaluate only; see navfuse_report::consistency).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub consistency: Option<Vec<ConsistencyLine>>,
@@ -198,14 +202,18 @@ pub fn score_with(
         let Some((s, yaw_s)) = interp(sol, &yaw_unwrapped, t, &mut k) else {
             continue;
         };
-        let d = ned_offset(
-            tr.lat_rad,
-            tr.lon_rad,
-            tr.height_m,
-            s.lat_rad,
-            s.lon_rad,
-            s.height_m,
-        );
+        // Without a height on one side (a reference without one), horizontal only: both
+        // at the height known, so that the vertical offset is zero and not scored.
+        let both_heights = tr.height_m.is_finite() && s.height_m.is_finite();
+        let h_ref = if tr.height_m.is_finite() {
+            tr.height_m
+        } else if s.height_m.is_finite() {
+            s.height_m
+        } else {
+            0.0
+        };
+        let h_sol = if both_heights { s.height_m } else { h_ref };
+        let d = ned_offset(tr.lat_rad, tr.lon_rad, h_ref, s.lat_rad, s.lon_rad, h_sol);
         let h = d.x.hypot(d.y);
         for i in in_gap {
             gap_scores[i].max_horizontal_m = gap_scores[i].max_horizontal_m.max(h);
@@ -215,7 +223,9 @@ pub fn score_with(
             continue;
         }
         hor.push(h);
-        ver.push(d.z);
+        if both_heights {
+            ver.push(d.z);
+        }
         if let (Some(a), Some(b)) = (s.vel_n_mps, tr.vel_n_mps) {
             vel.push((a - b).norm());
         }
@@ -235,6 +245,13 @@ pub fn score_with(
         ver.iter_mut().for_each(|v| *v -= mean);
     }
     let opt = |v: &Vec<f64>| (!v.is_empty()).then(|| rms_max(v));
+    let vertical_note = if ver.is_empty() && !hor.is_empty() {
+        Some(NO_HEIGHT)
+    } else if remove_vertical_mean {
+        Some(OTHER_DATUM)
+    } else {
+        None
+    };
     Score {
         epochs: hor.len(),
         horizontal_m: rms_max(&hor),
@@ -246,9 +263,16 @@ pub fn score_with(
         accel_bias_mps2: (!ab[0].is_empty())
             .then(|| [rms_max(&ab[0]), rms_max(&ab[1]), rms_max(&ab[2])]),
         gaps: gap_scores,
+        vertical_note,
         consistency: None,
     }
 }
+
+/// [`Score::vertical_note`] of a reference without heights.
+pub const NO_HEIGHT: &str = "not scored: the reference has no height (horizontal only)";
+/// [`Score::vertical_note`] of a reference whose altitude is on another datum.
+pub const OTHER_DATUM: &str =
+    "mean offset removed: an altitude (alt_m) is on another datum (MSL or the autopilot's own)";
 
 /// Combine scores of disjoint spans (segments): epoch-weighted RMS, overall maxima.
 pub fn combine(scores: &[Score]) -> Score {
@@ -283,12 +307,25 @@ pub fn combine(scores: &[Score]) -> Score {
         yaw_deg: merge(&|s| s.yaw_deg),
         accel_bias_mps2: None,
         gaps: Vec::new(),
+        vertical_note: scores.iter().find_map(|s| s.vertical_note),
         consistency: None,
     }
 }
 
+/// A reference trajectory and the vertical it carries.
+pub struct Reference {
+    pub rows: Vec<TrajectoryRow>,
+    pub vertical: Vertical,
+}
+
 /// Read a reference in either format (guessed from the content when not given).
 pub fn read_reference(path: &Path, format: Option<TruthFormat>) -> Result<Vec<TrajectoryRow>> {
+    Ok(read_reference_vertical(path, format)?.rows)
+}
+
+/// [`read_reference`] with the vertical the file carries: a CSV of the column vocabulary
+/// (navfuse_io::columns) may have `height_m`, an `alt_m` on another datum, or no height.
+pub fn read_reference_vertical(path: &Path, format: Option<TruthFormat>) -> Result<Reference> {
     let format = match format {
         Some(f) => f,
         None => {
@@ -308,14 +345,38 @@ pub fn read_reference(path: &Path, format: Option<TruthFormat>) -> Result<Vec<Tr
             }
         }
     };
-    let (rows, _) = match format {
-        TruthFormat::KfGins => navfuse_io::kfgins::read_truth(path)?,
-        TruthFormat::Csv => navfuse_io::csvfmt::read_truth(path)?,
+    let (rows, vertical) = match format {
+        TruthFormat::KfGins => (navfuse_io::kfgins::read_truth(path)?.0, Vertical::Ellipsoid),
+        TruthFormat::Csv => {
+            let t = navfuse_io::csvfmt::read_trajectory(path)?;
+            (t.rows, t.vertical)
+        }
     };
     if rows.is_empty() {
-        bail!("{}: no reference rows", path.display());
+        bail!(
+            "{}: no reference rows (none with a time and a position)",
+            path.display()
+        );
     }
-    Ok(rows)
+    Ok(Reference { rows, vertical })
+}
+
+/// [`score`] against a reference, the vertical scored as the reference allows.
+pub fn score_reference(
+    sol: &[TrajectoryRow],
+    r: &Reference,
+    start: Option<f64>,
+    end: Option<f64>,
+    gaps: &[Window],
+) -> Score {
+    score_with(
+        sol,
+        &r.rows,
+        start,
+        end,
+        gaps,
+        r.vertical == Vertical::OtherDatum,
+    )
 }
 
 /// Whether every value a row carries is finite.
@@ -339,7 +400,11 @@ fn finite_row(r: &TrajectoryRow) -> bool {
 
 pub fn evaluate(args: &EvaluateArgs) -> Result<(Score, Consistency)> {
     let gate_probability = gate_probability(args.config.as_deref())?;
-    let (sol, skipped) = navfuse_io::solution::read(&args.solution)?;
+    let navfuse_io::Trajectory {
+        rows: sol,
+        skipped,
+        vertical: sol_vertical,
+    } = navfuse_io::csvfmt::read_trajectory(&args.solution)?;
     if skipped.count > 0 {
         eprintln!(
             "warning: {}: {} unreadable rows skipped (first: {})",
@@ -361,8 +426,19 @@ pub fn evaluate(args: &EvaluateArgs) -> Result<(Score, Consistency)> {
     if sol.len() < 2 {
         bail!("{}: fewer than two solution rows", args.solution.display());
     }
-    let truth = read_reference(&args.truth, args.truth_format)?;
-    let mut s = score(&sol, &truth, args.start, args.end, &args.gaps);
+    let reference = read_reference_vertical(&args.truth, args.truth_format)?;
+    // Either side on another height datum (an onboard estimate's MSL altitude): the mean
+    // vertical offset is removed.
+    let other_datum = [sol_vertical, reference.vertical].contains(&Vertical::OtherDatum);
+    let mut s = score_with(
+        &sol,
+        &reference.rows,
+        args.start,
+        args.end,
+        &args.gaps,
+        other_datum,
+    );
+    let truth = reference.rows;
     if s.epochs == 0 && s.gaps.iter().all(|g| g.epochs == 0) {
         bail!("the solution and the reference do not overlap in time (after --start/--end)");
     }
@@ -402,11 +478,19 @@ pub fn print(s: &Score, out: &mut impl std::io::Write) -> std::io::Result<()> {
         "horizontal position: rms {:.4} m, max {:.4} m",
         s.horizontal_m.rms, s.horizontal_m.max
     )?;
-    writeln!(
-        out,
-        "vertical position: rms {:.4} m, max {:.4} m",
-        s.vertical_m.rms, s.vertical_m.max
-    )?;
+    match s.vertical_note {
+        Some(NO_HEIGHT) => writeln!(out, "vertical position: {NO_HEIGHT}")?,
+        note => {
+            writeln!(
+                out,
+                "vertical position: rms {:.4} m, max {:.4} m",
+                s.vertical_m.rms, s.vertical_m.max
+            )?;
+            if let Some(n) = note {
+                writeln!(out, "  ({n})")?;
+            }
+        }
+    }
     if let Some(v) = s.velocity_mps {
         writeln!(out, "velocity: rms {:.4} m/s, max {:.4} m/s", v.rms, v.max)?;
     }

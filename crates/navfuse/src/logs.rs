@@ -228,38 +228,14 @@ fn onboard_rows(data: &LogData) -> Vec<TrajectoryRow> {
         .collect()
 }
 
-/// Write the onboard estimate in the solution CSV columns (attitude and velocity where known).
-fn write_onboard(rows: &[TrajectoryRow], out: &Path) -> Result<()> {
-    use std::io::Write;
-    let mut f = std::io::BufWriter::new(
+/// Write the onboard estimate in the solution CSV columns (attitude and velocity where
+/// known), its altitude as `alt_m` when the log gives it above MSL.
+fn write_onboard(rows: &[TrajectoryRow], vertical: navfuse_io::Vertical, out: &Path) -> Result<()> {
+    let f = std::io::BufWriter::new(
         std::fs::File::create(out).with_context(|| format!("creating {}", out.display()))?,
     );
-    writeln!(
-        f,
-        "time_s,lat_deg,lon_deg,height_m,vel_n_mps,vel_e_mps,vel_d_mps,roll_deg,pitch_deg,yaw_deg"
-    )?;
-    let deg = navfuse_core::units::DEG;
-    let opt = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x}"));
-    for r in rows {
-        let v = r.vel_n_mps;
-        let a = r.rpy_rad;
-        writeln!(
-            f,
-            "{},{},{},{},{},{},{},{},{},{}",
-            r.t_s,
-            r.lat_rad / deg,
-            r.lon_rad / deg,
-            r.height_m,
-            opt(v.map(|v| v.x)),
-            opt(v.map(|v| v.y)),
-            opt(v.map(|v| v.z)),
-            opt(a.map(|a| a.x / deg)),
-            opt(a.map(|a| a.y / deg)),
-            opt(a.map(|a| a.z / deg)),
-        )?;
-    }
-    f.flush()?;
-    Ok(())
+    navfuse_io::trajectory::write_csv(f, rows, vertical)
+        .with_context(|| format!("writing {}", out.display()))
 }
 
 /// `navfuse compare LOG`: replay, then score against the onboard estimate after alignment,
@@ -296,7 +272,11 @@ pub fn compare(args: &CompareArgs) -> Result<(Summary, Score, String)> {
     }
     let summary = summary?;
     if let Some(p) = &args.out_onboard {
-        write_onboard(&onboard_rows(&data), p)?;
+        let vertical = match data.onboard_height_ref {
+            navfuse_logs::HeightRef::Msl => navfuse_io::Vertical::OtherDatum,
+            navfuse_logs::HeightRef::Ellipsoid => navfuse_io::Vertical::Ellipsoid,
+        };
+        write_onboard(&onboard_rows(&data), vertical, p)?;
     }
     let Some(score) = score.transpose()?.flatten() else {
         bail!(

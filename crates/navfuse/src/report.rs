@@ -5,7 +5,7 @@
 //! evaluate` does for the summary table, and writes the files.
 
 use crate::cli::TruthFormat;
-use crate::evaluate::{read_reference, score, RmsMax, Score};
+use crate::evaluate::{read_reference_vertical, score_reference, RmsMax, Score};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use navfuse_report::consistency;
@@ -143,7 +143,11 @@ fn score_rows(group: &str, s: &Score) -> Vec<SummaryRow> {
     out.push(SummaryRow::new(
         group,
         "vertical position",
-        rm(s.vertical_m, "m", 4),
+        match s.vertical_note {
+            Some(crate::evaluate::NO_HEIGHT) => crate::evaluate::NO_HEIGHT.to_string(),
+            Some(n) => format!("{} ({n})", rm(s.vertical_m, "m", 4)),
+            None => rm(s.vertical_m, "m", 4),
+        },
     ));
     if let Some(v) = s.velocity_mps {
         out.push(SummaryRow::new(group, "velocity (3-D)", rm(v, "m/s", 4)));
@@ -193,11 +197,11 @@ pub fn report(args: &ReportArgs) -> Result<()> {
     let gate_probability = crate::evaluate::gate_probability(args.config.as_deref())?;
     let sol = read_solution(&args.solution)?;
     let reference = match &args.reference {
-        Some(p) => Some(read_reference(p, args.reference_format)?),
+        Some(p) => Some(read_reference_vertical(p, args.reference_format)?),
         None => None,
     };
     let onboard = match &args.onboard {
-        Some(p) => Some(read_reference(p, None)?),
+        Some(p) => Some(read_reference_vertical(p, None)?),
         None => None,
     };
     let gnss = match &args.gnss {
@@ -207,14 +211,15 @@ pub fn report(args: &ReportArgs) -> Result<()> {
     let rows = sol.trajectory();
     let mut extra = Vec::new();
     if let Some(r) = &reference {
-        let s = score(&rows, r, None, None, &[]);
+        let s = score_reference(&rows, r, None, None, &[]);
         if s.epochs == 0 {
             eprintln!("warning: the solution and the reference do not overlap in time");
         } else {
             extra.extend(score_rows("error vs reference (as navfuse evaluate)", &s));
         }
         if let Some(o) = &onboard {
-            let s = score(o, r, None, None, &[]);
+            let other = [r.vertical, o.vertical].contains(&navfuse_io::Vertical::OtherDatum);
+            let s = crate::evaluate::score_with(&o.rows, &r.rows, None, None, &[], other);
             if s.epochs > 0 {
                 extra.extend(score_rows("onboard estimate vs reference", &s));
             }
@@ -224,7 +229,7 @@ pub fn report(args: &ReportArgs) -> Result<()> {
         gate_probability,
         ..consistency::Options::default()
     };
-    let verdict = consistency::assess(&sol, reference.as_deref(), &opt);
+    let verdict = consistency::assess(&sol, reference.as_ref().map(|r| r.rows.as_slice()), &opt);
     // The verdict before the scores in the summary table.
     let mut rows_first = verdict.summary_rows();
     rows_first.append(&mut extra);
@@ -236,8 +241,8 @@ pub fn report(args: &ReportArgs) -> Result<()> {
     let report = Report::build(&ReportInput {
         title: format!("navfuse report: {name}"),
         solution: &sol,
-        reference: reference.as_deref(),
-        onboard: onboard.as_deref(),
+        reference: reference.as_ref().map(|r| r.rows.as_slice()),
+        onboard: onboard.as_ref().map(|r| r.rows.as_slice()),
         gnss: gnss.as_deref(),
         extra_summary: extra,
     })?;
