@@ -1,0 +1,192 @@
+//! Issue 25, item 4: the commands read each other's files. Every CSV one command writes is
+//! fed to every command that reads that kind of file:
+//!
+//! | kind | written by | read by |
+//! |---|---|---|
+//! | trajectory (solution, truth, onboard estimate) | `replay --out`, `compare --out`, `compare --out-onboard`, `simulate` (truth.csv), the shipped `estimate.csv` | `evaluate --solution`, `evaluate --truth`, `report SOLUTION`, `report --reference`, `report --onboard`, `track` |
+//! | GNSS | `simulate` (gnss.csv), the shipped `gps.csv` | `replay --gnss`, `report --gnss`, `baseline --gnss` |
+//! | IMU | `simulate` (imu.csv), the shipped `imu.csv` | `replay --imu`, `baseline --imu` |
+//! | wheel speed | `simulate` (odo.csv) | `replay --odo` |
+//! | innovation log | `replay --innovations` | `evaluate --innovations` |
+//!
+//! Spans are short (a 40 s simulation, `--end` on the shipped exports) to keep this fast.
+
+mod common;
+
+use common::{config, navfuse_ok, scratch, shared_data};
+use std::path::{Path, PathBuf};
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("UTF-8 path")
+}
+
+/// `evaluate --json` of `solution` against `truth`; both must be read and overlap.
+fn evaluate(solution: &Path, truth: &Path) -> serde_json::Value {
+    let out = navfuse_ok(&[
+        "evaluate",
+        "--json",
+        "--solution",
+        s(solution),
+        "--truth",
+        s(truth),
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&out).expect("evaluate --json prints JSON");
+    assert!(
+        v["epochs"].as_u64().is_some_and(|n| n > 0),
+        "{} against {}: nothing scored\n{out}",
+        solution.display(),
+        truth.display()
+    );
+    assert!(
+        v["horizontal_m"]["rms"]
+            .as_f64()
+            .is_some_and(f64::is_finite),
+        "{} against {}: {out}",
+        solution.display(),
+        truth.display()
+    );
+    v
+}
+
+/// Every trajectory file of one time base in every trajectory role: each as the solution of
+/// `evaluate`, `report` and `track`, and as `evaluate --truth`, `report --reference` and
+/// `report --onboard` of the next ones.
+fn every_trajectory_role(files: &[PathBuf], gnss: &Path, dir: &Path) {
+    let n = files.len();
+    for (i, sol) in files.iter().enumerate() {
+        let reference = &files[(i + 1) % n];
+        let onboard = &files[(i + n - 1) % n];
+        evaluate(sol, reference);
+        let out = dir.join(format!("report-{i}"));
+        navfuse_ok(&[
+            "report",
+            s(sol),
+            "--reference",
+            s(reference),
+            "--onboard",
+            s(onboard),
+            "--gnss",
+            s(gnss),
+            "--out",
+            s(&out),
+        ]);
+        let html = std::fs::read_to_string(out.join("report.html")).expect("report.html");
+        assert!(
+            html.contains("error vs reference"),
+            "{}: the report did not score against {}",
+            sol.display(),
+            reference.display()
+        );
+        navfuse_ok(&[
+            "track",
+            s(sol),
+            "--out",
+            s(&dir.join(format!("track-{i}.geojson"))),
+        ]);
+    }
+}
+
+#[test]
+fn issue_25_simulated_files_and_their_solution_are_read_by_every_reader() {
+    let dir = scratch("roundtrip-sim");
+    let sim = dir.join("sim");
+    navfuse_ok(&[
+        "simulate",
+        "--duration-s",
+        "40",
+        "--odo-scale",
+        "0.01",
+        "--out",
+        s(&sim),
+    ]);
+    let (imu, gnss, truth, odo) = (
+        sim.join("imu.csv"),
+        sim.join("gnss.csv"),
+        sim.join("truth.csv"),
+        sim.join("odo.csv"),
+    );
+    let sol = dir.join("sol.csv");
+    let inn = dir.join("innovations.csv");
+    navfuse_ok(&[
+        "replay",
+        "--quiet",
+        "--config",
+        s(&sim.join("config.toml")),
+        "--imu",
+        s(&imu),
+        "--gnss",
+        s(&gnss),
+        "--odo",
+        s(&odo),
+        "--out",
+        s(&sol),
+        "--innovations",
+        s(&inn),
+    ]);
+    navfuse_ok(&[
+        "evaluate",
+        "--solution",
+        s(&sol),
+        "--truth",
+        s(&truth),
+        "--innovations",
+        s(&inn),
+    ]);
+    navfuse_ok(&["baseline", "--imu", s(&imu)]);
+    navfuse_ok(&["baseline", "--gnss", s(&gnss)]);
+    every_trajectory_role(&[sol, truth], &gnss, &dir);
+}
+
+#[test]
+fn issue_25_compare_outputs_and_shipped_exports_are_read_by_every_reader() {
+    let Some(data) = shared_data() else { return };
+    let d = data.join("logs/px4_sitl_mission");
+    let dir = scratch("roundtrip-log");
+    let (csol, onboard) = (dir.join("compare.csv"), dir.join("onboard.csv"));
+    navfuse_ok(&[
+        "compare",
+        s(&d.join("px4_sitl_mission.ulg")),
+        "--out",
+        s(&csol),
+        "--out-onboard",
+        s(&onboard),
+    ]);
+    // The onboard altitude is above MSL: written as alt_m, scored with the mean removed.
+    let header = std::fs::read_to_string(&onboard).expect("onboard");
+    assert!(
+        header.starts_with("time_s,lat_deg,lon_deg,alt_m,"),
+        "{}",
+        header.lines().next().unwrap_or("")
+    );
+    let v = evaluate(&csol, &onboard);
+    assert!(
+        v["vertical_note"]
+            .as_str()
+            .is_some_and(|n| n.contains("mean offset removed")),
+        "{v}"
+    );
+    // The autopilot's own exports: estimate.csv (t_s, alt_m, vn_mps, roll_rad...), gps.csv
+    // (alt_m, nsat) and imu.csv (gx_rads, ax_mps2) in the same time base as the log.
+    let estimate = d.join("estimate.csv");
+    let (gps, imu) = (d.join("gps.csv"), d.join("imu.csv"));
+    let esol = dir.join("exports.csv");
+    navfuse_ok(&[
+        "replay",
+        "--quiet",
+        "--config",
+        s(&config("px4-default.toml")),
+        "--format",
+        "csv",
+        "--imu",
+        s(&imu),
+        "--gnss",
+        s(&gps),
+        "--end",
+        "1710773370",
+        "--out",
+        s(&esol),
+    ]);
+    navfuse_ok(&["baseline", "--imu", s(&imu)]);
+    navfuse_ok(&["baseline", "--gnss", s(&gps)]);
+    every_trajectory_role(&[csol, onboard, estimate, esol], &gps, &dir);
+}
