@@ -4,8 +4,17 @@
 //! A [`Figure`] is a title, a legend strip and one or more stacked [`Panel`]s sharing the x
 //! axis; a panel is a list of [`Layer`]s drawn in order (shaded spans, bands, lines, dots).
 //! plotters does not clip, so every coordinate is clamped into the panel's axis range here.
+//!
+//! Two rules keep figures readable:
+//! * a time axis whose values are large (Unix-epoch seconds of a PX4 log, 1.7e9) is drawn in
+//!   seconds from an origin that the axis label names ([`Figure::set_time_axis`]), so ticks
+//!   read `0, 5, 10` and not `1.7e9` on every one;
+//! * a panel with [`Panel::clip_outliers`] sizes its y axis to the typical values (between the
+//!   2nd and 98th percentiles, widened); when spikes (a GNSS outage) reach far beyond, they are
+//!   drawn at the axis edge with triangle markers and a note gives how far they go.
 
 use crate::error::ReportError;
+use navfuse_io::Sig;
 use plotters::coord::ranged1d::ValueFormatter;
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
@@ -87,6 +96,8 @@ pub struct Panel {
     pub y_scale: Scale,
     /// Values the y axis always shows (a gate line not at the edge).
     pub y_include: Vec<f64>,
+    /// Size a linear y axis to the typical values and mark the points beyond it.
+    pub clip_outliers: bool,
 }
 
 impl Panel {
@@ -96,6 +107,7 @@ impl Panel {
             layers: Vec::new(),
             y_scale: Scale::Linear,
             y_include: Vec::new(),
+            clip_outliers: false,
         }
     }
 }
@@ -121,6 +133,8 @@ pub struct Figure {
     pub panel_height: u32,
     /// Same metres per pixel on both axes (the track plot).
     pub equal_aspect: bool,
+    /// Subtracted from every x value before drawing (the origin of a time axis).
+    pub x_origin: f64,
 }
 
 const TITLE_H: u32 = 34;
@@ -139,6 +153,23 @@ impl Figure {
             width: 1100,
             panel_height: 240,
             equal_aspect: false,
+            x_origin: 0.0,
+        }
+    }
+
+    /// Make the x axis a time axis over `[t_first, t_last]` (s): when the times are large
+    /// next to the span (see [`time_origin`]), the axis shows seconds from `t_first` and the
+    /// label names that origin.
+    pub fn set_time_axis(&mut self, t_first: f64, t_last: f64) {
+        match time_origin(t_first, t_last) {
+            Some(t0) => {
+                self.x_origin = t0;
+                self.x_desc = format!("time since time_s = {t0} (s)");
+            }
+            None => {
+                self.x_origin = 0.0;
+                self.x_desc = "time_s (s)".into();
+            }
         }
     }
 
@@ -152,7 +183,14 @@ impl Figure {
         {
             let root =
                 SVGBackend::with_string(&mut svg, (self.width, self.height())).into_drawing_area();
-            self.draw(&root).map_err(|msg| ReportError::Plot {
+            let shifted;
+            let fig = if self.x_origin != 0.0 {
+                shifted = self.shifted(-self.x_origin);
+                &shifted
+            } else {
+                self
+            };
+            fig.draw(&root).map_err(|msg| ReportError::Plot {
                 name: self.name.clone(),
                 msg,
             })?;
@@ -162,6 +200,29 @@ impl Figure {
             })?;
         }
         Ok(svg)
+    }
+
+    /// A copy with every x value moved by `dx`.
+    fn shifted(&self, dx: f64) -> Figure {
+        let mut f = self.clone();
+        f.x_origin = 0.0;
+        let mv = |q: &mut (f64, f64)| q.0 += dx;
+        for p in &mut f.panels {
+            for l in &mut p.layers {
+                match l {
+                    Layer::Spans { spans, .. } => spans.iter_mut().for_each(|s| {
+                        s.0 += dx;
+                        s.1 += dx;
+                    }),
+                    Layer::Band { polys, .. } => polys.iter_mut().flatten().for_each(mv),
+                    Layer::Line { runs, .. } => runs.iter_mut().flatten().for_each(mv),
+                    Layer::Dots { pts, .. } => pts.iter_mut().for_each(mv),
+                    Layer::Marker { at, .. } => mv(at),
+                    Layer::HLine { .. } => {}
+                }
+            }
+        }
+        f
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
@@ -179,7 +240,8 @@ impl Figure {
         let x_range = pad_range(self.x_extent(), self.x_scale, 0.01);
         for (k, (panel, area)) in self.panels.iter().zip(&areas).enumerate() {
             let last = k + 1 == self.panels.len();
-            let y_range = pad_range(panel_y_extent(panel), panel.y_scale, 0.05);
+            let (y_ext, clipped) = y_range(panel);
+            let y_range = pad_range(y_ext, panel.y_scale, 0.05);
             let x_desc = if last { self.x_desc.as_str() } else { "" };
             let (xr, yr) = if self.equal_aspect {
                 let (w, h) = plot_dims(area, x_desc, &panel.y_desc)?;
@@ -194,6 +256,9 @@ impl Figure {
                         .map_err(e)?;
                     mesh(&mut c, x_desc, &panel.y_desc, (xr, yr))?;
                     draw_layers(c.plotting_area(), &panel.layers, xr, yr)?;
+                    if let Some(clip) = &clipped {
+                        draw_clipped(c.plotting_area(), &panel.layers, clip, xr, yr)?;
+                    }
                 }
                 (Scale::Linear, Scale::Log) => {
                     let mut c = builder(area, x_desc)
@@ -289,6 +354,161 @@ fn panel_y_extent(p: &Panel) -> (f64, f64) {
         .unwrap_or(if log { (0.1, 10.0) } else { (-1.0, 1.0) })
 }
 
+/// Percentiles that bound the typical values of a [`Panel::clip_outliers`] panel.
+const TYPICAL_PERCENTILES: (f64, f64) = (0.02, 0.98);
+/// The typical range is widened by this fraction of its width on each side.
+const TYPICAL_MARGIN: f64 = 0.5;
+/// The axis is clipped only when all the data would need this many times the widened
+/// typical range.
+const CLIP_WHEN_WIDER: f64 = 2.0;
+
+/// What a clipped axis leaves out: the extent of everything drawn, and of the lines and
+/// dots alone (without the bands).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Clipped {
+    pub full: (f64, f64),
+    pub values: (f64, f64),
+}
+
+/// The y extent a panel's axis shows (before padding), and whether points lie beyond it.
+pub fn y_range(p: &Panel) -> ((f64, f64), Option<Clipped>) {
+    let full = panel_y_extent(p);
+    if !p.clip_outliers || p.y_scale != Scale::Linear {
+        return (full, None);
+    }
+    let mut v: Vec<f64> = Vec::new();
+    let mut values = Extent::default();
+    for l in &p.layers {
+        match l {
+            Layer::Line { runs, .. } => runs.iter().flatten().for_each(|q| {
+                values.add(q.1);
+                v.push(q.1);
+            }),
+            Layer::Dots { pts, .. } => pts.iter().for_each(|q| {
+                values.add(q.1);
+                v.push(q.1);
+            }),
+            Layer::Band { polys, extent, .. } => v.extend(
+                polys
+                    .iter()
+                    .flatten()
+                    .map(|q| extent.map_or(q.1, |(a, b)| q.1.clamp(a, b))),
+            ),
+            _ => {}
+        }
+    }
+    v.retain(|x| x.is_finite());
+    if v.len() < 20 {
+        return (full, None);
+    }
+    v.sort_by(f64::total_cmp);
+    let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+    let (lo, hi) = (at(TYPICAL_PERCENTILES.0), at(TYPICAL_PERCENTILES.1));
+    let w = (hi - lo).max(1e-12 * lo.abs().max(hi.abs()));
+    let (mut a, mut b) = (lo - TYPICAL_MARGIN * w, hi + TYPICAL_MARGIN * w);
+    if full.1 - full.0 <= CLIP_WHEN_WIDER * (b - a) {
+        return (full, None);
+    }
+    // Gate lines and included values stay on the axis.
+    for y in p
+        .y_include
+        .iter()
+        .chain(p.layers.iter().filter_map(|l| match l {
+            Layer::HLine { y, .. } => Some(y),
+            _ => None,
+        }))
+    {
+        if y.is_finite() {
+            a = a.min(*y);
+            b = b.max(*y);
+        }
+    }
+    let values = values.get().unwrap_or((a, b));
+    (
+        (a.max(full.0), b.min(full.1)),
+        Some(Clipped { full, values }),
+    )
+}
+
+/// Where a time axis over `[t_first, t_last]` should start counting: `Some(t_first)` when
+/// the times are large (at least 1e6 s, or 1e5 times the span), so that tick labels would
+/// need more digits than they have; `None` to show the times as they are.
+pub fn time_origin(t_first: f64, t_last: f64) -> Option<f64> {
+    let big = t_first.abs().max(t_last.abs());
+    let span = (t_last - t_first).abs();
+    (t_first.is_finite() && t_last.is_finite() && (big >= 1e6 || big >= 1e5 * span))
+        .then_some(t_first)
+        .filter(|t| *t != 0.0)
+}
+
+/// Triangle markers at the edge for line and dot points beyond a clipped axis (at most one
+/// per pixel column), and a note of how far the data goes.
+fn draw_clipped<DB, CT>(
+    area: &DrawingArea<DB, CT>,
+    layers: &[Layer],
+    clip: &Clipped,
+    xr: (f64, f64),
+    yr: (f64, f64),
+) -> Result<(), String>
+where
+    DB: DrawingBackend,
+    CT: CoordTranslate<From = (f64, f64)>,
+{
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    const MARKS: usize = 300;
+    let cell = (xr.1 - xr.0) / MARKS as f64;
+    let mut marked = vec![[false; 2]; MARKS + 1];
+    for l in layers {
+        let (pts, color): (Vec<(f64, f64)>, RGBColor) = match l {
+            Layer::Line { runs, color, .. } => (runs.iter().flatten().copied().collect(), *color),
+            Layer::Dots { pts, color, .. } => (pts.clone(), *color),
+            _ => continue,
+        };
+        for (x, y) in pts {
+            if !(x >= xr.0 && x <= xr.1 && y.is_finite()) || (y >= yr.0 && y <= yr.1) {
+                continue;
+            }
+            let above = y > yr.1;
+            let k = (((x - xr.0) / cell) as usize).min(MARKS);
+            if std::mem::replace(&mut marked[k][usize::from(above)], true) {
+                continue;
+            }
+            let at = if above { (x, yr.1) } else { (x, yr.0) };
+            let marker = if above {
+                TriangleMarker::new(at, 5, color.filled())
+            } else {
+                // A negative size turns the triangle upside down.
+                TriangleMarker::new(at, -5, color.filled())
+            };
+            area.draw(&marker).map_err(e)?;
+        }
+    }
+    let mut beyond = Vec::new();
+    if clip.values.1 > yr.1 {
+        beyond.push(format!("values up to {} (▲)", Sig(clip.values.1, 3)));
+    }
+    if clip.values.0 < yr.0 {
+        beyond.push(format!("values down to {} (▼)", Sig(clip.values.0, 3)));
+    }
+    if clip.full != clip.values && (clip.full.0 < yr.0 || clip.full.1 > yr.1) {
+        beyond.push(format!(
+            "the band spans {} .. {}",
+            Sig(clip.full.0, 3),
+            Sig(clip.full.1, 3)
+        ));
+    }
+    if !beyond.is_empty() {
+        let note = format!(
+            "axis shows the typical values; beyond it: {}",
+            beyond.join(", ")
+        );
+        let at = (xr.0 + 0.01 * (xr.1 - xr.0), yr.1);
+        area.draw(&(EmptyElement::at(at) + Text::new(note, (4, 4), (FONT, 14).into_font())))
+            .map_err(e)?;
+    }
+    Ok(())
+}
+
 /// Widen a range by `frac` on each side (in log space for a log axis); a degenerate range
 /// gets a small symmetric width.
 fn pad_range((a, b): (f64, f64), scale: Scale, frac: f64) -> (f64, f64) {
@@ -361,7 +581,7 @@ fn tick(v: f64, zero: f64) -> String {
     if a <= zero {
         "0".into()
     } else if !(1e-3..1e7).contains(&a) {
-        format!("{v:.1e}")
+        Sig(v, 3).to_string()
     } else if a >= 100.0 {
         format!("{v:.0}")
     } else {
@@ -637,5 +857,85 @@ mod tests {
         let (x, y) = equal_aspect((0.0, 100.0), (0.0, 10.0), 500, 500);
         assert_eq!(x, (0.0, 100.0));
         assert!((y.1 - y.0 - 100.0).abs() < 1e-9);
+    }
+
+    fn line(pts: Vec<(f64, f64)>) -> Layer {
+        Layer::Line {
+            runs: vec![pts],
+            color: colors::ESTIMATE,
+            width: 1,
+            dashed: false,
+        }
+    }
+
+    /// Issue 25, item 5: a PX4 log's Unix-epoch times on the axis are seconds from the
+    /// first row, and the label names that origin; no tick reads 1.7e9.
+    #[test]
+    fn large_times_are_drawn_from_a_labelled_origin() {
+        let t0 = 1_710_773_350.354;
+        let mut f = Figure::new("t", "epoch times", "time_s (s)");
+        let mut p = Panel::new("error (m)");
+        p.layers.push(line(
+            (0..300)
+                .map(|k| (t0 + 0.1 * k as f64, (k % 7) as f64))
+                .collect(),
+        ));
+        p.layers.push(Layer::Spans {
+            spans: vec![(t0 + 5.0, t0 + 8.0)],
+            color: colors::DEAD_RECKONING,
+            opacity: 0.2,
+        });
+        f.panels.push(p);
+        f.set_time_axis(t0, t0 + 29.9);
+        assert_eq!(f.x_origin, t0);
+        let svg = f.to_svg().expect("svg");
+        assert!(
+            svg.contains("time since time_s = 1710773350.354 (s)"),
+            "{svg}"
+        );
+        assert!(!svg.contains("1.7e9") && !svg.contains("1.71e9"), "{svg}");
+        assert!(
+            svg.contains("\n10\n</text>") && svg.contains("\n20\n</text>"),
+            "ticks in seconds: {svg}"
+        );
+        // Times that read well as they are keep their axis.
+        assert_eq!(time_origin(456_300.0, 459_700.0), None);
+        assert_eq!(time_origin(0.0, 100.0), None);
+        assert_eq!(time_origin(456_300.0, 456_300.5), Some(456_300.0));
+        assert_eq!(time_origin(t0, t0 + 30.0), Some(t0));
+    }
+
+    /// Issue 25, item 5: an outage spike does not squash the typical error: the axis is
+    /// sized from the percentiles, the spike is marked at the edge and the note says how
+    /// far it goes.
+    #[test]
+    fn spikes_are_clipped_and_marked() {
+        let noise: Vec<(f64, f64)> = (0..2000)
+            .map(|k| (k as f64, ((k * 37 % 101) as f64 / 50.0) - 1.0))
+            .collect();
+        let mut spiky = noise.clone();
+        for q in &mut spiky[1000..1020] {
+            q.1 = 480.0 + q.0 - 1000.0;
+        }
+        let mut p = Panel::new("north error (m)");
+        p.clip_outliers = true;
+        p.layers.push(line(spiky));
+        let ((a, b), clipped) = y_range(&p);
+        assert!(a >= -2.5 && b <= 2.5, "typical range {a}..{b}");
+        assert_eq!(clipped.map(|c| c.full.1), Some(499.0));
+        let mut f = Figure::new("c", "clipped", "time_s (s)");
+        f.panels.push(p.clone());
+        let svg = f.to_svg().expect("svg");
+        assert!(
+            svg.contains("axis shows the typical values; beyond it: values up to 499 (▲)"),
+            "{svg}"
+        );
+        // Without spikes, or without the flag, the axis shows everything.
+        let mut calm = Panel::new("calm");
+        calm.clip_outliers = true;
+        calm.layers.push(line(noise));
+        assert_eq!(y_range(&calm).1, None);
+        p.clip_outliers = false;
+        assert_eq!(y_range(&p), ((-1.0, 499.0), None));
     }
 }

@@ -22,7 +22,7 @@ use crate::table::{names, SolutionTable, Status};
 use nalgebra::{Matrix3, Vector3};
 use navfuse_core::wgs84::{c_ne, lla_to_ecef};
 use navfuse_core::GnssSample;
-use navfuse_io::TrajectoryRow;
+use navfuse_io::{Sig, TrajectoryRow};
 use plotters::style::RGBColor;
 use std::path::{Path, PathBuf};
 
@@ -252,6 +252,11 @@ impl<'a> Context<'a> {
         }
     }
 
+    /// Seconds from the first row on the x axis when the times are large (Unix epoch).
+    fn time_axis(&self, fig: &mut Figure) {
+        fig.set_time_axis(self.t[0], self.t[self.t.len() - 1]);
+    }
+
     /// Shaded status stretches: aligning (grey) and dead reckoning (orange).
     fn span_layers(&self) -> Vec<Layer> {
         let mut out = Vec::new();
@@ -440,6 +445,7 @@ impl<'a> Context<'a> {
         wrap_last: bool,
     ) -> Figure {
         let mut fig = Figure::new(name, title, "time_s (s)");
+        self.time_axis(&mut fig);
         fig.legend
             .push((Swatch::Line(colors::ESTIMATE, false), main_label.into()));
         if sigma.is_some() {
@@ -454,6 +460,8 @@ impl<'a> Context<'a> {
         self.legend_spans(&mut fig);
         for k in 0..3 {
             let mut p = Panel::new(axes[k]);
+            // Errors: the axis shows the typical error, outage spikes are marked at its edge.
+            p.clip_outliers = !band_centered;
             p.layers.extend(self.span_layers());
             let wrap = wrap_last && k == 2;
             if let Some(sig) = sigma {
@@ -728,6 +736,7 @@ impl<'a> Context<'a> {
             "GNSS innovation test ratios (NIS over the gate; > 1 rejected)",
             "time_s (s)",
         );
+        self.time_axis(&mut fig);
         fig.panel_height = 260;
         fig.legend
             .push((Swatch::Dot(colors::ESTIMATE), "update, accepted".into()));
@@ -814,7 +823,7 @@ impl<'a> Context<'a> {
             s.push(SummaryRow::new(
                 g,
                 "row interval (median)",
-                format!("{dt:.4} s ({:.1} Hz)", 1.0 / dt),
+                format!("{} s ({} Hz)", Sig(dt, 3), Sig(1.0 / dt, 3)),
             ));
         }
         if let Some(st) = &self.sol.status {
@@ -858,8 +867,9 @@ impl<'a> Context<'a> {
                     "GNSS updates",
                     format!("{label} test ratio"),
                     format!(
-                        "{} updates, {rejected} over the gate, median {median:.3}",
-                        u.len()
+                        "{} updates, {rejected} over the gate, median {}",
+                        u.len(),
+                        Sig(median, 3)
                     ),
                 ));
             }
@@ -879,5 +889,95 @@ impl<'a> Context<'a> {
             ));
         }
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use navfuse_core::units::DEG;
+    use navfuse_io::solution::COLUMNS;
+
+    /// Issue 25, items 5 and 9: a PX4-like solution (Unix-epoch times, test ratios of a few
+    /// 1e-4) against a reference with an outage spike.
+    #[test]
+    fn epoch_times_small_ratios_and_a_spike() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("sol.csv");
+        let t0 = 1_710_773_350.35;
+        let col = |n: &str| COLUMNS.iter().position(|c| *c == n).expect("column");
+        let mut text = COLUMNS.join(",");
+        text.push('\n');
+        let n = 600;
+        for k in 0..n {
+            let mut cells = vec![String::new(); COLUMNS.len()];
+            cells[col(names::TIME)] = format!("{}", t0 + 0.1 * k as f64);
+            cells[col(names::LAT)] = "47.3977".into();
+            cells[col(names::LON)] = "8.5455".into();
+            cells[col(names::HEIGHT)] = "488".into();
+            for c in names::POS_STD {
+                cells[col(c)] = "0.5".into();
+            }
+            let r = 0.00043 * (1.0 + ((k % 10) as f64 - 5.0) * 1e-3);
+            cells[col(names::POS_TEST_RATIO)] = format!("{r}");
+            cells[col(names::STATUS)] = "nominal".into();
+            text.push_str(&cells.join(","));
+            text.push('\n');
+        }
+        std::fs::write(&path, text).expect("write");
+        let sol = SolutionTable::read(&path).expect("read");
+        // The reference: centimetres off, except 2 s where it is 40 m off (an outage).
+        let reference: Vec<TrajectoryRow> = (0..n)
+            .map(|k| {
+                let off = if (300..320).contains(&k) {
+                    40.0
+                } else {
+                    0.01 * (k % 3) as f64
+                };
+                TrajectoryRow {
+                    t_s: t0 + 0.1 * k as f64,
+                    lat_rad: (47.3977 + off / 111_200.0) * DEG,
+                    lon_rad: 8.5455 * DEG,
+                    height_m: 488.0,
+                    ..TrajectoryRow::default()
+                }
+            })
+            .collect();
+        let report = Report::build(&ReportInput {
+            title: "t".into(),
+            solution: &sol,
+            reference: Some(&reference),
+            onboard: None,
+            gnss: None,
+            extra_summary: Vec::new(),
+        })
+        .expect("report");
+        let ratio = report
+            .summary
+            .iter()
+            .find(|r| r.name == "position test ratio")
+            .expect("ratio row");
+        assert!(ratio.value.ends_with("median 0.000430"), "{}", ratio.value);
+        let svg = |name: &str| {
+            &report
+                .figures
+                .iter()
+                .find(|f| f.name == name)
+                .expect("figure")
+                .svg
+        };
+        for name in ["position", "test_ratios"] {
+            let s = svg(name);
+            assert!(
+                s.contains("time since time_s = 1710773350.35 (s)"),
+                "{name}"
+            );
+            assert!(!s.contains("1.7e9") && !s.contains("1.71e9"), "{name}: {s}");
+        }
+        let pos = svg("position");
+        assert!(
+            pos.contains("axis shows the typical values; beyond it: values down to -40"),
+            "the spike is clipped and named: {pos}"
+        );
     }
 }
