@@ -34,6 +34,7 @@ use crate::table::{names, SolutionTable, Status};
 use navfuse_core::units::DEG;
 use navfuse_filter::chi2::chi2_quantile;
 use navfuse_io::innovations::InnovationRow;
+use navfuse_io::Sig;
 use navfuse_io::TrajectoryRow;
 
 /// Two-sided band probability of the per-sample and mean bounds.
@@ -348,18 +349,18 @@ impl SourceCheck {
     pub fn figures(&self) -> String {
         let c = &self.check;
         format!(
-            "n {} ({:.0} independent), mean/dof {:.3} (95% bounds {:.3}..{:.3}), outside the \
-             per-sample 95% band {:.1}% (below {:.1}%, above {:.1}%; 5% expected), median-based \
-             scale {:.2}",
+            "n {} ({:.0} independent), mean/dof {} (95% bounds {}..{}), outside the \
+             per-sample 95% band {}% (below {}%, above {}%; 5% expected), median-based \
+             scale {}",
             c.n,
             c.n_eff,
-            c.mean_per_dof,
-            c.bounds_per_dof.0,
-            c.bounds_per_dof.1,
-            100.0 * c.outside(),
-            100.0 * c.below,
-            100.0 * c.above,
-            c.scale
+            Sig(c.mean_per_dof, 3),
+            Sig(c.bounds_per_dof.0, 3),
+            Sig(c.bounds_per_dof.1, 3),
+            Sig(100.0 * c.outside(), 2),
+            Sig(100.0 * c.below, 2),
+            Sig(100.0 * c.above, 2),
+            Sig(c.scale, 2),
         )
     }
 }

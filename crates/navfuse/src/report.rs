@@ -129,28 +129,30 @@ fn score_rows(group: &str, s: &Score) -> Vec<SummaryRow> {
         "epochs scored",
         format!("{}", s.epochs),
     )];
+    // Significant digits: a millimetre RMS must not print as 0.0000 m.
     let rm = |v: RmsMax, unit: &str, digits: usize| {
         format!(
-            "rms {:.*} {unit}, max {:.*} {unit}",
-            digits, v.rms, digits, v.max
+            "rms {} {unit}, max {} {unit}",
+            navfuse_io::Sig(v.rms, digits),
+            navfuse_io::Sig(v.max, digits)
         )
     };
     out.push(SummaryRow::new(
         group,
         "horizontal position",
-        rm(s.horizontal_m, "m", 4),
+        rm(s.horizontal_m, "m", 3),
     ));
     out.push(SummaryRow::new(
         group,
         "vertical position",
         match s.vertical_note {
             Some(crate::evaluate::NO_HEIGHT) => crate::evaluate::NO_HEIGHT.to_string(),
-            Some(n) => format!("{} ({n})", rm(s.vertical_m, "m", 4)),
-            None => rm(s.vertical_m, "m", 4),
+            Some(n) => format!("{} ({n})", rm(s.vertical_m, "m", 3)),
+            None => rm(s.vertical_m, "m", 3),
         },
     ));
     if let Some(v) = s.velocity_mps {
-        out.push(SummaryRow::new(group, "velocity (3-D)", rm(v, "m/s", 4)));
+        out.push(SummaryRow::new(group, "velocity (3-D)", rm(v, "m/s", 3)));
     }
     for (name, v) in [
         ("roll", s.roll_deg),
@@ -158,7 +160,7 @@ fn score_rows(group: &str, s: &Score) -> Vec<SummaryRow> {
         ("yaw", s.yaw_deg),
     ] {
         if let Some(v) = v {
-            out.push(SummaryRow::new(group, name, rm(v, "deg", 4)));
+            out.push(SummaryRow::new(group, name, rm(v, "deg", 3)));
         }
     }
     if let Some(ab) = &s.accel_bias_mps2 {
