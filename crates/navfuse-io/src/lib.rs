@@ -2,11 +2,13 @@
 //! body FRD, the file's own time base); writers turn solution rows into files. Nothing here
 //! sees a covariance.
 
+pub mod columns;
 pub mod csvfmt;
 pub mod error;
 pub mod innovations;
 pub mod kfgins;
 pub mod merge;
+pub mod numfmt;
 pub mod solution;
 pub mod text;
 pub mod trajectory;
@@ -18,7 +20,9 @@ pub use error::{ReadError, SkipLog};
 /// Smaller steps back are glitches: those samples are skipped and counted.
 pub const NEW_SEGMENT_BACKSTEP_S: f64 = 10.0;
 pub use merge::Merged;
+pub use numfmt::{fmt_sig, fmt_value, fmt_values, Sig};
 
 /// The name errors give to input read from memory (the `*_bytes` / `from_bytes` readers).
 pub const MEMORY: &str = "<memory>";
-pub use trajectory::TrajectoryRow;
+pub use columns::Vertical;
+pub use trajectory::{Trajectory, TrajectoryRow};

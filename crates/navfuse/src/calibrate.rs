@@ -11,10 +11,10 @@
 //! configured value stays (issue 25, item 10).
 
 use crate::cli::ReplayArgs;
-use crate::output::fmt_sig;
 use crate::replay::{self, CalibrationResult};
 use anyhow::{bail, Result};
 use navfuse_core::units::DEG;
+use navfuse_io::fmt_value;
 use std::io::Write;
 
 /// Initial std of the lever arm when the config does not enable it itself (m): a lever arm
@@ -134,7 +134,7 @@ fn weak_axes(c: &CalibrationResult) -> Vec<&'static str> {
 /// sigma of zero are marked.
 pub fn print_estimates(c: &CalibrationResult, out: &mut impl Write) -> std::io::Result<()> {
     let (v, s, e) = (&c.value, &c.std, &c.estimated);
-    let g = |x: f64| fmt_sig(x, 4);
+    let g = |x: f64| fmt_value(x, 4);
     if e.lever_arm_std_m.is_some() {
         let weak = weak_axes(c);
         let note = if weak.is_empty() {
@@ -209,9 +209,9 @@ pub fn snippet(c: &CalibrationResult) -> String {
             if weak.is_empty() {
                 s.push_str(&format!(
                     "lever_arm_m = [{}, {}, {}]\n",
-                    fmt_sig(v.lever_arm_b.x, PASTE_SIG),
-                    fmt_sig(v.lever_arm_b.y, PASTE_SIG),
-                    fmt_sig(v.lever_arm_b.z, PASTE_SIG)
+                    fmt_value(v.lever_arm_b.x, PASTE_SIG),
+                    fmt_value(v.lever_arm_b.y, PASTE_SIG),
+                    fmt_value(v.lever_arm_b.z, PASTE_SIG)
                 ));
             } else {
                 s.push_str(&format!(
@@ -225,7 +225,7 @@ pub fn snippet(c: &CalibrationResult) -> String {
             if significant(v.time_offset_s, sd.time_offset_s) {
                 s.push_str(&format!(
                     "delay_s = {}\n",
-                    fmt_sig(c.delay_s + v.time_offset_s, PASTE_SIG)
+                    fmt_value(c.delay_s + v.time_offset_s, PASTE_SIG)
                 ));
             } else {
                 s.push_str(
@@ -238,7 +238,7 @@ pub fn snippet(c: &CalibrationResult) -> String {
     if e.odo_scale_std.is_some() {
         s.push_str("[odometer]\n");
         if significant(v.odo_scale, sd.odo_scale) {
-            s.push_str(&format!("scale = {}\n", fmt_sig(v.odo_scale, PASTE_SIG)));
+            s.push_str(&format!("scale = {}\n", fmt_value(v.odo_scale, PASTE_SIG)));
         } else {
             s.push_str(
                 "# scale not offered: the estimate is within 2 sigma of zero; keep the \

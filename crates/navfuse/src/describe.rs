@@ -2,17 +2,17 @@
 //! in significant digits (`5e-5 m/s^2`, `1.5e-4 m/s^2` for 15 mGal), never rounded to zero
 //! (issue 25, item 9).
 
-use crate::output::{fmt_sig, fmt_sig3};
 use navfuse_config::Plan;
 use navfuse_core::units::{DEG_PER_H, DEG_PER_SQRT_H, MPS_PER_SQRT_H, PPM};
 use navfuse_filter::Drift;
+use navfuse_io::{fmt_value, fmt_values};
 use std::fmt::Write;
 
 /// Significant digits of the printed values.
 const SIG: usize = 4;
 
 fn sig(x: f64) -> String {
-    fmt_sig(x, SIG)
+    fmt_value(x, SIG)
 }
 
 fn drift(d: &Drift, unit: f64, name: &str) -> String {
@@ -61,8 +61,8 @@ pub fn describe(p: &Plan) -> String {
     let _ = writeln!(
         s,
         "gnss lever arm {} m (body FRD), fallback std {} m, delay {} s, gate probability {}",
-        fmt_sig3(g.lever_arm_b.as_slice(), SIG),
-        fmt_sig3(g.pos_std_m.as_slice(), SIG),
+        fmt_values(g.lever_arm_b.as_slice(), SIG),
+        fmt_values(g.pos_std_m.as_slice(), SIG),
         sig(g.delay_s),
         g.gate_probability
     );

@@ -361,36 +361,14 @@ fn onboard_rows(data: &LogData) -> Vec<TrajectoryRow> {
         .collect()
 }
 
-/// Write the onboard estimate in the solution CSV columns (attitude and velocity where known),
-/// atomically like every output.
-fn write_onboard(rows: &[TrajectoryRow], out: &Path) -> Result<()> {
-    use std::io::Write;
+/// Write the onboard estimate in the solution CSV columns (attitude and velocity where
+/// known), its altitude as `alt_m` when the log gives it above MSL; atomically like every
+/// output.
+fn write_onboard(rows: &[TrajectoryRow], vertical: navfuse_io::Vertical, out: &Path) -> Result<()> {
     let tmp = crate::output::AtomicFile::create(out)?;
     let mut f = std::io::BufWriter::new(tmp.file()?);
-    writeln!(
-        f,
-        "time_s,lat_deg,lon_deg,height_m,vel_n_mps,vel_e_mps,vel_d_mps,roll_deg,pitch_deg,yaw_deg"
-    )?;
-    let deg = navfuse_core::units::DEG;
-    let opt = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x}"));
-    for r in rows {
-        let v = r.vel_n_mps;
-        let a = r.rpy_rad;
-        writeln!(
-            f,
-            "{},{},{},{},{},{},{},{},{},{}",
-            r.t_s,
-            r.lat_rad / deg,
-            r.lon_rad / deg,
-            r.height_m,
-            opt(v.map(|v| v.x)),
-            opt(v.map(|v| v.y)),
-            opt(v.map(|v| v.z)),
-            opt(a.map(|a| a.x / deg)),
-            opt(a.map(|a| a.y / deg)),
-            opt(a.map(|a| a.z / deg)),
-        )?;
-    }
+    navfuse_io::trajectory::write_csv(&mut f, rows, vertical)
+        .with_context(|| format!("writing {}", out.display()))?;
     let f = f
         .into_inner()
         .map_err(|e| e.into_error())
@@ -432,7 +410,11 @@ pub fn compare(args: &CompareArgs) -> Result<(Summary, Score, String)> {
     }
     let summary = summary?;
     if let Some(p) = &args.out_onboard {
-        write_onboard(&onboard_rows(&data), p)?;
+        let vertical = match data.onboard_height_ref {
+            navfuse_logs::HeightRef::Msl => navfuse_io::Vertical::OtherDatum,
+            navfuse_logs::HeightRef::Ellipsoid => navfuse_io::Vertical::Ellipsoid,
+        };
+        write_onboard(&onboard_rows(&data), vertical, p)?;
     }
     let Some(score) = score.transpose()?.flatten() else {
         bail!(

@@ -61,38 +61,6 @@ fn keep_created(dirs: &[PathBuf]) {
     }
 }
 
-/// A number with `sig` significant digits, in scientific notation when it is small or large
-/// (`5e-5`, `1.5e-4`, `0.003`, `12.5`, `2.5e6`): never rounded to zero, trailing zeros
-/// dropped. Private to the binary for now (a shared helper is planned in a library crate).
-pub fn fmt_sig(x: f64, sig: usize) -> String {
-    let sig = sig.max(1);
-    if !x.is_finite() || x == 0.0 {
-        return format!("{x}");
-    }
-    let trim = |s: &str| -> String {
-        if s.contains('.') {
-            s.trim_end_matches('0').trim_end_matches('.').to_string()
-        } else {
-            s.to_string()
-        }
-    };
-    // The exponent after rounding to `sig` digits (9.9996 at 4 digits is 10.00).
-    let sci = format!("{:.*e}", sig - 1, x);
-    let (mantissa, exp) = sci.split_once('e').expect("{:e} has an exponent");
-    let exp: i32 = exp.parse().expect("{:e} exponent is an integer");
-    if !(-3..6).contains(&exp) {
-        return format!("{}e{exp}", trim(mantissa));
-    }
-    let decimals = (sig as i32 - 1 - exp).max(0) as usize;
-    trim(&format!("{x:.decimals$}"))
-}
-
-/// [`fmt_sig`] of each element, comma-separated in brackets: `[0.136, -0.301, 5e-5]`.
-pub fn fmt_sig3(v: &[f64], sig: usize) -> String {
-    let parts: Vec<String> = v.iter().map(|x| fmt_sig(*x, sig)).collect();
-    format!("[{}]", parts.join(", "))
-}
-
 fn forget(tmp: &Path) {
     if let Ok(mut v) = OPEN_TMP.lock() {
         v.retain(|p| p != tmp);
@@ -246,25 +214,4 @@ pub fn same_file(a: &Path, b: &Path) -> bool {
         (std::fs::canonicalize(a), std::fs::canonicalize(b)),
         (Ok(x), Ok(y)) if x == y
     )
-}
-
-#[cfg(test)]
-mod tests {
-    use super::fmt_sig;
-
-    #[test]
-    fn small_values_keep_their_digits() {
-        assert_eq!(fmt_sig(5e-5, 4), "5e-5");
-        assert_eq!(fmt_sig(1.5e-4, 4), "1.5e-4");
-        assert_eq!(fmt_sig(-2.346e-7, 3), "-2.35e-7");
-        assert_eq!(fmt_sig(0.003, 4), "0.003");
-        assert_eq!(fmt_sig(0.027, 4), "0.027");
-        assert_eq!(fmt_sig(0.136, 4), "0.136");
-        assert_eq!(fmt_sig(14400.0, 4), "14400");
-        assert_eq!(fmt_sig(9.99996, 4), "10");
-        assert_eq!(fmt_sig(0.3, 4), "0.3");
-        assert_eq!(fmt_sig(2.5e6, 4), "2.5e6");
-        assert_eq!(fmt_sig(0.0, 4), "0");
-        assert_eq!(fmt_sig(f64::NAN, 4), "NaN");
-    }
 }

@@ -207,14 +207,14 @@ impl Summary {
             };
             writeln!(out, "alignment: {method}")?;
             if a.t_s.is_finite() {
-                use crate::output::fmt_sig;
+                use navfuse_io::fmt_value;
                 writeln!(
                     out,
                     "alignment done at {:.3} s: roll {r:.3} pitch {p:.3} yaw {y:.3} deg, std {} {} {} deg",
                     a.t_s,
-                    fmt_sig(std.x, 3),
-                    fmt_sig(std.y, 3),
-                    fmt_sig(std.z, 3)
+                    fmt_value(std.x, 3),
+                    fmt_value(std.y, 3),
+                    fmt_value(std.z, 3)
                 )?;
             }
         }
@@ -867,7 +867,7 @@ const MOVING_MPS: f64 = 0.5;
 
 /// Why the alignment never completed: what it needed and what the data lacked.
 fn alignment_reason(summary: &Summary, plan: &Plan, imu: &Path) -> String {
-    use crate::output::fmt_sig;
+    use navfuse_io::fmt_value;
     let (t0, t1) = (
         summary.segments.first().map_or(f64::NAN, |g| g.t_first),
         summary.segments.last().map_or(f64::NAN, |g| g.t_last),
@@ -879,8 +879,8 @@ fn alignment_reason(summary: &Summary, plan: &Plan, imu: &Path) -> String {
     if length.is_nan() || length < need_s {
         why.push(format!(
             "the IMU data lasts {} s, shorter than the {} s at rest that levelling needs",
-            fmt_sig(length.max(0.0), 3),
-            fmt_sig(need_s, 3)
+            fmt_value(length.max(0.0), 3),
+            fmt_value(need_s, 3)
         ));
     } else {
         // Gyrocompassing over the whole span, the best case: can the gyros see north?
@@ -893,8 +893,8 @@ fn alignment_reason(summary: &Summary, plan: &Plan, imu: &Path) -> String {
             why.push(format!(
                 "the gyros are too noisy to find north at rest (gyrocompass yaw std {} deg, \
                  limit {} deg)",
-                fmt_sig(yaw_std / DEG, 3),
-                fmt_sig(plan.align.gyrocompass_max_yaw_std_rad / DEG, 3)
+                fmt_value(yaw_std / DEG, 3),
+                fmt_value(plan.align.gyrocompass_max_yaw_std_rad / DEG, 3)
             ));
         }
     }
@@ -910,13 +910,13 @@ fn alignment_reason(summary: &Summary, plan: &Plan, imu: &Path) -> String {
             if seen.max_speed_mps.is_nan() {
                 "unknown".to_string()
             } else {
-                fmt_sig(seen.max_speed_mps, 2)
+                fmt_value(seen.max_speed_mps, 2)
             }
         ));
     } else {
         why.push(format!(
             "the motion (GNSS up to {} m/s) never settled the heading",
-            fmt_sig(seen.max_speed_mps, 2)
+            fmt_value(seen.max_speed_mps, 2)
         ));
     }
     format!(
@@ -928,7 +928,7 @@ fn alignment_reason(summary: &Summary, plan: &Plan, imu: &Path) -> String {
         summary.imu_read,
         summary.gnss_in_file - summary.gnss_excluded,
         why.join(", "),
-        fmt_sig(need_s, 3)
+        fmt_value(need_s, 3)
     )
 }
 

@@ -5,7 +5,7 @@
 //! evaluate` does for the summary table, and writes the files.
 
 use crate::cli::TruthFormat;
-use crate::evaluate::{read_reference, score, RmsMax, Score};
+use crate::evaluate::{read_reference_vertical, score_reference, RmsMax, Score};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use navfuse_report::consistency;
@@ -139,26 +139,30 @@ fn score_rows(group: &str, s: &Score) -> Vec<SummaryRow> {
         "epochs scored",
         format!("{}", s.epochs),
     )];
-    use crate::output::fmt_sig;
+    // Significant digits: a millimetre RMS must not print as 0.0000 m.
     let rm = |v: RmsMax, unit: &str, digits: usize| {
         format!(
             "rms {} {unit}, max {} {unit}",
-            fmt_sig(v.rms, digits),
-            fmt_sig(v.max, digits)
+            navfuse_io::Sig(v.rms, digits),
+            navfuse_io::Sig(v.max, digits)
         )
     };
     out.push(SummaryRow::new(
         group,
         "horizontal position",
-        rm(s.horizontal_m, "m", 4),
+        rm(s.horizontal_m, "m", 3),
     ));
     out.push(SummaryRow::new(
         group,
         "vertical position",
-        rm(s.vertical_m, "m", 4),
+        match s.vertical_note {
+            Some(crate::evaluate::NO_HEIGHT) => crate::evaluate::NO_HEIGHT.to_string(),
+            Some(n) => format!("{} ({n})", rm(s.vertical_m, "m", 3)),
+            None => rm(s.vertical_m, "m", 3),
+        },
     ));
     if let Some(v) = s.velocity_mps {
-        out.push(SummaryRow::new(group, "velocity (3-D)", rm(v, "m/s", 4)));
+        out.push(SummaryRow::new(group, "velocity (3-D)", rm(v, "m/s", 3)));
     }
     for (name, v) in [
         ("roll", s.roll_deg),
@@ -166,7 +170,7 @@ fn score_rows(group: &str, s: &Score) -> Vec<SummaryRow> {
         ("yaw", s.yaw_deg),
     ] {
         if let Some(v) = v {
-            out.push(SummaryRow::new(group, name, rm(v, "deg", 4)));
+            out.push(SummaryRow::new(group, name, rm(v, "deg", 3)));
         }
     }
     if let Some(ab) = &s.accel_bias_mps2 {
@@ -175,9 +179,9 @@ fn score_rows(group: &str, s: &Score) -> Vec<SummaryRow> {
             "accel bias rms (x, y, z)",
             format!(
                 "{}, {}, {} m/s^2",
-                fmt_sig(ab[0].rms, 3),
-                fmt_sig(ab[1].rms, 3),
-                fmt_sig(ab[2].rms, 3)
+                navfuse_io::Sig(ab[0].rms, 3),
+                navfuse_io::Sig(ab[1].rms, 3),
+                navfuse_io::Sig(ab[2].rms, 3)
             ),
         ));
     }
@@ -207,11 +211,11 @@ pub fn report(args: &ReportArgs) -> Result<()> {
     let gate_probability = crate::evaluate::gate_probability(args.config.as_deref())?;
     let sol = read_solution(&args.solution)?;
     let reference = match &args.reference {
-        Some(p) => Some(read_reference(p, args.reference_format)?),
+        Some(p) => Some(read_reference_vertical(p, args.reference_format)?),
         None => None,
     };
     let onboard = match &args.onboard {
-        Some(p) => Some(read_reference(p, None)?),
+        Some(p) => Some(read_reference_vertical(p, None)?),
         None => None,
     };
     let gnss = match &args.gnss {
@@ -221,14 +225,15 @@ pub fn report(args: &ReportArgs) -> Result<()> {
     let rows = sol.trajectory();
     let mut extra = Vec::new();
     if let Some(r) = &reference {
-        let s = score(&rows, r, None, None, &[]);
+        let s = score_reference(&rows, r, None, None, &[]);
         if s.epochs == 0 {
             eprintln!("warning: the solution and the reference do not overlap in time");
         } else {
             extra.extend(score_rows("error vs reference (as navfuse evaluate)", &s));
         }
         if let Some(o) = &onboard {
-            let s = score(o, r, None, None, &[]);
+            let other = [r.vertical, o.vertical].contains(&navfuse_io::Vertical::OtherDatum);
+            let s = crate::evaluate::score_with(&o.rows, &r.rows, None, None, &[], other);
             if s.epochs > 0 {
                 extra.extend(score_rows("onboard estimate vs reference", &s));
             }
@@ -238,7 +243,7 @@ pub fn report(args: &ReportArgs) -> Result<()> {
         gate_probability,
         ..consistency::Options::default()
     };
-    let verdict = consistency::assess(&sol, reference.as_deref(), &opt);
+    let verdict = consistency::assess(&sol, reference.as_ref().map(|r| r.rows.as_slice()), &opt);
     // The verdict before the scores in the summary table.
     let mut rows_first = verdict.summary_rows();
     rows_first.append(&mut extra);
@@ -250,8 +255,8 @@ pub fn report(args: &ReportArgs) -> Result<()> {
     let report = Report::build(&ReportInput {
         title: format!("navfuse report: {name}"),
         solution: &sol,
-        reference: reference.as_deref(),
-        onboard: onboard.as_deref(),
+        reference: reference.as_ref().map(|r| r.rows.as_slice()),
+        onboard: onboard.as_ref().map(|r| r.rows.as_slice()),
         gnss: gnss.as_deref(),
         extra_summary: extra,
     })?;
