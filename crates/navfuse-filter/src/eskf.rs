@@ -1,6 +1,7 @@
 //! The error-state extended Kalman filter: nominal state, covariance, prediction on IMU
 //! increments, Joseph-form updates, closed-loop feedback and reset.
 
+use crate::cpu::{self, Isa, Job};
 use crate::layout::{self, has_cal, has_scale, ATT, BA, BG, CAL_LEN, POS, SA, SG, VEL};
 use crate::model::{Decay, NoiseDensity, Transition};
 use crate::params::{CalibrationParams, ImuNoise, Initial};
@@ -240,43 +241,37 @@ impl<const N: usize> Eskf<N> {
 
     /// Propagate the nominal state and covariance over one IMU interval ending at `s.t_s`.
     pub fn predict(&mut self, s: &ImuSample) {
-        self.predict_then(s, false);
+        cpu::dispatch(Predict {
+            f: self,
+            s,
+            check: false,
+        });
     }
 
     /// [`Eskf::predict`], then [`Eskf::is_healthy`], in one call (the navigator's per-sample
     /// path: both run in the same instruction-set build).
     pub fn predict_and_check(&mut self, s: &ImuSample) -> bool {
-        self.predict_then(s, true)
+        cpu::dispatch(Predict {
+            f: self,
+            s,
+            check: true,
+        })
+    }
+
+    /// [`Eskf::predict_and_check`] in the build of `isa`, for a caller that has its token:
+    /// the environment, `Phi`, the mechanisation and the health check compiled for that
+    /// instruction set, and its propagation kernel.
+    #[inline]
+    pub(crate) fn predict_and_check_on<I: Isa>(&mut self, isa: I, s: &ImuSample) -> bool {
+        isa.run(Predict {
+            f: self,
+            s,
+            check: true,
+        })
     }
 
     #[inline(always)]
-    fn predict_then(&mut self, s: &ImuSample, check: bool) -> bool {
-        #[cfg(target_arch = "x86_64")]
-        if crate::model::fma_available() {
-            // SAFETY: the one precondition of calling a `#[target_feature]` function is that
-            // the CPU has those features; `fma_available` has just checked AVX2 and FMA.
-            #[allow(unsafe_code)]
-            return unsafe { self.predict_avx2(s, check) };
-        }
-        self.predict_any::<false>(s);
-        !check || self.is_healthy()
-    }
-
-    /// [`Eskf::predict_then`] compiled for AVX2 and FMA (the environment, `Phi`, the
-    /// mechanisation and the health check inlined, the propagation kernel called directly).
-    /// The same operations in three-operand vector instructions: no multiply and add is
-    /// fused (Rust does not contract), so the results are bit-identical to the baseline
-    /// build's, with about a quarter fewer instructions.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn predict_avx2(&mut self, s: &ImuSample, check: bool) -> bool {
-        self.predict_any::<true>(s);
-        !check || self.is_healthy()
-    }
-
-    /// `AVX2`: called from [`Eskf::predict_avx2`], so the AVX2 kernel runs without a check.
-    #[inline(always)]
-    fn predict_any<const AVX2: bool>(&mut self, s: &ImuSample) {
+    fn predict_on<I: Isa>(&mut self, isa: I, s: &ImuSample) {
         let inc = self.corrected(s);
         let dt = inc.dt_s;
         let inv_dt = 1.0 / dt;
@@ -306,18 +301,7 @@ impl<const N: usize> Eskf<N> {
             dt,
             layout::has_scale(N),
         );
-        #[cfg(target_arch = "x86_64")]
-        if AVX2 {
-            // SAFETY: `AVX2` is true only in `predict_avx2`, which runs after the check.
-            #[allow(unsafe_code)]
-            unsafe {
-                phi.propagate_avx2(&mut self.p, &mut self.scratch, &self.noise, dt)
-            };
-        } else {
-            phi.propagate(&mut self.p, &mut self.scratch, &self.noise, dt);
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        phi.propagate(&mut self.p, &mut self.scratch, &self.noise, dt);
+        phi.propagate_on(isa, &mut self.p, &mut self.scratch, &self.noise, dt);
         self.strapdown.step_at(&mut self.nav, &env, &c_nb, &inc);
         self.t_s = s.t_s;
         if let Some(r) = &mut rec {
@@ -366,44 +350,16 @@ impl<const N: usize> Eskf<N> {
         })
     }
 
-    /// Apply an accepted measurement: Joseph-form covariance update, then feedback and reset.
+    /// Apply an accepted measurement: Joseph-form covariance update, then feedback and reset
+    /// (the matrix products in the build [`cpu::dispatch`] chooses; the same operations in any
+    /// build, so the same results).
     pub fn apply<const M: usize>(
         &mut self,
         inn: &Innovation<M>,
         h: &SMatrix<f64, M, N>,
         r: &SMatrix<f64, M, M>,
     ) -> Result<(), FilterError> {
-        #[cfg(target_arch = "x86_64")]
-        if crate::model::fma_available() {
-            // SAFETY: the one precondition of calling a `#[target_feature]` function is that
-            // the CPU has those features; `fma_available` has just checked AVX2 and FMA.
-            #[allow(unsafe_code)]
-            return unsafe { self.apply_avx2(inn, h, r) };
-        }
-        self.apply_any(inn, h, r)
-    }
-
-    /// [`Eskf::apply`] compiled for AVX2 and FMA, as [`Eskf::predict_avx2`] is (the matrix
-    /// products inlined; the same operations, so the same results).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn apply_avx2<const M: usize>(
-        &mut self,
-        inn: &Innovation<M>,
-        h: &SMatrix<f64, M, N>,
-        r: &SMatrix<f64, M, M>,
-    ) -> Result<(), FilterError> {
-        self.apply_any(inn, h, r)
-    }
-
-    #[inline(always)]
-    fn apply_any<const M: usize>(
-        &mut self,
-        inn: &Innovation<M>,
-        h: &SMatrix<f64, M, N>,
-        r: &SMatrix<f64, M, M>,
-    ) -> Result<(), FilterError> {
-        self.apply_holding(inn, h, r, 0..0)
+        cpu::dispatch(Apply { f: self, inn, h, r })
     }
 
     /// [`Eskf::apply`] with the states in `held` treated as consider states (Schmidt): their
@@ -567,6 +523,38 @@ pub fn apply_correction<const N: usize>(
         cal.odo_scale += dx[layout::odo_scale(N)];
         cal.baro_offset_m += dx[layout::baro_offset(N)];
         cal.mag_heading_rad += dx[layout::mag_heading(N)];
+    }
+}
+
+/// [`Eskf::predict`] as a job for [`cpu::dispatch`] (`check`: then [`Eskf::is_healthy`]).
+struct Predict<'a, const N: usize> {
+    f: &'a mut Eskf<N>,
+    s: &'a ImuSample,
+    check: bool,
+}
+
+impl<const N: usize> Job for Predict<'_, N> {
+    type Output = bool;
+    #[inline(always)]
+    fn run<I: Isa>(self, isa: I) -> bool {
+        self.f.predict_on(isa, self.s);
+        !self.check || self.f.is_healthy()
+    }
+}
+
+/// [`Eskf::apply`] as a job for [`cpu::dispatch`].
+struct Apply<'a, const N: usize, const M: usize> {
+    f: &'a mut Eskf<N>,
+    inn: &'a Innovation<M>,
+    h: &'a SMatrix<f64, M, N>,
+    r: &'a SMatrix<f64, M, M>,
+}
+
+impl<const N: usize, const M: usize> Job for Apply<'_, N, M> {
+    type Output = Result<(), FilterError>;
+    #[inline(always)]
+    fn run<I: Isa>(self, _: I) -> Self::Output {
+        self.f.apply_holding(self.inn, self.h, self.r, 0..0)
     }
 }
 

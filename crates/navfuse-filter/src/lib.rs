@@ -11,6 +11,7 @@ pub mod aiding;
 pub mod align;
 pub mod baro;
 pub mod chi2;
+pub mod cpu;
 pub mod eskf;
 pub mod gnss;
 pub mod inmotion;

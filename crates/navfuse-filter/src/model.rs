@@ -16,10 +16,14 @@
 //! 3. The bias/scale block is `d_i d_j P_ij`; `Qd` is added to the lower triangle, which is
 //!    then mirrored, so the result is exactly symmetric.
 //!
-//! On x86-64 with AVX2 and FMA (detected at run time) the kernel of [`avx2`] runs instead: the
-//! same algorithm in explicit 256-bit intrinsics with fused multiply-adds, arranged so that
-//! the new `P` leaves in whole vector stores (no mirror pass; see there).
+//! On x86-64 with AVX2 and FMA the kernel of [`avx2`] runs instead, chosen by the instruction
+//! set token of [`crate::cpu`] (which alone asks the CPU): the same algorithm in explicit
+//! 256-bit intrinsics with fused multiply-adds, arranged so that the new `P` leaves in whole
+//! vector stores (no mirror pass; see there). Its results differ from the portable kernel's
+//! by rounding, within 1e-12 per step (see the tests). Both kernels skip the entries that the
+//! sparsity table ([`Pattern`]) marks zero.
 
+use crate::cpu::{self, Isa, Job};
 use crate::layout::{self, has_cal, has_scale, ATT, BA, BG, CAL_LEN, POS, SA, SG, VEL};
 use nalgebra::{Matrix3, SMatrix, Vector3};
 use navfuse_core::strapdown::Environment;
@@ -300,7 +304,8 @@ impl Transition {
     }
 
     /// `P <- Phi P Phi^T + Qd`, exactly symmetric, without allocation; `P` must be
-    /// symmetric. `scratch` is working memory kept by the caller (see [`Scratch`]).
+    /// symmetric. `scratch` is working memory kept by the caller (see [`Scratch`]). In the
+    /// build [`cpu::dispatch`] chooses.
     pub fn propagate<const N: usize>(
         &self,
         p: &mut SMatrix<f64, N, N>,
@@ -308,36 +313,50 @@ impl Transition {
         q: &NoiseDensity,
         dt: f64,
     ) {
-        #[cfg(target_arch = "x86_64")]
-        if fma_available() {
-            // SAFETY: the one precondition of calling a `#[target_feature]` function is that
-            // the CPU has those features; `fma_available` has just checked AVX2 and FMA at
-            // run time.
-            #[allow(unsafe_code)]
-            unsafe {
-                avx2::propagate(self, &mut p.data.0, scratch, q, dt)
-            };
-            return;
+        struct Propagate<'a, const N: usize> {
+            t: &'a Transition,
+            p: &'a mut SMatrix<f64, N, N>,
+            scratch: &'a mut Scratch<N>,
+            q: &'a NoiseDensity,
+            dt: f64,
         }
-        propagate_kernel::<N>(self, &mut p.data.0, &mut scratch.w, q, dt);
+        impl<const N: usize> Job for Propagate<'_, N> {
+            type Output = ();
+            #[inline(always)]
+            fn run<I: Isa>(self, isa: I) {
+                self.t
+                    .propagate_on(isa, self.p, self.scratch, self.q, self.dt);
+            }
+        }
+        cpu::dispatch(Propagate {
+            t: self,
+            p,
+            scratch,
+            q,
+            dt,
+        });
     }
 
-    /// [`Transition::propagate`] without the CPU check, for a caller that has made it.
-    ///
-    /// # Safety
-    /// The CPU must have AVX2 and FMA.
-    #[cfg(target_arch = "x86_64")]
-    #[allow(unsafe_code)]
-    #[inline]
-    pub(crate) unsafe fn propagate_avx2<const N: usize>(
+    /// [`Transition::propagate`] with the kernel of instruction set `isa`: the AVX2+FMA
+    /// kernel of [`avx2`] for that token (it fuses multiply-adds), the portable kernel of
+    /// this module otherwise.
+    #[inline(always)]
+    pub fn propagate_on<I: Isa, const N: usize>(
         &self,
+        isa: I,
         p: &mut SMatrix<f64, N, N>,
         scratch: &mut Scratch<N>,
         q: &NoiseDensity,
         dt: f64,
     ) {
-        // SAFETY: the caller guarantees AVX2 and FMA.
-        unsafe { avx2::propagate(self, &mut p.data.0, scratch, q, dt) }
+        #[cfg(target_arch = "x86_64")]
+        if let Some(avx2) = isa.avx2_fma() {
+            avx2::propagate(avx2, self, &mut p.data.0, scratch, q, dt);
+            return;
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = isa;
+        propagate_kernel::<N>(self, &mut p.data.0, &mut scratch.w, q, dt);
     }
 
     /// Adds `Qd = (Q + (E Q + Q E^T) / 2) dt` to the lower triangle of `p` (stored by
@@ -460,14 +479,6 @@ fn add_block_lower(
     }
 }
 
-/// Whether the AVX2+FMA build of the propagation kernel can run here (checked once; the
-/// standard library caches the CPUID answer).
-#[cfg(target_arch = "x86_64")]
-#[inline]
-pub(crate) fn fma_available() -> bool {
-    std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
-}
-
 #[cfg(target_arch = "x86_64")]
 #[allow(unsafe_code)]
 mod avx2;
@@ -560,36 +571,54 @@ impl<const N: usize> RowSum<N> {
 }
 
 /// Which entries of a 3x3 block of `Phi` the error model can make nonzero (row, column).
+///
+/// The sparsity of `Phi` is declared here once, for [`Transition::at`]'s blocks, and both
+/// kernels take it from here: the portable kernel's rows of `Phi P` and the AVX2 kernel's
+/// rows and columns (const-evaluated there, so that its code has no branch on it). A unit
+/// test checks over random states that `Transition::at` is zero exactly where this says so.
 type Pattern = [[bool; 3]; 3];
+/// `vv`, `phiphi`, `vba`, `phibg`, `vsa`, `phisg`: every entry can be nonzero.
 const DENSE: Pattern = [[true; 3]; 3];
-/// `I + f_rr dt`: `f_rr` has only north and east rows, and no (north, east) entry.
+/// `rr = I + f_rr dt`: `f_rr` has only north and east rows, and no (north, east) entry.
 const RR: Pattern = [
     [true, false, true],
     [true, true, true],
     [false, false, true],
 ];
-/// `f_vr`: the longitude column is zero.
+/// `vr = f_vr dt`: the longitude column is zero.
 const VR: Pattern = [
     [true, false, true],
     [true, false, true],
     [true, false, true],
 ];
-/// Skew-symmetric blocks: no diagonal.
+/// `vphi = [f_n x] dt`, skew-symmetric: no diagonal.
 const SKEW: Pattern = [
     [false, true, true],
     [true, false, true],
     [true, true, false],
 ];
+/// `phir = f_phir dt`: no longitude column, no east row beyond its height entry.
 const PHIR: Pattern = [
     [true, false, true],
     [false, false, true],
     [true, false, true],
 ];
+/// `phiv = f_phiv dt`: north and down from the east velocity, east from the north one.
 const PHIV: Pattern = [
     [false, true, false],
     [true, false, false],
     [false, true, false],
 ];
+
+/// Whether column `k` of a block of pattern `p` can be nonzero.
+const fn column_used(p: &Pattern, k: usize) -> bool {
+    p[0][k] || p[1][k] || p[2][k]
+}
+
+/// The columns of a block of pattern `p` that can be nonzero.
+const fn columns_used(p: &Pattern) -> [bool; 3] {
+    [column_used(p, 0), column_used(p, 1), column_used(p, 2)]
+}
 
 /// The columns of `Phi` in its position, velocity and attitude rows, one 4-lane chunk per
 /// 3-row block (lanes 0..4 position, 4..8 velocity, 8..12 attitude, the fourth lane of each
@@ -780,6 +809,8 @@ fn propagate_kernel<const N: usize>(
 mod tests {
     use super::*;
     use navfuse_core::rotation::quat_from_euler;
+    use rand::rngs::StdRng;
+    use rand::{Rng, SeedableRng};
 
     fn sample_state() -> NavState {
         NavState {
@@ -830,7 +861,7 @@ mod tests {
         );
         // The portable build of the kernel (no FMA) too, whatever this CPU has.
         let mut p2 = p0;
-        propagate_kernel::<N>(&t, &mut p2.data.0, &mut scratch.w, &q, 0.005);
+        t.propagate_on(cpu::Portable, &mut p2, &mut scratch, &q, 0.005);
         assert!(
             (p2 - dense).norm() < 1e-12 * dense.norm(),
             "portable kernel != dense"
@@ -889,6 +920,157 @@ mod tests {
             qd[(i, i)] += t.rv * t.rv * q.vel * 0.5 * dt;
         }
         qd
+    }
+
+    /// A random navigation state, specific force, rate and interval: anywhere on Earth short
+    /// of the poles, moving in any direction, in any attitude.
+    fn random_step(rng: &mut StdRng) -> (NavState, Vector3<f64>, Vector3<f64>, f64) {
+        let mut u = |a: f64, b: f64| rng.gen_range(a..b);
+        let s = NavState {
+            lat_rad: u(-1.45, 1.45),
+            lon_rad: u(-3.1, 3.1),
+            height_m: u(-400.0, 9000.0),
+            v_n: Vector3::new(u(-80.0, 80.0), u(-80.0, 80.0), u(-10.0, 10.0)),
+            q_nb: quat_from_euler(u(-1.5, 1.5), u(-1.5, 1.5), u(-3.1, 3.1)),
+        };
+        let f_b = Vector3::new(u(-20.0, 20.0), u(-20.0, 20.0), u(-30.0, 10.0));
+        let omega_ib_b = Vector3::new(u(-3.0, 3.0), u(-3.0, 3.0), u(-3.0, 3.0));
+        (s, f_b, omega_ib_b, u(0.001, 0.05))
+    }
+
+    /// The sparsity table that both kernels skip by is the model's: over random states,
+    /// `Transition::at` is exactly zero wherever the table says zero, and every entry the
+    /// table keeps is nonzero in some draw (a table looser than the model would only cost
+    /// speed, but would no longer describe it).
+    #[test]
+    fn the_sparsity_table_is_the_models() {
+        let decay = Decay {
+            bg: 1e-4,
+            ba: 2e-4,
+            sg: 3e-4,
+            sa: 4e-4,
+        };
+        let mut rng = StdRng::seed_from_u64(19);
+        let mut seen = [[[false; 3]; 3]; 11];
+        for _ in 0..2000 {
+            let (s, f_b, w_b, dt) = random_step(&mut rng);
+            let t = Transition::new(&s, &f_b, &w_b, &decay, dt);
+            let blocks: [(&str, &Matrix3<f64>, &Pattern); 11] = [
+                ("rr", &t.rr, &RR),
+                ("vr", &t.vr, &VR),
+                ("vv", &t.vv, &DENSE),
+                ("vphi", &t.vphi, &SKEW),
+                ("vba", &t.vba, &DENSE),
+                ("vsa", &t.vsa, &DENSE),
+                ("phir", &t.phir, &PHIR),
+                ("phiv", &t.phiv, &PHIV),
+                ("phiphi", &t.phiphi, &DENSE),
+                ("phibg", &t.phibg, &DENSE),
+                ("phisg", &t.phisg, &DENSE),
+            ];
+            for (b, (name, m, pat)) in blocks.iter().enumerate() {
+                for r in 0..3 {
+                    for c in 0..3 {
+                        let x = m[(r, c)];
+                        assert!(
+                            pat[r][c] || x == 0.0,
+                            "{name}[({r}, {c})] = {x:e} where the table says zero"
+                        );
+                        seen[b][r][c] |= x != 0.0;
+                    }
+                }
+            }
+        }
+        let pats = [
+            RR, VR, DENSE, SKEW, DENSE, DENSE, PHIR, PHIV, DENSE, DENSE, DENSE,
+        ];
+        for (b, pat) in pats.iter().enumerate() {
+            assert_eq!(&seen[b], pat, "block {b}: entries kept but never nonzero");
+        }
+    }
+
+    /// The AVX2+FMA kernel and the portable one compute the same expression, one with fused
+    /// multiply-adds: over a long random sequence of steps, each step from the same `P`
+    /// differs by rounding only. Measured (seed 19; 15, 21 and 28 states): at most 8.3e-16 of
+    /// the scale `sqrt(P_ii P_jj)` of each entry per step, and two runs side by side for
+    /// 20,000 steps end 4e-14 apart; the bound asserted, and stated in the README, is 1e-12
+    /// per step. Skipped where the CPU has no AVX2 and FMA.
+    #[test]
+    fn portable_and_avx2_kernels_agree_to_rounding() {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if let Some(avx2) = cpu::Avx2Fma::cpu_has() {
+                let (step, run) = compare_kernels::<15>(avx2);
+                eprintln!("15 states: per step {step:.2e}, after 20000 steps {run:.2e}");
+                let (step, run) = compare_kernels::<21>(avx2);
+                eprintln!("21 states: per step {step:.2e}, after 20000 steps {run:.2e}");
+                let (step, run) = compare_kernels::<28>(avx2);
+                eprintln!("28 states: per step {step:.2e}, after 20000 steps {run:.2e}");
+                return;
+            }
+        }
+        eprintln!("no AVX2 and FMA here: nothing to compare");
+    }
+
+    /// Largest difference between the kernels over 20,000 random steps, each entry scaled by
+    /// `sqrt(P_ii P_jj)`: from the same `P` each step (per step), and between two runs
+    /// side by side (at the end). Asserts the per-step bound, 1e-12.
+    #[cfg(target_arch = "x86_64")]
+    fn compare_kernels<const N: usize>(avx2: cpu::Avx2Fma) -> (f64, f64) {
+        let decay = Decay {
+            bg: 1e-4,
+            ba: 2e-4,
+            sg: 3e-4,
+            sa: 4e-4,
+        };
+        let q = NoiseDensity {
+            vel: 1e-6,
+            att: 1e-12,
+            bg: 1e-16,
+            ba: 1e-12,
+            sg: 1e-14,
+            sa: 1e-14,
+            baro: 1e-4,
+        };
+        let mut p0 = SMatrix::<f64, N, N>::zeros();
+        let init = |i: usize| match i {
+            0..=2 => 1.0,
+            3..=5 => 1e-2,
+            6..=8 => 1e-4,
+            9..=11 => 1e-10,
+            12..=14 => 1e-6,
+            _ => 1e-8,
+        };
+        for i in 0..N {
+            p0[(i, i)] = init(i);
+        }
+        let scaled_diff = |a: &SMatrix<f64, N, N>, b: &SMatrix<f64, N, N>| {
+            let mut worst = 0.0_f64;
+            for r in 0..N {
+                for c in 0..N {
+                    let scale = (b[(r, r)] * b[(c, c)]).sqrt();
+                    if scale > 0.0 {
+                        worst = worst.max((a[(r, c)] - b[(r, c)]).abs() / scale);
+                    }
+                }
+            }
+            worst
+        };
+        let mut rng = StdRng::seed_from_u64(19);
+        let (mut pa, mut pp) = (p0, p0);
+        let (mut sa, mut sp) = (Scratch::<N>::default(), Scratch::<N>::default());
+        let mut per_step = 0.0_f64;
+        for _ in 0..20_000 {
+            let (s, f_b, w_b, _) = random_step(&mut rng);
+            let t = Transition::new(&s, &f_b, &w_b, &decay, 0.005);
+            let mut from_same = pa;
+            t.propagate_on(cpu::Portable, &mut from_same, &mut sp, &q, 0.005);
+            t.propagate_on(avx2, &mut pa, &mut sa, &q, 0.005);
+            per_step = per_step.max(scaled_diff(&pa, &from_same));
+            t.propagate_on(cpu::Portable, &mut pp, &mut sp, &q, 0.005);
+        }
+        assert!(per_step < 1e-12, "{N} states: {per_step:e} per step");
+        (per_step, scaled_diff(&pa, &pp))
     }
 
     #[test]

@@ -9,6 +9,7 @@
 
 use crate::aiding::{AidingStatus, InnovationRecord, Rejection, Source};
 use crate::chi2::chi2_quantile;
+use crate::cpu::{Isa, Job};
 use crate::eskf::{Calibration, Eskf, FilterError};
 use crate::gnss;
 use crate::layout::{ATT, BA, BG, POS, VEL};
@@ -495,31 +496,32 @@ impl<const N: usize> Navigator<N> {
         }
     }
 
+    /// The per-sample path (checks, still detector, prediction, constraint updates) in the
+    /// build [`crate::cpu::dispatch`] chooses, the functions it calls on every sample inlined
+    /// into it; the token goes down to the prediction and its kernel.
     fn process_imu(&mut self, s: ImuSample, emit: &mut impl FnMut(&SolutionRow)) {
-        #[cfg(target_arch = "x86_64")]
-        if crate::model::fma_available() {
-            // SAFETY: the one precondition of calling a `#[target_feature]` function is that
-            // the CPU has those features; `fma_available` has just checked AVX2 and FMA.
-            #[allow(unsafe_code)]
-            unsafe {
-                self.process_imu_avx2(s, emit)
-            };
-            return;
+        struct ProcessImu<'a, const N: usize, F> {
+            nav: &'a mut Navigator<N>,
+            s: ImuSample,
+            emit: &'a mut F,
         }
-        self.process_imu_any(s, emit);
-    }
-
-    /// The per-sample path (checks, still detector, prediction, constraint updates) compiled
-    /// for AVX2 and FMA, as [`Eskf::predict`] is: the same operations, so the same results,
-    /// in fewer instructions. The functions it calls on every sample are inlined into it.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn process_imu_avx2(&mut self, s: ImuSample, emit: &mut impl FnMut(&SolutionRow)) {
-        self.process_imu_any(s, emit);
+        impl<const N: usize, F: FnMut(&SolutionRow)> Job for ProcessImu<'_, N, F> {
+            type Output = ();
+            #[inline(always)]
+            fn run<I: Isa>(self, isa: I) {
+                self.nav.process_imu_on(isa, self.s, self.emit);
+            }
+        }
+        crate::cpu::dispatch(ProcessImu { nav: self, s, emit });
     }
 
     #[inline(always)]
-    fn process_imu_any(&mut self, s: ImuSample, emit: &mut impl FnMut(&SolutionRow)) {
+    fn process_imu_on<I: Isa>(
+        &mut self,
+        isa: I,
+        s: ImuSample,
+        emit: &mut impl FnMut(&SolutionRow),
+    ) {
         if !self.started {
             self.start(s.t_s, s.dt_s);
             self.emit_if_due(s.t_s, emit);
@@ -572,7 +574,7 @@ impl<const N: usize> Navigator<N> {
                 self.event(t_prev, || {
                     format!("IMU gap of {span:.3} s after {t_prev:.6} s: coasted on the last rates")
                 });
-                self.coast(s.t_s - s.dt_s, emit);
+                self.coast(isa, s.t_s - s.dt_s, emit);
             }
             self.still.clear();
         } else {
@@ -584,7 +586,7 @@ impl<const N: usize> Navigator<N> {
         let (f_raw, w_raw) = (s.dvel_b * inv_dt, s.dtheta_b * inv_dt);
         self.check_saturation(s.t_s, &w_raw, &f_raw);
         self.still.push(s.t_s, &f_raw, &w_raw);
-        self.advance(s, emit);
+        self.advance(isa, s, emit);
     }
 
     /// Raw rate `w` (rad/s) and specific force `a` (m/s^2) of the sample ending at `t`.
@@ -640,7 +642,7 @@ impl<const N: usize> Navigator<N> {
     }
 
     /// Hold the last corrected rates over a hole in the IMU stream, in nominal steps.
-    fn coast(&mut self, until: f64, emit: &mut impl FnMut(&SolutionRow)) {
+    fn coast<I: Isa>(&mut self, isa: I, until: f64, emit: &mut impl FnMut(&SolutionRow)) {
         let (omega, f) = (self.eskf.omega_ib_b, self.eskf.f_b);
         let dt = self.nominal_dt;
         // Raw rates that correct back to the held rates.
@@ -650,13 +652,13 @@ impl<const N: usize> Navigator<N> {
         while self.eskf.t_s + 1e-9 < until {
             let t = (self.eskf.t_s + dt).min(until);
             let h = t - self.eskf.t_s;
-            self.advance(ImuSample::from_rates(t, h, raw_w, raw_f), emit);
+            self.advance(isa, ImuSample::from_rates(t, h, raw_w, raw_f), emit);
         }
     }
 
     /// Predict over `s`, splitting at GNSS epochs inside it, emitting rows on schedule.
     #[inline(always)]
-    fn advance(&mut self, mut s: ImuSample, emit: &mut impl FnMut(&SolutionRow)) {
+    fn advance<I: Isa>(&mut self, isa: I, mut s: ImuSample, emit: &mut impl FnMut(&SolutionRow)) {
         loop {
             let t0 = s.t_s - s.dt_s;
             match self.pending.front().copied() {
@@ -664,14 +666,14 @@ impl<const N: usize> Navigator<N> {
                     self.pending.pop_front();
                     if g.t_s > t0 + 1e-9 && g.t_s < s.t_s - 1e-9 {
                         let (a, b) = s.split_at(g.t_s);
-                        self.predict_piece(&a, emit);
+                        self.predict_piece(isa, &a, emit);
                         self.update_gnss(&g);
                         self.emit_if_due(a.t_s, emit);
                         s = b;
                         continue;
                     }
                     if g.t_s >= s.t_s - 1e-9 {
-                        self.predict_piece(&s, emit);
+                        self.predict_piece(isa, &s, emit);
                         self.update_gnss(&g);
                         self.after_predict(s.t_s);
                         self.emit_if_due(s.t_s, emit);
@@ -686,7 +688,7 @@ impl<const N: usize> Navigator<N> {
                     continue;
                 }
                 _ => {
-                    self.predict_piece(&s, emit);
+                    self.predict_piece(isa, &s, emit);
                     self.after_predict(s.t_s);
                     self.emit_if_due(s.t_s, emit);
                     return;
@@ -695,7 +697,12 @@ impl<const N: usize> Navigator<N> {
         }
     }
 
-    fn predict_piece(&mut self, s: &ImuSample, emit: &mut impl FnMut(&SolutionRow)) {
+    fn predict_piece<I: Isa>(
+        &mut self,
+        isa: I,
+        s: &ImuSample,
+        emit: &mut impl FnMut(&SolutionRow),
+    ) {
         if let OutputRate::Hz(hz) = self.rate {
             // Rows strictly inside the interval: the nominal state advanced to the epoch.
             while self.next_out_t < s.t_s - 1e-9 {
@@ -706,7 +713,7 @@ impl<const N: usize> Navigator<N> {
                 self.next_out_t = ((self.next_out_t * hz).round() + 1.0) / hz;
             }
         }
-        if !self.eskf.predict_and_check(s) {
+        if !self.eskf.predict_and_check_on(isa, s) {
             self.recover(s.t_s);
         }
     }

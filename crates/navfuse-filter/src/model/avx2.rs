@@ -11,22 +11,30 @@
 //!   the part above the diagonal is taken from the lower triangle while assembling, so there
 //!   is no mirror pass, and `Qd` is added on the way;
 //! - each row of `Phi P` and each navigation column of the result is its own instantiation
-//!   (const generics, or a macro with a literal index), so that its sparsity pattern is a
-//!   constant rather than a table tested at run time;
+//!   (const generics, or a macro with a literal index), so that its sparsity pattern, taken
+//!   from the parent module's table, is a constant when compiling rather than a table tested
+//!   at run time;
 //! - tables written before they are read live in the caller's [`Scratch`], not cleared per
 //!   call.
 //!
 //! Its cost is counted in executed instructions (valgrind's callgrind on the
-//! `propagation_only_*` benches), which this host's timing noise does not move: 1390 per call
-//! at 15 states, 2117 at 21.
+//! `propagation_only_*` benches, the inclusive cost of `kernel` per call), which this host's
+//! timing noise does not move: 1390 per call at 15 states, 2117 at 21, 2420 at 28; the
+//! dispatch around it (`crate::cpu::run_avx2_fma`) adds 7.
 //!
 //! The result is exactly symmetric: each pair `(i, j)`, `(j, i)` is the same arithmetic on
-//! the same operands.
+//! the same operands. It differs from the portable kernel's by rounding only (this one fuses
+//! multiply-adds): within 1e-12 per step (measured, under 1e-15), see the parent module's tests.
+//!
+//! The kernel is entered through [`propagate`], which takes the [`Avx2Fma`] token: the only
+//! `unsafe` here that is not a memory access.
 
 // Chunk loops index several arrays (accumulators, offsets) by the same chunk number.
 #![allow(clippy::needless_range_loop)]
 
-use super::{chunk_at, NoiseDensity, Scratch, Transition, MAX_CHUNKS, NAV};
+use super::{chunk_at, columns_used, NoiseDensity, Scratch, Transition, MAX_CHUNKS, NAV};
+use super::{DENSE, PHIR, PHIV, RR, SKEW, VR};
+use crate::cpu::Avx2Fma;
 use crate::layout::{has_scale, ATT, BA, BG, POS, SA, SG, VEL};
 use nalgebra::Matrix3;
 use std::arch::x86_64::*;
@@ -93,9 +101,24 @@ fn block_row<const N: usize>(
 }
 
 /// `P <- Phi P Phi^T + Qd` on the column arrays of `P` (`p[col][row]`), `P` symmetric on
-/// entry; `w` is scratch for the rows POS, VEL, ATT of `Phi P`.
-#[target_feature(enable = "avx2,fma")]
+/// entry, on a CPU that has AVX2 and FMA, as the token proves.
+#[inline(always)]
 pub(super) fn propagate<const N: usize>(
+    _: Avx2Fma,
+    t: &Transition,
+    p: &mut [[f64; N]; N],
+    sc: &mut Scratch<N>,
+    q: &NoiseDensity,
+    dt: f64,
+) {
+    // SAFETY: calling a `#[target_feature]` function requires that the CPU has those
+    // features. An `Avx2Fma` exists only where `crate::cpu` has detected AVX2 and FMA.
+    unsafe { kernel(t, p, sc, q, dt) }
+}
+
+/// [`propagate`] proper; `sc` holds the working tables (see [`Scratch`]).
+#[target_feature(enable = "avx2,fma")]
+fn kernel<const N: usize>(
     t: &Transition,
     p: &mut [[f64; N]; N],
     sc: &mut Scratch<N>,
@@ -301,31 +324,26 @@ pub(super) fn propagate<const N: usize>(
     let _ = next;
 }
 
-/// Row `M` of the position block of `W = Phi P`: `I + f_rr dt` has no (north, east) entry
-/// and no down row beyond the diagonal.
+/// Row `M` of the position block of `W = Phi P` (the patterns are the parent's table's rows,
+/// constants here).
 #[inline]
 #[target_feature(enable = "avx2,fma")]
 fn pos_row<const N: usize, const M: usize>(t: &Transition, p: &[[f64; N]; N], out: &mut [f64; N]) {
-    let rr = [
-        [true, false, true],
-        [true, true, true],
-        [false, false, true],
-    ];
     let mut y = [_mm256_setzero_pd(); MAX_CHUNKS];
-    block_row(&mut y, p, &t.rr, rr[M], M, POS.start);
+    block_row(&mut y, p, &t.rr, const { RR[M] }, M, POS.start);
     axpy(&mut y, t.rv, &p[VEL.start + M]);
     store_row(out, &y);
 }
 
-/// Row `M` of the velocity block: `f_vr` has no longitude column, the skew block no diagonal.
+/// Row `M` of the velocity block.
 #[inline]
 #[target_feature(enable = "avx2,fma")]
 fn vel_row<const N: usize, const M: usize>(t: &Transition, p: &[[f64; N]; N], out: &mut [f64; N]) {
     let mut y = [_mm256_setzero_pd(); MAX_CHUNKS];
-    let all = [true; 3];
-    block_row(&mut y, p, &t.vr, [true, false, true], M, POS.start);
+    let all = const { DENSE[M] };
+    block_row(&mut y, p, &t.vr, const { VR[M] }, M, POS.start);
     block_row(&mut y, p, &t.vv, all, M, VEL.start);
-    block_row(&mut y, p, &t.vphi, [M != 0, M != 1, M != 2], M, ATT.start);
+    block_row(&mut y, p, &t.vphi, const { SKEW[M] }, M, ATT.start);
     block_row(&mut y, p, &t.vba, all, M, BA.start);
     if has_scale(N) {
         block_row(&mut y, p, &t.vsa, all, M, SA.start);
@@ -333,24 +351,14 @@ fn vel_row<const N: usize, const M: usize>(t: &Transition, p: &[[f64; N]; N], ou
     store_row(out, &y);
 }
 
-/// Row `M` of the attitude block (`f_phir` and `f_phiv` are sparse, see `Transition::at`).
+/// Row `M` of the attitude block.
 #[inline]
 #[target_feature(enable = "avx2,fma")]
 fn att_row<const N: usize, const M: usize>(t: &Transition, p: &[[f64; N]; N], out: &mut [f64; N]) {
-    let phir = [
-        [true, false, true],
-        [false, false, true],
-        [true, false, true],
-    ];
-    let phiv = [
-        [false, true, false],
-        [true, false, false],
-        [false, true, false],
-    ];
     let mut y = [_mm256_setzero_pd(); MAX_CHUNKS];
-    let all = [true; 3];
-    block_row(&mut y, p, &t.phir, phir[M], M, POS.start);
-    block_row(&mut y, p, &t.phiv, phiv[M], M, VEL.start);
+    let all = const { DENSE[M] };
+    block_row(&mut y, p, &t.phir, const { PHIR[M] }, M, POS.start);
+    block_row(&mut y, p, &t.phiv, const { PHIV[M] }, M, VEL.start);
     block_row(&mut y, p, &t.phiphi, all, M, ATT.start);
     block_row(&mut y, p, &t.phibg, all, M, BG.start);
     if has_scale(N) {
@@ -390,8 +398,8 @@ struct PhiColumns {
 
 /// Column `C` of the navigation rows of `W Phi^T` (`sum_k W[C][k] Phi[:, k]`), from the block
 /// that holds the diagonal down, as three 3-row blocks (lane 3 unused) into `lc`, `Qd` added.
-/// Columns of `Phi` that the model keeps zero (`f_vr` and `f_phir` in longitude, `f_phiv`
-/// in down) are skipped.
+/// Columns of `Phi`'s blocks that the parent's table keeps zero (`f_vr` and `f_phir` in
+/// longitude, `f_phiv` in down) are skipped.
 #[inline]
 #[target_feature(enable = "avx2,fma")]
 fn nav_column<const N: usize, const C: usize>(
@@ -407,15 +415,19 @@ fn nav_column<const N: usize, const C: usize>(
     let (mut r, mut v, mut a) = (z, z, z);
     let (mut v2, mut a2) = (z, z);
     let fma = |x: f64, col: V, acc: V| _mm256_fmadd_pd(_mm256_set1_pd(x), col, acc);
+    // Constants from the table; indexed by the unrolled `k`, they leave no branch.
+    let vr_cols = const { columns_used(&VR) };
+    let phir_cols = const { columns_used(&PHIR) };
+    let phiv_cols = const { columns_used(&PHIV) };
     for k in 0..3 {
         let x = wc[r0 + k];
         if C < v0 {
             r = fma(x, f.rr[k], r);
         }
-        if k != 1 {
-            if C < a0 {
-                v = fma(x, f.vr[k], v);
-            }
+        if C < a0 && vr_cols[k] {
+            v = fma(x, f.vr[k], v);
+        }
+        if phir_cols[k] {
             a = fma(x, f.phir[k], a);
         }
     }
@@ -428,7 +440,7 @@ fn nav_column<const N: usize, const C: usize>(
         if C < a0 {
             v2 = fma(x, f.vv[k], v2);
         }
-        if k != 2 {
+        if phiv_cols[k] {
             a2 = fma(x, f.phiv[k], a2);
         }
     }
