@@ -60,7 +60,9 @@ impl sealed::Sealed for Portable {}
 impl Isa for Portable {
     const NAME: &'static str = "portable";
 
-    #[inline(always)]
+    /// Out of line, as [`Avx2Fma::run`]'s build is: one copy of each job, not one inlined
+    /// into every caller of a generic one.
+    #[inline(never)]
     fn run<J: Job>(self, job: J) -> J::Output {
         job.run(self)
     }
@@ -137,8 +139,11 @@ impl Isa for Avx2Fma {
 }
 
 /// The one function compiled for AVX2 and FMA outside the kernel: the job's inlined bodies
-/// are compiled for them inside it.
+/// are compiled for them inside it. Never inlined, not even into another job's build: a job
+/// nested in a generic one (the prediction inside the navigator's per-sample path, generic
+/// over its output sink) stays one function instead of a copy in each instance.
 #[cfg(target_arch = "x86_64")]
+#[inline(never)]
 #[target_feature(enable = "avx2,fma")]
 fn run_avx2_fma<J: Job>(isa: Avx2Fma, job: J) -> J::Output {
     job.run(isa)
