@@ -615,4 +615,11 @@ fn issue_25_evaluate_skips_non_finite_rows() {
     );
     assert!(o.stdout.contains("gap 1:2: max horizontal"), "{}", o.stdout);
     assert!(!o.stdout.contains("over 0 epochs"), "{}", o.stdout);
+    // A cut solution of three rows: no innovations to judge, and no `mean/dof NaN` either.
+    let cut = st.dir.join("cut.csv");
+    copy_csv(&sol, &cut, |i, _| i < 3);
+    let o = navfuse(&["evaluate", "--solution", s(&cut), "--truth", s(&truth)]);
+    assert!(o.ok, "{}", o.stderr);
+    assert!(o.stdout.contains("too few"), "{}", o.stdout);
+    assert!(!o.stdout.contains("NaN"), "NaN printed:\n{}", o.stdout);
 }

@@ -290,6 +290,11 @@ fn wls(tau: &[f64], avar: &[f64], w: &[f64], mask: [bool; 3]) -> Option<([f64; 3
     for (jj, s) in scale.iter().enumerate() {
         a.column_mut(jj).scale_mut(1.0 / s);
     }
+    // A recording without noise (every value equal) gives zero variances and infinite
+    // weights: there is nothing to fit, and the SVD must not see a NaN.
+    if !a.iter().chain(b.iter()).all(|x| x.is_finite()) {
+        return None;
+    }
     let x = a.clone().svd(true, true).solve(&b, 1e-14).ok()?;
     let mut coef = [0.0; 3];
     for (jj, &j) in cols.iter().enumerate() {
@@ -767,6 +772,9 @@ mod tests {
         let x = vec![0.5; 1000];
         let c = overlapping_adev(&x, 0.1, &octave_clusters(x.len()));
         assert!(c.adev.iter().all(|s| s.abs() < 1e-12), "{:?}", c.adev);
+        // Nothing to fit, and no panic (the SVD used to see NaN weights).
+        let f = fit(&c);
+        assert!(!(f.white > 0.0), "noise invented for a constant: {f:?}");
     }
 
     #[test]

@@ -348,6 +348,10 @@ impl SourceCheck {
     /// The figures behind the verdict, one line.
     pub fn figures(&self) -> String {
         let c = &self.check;
+        if c.n == 0 {
+            // No statistic of nothing: no NaN in the text.
+            return "n 0".to_string();
+        }
         format!(
             "n {} ({:.0} independent), mean/dof {} (95% bounds {}..{}), outside the \
              per-sample 95% band {}% (below {}%, above {}%; 5% expected), median-based \

@@ -391,6 +391,13 @@ pub fn compare(args: &CompareArgs) -> Result<(Summary, Score, String)> {
             .collect();
     crate::output::refuse_overwrite(&inputs, &outputs)?;
     let data = read(&args.log)?;
+    // Nothing to compare with: say so before anything is replayed or written.
+    if data.onboard.is_empty() {
+        bail!(
+            "{}: the log holds no onboard position estimate to compare with",
+            args.log.display()
+        );
+    }
     let tmp = std::env::temp_dir().join(format!("navfuse-compare-{}.csv", std::process::id()));
     let out = args.out.clone().unwrap_or_else(|| tmp.clone());
     // 10 Hz rows, or a row per sample of a slower IMU (its rate is 0 when unknown).

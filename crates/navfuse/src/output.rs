@@ -61,6 +61,32 @@ fn keep_created(dirs: &[PathBuf]) {
     }
 }
 
+/// Directories where a library (the report's figures and tracks) writes its own
+/// `.NAME.PID.tmp` temporaries: the signal handler removes this process's ones there too.
+static LIBRARY_TMP_DIRS: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+/// See [`LIBRARY_TMP_DIRS`].
+pub fn watch_library_temporaries(dir: &Path) {
+    if let Ok(mut v) = LIBRARY_TMP_DIRS.lock() {
+        v.push(dir.to_path_buf());
+    }
+}
+
+/// This process's `.NAME.PID.tmp` files in `dir`.
+fn remove_library_temporaries(dir: &Path) {
+    let suffix = format!(".{}.tmp", std::process::id());
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name();
+        let name = name.to_string_lossy();
+        if name.starts_with('.') && name.ends_with(&suffix) {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+}
+
 fn forget(tmp: &Path) {
     if let Ok(mut v) = OPEN_TMP.lock() {
         v.retain(|p| p != tmp);
@@ -75,6 +101,11 @@ pub fn remove_temporaries_on_signal() -> Result<()> {
         if let Ok(v) = OPEN_TMP.lock() {
             for p in v.iter() {
                 let _ = std::fs::remove_file(p);
+            }
+        }
+        if let Ok(v) = LIBRARY_TMP_DIRS.lock() {
+            for d in v.iter() {
+                remove_library_temporaries(d);
             }
         }
         if let Ok(v) = CREATED_DIRS.lock() {
@@ -99,6 +130,13 @@ pub struct AtomicFile {
 impl AtomicFile {
     /// A temporary file beside `target`, whose missing parent directories are created.
     pub fn create(target: &Path) -> Result<Self> {
+        // Before any work: the rename at the end would fail on a directory.
+        if target.is_dir() {
+            anyhow::bail!(
+                "{} is a directory: give the file to write (a name inside it)",
+                target.display()
+            );
+        }
         let name = target
             .file_name()
             .with_context(|| format!("{} is not a file path", target.display()))?;

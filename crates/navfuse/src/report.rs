@@ -124,6 +124,14 @@ fn track_formats(paths: &[PathBuf]) -> Result<Vec<(PathBuf, TrackFormat)>> {
 fn write_tracks(sol: &SolutionTable, tracks: &[(PathBuf, TrackFormat)], quiet: bool) -> Result<()> {
     for (p, f) in tracks {
         crate::output::create_parents(p)?;
+        if let Some(d) = p.parent() {
+            let d = if d.as_os_str().is_empty() {
+                Path::new(".")
+            } else {
+                d
+            };
+            crate::output::watch_library_temporaries(d);
+        }
         let n = track::write(sol, p, *f)?;
         if !quiet {
             println!("track: {} ({}, {n} stretches)", p.display(), f.name());
@@ -280,6 +288,7 @@ pub fn report(args: &ReportArgs) -> Result<()> {
         files.iter().map(|p| ("--out-dir", p.as_path())).collect();
     crate::output::refuse_overwrite(&inputs, &outputs)?;
     crate::output::create_out_dir(dir)?;
+    crate::output::watch_library_temporaries(dir);
     let written = report
         .write(dir)
         .with_context(|| format!("writing the report into {}", dir.display()))?;
