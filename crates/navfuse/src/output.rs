@@ -28,6 +28,12 @@ pub fn create_parents(path: &Path) -> Result<Vec<PathBuf>> {
 /// Create the output directory `dir` and any missing directory above it. Returns the
 /// directories created, outermost first.
 pub fn create_out_dir(dir: &Path) -> Result<Vec<PathBuf>> {
+    if dir.exists() && !dir.is_dir() {
+        anyhow::bail!(
+            "{} is a file, not a directory: give a directory to write into",
+            dir.display()
+        );
+    }
     let mut missing = Vec::new();
     let mut d = Some(dir);
     while let Some(p) = d.filter(|p| !p.as_os_str().is_empty() && !p.exists()) {
