@@ -237,3 +237,49 @@ fn config_from_log_reproduces_the_replay() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// With the board trim from the parameters, roll against EKF3 on the three DataFlash logs is
+/// within 0.5 deg (2.75 / 2.93 / 3.61 deg before); pitch is stated (0.46 / 0.66 / 0.61 deg:
+/// what remains is not the trim, whose pitch part is at most 1.7 deg and applied).
+#[test]
+fn board_trim_brings_dataflash_roll_within_half_a_degree_of_ekf3() {
+    let Some(data) = shared_data() else { return };
+    for (name, pitch_max) in [
+        ("ap_copter_cuavv5_a", 0.55),
+        ("ap_copter_cuavv5_b", 0.75),
+        ("ap_copter_matekh743", 0.7),
+    ] {
+        let log = data.join(format!("logs/{name}/{name}.bin"));
+        let o = navfuse_ok(&["compare", "--json", log.to_str().unwrap()]);
+        let v: serde_json::Value = serde_json::from_str(&o).expect("json");
+        let roll = common::num(&v, &["roll_deg", "rms"]);
+        let pitch = common::num(&v, &["pitch_deg", "rms"]);
+        println!("{name}: roll {roll:.3} pitch {pitch:.3} deg RMS against EKF3");
+        assert!(roll <= 0.5, "{name}: roll {roll}");
+        assert!(pitch <= pitch_max, "{name}: pitch {pitch}");
+    }
+}
+
+/// After the autopilot reboots (the bruno tlog: three boots whose clocks overlap), each
+/// boot's solution is scored against that boot's estimate, and each boot's agreement is
+/// stated; the epochs add up to the total.
+#[test]
+fn compare_scores_each_boot_against_its_own_estimate() {
+    let Some(data) = shared_data() else { return };
+    let log = data.join("logs/ap_copter_tlog_bruno/ap_copter_tlog_bruno.tlog");
+    let out = navfuse_ok(&["compare", log.to_str().unwrap()]);
+    let total = common::numbers(common::summary_line(&out, "epochs scored"))[0];
+    let lines: Vec<&str> = out
+        .lines()
+        .filter(|l| l.contains("against its own boot's estimate"))
+        .collect();
+    assert_eq!(lines.len(), 3, "{out}");
+    let per: Vec<Vec<f64>> = lines.iter().map(|l| common::numbers(l)).collect();
+    let sum: f64 = per.iter().map(|n| n[1]).sum();
+    assert_eq!(sum, total, "{out}");
+    // The first two boots agree within metres; the third is stated (its 1 Hz telemetry IMU
+    // after the reboot runs GNSS-dominated, and the onboard estimate there disagrees).
+    for n in &per[..2] {
+        assert!(n[2] < 2.0, "horizontal rms {} m in:\n{out}", n[2]);
+    }
+}

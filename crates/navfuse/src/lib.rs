@@ -85,7 +85,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         }
         Command::Info(args) => print!("{}", logs::info(&args.log)?),
         Command::Compare(args) => {
-            let (summary, score, _) = logs::compare(&args)?;
+            let (summary, score, per_segment) = logs::compare(&args)?;
             if args.json {
                 // The JSON holds the score; partial trouble with the log still goes to stderr.
                 for w in summary.trouble() {
@@ -96,6 +96,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
                 summary.print(&mut std::io::stdout().lock())?;
                 println!("agreement with the onboard estimate (after alignment, mean vertical offset removed):");
                 evaluate::print(&score, &mut std::io::stdout().lock())?;
+                print!("{per_segment}");
             }
         }
         Command::Evaluate(args) => {

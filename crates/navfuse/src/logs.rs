@@ -411,7 +411,30 @@ pub fn compare(args: &CompareArgs) -> Result<(Summary, Score, String)> {
         ..ReplayArgs::quiet_to(out.clone())
     };
     let summary = replay_data(&args.log, &data, &rargs, &out);
-    let score = summary.as_ref().ok().map(|_| agreement(&data, &out));
+    let per_segment = summary
+        .as_ref()
+        .ok()
+        .map(|_| agreement_by_segment(&data, &out));
+    // After a reboot, each boot's agreement on its own line.
+    let mut text = String::new();
+    if let Some(Ok(Some(per))) = &per_segment {
+        if per.len() > 1 {
+            for (i, s) in per {
+                text.push_str(&format!(
+                    "segment {}: {} epochs, horizontal rms {} m, max {} m (against its own boot's estimate)\n",
+                    i + 1,
+                    s.epochs,
+                    navfuse_io::Sig(s.horizontal_m.rms, 4),
+                    navfuse_io::Sig(s.horizontal_m.max, 4)
+                ));
+            }
+        }
+    }
+    let score = per_segment.map(|r| {
+        r.map(|o| {
+            o.map(|per| evaluate::combine(&per.into_iter().map(|(_, s)| s).collect::<Vec<_>>()))
+        })
+    });
     if args.out.is_none() {
         let _ = std::fs::remove_file(&tmp);
     }
@@ -429,7 +452,6 @@ pub fn compare(args: &CompareArgs) -> Result<(Summary, Score, String)> {
             args.log.display()
         );
     };
-    let text = summary.notes.iter().map(|n| format!("{n}\n")).collect();
     Ok((summary, score, text))
 }
 
@@ -437,6 +459,16 @@ pub fn compare(args: &CompareArgs) -> Result<(Summary, Score, String)> {
 /// (times overlap across reboots), over the rows after alignment (all rows when the heading
 /// never became observable). `None` when the log has no onboard estimate.
 pub fn agreement(data: &LogData, solution: &Path) -> Result<Option<Score>> {
+    Ok(agreement_by_segment(data, solution)?
+        .map(|per| evaluate::combine(&per.into_iter().map(|(_, s)| s).collect::<Vec<_>>())))
+}
+
+/// [`agreement`] per segment (boot): `(segment index, score)`. A segment's solution rows
+/// are scored against that segment's estimate only, since clocks overlap across reboots.
+pub fn agreement_by_segment(
+    data: &LogData,
+    solution: &Path,
+) -> Result<Option<Vec<(usize, Score)>>> {
     let onboard = onboard_rows(data);
     if onboard.is_empty() {
         return Ok(None);
@@ -454,9 +486,23 @@ pub fn agreement(data: &LogData, solution: &Path) -> Result<Option<Score>> {
         runs.push(k0..k1 + 1);
         k0 = k1 + 1;
     }
+    // Runs and segments are both in log order, but a segment may have no rows (no
+    // alignment there): pair each run with the next segment whose time span holds it.
+    const SLACK_S: f64 = 1.0;
+    let mut paired = Vec::new();
+    let mut segs = data.segments.iter();
+    for run in &runs {
+        let (a, b) = (sol[run.start].t_s, sol[run.end - 1].t_s);
+        if let Some(seg) = segs
+            .by_ref()
+            .find(|s| a >= s.t_start_s - SLACK_S && b <= s.t_end_s + SLACK_S)
+        {
+            paired.push((seg, run.clone()));
+        }
+    }
     let score_runs = |aligned_only: bool| {
         let mut scores = Vec::new();
-        for (seg, run) in data.segments.iter().zip(&runs) {
+        for (seg, run) in &paired {
             let on = &onboard[seg.onboard.clone()];
             let rows: Vec<TrajectoryRow> = run
                 .clone()
@@ -464,14 +510,17 @@ pub fn agreement(data: &LogData, solution: &Path) -> Result<Option<Score>> {
                 .map(|k| sol[k])
                 .collect();
             if rows.len() >= 2 && !on.is_empty() {
-                scores.push(evaluate::score_with(&rows, on, None, None, &[], true));
+                scores.push((
+                    seg.index,
+                    evaluate::score_with(&rows, on, None, None, &[], true),
+                ));
             }
         }
-        evaluate::combine(&scores)
+        scores
     };
-    let score = score_runs(true);
-    Ok(Some(if score.epochs > 0 {
-        score
+    let scores = score_runs(true);
+    Ok(Some(if scores.iter().any(|(_, s)| s.epochs > 0) {
+        scores
     } else {
         score_runs(false)
     }))
