@@ -175,13 +175,12 @@ fn ardupilot(p: &Params, out: &mut LogSetup) {
             });
         }
     }
-    if let Some(o) = p.get("AHRS_ORIENTATION").filter(|o| *o != 0.0) {
-        out.notes.push(SetupNote {
-            param: "AHRS_ORIENTATION".into(),
-            value: o,
-            why: "already applied to the logged IMU",
-        });
-    }
+    note_applied(
+        p,
+        out,
+        &["AHRS_ORIENTATION"],
+        "already applied to the logged IMU",
+    );
     // INS_POS1_* and GPS_POS1_* (m): the primary IMU's and antenna's positions.
     lever_arm(
         p,
@@ -195,12 +194,7 @@ fn ardupilot(p: &Params, out: &mut LogSetup) {
         .into_iter()
         .find_map(|n| p.get(n).map(|v| (n, v)));
     match delay {
-        Some((n, ms)) if ms > 0.0 => out.values.push(SetupValue {
-            section: "gnss",
-            key: "delay_s",
-            value: SetupNumber::Scalar(ms / 1000.0),
-            from: format!("{n} = {ms} ms"),
-        }),
+        Some((n, ms)) if ms > 0.0 => push_delay(out, n, ms),
         Some((n, ms)) => out.notes.push(SetupNote {
             param: n.into(),
             value: ms,
@@ -210,22 +204,41 @@ fn ardupilot(p: &Params, out: &mut LogSetup) {
     }
 }
 
-fn px4(p: &Params, out: &mut LogSetup) {
-    for n in [
-        "SENS_BOARD_ROT",
-        "SENS_BOARD_X_OFF",
-        "SENS_BOARD_Y_OFF",
-        "SENS_BOARD_Z_OFF",
-    ] {
-        // Zero is no rotation: nothing to say.
+/// The receiver's lag `ms` from parameter `name` as `[gnss] delay_s`.
+fn push_delay(out: &mut LogSetup, name: &str, ms: f64) {
+    out.values.push(SetupValue {
+        section: "gnss",
+        key: "delay_s",
+        value: SetupNumber::Scalar(ms / 1000.0),
+        from: format!("{name} = {ms} ms"),
+    });
+}
+
+/// A note for each of `names` that is non-zero (zero is no rotation: nothing to say).
+fn note_applied(p: &Params, out: &mut LogSetup, names: &[&str], why: &'static str) {
+    for n in names {
         if let Some(v) = p.get(n).filter(|v| *v != 0.0) {
             out.notes.push(SetupNote {
-                param: n.into(),
+                param: (*n).into(),
                 value: v,
-                why: "already applied to the logged IMU (sensor_combined is in the body frame)",
+                why,
             });
         }
     }
+}
+
+fn px4(p: &Params, out: &mut LogSetup) {
+    note_applied(
+        p,
+        out,
+        &[
+            "SENS_BOARD_ROT",
+            "SENS_BOARD_X_OFF",
+            "SENS_BOARD_Y_OFF",
+            "SENS_BOARD_Z_OFF",
+        ],
+        "already applied to the logged IMU (sensor_combined is in the body frame)",
+    );
     // EKF2_IMU_POS_* and EKF2_GPS_POS_* (m): IMU and antenna positions.
     lever_arm(
         p,
@@ -234,15 +247,8 @@ fn px4(p: &Params, out: &mut LogSetup) {
         ["EKF2_GPS_POS_X", "EKF2_GPS_POS_Y", "EKF2_GPS_POS_Z"],
     );
     // EKF2_GPS_DELAY (ms): the receiver's lag the EKF compensates.
-    if let Some(ms) = p.get("EKF2_GPS_DELAY") {
-        if ms > 0.0 {
-            out.values.push(SetupValue {
-                section: "gnss",
-                key: "delay_s",
-                value: SetupNumber::Scalar(ms / 1000.0),
-                from: format!("EKF2_GPS_DELAY = {ms} ms"),
-            });
-        }
+    if let Some(ms) = p.get("EKF2_GPS_DELAY").filter(|ms| *ms > 0.0) {
+        push_delay(out, "EKF2_GPS_DELAY", ms);
     }
 }
 
