@@ -283,7 +283,12 @@ pub fn parse(text: &str, path: &str) -> Result<Plan, ConfigError> {
         path: path.to_string(),
         msg: e.to_string().trim_end().to_string(),
     })?;
-    Validator { text, path }.plan(&file)
+    Validator {
+        text,
+        path,
+        section: std::cell::Cell::new(""),
+    }
+    .plan(&file)
 }
 
 /// A key given from outside the file, e.g. by the vehicle's own parameters in a log.
@@ -378,6 +383,9 @@ pub fn parse_layered(
 struct Validator<'a> {
     text: &'a str,
     path: &'a str,
+    /// The section being validated: several sections share key names (`lever_arm_m`,
+    /// `mounting_rpy_deg`, `pos_std_m`), so a message names the line inside this one.
+    section: std::cell::Cell<&'static str>,
 }
 
 impl Validator<'_> {
@@ -392,10 +400,22 @@ impl Validator<'_> {
             .map_or(0, |i| i + 1)
     }
 
+    /// From here on, messages are about keys of `[section]`.
+    fn enter(&self, section: &'static str) {
+        self.section.set(section);
+    }
+
     fn invalid(&self, key: &str, value: impl std::fmt::Debug, msg: &str) -> ConfigError {
+        let line = match self.section.get() {
+            "" => self.line_of(key),
+            s => match self.line_in(s, key) {
+                0 => self.line_of(key),
+                l => l,
+            },
+        };
         ConfigError::Invalid {
             path: self.path.to_string(),
-            line: self.line_of(key),
+            line,
             key: key.to_string(),
             value: format!("{value:?}"),
             msg: msg.to_string(),
@@ -489,6 +509,7 @@ impl Validator<'_> {
 
     fn plan(&self, f: &ConfigFile) -> Result<Plan, ConfigError> {
         let i = &f.imu;
+        self.enter("imu");
         let arw = self.range(
             "gyro_arw_deg_per_sqrt_h",
             i.gyro_arw_deg_per_sqrt_h,
@@ -590,6 +611,7 @@ impl Validator<'_> {
         let initial = f.initial.as_ref().map(|s| self.initial(s)).transpose()?;
 
         let g = &f.gnss;
+        self.enter("gnss");
         let mut gnss = GnssParams::default();
         if let Some(l) = g.lever_arm_m {
             gnss.lever_arm_b = self.vec3("lever_arm_m", l, -100.0, 100.0)?;
@@ -640,6 +662,7 @@ impl Validator<'_> {
             .transpose()?;
 
         let z = &f.zupt;
+        self.enter("zupt");
         let mut zupt = ZuptParams::default();
         if let Some(v) = z.enabled {
             zupt.enabled = v;
@@ -666,6 +689,7 @@ impl Validator<'_> {
             self.gate_probability("zupt", z.gate_probability, gnss.gate_probability)?;
 
         let a = &f.align;
+        self.enter("align");
         let mut align = AlignParams::default();
         if let Some(v) = a.min_static_s {
             align.min_static_s = self.positive("min_static_s", v, 3600.0)?;
@@ -704,6 +728,7 @@ impl Validator<'_> {
             accel_scale,
         };
         let c = &f.nhc;
+        self.enter("nhc");
         let mut nhc = NhcParams::default();
         if let Some(v) = c.enabled {
             nhc.enabled = v;
@@ -724,6 +749,7 @@ impl Validator<'_> {
         nhc.gate_probability =
             self.gate_probability("nhc", c.gate_probability, gnss.gate_probability)?;
         let m = &f.mag;
+        self.enter("mag");
         let mut mag = MagParams::default();
         if let Some(v) = m.enabled {
             mag.enabled = v;
@@ -737,6 +763,7 @@ impl Validator<'_> {
         mag.gate_probability =
             self.gate_probability("mag", m.gate_probability, gnss.gate_probability)?;
         let o = &f.odometer;
+        self.enter("odometer");
         let mut odo = OdoParams::default();
         if let Some(v) = o.enabled {
             odo.enabled = v;
@@ -753,6 +780,7 @@ impl Validator<'_> {
         odo.gate_probability =
             self.gate_probability("odometer", o.gate_probability, gnss.gate_probability)?;
         let c = &f.calibration;
+        self.enter("calibration");
         let flag = |on: Option<bool>, std: Option<f64>, key: &str, default: f64, hi: f64| {
             let std = std.map(|v| self.positive(key, v, hi)).transpose()?;
             Ok::<_, ConfigError>(on.unwrap_or(false).then(|| std.unwrap_or(default)))
@@ -779,6 +807,7 @@ impl Validator<'_> {
         };
         let mut cal = cal;
         let b = &f.baro;
+        self.enter("baro");
         let mut baro = BaroParams::default();
         if let Some(v) = b.enabled {
             baro.enabled = v;
@@ -826,6 +855,7 @@ impl Validator<'_> {
     }
 
     fn initial(&self, s: &InitialSection) -> Result<(Option<f64>, Initial), ConfigError> {
+        self.enter("initial");
         let lat = self.range("lat_deg", s.lat_deg, -90.0, 90.0)? * DEG;
         let lon = self.range("lon_deg", s.lon_deg, -180.0, 360.0)? * DEG;
         let h = self.range("height_m", s.height_m, -12_000.0, 1e6)?;
@@ -880,6 +910,14 @@ mod tests {
     use super::*;
 
     const MIN: &str = "[imu]\ngyro_arw_deg_per_sqrt_h = 0.1\naccel_vrw_mps_per_sqrt_h = 0.05\ngyro_bias_std_dph = 10\ngyro_bias_corr_time_s = 100\naccel_bias_std_mps2 = 0.01\naccel_bias_corr_time_s = 100\n";
+
+    #[test]
+    fn a_key_several_sections_share_is_reported_at_its_own_line() {
+        // `lever_arm_m` of the odometer comes first; the bad one is the GNSS antenna's.
+        let text = "[odometer]\nlever_arm_m = [0.0, 0.0, 0.0]\n\n[gnss]\nlever_arm_m = [500.0, 0.0, 0.0]\n";
+        let e = parse(text, "car.toml").unwrap_err().to_string();
+        assert!(e.starts_with("car.toml:5:"), "{e}");
+    }
 
     #[test]
     fn layers_fill_what_the_file_leaves_and_the_file_wins() {
