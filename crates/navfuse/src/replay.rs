@@ -233,7 +233,22 @@ impl Summary {
                 a.t_s
             )?;
         }
-        if self.t_first.is_finite() && self.t_last.is_finite() {
+        if self.segments.len() > 1 {
+            // The clocks of the segments overlap: one span from the first row to the last
+            // would mean nothing. Each segment's span is listed below.
+            let total: f64 = self
+                .segments
+                .iter()
+                .filter(|g| g.t_last.is_finite() && g.t_first.is_finite())
+                .map(|g| (g.t_last - g.t_first).max(0.0))
+                .sum();
+            writeln!(
+                out,
+                "time span: {:.1} s in {} segments (listed below)",
+                total,
+                self.segments.len()
+            )?;
+        } else if self.t_first.is_finite() && self.t_last.is_finite() {
             writeln!(
                 out,
                 "time span: {:.3} .. {:.3} s ({:.1} s)",
