@@ -430,11 +430,7 @@ pub fn compare(args: &CompareArgs) -> Result<(Summary, Score, String)> {
             }
         }
     }
-    let score = per_segment.map(|r| {
-        r.map(|o| {
-            o.map(|per| evaluate::combine(&per.into_iter().map(|(_, s)| s).collect::<Vec<_>>()))
-        })
-    });
+    let score = per_segment.map(|r| r.map(|o| o.map(combined)));
     if args.out.is_none() {
         let _ = std::fs::remove_file(&tmp);
     }
@@ -459,8 +455,12 @@ pub fn compare(args: &CompareArgs) -> Result<(Summary, Score, String)> {
 /// (times overlap across reboots), over the rows after alignment (all rows when the heading
 /// never became observable). `None` when the log has no onboard estimate.
 pub fn agreement(data: &LogData, solution: &Path) -> Result<Option<Score>> {
-    Ok(agreement_by_segment(data, solution)?
-        .map(|per| evaluate::combine(&per.into_iter().map(|(_, s)| s).collect::<Vec<_>>())))
+    Ok(agreement_by_segment(data, solution)?.map(combined))
+}
+
+/// The scores of all segments as one.
+fn combined(per: Vec<(usize, Score)>) -> Score {
+    evaluate::combine(&per.into_iter().map(|(_, s)| s).collect::<Vec<_>>())
 }
 
 /// [`agreement`] per segment (boot): `(segment index, score)`. A segment's solution rows
