@@ -7,7 +7,7 @@
 
 mod common;
 
-use common::{navfuse, navfuse_ok, repo, scratch, shared_data};
+use common::{navfuse, navfuse_ok, scratch, shared_data};
 use std::path::{Path, PathBuf};
 
 /// A copy of `log` with each `(key, value)` parameter overwritten.
@@ -57,15 +57,40 @@ fn replay(log: &Path, config: Option<&Path>, out: &Path) -> (String, String) {
     (std::fs::read_to_string(out).expect("solution"), stdout)
 }
 
-/// The autopilot default with `extra` lines appended to `[section]`.
-fn config_with(dir: &Path, name: &str, default: &str, section: &str, extra: &str) -> PathBuf {
-    let text = std::fs::read_to_string(repo().join("configs").join(default)).expect("default");
-    let header = format!("[{section}]\n");
-    let text = if text.contains(&header) {
-        text.replacen(&header, &format!("{header}{extra}\n"), 1)
-    } else {
-        format!("{text}\n{header}{extra}\n")
-    };
+/// `navfuse config from-log LOG` with `edits` (section, key, value) written over it: the
+/// original log's own setup, as TOML, with some keys changed. Every key the log's parameters
+/// give is then in the file, so the file alone decides them.
+fn from_log_with(dir: &Path, name: &str, log: &Path, edits: &[(&str, &str, String)]) -> PathBuf {
+    let mut text = navfuse_ok(&["config", "from-log", "-q", log.to_str().unwrap()]);
+    for (section, key, value) in edits {
+        let header = format!("[{section}]\n");
+        let start = text
+            .find(&header)
+            .map(|h| h + header.len())
+            .unwrap_or_else(|| {
+                text.push_str(&format!("\n{header}"));
+                text.len()
+            });
+        let end = text[start..]
+            .find("\n[")
+            .map_or(text.len(), |e| start + e + 1);
+        let line = format!("{key} = {value}\n");
+        let prefix = format!("{key} = ");
+        match text[start..end]
+            .lines()
+            .position(|l| l.starts_with(&prefix))
+        {
+            Some(k) => {
+                let mut at = start;
+                for l in text[start..end].lines().take(k) {
+                    at += l.len() + 1;
+                }
+                let len = text[at..].find('\n').map_or(text.len() - at, |n| n + 1);
+                text.replace_range(at..at + len, &line);
+            }
+            None => text.insert_str(start, &line),
+        }
+    }
     let p = dir.join(name);
     std::fs::write(&p, text).expect("write config");
     p
@@ -76,45 +101,54 @@ fn ardupilot_parameters_act_as_the_same_toml_and_toml_wins() {
     let Some(data) = shared_data() else { return };
     let dir = scratch("setup-ap");
     let log = data.join("logs/ap_copter_cuavv5_a/ap_copter_cuavv5_a.bin");
-    // Antenna 0.3 m ahead of the IMU, and a board pitched 3 deg in the frame.
+    // Antenna 0.3 m ahead of the IMU, a board pitched 3 deg in the frame, and twice EKF3's
+    // default gyro noise.
     let trim_y = 3.0_f32.to_radians();
     let edited_log = edited(
         &log,
         &dir,
         "edited.bin",
-        &[(&parm("GPS_POS1_X"), 0.3), (&parm("AHRS_TRIM_Y"), trim_y)],
+        &[
+            (&parm("GPS_POS1_X"), 0.3),
+            (&parm("AHRS_TRIM_Y"), trim_y),
+            (&parm("EK3_GYRO_P_NSE"), 0.03),
+        ],
     );
     let (from_params, summary) = replay(&edited_log, None, &dir.join("a.csv"));
-    assert!(
-        summary.contains("setup gnss.lever_arm_m: from the log's parameters")
-            && summary.contains("setup imu.mounting_rpy_deg: from the log's parameters"),
-        "{summary}"
-    );
-    // The same values as TOML over the original log (its trim X stays from the log, whose
-    // value is the original's).
+    for key in [
+        "setup gnss.lever_arm_m: from the log's parameters",
+        "setup imu.mounting_rpy_deg: from the log's parameters",
+        "setup imu.gyro_arw_deg_per_sqrt_h: from the log's parameters (EK3_GYRO_P_NSE = 0.03 rad/s per 12 ms step)",
+    ] {
+        assert!(summary.contains(key), "{key}:\n{summary}");
+    }
+    // The same values as TOML over the original log (its trim X stays the original's).
     let trim_x = -0.046_652_734_f32;
-    let toml = config_with(
+    let deg = 180.0 / std::f64::consts::PI;
+    let arw = f64::from(0.03_f32) * 0.012_f64.sqrt() * deg * 60.0;
+    let same = from_log_with(
         &dir,
         "same.toml",
-        "ardupilot-default.toml",
-        "imu",
-        &format!(
-            "mounting_rpy_deg = [{}, {}, 0.0]",
-            f64::from(trim_x).to_degrees(),
-            f64::from(trim_y).to_degrees()
-        ),
+        &log,
+        &[
+            (
+                "imu",
+                "mounting_rpy_deg",
+                format!(
+                    "[{:?}, {:?}, 0.0]",
+                    f64::from(trim_x) * deg,
+                    f64::from(trim_y) * deg
+                ),
+            ),
+            ("imu", "gyro_arw_deg_per_sqrt_h", format!("{arw:?}")),
+            (
+                "gnss",
+                "lever_arm_m",
+                "[0.30000001192092896, 0.0, 0.0]".into(),
+            ),
+        ],
     );
-    let toml = {
-        let text = std::fs::read_to_string(&toml).unwrap();
-        let text = text.replacen(
-            "[gnss]\n",
-            "[gnss]\nlever_arm_m = [0.30000001192092896, 0.0, 0.0]\n",
-            1,
-        );
-        std::fs::write(&toml, text).unwrap();
-        toml
-    };
-    let (from_toml, summary) = replay(&log, Some(&toml), &dir.join("b.csv"));
+    let (from_toml, summary) = replay(&log, Some(&same), &dir.join("b.csv"));
     assert!(
         summary.contains("setup imu.mounting_rpy_deg: from"),
         "{summary}"
@@ -129,39 +163,24 @@ fn ardupilot_parameters_act_as_the_same_toml_and_toml_wins() {
         "the edited parameters changed nothing"
     );
 
-    // TOML wins: the edited log with a TOML that sets both back gives the original's rows.
-    let back = config_with(
+    // TOML wins: the edited log with the original's setup as TOML gives the original's rows.
+    let back = from_log_with(
         &dir,
         "back.toml",
-        "ardupilot-default.toml",
-        "imu",
-        &format!(
-            "mounting_rpy_deg = [{}, {}, 0.0]",
-            f64::from(trim_x).to_degrees(),
-            f64::from(-0.003_659_621_1_f32).to_degrees()
-        ),
+        &log,
+        &[("gnss", "lever_arm_m", "[0.0, 0.0, 0.0]".into())],
     );
-    let text = std::fs::read_to_string(&back).unwrap();
-    std::fs::write(
-        &back,
-        text.replacen("[gnss]\n", "[gnss]\nlever_arm_m = [0.0, 0.0, 0.0]\n", 1),
-    )
-    .unwrap();
     let (won, summary) = replay(&edited_log, Some(&back), &dir.join("c.csv"));
     assert!(
         summary.contains("over the log's parameters"),
         "the summary says the TOML won:\n{summary}"
     );
-    let (original_back, _) = replay(&log, Some(&back), &dir.join("d.csv"));
-    assert!(
-        won == original_back,
-        "the TOML did not win over the parameters"
-    );
+    assert!(won == original, "the TOML did not win over the parameters");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// PX4 logs its IMU already rotated by the board rotation, so only the lever arm and the
-/// GNSS delay come from its parameters.
+/// PX4 logs its IMU already rotated by the board rotation, so the lever arm, the GNSS delay
+/// and EKF2's noise come from its parameters.
 #[test]
 fn px4_parameters_act_as_the_same_toml_and_toml_wins() {
     let Some(data) = shared_data() else { return };
@@ -174,31 +193,41 @@ fn px4_parameters_act_as_the_same_toml_and_toml_wins() {
         &[
             (b"float EKF2_GPS_POS_Y", 0.3),
             (b"float EKF2_GPS_DELAY", 200.0),
+            (b"float EKF2_GYR_NOISE", 0.03),
         ],
     );
     let (from_params, summary) = replay(&edited_log, None, &dir.join("a.csv"));
-    assert!(
-        summary.contains("setup gnss.delay_s: from the log's parameters (EKF2_GPS_DELAY = 200 ms)"),
-        "{summary}"
-    );
-    let same = config_with(
+    for key in [
+        "setup gnss.delay_s: from the log's parameters (EKF2_GPS_DELAY = 200 ms)",
+        "setup imu.gyro_arw_deg_per_sqrt_h: from the log's parameters (EKF2_GYR_NOISE = 0.03 rad/s per 10 ms step)",
+    ] {
+        assert!(summary.contains(key), "{key}:\n{summary}");
+    }
+    let arw = f64::from(0.03_f32) * 0.010_f64.sqrt() * (180.0 / std::f64::consts::PI) * 60.0;
+    let same = from_log_with(
         &dir,
         "same.toml",
-        "px4-default.toml",
-        "gnss",
-        "lever_arm_m = [0.0, 0.30000001192092896, 0.0]\ndelay_s = 0.2",
+        &log,
+        &[
+            (
+                "gnss",
+                "lever_arm_m",
+                "[0.0, 0.30000001192092896, 0.0]".into(),
+            ),
+            ("gnss", "delay_s", "0.2".into()),
+            ("imu", "gyro_arw_deg_per_sqrt_h", format!("{arw:?}")),
+        ],
     );
     let (from_toml, _) = replay(&log, Some(&same), &dir.join("b.csv"));
     assert!(
         from_params == from_toml,
         "parameters and TOML gave different rows"
     );
-    let back = config_with(
+    let back = from_log_with(
         &dir,
         "back.toml",
-        "px4-default.toml",
-        "gnss",
-        "lever_arm_m = [0.0, 0.0, 0.0]\ndelay_s = 0.11",
+        &log,
+        &[("gnss", "lever_arm_m", "[0.0, 0.0, 0.0]".into())],
     );
     let (won, _) = replay(&edited_log, Some(&back), &dir.join("c.csv"));
     let (original, _) = replay(&log, None, &dir.join("o.csv"));
@@ -238,16 +267,18 @@ fn config_from_log_reproduces_the_replay() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// With the board trim from the parameters, roll against EKF3 on the three DataFlash logs is
-/// within 0.5 deg (2.75 / 2.93 / 3.61 deg before); pitch is stated (0.46 / 0.66 / 0.61 deg:
-/// what remains is not the trim, whose pitch part is at most 1.7 deg and applied).
+/// Against EKF3 on the three DataFlash logs (vehicles on the ground, IMU logged at 25 Hz),
+/// roll and pitch are within 0.5 deg RMS: the board trim from the parameters (roll was 2.75
+/// / 2.93 / 3.61 deg without it), the primary IMU (the one EKF3's estimate comes from), and
+/// at this snapshot rate the zero-velocity and zero-rate updates that level the attitude
+/// and find the gyro bias at rest (pitch was 0.46 / 0.66 / 0.61 deg without them).
 #[test]
-fn board_trim_brings_dataflash_roll_within_half_a_degree_of_ekf3() {
+fn dataflash_roll_and_pitch_within_half_a_degree_of_ekf3() {
     let Some(data) = shared_data() else { return };
-    for (name, pitch_max) in [
-        ("ap_copter_cuavv5_a", 0.55),
-        ("ap_copter_cuavv5_b", 0.75),
-        ("ap_copter_matekh743", 0.7),
+    for name in [
+        "ap_copter_cuavv5_a",
+        "ap_copter_cuavv5_b",
+        "ap_copter_matekh743",
     ] {
         let log = data.join(format!("logs/{name}/{name}.bin"));
         let o = navfuse_ok(&["compare", "--json", log.to_str().unwrap()]);
@@ -256,7 +287,7 @@ fn board_trim_brings_dataflash_roll_within_half_a_degree_of_ekf3() {
         let pitch = common::num(&v, &["pitch_deg", "rms"]);
         println!("{name}: roll {roll:.3} pitch {pitch:.3} deg RMS against EKF3");
         assert!(roll <= 0.5, "{name}: roll {roll}");
-        assert!(pitch <= pitch_max, "{name}: pitch {pitch}");
+        assert!(pitch <= 0.5, "{name}: pitch {pitch}");
     }
 }
 

@@ -315,6 +315,16 @@ pub struct Origin {
     pub from: String,
 }
 
+/// Keys that set the same value as `section.key` in other units (a section may give only
+/// one of them), so a layered value replaces, or yields to, any of them.
+fn other_spellings(section: &str, key: &str) -> &'static [&'static str] {
+    match (section, key) {
+        ("imu", "accel_bias_std_mps2") => &["accel_bias_std_mgal"],
+        ("imu", "accel_bias_std_mgal") => &["accel_bias_std_mps2"],
+        _ => &[],
+    }
+}
+
 /// `text` merged with `layer`: where the file sets a key and `file_wins`, the file's value
 /// stays; otherwise the layer's value is written in (with a comment naming where it came
 /// from). The file's own comments, order and layout are kept (toml_edit), so the result is
@@ -342,7 +352,11 @@ pub fn layered_text(
                 path: path.to_string(),
                 msg: format!("`{}` is not a section", l.section),
             })?;
-        if file_wins && section.contains_key(&l.key) {
+        let spellings = other_spellings(&l.section, &l.key);
+        let in_file = |s: &dyn toml_edit::TableLike| {
+            s.contains_key(&l.key) || spellings.iter().any(|k| s.contains_key(k))
+        };
+        if file_wins && in_file(&*section) {
             origins.push(Origin {
                 key,
                 from: path.to_string(),
@@ -354,6 +368,9 @@ pub fn layered_text(
             LayerValue::Vec3(v) => toml_edit::Value::Array(v.iter().copied().collect()),
         };
         value.decor_mut().set_suffix(format!("  # from {}", l.from));
+        for k in spellings {
+            section.remove(k);
+        }
         section.insert(&l.key, toml_edit::Item::Value(value));
         origins.push(Origin {
             key,
@@ -949,6 +966,34 @@ mod tests {
         let bad = "[gnss]\n\ndelay_s = 9.0\n";
         let e = parse_layered(bad, "bad.toml", &layer, true).unwrap_err();
         assert!(e.to_string().starts_with("bad.toml:3:"), "{e}");
+    }
+
+    /// A layered value given in other units than the file's spelling of the same setting
+    /// (the log's `accel_bias_std_mps2` against a file's `accel_bias_std_mgal`) yields to
+    /// the file when the file wins and replaces it otherwise: never both in one section.
+    #[test]
+    fn a_layer_and_the_file_never_give_one_setting_twice() {
+        let text = MIN.replace("accel_bias_std_mps2", "accel_bias_std_mgal");
+        assert!(
+            text.contains("accel_bias_std_mgal"),
+            "the fixture spells it in m/s^2"
+        );
+        let layer = [Layer {
+            section: "imu".into(),
+            key: "accel_bias_std_mps2".into(),
+            value: LayerValue::Scalar(0.004),
+            from: "EK3_ABIAS_P_NSE".into(),
+        }];
+        let (kept, origins) = parse_layered(&text, "m.toml", &layer, true).unwrap();
+        assert_eq!(origins[0].from, "m.toml");
+        let (replaced, _) = parse_layered(&text, "m.toml", &layer, false).unwrap();
+        let std = |p: &Plan| match p.nav.imu.accel_bias {
+            navfuse_filter::params::Drift::GaussMarkov { std, .. } => std,
+            navfuse_filter::params::Drift::RandomWalk { std, .. } => std,
+        };
+        assert_eq!(std(&replaced), 0.004);
+        // The file's 0.01 mGal (1e-7 m/s^2).
+        assert!((std(&kept) - 1e-7).abs() < 1e-12, "{}", std(&kept));
     }
 
     #[test]

@@ -208,8 +208,8 @@ pub fn info(log: &LogData) -> LogInfo {
                 .iter()
                 .map(|v| {
                     let value = match v.value {
-                        crate::setup::SetupNumber::Scalar(x) => format!("{x}"),
-                        crate::setup::SetupNumber::Vec3([a, b, c]) => format!("[{a}, {b}, {c}]"),
+                        crate::setup::SetupNumber::Scalar(x) => navfuse_io::fmt_value(x, 4),
+                        crate::setup::SetupNumber::Vec3(v) => navfuse_io::fmt_values(&v, 4),
                     };
                     format!("[{}] {} = {value} (from {})", v.section, v.key, v.from)
                 })

@@ -93,6 +93,21 @@ pub fn used_params(a: Autopilot) -> &'static [&'static str] {
             "GPS_POS1_Z",
             "GPS_DELAY_MS",
             "GPS1_DELAY_MS",
+            "AHRS_EKF_TYPE",
+            "EK3_GYRO_P_NSE",
+            "EK3_ACC_P_NSE",
+            "EK3_GBIAS_P_NSE",
+            "EK3_ABIAS_P_NSE",
+            "EK3_POSNE_M_NSE",
+            "EK3_VELNE_M_NSE",
+            "EK3_VELD_M_NSE",
+            "EK2_GYRO_P_NSE",
+            "EK2_ACC_P_NSE",
+            "EK2_GBIAS_P_NSE",
+            "EK2_ABIAS_P_NSE",
+            "EK2_POSNE_M_NSE",
+            "EK2_VELNE_M_NSE",
+            "EK2_VELD_M_NSE",
         ],
         Autopilot::Px4 => &[
             "SENS_BOARD_ROT",
@@ -106,6 +121,13 @@ pub fn used_params(a: Autopilot) -> &'static [&'static str] {
             "EKF2_GPS_POS_Y",
             "EKF2_GPS_POS_Z",
             "EKF2_GPS_DELAY",
+            "EKF2_PREDICT_US",
+            "EKF2_GYR_NOISE",
+            "EKF2_ACC_NOISE",
+            "EKF2_GYR_B_NOISE",
+            "EKF2_ACC_B_NOISE",
+            "EKF2_GPS_P_NOISE",
+            "EKF2_GPS_V_NOISE",
         ],
     }
 }
@@ -202,6 +224,132 @@ fn ardupilot(p: &Params, out: &mut LogSetup) {
         }),
         None => {}
     }
+    // EKF3 (or the older EKF2 when AHRS_EKF_TYPE says so) runs its prediction every 12 ms
+    // (EKF2: 10 ms) whatever the IMU rate: its noise parameters are per-step standard
+    // deviations at that step.
+    let (prefix, step_s) = match p.get("AHRS_EKF_TYPE") {
+        Some(2.0) => ("EK2_", 0.010),
+        _ => ("EK3_", 0.012),
+    };
+    let name = |n: &str| format!("{prefix}{n}");
+    ekf_noise(
+        p,
+        out,
+        EkfNoiseNames {
+            gyro: &name("GYRO_P_NSE"),
+            accel: &name("ACC_P_NSE"),
+            gyro_bias: &name("GBIAS_P_NSE"),
+            accel_bias: &name("ABIAS_P_NSE"),
+            pos: &name("POSNE_M_NSE"),
+            vel: &name("VELNE_M_NSE"),
+            vel_d: Some(&name("VELD_M_NSE")),
+        },
+        step_s,
+    );
+}
+
+/// The parameter names of one EKF's noise settings.
+struct EkfNoiseNames<'a> {
+    /// Rate and specific-force noise (rad/s, m/s^2 per prediction step).
+    gyro: &'a str,
+    accel: &'a str,
+    /// Bias random walks (rad/s^2, m/s^3: their rate of change per step).
+    gyro_bias: &'a str,
+    accel_bias: &'a str,
+    /// GNSS position and velocity noise (m, m/s): what the EKF uses when the receiver
+    /// reports a smaller accuracy or none.
+    pos: &'a str,
+    vel: &'a str,
+    vel_d: Option<&'a str>,
+}
+
+/// Correlation time of navfuse's Gauss-Markov biases in the autopilot configs (s), at which
+/// an EKF's bias random walk is turned into a bias std.
+const BIAS_CORR_TIME_S: f64 = 300.0;
+
+/// The EKF's noise parameters as navfuse's `[imu]` and `[gnss]` keys.
+///
+/// Both EKFs add `(n * dt)^2` to the variance of each delta angle / delta velocity per
+/// prediction step of `dt`, which is white noise of density `n * sqrt(dt)`: that is the
+/// ARW / VRW. Their bias noise adds `(n * dt)^2` to the rate bias per step, a random walk of
+/// density `q = n * sqrt(dt)`; a Gauss-Markov bias of correlation time `tau` with the same
+/// driving noise has std `q * sqrt(tau / 2)`. The GNSS values are floors the EKF puts under
+/// the receiver's accuracy, and its noise when the receiver reports none: navfuse's
+/// fallback std, with the vertical position at 1.5 times the horizontal as PX4 does.
+fn ekf_noise(p: &Params, out: &mut LogSetup, n: EkfNoiseNames, step_s: f64) {
+    const DEG: f64 = 180.0 / std::f64::consts::PI;
+    let sqrt_dt = step_s.sqrt();
+    // Autopilot parameters are float32: shown as such (0.015, not 0.014999999664723873).
+    let mut push = |section: &'static str, key: &'static str, value: SetupNumber, from: String| {
+        out.values.push(SetupValue {
+            section,
+            key,
+            value,
+            from,
+        })
+    };
+    let step_ms = step_s * 1000.0;
+    if let Some(g) = p.get(n.gyro).filter(|v| *v > 0.0) {
+        push(
+            "imu",
+            "gyro_arw_deg_per_sqrt_h",
+            SetupNumber::Scalar(g * sqrt_dt * DEG * 60.0),
+            format!("{} = {} rad/s per {step_ms} ms step", n.gyro, g as f32),
+        );
+    }
+    if let Some(a) = p.get(n.accel).filter(|v| *v > 0.0) {
+        push(
+            "imu",
+            "accel_vrw_mps_per_sqrt_h",
+            SetupNumber::Scalar(a * sqrt_dt * 60.0),
+            format!("{} = {} m/s^2 per {step_ms} ms step", n.accel, a as f32),
+        );
+    }
+    let gm = (BIAS_CORR_TIME_S / 2.0).sqrt();
+    if let Some(g) = p.get(n.gyro_bias).filter(|v| *v > 0.0) {
+        push(
+            "imu",
+            "gyro_bias_std_dph",
+            SetupNumber::Scalar(g * sqrt_dt * gm * DEG * 3600.0),
+            format!(
+                "{} = {} rad/s^2 per {step_ms} ms step, as a {BIAS_CORR_TIME_S} s Gauss-Markov",
+                n.gyro_bias, g as f32
+            ),
+        );
+    }
+    if let Some(a) = p.get(n.accel_bias).filter(|v| *v > 0.0) {
+        push(
+            "imu",
+            "accel_bias_std_mps2",
+            SetupNumber::Scalar(a * sqrt_dt * gm),
+            format!(
+                "{} = {} m/s^3 per {step_ms} ms step, as a {BIAS_CORR_TIME_S} s Gauss-Markov",
+                n.accel_bias, a as f32
+            ),
+        );
+    }
+    if let Some(m) = p.get(n.pos).filter(|v| *v > 0.0) {
+        push(
+            "gnss",
+            "pos_std_m",
+            SetupNumber::Vec3([m, m, 1.5 * m]),
+            format!("{} = {} m", n.pos, m as f32),
+        );
+    }
+    if let Some(v) = p.get(n.vel).filter(|v| *v > 0.0) {
+        let vd = n.vel_d.and_then(|d| p.get(d)).filter(|v| *v > 0.0);
+        push(
+            "gnss",
+            "vel_std_mps",
+            SetupNumber::Vec3([v, v, vd.unwrap_or(v)]),
+            match (n.vel_d, vd) {
+                (Some(d), Some(x)) => {
+                    format!("{} = {} m/s, {d} = {} m/s", n.vel, v as f32, x as f32)
+                }
+                _ => format!("{} = {} m/s", n.vel, v as f32),
+            },
+        );
+    }
 }
 
 /// The receiver's lag `ms` from parameter `name` as `[gnss] delay_s`.
@@ -250,6 +398,26 @@ fn px4(p: &Params, out: &mut LogSetup) {
     if let Some(ms) = p.get("EKF2_GPS_DELAY").filter(|ms| *ms > 0.0) {
         push_delay(out, "EKF2_GPS_DELAY", ms);
     }
+    // EKF2 predicts every EKF2_PREDICT_US (10 ms; the parameter is gone from recent
+    // releases, which fix that period).
+    let step_s = p
+        .get("EKF2_PREDICT_US")
+        .filter(|us| *us > 0.0)
+        .map_or(0.010, |us| us * 1e-6);
+    ekf_noise(
+        p,
+        out,
+        EkfNoiseNames {
+            gyro: "EKF2_GYR_NOISE",
+            accel: "EKF2_ACC_NOISE",
+            gyro_bias: "EKF2_GYR_B_NOISE",
+            accel_bias: "EKF2_ACC_B_NOISE",
+            pos: "EKF2_GPS_P_NOISE",
+            vel: "EKF2_GPS_V_NOISE",
+            vel_d: None,
+        },
+        step_s,
+    );
 }
 
 #[cfg(test)]
@@ -290,6 +458,78 @@ mod tests {
         assert!(s.notes.is_empty(), "a zero orientation is not worth a note");
         let r = from_params(&params(&[("AHRS_ORIENTATION", 2.0)]));
         assert_eq!(r.notes.len(), 1, "orientation noted, not applied");
+    }
+
+    /// The EKF noise parameters as densities at the EKF's step: EKF2's defaults (0.015 rad/s,
+    /// 0.35 m/s^2 at 10 ms) are 5.16 deg/sqrt(h) and 2.1 m/s/sqrt(h); EKF3 steps every 12 ms,
+    /// and AHRS_EKF_TYPE = 2 selects the older EKF2's names and 10 ms.
+    #[test]
+    fn ekf_noise_parameters_become_densities_at_the_ekf_step() {
+        let scalar = |s: &LogSetup, sec: &str, key: &str| match s.get(sec, key).unwrap().value {
+            SetupNumber::Scalar(x) => x,
+            SetupNumber::Vec3(_) => panic!("{key} is a scalar"),
+        };
+        let px4 = from_params(&params(&[
+            ("SENS_BOARD_ROT", 0.0),
+            ("EKF2_GYR_NOISE", 0.015),
+            ("EKF2_ACC_NOISE", 0.35),
+            ("EKF2_GYR_B_NOISE", 0.001),
+            ("EKF2_GPS_P_NOISE", 0.5),
+            ("EKF2_GPS_V_NOISE", 0.3),
+        ]));
+        assert!((scalar(&px4, "imu", "gyro_arw_deg_per_sqrt_h") - 5.1566).abs() < 1e-3);
+        assert!((scalar(&px4, "imu", "accel_vrw_mps_per_sqrt_h") - 2.1).abs() < 1e-9);
+        // 1e-3 rad/s^2 at 10 ms is a random walk of 1e-4 rad/s/sqrt(s): 252.6 deg/h as the
+        // std of a 300 s Gauss-Markov driven by the same noise.
+        assert!((scalar(&px4, "imu", "gyro_bias_std_dph") - 252.62).abs() < 0.01);
+        assert!(
+            px4.get("imu", "accel_bias_std_mps2").is_none(),
+            "not in the log"
+        );
+        assert_eq!(
+            px4.get("gnss", "pos_std_m").unwrap().value,
+            SetupNumber::Vec3([0.5, 0.5, 0.75])
+        );
+        assert_eq!(
+            px4.get("gnss", "vel_std_mps").unwrap().value,
+            SetupNumber::Vec3([0.3, 0.3, 0.3])
+        );
+        let ek3 = from_params(&params(&[
+            ("AHRS_ORIENTATION", 0.0),
+            ("AHRS_EKF_TYPE", 3.0),
+            ("EK3_GYRO_P_NSE", 0.015),
+            ("EK3_VELNE_M_NSE", 0.3),
+            ("EK3_VELD_M_NSE", 0.5),
+            ("EK2_GYRO_P_NSE", 0.03),
+        ]));
+        let arw = scalar(&ek3, "imu", "gyro_arw_deg_per_sqrt_h");
+        assert!(
+            (arw - 0.015 * 0.012_f64.sqrt() * 180.0 / std::f64::consts::PI * 60.0).abs() < 1e-12
+        );
+        assert!(ek3
+            .get("imu", "gyro_arw_deg_per_sqrt_h")
+            .unwrap()
+            .from
+            .starts_with("EK3_GYRO_P_NSE = 0.015 "));
+        assert_eq!(
+            ek3.get("gnss", "vel_std_mps").unwrap().value,
+            SetupNumber::Vec3([0.3, 0.3, 0.5])
+        );
+        let ek2 = from_params(&params(&[
+            ("AHRS_ORIENTATION", 0.0),
+            ("AHRS_EKF_TYPE", 2.0),
+            ("EK3_GYRO_P_NSE", 0.015),
+            ("EK2_GYRO_P_NSE", 0.03),
+        ]));
+        let arw2 = scalar(&ek2, "imu", "gyro_arw_deg_per_sqrt_h");
+        assert!(
+            (arw2 - 0.03 * 0.010_f64.sqrt() * 180.0 / std::f64::consts::PI * 60.0).abs() < 1e-12
+        );
+        let zero = from_params(&params(&[("AHRS_TRIM_X", 0.0), ("EK3_GYRO_P_NSE", 0.0)]));
+        assert!(
+            zero.values.is_empty(),
+            "a zero noise is no setting: {zero:?}"
+        );
     }
 
     #[test]

@@ -131,7 +131,7 @@ pub struct ReplayArgs {
     /// Input format of --imu/--gnss; guessed from the file contents when omitted.
     #[arg(long, value_enum)]
     pub format: Option<InputFormat>,
-    /// Which IMU of a log (its instance number); the fastest one when omitted.
+    /// Which IMU of a log (its instance number); the fastest one when omitted (the lowest instance among equally fast ones: the primary).
     #[arg(long)]
     pub imu_instance: Option<u32>,
     /// Solution CSV to write.
@@ -299,7 +299,7 @@ pub struct CompareArgs {
     /// Sensor setup; the PX4 or ArduPilot default when omitted.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Which IMU (instance number); the fastest one when omitted.
+    /// Which IMU (instance number); the fastest one when omitted (the lowest instance among equally fast ones: the primary).
     #[arg(long)]
     pub imu_instance: Option<u32>,
     /// Also write the replayed solution here.

@@ -16,6 +16,8 @@ use std::path::Path;
 
 /// Below this IMU rate strapdown integration of the dynamics is meaningless (telemetry logs).
 const MIN_STRAPDOWN_RATE_HZ: f64 = 50.0;
+/// From this rate a low-rate IMU is a snapshot stream, not telemetry (see [`degrade`]).
+const SNAPSHOT_RATE_HZ: f64 = 10.0;
 
 const PX4_DEFAULT: &str = include_str!("../../../configs/px4-default.toml");
 const ARDUPILOT_DEFAULT: &str = include_str!("../../../configs/ardupilot-default.toml");
@@ -131,7 +133,7 @@ pub fn read(path: &Path) -> Result<LogData> {
     navfuse_logs::read_log(path).with_context(|| format!("reading {}", path.display()))
 }
 
-/// The IMU instance to use: the requested one, else the fastest.
+/// The IMU instance to use: the requested one, else the fastest (the primary among equals).
 fn pick_imu(data: &LogData, instance: Option<u32>, path: &Path) -> Result<usize> {
     if data.imu.iter().all(|i| i.samples.is_empty()) {
         bail!(
@@ -157,27 +159,48 @@ fn pick_imu(data: &LogData, instance: Option<u32>, path: &Path) -> Result<usize>
                     ids.join(", ")
                 )
             }),
-        None => Ok(data
-            .imu
-            .iter()
-            .enumerate()
-            .filter(|(_, i)| !i.samples.is_empty())
-            .max_by(|a, b| a.1.nominal_rate_hz.total_cmp(&b.1.nominal_rate_hz))
-            .map(|(k, _)| k)
-            .expect("checked non-empty")),
+        None => {
+            // Rates within 1 % are a tie, won by the lowest instance: the autopilot's
+            // primary IMU, the one its logged estimate was made from.
+            let fastest = data
+                .imu
+                .iter()
+                .filter(|i| !i.samples.is_empty())
+                .map(|i| i.nominal_rate_hz)
+                .fold(0.0, f64::max);
+            Ok(data
+                .imu
+                .iter()
+                .enumerate()
+                .filter(|(_, i)| !i.samples.is_empty() && i.nominal_rate_hz >= 0.99 * fastest)
+                .min_by_key(|(_, i)| i.id)
+                .map(|(k, _)| k)
+                .expect("checked non-empty"))
+        }
     }
 }
 
-/// For telemetry-rate IMUs: inflate the process noise so that GNSS dominates position and
-/// velocity, skip the yaw bank (nothing at these rates can resolve it), and say so per row.
-fn degrade(plan: &mut Plan) {
+/// For IMUs below strapdown rates: inflate the process noise so that GNSS dominates position
+/// and velocity, skip the yaw bank (nothing at these rates can resolve it), and say so per
+/// row. Two regimes:
+/// - telemetry rates (below 10 Hz, tlogs): a snapshot every half second or so misses the
+///   dynamics in between; the integrated specific force is good to metres per second, the
+///   attitude to tens of degrees, and no window of samples can tell a stop;
+/// - snapshot rates (10 to 50 Hz, DataFlash `IMU` messages at 25 Hz): the specific force
+///   still carries propeller vibration that any such rate aliases, but the angular rate
+///   changes little over one interval (10 deg/s over 40 ms is 0.2 deg), so the gyro floor
+///   is lower and a one-second window holds enough samples for the still detector: the
+///   zero-velocity and zero-rate updates level the attitude and find the gyro bias at rest.
+fn degrade(plan: &mut Plan, rate_hz: f64) {
+    use navfuse_core::units::DEG;
+    let snapshot = rate_hz >= SNAPSHOT_RATE_HZ;
     let imu = &mut plan.nav.imu;
-    // A snapshot every half second or so misses the dynamics in between: the integrated
-    // specific force is good to metres per second, the attitude to tens of degrees.
     imu.accel_vrw = imu.accel_vrw.max(3.0);
-    imu.gyro_arw = imu.gyro_arw.max(10.0 * navfuse_core::units::DEG);
+    imu.gyro_arw = imu
+        .gyro_arw
+        .max(if snapshot { 2.0 * DEG } else { 10.0 * DEG });
     plan.nav.faults.low_rate_imu = true;
-    plan.nav.zupt.enabled = false;
+    plan.nav.zupt.enabled &= snapshot;
     plan.align.hypotheses = 1;
     plan.align.max_bank_s = 1.0;
 }
@@ -254,7 +277,7 @@ fn replay_data(path: &Path, data: &LogData, args: &ReplayArgs, out: &Path) -> Re
         ..Summary::default()
     };
     if rate < MIN_STRAPDOWN_RATE_HZ {
-        degrade(&mut plan);
+        degrade(&mut plan, rate);
         summary.notes.push(format!(
             "IMU {} at {rate:.1} Hz is too slow for strapdown integration (below {MIN_STRAPDOWN_RATE_HZ} Hz): degraded, GNSS-dominated mode",
             data.imu[imu_k].name
