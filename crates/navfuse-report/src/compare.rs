@@ -34,14 +34,18 @@ impl ErrorSeries {
     }
 }
 
-/// The reference interpolated at `t`, with its unwrapped yaw; `None` outside its span or
-/// across a gap. `k` is a search hint that only moves forward for increasing `t`.
+/// `rows` interpolated at `t`, the yaw from `yaw_unwrapped` ([`unwrapped_yaw`] of `rows`);
+/// `None` outside their span or across a gap longer than `max_gap_s`. `k` is a search hint.
+/// Used both ways round: the reference onto an estimate's epochs (the report) and a solution
+/// onto the reference's (`navfuse evaluate`).
 pub fn interpolate(
-    reference: &[TrajectoryRow],
+    rows: &[TrajectoryRow],
     yaw_unwrapped: &[f64],
     t: f64,
     k: &mut usize,
+    max_gap_s: f64,
 ) -> Option<TrajectoryRow> {
+    let reference = rows;
     let n = reference.len();
     if n < 2 || !(t >= reference[0].t_s && t <= reference[n - 1].t_s) {
         return None;
@@ -54,7 +58,7 @@ pub fn interpolate(
     }
     let (a, b) = (&reference[*k], &reference[*k + 1]);
     let span = b.t_s - a.t_s;
-    if span > MAX_REFERENCE_GAP_S {
+    if span > max_gap_s {
         return None;
     }
     let w = if span > 0.0 { (t - a.t_s) / span } else { 0.0 };
@@ -113,7 +117,7 @@ pub fn errors(est: &[TrajectoryRow], reference: &[TrajectoryRow]) -> ErrorSeries
     };
     let mut k = 0;
     for (i, s) in est.iter().enumerate() {
-        let Some(r) = interpolate(reference, &yaw, s.t_s, &mut k) else {
+        let Some(r) = interpolate(reference, &yaw, s.t_s, &mut k, MAX_REFERENCE_GAP_S) else {
             continue;
         };
         // Without a height on one side, horizontal errors only (both at the known height).

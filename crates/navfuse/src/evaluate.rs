@@ -102,46 +102,6 @@ pub fn gate_probability(config: Option<&Path>) -> Result<f64> {
     })
 }
 
-/// Linear interpolation of the solution at `t`; `None` outside its span.
-fn interp(
-    sol: &[TrajectoryRow],
-    yaw_unwrapped: &[f64],
-    t: f64,
-    k: &mut usize,
-) -> Option<(TrajectoryRow, f64)> {
-    if sol.len() < 2 || t < sol[0].t_s || t > sol[sol.len() - 1].t_s {
-        return None;
-    }
-    while *k + 2 < sol.len() && sol[*k + 1].t_s < t {
-        *k += 1;
-    }
-    while *k > 0 && sol[*k].t_s > t {
-        *k -= 1;
-    }
-    let (a, b) = (&sol[*k], &sol[*k + 1]);
-    let span = b.t_s - a.t_s;
-    let w = if span > 0.0 { (t - a.t_s) / span } else { 0.0 };
-    let lerp = |x: f64, y: f64| x + (y - x) * w;
-    let lerp3 = |x: Option<Vector3<f64>>, y: Option<Vector3<f64>>| match (x, y) {
-        (Some(x), Some(y)) => Some(x + (y - x) * w),
-        _ => None,
-    };
-    let yaw = lerp(yaw_unwrapped[*k], yaw_unwrapped[*k + 1]);
-    Some((
-        TrajectoryRow {
-            t_s: t,
-            lat_rad: lerp(a.lat_rad, b.lat_rad),
-            lon_rad: a.lon_rad + wrap_pi(b.lon_rad - a.lon_rad) * w,
-            height_m: lerp(a.height_m, b.height_m),
-            vel_n_mps: lerp3(a.vel_n_mps, b.vel_n_mps),
-            rpy_rad: lerp3(a.rpy_rad, b.rpy_rad),
-            accel_bias_mps2: lerp3(a.accel_bias_mps2, b.accel_bias_mps2),
-            ..TrajectoryRow::default()
-        },
-        yaw,
-    ))
-}
-
 /// Score `sol` against `truth` over reference epochs in [start, end).
 pub fn score(
     sol: &[TrajectoryRow],
@@ -163,18 +123,7 @@ pub fn score_with(
     gaps: &[Window],
     remove_vertical_mean: bool,
 ) -> Score {
-    let mut yaw_unwrapped = Vec::with_capacity(sol.len());
-    let mut prev = f64::NAN;
-    for r in sol {
-        let y = r.rpy_rad.map_or(0.0, |v| v.z);
-        let y = if prev.is_nan() {
-            y
-        } else {
-            prev + wrap_pi(y - prev)
-        };
-        yaw_unwrapped.push(y);
-        prev = y;
-    }
+    let yaw_unwrapped = navfuse_report::compare::unwrapped_yaw(sol);
     let (mut hor, mut ver, mut vel) = (Vec::new(), Vec::new(), Vec::new());
     let (mut roll, mut pitch, mut yaw) = (Vec::new(), Vec::new(), Vec::new());
     let mut ab: [Vec<f64>; 3] = Default::default();
@@ -199,7 +148,11 @@ pub fn score_with(
         if !scored && in_gap.is_empty() {
             continue;
         }
-        let Some((s, yaw_s)) = interp(sol, &yaw_unwrapped, t, &mut k) else {
+        // The solution is bridged across any gap in its rows (an outage still has rows;
+        // a missing stretch is scored on the straight line, as a user's plot would show).
+        let Some(s) =
+            navfuse_report::compare::interpolate(sol, &yaw_unwrapped, t, &mut k, f64::INFINITY)
+        else {
             continue;
         };
         // Without a height on one side (a reference without one), horizontal only: both
@@ -232,7 +185,7 @@ pub fn score_with(
         if let (Some(a), Some(b)) = (s.rpy_rad, tr.rpy_rad) {
             roll.push(wrap_pi(a.x - b.x) / DEG);
             pitch.push(wrap_pi(a.y - b.y) / DEG);
-            yaw.push(wrap_pi(yaw_s - b.z) / DEG);
+            yaw.push(wrap_pi(a.z - b.z) / DEG);
         }
         if let (Some(a), Some(b)) = (s.accel_bias_mps2, tr.accel_bias_mps2) {
             for i in 0..3 {
