@@ -175,3 +175,167 @@ fn pymavlink_drone_mems_over_udp_meets_the_offline_accuracy() {
     assert!(ab.iter().all(|x| *x <= 2e-3), "{ab:?}");
     assert_no_nan(&sol);
 }
+
+/// Issue 19: the autopilot reboots 100 s into the flight (its clock starts again at 0.5 s while
+/// the vehicle flies on). The live session closes the first segment, starts a second one that
+/// aligns again in flight and navigates on, as a replay of the same bytes written as a tlog
+/// does. (Row-for-row equality with that replay needs the one session of issue 19: the tlog
+/// reader and the live source still convert the samples in two places.)
+#[test]
+fn an_autopilot_reboot_mid_stream_starts_a_new_segment_as_the_replay_does() {
+    let Some(data) = shared_data() else { return };
+    let set = data.join("gnss-ins-sim/drone_mems");
+    let python = match pymavlink_python() {
+        Ok(p) => p,
+        Err(why) => {
+            println!("skipped: {why}");
+            return;
+        }
+    };
+    let dir = scratch("pymavlink-reboot");
+    let port = std::net::UdpSocket::bind("127.0.0.1:0")
+        .and_then(|s| s.local_addr())
+        .expect("free port")
+        .port();
+    let sol = dir.join("live.csv");
+    let tlog = dir.join("stream.tlog");
+    let live = dir.join("live.toml");
+    // A wide reorder window and no frame limit: nothing of the stream may be dropped, or the
+    // two runs would see different samples.
+    std::fs::write(
+        &live,
+        format!(
+            "[sources.mavlink]\nconnection = \"udpin:127.0.0.1:{port}\"\nimu_rate_hz = 200.0\n\
+             gnss_rate_hz = 5.0\nmax_frames_per_s = 100000.0\n\n[merge]\nwindow_s = 0.5\n\n\
+             [sinks]\ncsv = \"{}\"\nout_rate_hz = 10.0\n",
+            sol.display()
+        ),
+    )
+    .expect("live toml");
+    let cfg = config("gnss-ins-sim-drone-mems.toml");
+    let mut run = Command::new(env!("CARGO_BIN_EXE_navfuse"))
+        .arg("run")
+        .arg("--config")
+        .arg(&cfg)
+        .arg("--live")
+        .arg(&live)
+        .args(["--idle-stop-s", "3", "--duration-s", "120"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("navfuse run");
+    std::thread::sleep(Duration::from_millis(500));
+    let player = Command::new(&python)
+        .arg(repo().join("tests/scripts/stream_mavlink.py"))
+        .arg("--data")
+        .arg(&set)
+        .args(["--port", &port.to_string(), "--speed", "5"])
+        .args(["--max-wall-s", "60", "--reboot-at-s", "100", "--tlog"])
+        .arg(&tlog)
+        .output()
+        .expect("player");
+    let status = wait_bounded(&mut run, Duration::from_secs(90));
+    let out = run.wait_with_output().expect("navfuse output");
+    let summary = String::from_utf8_lossy(&out.stdout).to_string();
+    println!("{summary}");
+    assert!(
+        player.status.success(),
+        "player: {}",
+        String::from_utf8_lossy(&player.stderr)
+    );
+    assert!(
+        status.is_some_and(|s| s.success()),
+        "navfuse run: {status:?} {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        summary.contains("segments: 2 (the recording clock restarted)"),
+        "{summary}"
+    );
+    assert!(
+        !summary.contains("arrived too late"),
+        "the live run dropped samples: {summary}"
+    );
+    assert_no_nan(&sol);
+
+    // Both segments navigate: rows of the second clock, aligned, and the first boot as
+    // accurate as the offline replay's bound (tests/gnss_ins_sim.rs) over its own span.
+    let text = std::fs::read_to_string(&sol).expect("live solution");
+    let rows: Vec<Vec<&str>> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    let restart = rows
+        .windows(2)
+        .position(|p| p[1][0].parse::<f64>().unwrap() < p[0][0].parse::<f64>().unwrap() - 10.0)
+        .expect("the solution restarts its time");
+    let second = &rows[restart + 1..];
+    let status_col = text
+        .lines()
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|c| c == "status")
+        .expect("status column");
+    let nav = second
+        .iter()
+        .filter(|r| r[status_col] == "nominal" || r[status_col] == "degraded")
+        .count();
+    println!(
+        "live: {} rows before the reboot, {} after ({nav} navigating)",
+        restart + 1,
+        second.len()
+    );
+    assert!(
+        nav as f64 >= 0.8 * second.len() as f64,
+        "{nav} of {}",
+        second.len()
+    );
+    // The first boot's rows alone (the second clock's times overlap them).
+    let first_boot = dir.join("first.csv");
+    let keep: Vec<&str> = text.lines().take(restart + 2).collect();
+    std::fs::write(&first_boot, keep.join("\n") + "\n").expect("first boot rows");
+    let first = evaluate(
+        &first_boot,
+        &set.join("truth.csv"),
+        &["--start", "60", "--end", "100"],
+    );
+    let h = num(&first, &["horizontal_m", "rms"]);
+    println!("first boot 60-100 s: horizontal rms {h:.3} m");
+    assert!(h <= 0.40, "horizontal rms {h}");
+
+    // The second boot's rows on the data's clock (the reboot set it to 0.5 s at 100 s): the
+    // session aligned again in flight and navigates as well as the first boot did.
+    let second_boot = dir.join("second.csv");
+    let mut lines = vec![text.lines().next().unwrap().to_string()];
+    for r in second {
+        let mut r: Vec<String> = r.iter().map(|x| x.to_string()).collect();
+        r[0] = (r[0].parse::<f64>().unwrap() + 99.5).to_string();
+        lines.push(r.join(","));
+    }
+    std::fs::write(&second_boot, lines.join("\n") + "\n").expect("second boot rows");
+    let second_score = evaluate(&second_boot, &set.join("truth.csv"), &["--start", "160"]);
+    let h2 = num(&second_score, &["horizontal_m", "rms"]);
+    println!("second boot from 60 s after the reboot: horizontal rms {h2:.3} m");
+    assert!(h2 <= 0.40, "second boot horizontal rms {h2}");
+
+    // The same bytes as a tlog replay into two segments as well.
+    let replayed = dir.join("replay.csv");
+    let replay_summary = navfuse_ok(&[
+        "replay",
+        "-q",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out-rate",
+        "10",
+        "--out",
+        replayed.to_str().unwrap(),
+        tlog.to_str().unwrap(),
+    ]);
+    assert!(
+        replay_summary.contains("segments: 2 (the recording clock restarted)"),
+        "{replay_summary}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

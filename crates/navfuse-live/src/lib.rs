@@ -44,7 +44,7 @@ pub use mav_sink::{HeightDatum, MavlinkSink};
 pub use mav_source::MavlinkSource;
 pub use merge::ReorderWindow;
 pub use nmea::NmeaDecoder;
-pub use pipeline::{run, to_out, Bounds, LiveReport, SourceReport};
+pub use pipeline::{run, to_out, Bounds, LiveReport, LiveSegment, SourceReport};
 pub use serial::{Counters, LineDecoder, Lines, RxTime, SerialSource, StreamDecoder};
 pub use ubx::UbxDecoder;
 pub use vectornav::VectorNavDecoder;

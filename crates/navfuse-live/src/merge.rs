@@ -7,10 +7,16 @@
 //! samples are held. At equal times GNSS goes before IMU, as in the file merge
 //! (`navfuse_io::Merged`), so the navigator can split the IMU interval at the epoch. A sample
 //! older than one already released is dropped and counted in `late`.
+//!
+//! A sample more than [`navfuse_io::NEW_SEGMENT_BACKSTEP_S`] older than the newest one is not
+//! late: the sender's clock restarted (an autopilot reboot sends `time_boot_ms` from zero
+//! again). Everything held from before is released first, in order; then
+//! [`ReorderWindow::take_restart`] says so once, so the caller can start a new segment as a
+//! replay of the same log does; then the new clock's samples follow, ordered afresh.
 
 use navfuse_core::Sample;
 use std::cmp::Ordering;
-use std::collections::BinaryHeap;
+use std::collections::{BinaryHeap, VecDeque};
 
 struct Held {
     t: f64,
@@ -53,10 +59,16 @@ pub struct ReorderWindow {
     newest: f64,
     last_released: f64,
     seq: u64,
+    /// Samples of the segment before a clock restart, in time order, still to release.
+    before_restart: VecDeque<Sample>,
+    /// A restart whose older samples are not all released yet, or not yet taken.
+    restart_pending: bool,
     /// Samples dropped because one later had already been released.
     pub late: u64,
     /// Samples with a non-finite time, dropped.
     pub bad_time: u64,
+    /// Clock restarts seen.
+    pub restarts: u64,
 }
 
 impl ReorderWindow {
@@ -69,8 +81,11 @@ impl ReorderWindow {
             newest: f64::NEG_INFINITY,
             last_released: f64::NEG_INFINITY,
             seq: 0,
+            before_restart: VecDeque::new(),
+            restart_pending: false,
             late: 0,
             bad_time: 0,
+            restarts: 0,
         }
     }
 
@@ -81,7 +96,10 @@ impl ReorderWindow {
             self.bad_time += 1;
             return;
         }
-        if t < self.last_released {
+        let newest = self.newest.max(self.last_released);
+        if t < newest - navfuse_io::NEW_SEGMENT_BACKSTEP_S {
+            self.restart();
+        } else if t < self.last_released {
             self.late += 1;
             return;
         }
@@ -103,8 +121,37 @@ impl ReorderWindow {
         });
     }
 
+    /// The clock restarted: what is held goes out first, the new clock starts afresh.
+    fn restart(&mut self) {
+        self.restarts += 1;
+        while let Some(h) = self.heap.pop() {
+            self.before_restart.push_back(h.sample);
+        }
+        self.restart_pending = true;
+        self.watermark.fill(f64::NEG_INFINITY);
+        self.newest = f64::NEG_INFINITY;
+        self.last_released = f64::NEG_INFINITY;
+    }
+
+    /// True once per clock restart, when every sample from before it has been released: the
+    /// caller closes its segment here. Until then [`ReorderWindow::pop_ready`] gives nothing of
+    /// the new clock.
+    pub fn take_restart(&mut self) -> bool {
+        if self.restart_pending && self.before_restart.is_empty() {
+            self.restart_pending = false;
+            return true;
+        }
+        false
+    }
+
     /// The earliest held sample, if it may go now.
     pub fn pop_ready(&mut self) -> Option<Sample> {
+        if let Some(s) = self.before_restart.pop_front() {
+            return Some(s);
+        }
+        if self.restart_pending {
+            return None;
+        }
         let head = self.heap.peek()?;
         let safe = self.watermark.iter().fold(f64::INFINITY, |a, &w| a.min(w));
         if head.t <= safe || self.newest - head.t > self.window_s || self.heap.len() > self.capacity
@@ -115,8 +162,15 @@ impl ReorderWindow {
         }
     }
 
-    /// The earliest held sample regardless (end of run).
+    /// The earliest held sample regardless (end of run); `None` also at a pending restart,
+    /// which [`ReorderWindow::take_restart`] then takes.
     pub fn drain(&mut self) -> Option<Sample> {
+        if let Some(s) = self.before_restart.pop_front() {
+            return Some(s);
+        }
+        if self.restart_pending {
+            return None;
+        }
         self.pop()
     }
 
@@ -127,11 +181,11 @@ impl ReorderWindow {
     }
 
     pub fn len(&self) -> usize {
-        self.heap.len()
+        self.heap.len() + self.before_restart.len()
     }
 
     pub fn is_empty(&self) -> bool {
-        self.heap.is_empty()
+        self.len() == 0 && !self.restart_pending
     }
 }
 
@@ -191,5 +245,58 @@ mod tests {
         while w.pop_ready().is_some() {}
         w.push(1, gnss(0.06));
         assert_eq!(w.late, 1);
+    }
+
+    /// An autopilot reboot: both streams restart near zero. Everything from before comes out
+    /// in order, then the restart once, then the new clock's samples in order; nothing is
+    /// counted late and nothing is lost.
+    #[test]
+    fn a_clock_restart_releases_the_old_segment_then_starts_afresh() {
+        let mut w = ReorderWindow::new(2, 0.2, 1000);
+        let mut out: Vec<Option<f64>> = Vec::new();
+        let mut run = |w: &mut ReorderWindow, out: &mut Vec<Option<f64>>| loop {
+            if w.take_restart() {
+                out.push(None);
+            }
+            match w.pop_ready() {
+                Some(s) => out.push(Some(s.t_s())),
+                None if w.take_restart() => out.push(None),
+                None => break,
+            }
+        };
+        for k in 0..100 {
+            let t = 100.0 + k as f64 * 0.01;
+            w.push(0, imu(t));
+            if k % 10 == 0 {
+                w.push(1, gnss(t));
+            }
+            run(&mut w, &mut out);
+        }
+        let held = w.len();
+        assert!(held > 0, "the window holds the newest samples");
+        for k in 0..100 {
+            let t = 0.5 + k as f64 * 0.01;
+            w.push(0, imu(t));
+            if k % 10 == 0 {
+                w.push(1, gnss(t));
+            }
+            run(&mut w, &mut out);
+        }
+        while let Some(s) = w.drain() {
+            out.push(Some(s.t_s()));
+        }
+        assert_eq!((w.late, w.restarts), (0, 1));
+        let cut = out.iter().position(Option::is_none).expect("the restart");
+        assert_eq!(out.iter().filter(|x| x.is_none()).count(), 1);
+        let before: Vec<f64> = out[..cut].iter().flatten().copied().collect();
+        let after: Vec<f64> = out[cut + 1..].iter().flatten().copied().collect();
+        assert_eq!(
+            before.len(),
+            110,
+            "every sample of the first boot, the held ones too"
+        );
+        assert!(before.windows(2).all(|p| p[0] <= p[1]) && before[0] == 100.0);
+        assert!(after.windows(2).all(|p| p[0] <= p[1]) && after[0] == 0.5);
+        assert_eq!(after.len(), 110);
     }
 }

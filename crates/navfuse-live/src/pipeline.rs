@@ -63,6 +63,16 @@ pub struct SourceReport {
     pub summary: Option<String>,
 }
 
+/// One segment of a live run: from the start, or from a restart of the sender's clock.
+#[derive(Clone, Debug, Default)]
+pub struct LiveSegment {
+    /// First and last solution row (NaN without rows).
+    pub t_first: f64,
+    pub t_last: f64,
+    pub stats: Stats,
+    pub alignment: Option<Alignment>,
+}
+
 /// What a live run did.
 #[derive(Clone, Debug, Default)]
 pub struct LiveReport {
@@ -77,6 +87,8 @@ pub struct LiveReport {
     pub samples: u64,
     /// Samples the reorder window dropped as too late.
     pub late: u64,
+    /// One per clock of the sender: more than one when it restarted (an autopilot reboot).
+    pub segments: Vec<LiveSegment>,
     pub sources: Vec<SourceReport>,
     pub wall_s: f64,
     /// Why the run ended.
@@ -332,6 +344,8 @@ struct RowSinks<'a> {
     rows: u64,
     t_first: f64,
     t_last: f64,
+    /// First row of the current segment.
+    segment_t_first: f64,
     /// The newest row's state, for the status line.
     status: Status,
 }
@@ -341,6 +355,9 @@ impl RowSinks<'_> {
         self.rows += 1;
         if self.t_first.is_nan() {
             self.t_first = r.t_s;
+        }
+        if self.segment_t_first.is_nan() {
+            self.segment_t_first = r.t_s;
         }
         self.t_last = r.t_s;
         self.status = r.status;
@@ -370,6 +387,14 @@ impl RowSinks<'_> {
 struct Core<'a, const N: usize> {
     window: ReorderWindow,
     engine: Engine<N>,
+    /// What a new segment's engine is made from (after the sender's clock restarted).
+    nav_params: navfuse_filter::NavigatorParams,
+    align_params: navfuse_filter::AlignParams,
+    rate: OutputRate,
+    /// Counters and events of the segments already closed.
+    closed_stats: Stats,
+    closed_events: Vec<Event>,
+    closed_segments: Vec<LiveSegment>,
     mounting: Option<UnitQuaternion<f64>>,
     sinks: RowSinks<'a>,
     max_samples: Option<u64>,
@@ -394,17 +419,70 @@ impl<const N: usize> Core<'_, N> {
         }
         self.window.push(src, s);
         while !self.limit_reached() {
+            if self.window.take_restart() {
+                self.new_segment();
+            }
             let Some(s) = self.window.pop_ready() else {
+                if self.window.take_restart() {
+                    self.new_segment();
+                    continue;
+                }
                 break;
             };
             self.feed(s);
         }
     }
 
+    /// The sender's clock restarted: the segment's last rows, then a fresh engine that aligns
+    /// again, as a replay does at a clock restart in a log.
+    fn new_segment(&mut self) {
+        let Core { engine, sinks, .. } = self;
+        engine.finish(&mut |r| sinks.row(r));
+        self.closed_stats = self.closed_stats.merged(&self.engine.stats());
+        self.closed_events.extend(self.engine.events());
+        self.closed_segments.push(self.segment());
+        self.sinks.segment_t_first = f64::NAN;
+        self.closed_events.push(Event {
+            t_s: self.sinks.t_last,
+            what: format!(
+                "the sender's clock restarted (an autopilot reboot): segment {} starts, aligning again",
+                self.closed_segments.len() + 1
+            ),
+        });
+        // The parameters made the first engine, so they make this one; were it refused, the
+        // old engine goes on (it skips the new clock's samples until they pass its time).
+        match Engine::<N>::new(&self.nav_params, self.align_params, None, self.rate) {
+            Ok(e) => self.engine = e,
+            Err(e) => self.closed_events.push(Event {
+                t_s: self.sinks.t_last,
+                what: format!("no engine for the new segment: {e}"),
+            }),
+        }
+    }
+
+    /// The current segment as it stands.
+    fn segment(&self) -> LiveSegment {
+        LiveSegment {
+            t_first: self.sinks.segment_t_first,
+            t_last: self.sinks.t_last,
+            stats: self.engine.stats(),
+            alignment: self.engine.alignment,
+        }
+    }
+
+    /// Counters over all segments.
+    fn stats(&self) -> Stats {
+        self.closed_stats.merged(&self.engine.stats())
+    }
+
     /// The end of the run: whatever the window holds, then the engine's last rows.
     fn finish(&mut self) {
         while !self.limit_reached() {
             let Some(s) = self.window.drain() else {
+                if self.window.take_restart() {
+                    self.new_segment();
+                    continue;
+                }
                 break;
             };
             self.feed(s);
@@ -586,6 +664,12 @@ fn drive<const N: usize>(
     let core = Core {
         window: ReorderWindow::new(sources.len(), window_s, WINDOW_CAPACITY),
         engine,
+        nav_params: plan.nav.clone(),
+        align_params: plan.align,
+        rate,
+        closed_stats: Stats::default(),
+        closed_events: Vec::new(),
+        closed_segments: Vec::new(),
         mounting: plan.mounting,
         sinks: RowSinks {
             pending: Vec::new(),
@@ -600,6 +684,7 @@ fn drive<const N: usize>(
             rows: 0,
             t_first: f64::NAN,
             t_last: f64::NAN,
+            segment_t_first: f64::NAN,
             status: Status::Aligning,
         },
         max_samples: bounds.max_samples,
@@ -663,11 +748,12 @@ fn drive<const N: usize>(
             if since_flush >= FLUSH_EVERY {
                 last_flush = Instant::now();
                 let mut c = lock(&hub.core);
-                let (t, state, gnss_t, stats) = (
+                let (t, state, gnss_t, stats, segments) = (
                     c.sinks.t_last,
                     c.sinks.status,
                     c.last_gnss_t,
-                    c.engine.stats(),
+                    c.stats(),
+                    c.closed_segments.len() + 1,
                 );
                 let imu_hz = c.imu_in_second as f64 / since_flush.as_secs_f64();
                 c.imu_in_second = 0;
@@ -693,9 +779,15 @@ fn drive<const N: usize>(
                     } else {
                         "- (no fix yet)".to_string()
                     };
+                    // After a reboot of the sender the segment is said: times start again.
+                    let segment = if segments > 1 {
+                        format!(", segment {segments} (the sender's clock restarted)")
+                    } else {
+                        String::new()
+                    };
                     let _ = writeln!(
                         w,
-                        "live: t {t_text}, {}, gnss age {age_text}, gnss {} used / {} rejected, imu {imu_hz:.0} Hz",
+                        "live: t {t_text}, {}, gnss age {age_text}, gnss {} used / {} rejected, imu {imu_hz:.0} Hz{segment}",
                         state.as_str(),
                         stats.gnss_pos_used,
                         stats.gnss_pos_rejected,
@@ -719,22 +811,29 @@ fn drive<const N: usize>(
         core.take(i, s);
     }
     core.finish();
+    let stats = core.stats();
+    let last = core.segment();
     let Core {
         engine,
         mut sinks,
         fed,
         window,
+        mut closed_events,
+        mut closed_segments,
         ..
     } = core;
+    closed_segments.push(last);
+    closed_events.extend(engine.events());
     let mut csv = lock(&csv);
     csv.write_rows(&mut sinks.pending);
     if let Some(e) = csv.err.take() {
         return Err(write_err(e));
     }
     Ok(LiveReport {
-        stats: engine.stats(),
+        stats,
         alignment: engine.alignment,
-        events: engine.events().to_vec(),
+        events: closed_events,
+        segments: closed_segments,
         states: N,
         rows: sinks.rows,
         t_first: sinks.t_first,

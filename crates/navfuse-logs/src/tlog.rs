@@ -312,8 +312,16 @@ fn handle(col: &mut Collector, ctx: Ctx<'_>, msg: &MavMessage) {
                     dt_log_s: None,
                 },
             );
-            col.push_mag(10 + u32::from(id), h.mag);
-            col.push_baro(10 + u32::from(id), h.baro);
+            // Magnetometer and pressure only when `fields_updated` says this message carries
+            // new ones (a sender that fills acceleration and rates leaves them zero), as the
+            // live MAVLink source reads them.
+            let fields = m.fields_updated.bits();
+            if fields & mavmsg::HIGHRES_MAG_BITS == mavmsg::HIGHRES_MAG_BITS {
+                col.push_mag(10 + u32::from(id), h.mag);
+            }
+            if fields & mavmsg::HIGHRES_ABS_PRESSURE_BIT != 0 {
+                col.push_baro(10 + u32::from(id), h.baro);
+            }
         }
         MavMessage::GPS_RAW_INT(m) => {
             if m.time_usec == 0 {

@@ -4,8 +4,8 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use mavlink::dialects::ardupilotmega::{
-    GpsFixType, MavAutopilot, MavMessage, MavType, GPS_RAW_INT_DATA, HEARTBEAT_DATA,
-    HIGHRES_IMU_DATA, RAW_IMU_DATA,
+    GpsFixType, HighresImuUpdatedFlags, MavAutopilot, MavMessage, MavType, GPS_RAW_INT_DATA,
+    HEARTBEAT_DATA, HIGHRES_IMU_DATA, RAW_IMU_DATA,
 };
 use mavlink::{write_versioned_msg, MavHeader, MavlinkVersion};
 use navfuse_logs::{read_bytes, ImuKind, LogFormat, SkipReason};
@@ -50,6 +50,9 @@ fn px4_telemetry_uses_highres_imu_and_refuses_raw_counts() {
                 abs_pressure: 1013.25,
                 pressure_alt: 12.5,
                 temperature: 25.0,
+                // Every field new, as PX4 sends them (magnetometer and pressure are read only
+                // when flagged).
+                fields_updated: HighresImuUpdatedFlags::from_bits_truncate(0x1fff),
                 ..Default::default()
             }),
         ));

@@ -153,13 +153,17 @@ pub fn summary(r: &navfuse_live::LiveReport, cfg: &navfuse_live::LiveConfig) -> 
         states: r.states,
         alignment: r.alignment,
         events: r.events.clone(),
-        segments: vec![Segment {
-            t_first: r.t_first,
-            t_last: r.t_last,
-            stats: r.stats,
-            alignment: r.alignment,
-            no_position: false,
-        }],
+        segments: r
+            .segments
+            .iter()
+            .map(|g| Segment {
+                t_first: g.t_first,
+                t_last: g.t_last,
+                stats: g.stats,
+                alignment: g.alignment,
+                no_position: false,
+            })
+            .collect(),
         notes,
         ..Summary::default()
     }
