@@ -146,6 +146,34 @@ fn quadplane_telemetry_runs_degraded_and_follows_gnss() {
     assert!(h <= 5.0, "horizontal {h}");
 }
 
+/// The phoenix tlog (1 Hz telemetry IMU with gaps of up to 18 s): when GNSS disagrees after
+/// a coasted gap, the filter resets to it within 3 s instead of 15 and does not realign on
+/// telemetry samples, and the reset zeroes the vertical velocity GPS_RAW_INT does not
+/// measure. It used to dead-reckon away: 113 m horizontal RMS against the second boot's
+/// estimate, heights 42 km below ground, vertical speeds of 600 m/s.
+#[test]
+fn telemetry_tlog_follows_gnss_through_its_gaps() {
+    let Some(data) = shared_data() else { return };
+    let log = data.join("logs/ap_copter_tlog_phoenix/ap_copter_tlog_phoenix.tlog");
+    let s = compare(&log);
+    let (h, v) = (
+        num(&s, &["horizontal_m", "rms"]),
+        num(&s, &["vertical_m", "rms"]),
+    );
+    println!("phoenix vs the onboard estimate: horizontal {h:.2} m, vertical {v:.2} m RMS");
+    assert!(h <= 10.0, "horizontal {h}");
+    assert!(v <= 20.0, "vertical {v}");
+    let dir = scratch("phoenix");
+    let out = dir.join("sol.csv");
+    replay_log(&log, &out, &[]);
+    let heights = values(&out, "height_m");
+    let speeds = values(&out, "vel_d_mps");
+    let low = heights.iter().copied().fold(f64::INFINITY, f64::min);
+    let fast = speeds.iter().map(|x| x.abs()).fold(0.0, f64::max);
+    println!("lowest height {low:.0} m, fastest vertical speed {fast:.0} m/s (site at 90 m)");
+    assert!(low > -200.0 && fast < 100.0, "{low} m, {fast} m/s");
+}
+
 #[test]
 fn info_describes_a_log() {
     let Some(data) = shared_data() else { return };

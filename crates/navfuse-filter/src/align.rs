@@ -42,6 +42,10 @@ pub struct AlignParams {
     pub max_bank_s: f64,
     /// Most samples buffered while aligning.
     pub max_buffer: usize,
+    /// Align again in motion when GNSS keeps disagreeing with the attitude. Off for IMUs at
+    /// telemetry rates, whose attitude no alignment can improve on: the realignment needs the
+    /// IMU integrated between fixes, and the navigator carrying the output meanwhile coasts.
+    pub realign_in_motion: bool,
 }
 
 impl Default for AlignParams {
@@ -55,6 +59,7 @@ impl Default for AlignParams {
             collapse_yaw_std_rad: 2.0 * DEG,
             max_bank_s: 300.0,
             max_buffer: 4_000_000,
+            realign_in_motion: true,
         }
     }
 }
@@ -291,6 +296,9 @@ impl<const N: usize> Engine<N> {
     /// attitude? Persistent rejection or a mean NIS far above its dof means the attitude is
     /// wrong (resets fix position and velocity, not attitude): align again, in motion.
     fn watch(&mut self, t: f64) {
+        if !self.align.realign_in_motion {
+            return;
+        }
         let Phase::Run(nav) = &self.phase else { return };
         let (checks, ratio) = nav.position_checks();
         let resets = nav.stats.gnss_resets;

@@ -159,6 +159,8 @@ pub enum OutputRate {
     Hz(f64),
 }
 
+/// Vertical velocity std after a reset to a GNSS fix without vertical velocity (m/s).
+const RESET_VERTICAL_SPEED_STD_MPS: f64 = 2.0;
 /// A GNSS epoch older than this when the IMU reaches it is dropped as stale (s).
 const MAX_GNSS_AGE_S: f64 = 1.0;
 /// A gap in the IMU stream longer than this many nominal periods is coasted and counted.
@@ -980,13 +982,23 @@ impl<const N: usize> Navigator<N> {
         };
         reset(POS, pos_std);
         if let Some(v) = g.vel_n_mps {
-            // Only the axes measured: a horizontal-only velocity leaves the vertical as it is.
             let k = g.vel_axes.count();
             f.nav.v_n.rows_mut(0, k).copy_from(&v.rows(0, k));
             reset(
                 VEL.start..VEL.start + k,
                 g.vel_std_mps.unwrap_or(self.params.gnss.vel_std_mps),
             );
+            if k < 3 {
+                // A horizontal-only velocity does not measure the vertical, but the filter
+                // that lost GNSS is the one whose vertical velocity diverged with the rest (a
+                // telemetry-rate IMU integrates tens of m/s in seconds): zero, with the std
+                // of a vehicle's vertical speed; the heights that follow correct it.
+                f.nav.v_n.z = 0.0;
+                reset(
+                    VEL.start + 2..VEL.start + 3,
+                    Vector3::repeat(RESET_VERTICAL_SPEED_STD_MPS),
+                );
+            }
         }
         f.restart_strapdown();
         f.mark_discontinuity();

@@ -18,6 +18,9 @@ use std::path::Path;
 const MIN_STRAPDOWN_RATE_HZ: f64 = 50.0;
 /// From this rate a low-rate IMU is a snapshot stream, not telemetry (see [`degrade`]).
 const SNAPSHOT_RATE_HZ: f64 = 10.0;
+/// At telemetry rates, GNSS rejected this long resets the filter to it (s; 15 s by default):
+/// as soon as the status would turn to dead reckoning.
+const TELEMETRY_RESET_AFTER_S: f64 = 3.0;
 
 const PX4_DEFAULT: &str = include_str!("../../../configs/px4-default.toml");
 const ARDUPILOT_DEFAULT: &str = include_str!("../../../configs/ardupilot-default.toml");
@@ -200,6 +203,13 @@ fn degrade(plan: &mut Plan, rate_hz: f64) {
         .gyro_arw
         .max(if snapshot { 2.0 * DEG } else { 10.0 * DEG });
     plan.nav.faults.low_rate_imu = true;
+    if !snapshot {
+        // Nothing integrated at telemetry rates bridges seconds without GNSS (a dropped
+        // telemetry second is coasted on one snapshot): when GNSS disagrees for a few
+        // seconds, GNSS is right, so the reset to it comes sooner.
+        plan.nav.faults.reset_after_s = plan.nav.faults.reset_after_s.min(TELEMETRY_RESET_AFTER_S);
+        plan.align.realign_in_motion = false;
+    }
     plan.nav.zupt.enabled &= snapshot;
     plan.align.hypotheses = 1;
     plan.align.max_bank_s = 1.0;
