@@ -223,6 +223,7 @@ mod tests {
             vel_std_mps: None,
             vel_axes: navfuse_core::VelAxes::Ned,
             fix: Default::default(),
+            heading: None,
         };
         let s = gnss_speed_series(&[
             g(1.0, Some(Vector3::new(3.0, -4.0, 12.0))),

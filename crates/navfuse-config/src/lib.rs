@@ -8,7 +8,7 @@ use navfuse_core::rotation::quat_from_euler;
 use navfuse_core::units::{DEG, DEG_PER_H, DEG_PER_SQRT_H, MGAL, MPS_PER_SQRT_H, PPM};
 use navfuse_core::NavState;
 use navfuse_filter::{
-    AlignParams, BaroParams, CalibrationParams, Drift, FaultParams, GnssParams, ImuNoise, Initial,
+    AlignParams, BaroParams, CalibrationParams, Drift, FaultParams, GnssParams, HeadingParams, ImuNoise, Initial,
     MagParams, NavigatorParams, NhcParams, OdoParams, QualityParams, ZuptParams,
 };
 use serde::Deserialize;
@@ -255,6 +255,29 @@ pub struct GnssSection {
     pub max_pos_std_m: Option<f64>,
     /// Reset to GNSS after this long with every fix rejected.
     pub reset_after_s: Option<f64>,
+    /// `[gnss.heading]`: the dual-antenna heading.
+    #[serde(default)]
+    pub heading: HeadingSection,
+}
+
+/// `[gnss.heading]`: a dual-antenna (moving-base) receiver's heading. Used wherever an epoch
+/// carries one unless `enabled = false`; data without a heading is unaffected.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HeadingSection {
+    pub enabled: Option<bool>,
+    /// The baseline (first antenna to second) turned this far right of the body's forward
+    /// axis, level in the body. 0 when neither this nor the antenna positions are given.
+    pub baseline_yaw_deg: Option<f64>,
+    /// The two antenna positions in the body frame FRD (m): the heading is that of the vector
+    /// from `antenna1_m` (u-blox: the moving base) to `antenna2_m` (the rover).
+    pub antenna1_m: Option<[f64; 3]>,
+    pub antenna2_m: Option<[f64; 3]>,
+    /// Std used when an epoch's heading carries none.
+    pub heading_std_deg: Option<f64>,
+    /// Chi-square gate probability of the heading innovations, (0, 1); the GNSS one when
+    /// absent.
+    pub gate_probability: Option<f64>,
 }
 
 /// Everything the replay needs from a config, in SI.
@@ -748,6 +771,7 @@ impl Validator<'_> {
         }
         nhc.gate_probability =
             self.gate_probability("nhc", c.gate_probability, gnss.gate_probability)?;
+        let heading = self.heading(&g.heading, gnss.gate_probability)?;
         let m = &f.mag;
         self.enter("mag");
         let mut mag = MagParams::default();
@@ -842,6 +866,7 @@ impl Validator<'_> {
                 mag,
                 imu,
                 gnss,
+                heading,
                 zupt,
                 quality,
                 faults,
@@ -852,6 +877,53 @@ impl Validator<'_> {
             initial,
             imu_rate_hz,
         })
+    }
+
+    /// `[gnss.heading]`: the baseline's direction from its yaw or from the two antennas
+    /// (one or the other), the fallback std and the gate.
+    fn heading(&self, h: &HeadingSection, gnss_gate: f64) -> Result<HeadingParams, ConfigError> {
+        self.enter("gnss.heading");
+        let mut p = HeadingParams::default();
+        if let Some(v) = h.enabled {
+            p.enabled = v;
+        }
+        match (h.baseline_yaw_deg, h.antenna1_m, h.antenna2_m) {
+            (Some(y), None, None) => {
+                let a = self.range("baseline_yaw_deg", y, -360.0, 360.0)? * DEG;
+                p.baseline_b = Vector3::new(a.cos(), a.sin(), 0.0);
+            }
+            (Some(y), _, _) => {
+                return Err(self.invalid(
+                    "baseline_yaw_deg",
+                    y,
+                    "give either `baseline_yaw_deg` or `antenna1_m` and `antenna2_m`, not both",
+                ))
+            }
+            (None, Some(a1), Some(a2)) => {
+                let a1 = self.vec3("antenna1_m", a1, -100.0, 100.0)?;
+                let a2 = self.vec3("antenna2_m", a2, -100.0, 100.0)?;
+                let b = a2 - a1;
+                // The heading of a baseline within about 6 deg of the vertical means nothing.
+                if b.norm() < 0.05 || b.x.hypot(b.y) < 0.1 * b.norm() {
+                    return Err(self.invalid(
+                        "antenna2_m",
+                        [a2.x, a2.y, a2.z],
+                        "the antennas must be at least 5 cm apart and the baseline between them not vertical",
+                    ));
+                }
+                p.baseline_b = b.normalize();
+            }
+            (None, Some(a), None) | (None, None, Some(a)) => {
+                let key = if h.antenna1_m.is_some() { "antenna1_m" } else { "antenna2_m" };
+                return Err(self.invalid(key, a, "give both `antenna1_m` and `antenna2_m`"));
+            }
+            (None, None, None) => {}
+        }
+        if let Some(v) = h.heading_std_deg {
+            p.std_rad = self.positive("heading_std_deg", v, 180.0)? * DEG;
+        }
+        p.gate_probability = self.gate_probability("gnss.heading", h.gate_probability, gnss_gate)?;
+        Ok(p)
     }
 
     fn initial(&self, s: &InitialSection) -> Result<(Option<f64>, Initial), ConfigError> {
@@ -957,6 +1029,45 @@ mod tests {
         assert!((p.nav.imu.gyro_arw - 0.1 * DEG / 60.0).abs() < 1e-15);
         assert_eq!(p.nav.imu.state_count(), 15);
         assert!(p.initial.is_none());
+    }
+
+    #[test]
+    fn gnss_heading_section_gives_the_baseline_in_the_body() {
+        // Absent: on, forward baseline, the GNSS gate.
+        let p = parse(MIN, "t.toml").unwrap().nav.heading;
+        assert!(p.enabled && p.baseline_b == Vector3::x());
+        assert_eq!(p.gate_probability, GnssParams::default().gate_probability);
+        let text = format!("{MIN}[gnss]\ngate_probability = 0.99\n[gnss.heading]\nbaseline_yaw_deg = 90\nheading_std_deg = 0.3\n");
+        let p = parse(&text, "t.toml").unwrap().nav.heading;
+        assert!((p.baseline_b - Vector3::y()).norm() < 1e-12, "{}", p.baseline_b);
+        assert!((p.std_rad - 0.3 * DEG).abs() < 1e-15);
+        assert_eq!(p.gate_probability, 0.99);
+        let text = format!("{MIN}[gnss.heading]\nantenna1_m = [0.5, -0.5, -0.2]\nantenna2_m = [0.5, 0.5, -0.2]\ngate_probability = 0.999\nenabled = false\n");
+        let p = parse(&text, "t.toml").unwrap().nav.heading;
+        assert!((p.baseline_b - Vector3::y()).norm() < 1e-12 && !p.enabled);
+        assert_eq!(p.gate_probability, 0.999);
+    }
+
+    #[test]
+    fn gnss_heading_errors_name_their_key_and_line() {
+        // MIN has 7 lines; [gnss] is line 8, its key 9, [gnss.heading] 10.
+        let cases = [
+            ("baseline_yaw = 90\n", "baseline_yaw", 11),
+            ("heading_std_deg = -1\n", "heading_std_deg", 11),
+            ("enabled = true\nbaseline_yaw_deg = 10\nantenna1_m = [0, 0, 0]\nantenna2_m = [1, 0, 0]\n", "baseline_yaw_deg", 12),
+            ("antenna1_m = [0, 0, 0]\n", "antenna1_m", 11),
+            ("antenna1_m = [0, 0, 0]\nantenna2_m = [0, 0, -1]\n", "antenna2_m", 12),
+            ("gate_probability = 1.5\n", "gnss.heading.gate_probability", 11),
+        ];
+        for (body, key, line) in cases {
+            let text = format!("{MIN}[gnss]\ngate_probability = 0.99\n[gnss.heading]\n{body}");
+            let e = parse(&text, "t.toml").unwrap_err().to_string();
+            assert!(e.contains(key), "{body}: {e}");
+            assert!(
+                e.contains(&format!("t.toml:{line}:")) || e.contains(&format!("line {line}")),
+                "{body}: {e}"
+            );
+        }
     }
 
     #[test]

@@ -25,6 +25,7 @@ pub mod wgs84;
 
 pub use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 pub use sample::{
-    BaroSample, GnssFix, GnssSample, ImuSample, MagSample, OdoSample, Sample, VelAxes,
+    BaroSample, GnssFix, GnssHeading, GnssSample, HeadingOf, ImuSample, MagSample, OdoSample,
+    Sample, VelAxes,
 };
 pub use strapdown::{NavState, Strapdown};

@@ -113,7 +113,52 @@ impl VelAxes {
     }
 }
 
-/// One GNSS epoch: antenna position, optional NED velocity, optional per-epoch std.
+/// What a GNSS heading is the heading of.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum HeadingOf {
+    /// The antenna baseline (first antenna to second, as u-blox RELPOSNED and NMEA HDT/THS
+    /// give it): its orientation in the body is configured (`[gnss.heading]`).
+    #[default]
+    Baseline,
+    /// The body's forward (x) axis: the autopilots log the vehicle's heading with the
+    /// baseline's mounting offset already removed (PX4 `heading`, ArduPilot GPS yaw, MAVLink
+    /// GPS_RAW_INT `yaw`).
+    Body,
+}
+
+/// A heading measured by a dual-antenna (moving-base) receiver.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GnssHeading {
+    /// Direction of the horizontal projection of the baseline (or the body x axis, see
+    /// [`HeadingOf`]) from true north, clockwise (rad).
+    pub heading_rad: f64,
+    /// Its std (rad), when the receiver gives one.
+    pub std_rad: Option<f64>,
+    /// The receiver's verdict: false when it flags the heading unusable (no carrier solution,
+    /// relative position or heading not valid). Such epochs are counted, never used.
+    pub valid: bool,
+    pub of: HeadingOf,
+}
+
+impl GnssHeading {
+    /// A valid baseline heading (rad) with an optional std (rad).
+    pub fn baseline(heading_rad: f64, std_rad: Option<f64>) -> Self {
+        GnssHeading {
+            heading_rad,
+            std_rad,
+            valid: true,
+            of: HeadingOf::Baseline,
+        }
+    }
+
+    /// True when the heading and its std (if any) are finite and the std positive.
+    pub fn is_finite(&self) -> bool {
+        self.heading_rad.is_finite() && self.std_rad.is_none_or(|s| s.is_finite() && s > 0.0)
+    }
+}
+
+/// One GNSS epoch: antenna position, optional NED velocity, optional per-epoch std, optional
+/// dual-antenna heading.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GnssSample {
     /// Time of validity (s), in the same time base as the IMU.
@@ -130,10 +175,13 @@ pub struct GnssSample {
     /// The axes `vel_n_mps` (and `vel_std_mps`) measure.
     pub vel_axes: VelAxes,
     pub fix: GnssFix,
+    /// Dual-antenna heading, when the receiver measures one.
+    pub heading: Option<GnssHeading>,
 }
 
 impl GnssSample {
-    /// True when every present field is finite.
+    /// True when every present field is finite (the heading is judged on its own:
+    /// [`GnssHeading::is_finite`]).
     pub fn is_finite(&self) -> bool {
         let ok = |v: &Option<Vector3<f64>>| v.is_none_or(|v| v.iter().all(|x| x.is_finite()));
         self.t_s.is_finite()
@@ -223,6 +271,7 @@ mod tests {
             vel_std_mps: Some(Vector3::new(0.1, 0.1, 0.0)),
             vel_axes: VelAxes::Horizontal,
             fix: GnssFix::default(),
+            heading: None,
         };
         assert_eq!(g.vel_ned_mps(), None);
         let (v, s) = g.measured_speed(&Vector3::repeat(9.0)).expect("velocity");

@@ -182,6 +182,7 @@ fn params(scale: bool) -> NavigatorParams {
         quality: Default::default(),
         faults: Default::default(),
         mag: Default::default(),
+        heading: Default::default(),
         nhc: Default::default(),
         odo: Default::default(),
         baro: Default::default(),
@@ -204,6 +205,7 @@ fn gnss_position_velocity_update(b: divan::Bencher) {
         vel_std_mps: Some(Vector3::repeat(0.01)),
         vel_axes: VelAxes::Ned,
         fix: Default::default(),
+        heading: None,
     };
     b.bench_local(|| {
         g.height_m += 1e-9;

@@ -34,7 +34,7 @@ impl<const M: usize> AidingStatus<M> {
         self.rejected.is_none()
     }
 
-    fn rejected(reason: Rejection, y: SVector<f64, M>) -> Self {
+    pub(crate) fn rejected(reason: Rejection, y: SVector<f64, M>) -> Self {
         AidingStatus {
             innovation: y,
             innovation_var: SVector::repeat(f64::NAN),
@@ -120,10 +120,12 @@ pub enum Source {
     Mag,
     /// Barometric height.
     Baro,
+    /// Dual-antenna GNSS heading.
+    GnssHeading,
 }
 
 impl Source {
-    pub const ALL: [Source; 8] = [
+    pub const ALL: [Source; 9] = [
         Source::GnssPos,
         Source::GnssVel,
         Source::Zupt,
@@ -132,6 +134,7 @@ impl Source {
         Source::Odo,
         Source::Mag,
         Source::Baro,
+        Source::GnssHeading,
     ];
 
     pub fn as_str(self) -> &'static str {
@@ -144,6 +147,7 @@ impl Source {
             Source::Odo => "odo",
             Source::Mag => "mag",
             Source::Baro => "baro",
+            Source::GnssHeading => "gnss_heading",
         }
     }
 

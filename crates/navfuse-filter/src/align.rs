@@ -9,6 +9,10 @@
 //!   weighted by the likelihood of their GNSS innovations (the idea of the autopilots' yaw
 //!   estimators); once one dominates with a small heading std, the winner is re-run from the
 //!   start of the buffered data so that every row comes from one filter.
+//! * With a dual-antenna GNSS heading ([`crate::heading`]) yaw needs none of that: the first
+//!   valid heading gives it at once, at rest (after `min_static_s` of levelling) or moving
+//!   (levelled on the last window, the filter refining the tilt), and no bank is started; a
+//!   bank already running stops at the first valid heading.
 //! * After an alignment, and after every reset to GNSS, the GNSS innovations are watched: an
 //!   attitude they disagree with is aligned again in motion (status `realigning` meanwhile),
 //!   since a reset fixes position and velocity but not attitude.
@@ -74,6 +78,9 @@ pub enum AlignMethod {
     InMotion { window_s: f64 },
     /// Tilt in motion as above, yaw from the bank of hypotheses.
     InMotionBank { window_s: f64, hypotheses: usize },
+    /// Levelling (over a rest of `static_s`, or the last window in motion when 0) plus the
+    /// dual-antenna GNSS heading.
+    GnssHeading { static_s: f64 },
 }
 
 /// The alignment result, for the summary.
@@ -132,6 +139,8 @@ pub struct Engine<const N: usize> {
     /// Latest magnetometer field (body, T) and the sum over the rest.
     mag_last: Option<Vector3<f64>>,
     mag_rest: (Vector3<f64>, usize),
+    /// The latest GNSS epoch with a valid dual-antenna heading (when the heading is enabled).
+    heading_fix: Option<GnssSample>,
     /// True when the log had no GNSS fix at all and the start position is arbitrary.
     pub no_position: bool,
     smooth_grid_s: Option<f64>,
@@ -212,6 +221,7 @@ impl<const N: usize> Engine<N> {
             last_fix: None,
             mag_last: None,
             mag_rest: (Vector3::zeros(), 0),
+            heading_fix: None,
             no_position: false,
             smooth_grid_s: None,
             alignment: None,
@@ -277,6 +287,18 @@ impl<const N: usize> Engine<N> {
                 let t0 = *t0;
                 for (_, nav) in members.iter_mut() {
                     feed(nav, s, &mut |_| {});
+                }
+                if let Sample::Gnss(g) = s {
+                    if self.usable_heading(&g) {
+                        // A heading tells the yaw the bank is looking for: stop it.
+                        self.heading_fix = Some(g);
+                        if let Some(d) = self.bank_decision.take() {
+                            if let Some(d) = self.with_heading(d, &g) {
+                                self.begin(d, emit);
+                                return;
+                            }
+                        }
+                    }
                 }
                 if matches!(s, Sample::Gnss(_)) || self.buffer.len() >= self.align.max_buffer {
                     if let Some(best) = self.bank_winner(s.t_s() - t0) {
@@ -364,6 +386,7 @@ impl<const N: usize> Engine<N> {
         self.moving_since = None;
         self.last_fix = None;
         self.mag_rest = (Vector3::zeros(), 0);
+        self.heading_fix = None;
         self.bank_decision = None;
         self.motion = MotionAlign::new();
         self.first_speed_moving = None;
@@ -430,6 +453,7 @@ impl<const N: usize> Engine<N> {
                         vel_std_mps: None,
                         vel_axes: VelAxes::Ned,
                         fix: Default::default(),
+                        heading: None,
                     });
                 }
             }
@@ -611,6 +635,9 @@ impl<const N: usize> Engine<N> {
                 if moving && self.moving_since.is_none() {
                     self.moving_since = Some(g.t_s);
                 }
+                if self.usable_heading(g) {
+                    self.heading_fix = Some(*g);
+                }
                 self.last_fix = Some(*g);
             }
             _ => {}
@@ -649,11 +676,47 @@ impl<const N: usize> Engine<N> {
             .is_some_and(|st| st.accel_mean.max(st.gyro_mean) > REST_LEFT_RATIO)
     }
 
+    /// Whether a GNSS epoch carries a heading the alignment may use.
+    fn usable_heading(&self, g: &GnssSample) -> bool {
+        self.params.heading.enabled && g.heading.is_some_and(|h| h.valid && h.is_finite())
+    }
+
+    /// `d` with its yaw from the heading of `fix` at `d`'s tilt, starting at `fix` when the
+    /// vehicle may have turned since the levelling's own start; `None` when the heading says
+    /// nothing at that tilt (a baseline seen end-on).
+    fn with_heading(&self, mut d: Decision, fix: &GnssSample) -> Option<Decision> {
+        let h = fix.heading?;
+        let u_b = crate::heading::direction_b(&h, &self.params.heading);
+        let yaw = crate::heading::yaw_from_heading(d.roll, d.pitch, &u_b, h.heading_rad)?;
+        let std = h.std_rad.unwrap_or(self.params.heading.std_rad);
+        // The heading's own std, and its share of the tilt (a tilted baseline's heading
+        // moves with roll and pitch by up to its elevation's sine times the tilt error).
+        let elev = u_b.z.abs().min(1.0);
+        d.yaw = Some(yaw);
+        d.yaw_std = std.hypot(elev * d.tilt_std).max(0.05 * DEG);
+        d.by_mag = false;
+        d.by_heading = true;
+        if self.moving_since.is_some_and(|m| fix.t_s > m) || d.motion.is_some() {
+            d.start = Some(*fix);
+            d.motion = None;
+        }
+        Some(d)
+    }
+
     /// Decide whether enough is known to start, and how.
     fn decide(&self, t: f64, new_epoch: bool) -> Option<Decision> {
         self.first_fix?;
         let rest = self.rest.duration();
         let full = self.buffer.len() >= self.align.max_buffer;
+        if let Some(fix) = self.heading_fix.filter(|_| new_epoch) {
+            // Yaw from the heading: at rest once levelled, moving at once.
+            if self.moving_since.is_some() || rest >= self.align.min_static_s || full {
+                let d = self.level_decision(t);
+                if let Some(d) = self.with_heading(d, &fix) {
+                    return Some(d);
+                }
+            }
+        }
         if self.moving_since.is_some() && rest < self.align.min_static_s && !full {
             // Moving without a rest to level on: the in-motion alignment, at GNSS epochs.
             return if new_epoch {
@@ -706,6 +769,8 @@ impl<const N: usize> Engine<N> {
             mean_rate: None,
             static_s: 0.0,
             by_mag: false,
+            by_heading: false,
+            start: None,
             motion: Some((fix.window_s, fix.v_n, fix.vel_std_mps, fix.origin)),
         })
     }
@@ -756,6 +821,8 @@ impl<const N: usize> Engine<N> {
             mean_rate: w,
             static_s,
             by_mag: false,
+            by_heading: false,
+            start: None,
             motion: None,
         };
         if let Some(w) = w {
@@ -793,6 +860,7 @@ impl<const N: usize> Engine<N> {
         let fix = d
             .motion
             .map(|m| m.3)
+            .or(d.start)
             .or(self.first_fix)
             .expect("decided only with a fix");
         let q_nb = quat_from_euler(d.roll, d.pitch, yaw);
@@ -805,7 +873,8 @@ impl<const N: usize> Engine<N> {
             v_n: fix.vel_n_mps.unwrap_or_else(Vector3::zeros),
             q_nb,
         };
-        let at_rest = d.static_s > 0.0;
+        // (A start at a later fix is in motion, whatever rest came before.)
+        let at_rest = d.static_s > 0.0 && d.start.is_none();
         // A velocity not measured: about 0 at rest, anything a vehicle does otherwise.
         let unknown_std = if at_rest { 0.1 } else { 3.0 };
         let mut vel_std = match (fix.vel_n_mps, fix.vel_std_mps) {
@@ -864,12 +933,17 @@ impl<const N: usize> Engine<N> {
         self.start_s = d
             .motion
             .map(|m| m.3.t_s)
+            .or(d.start.map(|g| g.t_s))
             .or(self.first_fix.map(|g| g.t_s))
             .unwrap_or(f64::NEG_INFINITY);
         if let Some(yaw) = d.yaw {
             let init = self.initial_for(&d, yaw, d.yaw_std);
             let method = if let Some((window_s, ..)) = d.motion {
                 AlignMethod::InMotion { window_s }
+            } else if d.by_heading {
+                AlignMethod::GnssHeading {
+                    static_s: d.static_s,
+                }
             } else if d.by_mag {
                 AlignMethod::Magnetometer {
                     static_s: d.static_s,
@@ -881,7 +955,7 @@ impl<const N: usize> Engine<N> {
             };
             // An attitude from a mean over a rest holds during that rest: rows are aligned from
             // the moment the rest was long enough, not only from when motion began.
-            let aligned_at = if d.static_s > 0.0 {
+            let aligned_at = if d.static_s > 0.0 && d.start.is_none() {
                 d.t.min(self.rest.t_start + self.align.min_static_s)
             } else {
                 d.t
@@ -1081,6 +1155,10 @@ struct Decision {
     mean_rate: Option<Vector3<f64>>,
     static_s: f64,
     by_mag: bool,
+    /// Yaw from a dual-antenna heading.
+    by_heading: bool,
+    /// The fix the navigator starts at, when not the first one (a heading epoch in motion).
+    start: Option<GnssSample>,
     /// In motion: the window (s), the start velocity and its std, and the window's first fix
     /// (where the navigator starts: a hole in the IMU stream restarts the window).
     motion: Option<(f64, Vector3<f64>, Vector3<f64>, GnssSample)>,

@@ -278,6 +278,7 @@ mod tests {
             vel_std_mps: None,
             vel_axes: axes,
             fix: GnssFix::default(),
+            heading: None,
         }
     }
 

@@ -14,6 +14,7 @@ pub mod chi2;
 pub mod cpu;
 pub mod eskf;
 pub mod gnss;
+pub mod heading;
 pub mod inmotion;
 pub mod layout;
 pub mod mag;
@@ -29,6 +30,6 @@ pub use align::{AlignMethod, AlignParams, Alignment, Engine};
 pub use eskf::{Calibration, Eskf, FilterError};
 pub use navigator::{Event, Navigator, OutputRate, SolutionRow, Stats, Status};
 pub use params::{
-    BaroParams, CalibrationParams, Drift, FaultParams, GnssParams, ImuNoise, Initial, MagParams,
+    BaroParams, CalibrationParams, Drift, FaultParams, GnssParams, HeadingParams, ImuNoise, Initial, MagParams,
     NavigatorParams, NhcParams, OdoParams, QualityParams, ZuptParams,
 };

@@ -104,6 +104,11 @@ pub struct Stats {
     pub odo_rejected: u64,
     pub baro_used: u64,
     pub baro_rejected: u64,
+    /// Dual-antenna heading: used, rejected by the gate (or numerically), and flagged
+    /// unusable by the receiver or malformed (never reaching the gate).
+    pub heading_used: u64,
+    pub heading_rejected: u64,
+    pub heading_invalid: u64,
 }
 
 impl Stats {
@@ -139,6 +144,9 @@ impl Stats {
             odo_rejected: self.odo_rejected + o.odo_rejected,
             baro_used: self.baro_used + o.baro_used,
             baro_rejected: self.baro_rejected + o.baro_rejected,
+            heading_used: self.heading_used + o.heading_used,
+            heading_rejected: self.heading_rejected + o.heading_rejected,
+            heading_invalid: self.heading_invalid + o.heading_invalid,
         }
     }
 }
@@ -197,6 +205,7 @@ struct Gates {
     odo: f64,
     mag: f64,
     baro: f64,
+    heading: f64,
 }
 
 impl Gates {
@@ -209,6 +218,7 @@ impl Gates {
             odo: chi2_quantile(p.odo.gate_probability, 1),
             mag: chi2_quantile(p.mag.gate_probability, 1),
             baro: chi2_quantile(p.baro.gate_probability, 1),
+            heading: chi2_quantile(p.heading.gate_probability, 1),
         }
     }
 }
@@ -950,6 +960,30 @@ impl<const N: usize> Navigator<N> {
                 }
             }
         }
+        if let Some(h) = g.heading.filter(|_| self.params.heading.enabled) {
+            self.update_heading(t, &h);
+        }
+    }
+
+    /// Dual-antenna heading of a GNSS epoch, at the epoch's time of validity.
+    fn update_heading(&mut self, t: f64, h: &navfuse_core::GnssHeading) {
+        let gate = self.gate(self.gates.heading);
+        let st = crate::heading::update(&mut self.eskf, h, &self.params.heading, gate);
+        match st.rejected {
+            None => self.stats.heading_used += 1,
+            Some(Rejection::Excluded | Rejection::BadSample) => {
+                // Never reached the gate: counted, not logged as an innovation.
+                self.stats.heading_invalid += 1;
+                return;
+            }
+            Some(Rejection::Numerical) => {
+                self.stats.heading_rejected += 1;
+                self.stats.numerical_rejections += 1;
+            }
+            Some(Rejection::Gate) => self.stats.heading_rejected += 1,
+        }
+        self.log_likelihood += st.log_likelihood().max(-1e6);
+        self.record(t, Source::GnssHeading, &st);
     }
 
     /// Persistent rejection: trust the receiver again, as PX4 and ArduPilot do.

@@ -283,6 +283,32 @@ impl Default for MagParams {
     }
 }
 
+/// Dual-antenna GNSS heading settings (`[gnss.heading]`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HeadingParams {
+    /// Use the heading where an epoch carries one (epochs without one change nothing).
+    pub enabled: bool,
+    /// Direction of the antenna baseline (first antenna to second) in the body frame FRD, a
+    /// unit vector: `[cos a, sin a, 0]` for a baseline turned `a` right of forward.
+    pub baseline_b: Vector3<f64>,
+    /// Used when an epoch's heading carries no std (rad).
+    pub std_rad: f64,
+    /// Innovation gate: chi-square probability of the NIS threshold (1 dof; the config
+    /// defaults it to the GNSS one).
+    pub gate_probability: f64,
+}
+
+impl Default for HeadingParams {
+    fn default() -> Self {
+        HeadingParams {
+            enabled: true,
+            baseline_b: Vector3::x(),
+            std_rad: 0.5 * navfuse_core::units::DEG,
+            gate_probability: GnssParams::default().gate_probability,
+        }
+    }
+}
+
 /// Non-holonomic constraint settings (ground vehicles).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct NhcParams {
@@ -411,6 +437,7 @@ impl Default for BaroParams {
 pub struct NavigatorParams {
     pub imu: ImuNoise,
     pub gnss: GnssParams,
+    pub heading: HeadingParams,
     pub zupt: ZuptParams,
     pub quality: QualityParams,
     pub faults: FaultParams,

@@ -245,6 +245,7 @@ fn run_one(seed: u64, errors: &ImuErrors, std: &InitialStd) -> RunResult {
         quality: QualityParams::default(),
         faults: FaultParams::default(),
         mag: Default::default(),
+        heading: Default::default(),
         nhc: Default::default(),
         odo: Default::default(),
         baro: Default::default(),

@@ -28,6 +28,7 @@ fn params() -> NavigatorParams {
         quality: Default::default(),
         faults: Default::default(),
         mag: Default::default(),
+        heading: Default::default(),
         nhc: Default::default(),
         odo: Default::default(),
         baro: Default::default(),
@@ -80,6 +81,7 @@ fn feed(nav: &mut Navigator<15>, t0: f64, t1: f64) {
                 vel_std_mps: None,
                 vel_axes: VelAxes::Ned,
                 fix: Default::default(),
+                heading: None,
             });
         }
         nav.push_imu(ImuSample::from_rates(t, DT, w, f), &mut |_| {});

@@ -20,6 +20,7 @@
 //! | specific force (m/s^2) | `accel_x`.. | `accel_x_mps2`.., `ax_mps2`.. (log exports) |
 //! | wheel speed (m/s) | `speed_mps` | |
 //! | GNSS fix type, satellites, HDOP | `fix_type`, `num_sats`, `hdop` | `nsat` |
+//! | dual-antenna heading of the baseline and its std (deg) | `heading_deg`, `heading_std_deg` | `heading_rad`, `heading_std_rad` (rad) |
 //!
 //! The simulator keeps the gnss-ins-sim names (`t_s`, `vel_n`, `std_n`, rad/s gyro bias) so
 //! its files stay readable by that tool's users; they are aliases here, not a second format.
@@ -160,11 +161,26 @@ pub const SPEED: Quantity = quantity!("speed_mps" => 1.0);
 pub const FIX_TYPE: Quantity = quantity!("fix_type" => 1.0);
 pub const NUM_SATS: Quantity = quantity!("num_sats" => 1.0, "nsat" => 1.0);
 pub const HDOP: Quantity = quantity!("hdop" => 1.0);
+/// Dual-antenna heading (of the antenna baseline, from true north, clockwise) in `gnss.csv`.
+pub const HEADING: Quantity = quantity!("heading_deg" => DEG, "heading_rad" => 1.0);
+pub const HEADING_STD: Quantity = quantity!("heading_std_deg" => DEG, "heading_std_rad" => 1.0);
 
 /// The vocabulary entry whose canonical name is `canonical`, if there is one (columns such
 /// as `status` or the test ratios have no aliases and no entry).
 pub fn by_canonical(canonical: &str) -> Option<Quantity> {
-    let singles = [TIME, LAT, LON, HEIGHT, ALT, SPEED, FIX_TYPE, NUM_SATS, HDOP];
+    let singles = [
+        TIME,
+        LAT,
+        LON,
+        HEIGHT,
+        ALT,
+        SPEED,
+        FIX_TYPE,
+        NUM_SATS,
+        HDOP,
+        HEADING,
+        HEADING_STD,
+    ];
     let triples = [
         VEL, RPY, ACCEL_BIAS, GYRO_BIAS, POS_STD, VEL_STD, ATT_STD, GYRO, ACCEL,
     ];
@@ -213,7 +229,19 @@ mod tests {
             assert!(by_canonical(c).is_some(), "{c}");
         }
         let mut all: Vec<&str> = Vec::new();
-        let singles = [TIME, LAT, LON, HEIGHT, ALT, SPEED, FIX_TYPE, NUM_SATS, HDOP];
+        let singles = [
+        TIME,
+        LAT,
+        LON,
+        HEIGHT,
+        ALT,
+        SPEED,
+        FIX_TYPE,
+        NUM_SATS,
+        HDOP,
+        HEADING,
+        HEADING_STD,
+    ];
         let triples = [
             VEL, RPY, ACCEL_BIAS, GYRO_BIAS, POS_STD, VEL_STD, ATT_STD, GYRO, ACCEL,
         ];

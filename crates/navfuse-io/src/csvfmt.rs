@@ -18,7 +18,7 @@ use crate::columns::{self, Found, Quantity, Vertical};
 use crate::error::{ReadError, SkipLog};
 use crate::trajectory::{Trajectory, TrajectoryRow};
 use nalgebra::Vector3;
-use navfuse_core::{GnssFix, GnssSample, ImuSample, OdoSample, VelAxes};
+use navfuse_core::{GnssFix, GnssHeading, GnssSample, ImuSample, OdoSample, VelAxes};
 use std::path::{Path, PathBuf};
 
 /// Which interval a rate row describes.
@@ -348,7 +348,7 @@ fn odometer(input: Input) -> Result<(Vec<OdoSample>, SkipLog), ReadError> {
     })
 }
 
-const GNSS_COLS: [Quantity; 17] = [
+const GNSS_COLS: [Quantity; 19] = [
     columns::TIME,
     columns::LAT,
     columns::LON,
@@ -366,6 +366,8 @@ const GNSS_COLS: [Quantity; 17] = [
     columns::HDOP,
     columns::HEIGHT,
     columns::ALT,
+    columns::HEADING,
+    columns::HEADING_STD,
 ];
 
 /// Read a whole GNSS CSV.
@@ -433,8 +435,33 @@ fn gnss(input: Input) -> Result<(Vec<GnssSample>, SkipLog), ReadError> {
                 num_sats: small(13)?,
                 hdop: cols.get(rec, 14)?,
             },
+            heading: heading(cols.get(rec, 17)?, cols.get(rec, 18)?)?,
         })
     })
+}
+
+/// The dual-antenna heading of a `gnss.csv` row: an empty cell (or `nan`) is an epoch
+/// without one; a std needs a heading and must be positive.
+fn heading(h: Option<f64>, std: Option<f64>) -> Result<Option<GnssHeading>, String> {
+    let h = h.filter(|x| !x.is_nan());
+    let std = std.filter(|x| !x.is_nan());
+    match (h, std) {
+        (None, None) => Ok(None),
+        (None, Some(_)) => Err(format!(
+            "{} without {}",
+            columns::HEADING_STD.canonical(),
+            columns::HEADING.canonical()
+        )),
+        (Some(h), _) if !h.is_finite() => Err(format!("non-finite {}", columns::HEADING.canonical())),
+        (Some(_), Some(s)) if !(s.is_finite() && s > 0.0) => Err(format!(
+            "{} must be positive, got {s}",
+            columns::HEADING_STD.canonical()
+        )),
+        (Some(h), s) => Ok(Some(GnssHeading::baseline(
+            navfuse_core::wgs84::wrap_pi(h),
+            s,
+        ))),
+    }
 }
 
 /// The quantities of a trajectory CSV, in the order [`trajectory`] reads them.
@@ -672,5 +699,35 @@ gyro_bias_z_dph\n1,30,114,20,1,2,3,4,5,6,0.1,0.2,0.3,{},{},{}\n",
         let text = "t_s,lat_deg,lon_deg,height_m,vel_n,vel_e\n0,37,-122,10,3,4\n";
         let (g, _) = read_gnss_bytes(text.as_bytes()).expect("gnss");
         assert_eq!(g[0].vel_axes, VelAxes::Horizontal);
+    }
+
+    /// Issue 24: `heading_deg` / `heading_std_deg` (or in radians) give the epoch a
+    /// dual-antenna heading; an empty cell or `nan` is an epoch without one; a std without a
+    /// heading, or not positive, skips the row with its line.
+    #[test]
+    fn issue_24_gnss_heading_columns() {
+        let text = "t_s,lat_deg,lon_deg,height_m,heading_deg,heading_std_deg\n\
+                    0,37,-122,10,359.5,0.3\n\
+                    1,37,-122,10,90,\n\
+                    2,37,-122,10,,\n\
+                    3,37,-122,10,nan,nan\n\
+                    4,37,-122,10,,0.3\n\
+                    5,37,-122,10,10,-1\n";
+        let (g, skipped) = read_gnss_bytes(text.as_bytes()).expect("gnss");
+        assert_eq!(g.len(), 4);
+        let h0 = g[0].heading.expect("heading");
+        assert!((h0.heading_rad - (-0.5 * DEG)).abs() < 1e-12, "wrapped: {}", h0.heading_rad);
+        assert!((h0.std_rad.unwrap() - 0.3 * DEG).abs() < 1e-15);
+        assert!(h0.valid && h0.of == navfuse_core::HeadingOf::Baseline);
+        let h1 = g[1].heading.expect("heading");
+        assert!((h1.heading_rad - 90.0 * DEG).abs() < 1e-12 && h1.std_rad.is_none());
+        assert_eq!(g[2].heading, None);
+        assert_eq!(g[3].heading, None);
+        assert_eq!(skipped.count, 2);
+        assert!(skipped.first[0].contains(":6:") && skipped.first[0].contains("heading_std_deg without heading_deg"), "{:?}", skipped.first);
+        assert!(skipped.first[1].contains(":7:") && skipped.first[1].contains("must be positive"), "{:?}", skipped.first);
+        let text = "t_s,lat_deg,lon_deg,height_m,heading_rad\n0,37,-122,10,1.5\n";
+        let (g, _) = read_gnss_bytes(text.as_bytes()).expect("gnss");
+        assert!((g[0].heading.unwrap().heading_rad - 1.5).abs() < 1e-15);
     }
 }

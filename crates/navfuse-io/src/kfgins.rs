@@ -213,6 +213,7 @@ fn gnss_lines(mut lines: Lines, path: &Path) -> Result<(Vec<GnssSample>, SkipLog
                     vel_std_mps: vel_std,
                     vel_axes: VelAxes::Ned,
                     fix: Default::default(),
+                    heading: None,
                 })
             }
             Ok(n) => skipped.push(|| {

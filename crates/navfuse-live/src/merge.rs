@@ -160,6 +160,7 @@ mod tests {
             vel_std_mps: None,
             vel_axes: VelAxes::Ned,
             fix: Default::default(),
+            heading: None,
         })
     }
 

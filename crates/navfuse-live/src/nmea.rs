@@ -134,6 +134,7 @@ impl NmeaDecoder {
             vel_std_mps: None,
             vel_axes: VelAxes::Horizontal,
             fix,
+            heading: None,
         })
     }
 

@@ -117,6 +117,7 @@ impl PvtTime {
                 num_sats: Some(p.num_satellites()),
                 hdop: None,
             },
+            heading: None,
         }
     }
 }

@@ -383,6 +383,7 @@ fn handle(
                         num_sats: get(2).map(|n| n.clamp(0.0, 255.0) as u8),
                         hdop: get(3),
                     },
+                    heading: None,
                 },
                 false,
             );

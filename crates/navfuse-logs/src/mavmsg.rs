@@ -247,5 +247,6 @@ fn gps(m: GpsFields) -> GnssSample {
             // GPS_RAW_INT.eph is HDOP * 100.
             hdop: (m.eph != UNKNOWN_U16).then(|| f64::from(m.eph) / 100.0),
         },
+        heading: None,
     }
 }

@@ -588,6 +588,7 @@ impl Sink {
                                 .map(|v| v.clamp(0.0, 255.0) as u8),
                             hdop: hdop.and_then(|f| f.get(d)),
                         },
+                        heading: None,
                     },
                     false,
                 );

@@ -154,5 +154,6 @@ pub(crate) fn epoch(cfg: &GnssConfig, truth: &EpochTruth<'_>, rng: &mut StdRng) 
             num_sats: None,
             hdop: None,
         },
+        heading: None,
     }
 }

@@ -204,6 +204,13 @@ impl Summary {
                 } => {
                     format!("in motion, tilt from specific force against GNSS velocity change over {window_s:.1} s, yaw from a bank of {hypotheses} hypotheses on GNSS")
                 }
+                AlignMethod::GnssHeading { static_s } if static_s > 0.0 => {
+                    format!("levelling ({static_s:.1} s at rest) and the dual-antenna GNSS heading")
+                }
+                AlignMethod::GnssHeading { .. } => {
+                    "in motion, levelling on the last window and the dual-antenna GNSS heading"
+                        .to_string()
+                }
             };
             writeln!(out, "alignment: {method}")?;
             if a.t_s.is_finite() {
@@ -320,6 +327,13 @@ impl Summary {
                 out,
                 "magnetometer heading: {} used, {} rejected",
                 s.mag_used, s.mag_rejected
+            )?;
+        }
+        if s.heading_used + s.heading_rejected + s.heading_invalid > 0 {
+            writeln!(
+                out,
+                "gnss heading: {} used, {} rejected, {} flagged invalid",
+                s.heading_used, s.heading_rejected, s.heading_invalid
             )?;
         }
         if s.covariance_resets > 0 || s.numerical_rejections > 0 {
