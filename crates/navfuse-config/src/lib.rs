@@ -8,8 +8,8 @@ use navfuse_core::rotation::quat_from_euler;
 use navfuse_core::units::{DEG, DEG_PER_H, DEG_PER_SQRT_H, MGAL, MPS_PER_SQRT_H, PPM};
 use navfuse_core::NavState;
 use navfuse_filter::{
-    AlignParams, BaroParams, CalibrationParams, Drift, FaultParams, GnssParams, HeadingParams, ImuNoise, Initial,
-    MagParams, NavigatorParams, NhcParams, OdoParams, QualityParams, ZuptParams,
+    AlignParams, BaroParams, CalibrationParams, Drift, FaultParams, GnssParams, HeadingParams,
+    ImuNoise, Initial, MagParams, NavigatorParams, NhcParams, OdoParams, QualityParams, ZuptParams,
 };
 use serde::Deserialize;
 use std::path::Path;
@@ -914,7 +914,11 @@ impl Validator<'_> {
                 p.baseline_b = b.normalize();
             }
             (None, Some(a), None) | (None, None, Some(a)) => {
-                let key = if h.antenna1_m.is_some() { "antenna1_m" } else { "antenna2_m" };
+                let key = if h.antenna1_m.is_some() {
+                    "antenna1_m"
+                } else {
+                    "antenna2_m"
+                };
                 return Err(self.invalid(key, a, "give both `antenna1_m` and `antenna2_m`"));
             }
             (None, None, None) => {}
@@ -922,7 +926,8 @@ impl Validator<'_> {
         if let Some(v) = h.heading_std_deg {
             p.std_rad = self.positive("heading_std_deg", v, 180.0)? * DEG;
         }
-        p.gate_probability = self.gate_probability("gnss.heading", h.gate_probability, gnss_gate)?;
+        p.gate_probability =
+            self.gate_probability("gnss.heading", h.gate_probability, gnss_gate)?;
         Ok(p)
     }
 
@@ -1039,7 +1044,11 @@ mod tests {
         assert_eq!(p.gate_probability, GnssParams::default().gate_probability);
         let text = format!("{MIN}[gnss]\ngate_probability = 0.99\n[gnss.heading]\nbaseline_yaw_deg = 90\nheading_std_deg = 0.3\n");
         let p = parse(&text, "t.toml").unwrap().nav.heading;
-        assert!((p.baseline_b - Vector3::y()).norm() < 1e-12, "{}", p.baseline_b);
+        assert!(
+            (p.baseline_b - Vector3::y()).norm() < 1e-12,
+            "{}",
+            p.baseline_b
+        );
         assert!((p.std_rad - 0.3 * DEG).abs() < 1e-15);
         assert_eq!(p.gate_probability, 0.99);
         let text = format!("{MIN}[gnss.heading]\nantenna1_m = [0.5, -0.5, -0.2]\nantenna2_m = [0.5, 0.5, -0.2]\ngate_probability = 0.999\nenabled = false\n");

@@ -709,8 +709,11 @@ impl<const N: usize> Engine<N> {
         let rest = self.rest.duration();
         let full = self.buffer.len() >= self.align.max_buffer;
         if let Some(fix) = self.heading_fix.filter(|_| new_epoch) {
-            // Yaw from the heading: at rest once levelled, moving at once.
-            if self.moving_since.is_some() || rest >= self.align.min_static_s || full {
+            // Yaw from the heading: at rest once levelled, moving as soon as the detector's
+            // window of specific force is there to level on.
+            let levelled = rest >= self.align.min_static_s || self.still.full();
+            if (self.moving_since.is_some() || rest >= self.align.min_static_s || full) && levelled
+            {
                 let d = self.level_decision(t);
                 if let Some(d) = self.with_heading(d, &fix) {
                     return Some(d);

@@ -51,7 +51,12 @@ pub fn residual(q_nb: &UnitQuaternion<f64>, u_b: &Vector3<f64>, measured_rad: f6
 /// pitch. Turning the body about the navigation vertical turns every horizontal projection
 /// by the same angle, so the yaw is exact at any tilt: the measured heading less the heading
 /// of `u_b` at yaw zero.
-pub fn yaw_from_heading(roll: f64, pitch: f64, u_b: &Vector3<f64>, measured_rad: f64) -> Option<f64> {
+pub fn yaw_from_heading(
+    roll: f64,
+    pitch: f64,
+    u_b: &Vector3<f64>,
+    measured_rad: f64,
+) -> Option<f64> {
     let q_level = quat_from_euler(roll, pitch, 0.0);
     heading_of(&q_level, u_b).map(|(h0, _)| wrap_pi(measured_rad - h0))
 }
@@ -112,7 +117,10 @@ mod tests {
                     let q = quat_from_euler(roll * DEG, pitch * DEG, yaw * DEG);
                     let (meas, _) = heading_of(&q, &u_b).unwrap();
                     let y = yaw_from_heading(roll * DEG, pitch * DEG, &u_b, meas).unwrap();
-                    assert!(wrap_pi(y - yaw * DEG).abs() < 1e-12, "{roll} {pitch} {b} {yaw}");
+                    assert!(
+                        wrap_pi(y - yaw * DEG).abs() < 1e-12,
+                        "{roll} {pitch} {b} {yaw}"
+                    );
                     assert!(residual(&q, &u_b, meas).unwrap().abs() < 1e-12);
                 }
             }
@@ -142,9 +150,14 @@ mod tests {
                 phi[k] = 1e-6;
                 // c_nb_est = (I - [phi x]) c_nb_true = exp(-phi) c_nb_true to first order.
                 let q_est = UnitQuaternion::from_scaled_axis(-phi) * q_true;
-                let num = (heading_of(&q_est, &u_b).unwrap().0 - heading_of(&q_true, &u_b).unwrap().0)
+                let num = (heading_of(&q_est, &u_b).unwrap().0
+                    - heading_of(&q_true, &u_b).unwrap().0)
                     / 1e-6;
-                assert!((num - jac[k]).abs() < 1e-5, "{u_b:?} axis {k}: {num} vs {}", jac[k]);
+                assert!(
+                    (num - jac[k]).abs() < 1e-5,
+                    "{u_b:?} axis {k}: {num} vs {}",
+                    jac[k]
+                );
             }
         }
         // A level forward baseline: -1 on the down axis, as the magnetometer's.

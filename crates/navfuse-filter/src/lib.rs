@@ -30,6 +30,6 @@ pub use align::{AlignMethod, AlignParams, Alignment, Engine};
 pub use eskf::{Calibration, Eskf, FilterError};
 pub use navigator::{Event, Navigator, OutputRate, SolutionRow, Stats, Status};
 pub use params::{
-    BaroParams, CalibrationParams, Drift, FaultParams, GnssParams, HeadingParams, ImuNoise, Initial, MagParams,
-    NavigatorParams, NhcParams, OdoParams, QualityParams, ZuptParams,
+    BaroParams, CalibrationParams, Drift, FaultParams, GnssParams, HeadingParams, ImuNoise,
+    Initial, MagParams, NavigatorParams, NhcParams, OdoParams, QualityParams, ZuptParams,
 };

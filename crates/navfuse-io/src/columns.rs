@@ -230,18 +230,18 @@ mod tests {
         }
         let mut all: Vec<&str> = Vec::new();
         let singles = [
-        TIME,
-        LAT,
-        LON,
-        HEIGHT,
-        ALT,
-        SPEED,
-        FIX_TYPE,
-        NUM_SATS,
-        HDOP,
-        HEADING,
-        HEADING_STD,
-    ];
+            TIME,
+            LAT,
+            LON,
+            HEIGHT,
+            ALT,
+            SPEED,
+            FIX_TYPE,
+            NUM_SATS,
+            HDOP,
+            HEADING,
+            HEADING_STD,
+        ];
         let triples = [
             VEL, RPY, ACCEL_BIAS, GYRO_BIAS, POS_STD, VEL_STD, ATT_STD, GYRO, ACCEL,
         ];

@@ -452,7 +452,9 @@ fn heading(h: Option<f64>, std: Option<f64>) -> Result<Option<GnssHeading>, Stri
             columns::HEADING_STD.canonical(),
             columns::HEADING.canonical()
         )),
-        (Some(h), _) if !h.is_finite() => Err(format!("non-finite {}", columns::HEADING.canonical())),
+        (Some(h), _) if !h.is_finite() => {
+            Err(format!("non-finite {}", columns::HEADING.canonical()))
+        }
         (Some(_), Some(s)) if !(s.is_finite() && s > 0.0) => Err(format!(
             "{} must be positive, got {s}",
             columns::HEADING_STD.canonical()
@@ -716,7 +718,11 @@ gyro_bias_z_dph\n1,30,114,20,1,2,3,4,5,6,0.1,0.2,0.3,{},{},{}\n",
         let (g, skipped) = read_gnss_bytes(text.as_bytes()).expect("gnss");
         assert_eq!(g.len(), 4);
         let h0 = g[0].heading.expect("heading");
-        assert!((h0.heading_rad - (-0.5 * DEG)).abs() < 1e-12, "wrapped: {}", h0.heading_rad);
+        assert!(
+            (h0.heading_rad - (-0.5 * DEG)).abs() < 1e-12,
+            "wrapped: {}",
+            h0.heading_rad
+        );
         assert!((h0.std_rad.unwrap() - 0.3 * DEG).abs() < 1e-15);
         assert!(h0.valid && h0.of == navfuse_core::HeadingOf::Baseline);
         let h1 = g[1].heading.expect("heading");
@@ -724,8 +730,17 @@ gyro_bias_z_dph\n1,30,114,20,1,2,3,4,5,6,0.1,0.2,0.3,{},{},{}\n",
         assert_eq!(g[2].heading, None);
         assert_eq!(g[3].heading, None);
         assert_eq!(skipped.count, 2);
-        assert!(skipped.first[0].contains(":6:") && skipped.first[0].contains("heading_std_deg without heading_deg"), "{:?}", skipped.first);
-        assert!(skipped.first[1].contains(":7:") && skipped.first[1].contains("must be positive"), "{:?}", skipped.first);
+        assert!(
+            skipped.first[0].contains(":6:")
+                && skipped.first[0].contains("heading_std_deg without heading_deg"),
+            "{:?}",
+            skipped.first
+        );
+        assert!(
+            skipped.first[1].contains(":7:") && skipped.first[1].contains("must be positive"),
+            "{:?}",
+            skipped.first
+        );
         let text = "t_s,lat_deg,lon_deg,height_m,heading_rad\n0,37,-122,10,1.5\n";
         let (g, _) = read_gnss_bytes(text.as_bytes()).expect("gnss");
         assert!((g[0].heading.unwrap().heading_rad - 1.5).abs() < 1e-15);

@@ -190,6 +190,7 @@ pub enum Quantity {
     OdometerNis,
     MagnetometerNis,
     BaroNis,
+    GnssHeadingNis,
     PositionNees,
     VelocityNees,
     AttitudeNees,
@@ -206,6 +207,7 @@ impl Quantity {
             Quantity::OdometerNis => "wheel-speed NIS",
             Quantity::MagnetometerNis => "magnetometer heading NIS",
             Quantity::BaroNis => "barometric height NIS",
+            Quantity::GnssHeadingNis => "GNSS dual-antenna heading NIS",
             Quantity::PositionNees => "position NEES",
             Quantity::VelocityNees => "velocity NEES",
             Quantity::AttitudeNees => "attitude NEES",
@@ -230,6 +232,7 @@ impl Quantity {
             "odo" => Quantity::OdometerNis,
             "mag" => Quantity::MagnetometerNis,
             "baro" => Quantity::BaroNis,
+            "gnss_heading" => Quantity::GnssHeadingNis,
             _ => return None,
         })
     }
@@ -278,6 +281,11 @@ impl Quantity {
                 "barometric height innovations",
                 "baro std too small, or its offset drifts faster than modelled",
                 "baro std too pessimistic: the barometer is under-weighted",
+            ),
+            Quantity::GnssHeadingNis => (
+                "GNSS heading innovations",
+                "heading std too optimistic, or `[gnss.heading]` baseline orientation off",
+                "heading std too pessimistic: the dual-antenna heading is under-weighted",
             ),
             Quantity::PositionNees | Quantity::VelocityNees | Quantity::AttitudeNees => (
                 match self {
