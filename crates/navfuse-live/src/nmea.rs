@@ -1,5 +1,5 @@
 //! NMEA 0183 GNSS: GGA position, RMC or VTG speed and course (horizontal NED velocity), GST
-//! position std and GSA fix mode and DOP when present, assembled into one [`GnssSample`] per
+//! position std, GSA fix mode and DOP, and HDT/THS true heading when present, assembled into one [`GnssSample`] per
 //! epoch.
 //!
 //! * Time: NMEA carries UTC time of day only. With device time an epoch's `t_s` is the seconds
@@ -17,6 +17,9 @@
 //!   updates north and east only, with the config's `gnss.vel_std_mps`, since NMEA carries no
 //!   velocity std either).
 //! * Position std: GST's latitude, longitude and altitude std when the receiver sends GST.
+//! * Heading: HDT (true heading) or THS (true heading with a mode: only `A`, autonomous, is
+//!   valid) of a dual-antenna receiver, without time like GSA, so of the epoch being
+//!   assembled; NMEA gives no std (the config's `[gnss.heading] heading_std_deg` is used).
 //! * Epoch completion: an epoch is released as soon as it holds the sentence kinds the previous
 //!   epoch held (so after the first epoch there is no extra second of latency), or when a
 //!   sentence of a later time arrives.
@@ -25,7 +28,7 @@ use crate::config::GnssTime;
 use crate::serial::{LineDecoder, RxTime};
 use nalgebra::Vector3;
 use navfuse_core::units::DEG;
-use navfuse_core::{GnssFix, GnssSample, Sample, VelAxes};
+use navfuse_core::{GnssFix, GnssHeading, GnssSample, HeadingOf, Sample, VelAxes};
 use nmea::sentences::gsa::GsaMode2;
 use nmea::sentences::FixType;
 use nmea::ParseResult;
@@ -41,6 +44,15 @@ struct Kinds {
     vel: bool,
     gst: bool,
     gsa: bool,
+    /// A true heading (HDT or THS).
+    hdg: bool,
+}
+
+/// A sentence as the epoch assembly sees it: one the `nmea` crate parsed, or a heading
+/// decoded here.
+enum Item {
+    Nmea(ParseResult),
+    Heading(Option<GnssHeading>),
 }
 
 #[derive(Clone, Copy, Debug, Default)]
@@ -57,6 +69,7 @@ struct Pending {
     /// The best GSA fix mode of the epoch: 1 none, 2 2-D, 3 3-D.
     gsa_mode: Option<u8>,
     gsa_hdop: Option<f64>,
+    heading: Option<GnssHeading>,
     /// Host time when the epoch's first sentence was received (s).
     rx_s: f64,
 }
@@ -134,7 +147,7 @@ impl NmeaDecoder {
             vel_std_mps: None,
             vel_axes: VelAxes::Horizontal,
             fix,
-            heading: None,
+            heading: p.heading,
         })
     }
 
@@ -159,6 +172,15 @@ impl NmeaDecoder {
 
     /// Feed one parsed sentence; returns an epoch when one is complete.
     pub fn sentence(&mut self, s: ParseResult) -> Option<GnssSample> {
+        self.item(Item::Nmea(s))
+    }
+
+    /// A true heading (HDT, or THS decoded here); `None` for an empty heading field.
+    pub fn heading(&mut self, h: Option<GnssHeading>) -> Option<GnssSample> {
+        self.item(Item::Heading(h))
+    }
+
+    fn item(&mut self, s: Item) -> Option<GnssSample> {
         let tod = |t: Option<chrono::NaiveTime>| {
             t.map(|t| {
                 use chrono::Timelike;
@@ -166,38 +188,46 @@ impl NmeaDecoder {
             })
         };
         let (t, kind) = match &s {
-            ParseResult::GGA(g) => (
+            Item::Nmea(ParseResult::GGA(g)) => (
                 tod(g.fix_time),
                 Kinds {
                     gga: true,
                     ..Kinds::default()
                 },
             ),
-            ParseResult::RMC(r) => (
+            Item::Nmea(ParseResult::RMC(r)) => (
                 tod(r.fix_time),
                 Kinds {
                     vel: true,
                     ..Kinds::default()
                 },
             ),
-            ParseResult::VTG(_) => (
+            Item::Nmea(ParseResult::VTG(_)) => (
                 None,
                 Kinds {
                     vel: true,
                     ..Kinds::default()
                 },
             ),
-            ParseResult::GST(g) => (
+            Item::Nmea(ParseResult::GST(g)) => (
                 tod(g.time),
                 Kinds {
                     gst: true,
                     ..Kinds::default()
                 },
             ),
-            ParseResult::GSA(_) => (
+            Item::Nmea(ParseResult::GSA(_)) => (
                 None,
                 Kinds {
                     gsa: true,
+                    ..Kinds::default()
+                },
+            ),
+            // HDT and THS carry no time: they belong to the epoch being assembled, like GSA.
+            Item::Nmea(ParseResult::HDT(_)) | Item::Heading(_) => (
+                None,
+                Kinds {
+                    hdg: true,
                     ..Kinds::default()
                 },
             ),
@@ -220,6 +250,7 @@ impl NmeaDecoder {
                 e.vel |= kind.vel;
                 e.gst |= kind.gst;
                 e.gsa |= kind.gsa;
+                e.hdg |= kind.hdg;
             }
             return None;
         }
@@ -228,7 +259,7 @@ impl NmeaDecoder {
             p.tod_s = t.unwrap_or(f64::NAN);
         }
         match s {
-            ParseResult::GGA(g) => {
+            Item::Nmea(ParseResult::GGA(g)) => {
                 p.kinds.gga = true;
                 p.valid = g.fix_type.is_some_and(|f| f.is_valid())
                     && g.latitude.is_some()
@@ -245,25 +276,25 @@ impl NmeaDecoder {
                     hdop: g.hdop.map(f64::from),
                 };
             }
-            ParseResult::RMC(r) => {
+            Item::Nmea(ParseResult::RMC(r)) => {
                 if let (Some(sog), Some(cog)) = (r.speed_over_ground, r.true_course) {
                     p.kinds.vel = true;
                     p.vel_n = Some(velocity(sog, cog));
                 }
             }
-            ParseResult::VTG(v) => {
+            Item::Nmea(ParseResult::VTG(v)) => {
                 if let (Some(sog), Some(cog)) = (v.speed_over_ground, v.true_course) {
                     p.kinds.vel = true;
                     p.vel_n = Some(velocity(sog, cog));
                 }
             }
-            ParseResult::GST(g) => {
+            Item::Nmea(ParseResult::GST(g)) => {
                 if let (Some(n), Some(e), Some(d)) = (g.lat_sd, g.long_sd, g.alt_sd) {
                     p.kinds.gst = true;
                     p.pos_std = Some(Vector3::new(f64::from(n), f64::from(e), f64::from(d)));
                 }
             }
-            ParseResult::GSA(g) => {
+            Item::Nmea(ParseResult::GSA(g)) => {
                 p.kinds.gsa = true;
                 let mode = match g.mode2 {
                     GsaMode2::NoFix => 1,
@@ -274,6 +305,14 @@ impl NmeaDecoder {
                 // the solution.
                 p.gsa_mode = Some(p.gsa_mode.map_or(mode, |m| m.max(mode)));
                 p.gsa_hdop = p.gsa_hdop.or(g.hdop.map(f64::from));
+            }
+            Item::Nmea(ParseResult::HDT(h)) => {
+                p.kinds.hdg = true;
+                p.heading = h.heading.map(|d| true_heading(f64::from(d), true));
+            }
+            Item::Heading(h) => {
+                p.kinds.hdg = true;
+                p.heading = h;
             }
             _ => {}
         }
@@ -286,6 +325,7 @@ impl NmeaDecoder {
                     && (p.kinds.vel || !k.vel)
                     && (p.kinds.gst || !k.gst)
                     && (p.kinds.gsa || !k.gsa)
+                    && (p.kinds.hdg || !k.hdg)
             }
             _ => false,
         };
@@ -302,6 +342,51 @@ fn velocity(sog_kn: f32, cog_deg: f32) -> Vector3<f64> {
     let v = f64::from(sog_kn) * KNOT_MPS;
     let c = f64::from(cog_deg) * DEG;
     Vector3::new(v * c.cos(), v * c.sin(), 0.0)
+}
+
+/// A receiver's true heading (deg) as the sample's heading: of the antenna baseline (a
+/// receiver with its own heading offset configured reports the vehicle's: then
+/// `[gnss.heading] baseline_yaw_deg` is 0). NMEA gives no std: the config's fallback is used.
+fn true_heading(deg: f64, valid: bool) -> GnssHeading {
+    GnssHeading {
+        heading_rad: navfuse_core::wgs84::wrap_pi(deg * DEG),
+        std_rad: None,
+        valid: valid && deg.is_finite(),
+        of: HeadingOf::Baseline,
+    }
+}
+
+/// THS (true heading and status), which the `nmea` crate 0.8 does not parse:
+/// `$--THS,x.x,a*hh` with the heading in degrees and a mode indicator (A autonomous,
+/// E estimated / dead reckoning, M manual, S simulator, V not valid); only A counts as a
+/// measured heading. `None` when the line is not a THS sentence; `Err` for a bad checksum or
+/// a malformed one. Written by hand for that reason, checksum included.
+fn parse_ths(line: &str) -> Option<Result<Option<GnssHeading>, ()>> {
+    let body = line.strip_prefix('$')?;
+    if body.get(2..6) != Some("THS,") {
+        return None;
+    }
+    let Some((data, cs)) = body.split_once('*') else {
+        return Some(Err(()));
+    };
+    let sum = data.bytes().fold(0u8, |a, b| a ^ b);
+    if u8::from_str_radix(cs.trim(), 16).ok() != Some(sum) {
+        return Some(Err(()));
+    }
+    let mut f = data[6..].split(',');
+    let (Some(h), Some(mode), None) = (f.next(), f.next(), f.next()) else {
+        return Some(Err(()));
+    };
+    if h.is_empty() {
+        return Some(Ok(None));
+    }
+    let Ok(deg) = h.parse::<f64>() else {
+        return Some(Err(()));
+    };
+    if !(0.0..=360.0).contains(&deg) {
+        return Some(Err(()));
+    }
+    Some(Ok(Some(true_heading(deg, mode == "A"))))
 }
 
 /// GGA quality -> the sample's fix scale (see `GnssFix::fix_type`).
@@ -322,6 +407,9 @@ impl LineDecoder for NmeaDecoder {
         let line = line.trim();
         if line.is_empty() {
             return Ok(None);
+        }
+        if let Some(ths) = parse_ths(line) {
+            return Ok(self.heading(ths?).map(Sample::Gnss));
         }
         match nmea::parse_str(line) {
             Ok(s) => Ok(self.sentence(s).map(Sample::Gnss)),
@@ -503,5 +591,52 @@ mod tests {
         assert!((g.t_s - 99.88).abs() < 1e-12, "{}", g.t_s);
         let g = feed_at(&mut d, &rmc("000000.00"), 101.07).expect("epoch 1");
         assert!((g.t_s - 100.88).abs() < 1e-12, "{}", g.t_s);
+    }
+
+    /// Issue 24: HDT (through the `nmea` crate) and THS (decoded here) give the epoch they
+    /// arrive in its true heading; THS's mode says whether it is valid; a bad checksum or a
+    /// malformed THS is a bad line; an empty heading field is an epoch without one.
+    #[test]
+    fn issue_24_hdt_and_ths_give_the_epoch_a_heading() {
+        let mut d = NmeaDecoder::new(0.0);
+        let mut epochs = Vec::new();
+        let mut push = |g: Option<GnssSample>| epochs.extend(g);
+        push(feed(&mut d, &gga("000000.00")));
+        push(feed(&mut d, &rmc("000000.00")));
+        push(feed(&mut d, "$GPHDT,359.50,T"));
+        push(feed(&mut d, &gga("000001.00")));
+        push(feed(&mut d, &rmc("000001.00")));
+        push(feed(&mut d, "$GNTHS,90.25,A"));
+        push(feed(&mut d, &gga("000002.00")));
+        push(feed(&mut d, &rmc("000002.00")));
+        push(feed(&mut d, "$GNTHS,45.00,V"));
+        push(feed(&mut d, &gga("000003.00")));
+        push(feed(&mut d, &rmc("000003.00")));
+        push(feed(&mut d, "$GNTHS,,V"));
+        push(d.flush());
+        let t: Vec<f64> = epochs.iter().map(|g| g.t_s).collect();
+        assert_eq!(t, [0.0, 1.0, 2.0, 3.0]);
+        let h0 = epochs[0].heading.expect("HDT");
+        assert!((h0.heading_rad / DEG + 0.5).abs() < 1e-4 && h0.valid && h0.std_rad.is_none());
+        assert_eq!(h0.of, HeadingOf::Baseline);
+        let h1 = epochs[1].heading.expect("THS");
+        assert!(
+            (h1.heading_rad / DEG - 90.25).abs() < 1e-9 && h1.valid,
+            "{h1:?}"
+        );
+        let h2 = epochs[2].heading.expect("THS, not valid");
+        assert!(!h2.valid && (h2.heading_rad / DEG - 45.0).abs() < 1e-9);
+        assert_eq!(epochs[3].heading, None);
+        // Bad checksum, malformed fields, out of range: bad lines, never a heading.
+        for bad in [
+            "$GNTHS,90.25,A*00\r\n".to_string(),
+            with_checksum("$GNTHS,abc,A"),
+            with_checksum("$GNTHS,90.0"),
+            with_checksum("$GNTHS,400.0,A"),
+            "$GNTHS,90.25,A".to_string(),
+        ] {
+            assert!(d.decode(&bad, RxTime::at(0.0)).is_err(), "{bad:?}");
+        }
+        assert_eq!(parse_ths("$GPGGA,1,2"), None);
     }
 }
