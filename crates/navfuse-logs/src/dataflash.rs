@@ -9,7 +9,9 @@
 use std::sync::Arc;
 
 use ardupilot_binlog::{FieldValue, MessageFormat};
-use navfuse_core::{BaroSample, GnssFix, GnssSample, MagSample, Vector3, VelAxes};
+use navfuse_core::{
+    BaroSample, GnssFix, GnssHeading, GnssSample, HeadingOf, MagSample, Vector3, VelAxes,
+};
 
 use crate::assemble::{Collector, ImuRaw, PosRec};
 use crate::convert::{fix_from_mavlink, CELSIUS_ZERO_K, DEG, DEG_E7, MILLI_GAUSS, MS, US};
@@ -105,8 +107,9 @@ fn labels_for(kind: Kind) -> &'static [&'static str] {
         Kind::Imu => &["I", "GyrX", "GyrY", "GyrZ", "AccX", "AccY", "AccZ"],
         Kind::Gps => &[
             "I", "Status", "NSats", "HDop", "Lat", "Lng", "Alt", "Spd", "GCrs", "VZ", "GWk", "GMS",
+            "Yaw",
         ],
-        Kind::Gpa => &["I", "HAcc", "VAcc", "SAcc"],
+        Kind::Gpa => &["I", "HAcc", "VAcc", "SAcc", "YAcc"],
         Kind::Mag => &["I", "MagX", "MagY", "MagZ"],
         Kind::Baro => &["I", "Alt", "Press", "Temp"],
         Kind::Pos => &["Lat", "Lng", "Alt"],
@@ -383,7 +386,17 @@ fn handle(
                         num_sats: get(2).map(|n| n.clamp(0.0, 255.0) as u8),
                         hdop: get(3),
                     },
-                    heading: None,
+                    // GPS yaw (deg) of a moving-baseline or dual-antenna receiver: the
+                    // vehicle's, the antennas' offsets already applied. ArduPilot logs 0 when
+                    // it has none; the GPA record's YAcc (0 then too) decides below.
+                    heading: get(12)
+                        .filter(|y| y.is_finite() && *y != 0.0)
+                        .map(|y| GnssHeading {
+                            heading_rad: navfuse_core::wgs84::wrap_pi(y * DEG),
+                            std_rad: None,
+                            valid: true,
+                            of: HeadingOf::Body,
+                        }),
                 },
                 false,
             );
@@ -401,6 +414,16 @@ fn handle(
                     if let (Some(s), Some(_)) = (s, g.vel_n_mps) {
                         if s < GPA_UNKNOWN_M {
                             g.vel_std_mps = Some(Vector3::new(s, s, s));
+                        }
+                    }
+                    // YAcc (deg): the yaw's accuracy, 0 when the receiver gives no yaw.
+                    if let Some(a) = get(4) {
+                        if a.is_finite() && a > 0.0 {
+                            if let Some(h) = &mut g.heading {
+                                h.std_rad = Some(a * DEG);
+                            }
+                        } else {
+                            g.heading = None;
                         }
                     }
                 }

@@ -6,7 +6,9 @@ use mavlink::dialects::ardupilotmega::{
     MavMessage, GPS2_RAW_DATA, GPS_RAW_INT_DATA, HIGHRES_IMU_DATA, SCALED_PRESSURE_DATA,
 };
 use mavlink::{calculate_crc, MavlinkVersion, Message};
-use navfuse_core::{BaroSample, GnssFix, GnssSample, MagSample, Vector3, VelAxes};
+use navfuse_core::{
+    BaroSample, GnssFix, GnssHeading, GnssSample, HeadingOf, MagSample, Vector3, VelAxes,
+};
 
 use crate::convert::{
     fix_from_mavlink, CDEG, CDEG_C, CELSIUS_ZERO_K, CM, DEG_E7, GAUSS, HPA, MILLI_G, MILLI_GAUSS,
@@ -165,6 +167,9 @@ pub fn scaled_pressure(m: &SCALED_PRESSURE_DATA) -> BaroSample {
     }
 }
 
+/// 1e-5 deg (GPS_RAW_INT `hdg_acc`) in rad.
+const DEG_E5: f64 = 1e-5 * navfuse_core::units::DEG;
+
 /// The fields GPS_RAW_INT and GPS2_RAW share, in their wire units.
 struct GpsFields {
     time_usec: u64,
@@ -179,6 +184,10 @@ struct GpsFields {
     h_acc: u32,
     v_acc: u32,
     vel_acc: u32,
+    /// Vehicle yaw from a dual-antenna receiver (cdeg; 0 unknown, 36000 north) and its
+    /// accuracy (1e-5 deg; 0 unknown).
+    yaw: u16,
+    hdg_acc: u32,
 }
 
 /// The shared fields of either message (they have the same names).
@@ -197,6 +206,8 @@ macro_rules! gps_fields {
             h_acc: $m.h_acc,
             v_acc: $m.v_acc,
             vel_acc: $m.vel_acc,
+            yaw: $m.yaw,
+            hdg_acc: $m.hdg_acc,
         }
     };
 }
@@ -247,6 +258,17 @@ fn gps(m: GpsFields) -> GnssSample {
             // GPS_RAW_INT.eph is HDOP * 100.
             hdop: (m.eph != UNKNOWN_U16).then(|| f64::from(m.eph) / 100.0),
         },
-        heading: None,
+        // The message's convention: 0 no yaw from this receiver, 36000 north, UINT16_MAX a
+        // receiver set up for yaw that cannot give it now (counted as an invalid heading).
+        heading: match m.yaw {
+            0 => None,
+            y if y <= 36000 || y == u16::MAX => Some(GnssHeading {
+                heading_rad: navfuse_core::wgs84::wrap_pi(f64::from(y % u16::MAX) * CDEG),
+                std_rad: (m.hdg_acc > 0).then(|| f64::from(m.hdg_acc) * DEG_E5),
+                valid: y != u16::MAX,
+                of: HeadingOf::Body,
+            }),
+            _ => None,
+        },
     }
 }

@@ -13,7 +13,10 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use nalgebra::Quaternion;
 use navfuse_core::rotation::euler_from_quat;
-use navfuse_core::{BaroSample, GnssFix, GnssSample, MagSample, UnitQuaternion, Vector3, VelAxes};
+use navfuse_core::{
+    BaroSample, GnssFix, GnssHeading, GnssSample, HeadingOf, MagSample, UnitQuaternion, Vector3,
+    VelAxes,
+};
 use px4_ulog::stream_parser::model::{
     DataMessage, FlattenedFieldType, FlattenedFormat, InfoMessage, LogStage, ParameterMessage,
 };
@@ -216,6 +219,9 @@ enum Topic {
         hdop: Option<F>,
         /// Receiver UTC (us since the Unix epoch), 0 before the receiver knows it.
         utc_us: Option<F>,
+        /// Dual-antenna heading of the body (rad, NaN when none) and its accuracy (rad).
+        heading: Option<F>,
+        heading_acc: Option<F>,
     },
     Mag {
         rank: u32,
@@ -314,6 +320,10 @@ fn topic(fmt: &FlattenedFormat, multi: u8) -> Option<Topic> {
             sats: field(fmt, "satellites_used"),
             hdop: field(fmt, "hdop"),
             utc_us: field(fmt, "time_utc_usec"),
+            // PX4's `heading` is the vehicle's (the driver has taken `heading_offset`, the
+            // baseline's yaw in the body, off it already); NaN without a dual-antenna fix.
+            heading: field(fmt, "heading"),
+            heading_acc: field(fmt, "heading_accuracy"),
         },
         "vehicle_magnetometer" => Topic::Mag {
             rank: rank(0),
@@ -551,6 +561,8 @@ impl Sink {
                 sats,
                 hdop,
                 utc_us,
+                heading,
+                heading_acc,
                 ..
             } => {
                 if let Some(us) = utc_us.and_then(|f| f.get(d)) {
@@ -588,7 +600,17 @@ impl Sink {
                                 .map(|v| v.clamp(0.0, 255.0) as u8),
                             hdop: hdop.and_then(|f| f.get(d)),
                         },
-                        heading: None,
+                        heading: heading
+                            .and_then(|f| f.get(d))
+                            .filter(|h| h.is_finite())
+                            .map(|h| GnssHeading {
+                                heading_rad: navfuse_core::wgs84::wrap_pi(h),
+                                std_rad: heading_acc
+                                    .and_then(|f| f.get(d))
+                                    .filter(|a| a.is_finite() && *a > 0.0),
+                                valid: true,
+                                of: HeadingOf::Body,
+                            }),
                     },
                     false,
                 );

@@ -175,3 +175,184 @@ fn ulog_without_sensor_combined_pairs_gyro_with_accel() {
     assert!((s.f_b().z - -9.8).abs() < 1e-5);
     assert!(!d.stats.truncated && d.stats.bytes_skipped() == 0);
 }
+
+/// Issue 24: a tlog whose GPS_RAW_INT carries `yaw` (cdeg: 0 none, 36000 north, UINT16_MAX
+/// a yaw receiver that cannot give one now) and `hdg_acc` (1e-5 deg).
+#[test]
+fn issue_24_tlog_gps_raw_int_yaw() {
+    let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        mavtype: MavType::MAV_TYPE_QUADROTOR,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+        ..Default::default()
+    });
+    let t0 = 1_700_000_000_000_000u64;
+    let mut msgs = vec![(t0, hb)];
+    for (k, (yaw, acc)) in [
+        (36000u16, 25_000u32),
+        (9_050, 0),
+        (0, 0),
+        (u16::MAX, 0),
+        (18_000, 40_000),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let t_us = 1_000_000 + k as u64 * 200_000;
+        msgs.push((
+            t0 + t_us,
+            MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
+                time_usec: t_us,
+                lat: 473_977_420,
+                lon: 85_455_940,
+                alt: 488_000,
+                eph: 120,
+                vel: 250,
+                cog: 9_000,
+                fix_type: GpsFixType::GPS_FIX_TYPE_RTK_FIXED,
+                satellites_visible: 12,
+                yaw,
+                hdg_acc: acc,
+                ..Default::default()
+            }),
+        ));
+    }
+    let d = read_bytes(&tlog(&msgs)).unwrap();
+    assert_eq!(d.gnss.len(), 5);
+    let h: Vec<_> = d.gnss.iter().map(|g| g.heading).collect();
+    let h0 = h[0].expect("north");
+    assert!(h0.heading_rad.abs() < 1e-12 && h0.valid, "{h0:?}");
+    assert!((h0.std_rad.unwrap().to_degrees() - 0.25).abs() < 1e-12);
+    assert_eq!(h0.of, navfuse_core::HeadingOf::Body);
+    let h1 = h[1].expect("90.5 deg");
+    assert!((h1.heading_rad.to_degrees() - 90.5).abs() < 1e-9 && h1.std_rad.is_none());
+    assert_eq!(h[2], None, "0 is no yaw");
+    assert!(!h[3].expect("unable now").valid);
+    let h4 = h[4].expect("south");
+    assert!((h4.heading_rad.abs().to_degrees() - 180.0).abs() < 1e-9 && h4.valid);
+}
+
+/// Issue 24: a ULog whose vehicle_gps_position carries `heading` (rad, the vehicle's; NaN
+/// without a dual-antenna fix) and `heading_offset`.
+#[test]
+fn issue_24_ulog_gps_heading() {
+    let mut b = b"ULog\x01\x12\x35\x01".to_vec();
+    b.extend_from_slice(&0u64.to_le_bytes());
+    b.extend(ulog_record(b'B', &[0u8; 40]));
+    b.extend(ulog_record(
+        b'F',
+        b"vehicle_gps_position:uint64_t timestamp;int32_t lat;int32_t lon;int32_t alt;float eph;float epv;uint8_t fix_type;uint8_t satellites_used;float heading;float heading_offset",
+    ));
+    let mut s = vec![0u8];
+    s.extend_from_slice(&0u16.to_le_bytes());
+    s.extend_from_slice(b"vehicle_gps_position");
+    b.extend(ulog_record(b'A', &s));
+    for (k, heading) in [0.5f32, f32::NAN, -3.0, 1.25].into_iter().enumerate() {
+        let mut body = 0u16.to_le_bytes().to_vec();
+        body.extend_from_slice(&(5_000_000 + k as u64 * 200_000).to_le_bytes());
+        body.extend_from_slice(&473_977_420i32.to_le_bytes());
+        body.extend_from_slice(&85_455_940i32.to_le_bytes());
+        body.extend_from_slice(&488_000i32.to_le_bytes());
+        body.extend_from_slice(&0.8f32.to_le_bytes());
+        body.extend_from_slice(&1.5f32.to_le_bytes());
+        body.extend_from_slice(&[6u8, 14]);
+        body.extend_from_slice(&heading.to_le_bytes());
+        body.extend_from_slice(&(std::f32::consts::FRAC_PI_2).to_le_bytes());
+        b.extend(ulog_record(b'D', &body));
+    }
+    let d = read_bytes(&b).unwrap();
+    assert_eq!(d.gnss.len(), 4);
+    let h: Vec<_> = d.gnss.iter().map(|g| g.heading).collect();
+    let h0 = h[0].expect("heading");
+    assert!((h0.heading_rad - 0.5).abs() < 1e-7 && h0.valid && h0.std_rad.is_none());
+    assert_eq!(h0.of, navfuse_core::HeadingOf::Body);
+    assert_eq!(h[1], None, "NaN is no heading");
+    assert!((h[2].unwrap().heading_rad + 3.0).abs() < 1e-7);
+    assert!((h[3].unwrap().heading_rad - 1.25).abs() < 1e-7);
+    assert!((d.gnss[0].lat_rad.to_degrees() - 47.397742).abs() < 1e-9);
+}
+
+/// A DataFlash record: header, type, payload.
+fn df_record(ty: u8, payload: &[u8]) -> Vec<u8> {
+    let mut r = vec![0xA3, 0x95, ty];
+    r.extend_from_slice(payload);
+    r
+}
+
+/// A DataFlash FMT record defining `ty` as `name` with `format` and `labels`.
+fn df_fmt(ty: u8, len: u8, name: &str, format: &str, labels: &str) -> Vec<u8> {
+    let pad = |s: &str, n: usize| {
+        let mut v = s.as_bytes().to_vec();
+        v.resize(n, 0);
+        v
+    };
+    let mut p = vec![ty, len];
+    p.extend(pad(name, 4));
+    p.extend(pad(format, 16));
+    p.extend(pad(labels, 64));
+    df_record(128, &p)
+}
+
+/// Issue 24: a DataFlash log whose GPS records carry `Yaw` (deg, the vehicle's) and whose GPA
+/// records carry `YAcc` (deg): a yaw with a non-zero accuracy is a heading; ArduPilot logs
+/// both as 0 without one.
+#[test]
+fn issue_24_dataflash_gps_yaw() {
+    let mut b = df_fmt(128, 89, "FMT", "BBnNZ", "Type,Length,Name,Format,Labels");
+    // GPS: TimeUS,I,Status,GMS,GWk,NSats,HDop,Lat,Lng,Alt,Spd,GCrs,VZ,Yaw,U
+    b.extend(df_fmt(
+        130,
+        3 + 8 + 1 + 1 + 4 + 2 + 1 + 4 + 4 + 4 + 4 * 5 + 1,
+        "GPS",
+        "QBBIHBfLLfffffB",
+        "TimeUS,I,Status,GMS,GWk,NSats,HDop,Lat,Lng,Alt,Spd,GCrs,VZ,Yaw,U",
+    ));
+    // GPA: TimeUS,I,VDop,HAcc,VAcc,SAcc,YAcc
+    b.extend(df_fmt(
+        131,
+        3 + 8 + 1 + 4 * 5,
+        "GPA",
+        "QBfffff",
+        "TimeUS,I,VDop,HAcc,VAcc,SAcc,YAcc",
+    ));
+    for (k, (yaw, yacc)) in [(12.5f32, 0.3f32), (0.0, 0.0), (200.0, 0.0), (359.0, 0.5)]
+        .into_iter()
+        .enumerate()
+    {
+        let t_us = 2_000_000u64 + k as u64 * 200_000;
+        let mut p = t_us.to_le_bytes().to_vec();
+        p.extend_from_slice(&[0, 6]); // instance 0, RTK fixed
+        p.extend_from_slice(&(100_000u32 + k as u32 * 200).to_le_bytes());
+        p.extend_from_slice(&2200u16.to_le_bytes());
+        p.push(14);
+        p.extend_from_slice(&0.7f32.to_le_bytes());
+        p.extend_from_slice(&473_977_420i32.to_le_bytes());
+        p.extend_from_slice(&85_455_940i32.to_le_bytes());
+        for v in [488.0f32, 2.0, 90.0, 0.0, yaw] {
+            p.extend_from_slice(&v.to_le_bytes());
+        }
+        p.push(1);
+        b.extend(df_record(130, &p));
+        let mut a = t_us.to_le_bytes().to_vec();
+        a.push(0);
+        for v in [1.0f32, 0.05, 0.08, 0.1, yacc] {
+            a.extend_from_slice(&v.to_le_bytes());
+        }
+        b.extend(df_record(131, &a));
+    }
+    let d = read_bytes(&b).unwrap();
+    assert_eq!(d.format, LogFormat::DataFlash);
+    assert_eq!(d.gnss.len(), 4);
+    let h: Vec<_> = d.gnss.iter().map(|g| g.heading).collect();
+    let h0 = h[0].expect("yaw with accuracy");
+    assert!(
+        (h0.heading_rad.to_degrees() - 12.5).abs() < 1e-5 && h0.valid,
+        "{h0:?}"
+    );
+    assert!((h0.std_rad.unwrap().to_degrees() - 0.3).abs() < 1e-6);
+    assert_eq!(h0.of, navfuse_core::HeadingOf::Body);
+    assert_eq!(h[1], None, "0 and 0: no yaw");
+    assert_eq!(h[2], None, "a yaw without accuracy is not a measured one");
+    let h3 = h[3].expect("359 deg");
+    assert!((h3.heading_rad.to_degrees() + 1.0).abs() < 1e-4, "{h3:?}");
+    assert_eq!(d.gnss[0].pos_std_m.map(|s| s.x), Some(0.05f32 as f64));
+}
