@@ -3,6 +3,8 @@
 //! truth yaw plus white noise (0.3 deg std at the GNSS rate, 1 Hz; fixed seeds), and judges
 //! the result over several seeds.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 mod common;
 use common::*;
 use rand::SeedableRng;

@@ -1039,11 +1039,11 @@ mod tests {
     #[test]
     fn gnss_heading_section_gives_the_baseline_in_the_body() {
         // Absent: on, forward baseline, the GNSS gate.
-        let p = parse(MIN, "t.toml").unwrap().nav.heading;
+        let p = parse(MIN, "t.toml").expect("valid").nav.heading;
         assert!(p.enabled && p.baseline_b == Vector3::x());
         assert_eq!(p.gate_probability, GnssParams::default().gate_probability);
         let text = format!("{MIN}[gnss]\ngate_probability = 0.99\n[gnss.heading]\nbaseline_yaw_deg = 90\nheading_std_deg = 0.3\n");
-        let p = parse(&text, "t.toml").unwrap().nav.heading;
+        let p = parse(&text, "t.toml").expect("valid").nav.heading;
         assert!(
             (p.baseline_b - Vector3::y()).norm() < 1e-12,
             "{}",
@@ -1052,7 +1052,7 @@ mod tests {
         assert!((p.std_rad - 0.3 * DEG).abs() < 1e-15);
         assert_eq!(p.gate_probability, 0.99);
         let text = format!("{MIN}[gnss.heading]\nantenna1_m = [0.5, -0.5, -0.2]\nantenna2_m = [0.5, 0.5, -0.2]\ngate_probability = 0.999\nenabled = false\n");
-        let p = parse(&text, "t.toml").unwrap().nav.heading;
+        let p = parse(&text, "t.toml").expect("valid").nav.heading;
         assert!((p.baseline_b - Vector3::y()).norm() < 1e-12 && !p.enabled);
         assert_eq!(p.gate_probability, 0.999);
     }
@@ -1070,7 +1070,7 @@ mod tests {
         ];
         for (body, key, line) in cases {
             let text = format!("{MIN}[gnss]\ngate_probability = 0.99\n[gnss.heading]\n{body}");
-            let e = parse(&text, "t.toml").unwrap_err().to_string();
+            let e = parse(&text, "t.toml").expect_err("invalid").to_string();
             assert!(e.contains(key), "{body}: {e}");
             assert!(
                 e.contains(&format!("t.toml:{line}:")) || e.contains(&format!("line {line}")),

@@ -115,13 +115,14 @@ mod tests {
                 let u_b = baseline(b, 10.0);
                 for yaw in [-179.0, -60.0, 0.0, 45.0, 179.5] {
                     let q = quat_from_euler(roll * DEG, pitch * DEG, yaw * DEG);
-                    let (meas, _) = heading_of(&q, &u_b).unwrap();
-                    let y = yaw_from_heading(roll * DEG, pitch * DEG, &u_b, meas).unwrap();
+                    let (meas, _) = heading_of(&q, &u_b).expect("horizontal");
+                    let y =
+                        yaw_from_heading(roll * DEG, pitch * DEG, &u_b, meas).expect("horizontal");
                     assert!(
                         wrap_pi(y - yaw * DEG).abs() < 1e-12,
                         "{roll} {pitch} {b} {yaw}"
                     );
-                    assert!(residual(&q, &u_b, meas).unwrap().abs() < 1e-12);
+                    assert!(residual(&q, &u_b, meas).expect("horizontal").abs() < 1e-12);
                 }
             }
         }
@@ -130,10 +131,10 @@ mod tests {
     #[test]
     fn the_residual_wraps_across_north() {
         let q = quat_from_euler(0.0, 0.0, 179.0 * DEG);
-        let y = residual(&q, &Vector3::x(), -179.0 * DEG).unwrap();
+        let y = residual(&q, &Vector3::x(), -179.0 * DEG).expect("horizontal");
         assert!((y - (-2.0 * DEG)).abs() < 1e-12, "{}", y / DEG);
         let q = quat_from_euler(0.0, 0.0, 1.0 * DEG);
-        let y = residual(&q, &Vector3::x(), 359.0 * DEG).unwrap();
+        let y = residual(&q, &Vector3::x(), 359.0 * DEG).expect("horizontal");
         assert!((y - 2.0 * DEG).abs() < 1e-12, "{}", y / DEG);
     }
 
@@ -143,15 +144,15 @@ mod tests {
     fn the_jacobian_matches_finite_differences() {
         let q_true = quat_from_euler(15.0 * DEG, -20.0 * DEG, 70.0 * DEG);
         for u_b in [Vector3::x(), baseline(90.0, 0.0), baseline(-40.0, 25.0)] {
-            let (_, u_n) = heading_of(&q_true, &u_b).unwrap();
+            let (_, u_n) = heading_of(&q_true, &u_b).expect("horizontal");
             let jac = jacobian_att(&u_n);
             for k in 0..3 {
                 let mut phi = Vector3::zeros();
                 phi[k] = 1e-6;
                 // c_nb_est = (I - [phi x]) c_nb_true = exp(-phi) c_nb_true to first order.
                 let q_est = UnitQuaternion::from_scaled_axis(-phi) * q_true;
-                let num = (heading_of(&q_est, &u_b).unwrap().0
-                    - heading_of(&q_true, &u_b).unwrap().0)
+                let num = (heading_of(&q_est, &u_b).expect("horizontal").0
+                    - heading_of(&q_true, &u_b).expect("horizontal").0)
                     / 1e-6;
                 assert!(
                     (num - jac[k]).abs() < 1e-5,

@@ -723,7 +723,7 @@ gyro_bias_z_dph\n1,30,114,20,1,2,3,4,5,6,0.1,0.2,0.3,{},{},{}\n",
             "wrapped: {}",
             h0.heading_rad
         );
-        assert!((h0.std_rad.unwrap() - 0.3 * DEG).abs() < 1e-15);
+        assert!((h0.std_rad.expect("std") - 0.3 * DEG).abs() < 1e-15);
         assert!(h0.valid && h0.of == navfuse_core::HeadingOf::Baseline);
         let h1 = g[1].heading.expect("heading");
         assert!((h1.heading_rad - 90.0 * DEG).abs() < 1e-12 && h1.std_rad.is_none());
@@ -743,6 +743,6 @@ gyro_bias_z_dph\n1,30,114,20,1,2,3,4,5,6,0.1,0.2,0.3,{},{},{}\n",
         );
         let text = "t_s,lat_deg,lon_deg,height_m,heading_rad\n0,37,-122,10,1.5\n";
         let (g, _) = read_gnss_bytes(text.as_bytes()).expect("gnss");
-        assert!((g[0].heading.unwrap().heading_rad - 1.5).abs() < 1e-15);
+        assert!((g[0].heading.expect("heading").heading_rad - 1.5).abs() < 1e-15);
     }
 }

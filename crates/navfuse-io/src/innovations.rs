@@ -1,7 +1,7 @@
 //! The innovation log: one row per aiding update, in the order the filter made them.
 //!
-//! Columns: `time_s` (the measurement's time of validity), `source` (`gnss_pos`, `gnss_vel`, `gnss_heading`,
-//! `zupt`, `zaru`, `nhc`, `odo`, `mag`, `baro`), `dof` (the measurement's dimension), `nis`
+//! Columns: `time_s` (the measurement's time of validity), `source` (`gnss_pos`, `gnss_vel`,
+//! `zupt`, `zaru`, `nhc`, `odo`, `mag`, `baro`, `gnss_heading`), `dof` (the measurement's dimension), `nis`
 //! (normalised innovation squared), `test_ratio` (NIS over the source's chi-square gate;
 //! above 1 is rejected) and `accepted` (1 or 0). A numerical rejection has no NIS: its `nis`
 //! and `test_ratio` cells are empty.

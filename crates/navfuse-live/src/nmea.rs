@@ -1,6 +1,6 @@
 //! NMEA 0183 GNSS: GGA position, RMC or VTG speed and course (horizontal NED velocity), GST
-//! position std, GSA fix mode and DOP, and HDT/THS true heading when present, assembled into one [`GnssSample`] per
-//! epoch.
+//! position std, GSA fix mode and DOP, and HDT/THS true heading when present, assembled into
+//! one [`GnssSample`] per epoch.
 //!
 //! * Time: NMEA carries UTC time of day only. With device time an epoch's `t_s` is the seconds
 //!   of day of its GGA (or RMC/GST) time plus `time_offset_s`; a jump back of more than 12 h is
@@ -49,7 +49,8 @@ struct Kinds {
 }
 
 /// A sentence as the epoch assembly sees it: one the `nmea` crate parsed, or a heading
-/// decoded here.
+/// decoded here. (Lives on the stack for one call: the size difference costs nothing.)
+#[allow(clippy::large_enum_variant)]
 enum Item {
     Nmea(ParseResult),
     Heading(Option<GnssHeading>),

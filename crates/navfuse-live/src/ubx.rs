@@ -493,14 +493,14 @@ mod tests {
                 (h1.heading_rad / DEG + 0.5).abs() < 1e-9 && h1.valid,
                 "{h1:?}"
             );
-            assert!((h1.std_rad.unwrap() / DEG - 0.25).abs() < 1e-12);
+            assert!((h1.std_rad.expect("std") / DEG - 0.25).abs() < 1e-12);
             assert_eq!(h1.of, HeadingOf::Baseline);
             let h2 = h[1].expect("heading 2");
             assert!(
                 (h2.heading_rad / DEG - 90.0).abs() < 1e-9 && h2.valid,
                 "{h2:?}"
             );
-            assert!((h2.std_rad.unwrap() / DEG - 0.8).abs() < 1e-12);
+            assert!((h2.std_rad.expect("std") / DEG - 0.8).abs() < 1e-12);
             for k in [2, 3, 4] {
                 assert!(
                     !h[k].expect("heading, flagged").valid,

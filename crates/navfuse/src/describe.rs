@@ -3,7 +3,7 @@
 //! (issue 25, item 9).
 
 use navfuse_config::Plan;
-use navfuse_core::units::{DEG_PER_H, DEG_PER_SQRT_H, MPS_PER_SQRT_H, PPM};
+use navfuse_core::units::{DEG, DEG_PER_H, DEG_PER_SQRT_H, MPS_PER_SQRT_H, PPM};
 use navfuse_filter::Drift;
 use navfuse_io::{fmt_value, fmt_values};
 use std::fmt::Write;
@@ -65,6 +65,20 @@ pub fn describe(p: &Plan) -> String {
         fmt_values(g.pos_std_m.as_slice(), SIG),
         sig(g.delay_s),
         g.gate_probability
+    );
+    let h = &p.nav.heading;
+    let _ = writeln!(
+        s,
+        "gnss dual-antenna heading: {}, baseline yaw {} deg and elevation {} deg in the body, fallback std {} deg, gate probability {}",
+        if h.enabled {
+            "used where an epoch carries one"
+        } else {
+            "off"
+        },
+        sig(h.baseline_b.y.atan2(h.baseline_b.x) / DEG),
+        sig((-h.baseline_b.z).atan2(h.baseline_b.x.hypot(h.baseline_b.y)) / DEG),
+        sig(h.std_rad / DEG),
+        h.gate_probability
     );
     let _ = writeln!(
         s,
