@@ -100,9 +100,36 @@ fn issue_24_car_mems_yaw_rms_with_heading_over_seeds() {
     replay(&car_config(), &d, &d.join("gnss.csv"), &sol, &[]);
     let (without, _) = yaw_rms(&sol, &d, 60.0);
     let mut all = Vec::new();
+    let inn = dir.join("innovations.csv");
     for seed in SEEDS {
         let g = with_heading(&d, &dir.join("gnss.csv"), seed, 0.0, |_, h| h);
-        let out = replay(&car_config(), &d, &g, &sol, &[]);
+        let out = replay(
+            &car_config(),
+            &d,
+            &g,
+            &sol,
+            &["--innovations", inn.to_str().unwrap()],
+        );
+        // The heading innovations are consistent: their mean NIS within the chi-square
+        // 99.9% band of its count.
+        let nis: Vec<f64> = std::fs::read_to_string(&inn)
+            .unwrap()
+            .lines()
+            .skip(1)
+            .filter(|l| l.split(',').nth(1) == Some("gnss_heading"))
+            .map(|l| l.split(',').nth(3).unwrap().parse().unwrap())
+            .collect();
+        let n = nis.len();
+        let mean = nis.iter().sum::<f64>() / n as f64;
+        let (lo, hi) = (
+            navfuse_filter::chi2::chi2_quantile(0.0005, n) / n as f64,
+            navfuse_filter::chi2::chi2_quantile(0.9995, n) / n as f64,
+        );
+        println!("seed {seed}: heading NIS mean {mean:.3} over {n} (band {lo:.3}..{hi:.3})");
+        assert!(
+            n == 644 && mean >= lo && mean <= hi,
+            "seed {seed}: {mean} over {n}"
+        );
         assert!(
             summary_line(&out, "alignment").contains("dual-antenna GNSS heading"),
             "{out}"
@@ -332,5 +359,54 @@ fn issue_24_flipped_and_biased_headings_are_rejected() {
         assert!(counts[1] >= 25.0 && counts[1] <= 27.0, "{out}");
         assert!(max <= 1.0, "seed {seed}: yaw error max {max}");
         assert_no_nan(&sol);
+    }
+}
+
+/// The heading lost after 200 s (empty cells, as a receiver that lost its second antenna
+/// writes): the filter carries on with GNSS position and velocity; the yaw error stays
+/// within 1 deg and no worse than a run that never had a heading, 60 s after the loss on.
+#[test]
+fn issue_24_heading_lost_falls_back_to_the_other_aids() {
+    let Some(data) = shared_data() else { return };
+    let d = car(&data);
+    let dir = scratch("heading-lost");
+    let sol = dir.join("sol.csv");
+    replay(&car_config(), &d, &d.join("gnss.csv"), &sol, &[]);
+    let (without, _) = yaw_rms(&sol, &d, 260.0);
+    for seed in [1, 2, 3] {
+        let g = with_heading(&d, &dir.join("gnss.csv"), seed, 0.0, |_, h| h);
+        // Empty heading cells from 200 s on.
+        let text = std::fs::read_to_string(&g).unwrap();
+        let mut lines = text.lines();
+        let mut out = format!("{}\n", lines.next().unwrap());
+        for l in lines {
+            let c: Vec<&str> = l.split(',').collect();
+            let t: f64 = c[0].parse().unwrap();
+            if t >= 200.0 {
+                let n = c.len();
+                out.push_str(&format!("{},,\n", c[..n - 2].join(",")));
+            } else {
+                out.push_str(l);
+                out.push('\n');
+            }
+        }
+        std::fs::write(&g, out).unwrap();
+        let summary = replay(&car_config(), &d, &g, &sol, &[]);
+        assert!(
+            summary_line(&summary, "gnss heading").starts_with("200 used, 0 rejected"),
+            "{summary}"
+        );
+        assert!(
+            summary_line(&summary, "gnss position").ends_with(" 0 rejected"),
+            "{summary}"
+        );
+        let (_, max) = yaw_rms(&sol, &d, aligned_at(&summary));
+        let (after, _) = yaw_rms(&sol, &d, 260.0);
+        println!("seed {seed}: heading until 200 s: yaw error max {max:.3} deg, rms from 260 s {after:.4} (never a heading: {without:.4})");
+        assert!(max <= 1.0, "seed {seed}: {max}");
+        assert!(
+            after <= 1.1 * without,
+            "seed {seed}: {after} against {without}"
+        );
     }
 }
