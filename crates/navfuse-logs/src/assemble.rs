@@ -3,7 +3,7 @@
 //! whose time is corrupt, repeated or out of order, turns IMU rates into increments and pairs
 //! the onboard position with the nearest onboard velocity and attitude.
 
-use navfuse_core::{BaroSample, GnssSample, ImuSample, MagSample, Vector3};
+use navfuse_core::{BaroSample, GnssSample, ImuSample, MagSample, OdoSample, Vector3};
 
 use crate::types::{
     HeightRef, ImuInstance, ImuKind, LogData, LogFormat, OnboardEstimate, Params, ReadStats,
@@ -34,6 +34,8 @@ const MAX_RATE_RADPS: f64 = 100.0;
 const MAX_SPECIFIC_FORCE_MPS2: f64 = 1000.0;
 /// Magnetic fields beyond this (T) are treated as corruption (Earth's is about 5e-5 T).
 const MAX_FIELD_T: f64 = 1.0e-2;
+/// Wheel speeds beyond this (m/s) are treated as corruption.
+const MAX_ODO_SPEED_MPS: f64 = 200.0;
 /// Heights outside this range (m) are treated as corruption.
 const HEIGHT_RANGE_M: (f64, f64) = (-2.0e4, 1.0e6);
 
@@ -81,6 +83,10 @@ pub(crate) struct Collector {
     gnss: Vec<Item<GnssSample>>,
     mag: Vec<Item<MagSample>>,
     baro: Vec<Item<BaroSample>>,
+    odo: Vec<Item<OdoSample>>,
+    /// What the GNSS heights pushed are measured from (MSL unless a reader says otherwise).
+    pub gnss_height_ref: HeightRef,
+    pub ros: Option<crate::ros::RosSetup>,
     pos: Vec<Item<PosRec>>,
     vel: Vec<Item<Vector3<f64>>>,
     att: Vec<Item<[f64; 3]>>,
@@ -112,6 +118,9 @@ impl Collector {
             gnss: Vec::new(),
             mag: Vec::new(),
             baro: Vec::new(),
+            odo: Vec::new(),
+            gnss_height_ref: HeightRef::Msl,
+            ros: None,
             pos: Vec::new(),
             vel: Vec::new(),
             att: Vec::new(),
@@ -206,6 +215,11 @@ impl Collector {
         self.baro.push(it);
     }
 
+    pub fn push_odo(&mut self, sample: OdoSample) {
+        let it = self.item(0, sample.t_s, sample);
+        self.odo.push(it);
+    }
+
     pub fn push_pos(&mut self, rank: u32, t: f64, pos: PosRec) {
         let it = self.item(rank, t, pos);
         self.pos.push(it);
@@ -247,6 +261,9 @@ impl Collector {
             gnss,
             mag,
             baro,
+            odo,
+            gnss_height_ref,
+            ros,
             pos,
             vel,
             att,
@@ -291,6 +308,10 @@ impl Collector {
         let (mag_out, mag_ranges) = split_values(mag, nseg);
         let baro = filter(baro, &clock, &mut stats, valid_baro);
         let (baro_out, baro_ranges) = split_values(baro, nseg);
+        let odo = filter(odo, &clock, &mut stats, |o: &OdoSample| {
+            o.speed_mps.is_finite() && o.speed_mps.abs() <= MAX_ODO_SPEED_MPS
+        });
+        let (odo_out, odo_ranges) = split_values(odo, nseg);
 
         let mut pos_items = Vec::with_capacity(pos.len());
         for p in pos {
@@ -321,6 +342,7 @@ impl Collector {
                 mag: mag_ranges[k].clone(),
                 baro: baro_ranges[k].clone(),
                 onboard: onboard_ranges[k].clone(),
+                odo: odo_ranges[k].clone(),
             });
         }
 
@@ -329,9 +351,11 @@ impl Collector {
             format,
             imu: imu_out,
             gnss: gnss_out,
-            gnss_height_ref: HeightRef::Msl,
+            gnss_height_ref,
             mag: mag_out,
             baro: baro_out,
+            odo: odo_out,
+            ros,
             onboard: onboard_out,
             onboard_height_ref: HeightRef::Msl,
             segments,

@@ -29,8 +29,14 @@ pub enum LogErrorKind {
     Io(std::io::Error),
     #[error("file is {size} bytes, more than the {limit}-byte limit")]
     TooLarge { size: u64, limit: u64 },
-    #[error("not a PX4 ULog, ArduPilot DataFlash or MAVLink tlog file (first bytes: {head})")]
+    #[error(
+        "not a PX4 ULog, ArduPilot DataFlash, MAVLink tlog or ROS bag file (first bytes: {head})"
+    )]
     UnknownFormat { head: String },
+    /// A topic asked for (`--imu-topic` ...) that the recording does not have, or of the
+    /// wrong message type.
+    #[error("{0}")]
+    Topic(String),
     #[error("{format}: {message}")]
     Malformed { format: LogFormat, message: String },
 }

@@ -8,6 +8,20 @@ use crate::types::{ImuKind, LogData, LogFormat, SkipCount, SkipReason};
 /// IMUs slower than this (Hz) are too slow for strapdown integration; [`info`] warns.
 pub const MIN_STRAPDOWN_RATE_HZ: f64 = 50.0;
 
+/// The same bound for ROS recordings (Hz). These come from ground robots, whose turn rates
+/// stay well under a rad/s and whose IMUs are read at 20 to 100 Hz: strapdown integration at
+/// 20 Hz loses little there, unlike 1 Hz autopilot telemetry, which the 50 Hz bound is for.
+pub const MIN_STRAPDOWN_RATE_ROS_HZ: f64 = 20.0;
+
+/// The strapdown rate bound for a log of `format`.
+pub fn min_strapdown_rate_hz(format: LogFormat) -> f64 {
+    if format.is_ros() {
+        MIN_STRAPDOWN_RATE_ROS_HZ
+    } else {
+        MIN_STRAPDOWN_RATE_HZ
+    }
+}
+
 /// Summary of a [`LogData`], from [`info`]. `Display` prints it for people.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LogInfo {
@@ -143,11 +157,12 @@ pub fn info(log: &LogData) -> LogInfo {
 
     let mut warnings = Vec::new();
     for i in &imu {
-        if i.nominal_rate_hz < MIN_STRAPDOWN_RATE_HZ {
+        let min_rate = min_strapdown_rate_hz(log.format);
+        if i.nominal_rate_hz < min_rate {
             warnings.push(format!(
                 "IMU {} runs at {:.1} Hz: too slow for strapdown integration (needs >= {} Hz); \
                  a solution from this log is GNSS-dominated",
-                i.name, i.nominal_rate_hz, MIN_STRAPDOWN_RATE_HZ
+                i.name, i.nominal_rate_hz, min_rate
             ));
         }
     }

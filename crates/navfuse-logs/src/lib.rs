@@ -58,6 +58,7 @@ mod dataflash;
 mod error;
 mod info;
 pub mod mavmsg;
+pub mod ros;
 pub mod setup;
 mod tlog;
 mod types;
@@ -67,8 +68,9 @@ use std::io::Read;
 use std::path::Path;
 
 pub use error::{LogError, LogErrorKind};
-pub use info::{info, GnssInfo, ImuInfo, LogInfo, MessageRate};
+pub use info::{info, min_strapdown_rate_hz, GnssInfo, ImuInfo, LogInfo, MessageRate};
 pub use mavmsg::VEL_H_ASSUMED_STD_MPS;
+pub use ros::{RosSetup, RosTopics};
 pub use types::{
     HeightRef, ImuInstance, ImuKind, LogData, LogFormat, OnboardEstimate, Param, Params, ReadStats,
     Segment, SkipCount, SkipReason, GAP_FACTOR,
@@ -91,6 +93,12 @@ pub fn detect(bytes: &[u8]) -> Option<LogFormat> {
         Some(LogFormat::Ulog)
     } else if bytes.starts_with(&dataflash::MAGIC) {
         Some(LogFormat::DataFlash)
+    } else if bytes.starts_with(ros::bag1::MAGIC) {
+        Some(LogFormat::RosBag1)
+    } else if bytes.starts_with(ros::mcap2::MAGIC) {
+        Some(LogFormat::RosMcap)
+    } else if bytes.starts_with(ros::db3::MAGIC) {
+        Some(LogFormat::RosDb3)
     } else if tlog::looks_like_tlog(bytes) {
         Some(LogFormat::Tlog)
     } else {
@@ -113,6 +121,18 @@ pub fn detect_file(path: impl AsRef<Path>) -> Result<Option<LogFormat>, LogError
 
 /// Read the log file at `path`, whatever its extension.
 pub fn read_log(path: impl AsRef<Path>) -> Result<LogData, LogError> {
+    read_log_with(path, &ReadOptions::default())
+}
+
+/// What a reader may be told. Only ROS recordings have choices (which topic is which
+/// sensor); the autopilot logs ignore them.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct ReadOptions {
+    pub topics: RosTopics,
+}
+
+/// [`read_log`] with options.
+pub fn read_log_with(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<LogData, LogError> {
     let path = path.as_ref();
     let io = |e| LogError::new(LogErrorKind::Io(e)).with_file(path);
     let size = std::fs::metadata(path).map_err(io)?.len();
@@ -124,12 +144,29 @@ pub fn read_log(path: impl AsRef<Path>) -> Result<LogData, LogError> {
         .with_file(path));
     }
     let bytes = std::fs::read(path).map_err(io)?;
-    read_bytes(&bytes).map_err(|e| e.with_file(path))
+    read_bytes_with(&bytes, opts).map_err(|e| e.with_file(path))
 }
 
 /// Read a log held in memory.
 pub fn read_bytes(bytes: &[u8]) -> Result<LogData, LogError> {
+    read_bytes_with(bytes, &ReadOptions::default())
+}
+
+/// [`read_bytes`] with options.
+pub fn read_bytes_with(bytes: &[u8], opts: &ReadOptions) -> Result<LogData, LogError> {
     match detect(bytes) {
+        Some(LogFormat::RosBag1) => {
+            let (c, ids) = ros::bag1::read(bytes);
+            ros::assemble(c, &ids, &opts.topics)
+        }
+        Some(LogFormat::RosMcap) => {
+            let (c, ids) = ros::mcap2::read(bytes);
+            ros::assemble(c, &ids, &opts.topics)
+        }
+        Some(LogFormat::RosDb3) => {
+            let (c, ids) = ros::db3::read(bytes)?;
+            ros::assemble(c, &ids, &opts.topics)
+        }
         Some(LogFormat::Ulog) => ulog::read(bytes),
         Some(LogFormat::DataFlash) => Ok(dataflash::read(bytes)),
         Some(LogFormat::Tlog) => Ok(tlog::read(bytes)),

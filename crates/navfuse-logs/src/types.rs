@@ -4,7 +4,7 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::ops::Range;
 
-use navfuse_core::{BaroSample, GnssSample, ImuSample, MagSample, Vector3};
+use navfuse_core::{BaroSample, GnssSample, ImuSample, MagSample, OdoSample, Vector3};
 
 /// The three log formats, told apart by content (see [`detect`](crate::detect)).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -16,14 +16,32 @@ pub enum LogFormat {
     /// MAVLink telemetry log (`.tlog`): 8-byte big-endian microsecond Unix stamp, then one
     /// MAVLink v1 (`0xFE`) or v2 (`0xFD`) frame, repeated.
     Tlog,
+    /// ROS 1 bag v2.0 (`.bag`): starts with `#ROSBAG V2.0\n`.
+    RosBag1,
+    /// ROS 2 bag in MCAP storage (`.mcap`): starts with `\x89MCAP0\r\n`, CDR messages.
+    RosMcap,
+    /// ROS 2 bag in SQLite storage (`.db3`): an SQLite database with rosbag2's `topics` and
+    /// `messages` tables, CDR messages.
+    RosDb3,
 }
 
 impl LogFormat {
+    /// A ROS recording (its frames and conventions are converted on reading, see `ros`).
+    pub fn is_ros(self) -> bool {
+        matches!(
+            self,
+            LogFormat::RosBag1 | LogFormat::RosMcap | LogFormat::RosDb3
+        )
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             LogFormat::Ulog => "PX4 ULog",
             LogFormat::DataFlash => "ArduPilot DataFlash",
             LogFormat::Tlog => "MAVLink tlog",
+            LogFormat::RosBag1 => "ROS 1 bag",
+            LogFormat::RosMcap => "ROS 2 bag (MCAP)",
+            LogFormat::RosDb3 => "ROS 2 bag (SQLite)",
         }
     }
 }
@@ -113,6 +131,8 @@ pub struct Segment {
     pub mag: Range<usize>,
     pub baro: Range<usize>,
     pub onboard: Range<usize>,
+    /// Index range into [`LogData::odo`].
+    pub odo: Range<usize>,
 }
 
 impl Segment {
@@ -348,6 +368,9 @@ pub struct LogData {
     pub mag: Vec<MagSample>,
     /// Primary barometer.
     pub baro: Vec<BaroSample>,
+    /// Wheel odometry: forward speed of the vehicle (ROS `nav_msgs/Odometry`; empty for the
+    /// autopilot logs).
+    pub odo: Vec<OdoSample>,
     /// The autopilot's own estimate.
     pub onboard: Vec<OnboardEstimate>,
     pub onboard_height_ref: HeightRef,
@@ -363,6 +386,8 @@ pub struct LogData {
     pub utc_s: Option<f64>,
     /// The autopilot's parameters.
     pub params: Params,
+    /// For ROS recordings: the topics used, the frames and the setup `/tf_static` gives.
+    pub ros: Option<crate::ros::RosSetup>,
 }
 
 #[cfg(test)]

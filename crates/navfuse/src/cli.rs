@@ -111,9 +111,45 @@ impl std::str::FromStr for Window {
     }
 }
 
+/// Which topic of a ROS bag is which sensor; chosen by message type when omitted.
+#[derive(Debug, Args, Clone, Default, PartialEq, Eq)]
+pub struct TopicArgs {
+    /// ROS bag: the sensor_msgs/Imu topic.
+    #[arg(long, value_name = "TOPIC")]
+    pub imu_topic: Option<String>,
+    /// ROS bag: the sensor_msgs/NavSatFix topic.
+    #[arg(long, value_name = "TOPIC")]
+    pub gnss_topic: Option<String>,
+    /// ROS bag: the GNSS velocity topic (geometry_msgs/TwistWithCovarianceStamped or
+    /// TwistStamped, ENU).
+    #[arg(long, value_name = "TOPIC")]
+    pub gnss_vel_topic: Option<String>,
+    /// ROS bag: the wheel odometry topic (nav_msgs/Odometry); its forward speed aids.
+    #[arg(long, value_name = "TOPIC")]
+    pub odom_topic: Option<String>,
+    /// ROS bag: the sensor_msgs/MagneticField topic.
+    #[arg(long, value_name = "TOPIC")]
+    pub mag_topic: Option<String>,
+}
+
+impl TopicArgs {
+    pub fn read_options(&self) -> navfuse_logs::ReadOptions {
+        navfuse_logs::ReadOptions {
+            topics: navfuse_logs::RosTopics {
+                imu: self.imu_topic.clone(),
+                gnss: self.gnss_topic.clone(),
+                gnss_vel: self.gnss_vel_topic.clone(),
+                odom: self.odom_topic.clone(),
+                mag: self.mag_topic.clone(),
+            },
+        }
+    }
+}
+
 #[derive(Debug, Args, Clone)]
 pub struct ReplayArgs {
-    /// A drone log (PX4 ULog, ArduPilot DataFlash .bin, MAVLink .tlog), detected by content.
+    /// A drone log (PX4 ULog, ArduPilot DataFlash .bin, MAVLink .tlog) or a ROS bag (ROS 1
+    /// .bag, ROS 2 .mcap or .db3), detected by content.
     #[arg(value_name = "LOG")]
     pub logs: Vec<PathBuf>,
     /// Sensor setup (TOML); for logs, the PX4 or ArduPilot default when omitted.
@@ -134,6 +170,8 @@ pub struct ReplayArgs {
     /// Which IMU of a log (its instance number); the fastest one when omitted.
     #[arg(long)]
     pub imu_instance: Option<u32>,
+    #[command(flatten)]
+    pub topics: TopicArgs,
     /// Solution CSV to write.
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
@@ -204,6 +242,7 @@ impl ReplayArgs {
             odo: None,
             format: None,
             imu_instance: None,
+            topics: TopicArgs::default(),
             out: Some(out),
             out_dir: None,
             out_rate: None,

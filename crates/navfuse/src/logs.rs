@@ -14,11 +14,30 @@ use navfuse_io::{ReadError, TrajectoryRow};
 use navfuse_logs::{LogData, LogFormat};
 use std::path::Path;
 
-/// Below this IMU rate strapdown integration of the dynamics is meaningless (telemetry logs).
-const MIN_STRAPDOWN_RATE_HZ: f64 = 50.0;
-
 const PX4_DEFAULT: &str = include_str!("../../../configs/px4-default.toml");
 const ARDUPILOT_DEFAULT: &str = include_str!("../../../configs/ardupilot-default.toml");
+const ROS_DEFAULT: &str = include_str!("../../../configs/ros-ground.toml");
+const ROS_DEFAULT_NAME: &str = "configs/ros-ground.toml";
+
+/// A ROS recording's setup from `/tf_static` as config layers (IMU mounting, GNSS and
+/// odometer lever arms).
+fn ros_layer(ros: &navfuse_logs::RosSetup) -> Vec<navfuse_config::Layer> {
+    [
+        ("imu", "mounting_rpy_deg", &ros.imu_mounting_rpy_deg),
+        ("gnss", "lever_arm_m", &ros.gnss_lever_arm_m),
+        ("odometer", "lever_arm_m", &ros.odo_lever_arm_m),
+    ]
+    .into_iter()
+    .filter_map(|(section, key, v)| {
+        v.as_ref().map(|v| navfuse_config::Layer {
+            section: section.to_string(),
+            key: key.to_string(),
+            value: navfuse_config::LayerValue::Vec3(v.value),
+            from: v.from.clone(),
+        })
+    })
+    .collect()
+}
 
 /// The keys a log's parameters set (as config layers), what the mapping found, and the
 /// autopilot family (from the parameter names, else from the format).
@@ -64,26 +83,37 @@ fn default_config(family: navfuse_logs::setup::Autopilot) -> (&'static str, &'st
 /// The config to use for a log, and one line per key the vehicle's own parameters touch.
 /// Precedence: the user's TOML over the log's parameters over the autopilot family's default.
 fn plan_for(data: &LogData, config: Option<&Path>) -> Result<(Plan, Vec<String>)> {
-    let (layer, found, family) = log_layer(data);
+    let (mut layer, found, family) = log_layer(data);
+    if let Some(ros) = &data.ros {
+        layer = ros_layer(ros);
+    }
     let (text, name, file_wins) = match config {
         Some(p) => (
             std::fs::read_to_string(p).with_context(|| p.display().to_string())?,
             p.display().to_string(),
             true,
         ),
+        None if data.ros.is_some() => {
+            (ROS_DEFAULT.to_string(), ROS_DEFAULT_NAME.to_string(), false)
+        }
         None => {
             let (text, name) = default_config(family);
             (text.to_string(), name.to_string(), false)
         }
     };
     let (plan, origins) = navfuse_config::parse_layered(&text, &name, &layer, file_wins)?;
+    let source = if data.ros.is_some() {
+        "the bag"
+    } else {
+        "the log's parameters"
+    };
     let mut notes: Vec<String> = origins
         .iter()
         .map(|o| {
             if o.from == name {
-                format!("setup {}: from {name}, over the log's parameters", o.key)
+                format!("setup {}: from {name}, over {source}", o.key)
             } else {
-                format!("setup {}: from the log's parameters ({})", o.key, o.from)
+                format!("setup {}: from {source} ({})", o.key, o.from)
             }
         })
         .collect();
@@ -128,7 +158,12 @@ pub fn setup_toml(path: &Path) -> Result<String> {
 
 /// Read a log, or fail with one sentence.
 pub fn read(path: &Path) -> Result<LogData> {
-    navfuse_logs::read_log(path).with_context(|| format!("reading {}", path.display()))
+    read_with(path, &navfuse_logs::ReadOptions::default())
+}
+
+/// [`read`] with the reader's options (a ROS bag's topics).
+pub fn read_with(path: &Path, opts: &navfuse_logs::ReadOptions) -> Result<LogData> {
+    navfuse_logs::read_log_with(path, opts).with_context(|| format!("reading {}", path.display()))
 }
 
 /// The IMU instance to use: the requested one, else the fastest.
@@ -216,6 +251,11 @@ fn samples<'a>(
                 .iter()
                 .map(|b| (b.t_s, 0, Sample::Baro(*b))),
         );
+        v.extend(
+            data.odo[seg.odo.clone()]
+                .iter()
+                .map(|o| (o.t_s, 0, Sample::Odo(*o))),
+        );
         v.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         v.into_iter().map(|(_, _, s)| Ok(s))
     })
@@ -224,7 +264,7 @@ fn samples<'a>(
 /// `navfuse replay LOG`.
 pub fn replay_log(path: &Path, args: &ReplayArgs, out: &Path) -> Result<Summary> {
     let wall = std::time::Instant::now();
-    let data = read(path)?;
+    let data = read_with(path, &args.topics.read_options())?;
     let mut summary = replay_data(path, &data, args, out)?;
     summary.wall_s = wall.elapsed().as_secs_f64();
     Ok(summary)
@@ -235,8 +275,11 @@ fn replay_data(path: &Path, data: &LogData, args: &ReplayArgs, out: &Path) -> Re
     let wall = std::time::Instant::now();
     let imu_k = pick_imu(data, args.imu_instance, path)?;
     let (mut plan, setup_notes) = plan_for(data, args.config.as_deref())?;
-    // Logs carry no wheel speeds; without a barometer its offset state is not wanted.
-    plan.nav.odo.enabled = false;
+    // Autopilot logs carry no wheel speeds; without a barometer its offset state is not
+    // wanted.
+    if data.odo.is_empty() {
+        plan.nav.odo.enabled = false;
+    }
     if data.baro.is_empty() && plan.nav.baro.enabled {
         plan.nav.baro.enabled = false;
         plan.nav.gnss.use_height = true;
@@ -253,10 +296,13 @@ fn replay_data(path: &Path, data: &LogData, args: &ReplayArgs, out: &Path) -> Re
         notes: rate_note.into_iter().chain(setup_notes).collect(),
         ..Summary::default()
     };
-    if rate < MIN_STRAPDOWN_RATE_HZ {
+    // Below this IMU rate strapdown integration of the dynamics is meaningless (telemetry
+    // logs); ROS recordings of ground robots have a lower bound (see the constant).
+    let min_rate = navfuse_logs::min_strapdown_rate_hz(data.format);
+    if rate < min_rate {
         degrade(&mut plan);
         summary.notes.push(format!(
-            "IMU {} at {rate:.1} Hz is too slow for strapdown integration (below {MIN_STRAPDOWN_RATE_HZ} Hz): degraded, GNSS-dominated mode",
+            "IMU {} at {rate:.1} Hz is too slow for strapdown integration (below {min_rate} Hz): degraded, GNSS-dominated mode",
             data.imu[imu_k].name
         ));
     } else {
@@ -281,6 +327,9 @@ fn replay_data(path: &Path, data: &LogData, args: &ReplayArgs, out: &Path) -> Re
         data.format,
         data.segments.len()
     ));
+    if let Some(ros) = &data.ros {
+        summary.notes.extend(ros_notes(ros, &plan));
+    }
     summary.trouble = log_trouble(data);
     let imu_t = data.imu[imu_k].samples.iter().map(|s| s.t_s);
     let (t0, t1) = imu_t.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), t| {
@@ -310,6 +359,34 @@ fn replay_data(path: &Path, data: &LogData, args: &ReplayArgs, out: &Path) -> Re
     pending.commit()?;
     replay::write_innovations_if_asked(args, &summary)?;
     Ok(summary)
+}
+
+/// What a ROS bag gave: the topics used and where the mounting and lever arms came from.
+fn ros_notes(ros: &navfuse_logs::RosSetup, plan: &Plan) -> Vec<String> {
+    let mut v: Vec<String> = ros
+        .topics
+        .iter()
+        .filter_map(|t| {
+            t.used_as.map(|u| {
+                format!(
+                    "topic {} ({}, {} messages) as {u}",
+                    t.topic, t.type_name, t.messages
+                )
+            })
+        })
+        .collect();
+    v.extend(ros.notes.iter().cloned());
+    if ros.imu_mounting_rpy_deg.is_none() {
+        v.push(match plan.mounting {
+            Some(_) => "IMU mounting: from the config ([imu] mounting_rpy_deg)".to_string(),
+            None => format!(
+                "IMU mounting: none (no tf, no [imu] mounting_rpy_deg): the IMU frame {} is taken as the base frame {}",
+                ros.imu_frame.as_deref().unwrap_or("?"),
+                ros.base_frame
+            ),
+        });
+    }
+    v
 }
 
 /// A log's partial trouble, as `info` reports it: a cut tail, bytes that could not be decoded.
