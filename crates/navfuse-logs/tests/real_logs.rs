@@ -183,6 +183,10 @@ fn sample_counts_match_exports() {
                     }
                 }
             }
+            // The logs here are autopilot logs; ROS bags are tested in tests/ros.rs.
+            LogFormat::RosBag1 | LogFormat::RosMcap | LogFormat::RosDb3 => {
+                panic!("{}: not an autopilot log", c.name)
+            }
         }
     }
 }
