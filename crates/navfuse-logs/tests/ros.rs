@@ -41,13 +41,23 @@ fn accel_flu(t: f64) -> [f64; 3] {
 fn scenario() -> Vec<Event> {
     let mut v = Vec::new();
     // tf: base_link -> imu_link rotated 90 deg about z (ROS FLU), base_link -> gps.
-    let (s, c) = (std::f64::consts::FRAC_PI_4.sin(), std::f64::consts::FRAC_PI_4.cos());
+    let (s, c) = (
+        std::f64::consts::FRAC_PI_4.sin(),
+        std::f64::consts::FRAC_PI_4.cos(),
+    );
     v.push(Event {
         topic: "/tf_static",
         type_name: "tf2_msgs/TFMessage",
         t_s: T0,
         payload: Box::new(move |e| {
-            encode::tf_message(e, T0, "base_link", "imu_link", [0.1, 0.2, 0.3], [0.0, 0.0, s, c])
+            encode::tf_message(
+                e,
+                T0,
+                "base_link",
+                "imu_link",
+                [0.1, 0.2, 0.3],
+                [0.0, 0.0, s, c],
+            )
         }),
     });
     v.push(Event {
@@ -55,7 +65,14 @@ fn scenario() -> Vec<Event> {
         type_name: "tf2_msgs/TFMessage",
         t_s: T0,
         payload: Box::new(|e| {
-            encode::tf_message(e, T0, "base_link", "gps", [-0.5, 0.0, 1.0], [0.0, 0.0, 0.0, 1.0])
+            encode::tf_message(
+                e,
+                T0,
+                "base_link",
+                "gps",
+                [-0.5, 0.0, 1.0],
+                [0.0, 0.0, 0.0, 1.0],
+            )
         }),
     });
     for k in 1..=2000 {
@@ -119,7 +136,9 @@ fn scenario() -> Vec<Event> {
                 topic: "/mag",
                 type_name: "sensor_msgs/MagneticField",
                 t_s: t,
-                payload: Box::new(move |e| encode::magnetic_field(e, t, "imu_link", [2e-5, 1e-6, -4e-5])),
+                payload: Box::new(move |e| {
+                    encode::magnetic_field(e, t, "imu_link", [2e-5, 1e-6, -4e-5])
+                }),
             });
         }
     }
@@ -146,8 +165,12 @@ fn mcap(events: &[Event]) -> Vec<u8> {
         let id = match channels.get(e.topic) {
             Some(id) => *id,
             None => {
-                let schema = w.add_schema(&ros2_type(e.type_name), "ros2msg", b"").unwrap();
-                let id = w.add_channel(schema, e.topic, "cdr", &BTreeMap::new()).unwrap();
+                let schema = w
+                    .add_schema(&ros2_type(e.type_name), "ros2msg", b"")
+                    .unwrap();
+                let id = w
+                    .add_channel(schema, e.topic, "cdr", &BTreeMap::new())
+                    .unwrap();
                 channels.insert(e.topic, id);
                 id
             }
@@ -240,14 +263,22 @@ fn check_scenario(d: &LogData) {
     assert!((d.mag[0].field_b_t - v3([2e-5, -1e-6, 4e-5])).norm() < 1e-18);
     // tf: a 90 deg left turn about FLU z is -90 deg yaw in FRD; lever arms in base FRD.
     let ros = d.ros.as_ref().unwrap();
-    let m = ros.imu_mounting_rpy_deg.as_ref().expect("mounting from tf").value;
+    let m = ros
+        .imu_mounting_rpy_deg
+        .as_ref()
+        .expect("mounting from tf")
+        .value;
     assert!((v3(m) - v3([0.0, 0.0, -90.0])).norm() < 1e-9, "{m:?}");
     let q = quat_from_euler(m[0] * DEG, m[1] * DEG, m[2] * DEG);
     // The IMU's x axis points along the base's +y (FLU, left) = -y (FRD).
     assert!((q * Vector3::x() + Vector3::y()).norm() < 1e-9);
     let l = ros.gnss_lever_arm_m.as_ref().expect("lever arm").value;
     assert!((v3(l) - v3([-0.6, 0.2, -0.7])).norm() < 1e-12, "{l:?}");
-    let o = ros.odo_lever_arm_m.as_ref().expect("odometer lever arm").value;
+    let o = ros
+        .odo_lever_arm_m
+        .as_ref()
+        .expect("odometer lever arm")
+        .value;
     assert!((v3(o) - v3([-0.1, 0.2, 0.3])).norm() < 1e-12, "{o:?}");
     let used: Vec<(&str, &str)> = ros
         .topics
@@ -255,7 +286,10 @@ fn check_scenario(d: &LogData) {
         .filter_map(|t| t.used_as.map(|u| (t.topic.as_str(), u)))
         .collect();
     assert!(used.contains(&("/vel", "gnss velocity")), "{used:?}");
-    assert!(!used.iter().any(|(t, _)| *t == "/cmd_vel_stamped"), "{used:?}");
+    assert!(
+        !used.iter().any(|(t, _)| *t == "/cmd_vel_stamped"),
+        "{used:?}"
+    );
 }
 
 #[test]
@@ -310,7 +344,10 @@ fn topics_can_be_chosen_and_a_wrong_choice_is_a_clear_error() {
     )
     .unwrap_err()
     .to_string();
-    assert!(e.contains("--imu-topic /fix") && e.contains("sensor_msgs/NavSatFix"), "{e}");
+    assert!(
+        e.contains("--imu-topic /fix") && e.contains("sensor_msgs/NavSatFix"),
+        "{e}"
+    );
     let e = navfuse_logs::read_bytes_with(
         &bytes,
         &opts(RosTopics {
@@ -320,7 +357,10 @@ fn topics_can_be_chosen_and_a_wrong_choice_is_a_clear_error() {
     )
     .unwrap_err()
     .to_string();
-    assert!(e.contains("no such topic") && e.contains("/odom (nav_msgs/Odometry)"), "{e}");
+    assert!(
+        e.contains("no such topic") && e.contains("/odom (nav_msgs/Odometry)"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -432,5 +472,8 @@ fn husky_bag_counts_and_its_imu_mounting_from_the_data() {
     // 1 m/s robot, 1 s windows: the vibration makes this a weak but clear correlation (0.38),
     // seven times the lateral one.
     assert!(corr > 0.3, "{corr}");
-    assert!(sxy > 5.0 * slat.abs(), "forward, not sideways: {sxy} {slat}");
+    assert!(
+        sxy > 5.0 * slat.abs(),
+        "forward, not sideways: {sxy} {slat}"
+    );
 }
