@@ -107,3 +107,144 @@ fn husky_bag_replays_to_a_plausible_track() {
         .iter()
         .all(|r| r.lat_rad.is_finite() && r.height_m.is_finite()));
 }
+
+/// `--out FILE.mcap --with-inputs`: read back with the mcap crate, the file has the
+/// Foxglove and ROS 2 channels with their schemas, one message per solution row on each,
+/// equal to the CSV solution of the same replay, and every input message on its own topic.
+#[test]
+fn mcap_output_holds_the_solution_and_the_inputs() {
+    let Some(data) = shared_data() else { return };
+    let bag = data.join("real/ros1_husky/test1.bag");
+    let dir = scratch("husky-mcap");
+    let csv = dir.join("s.csv");
+    let mcap_path = dir.join("s.mcap");
+    let cfg = common::config("ros-husky.toml");
+    for out in [&csv, &mcap_path] {
+        let mut a = vec![
+            "replay",
+            "--config",
+            cfg.to_str().unwrap(),
+            bag.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--out-rate",
+            "10",
+        ];
+        if out == &mcap_path {
+            a.push("--with-inputs");
+        }
+        let r = navfuse(&a);
+        assert!(r.ok, "{}", r.stderr);
+    }
+    // No temporary left beside the output.
+    let left: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(left.len(), 2, "{left:?}");
+    let (sol, _) = navfuse_io::solution::read(&csv).unwrap();
+    let bytes = std::fs::read(&mcap_path).unwrap();
+    let mut per_topic: std::collections::BTreeMap<String, (String, String, String, Vec<Vec<u8>>)> =
+        Default::default();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let schema = m.channel.schema.as_ref().unwrap();
+        let e = per_topic.entry(m.channel.topic.clone()).or_insert((
+            schema.name.clone(),
+            schema.encoding.clone(),
+            m.channel.message_encoding.clone(),
+            Vec::new(),
+        ));
+        e.3.push(m.data.into_owned());
+    }
+    let want = [
+        ("/navfuse/fix", "foxglove.LocationFix", "jsonschema", "json"),
+        ("/tf", "foxglove.FrameTransform", "jsonschema", "json"),
+        (
+            "/navfuse/pose",
+            "foxglove.PoseInFrame",
+            "jsonschema",
+            "json",
+        ),
+        ("/navfuse/status", "navfuse.Status", "jsonschema", "json"),
+        ("/navfuse/odom", "nav_msgs/msg/Odometry", "ros2msg", "cdr"),
+        (
+            "/navfuse/navsatfix",
+            "sensor_msgs/msg/NavSatFix",
+            "ros2msg",
+            "cdr",
+        ),
+        ("/imu/data", "sensor_msgs/Imu", "ros1msg", "ros1"),
+        ("/fix", "sensor_msgs/NavSatFix", "ros1msg", "ros1"),
+        (
+            "/husky_velocity_controller/odom",
+            "nav_msgs/Odometry",
+            "ros1msg",
+            "ros1",
+        ),
+    ];
+    for (topic, schema, senc, menc) in want {
+        let e = per_topic.get(topic).unwrap_or_else(|| panic!("no {topic}"));
+        assert_eq!(
+            (e.0.as_str(), e.1.as_str(), e.2.as_str()),
+            (schema, senc, menc),
+            "{topic}"
+        );
+    }
+    assert_eq!(per_topic["/imu/data"].3.len(), 11865);
+    assert_eq!(per_topic["/fix"].3.len(), 989);
+    for t in [
+        "/navfuse/fix",
+        "/tf",
+        "/navfuse/pose",
+        "/navfuse/status",
+        "/navfuse/odom",
+        "/navfuse/navsatfix",
+    ] {
+        assert_eq!(per_topic[t].3.len(), sol.len(), "{t}");
+    }
+    // The map's fixes are the CSV rows.
+    for (k, (msg, row)) in per_topic["/navfuse/fix"].3.iter().zip(&sol).enumerate() {
+        let j: serde_json::Value = serde_json::from_slice(msg).unwrap();
+        let lat = j["latitude"].as_f64().unwrap();
+        let lon = j["longitude"].as_f64().unwrap();
+        assert!(
+            (lat - row.lat_rad / DEG).abs() < 1e-9 && (lon - row.lon_rad / DEG).abs() < 1e-9,
+            "row {k}"
+        );
+        let t = j["timestamp"]["sec"].as_f64().unwrap()
+            + j["timestamp"]["nsec"].as_f64().unwrap() * 1e-9;
+        assert!((t - row.t_s).abs() < 1e-6, "row {k}");
+    }
+    // The ROS 2 NavSatFix decodes with the reader's own decoder and says the same.
+    for (msg, row) in per_topic["/navfuse/navsatfix"]
+        .3
+        .iter()
+        .zip(&sol)
+        .step_by(97)
+    {
+        let mut w = navfuse_logs::ros::wire::Wire::new(msg, navfuse_logs::ros::wire::Encoding::Cdr)
+            .unwrap();
+        let f = navfuse_logs::ros::msgs::nav_sat_fix(&mut w).unwrap();
+        assert!((f.latitude_deg - row.lat_rad / DEG).abs() < 1e-9);
+        assert!((f.altitude_m - row.height_m).abs() < 1e-9);
+    }
+    // Odometry: the twist is the body-frame velocity: forward speed positive when driving.
+    let mut fwd = 0;
+    for msg in &per_topic["/navfuse/odom"].3 {
+        let mut w = navfuse_logs::ros::wire::Wire::new(msg, navfuse_logs::ros::wire::Encoding::Cdr)
+            .unwrap();
+        let o = navfuse_logs::ros::msgs::odometry(&mut w).unwrap();
+        assert_eq!(o.child_frame_id, "base_link");
+        fwd += usize::from(o.linear[0] > 0.5);
+    }
+    assert!(fwd > sol.len() / 2, "{fwd} of {}", sol.len());
+    // The status is plottable: test ratios are numbers on every row.
+    for msg in per_topic["/navfuse/status"].3.iter().step_by(50) {
+        let j: serde_json::Value = serde_json::from_slice(msg).unwrap();
+        assert!(
+            j["gnss_pos_test_ratio"].is_number() && j["status"].is_string(),
+            "{j}"
+        );
+    }
+}

@@ -172,9 +172,14 @@ pub struct ReplayArgs {
     pub imu_instance: Option<u32>,
     #[command(flatten)]
     pub topics: TopicArgs,
-    /// Solution CSV to write.
+    /// Solution CSV to write; a name ending in `.mcap` writes the solution as MCAP for
+    /// Foxglove and ROS 2 (foxglove.LocationFix, FrameTransform, PoseInFrame, a status
+    /// message, nav_msgs/Odometry, sensor_msgs/NavSatFix).
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
+    /// With `--out FILE.mcap` and a ROS bag: copy every input topic into the MCAP too.
+    #[arg(long)]
+    pub with_inputs: bool,
     /// With several logs (or a directory of logs): write each solution to DIR/NAME.csv.
     #[arg(long, value_name = "DIR")]
     pub out_dir: Option<PathBuf>,
@@ -244,6 +249,7 @@ impl ReplayArgs {
             imu_instance: None,
             topics: TopicArgs::default(),
             out: Some(out),
+            with_inputs: false,
             out_dir: None,
             out_rate: None,
             start: None,

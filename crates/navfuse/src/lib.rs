@@ -13,6 +13,7 @@ pub mod logs;
 pub mod output;
 pub mod replay;
 pub mod report;
+pub mod ros_out;
 pub mod simulate;
 
 use anyhow::Result;

@@ -500,6 +500,12 @@ pub fn replay(args: &ReplayArgs) -> Result<Summary> {
         outputs.push(("--innovations", p.as_path()));
     }
     refuse_overwrite(&args.inputs(), &outputs)?;
+    if crate::ros_out::is_mcap(out) {
+        return replay_to_mcap(args, out);
+    }
+    if args.with_inputs {
+        bail!("--with-inputs needs --out FILE.mcap");
+    }
     match (args.logs.as_slice(), &args.imu, &args.gnss) {
         ([log], None, None) if !log.is_dir() => crate::logs::replay_log(log, args, out),
         ([], Some(imu), Some(gnss)) => replay_files(args, imu, gnss),
@@ -507,6 +513,47 @@ pub fn replay(args: &ReplayArgs) -> Result<Summary> {
         ([_, ..], None, None) => bail!("several logs are replayed as a batch, with --out-dir"),
         _ => bail!("give either a log file or --imu/--gnss files, not both"),
     }
+}
+
+/// `--out FILE.mcap`: the replay's solution CSV, written next to the MCAP and removed
+/// after, becomes the MCAP's messages.
+fn replay_to_mcap(args: &ReplayArgs, out: &Path) -> Result<Summary> {
+    let name = out
+        .file_name()
+        .map_or_else(|| "out".into(), |n| n.to_string_lossy().into_owned());
+    let csv = out.with_file_name(format!(".{name}.{}.csv", std::process::id()));
+    struct Remove<'a>(&'a Path);
+    impl Drop for Remove<'_> {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_file(self.0);
+        }
+    }
+    let _guard = Remove(&csv);
+    let inner = ReplayArgs {
+        out: Some(csv.clone()),
+        with_inputs: false,
+        ..args.clone()
+    };
+    let inputs = match (args.with_inputs, args.logs.as_slice()) {
+        (false, _) => None,
+        (true, [log]) => Some(log.as_path()),
+        (true, _) => bail!("--with-inputs copies the topics of one ROS bag given as LOG"),
+    };
+    if let Some(p) = inputs {
+        let fmt = navfuse_logs::detect_file(p)?;
+        if !fmt.is_some_and(|f| f.is_ros()) {
+            bail!(
+                "--with-inputs copies the topics of a ROS bag; {} is not one",
+                p.display()
+            );
+        }
+    }
+    let mut summary = replay(&inner)?;
+    let n = crate::ros_out::write(&csv, out, inputs)?;
+    summary
+        .notes
+        .push(format!("MCAP {}: {n} messages", out.display()));
+    Ok(summary)
 }
 
 /// The KF-GINS / CSV file pair path.

@@ -26,6 +26,7 @@ pub(crate) mod bag1;
 pub(crate) mod db3;
 pub(crate) mod mcap2;
 pub mod msgs;
+pub mod out;
 pub mod wire;
 
 pub use bag1::write::BagWriter;
@@ -48,7 +49,6 @@ pub(crate) struct Conn {
     pub topic: String,
     pub type_name: String,
     pub encoding: Encoding,
-    #[allow(dead_code)]
     pub definition: String,
 }
 
@@ -67,6 +67,67 @@ pub(crate) struct Container {
     pub conns: Vec<Conn>,
     pub msgs: Vec<Msg>,
     pub stats: ReadStats,
+}
+
+/// A topic of a recording, as the container holds it (for copying it elsewhere).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RawTopic {
+    pub topic: String,
+    pub type_name: String,
+    pub encoding: Encoding,
+    /// The message definition (`ros1msg` / `ros2msg` text), when the container carries it
+    /// (ROS 1 bags and MCAP do, db3 does not).
+    pub definition: String,
+}
+
+/// One message, undecoded.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RawMessage {
+    /// Index into [`RawRecording::topics`].
+    pub topic: usize,
+    /// Receive time (ns).
+    pub log_time_ns: u64,
+    pub data: Vec<u8>,
+}
+
+/// Every message of a ROS recording, undecoded, in receive-time order.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RawRecording {
+    pub topics: Vec<RawTopic>,
+    pub messages: Vec<RawMessage>,
+}
+
+/// The undecoded messages of a ROS recording held in memory (`None` for other formats).
+pub fn read_raw(bytes: &[u8]) -> Result<Option<RawRecording>, LogError> {
+    let (c, ids) = match crate::detect(bytes) {
+        Some(LogFormat::RosBag1) => bag1::read(bytes),
+        Some(LogFormat::RosMcap) => mcap2::read(bytes),
+        Some(LogFormat::RosDb3) => db3::read(bytes)?,
+        _ => return Ok(None),
+    };
+    let topics = c
+        .conns
+        .iter()
+        .map(|cn| RawTopic {
+            topic: cn.topic.clone(),
+            type_name: cn.type_name.clone(),
+            encoding: cn.encoding,
+            definition: cn.definition.clone(),
+        })
+        .collect();
+    let mut messages: Vec<RawMessage> = c
+        .msgs
+        .into_iter()
+        .filter_map(|m| {
+            ids.get(&m.conn_id).map(|&k| RawMessage {
+                topic: k,
+                log_time_ns: m.log_time_ns,
+                data: m.data,
+            })
+        })
+        .collect();
+    messages.sort_by_key(|m| m.log_time_ns);
+    Ok(Some(RawRecording { topics, messages }))
 }
 
 /// Topics to read; `None` chooses by message type (the topic of that type with the most

@@ -1,0 +1,399 @@
+//! The solution as an MCAP file that Foxglove opens with a map and a 3D view at once, and that
+//! `ros2 bag play` feeds to a ROS graph.
+//!
+//! Channels (one message per solution row):
+//! * `/navfuse/fix`: `foxglove.LocationFix` (JSON): latitude, longitude, height above the
+//!   ellipsoid, ENU position covariance from the solution's std: the Map panel.
+//! * `/tf`: `foxglove.FrameTransform` (JSON) `map` -> `base_link`, and `/navfuse/pose`:
+//!   `foxglove.PoseInFrame` (JSON) in `map`: the 3D panel. `map` is ENU with its origin at
+//!   the first row, `base_link` FLU (REP-103/105), converted from NED/FRD here.
+//! * `/navfuse/status`: `navfuse.Status` (JSON): status, GNSS test ratios, std, attitude in
+//!   degrees: plottable in a Plot panel.
+//! * `/navfuse/odom`: `nav_msgs/msg/Odometry` and `/navfuse/navsatfix`:
+//!   `sensor_msgs/msg/NavSatFix` (CDR, with their `ros2msg` definitions), for ROS 2 tools.
+//!
+//! JSON schemas are the simplest encoding Foxglove decodes without generated code; the field
+//! names are those of Foxglove's published schemas.
+
+use std::collections::BTreeMap;
+use std::io::{Seek, Write};
+
+use navfuse_core::{UnitQuaternion, Vector3};
+use serde_json::json;
+
+use super::wire::{Encoding, WireOut};
+use super::RawRecording;
+
+/// One solution row, in navfuse's frames and SI units.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SolutionMsg {
+    pub t_s: f64,
+    pub lat_rad: f64,
+    pub lon_rad: f64,
+    /// Above the WGS-84 ellipsoid (m).
+    pub height_m: f64,
+    pub v_n_mps: Vector3<f64>,
+    pub q_nb: UnitQuaternion<f64>,
+    pub pos_std_m: Vector3<f64>,
+    pub vel_std_mps: Vector3<f64>,
+    pub att_std_rad: Vector3<f64>,
+    pub gnss_pos_test_ratio: f64,
+    pub gnss_vel_test_ratio: f64,
+    pub status: String,
+}
+
+/// Why the MCAP could not be written.
+#[derive(Debug, thiserror::Error)]
+#[error("writing MCAP: {0}")]
+pub struct McapOutError(#[from] mcap::McapError);
+
+const TIME_SCHEMA: &str = r#"{"type":"object","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0,"maximum":999999999}}}"#;
+
+fn vec3_schema() -> serde_json::Value {
+    json!({"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}})
+}
+fn quat_schema() -> serde_json::Value {
+    json!({"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}})
+}
+fn time_schema() -> serde_json::Value {
+    serde_json::from_str(TIME_SCHEMA).unwrap_or_default()
+}
+
+fn location_fix_schema() -> serde_json::Value {
+    json!({
+        "title": "foxglove.LocationFix",
+        "type": "object",
+        "properties": {
+            "timestamp": time_schema(),
+            "frame_id": {"type": "string"},
+            "latitude": {"type": "number"},
+            "longitude": {"type": "number"},
+            "altitude": {"type": "number"},
+            "position_covariance": {"type": "array", "items": {"type": "number"}, "minItems": 9, "maxItems": 9},
+            "position_covariance_type": {"type": "integer", "enum": [0, 1, 2, 3]}
+        }
+    })
+}
+
+fn frame_transform_schema() -> serde_json::Value {
+    json!({
+        "title": "foxglove.FrameTransform",
+        "type": "object",
+        "properties": {
+            "timestamp": time_schema(),
+            "parent_frame_id": {"type": "string"},
+            "child_frame_id": {"type": "string"},
+            "translation": vec3_schema(),
+            "rotation": quat_schema()
+        }
+    })
+}
+
+fn pose_in_frame_schema() -> serde_json::Value {
+    json!({
+        "title": "foxglove.PoseInFrame",
+        "type": "object",
+        "properties": {
+            "timestamp": time_schema(),
+            "frame_id": {"type": "string"},
+            "pose": {"type": "object", "properties": {"position": vec3_schema(), "orientation": quat_schema()}}
+        }
+    })
+}
+
+fn status_schema() -> serde_json::Value {
+    let num = json!({"type": "number"});
+    json!({
+        "title": "navfuse.Status",
+        "type": "object",
+        "properties": {
+            "timestamp": time_schema(),
+            "status": {"type": "string", "enum": ["aligning", "nominal", "dead_reckoning", "degraded"]},
+            "gnss_pos_test_ratio": num, "gnss_vel_test_ratio": num,
+            "pos_std_n_m": num, "pos_std_e_m": num, "pos_std_d_m": num,
+            "vel_std_n_mps": num, "vel_std_e_mps": num, "vel_std_d_mps": num,
+            "roll_deg": num, "pitch_deg": num, "yaw_deg": num,
+            "roll_std_deg": num, "pitch_std_deg": num, "yaw_std_deg": num,
+            "speed_mps": num
+        }
+    })
+}
+
+const HEADER_DEF: &str = "builtin_interfaces/Time stamp\nstring frame_id\n";
+const SEP: &str =
+    "================================================================================\n";
+
+/// The `ros2msg` definition of nav_msgs/msg/Odometry with its dependencies.
+fn odometry_def() -> String {
+    let mut s = String::from(
+        "std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/PoseWithCovariance pose\ngeometry_msgs/TwistWithCovariance twist\n",
+    );
+    for (name, body) in [
+        ("std_msgs/Header", HEADER_DEF),
+        ("builtin_interfaces/Time", "int32 sec\nuint32 nanosec\n"),
+        (
+            "geometry_msgs/PoseWithCovariance",
+            "geometry_msgs/Pose pose\nfloat64[36] covariance\n",
+        ),
+        (
+            "geometry_msgs/Pose",
+            "geometry_msgs/Point position\ngeometry_msgs/Quaternion orientation\n",
+        ),
+        ("geometry_msgs/Point", "float64 x\nfloat64 y\nfloat64 z\n"),
+        (
+            "geometry_msgs/Quaternion",
+            "float64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n",
+        ),
+        (
+            "geometry_msgs/TwistWithCovariance",
+            "geometry_msgs/Twist twist\nfloat64[36] covariance\n",
+        ),
+        (
+            "geometry_msgs/Twist",
+            "geometry_msgs/Vector3 linear\ngeometry_msgs/Vector3 angular\n",
+        ),
+        ("geometry_msgs/Vector3", "float64 x\nfloat64 y\nfloat64 z\n"),
+    ] {
+        s.push_str(SEP);
+        s.push_str(&format!("MSG: {name}\n{body}"));
+    }
+    s
+}
+
+/// The `ros2msg` definition of sensor_msgs/msg/NavSatFix with its dependencies.
+fn nav_sat_fix_def() -> String {
+    let mut s = String::from(
+        "uint8 COVARIANCE_TYPE_UNKNOWN=0\nuint8 COVARIANCE_TYPE_APPROXIMATED=1\nuint8 COVARIANCE_TYPE_DIAGONAL_KNOWN=2\nuint8 COVARIANCE_TYPE_KNOWN=3\nstd_msgs/Header header\nsensor_msgs/NavSatStatus status\nfloat64 latitude\nfloat64 longitude\nfloat64 altitude\nfloat64[9] position_covariance\nuint8 position_covariance_type\n",
+    );
+    for (name, body) in [
+        ("std_msgs/Header", HEADER_DEF),
+        ("builtin_interfaces/Time", "int32 sec\nuint32 nanosec\n"),
+        (
+            "sensor_msgs/NavSatStatus",
+            "int8 STATUS_NO_FIX=-1\nint8 STATUS_FIX=0\nint8 STATUS_SBAS_FIX=1\nint8 STATUS_GBAS_FIX=2\nint8 status\nuint16 SERVICE_GPS=1\nuint16 SERVICE_GLONASS=2\nuint16 SERVICE_COMPASS=4\nuint16 SERVICE_GALILEO=8\nuint16 service\n",
+        ),
+    ] {
+        s.push_str(SEP);
+        s.push_str(&format!("MSG: {name}\n{body}"));
+    }
+    s
+}
+
+/// ENU from NED, and FLU body from FRD body: `q_enu_flu = C * q_nb * F`.
+fn q_enu_flu(q_nb: &UnitQuaternion<f64>) -> UnitQuaternion<f64> {
+    // NED -> ENU swaps north and east and flips down: a rotation of pi about (1, 1, 0)/sqrt 2.
+    let c_en = UnitQuaternion::from_axis_angle(
+        &nalgebra::Unit::new_normalize(Vector3::new(1.0, 1.0, 0.0)),
+        std::f64::consts::PI,
+    );
+    // FLU -> FRD: pi about x.
+    let f = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+    c_en * q_nb * f
+}
+
+fn stamp(t_s: f64) -> (u32, u32) {
+    let t = t_s.max(0.0);
+    let sec = t.floor();
+    let nsec = (((t - sec) * 1e9).round() as u32).min(999_999_999);
+    (sec as u32, nsec)
+}
+
+/// Finite, else 0 (JSON has no NaN; the status says when a value means nothing).
+fn fin(x: f64) -> f64 {
+    if x.is_finite() {
+        x
+    } else {
+        0.0
+    }
+}
+
+/// Write `rows` (and, with `inputs`, every message of the input recording on its own
+/// channel) as MCAP into `w`. Returns the number of messages written.
+pub fn write_mcap<W: Write + Seek>(
+    w: W,
+    rows: &[SolutionMsg],
+    inputs: Option<&RawRecording>,
+) -> Result<u64, McapOutError> {
+    let mut m = mcap::WriteOptions::new()
+        .profile("ros2")
+        .library("navfuse")
+        .create(w)?;
+    let no_meta = BTreeMap::new();
+    let js = |m: &mut mcap::Writer<W>, title: &str, schema: serde_json::Value, topic: &str| {
+        let id = m.add_schema(title, "jsonschema", schema.to_string().as_bytes())?;
+        m.add_channel(id, topic, "json", &no_meta)
+    };
+    let ch_fix = js(
+        &mut m,
+        "foxglove.LocationFix",
+        location_fix_schema(),
+        "/navfuse/fix",
+    )?;
+    let ch_tf = js(
+        &mut m,
+        "foxglove.FrameTransform",
+        frame_transform_schema(),
+        "/tf",
+    )?;
+    let ch_pose = js(
+        &mut m,
+        "foxglove.PoseInFrame",
+        pose_in_frame_schema(),
+        "/navfuse/pose",
+    )?;
+    let ch_status = js(&mut m, "navfuse.Status", status_schema(), "/navfuse/status")?;
+    let odo_schema = m.add_schema(
+        "nav_msgs/msg/Odometry",
+        "ros2msg",
+        odometry_def().as_bytes(),
+    )?;
+    let ch_odom = m.add_channel(odo_schema, "/navfuse/odom", "cdr", &no_meta)?;
+    let fix_schema = m.add_schema(
+        "sensor_msgs/msg/NavSatFix",
+        "ros2msg",
+        nav_sat_fix_def().as_bytes(),
+    )?;
+    let ch_navsat = m.add_channel(fix_schema, "/navfuse/navsatfix", "cdr", &no_meta)?;
+
+    // Input channels, copied with their schemas and encodings.
+    let mut input_channels: Vec<u16> = Vec::new();
+    if let Some(rec) = inputs {
+        for t in &rec.topics {
+            let (schema_enc, msg_enc) = match t.encoding {
+                Encoding::Ros1 => ("ros1msg", "ros1"),
+                Encoding::Cdr => ("ros2msg", "cdr"),
+            };
+            let sid = m.add_schema(&t.type_name, schema_enc, t.definition.as_bytes())?;
+            input_channels.push(m.add_channel(sid, &t.topic, msg_enc, &no_meta)?);
+        }
+    }
+
+    let origin = rows.first().map(|r| (r.lat_rad, r.lon_rad, r.height_m));
+    let mut seq = 0u32;
+    let mut count = 0u64;
+    // Merge the solution rows and the input messages by time.
+    let mut inputs_iter = inputs.map(|r| r.messages.iter().peekable());
+    let mut put = |m: &mut mcap::Writer<W>, ch: u16, t_ns: u64, data: &[u8]| {
+        seq = seq.wrapping_add(1);
+        count += 1;
+        m.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: ch,
+                sequence: seq,
+                log_time: t_ns,
+                publish_time: t_ns,
+            },
+            data,
+        )
+    };
+    for r in rows {
+        let t_ns = (r.t_s.max(0.0) * 1e9).round() as u64;
+        if let Some(it) = inputs_iter.as_mut() {
+            while let Some(msg) = it.next_if(|x| x.log_time_ns <= t_ns) {
+                if let Some(&ch) = input_channels.get(msg.topic) {
+                    put(&mut m, ch, msg.log_time_ns, &msg.data)?;
+                }
+            }
+        }
+        let (sec, nsec) = stamp(r.t_s);
+        let ts = json!({"sec": sec, "nsec": nsec});
+        let lat_deg = r.lat_rad.to_degrees();
+        let lon_deg = r.lon_rad.to_degrees();
+        let s = r.pos_std_m;
+        // ENU covariance, row-major.
+        let cov = [
+            s.y * s.y,
+            0.0,
+            0.0,
+            0.0,
+            s.x * s.x,
+            0.0,
+            0.0,
+            0.0,
+            s.z * s.z,
+        ]
+        .map(fin);
+        let fix = json!({
+            "timestamp": ts, "frame_id": "wgs84",
+            "latitude": fin(lat_deg), "longitude": fin(lon_deg), "altitude": fin(r.height_m),
+            "position_covariance": cov, "position_covariance_type": 2
+        });
+        put(&mut m, ch_fix, t_ns, fix.to_string().as_bytes())?;
+
+        // Local ENU position from the first row.
+        let p_enu = match origin {
+            Some((lat0, lon0, h0)) => {
+                let ned = navfuse_core::wgs84::ned_offset(
+                    lat0, lon0, h0, r.lat_rad, r.lon_rad, r.height_m,
+                );
+                Vector3::new(ned.y, ned.x, -ned.z)
+            }
+            None => Vector3::zeros(),
+        };
+        let q = q_enu_flu(&r.q_nb);
+        let pos = json!({"x": fin(p_enu.x), "y": fin(p_enu.y), "z": fin(p_enu.z)});
+        let rot = json!({"x": fin(q.i), "y": fin(q.j), "z": fin(q.k), "w": fin(q.w)});
+        let tf = json!({"timestamp": ts, "parent_frame_id": "map", "child_frame_id": "base_link", "translation": pos, "rotation": rot});
+        put(&mut m, ch_tf, t_ns, tf.to_string().as_bytes())?;
+        let pose = json!({"timestamp": ts, "frame_id": "map", "pose": {"position": pos, "orientation": rot}});
+        put(&mut m, ch_pose, t_ns, pose.to_string().as_bytes())?;
+
+        let (roll, pitch, yaw) = navfuse_core::rotation::euler_from_quat(&r.q_nb);
+        let st = json!({
+            "timestamp": ts, "status": r.status,
+            "gnss_pos_test_ratio": fin(r.gnss_pos_test_ratio),
+            "gnss_vel_test_ratio": fin(r.gnss_vel_test_ratio),
+            "pos_std_n_m": fin(r.pos_std_m.x), "pos_std_e_m": fin(r.pos_std_m.y), "pos_std_d_m": fin(r.pos_std_m.z),
+            "vel_std_n_mps": fin(r.vel_std_mps.x), "vel_std_e_mps": fin(r.vel_std_mps.y), "vel_std_d_mps": fin(r.vel_std_mps.z),
+            "roll_deg": fin(roll.to_degrees()), "pitch_deg": fin(pitch.to_degrees()), "yaw_deg": fin(yaw.to_degrees()),
+            "roll_std_deg": fin(r.att_std_rad.x.to_degrees()), "pitch_std_deg": fin(r.att_std_rad.y.to_degrees()),
+            "yaw_std_deg": fin(r.att_std_rad.z.to_degrees()),
+            "speed_mps": fin(r.v_n_mps.norm())
+        });
+        put(&mut m, ch_status, t_ns, st.to_string().as_bytes())?;
+
+        // nav_msgs/Odometry: pose in map (ENU), twist in base_link (FLU).
+        let v_b = r.q_nb.inverse() * r.v_n_mps;
+        let v_flu = Vector3::new(v_b.x, -v_b.y, -v_b.z);
+        let mut o = WireOut::new(Encoding::Cdr);
+        o.header(r.t_s, "map");
+        o.string("base_link");
+        o.f64s(&[p_enu.x, p_enu.y, p_enu.z].map(fin));
+        o.f64s(&[q.i, q.j, q.k, q.w].map(fin));
+        let mut pc = [0.0; 36];
+        pc[0] = fin(s.y * s.y);
+        pc[7] = fin(s.x * s.x);
+        pc[14] = fin(s.z * s.z);
+        let a = r.att_std_rad;
+        pc[21] = fin(a.x * a.x);
+        pc[28] = fin(a.y * a.y);
+        pc[35] = fin(a.z * a.z);
+        o.f64s(&pc);
+        o.f64s(&[v_flu.x, v_flu.y, v_flu.z].map(fin));
+        o.f64s(&[0.0; 3]);
+        let mut tc = [0.0; 36];
+        for k in 0..3 {
+            tc[7 * k] = fin(r.vel_std_mps[k] * r.vel_std_mps[k]);
+        }
+        o.f64s(&tc);
+        put(&mut m, ch_odom, t_ns, &o.buf)?;
+
+        let mut f = WireOut::new(Encoding::Cdr);
+        f.header(r.t_s, "base_link");
+        f.u8(0); // STATUS_FIX (the fused solution)
+        f.u16(1);
+        f.f64s(&[fin(lat_deg), fin(lon_deg), fin(r.height_m)]);
+        f.f64s(&cov);
+        f.u8(2);
+        put(&mut m, ch_navsat, t_ns, &f.buf)?;
+    }
+    if let Some(it) = inputs_iter.as_mut() {
+        for msg in it {
+            if let Some(&ch) = input_channels.get(msg.topic) {
+                put(&mut m, ch, msg.log_time_ns, &msg.data)?;
+            }
+        }
+    }
+    m.finish()?;
+    Ok(count)
+}
