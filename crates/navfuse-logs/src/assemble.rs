@@ -86,6 +86,9 @@ pub(crate) struct Collector {
     odo: Vec<Item<OdoSample>>,
     /// What the GNSS heights pushed are measured from (MSL unless a reader says otherwise).
     pub gnss_height_ref: HeightRef,
+    /// The first IMU sample of a segment only starts the clock (zero-length interval), as
+    /// in the CSV reader, instead of holding over one nominal period.
+    pub first_imu_starts_clock: bool,
     pub ros: Option<crate::ros::RosSetup>,
     pos: Vec<Item<PosRec>>,
     vel: Vec<Item<Vector3<f64>>>,
@@ -120,6 +123,7 @@ impl Collector {
             baro: Vec::new(),
             odo: Vec::new(),
             gnss_height_ref: HeightRef::Msl,
+            first_imu_starts_clock: false,
             ros: None,
             pos: Vec::new(),
             vel: Vec::new(),
@@ -263,6 +267,7 @@ impl Collector {
             baro,
             odo,
             gnss_height_ref,
+            first_imu_starts_clock,
             ros,
             pos,
             vel,
@@ -297,7 +302,8 @@ impl Collector {
             if kept.is_empty() {
                 continue;
             }
-            let (inst, ranges) = build_imu(s.id, s.name, s.kind, kept, nseg);
+            let (inst, ranges) =
+                build_imu(s.id, s.name, s.kind, kept, nseg, first_imu_starts_clock);
             imu_out.push(inst);
             imu_ranges.push(ranges);
         }
@@ -620,6 +626,7 @@ fn build_imu(
     kind: ImuKind,
     kept: Vec<(usize, f64, ImuRaw)>,
     nseg: usize,
+    first_starts_clock: bool,
 ) -> (ImuInstance, Vec<std::ops::Range<usize>>) {
     let intervals: Vec<f64> = kept
         .windows(2)
@@ -647,7 +654,9 @@ fn build_imu(
                     d
                 }
             }
-            // The first sample of a segment.
+            // The first sample of a segment: it only starts the clock (ROS), or it holds over
+            // one period (the autopilot logs, whose first record follows unlogged samples).
+            (_, _, Some(_)) if first_starts_clock => 0.0,
             (_, _, Some(p)) => p,
             // A lone sample with no interval anywhere: there is no time scale but a unit one.
             _ => raw

@@ -16,6 +16,9 @@
 //! * The time base is the messages' header stamps (seconds, as the recording's clock gave
 //!   them, usually Unix time); a header stamp of zero falls back to the recorder's receive
 //!   time, and is counted in the notes.
+//! * An IMU message's rates hold over the interval since the previous message
+//!   ([`ImuKind::Snapshot`], as for the autopilot logs); the first one has no interval
+//!   before it and only starts the clock (as the first row of an IMU CSV does).
 //! * The IMU sensor frame is the IMU message's `frame_id`, converted to FRD axes. Its
 //!   rotation to the robot's base frame (the odometry's `child_frame_id`, else `base_link`),
 //!   and the GNSS antenna's and the base's offsets from the IMU, come from `/tf_static` when
@@ -365,6 +368,7 @@ pub(crate) fn assemble(
     let mut col = Collector::new(format, stats.bytes_total as usize);
     col.stats = stats;
     col.gnss_height_ref = HeightRef::Ellipsoid;
+    col.first_imu_starts_clock = true;
     if orphans > 0 {
         col.stats.skip(SkipReason::Malformed, orphans, 0, None);
     }
