@@ -421,7 +421,9 @@ fn husky_bag_counts_and_its_imu_mounting_from_the_data() {
     .unwrap();
     let plan = navfuse_config::parse(&text, "ros-husky.toml").unwrap();
     let q_bs = plan.mounting.expect("mounting");
-    let imu = &d.imu[0].samples;
+    // The first sample only starts the clock (no interval): not a rate.
+    assert_eq!(d.imu[0].samples[0].dt_s, 0.0);
+    let imu = &d.imu[0].samples[1..];
     let mean = |f: &dyn Fn(&navfuse_core::ImuSample) -> Vector3<f64>| {
         imu.iter().map(f).sum::<Vector3<f64>>() / imu.len() as f64
     };
