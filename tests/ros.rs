@@ -1,5 +1,7 @@
 //! ROS bags end to end: `navfuse info BAG` and `navfuse replay BAG` on the real Husky run.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 mod common;
 
 use common::{navfuse, scratch, shared_data};
@@ -144,8 +146,9 @@ fn mcap_output_holds_the_solution_and_the_inputs() {
     assert_eq!(left.len(), 2, "{left:?}");
     let (sol, _) = navfuse_io::solution::read(&csv).unwrap();
     let bytes = std::fs::read(&mcap_path).unwrap();
-    let mut per_topic: std::collections::BTreeMap<String, (String, String, String, Vec<Vec<u8>>)> =
-        Default::default();
+    // Topic -> (schema name, schema encoding, message encoding, messages).
+    type Channel = (String, String, String, Vec<Vec<u8>>);
+    let mut per_topic: std::collections::BTreeMap<String, Channel> = Default::default();
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
         let schema = m.channel.schema.as_ref().unwrap();

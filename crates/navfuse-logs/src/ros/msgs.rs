@@ -178,7 +178,7 @@ pub struct Transform {
 
 /// `tf2_msgs/TFMessage`.
 pub fn tf_message(w: &mut Wire<'_>) -> Result<Vec<Transform>, Short> {
-    let n = w.len()?;
+    let n = w.seq_len()?;
     let mut v = Vec::with_capacity(n.min(64));
     for _ in 0..n {
         let (_t, parent) = w.header()?;

@@ -127,7 +127,7 @@ impl<'a> Wire<'a> {
     }
 
     /// A sequence length.
-    pub fn len(&mut self) -> Result<usize, Short> {
+    pub fn seq_len(&mut self) -> Result<usize, Short> {
         let n = self.u32()? as usize;
         if n > MAX_LEN || n > self.buf.len() {
             return Err(Short);
@@ -136,7 +136,7 @@ impl<'a> Wire<'a> {
     }
 
     pub fn string(&mut self) -> Result<String, Short> {
-        let n = self.len()?;
+        let n = self.seq_len()?;
         let s = self.take(n)?;
         let s = match (self.enc, s.split_last()) {
             (Encoding::Cdr, Some((0, head))) => head,
@@ -182,7 +182,7 @@ impl WireOut {
 
     fn align(&mut self, n: usize) {
         if self.enc == Encoding::Cdr {
-            while (self.buf.len() - 4) % n != 0 {
+            while !(self.buf.len() - 4).is_multiple_of(n) {
                 self.buf.push(0);
             }
         }
