@@ -476,3 +476,122 @@ fn car_mems_through_ros_bags_replays_like_the_csv() {
         }
     }
 }
+
+/// A venv with the Python MCAP readers (made once per target dir), or why not.
+fn mcap_python() -> Result<std::path::PathBuf, String> {
+    use std::process::{Command, Stdio};
+    let venv = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("mcap-venv");
+    let python = venv.join("bin/python");
+    let has = |p: &std::path::Path| {
+        Command::new(p)
+            .args(["-c", "import mcap, mcap_ros2, mcap_ros1"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success())
+    };
+    if has(&python) {
+        return Ok(python);
+    }
+    let ok = Command::new("python3")
+        .args(["-m", "venv"])
+        .arg(&venv)
+        .status()
+        .map_err(|e| format!("python3 not found ({e})"))?;
+    if !ok.success() {
+        return Err("python3 -m venv failed (python3-venv missing?)".into());
+    }
+    let mut pip = Command::new(venv.join("bin/pip"))
+        .args([
+            "install",
+            "--disable-pip-version-check",
+            "--quiet",
+            "mcap",
+            "mcap-ros2-support",
+            "mcap-ros1-support",
+        ])
+        .spawn()
+        .map_err(|e| format!("pip: {e}"))?;
+    let end = std::time::Instant::now() + std::time::Duration::from_secs(300);
+    loop {
+        match pip.try_wait() {
+            Ok(Some(s)) if s.success() && has(&python) => return Ok(python),
+            Ok(None) if std::time::Instant::now() < end => {
+                std::thread::sleep(std::time::Duration::from_millis(100))
+            }
+            _ => {
+                let _ = pip.kill();
+                let _ = pip.wait();
+                return Err("pip could not install the mcap readers from PyPI".into());
+            }
+        }
+    }
+}
+
+/// The output MCAP read by independent tools: Python's mcap with mcap-ros2-support and
+/// mcap-ros1-support decode every message, and the positions are the CSV solution's.
+#[test]
+fn mcap_output_decodes_with_the_python_readers() {
+    let Some(data) = shared_data() else { return };
+    let python = match mcap_python() {
+        Ok(p) => p,
+        Err(why) => {
+            println!("skipped: {why}");
+            return;
+        }
+    };
+    let bag = data.join("real/ros1_husky/test1.bag");
+    let dir = scratch("husky-python");
+    let (csv, mcap_path) = (dir.join("s.csv"), dir.join("s.mcap"));
+    let cfg = common::config("ros-husky.toml");
+    for (out, extra) in [(&csv, None), (&mcap_path, Some("--with-inputs"))] {
+        let mut a = vec![
+            "replay",
+            "--config",
+            cfg.to_str().unwrap(),
+            bag.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--out-rate",
+            "10",
+        ];
+        a.extend(extra);
+        let r = navfuse(&a);
+        assert!(r.ok, "{}", r.stderr);
+    }
+    let script = common::repo().join("tests/scripts/check_mcap.py");
+    let out = std::process::Command::new(&python)
+        .arg(&script)
+        .arg(&mcap_path)
+        .arg(&csv)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_str(text.trim()).unwrap();
+    println!("{j}");
+    let rows = j["rows"].as_u64().unwrap();
+    assert!(rows > 3900);
+    for t in [
+        "/navfuse/fix",
+        "/tf",
+        "/navfuse/pose",
+        "/navfuse/status",
+        "/navfuse/odom",
+        "/navfuse/navsatfix",
+    ] {
+        assert_eq!(j["counts"][t].as_u64(), Some(rows), "{t}");
+    }
+    assert_eq!(j["counts"]["/imu/data"].as_u64(), Some(11865));
+    assert_eq!(
+        j["counts"]["/husky_velocity_controller/odom"].as_u64(),
+        Some(3952)
+    );
+    assert!(j["failures"].as_object().unwrap().is_empty());
+    assert!(j["max_fix_diff_deg"].as_f64().unwrap() < 1e-9);
+    assert!(j["max_navsatfix_diff_deg"].as_f64().unwrap() < 1e-9);
+}
