@@ -281,7 +281,33 @@ fn car_mems_through_ros_bags_replays_like_the_csv() {
         f64,
         Box<dyn Fn(Encoding) -> Vec<u8>>,
     );
-    let mut msgs: Vec<Msg> = Vec::new();
+    // The sensors' frames as tf says: the IMU at the base's origin and axes, the antenna
+    // there too (the simulation has no lever arm): the summary must say tf gave them.
+    let mut msgs: Vec<Msg> = vec![
+        (
+            "/tf_static",
+            "tf2_msgs/TFMessage",
+            0.0,
+            Box::new(|e| {
+                encode::tf_message(
+                    e,
+                    0.0,
+                    "base_link",
+                    "imu_link",
+                    [0.0; 3],
+                    [0.0, 0.0, 0.0, 1.0],
+                )
+            }),
+        ),
+        (
+            "/tf_static",
+            "tf2_msgs/TFMessage",
+            0.0,
+            Box::new(|e| {
+                encode::tf_message(e, 0.0, "base_link", "gps", [0.0; 3], [0.0, 0.0, 0.0, 1.0])
+            }),
+        ),
+    ];
     let (mut i, mut g) = (0, 0);
     while i < imu.len() || g < gnss.len() {
         if g < gnss.len() && (i >= imu.len() || gnss[g][0] <= imu[i][0]) {
@@ -393,6 +419,33 @@ fn car_mems_through_ros_bags_replays_like_the_csv() {
         tx.commit().unwrap();
     }
     let cfg = common::config("gnss-ins-sim-car-mems.toml");
+    // A config key wins over tf, and the summary says so.
+    let own = dir.join("own.toml");
+    let text = std::fs::read_to_string(&cfg).unwrap();
+    std::fs::write(
+        &own,
+        text.replacen("[imu]\n", "[imu]\nmounting_rpy_deg = [0.0, 0.0, 0.0]\n", 1),
+    )
+    .unwrap();
+    let r = navfuse(&[
+        "replay",
+        "--config",
+        own.to_str().unwrap(),
+        bag1.to_str().unwrap(),
+        "--out",
+        dir.join("own.csv").to_str().unwrap(),
+        "--end",
+        "100",
+    ]);
+    let text = format!("{}{}", r.stdout, r.stderr);
+    assert!(r.ok, "{text}");
+    assert!(
+        text.contains(&format!(
+            "setup imu.mounting_rpy_deg: from {}, over the bag",
+            own.display()
+        )) && text.contains("setup gnss.lever_arm_m: from the bag"),
+        "{text}"
+    );
     let csv_out = dir.join("csv.csv");
     let r = navfuse(&[
         "replay",
@@ -455,6 +508,11 @@ fn car_mems_through_ros_bags_replays_like_the_csv() {
             "{}: {} rows, largest position difference {dp:.2e} m, attitude {da:.2e} deg",
             bag.display(),
             sol.len()
+        );
+        assert!(
+            text.contains("setup imu.mounting_rpy_deg: from the bag (/tf_static base_link -> imu_link)")
+                && text.contains("setup gnss.lever_arm_m: from the bag (/tf_static base_link -> gps and -> imu_link)"),
+            "{text}"
         );
         let got = counts(&text);
         assert_eq!(got[..2], want[..2], "{}: {text}", bag.display());
