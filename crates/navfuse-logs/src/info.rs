@@ -5,6 +5,44 @@ use std::fmt;
 
 use crate::types::{ImuKind, LogData, LogFormat, SkipCount, SkipReason};
 
+/// `navfuse info`'s lines for a ROS recording.
+fn ros_lines(r: &crate::ros::RosSetup) -> Vec<String> {
+    let mut v: Vec<String> = r
+        .topics
+        .iter()
+        .map(|t| {
+            format!(
+                "{} {} ({} messages){}",
+                t.topic,
+                t.type_name,
+                t.messages,
+                t.used_as.map_or(String::new(), |u| format!(": {u}"))
+            )
+        })
+        .collect();
+    v.push(format!(
+        "frames: base {}, IMU {}, GNSS {}",
+        r.base_frame,
+        r.imu_frame.as_deref().unwrap_or("-"),
+        r.gnss_frame.as_deref().unwrap_or("-")
+    ));
+    for (key, val) in [
+        ("[imu] mounting_rpy_deg", &r.imu_mounting_rpy_deg),
+        ("[gnss] lever_arm_m", &r.gnss_lever_arm_m),
+        ("[odometer] lever_arm_m", &r.odo_lever_arm_m),
+    ] {
+        if let Some(t) = val {
+            let [a, b, c] = t.value;
+            v.push(format!(
+                "setup {key} = [{a:.6}, {b:.6}, {c:.6}] (from {}; a --config key wins)",
+                t.from
+            ));
+        }
+    }
+    v.extend(r.notes.iter().cloned());
+    v
+}
+
 /// IMUs slower than this (Hz) are too slow for strapdown integration; [`info`] warns.
 pub const MIN_STRAPDOWN_RATE_HZ: f64 = 50.0;
 
@@ -51,6 +89,11 @@ pub struct LogInfo {
     pub used_params: Vec<(String, f64, usize)>,
     /// The setup they give: `section.key = value (from ...)`.
     pub setup: Vec<String>,
+    /// Wheel odometry samples (ROS `nav_msgs/Odometry`).
+    pub odo_samples: usize,
+    /// For a ROS recording: one line per topic (type, messages, what it is used as), then the
+    /// setup `/tf_static` gives and the reader's notes.
+    pub ros: Vec<String>,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -217,6 +260,8 @@ pub fn info(log: &LogData) -> LogInfo {
                     .collect()
             })
             .unwrap_or_default(),
+        odo_samples: log.odo.len(),
+        ros: log.ros.as_ref().map(ros_lines).unwrap_or_default(),
         setup: {
             let s = crate::setup::from_params(&log.params);
             s.values
@@ -310,6 +355,15 @@ impl fmt::Display for LogInfo {
             match changes {
                 0 => writeln!(f)?,
                 k => writeln!(f, "  (changed {k} times during the log)")?,
+            }
+        }
+        if self.odo_samples > 0 {
+            writeln!(f, "odometry:  {} samples", self.odo_samples)?;
+        }
+        if !self.ros.is_empty() {
+            writeln!(f, "ROS:")?;
+            for l in &self.ros {
+                writeln!(f, "  {l}")?;
             }
         }
         if !self.setup.is_empty() {
