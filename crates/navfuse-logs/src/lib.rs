@@ -1,4 +1,6 @@
-//! Drone logs into navfuse samples: PX4 ULog, ArduPilot DataFlash `.bin` and MAVLink `.tlog`.
+//! Drone logs into navfuse samples: PX4 ULog, ArduPilot DataFlash `.bin` and MAVLink `.tlog`,
+//! and ROS recordings: ROS 1 `.bag`, ROS 2 `.mcap` and `.db3` (the [`ros`] module, which also
+//! writes the solution as MCAP for Foxglove and ROS 2).
 //!
 //! [`read_log`] tells the format from the file's content ([`detect`]), decodes it and returns a
 //! [`LogData`]: every IMU instance as [`ImuSample`](navfuse_core::ImuSample) increments, the
