@@ -357,7 +357,7 @@ fn car_mems_through_ros_bags_replays_like_the_csv() {
     }
     let dir = scratch("car-bags");
     // ROS 1 (bz2 chunks).
-    let mut w = navfuse_logs::ros::BagWriter::new(true);
+    let mut w = navfuse_logs::ros::BagWriter::new(navfuse_logs::ros::Chunks::Bz2);
     for (topic, ty, t, p) in &msgs {
         w.message(topic, ty, *t, &p(Encoding::Ros1));
     }

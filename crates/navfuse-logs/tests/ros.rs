@@ -13,7 +13,7 @@ use navfuse_core::units::DEG;
 use navfuse_core::Vector3;
 use navfuse_logs::ros::msgs::encode;
 use navfuse_logs::ros::wire::Encoding;
-use navfuse_logs::ros::BagWriter;
+use navfuse_logs::ros::{BagWriter, Chunks};
 use navfuse_logs::{HeightRef, LogData, LogFormat, ReadOptions, RosTopics};
 
 /// One message of the scenario: topic, ROS 1 type name, receive time, payload by encoding.
@@ -150,8 +150,8 @@ fn ros2_type(t: &str) -> String {
     format!("{pkg}/msg/{name}")
 }
 
-fn bag1(events: &[Event], bz2: bool) -> Vec<u8> {
-    let mut w = BagWriter::new(bz2);
+fn bag1(events: &[Event], chunks: Chunks) -> Vec<u8> {
+    let mut w = BagWriter::new(chunks);
     for e in events {
         w.message(e.topic, e.type_name, e.t_s, &(e.payload)(Encoding::Ros1));
     }
@@ -296,8 +296,9 @@ fn check_scenario(d: &LogData) {
 fn the_same_scenario_reads_the_same_from_every_container() {
     let ev = scenario();
     let bags = [
-        (LogFormat::RosBag1, bag1(&ev, false)),
-        (LogFormat::RosBag1, bag1(&ev, true)),
+        (LogFormat::RosBag1, bag1(&ev, Chunks::None)),
+        (LogFormat::RosBag1, bag1(&ev, Chunks::Bz2)),
+        (LogFormat::RosBag1, bag1(&ev, Chunks::Lz4)),
         (LogFormat::RosMcap, mcap(&ev)),
         (LogFormat::RosDb3, db3(&ev)),
     ];
@@ -324,7 +325,7 @@ fn the_same_scenario_reads_the_same_from_every_container() {
 #[test]
 fn topics_can_be_chosen_and_a_wrong_choice_is_a_clear_error() {
     let ev = scenario();
-    let bytes = bag1(&ev, false);
+    let bytes = bag1(&ev, Chunks::None);
     let opts = |t: RosTopics| ReadOptions { topics: t };
     let d = navfuse_logs::read_bytes_with(
         &bytes,
@@ -366,7 +367,12 @@ fn topics_can_be_chosen_and_a_wrong_choice_is_a_clear_error() {
 #[test]
 fn cut_and_damaged_bags_give_their_valid_prefix_without_panicking() {
     let ev: Vec<Event> = scenario().into_iter().take(3000).collect();
-    for bytes in [bag1(&ev, false), bag1(&ev, true), mcap(&ev)] {
+    for bytes in [
+        bag1(&ev, Chunks::None),
+        bag1(&ev, Chunks::Bz2),
+        bag1(&ev, Chunks::Lz4),
+        mcap(&ev),
+    ] {
         let full = navfuse_logs::read_bytes(&bytes).unwrap();
         let n = full.imu[0].samples.len();
         for cut in (0..bytes.len()).step_by(bytes.len() / 97 + 1) {

@@ -294,6 +294,14 @@ pub(crate) fn read(bytes: &[u8]) -> (Container, HashMap<u32, usize>) {
 pub mod write {
     use std::io::Write;
 
+    /// How chunks are compressed.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub enum Chunks {
+        None,
+        Bz2,
+        Lz4,
+    }
+
     fn field(out: &mut Vec<u8>, name: &str, value: &[u8]) {
         out.extend_from_slice(&((name.len() + 1 + value.len()) as u32).to_le_bytes());
         out.extend_from_slice(name.as_bytes());
@@ -313,18 +321,18 @@ pub mod write {
     }
 
     /// A bag being written: connections by topic and type, messages in order; chunks of about
-    /// `chunk_bytes`, bz2-compressed when `bz2`. The index section is not written (readers
+    /// `chunk_bytes`, compressed as `chunks` says. The index section is not written (readers
     /// that need it, such as `rosbag info`, can rebuild it with `rosbag reindex`).
     pub struct BagWriter {
         out: Vec<u8>,
         chunk: Vec<u8>,
         conns: Vec<(String, String)>,
-        bz2: bool,
+        chunks: Chunks,
         chunk_bytes: usize,
     }
 
     impl BagWriter {
-        pub fn new(bz2: bool) -> Self {
+        pub fn new(chunks: Chunks) -> Self {
             let mut out = super::MAGIC.to_vec();
             let mut h = Vec::new();
             field(&mut h, "op", &[super::OP_BAG_HEADER]);
@@ -341,7 +349,7 @@ pub mod write {
                 out,
                 chunk: Vec::new(),
                 conns: Vec::new(),
-                bz2,
+                chunks,
                 chunk_bytes: 64 << 10,
             }
         }
@@ -393,13 +401,20 @@ pub mod write {
                 return;
             }
             let size = (self.chunk.len() as u32).to_le_bytes();
-            let (kind, data): (&[u8], Vec<u8>) = if self.bz2 {
-                let mut e = bzip2::write::BzEncoder::new(Vec::new(), bzip2::Compression::default());
-                // Writing into a Vec cannot fail.
-                let _ = e.write_all(&self.chunk);
-                (b"bz2", e.finish().unwrap_or_default())
-            } else {
-                (b"none", self.chunk.clone())
+            // Writing into a Vec cannot fail.
+            let (kind, data): (&[u8], Vec<u8>) = match self.chunks {
+                Chunks::Bz2 => {
+                    let mut e =
+                        bzip2::write::BzEncoder::new(Vec::new(), bzip2::Compression::default());
+                    let _ = e.write_all(&self.chunk);
+                    (b"bz2", e.finish().unwrap_or_default())
+                }
+                Chunks::Lz4 => {
+                    let mut e = lz4_flex::frame::FrameEncoder::new(Vec::new());
+                    let _ = e.write_all(&self.chunk);
+                    (b"lz4", e.finish().unwrap_or_default())
+                }
+                Chunks::None => (b"none", self.chunk.clone()),
             };
             record(
                 &mut self.out,

@@ -32,7 +32,7 @@ pub mod msgs;
 pub mod out;
 pub mod wire;
 
-pub use bag1::write::BagWriter;
+pub use bag1::write::{BagWriter, Chunks};
 
 use std::collections::{BTreeMap, HashMap};
 
