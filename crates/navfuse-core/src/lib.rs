@@ -17,12 +17,14 @@
 //! * Gyro samples measure `omega_ib_b` (Earth rate included); accelerometers measure specific
 //!   force (level at rest: `f_b = [0, 0, -g]`).
 
+pub mod calibration;
 pub mod rotation;
 pub mod sample;
 pub mod strapdown;
 pub mod units;
 pub mod wgs84;
 
+pub use calibration::{ImuCalibration, ImuEdge, TriadErrors};
 pub use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 pub use sample::{
     BaroSample, GnssFix, GnssSample, ImuSample, MagSample, OdoSample, Sample, VelAxes,

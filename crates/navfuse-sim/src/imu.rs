@@ -3,17 +3,21 @@
 //! Per axis, over an interval of length `dt` with true increment `x`:
 //!
 //! ```text
-//! measured = (1 + scale_factor) * x + bias(t_start) * dt + random_walk * sqrt(dt) * w
+//! measured = (1 + scale_factor) * x + misalignment * x + bias(t_start) * dt
+//!            + random_walk * sqrt(dt) * w
 //! bias(t)  = fixed + turn_on + drift(t)
 //! ```
 //!
-//! with `w` standard normal. The bias is held over each interval (zero-order hold) and the
+//! with `w` standard normal and `misalignment` a 3x3 matrix with zero diagonal (element
+//! (i, j): how much of axis j the axis-i sensor reads), as in navfuse-core's calibration
+//! model `raw = M true + bias`. The bias is held over each interval (zero-order hold) and the
 //! drift is propagated with its exact discrete-time form, so statistics do not depend on the
 //! IMU rate.
 
 use crate::SimError;
-use nalgebra::Vector3;
-use navfuse_core::units::{DEG_PER_H, DEG_PER_SQRT_H, MILLI_G, MPS_PER_SQRT_H};
+use nalgebra::{Matrix3, Vector3};
+use navfuse_core::units::{DEG, DEG_PER_H, DEG_PER_SQRT_H, MILLI_G, MPS_PER_SQRT_H};
+use navfuse_core::TriadErrors;
 use rand::rngs::StdRng;
 use rand::Rng;
 use rand_distr::StandardNormal;
@@ -52,6 +56,8 @@ pub struct SensorErrors {
     pub scale_factor: Vector3<f64>,
     /// Std of a scale-factor error (ratio) drawn once per run, added to `scale_factor`.
     pub scale_factor_std: Vector3<f64>,
+    /// Cross-axis coupling (zero diagonal, small angles in rad); see the module docs.
+    pub misalignment: Matrix3<f64>,
 }
 
 impl SensorErrors {
@@ -64,7 +70,14 @@ impl SensorErrors {
             bias_drift: BiasDrift::None,
             scale_factor: Vector3::zeros(),
             scale_factor_std: Vector3::zeros(),
+            misalignment: Matrix3::zeros(),
         }
+    }
+
+    /// The deterministic part as navfuse-core's calibration model: known constant bias,
+    /// `M = I + diag(scale_factor) + misalignment` (turn-on draws and drift not included).
+    pub fn deterministic(&self) -> TriadErrors {
+        TriadErrors::from_parts(self.bias, self.scale_factor, self.misalignment)
     }
 
     /// True when the sensor adds no error at all.
@@ -94,6 +107,11 @@ impl SensorErrors {
         nonneg(&self.scale_factor_std)?;
         finite(&self.bias)?;
         finite(&self.scale_factor)?;
+        for &value in self.misalignment.iter() {
+            if !value.is_finite() {
+                return Err(SimError::NotFinite { what, value });
+            }
+        }
         match &self.bias_drift {
             BiasDrift::None => {}
             BiasDrift::GaussMarkov { std, tau_s } => {
@@ -179,6 +197,71 @@ impl ImuErrors {
         }
     }
 
+    /// The MEMS noise of the gnss-ins-sim low-accuracy set (ARW 0.75 deg/sqrt(h), bias
+    /// instability 10 deg/h Gauss-Markov 100 s; VRW 0.05 m/s/sqrt(h), 2e-4 m/s^2 Gauss-Markov
+    /// 100 s) on a unit that was never calibrated: per axis a scale-factor error of 1%, axis
+    /// misalignments of 0.5 deg (accelerometer: the three below the diagonal, the axes the
+    /// triad's own frame leaves free; gyro: all six), biases of 0.05 m/s^2 and 0.5 deg/s,
+    /// each with a sign drawn from `unit_seed` (one seed, one physical unit).
+    pub fn uncalibrated_mems(unit_seed: u64) -> Self {
+        use rand::SeedableRng;
+        let mut rng = StdRng::seed_from_u64(unit_seed ^ 0x5EED_CA1B_0000_0000);
+        let mut sign = || if rng.gen::<bool>() { 1.0 } else { -1.0 };
+        let mut v3 = |x: f64| Vector3::new(x * sign(), x * sign(), x * sign());
+        let (ab, gb) = (v3(0.05), v3(0.5 * DEG));
+        let (asf, gsf) = (v3(0.01), v3(0.01));
+        let m = 0.5 * DEG;
+        let mut sign = || if rng.gen::<bool>() { m } else { -m };
+        let mut am = Matrix3::zeros();
+        for (r, c) in [(1, 0), (2, 0), (2, 1)] {
+            am[(r, c)] = sign();
+        }
+        let mut gm = Matrix3::zeros();
+        for r in 0..3 {
+            for c in 0..3 {
+                if r != c {
+                    gm[(r, c)] = sign();
+                }
+            }
+        }
+        ImuErrors {
+            gyro: SensorErrors {
+                random_walk: Vector3::repeat(0.75 * DEG_PER_SQRT_H),
+                bias: gb,
+                bias_drift: BiasDrift::GaussMarkov {
+                    std: Vector3::repeat(10.0 * DEG_PER_H),
+                    tau_s: Vector3::repeat(100.0),
+                },
+                scale_factor: gsf,
+                misalignment: gm,
+                ..SensorErrors::none()
+            },
+            accel: SensorErrors {
+                random_walk: Vector3::repeat(0.05 * MPS_PER_SQRT_H),
+                bias: ab,
+                bias_drift: BiasDrift::GaussMarkov {
+                    std: Vector3::repeat(2e-4),
+                    tau_s: Vector3::repeat(100.0),
+                },
+                scale_factor: asf,
+                misalignment: am,
+                ..SensorErrors::none()
+            },
+        }
+    }
+
+    /// The same noise as [`ImuErrors::uncalibrated_mems`] without the deterministic errors:
+    /// what that unit reads once perfectly calibrated.
+    pub fn calibrated_mems() -> Self {
+        let mut e = Self::uncalibrated_mems(0);
+        for t in [&mut e.gyro, &mut e.accel] {
+            t.bias = Vector3::zeros();
+            t.scale_factor = Vector3::zeros();
+            t.misalignment = Matrix3::zeros();
+        }
+        e
+    }
+
     /// True when neither triad adds any error.
     pub fn is_error_free(&self) -> bool {
         self.gyro.is_error_free() && self.accel.is_error_free()
@@ -240,10 +323,13 @@ impl SensorState {
     ) -> Vector3<f64> {
         let w = normal3(rng);
         let wd = normal3(rng);
-        let out = truth
+        let mut out = truth
             + truth.component_mul(&self.scale_factor)
             + self.bias() * dt
             + self.model.random_walk.component_mul(&w) * dt.sqrt();
+        if self.model.misalignment != Matrix3::zeros() {
+            out += self.model.misalignment * truth;
+        }
         match &self.model.bias_drift {
             BiasDrift::None => {}
             BiasDrift::GaussMarkov { std, tau_s } => {

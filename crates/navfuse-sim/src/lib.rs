@@ -44,4 +44,6 @@ pub use imu::{BiasDrift, ImuErrors, SensorErrors};
 pub use odo::{wheel_speeds, write_odo_csv, OdoConfig};
 pub use profile::{Profile, Ramp};
 pub use sim::{simulate, Integration, SimConfig, SimRun, TruthRow};
-pub use trajectory::{Kinematics, Origin, Scenario, Trajectory, TrajectoryBuilder};
+pub use trajectory::{
+    Kinematics, Origin, Scenario, Trajectory, TrajectoryBuilder, MULTI_POSITION_POSES_DEG,
+};

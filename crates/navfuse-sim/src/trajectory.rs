@@ -329,7 +329,52 @@ pub struct Scenario {
     pub duration_s: f64,
 }
 
+/// Attitudes (roll, pitch, yaw in deg, cumulative: 405 is 45 after a full turn) of
+/// [`Scenario::multi_position`]: the six faces up and down and six poses halfway between two
+/// faces (x-y, y-z and x-z, both signs), which the accelerometer's cross-axis terms need.
+/// Each move turns about a horizontal axis (roll moves about body x; pitch moves at roll 90
+/// and 270 about body z, at roll 180 about body y), four of them a full turn more than the
+/// pose change needs: the gyro's scale error shows in proportion to the angle turned.
+pub const MULTI_POSITION_POSES_DEG: [(f64, f64, f64); 12] = [
+    (0.0, 0.0, 0.0),
+    (405.0, 0.0, 15.0),
+    (450.0, 0.0, 30.0),
+    (450.0, 405.0, 30.0),
+    (450.0, 448.0, 30.0),
+    (540.0, 405.0, 0.0),
+    (540.0, 0.0, -20.0),
+    (585.0, 0.0, -40.0),
+    (630.0, 0.0, -60.0),
+    (630.0, -405.0, -30.0),
+    (630.0, -448.0, 0.0),
+    (720.0, -405.0, 20.0),
+];
+
 impl Scenario {
+    /// A multi-position calibration recording: the IMU rests `pose_s` in each attitude of
+    /// [`MULTI_POSITION_POSES_DEG`] and turns from one to the next in `move_s`, at the default
+    /// origin, never translating.
+    pub fn multi_position(pose_s: f64, move_s: f64) -> Self {
+        let mut b = Trajectory::builder(Origin::default(), 0.0);
+        let mut yaw = 0.0;
+        for (k, &(r, p, y)) in MULTI_POSITION_POSES_DEG.iter().enumerate() {
+            if k > 0 {
+                b = b
+                    .roll_to(r * DEG, move_s)
+                    .pitch_offset_to(p * DEG, move_s)
+                    .yaw_offset_by((y - yaw) * DEG, move_s)
+                    .wait(move_s);
+                yaw = y;
+            }
+            b = b.wait(pose_s);
+        }
+        let duration_s = b.cursor_s();
+        Scenario {
+            trajectory: b.build(),
+            duration_s,
+        }
+    }
+
     /// At rest, level, heading north at the default origin.
     pub fn static_(duration_s: f64) -> Self {
         Scenario {
