@@ -22,6 +22,7 @@
 
 pub mod error;
 pub mod poses;
+pub mod snippet;
 pub mod solve;
 
 pub use error::CalError;
@@ -130,8 +131,9 @@ pub struct Estimate {
     pub iterations: usize,
 }
 
-/// Check the samples: enough of them, finite, time increasing.
-fn validate(s: &[ImuSample]) -> Result<(), CalError> {
+/// Check the samples: enough of them, finite, time increasing. `offset`: index of `s[0]` in
+/// the caller's recording, for messages.
+fn validate(s: &[ImuSample], offset: usize) -> Result<(), CalError> {
     const NEED: usize = 100;
     if s.len() < NEED {
         return Err(CalError::TooShort {
@@ -146,13 +148,13 @@ fn validate(s: &[ImuSample]) -> Result<(), CalError> {
             && x.dvel_b.iter().all(|v| v.is_finite()))
         {
             return Err(CalError::NotFinite {
-                index: i,
+                index: offset + i,
                 t_s: x.t_s,
             });
         }
         if x.dt_s <= 0.0 || (i > 0 && x.t_s <= s[i - 1].t_s) {
             return Err(CalError::TimeOrder {
-                index: i,
+                index: offset + i,
                 t_s: x.t_s,
             });
         }
@@ -214,7 +216,10 @@ pub fn calibrate(samples: &[ImuSample], o: &CalOptions) -> Result<Estimate, CalE
             return Err(CalError::BadOption { what, value });
         }
     }
-    validate(samples)?;
+    // A reader's first sample has no interval yet (dt 0, no increment): skip such a start.
+    let skip = samples.iter().take_while(|x| x.dt_s == 0.0).count();
+    let samples = &samples[skip..];
+    validate(samples, skip)?;
     let poses = poses::detect(samples, &o.detect)?;
     check_geometry(&poses)?;
     let dt = poses::median_dt(samples);

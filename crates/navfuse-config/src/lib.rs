@@ -6,7 +6,7 @@
 use nalgebra::{UnitQuaternion, Vector3};
 use navfuse_core::rotation::quat_from_euler;
 use navfuse_core::units::{DEG, DEG_PER_H, DEG_PER_SQRT_H, MGAL, MPS_PER_SQRT_H, PPM};
-use navfuse_core::NavState;
+use navfuse_core::{ImuCalibration, ImuEdge, NavState, TriadErrors};
 use navfuse_filter::{
     AlignParams, BaroParams, CalibrationParams, Drift, FaultParams, GnssParams, ImuNoise, Initial,
     MagParams, NavigatorParams, NhcParams, OdoParams, QualityParams, ZuptParams,
@@ -160,7 +160,7 @@ pub struct AlignSection {
 }
 
 #[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(try_from = "ImuSectionRaw")]
 pub struct ImuSection {
     pub gyro_arw_deg_per_sqrt_h: f64,
     pub accel_vrw_mps_per_sqrt_h: f64,
@@ -187,6 +187,111 @@ pub struct ImuSection {
     pub rate_hz: Option<f64>,
     /// Rotation from the sensor frame to the body frame, ZYX Euler (roll, pitch, yaw).
     pub mounting_rpy_deg: Option<[f64; 3]>,
+    /// Deterministic sensor errors, from `navfuse imu-cal`.
+    pub calibration: Option<ImuCalibrationSection>,
+}
+
+/// `[imu.calibration]`: what `navfuse imu-cal` measured, applied to every raw sample before
+/// the mounting rotation (navfuse-core's model: `raw = M true + bias`, `M = I +
+/// diag(scale) + misalignment`). Every key defaults to no error.
+#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ImuCalibrationSection {
+    pub accel_bias_mps2: Option<[f64; 3]>,
+    pub accel_scale_ppm: Option<[f64; 3]>,
+    /// Off-diagonal cross-axis terms (row: sensor axis, column: body axis), diagonal 0.
+    pub accel_misalignment_deg: Option<[[f64; 3]; 3]>,
+    pub gyro_bias_dph: Option<[f64; 3]>,
+    pub gyro_scale_ppm: Option<[f64; 3]>,
+    pub gyro_misalignment_deg: Option<[[f64; 3]; 3]>,
+}
+
+/// `[imu]` as written: the noise keys are required unless the table holds nothing but
+/// `[imu.calibration]` (the snippet `navfuse imu-cal` writes, checked on its own).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ImuSectionRaw {
+    pub gyro_arw_deg_per_sqrt_h: Option<f64>,
+    pub accel_vrw_mps_per_sqrt_h: Option<f64>,
+    pub gyro_bias_std_dph: Option<f64>,
+    /// Gauss-Markov correlation time; absent means a random walk (then the `_rw_` key is needed).
+    pub gyro_bias_corr_time_s: Option<f64>,
+    pub gyro_bias_rw_dph_per_sqrt_h: Option<f64>,
+    pub accel_bias_std_mgal: Option<f64>,
+    pub accel_bias_std_mps2: Option<f64>,
+    pub accel_bias_corr_time_s: Option<f64>,
+    pub accel_bias_rw_mps2_per_sqrt_h: Option<f64>,
+    /// Turn-on bias uncertainty (initial std) when it exceeds the in-run drift.
+    pub gyro_bias_initial_std_dph: Option<f64>,
+    pub accel_bias_initial_std_mps2: Option<f64>,
+    /// Sensor full-scale ranges, for saturation detection.
+    pub gyro_range_dps: Option<f64>,
+    pub accel_range_mps2: Option<f64>,
+    /// Scale-factor states (21-state filter) when both stds are given.
+    pub gyro_scale_std_ppm: Option<f64>,
+    pub gyro_scale_corr_time_s: Option<f64>,
+    pub accel_scale_std_ppm: Option<f64>,
+    pub accel_scale_corr_time_s: Option<f64>,
+    /// Nominal sample rate, used only to sanity-check the data.
+    pub rate_hz: Option<f64>,
+    /// Rotation from the sensor frame to the body frame, ZYX Euler (roll, pitch, yaw).
+    pub mounting_rpy_deg: Option<[f64; 3]>,
+    calibration: Option<ImuCalibrationSection>,
+}
+
+impl TryFrom<ImuSectionRaw> for ImuSection {
+    type Error = String;
+
+    fn try_from(r: ImuSectionRaw) -> Result<Self, String> {
+        let only_calibration = r.gyro_arw_deg_per_sqrt_h.is_none()
+            && r.accel_vrw_mps_per_sqrt_h.is_none()
+            && r.gyro_bias_std_dph.is_none()
+            && r.gyro_bias_corr_time_s.is_none()
+            && r.gyro_bias_rw_dph_per_sqrt_h.is_none()
+            && r.accel_bias_std_mgal.is_none()
+            && r.accel_bias_std_mps2.is_none()
+            && r.accel_bias_corr_time_s.is_none()
+            && r.accel_bias_rw_mps2_per_sqrt_h.is_none()
+            && r.gyro_bias_initial_std_dph.is_none()
+            && r.accel_bias_initial_std_mps2.is_none()
+            && r.gyro_range_dps.is_none()
+            && r.accel_range_mps2.is_none()
+            && r.gyro_scale_std_ppm.is_none()
+            && r.gyro_scale_corr_time_s.is_none()
+            && r.accel_scale_std_ppm.is_none()
+            && r.accel_scale_corr_time_s.is_none()
+            && r.rate_hz.is_none()
+            && r.mounting_rpy_deg.is_none();
+        if only_calibration {
+            return Ok(ImuSection {
+                calibration: r.calibration,
+                ..ImuSection::default()
+            });
+        }
+        let need = |v: Option<f64>, key: &str| v.ok_or_else(|| format!("missing field `{key}`"));
+        Ok(ImuSection {
+            gyro_arw_deg_per_sqrt_h: need(r.gyro_arw_deg_per_sqrt_h, "gyro_arw_deg_per_sqrt_h")?,
+            accel_vrw_mps_per_sqrt_h: need(r.accel_vrw_mps_per_sqrt_h, "accel_vrw_mps_per_sqrt_h")?,
+            gyro_bias_std_dph: need(r.gyro_bias_std_dph, "gyro_bias_std_dph")?,
+            gyro_bias_corr_time_s: r.gyro_bias_corr_time_s,
+            gyro_bias_rw_dph_per_sqrt_h: r.gyro_bias_rw_dph_per_sqrt_h,
+            accel_bias_std_mgal: r.accel_bias_std_mgal,
+            accel_bias_std_mps2: r.accel_bias_std_mps2,
+            accel_bias_corr_time_s: r.accel_bias_corr_time_s,
+            accel_bias_rw_mps2_per_sqrt_h: r.accel_bias_rw_mps2_per_sqrt_h,
+            gyro_bias_initial_std_dph: r.gyro_bias_initial_std_dph,
+            accel_bias_initial_std_mps2: r.accel_bias_initial_std_mps2,
+            gyro_range_dps: r.gyro_range_dps,
+            accel_range_mps2: r.accel_range_mps2,
+            gyro_scale_std_ppm: r.gyro_scale_std_ppm,
+            gyro_scale_corr_time_s: r.gyro_scale_corr_time_s,
+            accel_scale_std_ppm: r.accel_scale_std_ppm,
+            accel_scale_corr_time_s: r.accel_scale_corr_time_s,
+            rate_hz: r.rate_hz,
+            mounting_rpy_deg: r.mounting_rpy_deg,
+            calibration: r.calibration,
+        })
+    }
 }
 
 impl Default for ImuSection {
@@ -212,6 +317,7 @@ impl Default for ImuSection {
             accel_scale_corr_time_s: None,
             rate_hz: None,
             mounting_rpy_deg: None,
+            calibration: None,
         }
     }
 }
@@ -264,8 +370,21 @@ pub struct Plan {
     pub align: AlignParams,
     /// Sensor -> body rotation applied to every IMU sample.
     pub mounting: Option<UnitQuaternion<f64>>,
+    /// `[imu.calibration]`, applied to every raw IMU sample before the mounting.
+    pub imu_calibration: Option<ImuCalibration>,
     pub initial: Option<(Option<f64>, Initial)>,
     pub imu_rate_hz: Option<f64>,
+}
+
+impl Plan {
+    /// The one raw-sample-to-body conversion (calibration, then mounting) that replay, log
+    /// replay and live apply to every sample.
+    pub fn imu_edge(&self) -> ImuEdge {
+        ImuEdge {
+            calibration: self.imu_calibration,
+            q_bs: self.mounting,
+        }
+    }
 }
 
 /// Load, parse and validate a config file.
@@ -607,6 +726,11 @@ impl Validator<'_> {
             .map(|v| self.vec3("mounting_rpy_deg", v, -360.0, 360.0))
             .transpose()?
             .map(|v| quat_from_euler(v.x * DEG, v.y * DEG, v.z * DEG));
+        let imu_calibration = i
+            .calibration
+            .as_ref()
+            .map(|c| self.imu_calibration(c))
+            .transpose()?;
 
         let initial = f.initial.as_ref().map(|s| self.initial(s)).transpose()?;
 
@@ -849,8 +973,71 @@ impl Validator<'_> {
             },
             align,
             mounting,
+            imu_calibration,
             initial,
             imu_rate_hz,
+        })
+    }
+
+    /// `[imu.calibration]` in SI, checked: biases and scale factors of a sensor that works
+    /// (at most 10 m/s^2, 36,000 deg/h = 10 deg/s, 20%), misalignments small angles (at most
+    /// 10 deg) with a zero diagonal. Within those bounds `M` is diagonally dominant, so it
+    /// always has an inverse.
+    fn imu_calibration(&self, c: &ImuCalibrationSection) -> Result<ImuCalibration, ConfigError> {
+        self.enter("imu.calibration");
+        let zero = [0.0; 3];
+        let triad = |bias_key: &str,
+                     bias: Option<[f64; 3]>,
+                     bias_max: f64,
+                     bias_unit: f64,
+                     scale_key: &str,
+                     scale: Option<[f64; 3]>,
+                     mis_key: &str,
+                     mis: Option<[[f64; 3]; 3]>|
+         -> Result<TriadErrors, ConfigError> {
+            let b = self.vec3(bias_key, bias.unwrap_or(zero), -bias_max, bias_max)? * bias_unit;
+            let s = self.vec3(scale_key, scale.unwrap_or(zero), -200_000.0, 200_000.0)? * PPM;
+            let mut m = nalgebra::Matrix3::zeros();
+            for (r, row) in mis.unwrap_or([zero; 3]).iter().enumerate() {
+                for (col, &v) in row.iter().enumerate() {
+                    if r == col && v != 0.0 {
+                        return Err(self.invalid(
+                            mis_key,
+                            v,
+                            "the diagonal must be 0 (the scale factors are the diagonal)",
+                        ));
+                    }
+                    m[(r, col)] = self.range(mis_key, v, -10.0, 10.0)? * DEG;
+                }
+            }
+            Ok(TriadErrors::from_parts(b, s, m))
+        };
+        let accel = triad(
+            "accel_bias_mps2",
+            c.accel_bias_mps2,
+            10.0,
+            1.0,
+            "accel_scale_ppm",
+            c.accel_scale_ppm,
+            "accel_misalignment_deg",
+            c.accel_misalignment_deg,
+        )?;
+        let gyro = triad(
+            "gyro_bias_dph",
+            c.gyro_bias_dph,
+            36_000.0,
+            DEG_PER_H,
+            "gyro_scale_ppm",
+            c.gyro_scale_ppm,
+            "gyro_misalignment_deg",
+            c.gyro_misalignment_deg,
+        )?;
+        ImuCalibration::new(accel, gyro).ok_or_else(|| {
+            self.invalid(
+                "accel_misalignment_deg",
+                "",
+                "the sensor matrix has no inverse",
+            )
         })
     }
 

@@ -16,8 +16,8 @@ use crate::serial::{CounterValues, Counters, Lines, SerialSource};
 use crate::ubx::UbxDecoder;
 use crate::vectornav::VectorNavDecoder;
 use crate::{ImuLineDecoder, LiveError, NmeaDecoder, Source};
-use nalgebra::UnitQuaternion;
 use navfuse_config::Plan;
+use navfuse_core::ImuEdge;
 use navfuse_core::Sample;
 use navfuse_filter::{Alignment, Engine, Event, OutputRate, SolutionRow, Stats, Status};
 use navfuse_io::solution::{OutRow, SolutionWriter};
@@ -370,7 +370,8 @@ impl RowSinks<'_> {
 struct Core<'a, const N: usize> {
     window: ReorderWindow,
     engine: Engine<N>,
-    mounting: Option<UnitQuaternion<f64>>,
+    /// Raw sample to body: calibration and mounting (navfuse-core's one conversion).
+    edge: ImuEdge,
     sinks: RowSinks<'a>,
     max_samples: Option<u64>,
     /// Samples fed to the engine.
@@ -423,17 +424,13 @@ impl<const N: usize> Core<'_, N> {
         }
         // The sensor frame to body, for the IMU and a magnetometer in the same housing (as
         // replay of logs does).
-        let s = match (s, self.mounting) {
-            (Sample::Imu(mut m), Some(q_bs)) => {
-                m.dtheta_b = q_bs * m.dtheta_b;
-                m.dvel_b = q_bs * m.dvel_b;
-                Sample::Imu(m)
-            }
-            (Sample::Mag(mut m), Some(q_bs)) => {
-                m.field_b_t = q_bs * m.field_b_t;
+        let s = match s {
+            Sample::Imu(m) => Sample::Imu(self.edge.imu(m)),
+            Sample::Mag(mut m) => {
+                m.field_b_t = self.edge.field(m.field_b_t);
                 Sample::Mag(m)
             }
-            (s, _) => s,
+            s => s,
         };
         let Core { engine, sinks, .. } = self;
         engine.push(s, &mut |r| sinks.row(r));
@@ -586,7 +583,7 @@ fn drive<const N: usize>(
     let core = Core {
         window: ReorderWindow::new(sources.len(), window_s, WINDOW_CAPACITY),
         engine,
-        mounting: plan.mounting,
+        edge: plan.imu_edge(),
         sinks: RowSinks {
             pending: Vec::new(),
             csv: &csv,
@@ -846,7 +843,7 @@ mod tests {
                 lon_rad: -7.5 * DEG,
                 height_m,
                 v_n: Vector3::new(1.0, -0.000012345, 1.0e-300),
-                q_nb: UnitQuaternion::from_euler_angles(0.1, -0.2, 2.9),
+                q_nb: nalgebra::UnitQuaternion::from_euler_angles(0.1, -0.2, 2.9),
             },
             accel_bias: v,
             gyro_bias: v,

@@ -60,6 +60,9 @@ pub enum Command {
     Track(crate::report::TrackArgs),
     /// Allan deviation of a static IMU recording and the [imu] noise keys it gives.
     Allan(crate::allan::AllanArgs),
+    /// Multi-position IMU calibration (biases, scale factors, misalignment) of a raw
+    /// recording into an [imu.calibration] snippet.
+    ImuCal(crate::imu_cal::ImuCalArgs),
     /// Estimate the GNSS lever arm, GNSS latency and odometer scale from a replay (same
     /// inputs as `replay`) and print them with a TOML snippet.
     Calibrate(crate::calibrate::CalibrateArgs),

@@ -8,6 +8,7 @@ pub mod cli;
 pub mod describe;
 pub mod evaluate;
 pub mod geomag;
+pub mod imu_cal;
 pub mod live;
 pub mod logs;
 pub mod output;
@@ -64,6 +65,10 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Allan(mut args) => {
             args.quiet |= quiet;
             allan::allan(&args)?
+        }
+        Command::ImuCal(mut args) => {
+            args.quiet |= quiet;
+            imu_cal::imu_cal(&args)?
         }
         Command::Run(args) => live::run(&args)?,
         Command::Config(cli::ConfigCommand::Check { file }) => {

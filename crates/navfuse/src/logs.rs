@@ -190,13 +190,13 @@ fn samples<'a>(
     keep: impl Fn(&GnssSample) -> bool + 'a,
     plan: &Plan,
 ) -> impl Iterator<Item = Result<Sample, ReadError>> + 'a {
-    let mounting = plan.mounting;
+    let edge = plan.imu_edge();
     data.segments.iter().flat_map(move |seg| {
         let mut v: Vec<(f64, u8, Sample)> = Vec::new();
         v.extend(
             data.imu[imu_k].samples[seg.imu[imu_k].clone()]
                 .iter()
-                .map(|s| (s.t_s, 1, Sample::Imu(replay::mount(*s, mounting)))),
+                .map(|s| (s.t_s, 1, Sample::Imu(edge.imu(*s)))),
         );
         v.extend(
             data.gnss[seg.gnss.clone()]
@@ -206,9 +206,7 @@ fn samples<'a>(
         );
         v.extend(data.mag[seg.mag.clone()].iter().map(|m| {
             let mut m = *m;
-            if let Some(q) = mounting {
-                m.field_b_t = q * m.field_b_t;
-            }
+            m.field_b_t = edge.field(m.field_b_t);
             (m.t_s, 0, Sample::Mag(m))
         }));
         v.extend(

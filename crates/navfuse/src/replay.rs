@@ -551,7 +551,7 @@ fn replay_files(args: &ReplayArgs, imu_path: &Path, gnss_path: &Path) -> Result<
         .collect();
     let gnss_excluded = gnss_in_file - gnss.len();
 
-    let mounting = plan.mounting;
+    let edge = plan.imu_edge();
     // The input's first and last IMU time before the span is applied (f64 bits, NaN: none).
     let input_span = std::sync::Arc::new([
         std::sync::atomic::AtomicU64::new(f64::NAN.to_bits()),
@@ -571,7 +571,7 @@ fn replay_files(args: &ReplayArgs, imu_path: &Path, gnss_path: &Path) -> Result<
         }
         Err(_) => true,
     });
-    let imu = imu.map(move |s| s.map(|s| mount(s, mounting)));
+    let imu = imu.map(move |s| s.map(|s| edge.imu(s)));
     let mut aiding: Vec<Sample> = gnss.into_iter().map(Sample::Gnss).collect();
     let mut odo_skip = None;
     if let Some((odo, skip)) = odo {
@@ -656,18 +656,6 @@ pub(crate) fn keep_gnss(args: &ReplayArgs, start: Option<f64>, t: f64) -> bool {
     start.is_none_or(|s| t >= s)
         && args.end.is_none_or(|e| t <= e)
         && !args.gnss_outage.iter().any(|w: &Window| w.contains(t))
-}
-
-/// Rotate a sample from the sensor frame into the body frame.
-pub(crate) fn mount(
-    mut s: ImuSample,
-    q_bs: Option<navfuse_core::UnitQuaternion<f64>>,
-) -> ImuSample {
-    if let Some(q_bs) = q_bs {
-        s.dtheta_b = q_bs * s.dtheta_b;
-        s.dvel_b = q_bs * s.dvel_b;
-    }
-    s
 }
 
 /// How much input a run has, for the progress bar's percentage and time left.

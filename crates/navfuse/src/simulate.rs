@@ -39,6 +39,10 @@ pub enum ScenarioKind {
     /// A multirotor flight drawn from --seed: take-off after 5-40 s, turns, climbs, yaw
     /// excursions, hovers (navfuse-sim `Scenario::drone_seeded`).
     DroneSeeded,
+    /// A calibration recording for `navfuse imu-cal`: 12 still poses of --pose-s (faces and
+    /// half-way poses) with 3 s rotations between them, no GNSS; --duration-s is not used.
+    /// Default grade: uncalibrated-mems.
+    MultiPosition,
 }
 
 impl ScenarioKind {
@@ -49,6 +53,7 @@ impl ScenarioKind {
             ScenarioKind::Static => "static",
             ScenarioKind::StopAndGo => "stop-and-go",
             ScenarioKind::DroneSeeded => "drone-seeded",
+            ScenarioKind::MultiPosition => "multi-position",
         }
     }
 }
@@ -62,6 +67,13 @@ pub enum ImuGrade {
     Mems,
     /// Tactical grade (navfuse-sim `ImuErrors::tactical`).
     Tactical,
+    /// A MEMS unit never calibrated (navfuse-sim `ImuErrors::uncalibrated_mems`): the
+    /// gnss-ins-sim low-accuracy MEMS noise with scale errors of 1%, misalignments of 0.5 deg
+    /// and biases of 0.05 m/s^2 and 0.5 deg/s, signs from --unit-seed. The truth of those
+    /// errors is written as imu_errors.toml (an [imu.calibration] section).
+    UncalibratedMems,
+    /// The same unit's noise with no deterministic error: what it reads once calibrated.
+    CalibratedMems,
 }
 
 impl ImuGrade {
@@ -70,6 +82,8 @@ impl ImuGrade {
             ImuGrade::ErrorFree => "error-free",
             ImuGrade::Mems => "mems",
             ImuGrade::Tactical => "tactical",
+            ImuGrade::UncalibratedMems => "uncalibrated-mems",
+            ImuGrade::CalibratedMems => "calibrated-mems",
         }
     }
 }
@@ -91,9 +105,16 @@ pub struct SimulateArgs {
     /// Truth output rate (Hz); must divide the IMU rate.
     #[arg(long, default_value_t = 10.0)]
     pub truth_rate_hz: f64,
-    /// IMU error preset.
-    #[arg(long, value_enum, default_value_t = ImuGrade::Mems)]
-    pub imu_grade: ImuGrade,
+    /// IMU error preset (default: mems; uncalibrated-mems for the multi-position scenario).
+    #[arg(long, value_enum)]
+    pub imu_grade: Option<ImuGrade>,
+    /// Which physical unit uncalibrated-mems simulates (the signs of its errors); the same
+    /// unit seed in a calibration recording and a drive gives the same errors in both.
+    #[arg(long, default_value_t = 1)]
+    pub unit_seed: u64,
+    /// Length of each still pose of the multi-position scenario (s).
+    #[arg(long, default_value_t = 20.0)]
+    pub pose_s: f64,
     /// Seed of every random draw (sensor noise, and the path of the seeded scenarios): the
     /// same arguments and seed give identical files.
     #[arg(long, default_value_t = 1)]
@@ -128,6 +149,16 @@ pub struct SimulateArgs {
     pub quiet: bool,
 }
 
+impl SimulateArgs {
+    /// The grade asked for, or the scenario's default.
+    pub fn grade(&self) -> ImuGrade {
+        self.imu_grade.unwrap_or(match self.scenario {
+            ScenarioKind::MultiPosition => ImuGrade::UncalibratedMems,
+            _ => ImuGrade::Mems,
+        })
+    }
+}
+
 fn vec3(v: &[f64], what: &str) -> Result<Vector3<f64>> {
     match v {
         [n, e, d] => Ok(Vector3::new(*n, *e, *d)),
@@ -149,17 +180,25 @@ fn sim_config(args: &SimulateArgs) -> Result<SimConfig> {
         ScenarioKind::Static => Scenario::static_(args.duration_s),
         ScenarioKind::StopAndGo => Scenario::stop_and_go(args.duration_s, args.seed),
         ScenarioKind::DroneSeeded => Scenario::drone_seeded(args.duration_s, args.seed),
+        ScenarioKind::MultiPosition => {
+            if !(args.pose_s.is_finite() && args.pose_s >= 5.0 && args.pose_s <= 3600.0) {
+                bail!("--pose-s must be between 5 and 3600 s, got {}", args.pose_s);
+            }
+            Scenario::multi_position(args.pose_s, 3.0)
+        }
     };
     let mut cfg = SimConfig::new(scenario);
     cfg.imu_rate_hz = args.imu_rate_hz;
     cfg.truth_rate_hz = args.truth_rate_hz;
     cfg.seed = args.seed;
-    cfg.imu_errors = match args.imu_grade {
+    cfg.imu_errors = match args.grade() {
         ImuGrade::ErrorFree => ImuErrors::error_free(),
         ImuGrade::Mems => ImuErrors::mems(),
         ImuGrade::Tactical => ImuErrors::tactical(),
+        ImuGrade::UncalibratedMems => ImuErrors::uncalibrated_mems(args.unit_seed),
+        ImuGrade::CalibratedMems => ImuErrors::calibrated_mems(),
     };
-    if !args.no_gnss {
+    if !args.no_gnss && args.scenario != ScenarioKind::MultiPosition {
         let mut g = GnssConfig::new(
             args.gnss_rate_hz,
             vec3(&args.gnss_pos_std_m, "--gnss-pos-std-m")?,
@@ -240,14 +279,34 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
     let text = config_toml(args, &cfg, &run)?;
     write_file(&config_path, |w| w.write_all(text.as_bytes()))?;
     written.push(config_path);
+    if args.grade() == ImuGrade::UncalibratedMems {
+        let path = dir.join("imu_errors.toml");
+        let e = &cfg.imu_errors;
+        let text = navfuse_calib::snippet::calibration_toml(
+            &e.accel.deterministic(),
+            &e.gyro.deterministic(),
+            None,
+            &[
+                format!(
+                    "Truth of the simulated unit's errors (`navfuse simulate --imu-grade \
+                     uncalibrated-mems --unit-seed {}`): the constant parts; the biases also",
+                    args.unit_seed
+                ),
+                "drift (Gauss-Markov, 10 deg/h and 2e-4 m/s^2, 100 s: truth.csv has the total)."
+                    .into(),
+            ],
+        );
+        write_file(&path, |w| w.write_all(text.as_bytes()))?;
+        written.push(path);
+    }
 
     let mut out = std::io::stdout().lock();
     writeln!(
         out,
         "simulated {} for {} s, {} IMU, seed {}: {} IMU samples at {} Hz, {} GNSS epochs, {} truth rows",
         args.scenario.name(),
-        args.duration_s,
-        args.imu_grade.name(),
+        num(cfg.scenario.duration_s),
+        args.grade().name(),
         args.seed,
         run.imu.len(),
         cfg.imu_rate_hz,
@@ -318,10 +377,17 @@ fn drift_keys(s: &SensorErrors, what: &str) -> Result<DriftKeys> {
 /// The navfuse-config TOML matching a simulation (keys as `navfuse_config::ConfigFile`).
 fn config_toml(args: &SimulateArgs, cfg: &SimConfig, run: &SimRun) -> Result<String> {
     let e = &cfg.imu_errors;
+    // A unit with deterministic errors (or its calibrated twin) gets a config that knows only
+    // its noise: zero biases in [initial] and a turn-on uncertainty that covers them.
+    let uncalibrated = matches!(
+        args.grade(),
+        ImuGrade::UncalibratedMems | ImuGrade::CalibratedMems
+    );
     for (s, what) in [(&e.gyro, "gyro"), (&e.accel, "accel")] {
-        if s.bias_turn_on_std != Vector3::zeros()
-            || s.scale_factor != Vector3::zeros()
-            || s.scale_factor_std != Vector3::zeros()
+        if !uncalibrated
+            && (s.bias_turn_on_std != Vector3::zeros()
+                || s.scale_factor != Vector3::zeros()
+                || s.scale_factor_std != Vector3::zeros())
         {
             bail!(
                 "{what}: random turn-on bias and scale-factor errors have no config mapping here"
@@ -353,9 +419,19 @@ fn config_toml(args: &SimulateArgs, cfg: &SimConfig, run: &SimRun) -> Result<Str
         w,
         "# {} Hz {} IMU, seed {}.",
         num(cfg.imu_rate_hz),
-        args.imu_grade.name(),
+        args.grade().name(),
         cfg.seed
     )?;
+    if uncalibrated {
+        writeln!(
+            w,
+            "# Noise only: the unit's biases, scale factors and misalignments are not in this file"
+        )?;
+        writeln!(
+            w,
+            "# (add the [imu.calibration] of `navfuse imu-cal`, or imu_errors.toml for the truth)."
+        )?;
+    }
     if error_free {
         writeln!(
             w,
@@ -405,6 +481,10 @@ fn config_toml(args: &SimulateArgs, cfg: &SimConfig, run: &SimRun) -> Result<Str
             writeln!(w, "accel_bias_corr_time_s = {}", num(NO_DRIFT_CORR_TIME_S))?;
         }
     }
+    if uncalibrated {
+        writeln!(w, "gyro_bias_initial_std_dph = 2000.0")?;
+        writeln!(w, "accel_bias_initial_std_mps2 = 0.1")?;
+    }
     writeln!(w, "rate_hz = {}", num(cfg.imu_rate_hz))?;
     writeln!(w)?;
 
@@ -425,8 +505,10 @@ fn config_toml(args: &SimulateArgs, cfg: &SimConfig, run: &SimRun) -> Result<Str
     writeln!(w, "pos_std_m = {}", num3(&pos_std))?;
     writeln!(w, "vel_std_mps = {}", num3(&INITIAL_VEL_STD_MPS))?;
     writeln!(w, "att_std_deg = {}", num3(&INITIAL_ATT_STD_DEG))?;
-    writeln!(w, "gyro_bias_dph = {}", num3(&(e.gyro.bias / DEG_PER_H)))?;
-    writeln!(w, "accel_bias_mps2 = {}", num3(&e.accel.bias))?;
+    if !uncalibrated {
+        writeln!(w, "gyro_bias_dph = {}", num3(&(e.gyro.bias / DEG_PER_H)))?;
+        writeln!(w, "accel_bias_mps2 = {}", num3(&e.accel.bias))?;
+    }
 
     if let Some(g) = &cfg.gnss {
         writeln!(w)?;
@@ -460,7 +542,9 @@ mod tests {
             imu_rate_hz: 100.0,
             gnss_rate_hz: 1.0,
             truth_rate_hz: 10.0,
-            imu_grade: ImuGrade::Mems,
+            imu_grade: Some(ImuGrade::Mems),
+            unit_seed: 1,
+            pose_s: 20.0,
             seed: 3,
             gnss_pos_std_m: vec![1.5, 1.5, 3.0],
             gnss_vel_std_mps: vec![0.1, 0.1, 0.15],
@@ -544,7 +628,7 @@ mod tests {
         let dir = tempfile::tempdir().expect("temp dir");
         let mut a = args(dir.path());
         a.scenario = ScenarioKind::Static;
-        a.imu_grade = ImuGrade::ErrorFree;
+        a.imu_grade = Some(ImuGrade::ErrorFree);
         a.no_gnss_velocity = true;
         a.gzip = false;
         simulate(&a).expect("simulate");
