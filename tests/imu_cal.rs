@@ -83,8 +83,12 @@ fn calibration_round_trip_gives_the_error_free_accuracy() {
             "{out}"
         );
         assert!(out.contains("12 poses, 11 rotations"), "{out}");
-        // The snippet alone, and the truth's, pass the checker.
-        navfuse_ok(&["config", "check", s(&cal)]);
+        // The snippet alone, and the truth's, pass the checker, which echoes it.
+        let check = navfuse_ok(&["config", "check", s(&cal)]);
+        assert!(
+            check.contains("imu calibration (raw samples, before the mounting)"),
+            "{check}"
+        );
         navfuse_ok(&["config", "check", s(&mp.join("imu_errors.toml"))]);
 
         // The same unit on a car, and its error-free twin with the same noise draws.

@@ -400,7 +400,10 @@ pub fn solve(pr: &Problem, p0: Params) -> Result<Solution, CalError> {
         let rr = qr.thin_R();
         let n = active.len();
         let dmax = (0..n).map(|i| rr[(i, i)].abs()).fold(0.0, f64::max);
-        if let Some(i) = (0..n).find(|&i| !(rr[(i, i)].abs() > 1e-10 * dmax)) {
+        // Negated so that a NaN on the diagonal counts as unobservable too.
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
+        let weak = (0..n).find(|&i| !(rr[(i, i)].abs() > 1e-10 * dmax));
+        if let Some(i) = weak {
             return Err(CalError::Unobservable {
                 what: format!("unknown {} ({})", active[i], name(active[i])),
             });

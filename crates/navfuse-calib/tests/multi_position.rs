@@ -330,3 +330,37 @@ fn without_rotations_only_the_gyro_bias_is_estimated() {
         r.gyro_b.0.to_degrees()
     );
 }
+
+/// The estimate's snippet, read back by navfuse-config, is the estimate (to the 7
+/// significant digits it is printed with), and so is the truth's.
+#[test]
+fn snippet_round_trips_through_the_config_reader() {
+    let errors = ImuErrors::uncalibrated_mems(6);
+    let imu = recording(6, errors, 20.0, 3.0);
+    let e = calibrate(&imu, &options()).expect("calibration");
+    let text = e.toml_snippet("imu.csv");
+    let plan = navfuse_config::parse(&text, "cal.toml").expect("the snippet parses");
+    let c = plan.imu_calibration.expect("calibration");
+    for (a, b) in [(&c.accel, &e.accel), (&c.gyro, &e.gyro)] {
+        assert!(
+            (a.bias - b.bias).norm() <= 1e-6 * b.bias.norm(),
+            "{:?} {:?}",
+            a.bias,
+            b.bias
+        );
+        assert!(
+            (a.matrix - b.matrix).abs().max() <= 1e-8,
+            "{} {}",
+            a.matrix,
+            b.matrix
+        );
+    }
+    let (ta, tg) = (errors.accel.deterministic(), errors.gyro.deterministic());
+    let text = navfuse_calib::snippet::calibration_toml(&ta, &tg, None, &["truth".into()]);
+    let c = navfuse_config::parse(&text, "truth.toml")
+        .expect("the truth parses")
+        .imu_calibration
+        .expect("calibration");
+    assert!((c.accel.matrix - ta.matrix).abs().max() <= 1e-12);
+    assert!((c.gyro.bias - tg.bias).norm() <= 1e-12);
+}

@@ -1098,6 +1098,68 @@ mod tests {
 
     const MIN: &str = "[imu]\ngyro_arw_deg_per_sqrt_h = 0.1\naccel_vrw_mps_per_sqrt_h = 0.05\ngyro_bias_std_dph = 10\ngyro_bias_corr_time_s = 100\naccel_bias_std_mps2 = 0.01\naccel_bias_corr_time_s = 100\n";
 
+    /// `[imu.calibration]` on its own (the snippet `navfuse imu-cal` writes) is a valid
+    /// config with the default noise, in SI once loaded.
+    #[test]
+    fn imu_calibration_snippet_alone_is_accepted_in_si() {
+        let text = "[imu.calibration]\naccel_bias_mps2 = [0.05, -0.05, 0.0]\naccel_scale_ppm = [10000.0, 0.0, -5000.0]\naccel_misalignment_deg = [[0.0, 0.0, 0.0], [0.5, 0.0, 0.0], [0.0, -0.5, 0.0]]\ngyro_bias_dph = [1800.0, 0.0, 0.0]\n";
+        let p = parse(text, "cal.toml").expect("snippet");
+        let c = p.imu_calibration.expect("calibration");
+        assert!((c.accel.bias - Vector3::new(0.05, -0.05, 0.0)).norm() < 1e-15);
+        assert!((c.accel.matrix[(0, 0)] - 1.01).abs() < 1e-15);
+        assert!((c.accel.matrix[(2, 2)] - 0.995).abs() < 1e-15);
+        assert!((c.accel.matrix[(1, 0)] - 0.5 * DEG).abs() < 1e-15);
+        assert!((c.gyro.bias.x - 0.5 * DEG).abs() < 1e-15);
+        assert_eq!(c.gyro.matrix, nalgebra::Matrix3::identity());
+        let default = parse("", "empty.toml").expect("empty");
+        assert_eq!(p.nav.imu.gyro_arw, default.nav.imu.gyro_arw);
+        assert!(default.imu_calibration.is_none());
+        // With the noise keys it is the same calibration.
+        let both = parse(&format!("{MIN}\n{text}"), "both.toml").expect("both");
+        assert_eq!(both.imu_calibration, Some(c));
+        assert_eq!(p.imu_edge().calibration, Some(c));
+    }
+
+    #[test]
+    fn imu_calibration_errors_name_the_key_and_line() {
+        let e = parse(
+            "[imu.calibration]\naccel_bias = [0.0, 0.0, 0.0]\n",
+            "c.toml",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("unknown field `accel_bias`"), "{e}");
+        let e = parse(
+            "[imu.calibration]\ngyro_misalignment_deg = [[0.1, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]\n",
+            "c.toml",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.starts_with("c.toml:2:") && e.contains("diagonal must be 0"),
+            "{e}"
+        );
+        let e = parse(&format!("{MIN}[gnss]\npos_std_m = [1.0, 1.0, 1.0]\n[imu.calibration]\naccel_scale_ppm = [300000.0, 0.0, 0.0]\n"), "c.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("c.toml:11:") && e.contains("accel_scale_ppm"),
+            "{e}"
+        );
+        let e = parse(
+            "[imu.calibration]\ngyro_bias_dph = [1.0, nan, 0.0]\n",
+            "c.toml",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("gyro_bias_dph"), "{e}");
+        // Any other [imu] key still needs the noise keys.
+        let e = parse("[imu]\nrate_hz = 100\n[imu.calibration]\n", "c.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("missing field `gyro_arw_deg_per_sqrt_h`"), "{e}");
+    }
+
     #[test]
     fn a_key_several_sections_share_is_reported_at_its_own_line() {
         // `lever_arm_m` of the odometer comes first; the bad one is the GNSS antenna's.

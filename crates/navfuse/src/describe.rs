@@ -57,6 +57,29 @@ pub fn describe(p: &Plan) -> String {
         let _ = writeln!(s, "gyro scale: {}", drift(&g, PPM, "ppm"));
         let _ = writeln!(s, "accel scale: {}", drift(&a, PPM, "ppm"));
     }
+    if let Some(c) = &p.imu_calibration {
+        let off = |m: &navfuse_core::Matrix3<f64>| {
+            let mut v = Vec::new();
+            for r in 0..3 {
+                for col in 0..3 {
+                    if r != col {
+                        v.push(m[(r, col)] / navfuse_core::units::DEG);
+                    }
+                }
+            }
+            v.iter().fold(0.0f64, |a, x| a.max(x.abs()))
+        };
+        let _ = writeln!(
+            s,
+            "imu calibration (raw samples, before the mounting): accel bias {} m/s^2, scale {} ppm, largest misalignment {} deg; gyro bias {} deg/h, scale {} ppm, largest misalignment {} deg",
+            fmt_values(c.accel.bias.as_slice(), SIG),
+            fmt_values((c.accel.scale_factor() / PPM).as_slice(), SIG),
+            sig(off(&c.accel.matrix)),
+            fmt_values((c.gyro.bias / DEG_PER_H).as_slice(), SIG),
+            fmt_values((c.gyro.scale_factor() / PPM).as_slice(), SIG),
+            sig(off(&c.gyro.matrix))
+        );
+    }
     let g = &p.nav.gnss;
     let _ = writeln!(
         s,
