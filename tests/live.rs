@@ -1077,3 +1077,36 @@ fn live_vectornav_on_host_time_aligns_and_tracks_the_truth() {
     assert!(tail < 3.0, "horizontal error {tail} m");
     assert!(rms < 3.0, "horizontal rms {rms} m");
 }
+
+/// `[imu.calibration]` reaches live through the same raw-to-body conversion as replay: with a
+/// calibration in the config, live over ptys still gives the offline replay's solution (and
+/// that solution is not the uncalibrated one).
+#[test]
+fn live_applies_the_imu_calibration_as_replay_does() {
+    let mut drive = sample_car_drive();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let cfg = dir.path().join("calibrated.toml");
+    let text = std::fs::read_to_string(&drive.config).expect("config")
+        + "\n[imu.calibration]\naccel_bias_mps2 = [0.02, -0.01, 0.03]\n\
+           accel_scale_ppm = [2000.0, -1000.0, 500.0]\n\
+           gyro_bias_dph = [20.0, -10.0, 5.0]\n\
+           gyro_misalignment_deg = [[0.0, 0.1, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]\n";
+    std::fs::write(&cfg, text).expect("write config");
+    drive.config = cfg;
+    let r = run_drive(drive, Proto::Nmea, false, None);
+    assert_eq!(r.report.stats.imu_samples, r.offline_imu_samples);
+    assert_same_solution(&r);
+    let plain = run(Proto::Nmea, false, None);
+    let (a, b) = (positions(&r.live_csv), positions(&plain.live_csv));
+    let moved = a
+        .iter()
+        .zip(&b)
+        .map(|(p, q)| {
+            let dn = (p[1] - q[1]) * DEG * 6.378e6;
+            let de = (p[2] - q[2]) * DEG * 6.378e6 * (p[1] * DEG).cos();
+            (dn * dn + de * de).sqrt()
+        })
+        .fold(0.0f64, f64::max);
+    println!("the calibration moves the live solution by up to {moved:.3} m");
+    assert!(moved > 0.01, "the calibration changed nothing ({moved} m)");
+}
