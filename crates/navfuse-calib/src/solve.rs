@@ -257,10 +257,12 @@ fn cost(r: &[f64], w: &[f64]) -> f64 {
 ///
 /// Why faer here and not nalgebra (which the filter uses for its fixed-size matrices): this is
 /// a dynamic, tall problem (rows = 6 per pose + 3 per rotation + the damping rows, columns =
-/// 18-21 + 3 per pose) that grows with the recording, and faer's blocked QR with its
-/// least-squares solve is the dense-dynamic kernel the product was designed around;
-/// `benches/solve.rs` times the same solve with nalgebra's dynamic QR (the figures are in the
-/// crate's README section and the note).
+/// 18-21 + 3 per pose) that grows with the recording, and faer's blocked Householder QR with
+/// its least-squares solve is the faster dense-dynamic kernel here. `benches/solve.rs` times
+/// this step against nalgebra's dynamic QR (release, this 2-core machine, shared, medians):
+/// 105 x 57 (12 poses) 93 us vs 187 us; 10,000 x 57 19 ms vs 28 ms; 100,000 x 57 161 ms vs
+/// 523 ms. A `DMatrix` QR would do the job at 12 poses; faer keeps it cheap should the rows
+/// grow (one row per sample, or many more poses).
 pub fn damped_step(j: MatRef<'_, f64>, r_w: &[f64], lambda: f64) -> Vec<f64> {
     let (m, n) = (j.nrows(), j.ncols());
     let mut a = Mat::<f64>::zeros(m + n, n);
