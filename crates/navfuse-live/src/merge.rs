@@ -8,8 +8,8 @@
 //! (`navfuse_io::Merged`), so the navigator can split the IMU interval at the epoch. A sample
 //! older than one already released is dropped and counted in `late`.
 //!
-//! A sample more than [`navfuse_io::NEW_SEGMENT_BACKSTEP_S`] older than the newest one is not
-//! late: the sender's clock restarted (an autopilot reboot sends `time_boot_ms` from zero
+//! A sample more than [`navfuse_io::NEW_SEGMENT_BACKSTEP_S`] older than its own source's
+//! previous one is not late: the sender's clock restarted (an autopilot reboot sends `time_boot_ms` from zero
 //! again). Everything held from before is released first, in order; then
 //! [`ReorderWindow::take_restart`] says so once, so the caller can start a new segment as a
 //! replay of the same log does; then the new clock's samples follow, ordered afresh.
@@ -96,8 +96,14 @@ impl ReorderWindow {
             self.bad_time += 1;
             return;
         }
-        let newest = self.newest.max(self.last_released);
-        if t < newest - navfuse_io::NEW_SEGMENT_BACKSTEP_S {
+        // A source's own clock going back is a restart; behind another source it is only
+        // late (one serial device can lag another by more than the back step).
+        let own = self
+            .watermark
+            .get(src)
+            .copied()
+            .unwrap_or(f64::NEG_INFINITY);
+        if t < own - navfuse_io::NEW_SEGMENT_BACKSTEP_S {
             self.restart();
         } else if t < self.last_released {
             self.late += 1;
@@ -299,5 +305,19 @@ mod tests {
         assert!(before.windows(2).all(|p| p[0] <= p[1]) && before[0] == 100.0);
         assert!(after.windows(2).all(|p| p[0] <= p[1]) && after[0] == 0.5);
         assert_eq!(after.len(), 110);
+    }
+
+    /// One source lagging another by more than the back step (a GNSS port behind a fast IMU
+    /// port) is late, not a restart: only a source's own clock going back starts a segment.
+    #[test]
+    fn a_source_lagging_another_is_not_a_restart() {
+        let mut w = ReorderWindow::new(2, 0.2, 100_000);
+        for k in 0..3000 {
+            w.push(0, imu(k as f64 * 0.01));
+            while w.pop_ready().is_some() {}
+        }
+        w.push(1, gnss(1.0));
+        assert!(!w.take_restart());
+        assert_eq!((w.restarts, w.late), (0, 1));
     }
 }

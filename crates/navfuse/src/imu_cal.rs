@@ -117,6 +117,16 @@ pub fn imu_cal(args: &ImuCalArgs) -> Result<()> {
     }
     let mut out = std::io::stdout().lock();
     write!(out, "{}\n{snippet}", est.report())?;
+    if args.accel_bias_stability_mps2 == 0.0 || args.gyro_bias_stability_dph == 0.0 {
+        // Without them the std hold white noise and the rests' own scatter, not how far the
+        // biases wander between poses: on a MEMS unit they come out too small.
+        writeln!(
+            out,
+            "note: the std assume biases that do not wander between poses; give \
+             --accel-bias-stability-mps2 and --gyro-bias-stability-dph (the [imu] keys \
+             `navfuse allan` prints) for std that cover the drift"
+        )?;
+    }
     if let (Some(p), false) = (&args.out_toml, args.quiet) {
         writeln!(out, "wrote {}", p.display())?;
     }
