@@ -10,6 +10,7 @@ pub mod evaluate;
 pub mod geomag;
 pub mod live;
 pub mod logs;
+pub mod memory;
 pub mod output;
 pub mod replay;
 pub mod report;

@@ -391,7 +391,7 @@ pub(crate) fn detect_format(imu: &Path) -> Result<InputFormat> {
     bail!("{}: the file is empty", imu.display())
 }
 
-type ImuIter = Box<dyn Iterator<Item = Result<ImuSample, ReadError>> + Send>;
+pub(crate) type ImuIter = Box<dyn Iterator<Item = Result<ImuSample, ReadError>> + Send>;
 
 /// The opened inputs: the IMU stream, the GNSS epochs, the GNSS file's skipped lines, the
 /// IMU file's skipped lines (filled when the stream ends) and the format they were read as.
@@ -1082,7 +1082,7 @@ pub(crate) fn cap_out_rate(
 
 /// The IMU rate of a file: the median of its first intervals (robust to a gap or a
 /// repeated stamp). Reads up to 64 samples and puts them back in front of the stream.
-fn measured_rate(imu: ImuIter) -> (ImuIter, Option<f64>) {
+pub(crate) fn measured_rate(imu: ImuIter) -> (ImuIter, Option<f64>) {
     let mut imu = imu;
     let head: Vec<_> = imu.by_ref().take(64).collect();
     let t: Vec<f64> = head

@@ -1,0 +1,34 @@
+# Typed stubs of the native module (crates/navfuse-py/src/lib.rs). Columns cross as
+# (name, little-endian float64 bytes); the solution's `status` as a list of str.
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+
+_Cols = Sequence[Tuple[str, bytes]]
+_OutCols = List[Tuple[str, Union[bytes, List[str]]]]
+
+class NavfuseError(ValueError): ...
+
+def replay_tables(
+    imu: _Cols,
+    gnss: _Cols,
+    odo: Optional[_Cols],
+    config_kind: str,
+    config: str,
+    smooth: bool,
+    gnss_outages: Sequence[Tuple[float, float]],
+    start: Optional[float],
+    end: Optional[float],
+    out_rate_hz: Optional[float],
+) -> Tuple[_OutCols, Dict[str, Any]]: ...
+def replay_log(
+    path: str,
+    config_kind: Optional[str],
+    config: Optional[str],
+    smooth: bool,
+    gnss_outages: Sequence[Tuple[float, float]],
+    start: Optional[float],
+    end: Optional[float],
+    out_rate_hz: Optional[float],
+    imu_instance: Optional[int],
+) -> Tuple[_OutCols, Dict[str, Any]]: ...
+def read_log(path: str) -> Dict[str, Any]: ...
+def evaluate_files(solution: str, reference: str, config: Optional[str] = ...) -> str: ...

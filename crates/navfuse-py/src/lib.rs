@@ -1,0 +1,459 @@
+//! `navfuse._navfuse`: the native half of the `navfuse` Python package (issue 21). The Python
+//! half (`python/navfuse/`) turns arrays, DataFrames and dicts into named float64 columns and
+//! back; this half runs the CLI's own code on them with the GIL released:
+//! - [`replay_tables`]: [`navfuse::memory::replay`], the pipeline of `navfuse replay --imu
+//!   --gnss`, writing the solution CSV to a temporary file that is read back into columns (the
+//!   CSV is the one the CLI writes, so a Python solution is the CLI's, value for value);
+//! - [`replay_log`]: `navfuse replay LOG`;
+//! - [`read_log`]: the samples of a drone log;
+//! - [`evaluate_files`]: `navfuse evaluate --json`.
+//!
+//! Errors are `navfuse.NavfuseError` with the CLI's message (the cause chain as `main` prints
+//! it, without the `error: ` prefix).
+
+use navfuse::cli::{EvaluateArgs, ReplayArgs, Window};
+use navfuse::memory::Table;
+use navfuse::replay::Summary;
+use navfuse_core::units::DEG;
+use pyo3::create_exception;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyBytes, PyDict, PyList};
+use std::path::{Path, PathBuf};
+
+create_exception!(
+    _navfuse,
+    NavfuseError,
+    PyValueError,
+    "An input, a config or a run that navfuse refuses, with the CLI's message."
+);
+
+/// The error and its causes as the CLI prints them (`outer: inner`, a cause the message
+/// already ends with left out).
+fn chain(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if out.ends_with(&text) {
+            continue;
+        }
+        if !out.is_empty() {
+            out.push_str(": ");
+        }
+        out.push_str(&text);
+    }
+    out
+}
+
+fn py_err(e: anyhow::Error) -> PyErr {
+    NavfuseError::new_err(chain(&e))
+}
+
+/// Little-endian float64 bytes (what `numpy.ndarray.tobytes()` gives for `<f8`) -> values.
+fn floats(name: &str, b: &[u8]) -> PyResult<Vec<f64>> {
+    if b.len() % 8 != 0 {
+        return Err(NavfuseError::new_err(format!(
+            "column {name}: {} bytes is not a whole number of float64 values",
+            b.len()
+        )));
+    }
+    Ok(b.chunks_exact(8)
+        .map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]))
+        .collect())
+}
+
+fn table(name: &str, cols: Vec<(String, Bound<'_, PyBytes>)>) -> PyResult<Table> {
+    let columns = cols
+        .into_iter()
+        .map(|(n, b)| floats(&n, b.as_bytes()).map(|v| (n, v)))
+        .collect::<PyResult<_>>()?;
+    Ok(Table {
+        name: name.to_string(),
+        columns,
+    })
+}
+
+/// The config, from the Python side's `(kind, value)`: `("path", file)`, `("toml", text)`
+/// or `("json", a dict as JSON)`, written out as TOML where a file is needed.
+fn config_text(kind: &str, value: &str) -> anyhow::Result<(String, String)> {
+    match kind {
+        "path" => Ok((
+            std::fs::read_to_string(value).map_err(|e| anyhow::anyhow!("{value}: {e}"))?,
+            value.to_string(),
+        )),
+        "toml" => Ok((value.to_string(), "<config>".to_string())),
+        "json" => {
+            let v: serde_json::Value = serde_json::from_str(value)?;
+            let text = toml::to_string(&v)
+                .map_err(|e| anyhow::anyhow!("the config dict is not a TOML table: {e}"))?;
+            Ok((text, "<config>".to_string()))
+        }
+        _ => anyhow::bail!("unknown config kind {kind}"),
+    }
+}
+
+/// The options every replay takes, as the CLI's arguments (`out` the temporary solution).
+#[allow(clippy::too_many_arguments)]
+fn replay_args(
+    out: PathBuf,
+    smooth: bool,
+    outages: Vec<(f64, f64)>,
+    start: Option<f64>,
+    end: Option<f64>,
+    out_rate_hz: Option<f64>,
+) -> anyhow::Result<ReplayArgs> {
+    let gnss_outage = outages
+        .into_iter()
+        .map(|(s, d)| format!("{s}:{d}").parse::<Window>())
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| anyhow::anyhow!("gnss_outages: {e}"))?;
+    Ok(ReplayArgs {
+        smooth,
+        gnss_outage,
+        start,
+        end,
+        out_rate: out_rate_hz,
+        ..ReplayArgs::quiet_to(out)
+    })
+}
+
+/// A solution CSV read back as columns: `status` as text, the rest as floats (an empty cell,
+/// a value that does not exist yet, as NaN).
+struct Columns {
+    names: Vec<String>,
+    floats: Vec<Vec<f64>>,
+    status: Vec<String>,
+    status_col: Option<usize>,
+}
+
+fn read_solution(path: &Path) -> anyhow::Result<Columns> {
+    let text = std::fs::read_to_string(path)?;
+    let mut lines = text.lines();
+    let names: Vec<String> = lines
+        .next()
+        .unwrap_or("")
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let status_col = names.iter().position(|n| n == "status");
+    let mut floats = vec![Vec::new(); names.len()];
+    let mut status = Vec::new();
+    for (k, line) in lines.enumerate() {
+        for (i, cell) in line.split(',').enumerate() {
+            if Some(i) == status_col {
+                status.push(cell.to_string());
+            } else if let Some(col) = floats.get_mut(i) {
+                col.push(if cell.is_empty() {
+                    f64::NAN
+                } else {
+                    cell.parse().map_err(|_| {
+                        anyhow::anyhow!("solution row {k}: {cell:?} is not a number")
+                    })?
+                });
+            }
+        }
+    }
+    Ok(Columns {
+        names,
+        floats,
+        status,
+        status_col,
+    })
+}
+
+fn columns_dict<'py>(py: Python<'py>, c: &Columns) -> PyResult<Bound<'py, PyList>> {
+    let out = PyList::empty(py);
+    for (i, name) in c.names.iter().enumerate() {
+        if Some(i) == c.status_col {
+            out.append((name, PyList::new(py, &c.status)?))?;
+        } else {
+            let bytes: Vec<u8> = c.floats[i].iter().flat_map(|x| x.to_le_bytes()).collect();
+            out.append((name, PyBytes::new(py, &bytes)))?;
+        }
+    }
+    Ok(out)
+}
+
+macro_rules! stats_dict {
+    ($py:expr, $s:expr, $($f:ident),+ $(,)?) => {{
+        let d = PyDict::new($py);
+        $( d.set_item(stringify!($f), $s.$f)?; )+
+        d
+    }};
+}
+
+fn summary_dict<'py>(py: Python<'py>, s: &Summary) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let st = &s.stats;
+    let stats = stats_dict!(
+        py,
+        st,
+        imu_samples,
+        imu_nonfinite,
+        imu_duplicates,
+        imu_backwards,
+        imu_gaps,
+        imu_saturated,
+        gnss_epochs,
+        gnss_pos_used,
+        gnss_pos_rejected,
+        gnss_vel_used,
+        gnss_vel_rejected,
+        gnss_bad,
+        gnss_quality,
+        gnss_stale,
+        gnss_resets,
+        zupt_used,
+        zupt_rejected,
+        zaru_used,
+        zaru_rejected,
+        numerical_rejections,
+        covariance_resets,
+        mag_used,
+        mag_rejected,
+        nhc_used,
+        nhc_rejected,
+        odo_used,
+        odo_rejected,
+        baro_used,
+        baro_rejected,
+    );
+    d.set_item("stats", stats)?;
+    d.set_item("rows", s.rows)?;
+    d.set_item("imu_read", s.imu_read)?;
+    d.set_item("gnss_in_file", s.gnss_in_file)?;
+    d.set_item("gnss_excluded", s.gnss_excluded)?;
+    d.set_item("states", s.states)?;
+    d.set_item("segments", s.segments.len())?;
+    d.set_item("t_first", s.t_first)?;
+    d.set_item("t_last", s.t_last)?;
+    d.set_item("wall_s", s.wall_s)?;
+    d.set_item("aligned", s.alignment.is_some())?;
+    d.set_item("realignments", s.realignments.len())?;
+    d.set_item("notes", PyList::new(py, &s.notes)?)?;
+    d.set_item("warnings", PyList::new(py, s.trouble())?)?;
+    let mut text = Vec::new();
+    s.print(&mut text)?;
+    d.set_item("text", String::from_utf8_lossy(&text).into_owned())?;
+    Ok(d)
+}
+
+type Cols<'py> = Vec<(String, Bound<'py, PyBytes>)>;
+
+/// Replay IMU, GNSS (and wheel-speed) columns; returns (solution columns, summary).
+#[pyfunction]
+#[pyo3(signature = (imu, gnss, odo, config_kind, config, smooth, gnss_outages, start, end, out_rate_hz))]
+#[allow(clippy::too_many_arguments)]
+fn replay_tables<'py>(
+    py: Python<'py>,
+    imu: Cols<'py>,
+    gnss: Cols<'py>,
+    odo: Option<Cols<'py>>,
+    config_kind: &str,
+    config: &str,
+    smooth: bool,
+    gnss_outages: Vec<(f64, f64)>,
+    start: Option<f64>,
+    end: Option<f64>,
+    out_rate_hz: Option<f64>,
+) -> PyResult<(Bound<'py, PyList>, Bound<'py, PyDict>)> {
+    let imu = table("imu", imu)?;
+    let gnss = table("gnss", gnss)?;
+    let odo = odo.map(|o| table("odo", o)).transpose()?;
+    let (kind, value) = (config_kind.to_string(), config.to_string());
+    let run = move || -> anyhow::Result<(Columns, Summary)> {
+        let (text, name) = config_text(&kind, &value)?;
+        let plan = navfuse_config::parse(&text, &name)?;
+        let dir = tempfile::tempdir()?;
+        let out = dir.path().join("solution.csv");
+        let args = replay_args(out.clone(), smooth, gnss_outages, start, end, out_rate_hz)?;
+        let summary = navfuse::memory::replay(plan, &imu, &gnss, odo.as_ref(), &args)?;
+        Ok((read_solution(&out)?, summary))
+    };
+    let (cols, summary) = py.detach(run).map_err(py_err)?;
+    Ok((columns_dict(py, &cols)?, summary_dict(py, &summary)?))
+}
+
+/// `navfuse replay LOG`: (solution columns, summary).
+#[pyfunction]
+#[pyo3(signature = (path, config_kind, config, smooth, gnss_outages, start, end, out_rate_hz, imu_instance))]
+#[allow(clippy::too_many_arguments)]
+fn replay_log<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+    config_kind: Option<String>,
+    config: Option<String>,
+    smooth: bool,
+    gnss_outages: Vec<(f64, f64)>,
+    start: Option<f64>,
+    end: Option<f64>,
+    out_rate_hz: Option<f64>,
+    imu_instance: Option<u32>,
+) -> PyResult<(Bound<'py, PyList>, Bound<'py, PyDict>)> {
+    let run = move || -> anyhow::Result<(Columns, Summary)> {
+        let dir = tempfile::tempdir()?;
+        let out = dir.path().join("solution.csv");
+        let config = match (config_kind.as_deref(), config) {
+            (Some("path"), Some(p)) => Some(PathBuf::from(p)),
+            (Some(kind), Some(v)) => {
+                let (text, _) = config_text(kind, &v)?;
+                let p = dir.path().join("config.toml");
+                std::fs::write(&p, text)?;
+                Some(p)
+            }
+            _ => None,
+        };
+        let args = ReplayArgs {
+            logs: vec![path],
+            config,
+            imu_instance,
+            ..replay_args(out.clone(), smooth, gnss_outages, start, end, out_rate_hz)?
+        };
+        let summary = navfuse::replay::replay(&args)?;
+        Ok((read_solution(&out)?, summary))
+    };
+    let (cols, summary) = py.detach(run).map_err(py_err)?;
+    Ok((columns_dict(py, &cols)?, summary_dict(py, &summary)?))
+}
+
+fn float_cols<'py>(py: Python<'py>, cols: &[(&str, Vec<f64>)]) -> PyResult<Bound<'py, PyList>> {
+    let out = PyList::empty(py);
+    for (name, v) in cols {
+        let bytes: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
+        out.append((*name, PyBytes::new(py, &bytes)))?;
+    }
+    Ok(out)
+}
+
+/// The samples of a drone log: every IMU instance (rates from the increments), the GNSS
+/// fixes and the onboard estimate, each as columns in the CSV vocabulary.
+#[pyfunction]
+fn read_log<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>> {
+    let data = py.detach(|| navfuse::logs::read(&path)).map_err(py_err)?;
+    let d = PyDict::new(py);
+    d.set_item("format", data.format.to_string())?;
+    let imus = PyList::empty(py);
+    for inst in &data.imu {
+        let s = &inst.samples;
+        // Increments over dt -> mean rates (NaN where a sample has no interval).
+        let rate = |f: fn(&navfuse_core::ImuSample) -> f64| -> Vec<f64> {
+            s.iter()
+                .map(|x| {
+                    if x.dt_s > 0.0 {
+                        f(x) / x.dt_s
+                    } else {
+                        f64::NAN
+                    }
+                })
+                .collect()
+        };
+        let cols = [
+            ("time_s", s.iter().map(|x| x.t_s).collect()),
+            ("dt_s", s.iter().map(|x| x.dt_s).collect()),
+            ("gyro_x", rate(|x| x.dtheta_b.x)),
+            ("gyro_y", rate(|x| x.dtheta_b.y)),
+            ("gyro_z", rate(|x| x.dtheta_b.z)),
+            ("accel_x", rate(|x| x.dvel_b.x)),
+            ("accel_y", rate(|x| x.dvel_b.y)),
+            ("accel_z", rate(|x| x.dvel_b.z)),
+        ];
+        let i = PyDict::new(py);
+        i.set_item("id", inst.id)?;
+        i.set_item("name", &inst.name)?;
+        i.set_item("rate_hz", inst.nominal_rate_hz)?;
+        i.set_item("columns", float_cols(py, &cols)?)?;
+        imus.append(i)?;
+    }
+    d.set_item("imu", imus)?;
+    let g = &data.gnss;
+    let opt = |v: Option<f64>| v.unwrap_or(f64::NAN);
+    let vel = |v: Option<nalgebra::Vector3<f64>>, i: usize| v.map_or(f64::NAN, |v| v[i]);
+    let small = |v: Option<u8>| v.map_or(f64::NAN, f64::from);
+    let height = match data.gnss_height_ref {
+        navfuse_logs::HeightRef::Msl => "alt_m",
+        navfuse_logs::HeightRef::Ellipsoid => "height_m",
+    };
+    let gnss = [
+        ("time_s", g.iter().map(|x| x.t_s).collect()),
+        ("lat_deg", g.iter().map(|x| x.lat_rad / DEG).collect()),
+        ("lon_deg", g.iter().map(|x| x.lon_rad / DEG).collect()),
+        (height, g.iter().map(|x| x.height_m).collect()),
+        ("vel_n_mps", g.iter().map(|x| vel(x.vel_n_mps, 0)).collect()),
+        ("vel_e_mps", g.iter().map(|x| vel(x.vel_n_mps, 1)).collect()),
+        ("vel_d_mps", g.iter().map(|x| vel(x.vel_n_mps, 2)).collect()),
+        (
+            "fix_type",
+            g.iter().map(|x| small(x.fix.fix_type)).collect(),
+        ),
+        (
+            "num_sats",
+            g.iter().map(|x| small(x.fix.num_sats)).collect(),
+        ),
+        ("hdop", g.iter().map(|x| opt(x.fix.hdop)).collect()),
+    ];
+    d.set_item("gnss", float_cols(py, &gnss)?)?;
+    let o = &data.onboard;
+    let oh = match data.onboard_height_ref {
+        navfuse_logs::HeightRef::Msl => "alt_m",
+        navfuse_logs::HeightRef::Ellipsoid => "height_m",
+    };
+    let onboard = [
+        ("time_s", o.iter().map(|x| x.t_s).collect()),
+        ("lat_deg", o.iter().map(|x| x.lat_rad / DEG).collect()),
+        ("lon_deg", o.iter().map(|x| x.lon_rad / DEG).collect()),
+        (oh, o.iter().map(|x| x.height_m).collect()),
+        ("vel_n_mps", o.iter().map(|x| vel(x.vel_n_mps, 0)).collect()),
+        ("vel_e_mps", o.iter().map(|x| vel(x.vel_n_mps, 1)).collect()),
+        ("vel_d_mps", o.iter().map(|x| vel(x.vel_n_mps, 2)).collect()),
+        (
+            "roll_deg",
+            o.iter().map(|x| opt(x.roll_rad) / DEG).collect(),
+        ),
+        (
+            "pitch_deg",
+            o.iter().map(|x| opt(x.pitch_rad) / DEG).collect(),
+        ),
+        ("yaw_deg", o.iter().map(|x| opt(x.yaw_rad) / DEG).collect()),
+    ];
+    d.set_item("onboard", float_cols(py, &onboard)?)?;
+    d.set_item("vehicle", data.vehicle.clone())?;
+    d.set_item("firmware", data.firmware.clone())?;
+    Ok(d)
+}
+
+/// `navfuse evaluate --json` of a solution CSV against a reference file: the score as JSON.
+#[pyfunction]
+#[pyo3(signature = (solution, reference, config=None))]
+fn evaluate_files(
+    py: Python<'_>,
+    solution: PathBuf,
+    reference: PathBuf,
+    config: Option<PathBuf>,
+) -> PyResult<String> {
+    py.detach(|| -> anyhow::Result<String> {
+        let args = EvaluateArgs {
+            solution,
+            reference,
+            reference_format: None,
+            start: None,
+            end: None,
+            gnss_outage: Vec::new(),
+            config,
+            innovations: None,
+            json: true,
+        };
+        let (score, _) = navfuse::evaluate::evaluate(&args)?;
+        Ok(serde_json::to_string(&score)?)
+    })
+    .map_err(py_err)
+}
+
+#[pymodule]
+fn _navfuse(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("NavfuseError", m.py().get_type::<NavfuseError>())?;
+    m.add_function(wrap_pyfunction!(replay_tables, m)?)?;
+    m.add_function(wrap_pyfunction!(replay_log, m)?)?;
+    m.add_function(wrap_pyfunction!(read_log, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate_files, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,218 @@
+"""The navfuse Python package against the navfuse CLI (issue 21).
+
+The CLI binary is NAVFUSE_BIN, else the workspace's target/debug or target/release build."""
+
+import json
+import os
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import navfuse
+from navfuse import _navfuse
+
+ROOT = Path(__file__).resolve().parents[3]
+SAMPLE = ROOT / "data" / "sample-car"
+CONFIG = SAMPLE / "config.toml"
+
+
+def cli_binary() -> Path:
+    env = os.environ.get("NAVFUSE_BIN")
+    if env:
+        return Path(env)
+    found = [p for p in (ROOT / "target" / "debug" / "navfuse", ROOT / "target" / "release" / "navfuse") if p.exists()]
+    if not found:
+        pytest.fail("no navfuse CLI build: run `cargo build -p navfuse` or set NAVFUSE_BIN")
+    return max(found, key=lambda p: p.stat().st_mtime)
+
+
+def read_csv(path) -> pd.DataFrame:
+    # Read as text, then numpy's exact (correctly rounded) conversion: every value as Rust's
+    # parser reads it; an empty cell is NaN.
+    df = pd.read_csv(path, dtype=str, keep_default_na=False)
+    for c in df.columns:
+        if c != "status":
+            df[c] = df[c].replace("", "nan").to_numpy().astype(np.float64)
+    return df
+
+
+@pytest.fixture(scope="module")
+def sample():
+    imu = read_csv(SAMPLE / "imu.csv.gz")
+    gnss = read_csv(SAMPLE / "gnss.csv")
+    return imu, gnss
+
+
+@pytest.fixture(scope="module")
+def cli_solution(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cli") / "solution.csv"
+    subprocess.run(
+        [str(cli_binary()), "-q", "replay", "--config", str(CONFIG), "--imu", str(SAMPLE / "imu.csv.gz"),
+         "--gnss", str(SAMPLE / "gnss.csv"), "--out", str(out), "--out-rate", "10"],
+        check=True, capture_output=True, timeout=300,
+    )
+    return read_csv(out)
+
+
+def assert_same(sol: "navfuse.Solution", ref: pd.DataFrame):
+    assert list(sol.keys()) == list(ref.columns)
+    n = len(ref)
+    for name in ref.columns:
+        got = sol[name]
+        assert len(got) == n, name
+        if name == "status":
+            assert list(got) == list(ref[name].astype(str)), name
+            continue
+        want = ref[name].to_numpy(dtype=float)
+        assert np.array_equal(np.isnan(got), np.isnan(want)), f"{name}: empty cells differ"
+        ok = ~np.isnan(want)
+        diff = np.max(np.abs(got[ok] - want[ok]), initial=0.0)
+        assert diff <= 1e-12, f"{name}: differs by {diff}"
+
+
+def test_replay_equals_cli(sample, cli_solution):
+    imu, gnss = sample
+    sol, summary = navfuse.replay(imu, gnss, CONFIG, out_rate_hz=10)
+    assert len(cli_solution) > 1000
+    assert_same(sol, cli_solution)
+    assert summary["rows"] == len(cli_solution)
+    assert summary["stats"]["gnss_pos_used"] > 100
+    assert summary["warnings"] == []
+    assert "solution rows" in summary["text"]
+    df = sol.to_pandas()
+    assert list(df.columns) == list(cli_solution.columns) and len(df) == len(cli_solution)
+
+
+def test_every_input_kind_gives_the_same_solution(sample):
+    imu, gnss = sample
+    imu, gnss = imu.iloc[:12000], gnss[gnss["t_s"] <= 120.0]
+    config_text = CONFIG.read_text()
+    ref, _ = navfuse.replay(imu, gnss, str(CONFIG))
+    as_dict = lambda df: {c: df[c].to_numpy() for c in df.columns}
+    as_struct = lambda df: df.to_records(index=False)
+    for imu_in, gnss_in, cfg in [
+        (as_dict(imu), as_dict(gnss), config_text),
+        (as_struct(imu), as_struct(gnss), CONFIG),
+        (as_dict(imu), as_struct(gnss), {"imu": {"gyro_arw_deg_per_sqrt_h": 0.3, "accel_vrw_mps_per_sqrt_h": 0.1,
+                                                 "gyro_bias_std_dph": 2.0, "gyro_bias_corr_time_s": 300.0,
+                                                 "accel_bias_std_mps2": 0.0002, "accel_bias_corr_time_s": 300.0,
+                                                 "gyro_bias_initial_std_dph": 20.0, "accel_bias_initial_std_mps2": 0.1,
+                                                 "rate_hz": 100.0},
+                                         "gnss": {"pos_std_m": [1.5, 1.5, 3.0], "vel_std_mps": [0.1, 0.1, 0.15]}}),
+    ]:
+        sol, _ = navfuse.replay(imu_in, gnss_in, cfg)
+        assert set(sol) == set(ref)
+        for k in ref:
+            if k == "status":
+                assert list(sol[k]) == list(ref[k])
+            else:
+                np.testing.assert_array_equal(sol[k], ref[k], err_msg=k)
+    assert len(ref["time_s"]) > 5000
+
+
+def test_options_match_the_cli(sample, tmp_path):
+    imu, gnss = sample
+    imu, gnss = imu.iloc[:20000], gnss[gnss["t_s"] <= 200.0]
+    imu_p, gnss_p, out = tmp_path / "imu.csv", tmp_path / "gnss.csv", tmp_path / "sol.csv"
+    imu.to_csv(imu_p, index=False, float_format="%.17g")
+    gnss.to_csv(gnss_p, index=False, float_format="%.17g")
+    subprocess.run(
+        [str(cli_binary()), "-q", "replay", "--config", str(CONFIG), "--imu", str(imu_p), "--gnss", str(gnss_p),
+         "--out", str(out), "--out-rate", "5", "--start", "10", "--end", "190", "--gnss-outage", "120:30",
+         "--smooth"],
+        check=True, capture_output=True, timeout=300,
+    )
+    sol, summary = navfuse.replay(imu, gnss, CONFIG, out_rate_hz=5, start=10, end=190, gnss_outages=[(120, 30)],
+                                  smooth=True)
+    assert_same(sol, read_csv(out))
+    assert summary["gnss_excluded"] > 30
+
+
+def small_inputs(sample):
+    imu, gnss = sample
+    return imu.iloc[:3000].copy(), gnss[gnss["t_s"] <= 30.0].copy()
+
+
+def test_missing_column_raises(sample):
+    imu, gnss = small_inputs(sample)
+    with pytest.raises(navfuse.NavfuseError, match=r"imu: missing column\(s\) gyro_y"):
+        navfuse.replay(imu.drop(columns=["gyro_y"]), gnss, CONFIG)
+    with pytest.raises(navfuse.NavfuseError, match=r"gnss: missing column\(s\) lat_deg"):
+        navfuse.replay(imu, gnss.drop(columns=["lat_deg"]), CONFIG)
+
+
+def test_nan_time_raises(sample):
+    imu, gnss = small_inputs(sample)
+    imu.loc[100, "t_s"] = np.nan
+    with pytest.raises(navfuse.NavfuseError, match=r"imu: row 100: t_s is NaN"):
+        navfuse.replay(imu, gnss, CONFIG)
+
+
+def test_wrong_types_raise(sample):
+    imu, gnss = small_inputs(sample)
+    bad = imu.copy()
+    bad["gyro_x"] = bad["gyro_x"].astype(str)
+    with pytest.raises(TypeError, match=r"imu: column gyro_x has dtype"):
+        navfuse.replay(bad, gnss, CONFIG)
+    with pytest.raises(TypeError, match=r"expected a numpy structured array"):
+        navfuse.replay([1, 2, 3], gnss, CONFIG)
+    with pytest.raises(TypeError, match=r"config: expected"):
+        navfuse.replay(imu, gnss, 42)
+    with pytest.raises(navfuse.NavfuseError, match="same length|rows"):
+        navfuse.replay({"t_s": [0.0, 1.0], "gyro_x": [0.0]}, gnss, CONFIG)
+
+
+def test_bad_config_raises_with_the_cli_message(sample):
+    imu, gnss = small_inputs(sample)
+    with pytest.raises(navfuse.NavfuseError, match="no_such_key"):
+        navfuse.replay(imu, gnss, "[imu]\nno_such_key = 1\n")
+    with pytest.raises(navfuse.NavfuseError, match="not before"):
+        navfuse.replay(imu, gnss, CONFIG, start=20, end=10)
+    with pytest.raises(navfuse.NavfuseError, match="out-rate"):
+        navfuse.replay(imu, gnss, CONFIG, out_rate_hz=-1)
+
+
+def test_the_gil_is_released(sample):
+    imu, gnss = sample
+    imu_c = navfuse._columns(imu, "imu")
+    gnss_c = navfuse._columns(gnss, "gnss")
+    result = {}
+
+    def run():
+        t0 = time.perf_counter()
+        result["out"] = _navfuse.replay_tables(imu_c, gnss_c, None, "path", str(CONFIG), False, [], None, None, 10.0)
+        result["wall"] = time.perf_counter() - t0
+
+    th = threading.Thread(target=run)
+    spins = 0
+    th.start()
+    while th.is_alive():
+        spins += 1
+    th.join()
+    assert result["out"][1]["rows"] > 1000
+    # With the GIL held for the whole run this loop could not advance at all while it ran.
+    assert result["wall"] > 0.05
+    assert spins > 10_000, f"only {spins} loop turns in {result['wall']:.2f} s"
+
+
+def test_evaluate_equals_the_cli(sample, tmp_path):
+    imu, gnss = sample
+    sol, _ = navfuse.replay(imu, gnss, CONFIG, out_rate_hz=10)
+    score = navfuse.evaluate(sol, SAMPLE / "truth.csv")
+    out = tmp_path / "sol.csv"
+    subprocess.run(
+        [str(cli_binary()), "-q", "replay", "--config", str(CONFIG), "--imu", str(SAMPLE / "imu.csv.gz"),
+         "--gnss", str(SAMPLE / "gnss.csv"), "--out", str(out), "--out-rate", "10"],
+        check=True, capture_output=True, timeout=300,
+    )
+    want = subprocess.run(
+        [str(cli_binary()), "evaluate", "--json", "--solution", str(out), "--reference", str(SAMPLE / "truth.csv")],
+        check=True, capture_output=True, timeout=300, text=True,
+    ).stdout
+    assert score == json.loads(want)
+    assert score == navfuse.evaluate(out, SAMPLE / "truth.csv")

@@ -1,0 +1,348 @@
+//! Replay of inputs held in memory (the Python package, issue 21): columns named in the one
+//! vocabulary of [`navfuse_io::columns`], turned into samples the way the CSV readers turn
+//! rows into samples, then the very pipeline of `navfuse replay --imu --gnss`
+//! ([`replay::run_pipeline`] and [`replay::check_solution`]), so that the solution CSV it
+//! writes is the CLI's, byte for byte, for the same values.
+
+use crate::cli::ReplayArgs;
+use crate::replay::{self, Extent, ImuInput, Summary};
+use anyhow::{bail, Result};
+use nalgebra::Vector3;
+use navfuse_config::Plan;
+use navfuse_core::{GnssFix, GnssSample, ImuSample, OdoSample, Sample, VelAxes};
+use navfuse_io::columns::{self, Found, Quantity};
+use navfuse_io::csvfmt::{RateHold, RateSampler};
+use navfuse_io::{Merged, ReadError, SkipLog};
+use std::path::Path;
+use std::time::Instant;
+
+/// A table of named float columns of equal length (one input: IMU, GNSS or wheel speed).
+/// `name` stands where a file name would in messages (`imu`, `gnss`, `odo`).
+#[derive(Debug, Clone)]
+pub struct Table {
+    pub name: String,
+    pub columns: Vec<(String, Vec<f64>)>,
+}
+
+impl Table {
+    /// Check that every column has the same length; the row count.
+    fn rows(&self) -> Result<usize> {
+        let n = self.columns.first().map_or(0, |(_, c)| c.len());
+        if let Some((name, c)) = self.columns.iter().find(|(_, c)| c.len() != n) {
+            bail!(
+                "{}: column {name} has {} rows, the first column {n}",
+                self.name,
+                c.len()
+            );
+        }
+        Ok(n)
+    }
+
+    /// The quantities `qs`, found by any of their names as a CSV header would be.
+    fn find(&self, qs: &[Quantity]) -> Vec<Option<Found>> {
+        let names = self.columns.iter().map(|(n, _)| n.as_str());
+        qs.iter().map(|q| q.find(names.clone())).collect()
+    }
+
+    /// The same message as the CSV readers' for absent columns.
+    fn require(&self, found: &[Option<Found>], qs: &[Quantity], upto: usize) -> Result<()> {
+        let missing: Vec<String> = (0..upto)
+            .filter(|&i| found[i].is_none())
+            .map(|i| qs[i].describe())
+            .collect();
+        if !missing.is_empty() {
+            bail!("{}: missing column(s) {}", self.name, missing.join(", "));
+        }
+        Ok(())
+    }
+
+    /// Value of a found column at row `k`, in SI (as the CSV reader scales it).
+    fn get(&self, f: Option<Found>, k: usize) -> Option<f64> {
+        f.map(|f| self.columns[f.index].1[k] * f.to_si)
+    }
+
+    /// Time must be a finite number on every row: a NaN time is an error here (a CSV cell
+    /// cannot hold one by accident; an array can).
+    fn check_time(&self, f: Option<Found>, n: usize) -> Result<()> {
+        let Some(found) = f else { return Ok(()) };
+        if let Some(k) = (0..n).find(|&k| !self.columns[found.index].1[k].is_finite()) {
+            bail!(
+                "{}: row {k}: {} is {} (times must be finite numbers)",
+                self.name,
+                found.name,
+                self.columns[found.index].1[k]
+            );
+        }
+        Ok(())
+    }
+}
+
+const IMU_COLS: [Quantity; 7] = [
+    columns::TIME,
+    columns::GYRO[0],
+    columns::GYRO[1],
+    columns::GYRO[2],
+    columns::ACCEL[0],
+    columns::ACCEL[1],
+    columns::ACCEL[2],
+];
+
+const GNSS_COLS: [Quantity; 17] = [
+    columns::TIME,
+    columns::LAT,
+    columns::LON,
+    columns::VEL[0],
+    columns::VEL[1],
+    columns::VEL[2],
+    columns::POS_STD[0],
+    columns::POS_STD[1],
+    columns::POS_STD[2],
+    columns::VEL_STD[0],
+    columns::VEL_STD[1],
+    columns::VEL_STD[2],
+    columns::FIX_TYPE,
+    columns::NUM_SATS,
+    columns::HDOP,
+    columns::HEIGHT,
+    columns::ALT,
+];
+
+const ODO_COLS: [Quantity; 2] = [columns::TIME, columns::SPEED];
+
+/// IMU rates -> increments, as the CSV reader's rows (each row holding forward).
+fn imu_samples(t: &Table) -> Result<Vec<ImuSample>> {
+    let n = t.rows()?;
+    let f = t.find(&IMU_COLS);
+    t.require(&f, &IMU_COLS, 7)?;
+    t.check_time(f[0], n)?;
+    let mut rates = RateSampler::new(RateHold::Forward);
+    let v3 = |i: usize, k: usize| -> Vector3<f64> {
+        Vector3::new(
+            t.get(f[i], k).unwrap_or(f64::NAN),
+            t.get(f[i + 1], k).unwrap_or(f64::NAN),
+            t.get(f[i + 2], k).unwrap_or(f64::NAN),
+        )
+    };
+    Ok((0..n)
+        .map(|k| rates.push(t.get(f[0], k).unwrap_or(f64::NAN), v3(1, k), v3(4, k)))
+        .collect())
+}
+
+/// GNSS rows -> epochs, as the CSV reader's: a NaN stands for an empty cell (an absent
+/// optional value; a row without position is skipped and logged).
+fn gnss_samples(t: &Table) -> Result<(Vec<GnssSample>, SkipLog)> {
+    let n = t.rows()?;
+    let f = t.find(&GNSS_COLS);
+    t.require(&f, &GNSS_COLS, 3)?;
+    t.check_time(f[0], n)?;
+    let height = if f[15].is_some() {
+        15
+    } else if f[16].is_some() {
+        16
+    } else {
+        bail!(
+            "{}: missing column(s) {}, or {}",
+            t.name,
+            columns::HEIGHT.describe(),
+            columns::ALT.describe()
+        );
+    };
+    let get = |i: usize, k: usize| t.get(f[i], k).filter(|x| !x.is_nan());
+    let vec3 = |i: usize, k: usize| match (get(i, k), get(i + 1, k), get(i + 2, k)) {
+        (Some(a), Some(b), Some(c)) => Some(Vector3::new(a, b, c)),
+        _ => None,
+    };
+    let horizontal = |i: usize, k: usize| match (get(i, k), get(i + 1, k)) {
+        (Some(a), Some(b)) => Some(Vector3::new(a, b, 0.0)),
+        _ => None,
+    };
+    let small = |i: usize, k: usize| {
+        get(i, k)
+            .filter(|x| x.is_finite() && *x >= 0.0 && *x < 256.0)
+            .map(|x| x as u8)
+    };
+    let mut out = Vec::with_capacity(n);
+    let mut skipped = SkipLog::default();
+    for k in 0..n {
+        let req = |i: usize| {
+            get(i, k).ok_or_else(|| {
+                format!(
+                    "empty {}",
+                    f[i].map_or(GNSS_COLS[i].canonical(), |f| f.name)
+                )
+            })
+        };
+        let row = || -> Result<GnssSample, String> {
+            let (vel_n_mps, vel_std_mps, vel_axes) = match vec3(3, k) {
+                Some(v) => (Some(v), vec3(9, k), VelAxes::Ned),
+                None => match horizontal(3, k) {
+                    Some(v) => (Some(v), horizontal(9, k), VelAxes::Horizontal),
+                    None => (None, None, VelAxes::Ned),
+                },
+            };
+            Ok(GnssSample {
+                t_s: req(0)?,
+                lat_rad: req(1)?,
+                lon_rad: req(2)?,
+                height_m: req(height)?,
+                vel_n_mps,
+                pos_std_m: vec3(6, k),
+                vel_std_mps,
+                vel_axes,
+                fix: GnssFix {
+                    fix_type: small(12, k),
+                    num_sats: small(13, k),
+                    hdop: get(14, k),
+                },
+            })
+        };
+        match row() {
+            Ok(g) => out.push(g),
+            Err(msg) => skipped.push(|| format!("{}: row {k}: {msg}", t.name)),
+        }
+    }
+    Ok((out, skipped))
+}
+
+/// Wheel speeds, as the CSV reader's: a row with a non-finite value is skipped and logged.
+fn odo_samples(t: &Table) -> Result<(Vec<OdoSample>, SkipLog)> {
+    let n = t.rows()?;
+    let f = t.find(&ODO_COLS);
+    t.require(&f, &ODO_COLS, 2)?;
+    t.check_time(f[0], n)?;
+    let mut out = Vec::with_capacity(n);
+    let mut skipped = SkipLog::default();
+    for k in 0..n {
+        match (t.get(f[0], k), t.get(f[1], k)) {
+            (Some(t_s), Some(speed_mps)) if speed_mps.is_finite() => {
+                out.push(OdoSample { t_s, speed_mps })
+            }
+            _ => skipped.push(|| format!("{}: row {k}: non-finite speed", t.name)),
+        }
+    }
+    Ok((out, skipped))
+}
+
+/// `navfuse replay --imu --gnss [--odo]` over tables in memory: the solution goes to
+/// `args.out` (written atomically, as the CLI writes it). `args` carries the options (rate,
+/// span, outages, smoothing); its file inputs are ignored.
+pub fn replay(
+    mut plan: Plan,
+    imu: &Table,
+    gnss: &Table,
+    odo: Option<&Table>,
+    args: &ReplayArgs,
+) -> Result<Summary> {
+    // The checks `replay::replay` makes of the options before it opens any file.
+    if let Some(hz) = args.out_rate {
+        if !(hz.is_finite() && hz > 0.0) {
+            bail!("--out-rate must be a positive number of Hz, got {hz}");
+        }
+    }
+    if let (Some(s), Some(e)) = (args.start, args.end) {
+        if s.partial_cmp(&e) != Some(std::cmp::Ordering::Less) {
+            bail!("--start {s} is not before --end {e}: the time span is empty");
+        }
+    }
+    let wall = Instant::now();
+    let imu_all = imu_samples(imu)?;
+    let (gnss_all, gskip) = gnss_samples(gnss)?;
+    if gnss_all.is_empty() && gskip.count > 0 {
+        bail!(
+            "{}: no GNSS epoch could be read ({} rows skipped; first: {})",
+            gnss.name,
+            gskip.count,
+            gskip.first.first().map_or("", String::as_str)
+        );
+    }
+    let imu_n = imu_all.len() as u64;
+    let imu_iter: replay::ImuIter = Box::new(imu_all.into_iter().map(Ok::<_, ReadError>));
+    let (imu_iter, imu_hz, from) = match (args.out_rate, plan.imu_rate_hz) {
+        (None, _) => (imu_iter, None, ""),
+        (Some(_), Some(hz)) => (imu_iter, Some(hz), "[imu] rate_hz in the config"),
+        (Some(_), None) => {
+            let (imu, hz) = replay::measured_rate(imu_iter);
+            (imu, hz, "measured on the file's first samples")
+        }
+    };
+    let (out_rate, rate_note) = imu_hz.map_or((args.out_rate, None), |hz| {
+        replay::cap_out_rate(args.out_rate, hz, from)
+    });
+    let args = &ReplayArgs {
+        out_rate,
+        odo: odo.map(|t| t.name.clone().into()),
+        ..args.clone()
+    };
+    let odo = odo.map(odo_samples).transpose()?;
+    if odo.is_none() {
+        plan.nav.odo.enabled = false;
+    }
+    replay::calibration_overrides(&mut plan, args);
+    let start = args.start.or(plan.initial.as_ref().and_then(|(t, _)| *t));
+    let end = args.end;
+    let gnss_in_file = gnss_all.len();
+    let kept: Vec<GnssSample> = gnss_all
+        .into_iter()
+        .filter(|g| replay::keep_gnss(args, start, g.t_s))
+        .collect();
+    let gnss_excluded = gnss_in_file - kept.len();
+    let mounting = plan.mounting;
+    let mut span: Option<(f64, f64)> = None;
+    if let (Some(f), Some(l)) = (imu_t(imu, 0), imu_t(imu, imu_n.saturating_sub(1) as usize)) {
+        span = Some((f, l));
+    }
+    let imu_iter = imu_iter
+        .filter(move |s| match s {
+            Ok(s) => start.is_none_or(|t0| s.t_s >= t0 - 1e-9) && end.is_none_or(|t1| s.t_s <= t1),
+            Err(_) => true,
+        })
+        .map(move |s| s.map(|s| replay::mount(s, mounting)));
+    let mut aiding: Vec<Sample> = kept.into_iter().map(Sample::Gnss).collect();
+    let mut odo_skip = None;
+    if let Some((odo, skip)) = odo {
+        aiding.extend(
+            odo.into_iter()
+                .filter(|o| start.is_none_or(|s| o.t_s >= s) && end.is_none_or(|e| o.t_s <= e))
+                .map(Sample::Odo),
+        );
+        odo_skip = Some(skip);
+    }
+    let samples = Merged::with_aiding(imu_iter, aiding);
+    let mut summary = Summary {
+        gnss_in_file,
+        gnss_excluded,
+        notes: rate_note.into_iter().collect(),
+        ..Summary::default()
+    };
+    let pending = replay::run_pipeline(
+        &plan,
+        samples,
+        args,
+        args.out_file()?,
+        &mut summary,
+        Extent::Samples(imu_n),
+    )?;
+    summary.wall_s = wall.elapsed().as_secs_f64();
+    summary.imu_input_span = span;
+    summary.skipped.push((gnss.name.clone(), gskip));
+    if let (Some(t), Some(skip)) = (&args.odo, odo_skip) {
+        summary.skipped.push((t.display().to_string(), skip));
+    }
+    summary.skipped.push((imu.name.clone(), SkipLog::default()));
+    let input = ImuInput {
+        path: Path::new(&imu.name),
+        format: None,
+        unreadable: SkipLog::default(),
+    };
+    replay::check_solution(&mut summary, args, &plan, &input)?;
+    pending.commit()?;
+    replay::write_innovations_if_asked(args, &summary)?;
+    Ok(summary)
+}
+
+/// The IMU time of row `k` (the first and last row give the input's span before
+/// `--start`/`--end`; times are checked finite).
+fn imu_t(t: &Table, k: usize) -> Option<f64> {
+    let f = columns::TIME.find(t.columns.iter().map(|(n, _)| n.as_str()))?;
+    t.columns[f.index].1.get(k).map(|v| v * f.to_si)
+}
