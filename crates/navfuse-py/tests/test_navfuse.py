@@ -216,3 +216,44 @@ def test_evaluate_equals_the_cli(sample, tmp_path):
     ).stdout
     assert score == json.loads(want)
     assert score == navfuse.evaluate(out, SAMPLE / "truth.csv")
+
+
+def shared_data() -> Path:
+    """The reference data beside the checkout; skipped visibly when absent, a failure when
+    NAVFUSE_REQUIRE_DATA (set by .ci/run) or CI is set (as tests/common does)."""
+    p = ROOT.parent / "shared" / "data"
+    if p.is_dir():
+        return p
+    if os.environ.get("NAVFUSE_REQUIRE_DATA") or os.environ.get("CI"):
+        pytest.fail("../shared/data not found, and CI must not skip the tests that need it")
+    pytest.skip("skipped: ../shared/data not found")
+
+
+@pytest.mark.parametrize("name,ext", [("px4_sitl_mission", "ulg"), ("ap_copter_cuavv5_a", "bin")])
+def test_replay_log_equals_cli(tmp_path, name, ext):
+    log = shared_data() / "logs" / name / f"{name}.{ext}"
+    out = tmp_path / "sol.csv"
+    subprocess.run([str(cli_binary()), "-q", "replay", str(log), "--out", str(out), "--out-rate", "10"],
+                   check=True, capture_output=True, timeout=300)
+    sol, summary = navfuse.replay_log(log, out_rate_hz=10)
+    assert_same(sol, read_csv(out))
+    assert summary["rows"] == len(sol["time_s"]) > 100
+    data = navfuse.read_log(log)
+    assert data["format"] and data["imu"]
+    imu = max(data["imu"], key=lambda i: i["rate_hz"])
+    assert len(imu["data"]["time_s"]) >= summary["imu_read"] > 100
+    assert np.isfinite(imu["data"]["gyro_x"][1:]).mean() > 0.99
+    assert len(data["gnss"]["time_s"]) > 10 and len(data["onboard"]["lat_deg"]) > 10
+    lat = data["onboard"]["lat_deg"]
+    assert np.all(np.abs(lat[np.isfinite(lat)]) <= 90.0)
+
+
+def test_replay_log_errors_like_the_cli(tmp_path):
+    bad = tmp_path / "corrupt.ulg"
+    bad.write_bytes(b"ULog\x01\x12\x35" + bytes(range(256)) * 4)
+    cli = subprocess.run([str(cli_binary()), "-q", "replay", str(bad), "--out", str(tmp_path / "o.csv")],
+                         capture_output=True, timeout=60, text=True)
+    assert cli.returncode != 0
+    with pytest.raises(navfuse.NavfuseError) as e:
+        navfuse.replay_log(bad)
+    assert cli.stderr.strip() == "error: " + str(e.value)
