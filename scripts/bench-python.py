@@ -61,11 +61,17 @@ def main() -> int:
             t0 = time.perf_counter()
             sol, summary = navfuse.replay(imu, gnss, CONFIG, out_rate_hz=10)
             py.append(time.perf_counter() - t0)
-        ref = np.genfromtxt(tmp / "sol.csv", delimiter=",", names=True, dtype=None, encoding="utf-8")
-        same = all(
-            np.array_equal(sol[n], ref[n], equal_nan=True) if n != "status" else list(sol[n]) == list(ref[n])
-            for n in ref.dtype.names
-        )
+        # The CLI's CSV read as text and converted exactly (an empty cell is NaN).
+        with open(tmp / "sol.csv", encoding="utf-8") as f:
+            header = f.readline().strip().split(",")
+            cells = list(zip(*(line.rstrip("\n").split(",") for line in f)))
+        same = True
+        for n, col in zip(header, cells):
+            if n == "status":
+                same &= list(sol[n]) == list(col)
+            else:
+                want = np.array([float(c) if c else np.nan for c in col])
+                same &= bool(np.array_equal(sol[n], want, equal_nan=True))
     two = []
     for _ in range(a.repeat):
         ths = [threading.Thread(target=navfuse.replay, args=(imu, gnss, CONFIG), kwargs={"out_rate_hz": 10})

@@ -51,7 +51,7 @@ fn py_err(e: anyhow::Error) -> PyErr {
 
 /// Little-endian float64 bytes (what `numpy.ndarray.tobytes()` gives for `<f8`) -> values.
 fn floats(name: &str, b: &[u8]) -> PyResult<Vec<f64>> {
-    if b.len() % 8 != 0 {
+    if !b.len().is_multiple_of(8) {
         return Err(NavfuseError::new_err(format!(
             "column {name}: {} bytes is not a whole number of float64 values",
             b.len()
