@@ -448,6 +448,130 @@ fn evaluate_files(
     .map_err(py_err)
 }
 
+/// The streaming replay: `push_imu`/`push_gnss` from the caller's loop, `finish` for the
+/// solution (see [`navfuse::memory::Stream`]).
+#[pyclass(module = "navfuse._navfuse")]
+struct Stream {
+    inner: Option<navfuse::memory::Stream>,
+    dir: Option<tempfile::TempDir>,
+}
+
+impl Stream {
+    fn inner(&mut self) -> PyResult<&mut navfuse::memory::Stream> {
+        self.inner
+            .as_mut()
+            .ok_or_else(|| NavfuseError::new_err("the navigator is finished: make a new one"))
+    }
+}
+
+fn vec3(name: &str, v: Vec<f64>) -> PyResult<nalgebra::Vector3<f64>> {
+    match v.as_slice() {
+        [a, b, c] => Ok(nalgebra::Vector3::new(*a, *b, *c)),
+        _ => Err(NavfuseError::new_err(format!(
+            "{name}: expected 3 values, got {}",
+            v.len()
+        ))),
+    }
+}
+
+#[pymethods]
+impl Stream {
+    #[new]
+    #[pyo3(signature = (config_kind, config, smooth, gnss_outages, start, end, out_rate_hz))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        config_kind: &str,
+        config: &str,
+        smooth: bool,
+        gnss_outages: Vec<(f64, f64)>,
+        start: Option<f64>,
+        end: Option<f64>,
+        out_rate_hz: Option<f64>,
+    ) -> PyResult<Self> {
+        let run = || -> anyhow::Result<Self> {
+            let (text, name) = config_text(config_kind, config)?;
+            let plan = navfuse_config::parse(&text, &name)?;
+            let dir = tempfile::tempdir()?;
+            let out = dir.path().join("solution.csv");
+            let args = replay_args(out, smooth, gnss_outages, start, end, out_rate_hz)?;
+            Ok(Stream {
+                inner: Some(navfuse::memory::Stream::start(plan, &args)?),
+                dir: Some(dir),
+            })
+        };
+        run().map_err(py_err)
+    }
+
+    /// One IMU row: time (s), gyro (rad/s, 3 values), accel (m/s^2, 3 values).
+    fn push_imu(
+        &mut self,
+        py: Python<'_>,
+        t_s: f64,
+        gyro: Vec<f64>,
+        accel: Vec<f64>,
+    ) -> PyResult<()> {
+        let (w, f) = (vec3("gyro", gyro)?, vec3("accel", accel)?);
+        let s = self.inner()?;
+        // A full queue waits for the pipeline thread: without the GIL.
+        py.detach(|| s.push_imu(t_s, w, f)).map_err(py_err)
+    }
+
+    /// One GNSS epoch (degrees, metres; the optional values None).
+    #[pyo3(signature = (t_s, lat_deg, lon_deg, height_m, vel_n_mps=None, pos_std_m=None, vel_std_mps=None, fix_type=None, num_sats=None, hdop=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn push_gnss(
+        &mut self,
+        py: Python<'_>,
+        t_s: f64,
+        lat_deg: f64,
+        lon_deg: f64,
+        height_m: f64,
+        vel_n_mps: Option<Vec<f64>>,
+        pos_std_m: Option<Vec<f64>>,
+        vel_std_mps: Option<Vec<f64>>,
+        fix_type: Option<u8>,
+        num_sats: Option<u8>,
+        hdop: Option<f64>,
+    ) -> PyResult<()> {
+        let g = navfuse_core::GnssSample {
+            t_s,
+            lat_rad: lat_deg * DEG,
+            lon_rad: lon_deg * DEG,
+            height_m,
+            vel_n_mps: vel_n_mps.map(|v| vec3("vel_n_mps", v)).transpose()?,
+            pos_std_m: pos_std_m.map(|v| vec3("pos_std_m", v)).transpose()?,
+            vel_std_mps: vel_std_mps.map(|v| vec3("vel_std_mps", v)).transpose()?,
+            vel_axes: navfuse_core::VelAxes::Ned,
+            fix: navfuse_core::GnssFix {
+                fix_type,
+                num_sats,
+                hdop,
+            },
+        };
+        let s = self.inner()?;
+        py.detach(|| s.push_gnss(g)).map_err(py_err)
+    }
+
+    /// End the input: (solution columns, summary).
+    fn finish<'py>(
+        &mut self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyList>, Bound<'py, PyDict>)> {
+        let s = self
+            .inner
+            .take()
+            .ok_or_else(|| NavfuseError::new_err("the navigator is finished: make a new one"))?;
+        let dir = self.dir.take();
+        let run = move || -> anyhow::Result<(Columns, Summary)> {
+            let summary = s.finish()?;
+            let dir = dir.ok_or_else(|| anyhow::anyhow!("no output directory"))?;
+            Ok((read_solution(&dir.path().join("solution.csv"))?, summary))
+        };
+        let (cols, summary) = py.detach(run).map_err(py_err)?;
+        Ok((columns_dict(py, &cols)?, summary_dict(py, &summary)?))
+    }
+}
+
 #[pymodule]
 fn _navfuse(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("NavfuseError", m.py().get_type::<NavfuseError>())?;
@@ -455,5 +579,6 @@ fn _navfuse(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(replay_log, m)?)?;
     m.add_function(wrap_pyfunction!(read_log, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate_files, m)?)?;
+    m.add_class::<Stream>()?;
     Ok(())
 }

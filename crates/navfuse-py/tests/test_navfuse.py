@@ -257,3 +257,47 @@ def test_replay_log_errors_like_the_cli(tmp_path):
     with pytest.raises(navfuse.NavfuseError) as e:
         navfuse.replay_log(bad)
     assert cli.stderr.strip() == "error: " + str(e.value)
+
+
+def push_all(nav, imu: pd.DataFrame, gnss: pd.DataFrame):
+    """Push the rows in the order replay merges files: each GNSS epoch before the first IMU
+    row at or after its time (epochs after the last IMU row have nothing to land on)."""
+    g = gnss.to_dict("list")
+    cols = ["vel_n", "vel_e", "vel_d"], ["std_n", "std_e", "std_d"], ["std_vn", "std_ve", "std_vd"]
+    k = 0
+    for row in imu.itertuples(index=False):
+        while k < len(g["t_s"]) and g["t_s"][k] <= row.t_s:
+            vel, pos_std, vel_std = ([g[c][k] for c in cs] for cs in cols)
+            nav.push_gnss(g["t_s"][k], g["lat_deg"][k], g["lon_deg"][k], g["height_m"][k],
+                          vel_n_mps=vel, pos_std_m=pos_std, vel_std_mps=vel_std)
+            k += 1
+        nav.push_imu(row.t_s, (row.gyro_x, row.gyro_y, row.gyro_z), (row.accel_x, row.accel_y, row.accel_z))
+
+
+@pytest.mark.parametrize("options", [{"out_rate_hz": 10}, {"out_rate_hz": 5, "gnss_outages": [(200, 40)], "smooth": True}])
+def test_navigator_equals_replay(sample, options):
+    imu, gnss = sample
+    imu, gnss = imu.iloc[:40000], gnss[gnss["t_s"] <= 400.0]
+    want, want_summary = navfuse.replay(imu, gnss, CONFIG, **options)
+    nav = navfuse.Navigator(CONFIG, **options)
+    push_all(nav, imu, gnss)
+    got, summary = nav.solution()
+    assert list(got) == list(want) and len(want["time_s"]) > 1000
+    for k in want:
+        if k == "status":
+            assert list(got[k]) == list(want[k])
+        else:
+            np.testing.assert_array_equal(got[k], want[k], err_msg=k)
+    assert summary["stats"] == want_summary["stats"]
+    with pytest.raises(navfuse.NavfuseError, match="finished"):
+        nav.push_imu(1e9, (0, 0, 0), (0, 0, -9.8))
+
+
+def test_navigator_bad_input():
+    nav = navfuse.Navigator(CONFIG)
+    with pytest.raises(navfuse.NavfuseError, match="finite"):
+        nav.push_imu(float("nan"), (0, 0, 0), (0, 0, -9.8))
+    with pytest.raises(navfuse.NavfuseError, match="3 values"):
+        nav.push_imu(0.0, (0, 0), (0, 0, -9.8))
+    with pytest.raises(navfuse.NavfuseError, match="no IMU sample|IMU"):
+        nav.solution()

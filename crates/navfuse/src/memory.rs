@@ -6,7 +6,7 @@
 
 use crate::cli::ReplayArgs;
 use crate::replay::{self, Extent, ImuInput, Summary};
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use nalgebra::Vector3;
 use navfuse_config::Plan;
 use navfuse_core::{GnssFix, GnssSample, ImuSample, OdoSample, Sample, VelAxes};
@@ -345,4 +345,150 @@ pub fn replay(
 fn imu_t(t: &Table, k: usize) -> Option<f64> {
     let f = columns::TIME.find(t.columns.iter().map(|(n, _)| n.as_str()))?;
     t.columns[f.index].1.get(k).map(|v| v * f.to_si)
+}
+
+/// A replay fed sample by sample from the caller's own loop (the Python `Navigator`): the
+/// pipeline of [`replay`] runs on a thread of its own, reading the samples pushed here in
+/// the order they are pushed (push each GNSS epoch before the first IMU sample at or after
+/// its time, as [`Merged`] orders files). [`Stream::finish`] ends the input and returns the
+/// summary, the solution committed to `args.out`.
+pub struct Stream {
+    tx: Option<std::sync::mpsc::SyncSender<Sample>>,
+    worker: Option<std::thread::JoinHandle<Result<(Summary, crate::output::Pending)>>>,
+    rates: RateSampler,
+    plan: Plan,
+    args: ReplayArgs,
+    start: Option<f64>,
+    gnss_in: usize,
+    gnss_excluded: usize,
+    imu_span: Option<(f64, f64)>,
+    wall: Instant,
+}
+
+/// Samples in flight between the caller and the pipeline thread.
+const STREAM_DEPTH: usize = 4096;
+
+impl Stream {
+    /// Start the pipeline (the options as in [`replay`]; `--out-rate` is capped at the
+    /// config's `[imu] rate_hz` when it gives one).
+    pub fn start(mut plan: Plan, args: &ReplayArgs) -> Result<Stream> {
+        if let Some(hz) = args.out_rate {
+            if !(hz.is_finite() && hz > 0.0) {
+                bail!("--out-rate must be a positive number of Hz, got {hz}");
+            }
+        }
+        if let (Some(s), Some(e)) = (args.start, args.end) {
+            if s.partial_cmp(&e) != Some(std::cmp::Ordering::Less) {
+                bail!("--start {s} is not before --end {e}: the time span is empty");
+            }
+        }
+        let (out_rate, rate_note) = match plan.imu_rate_hz {
+            Some(hz) => replay::cap_out_rate(args.out_rate, hz, "[imu] rate_hz in the config"),
+            None => (args.out_rate, None),
+        };
+        let args = ReplayArgs {
+            out_rate,
+            odo: None,
+            ..args.clone()
+        };
+        plan.nav.odo.enabled = false;
+        replay::calibration_overrides(&mut plan, &args);
+        let start = args.start.or(plan.initial.as_ref().and_then(|(t, _)| *t));
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Sample>(STREAM_DEPTH);
+        let (p, a) = (plan.clone(), args.clone());
+        let worker = std::thread::spawn(move || -> Result<(Summary, crate::output::Pending)> {
+            let mut summary = Summary {
+                notes: rate_note.into_iter().collect(),
+                ..Summary::default()
+            };
+            let samples = rx.into_iter().map(Ok::<_, ReadError>);
+            let pending = replay::run_pipeline(
+                &p,
+                samples,
+                &a,
+                a.out_file()?,
+                &mut summary,
+                Extent::Samples(0),
+            )?;
+            Ok((summary, pending))
+        });
+        Ok(Stream {
+            tx: Some(tx),
+            worker: Some(worker),
+            rates: RateSampler::new(RateHold::Forward),
+            plan,
+            args,
+            start,
+            gnss_in: 0,
+            gnss_excluded: 0,
+            imu_span: None,
+            wall: Instant::now(),
+        })
+    }
+
+    fn send(&mut self, s: Sample) -> Result<()> {
+        if self.tx.as_ref().is_some_and(|tx| tx.send(s).is_ok()) {
+            return Ok(());
+        }
+        // The pipeline stopped early (an error): finish tells why.
+        self.tx = None;
+        match self.worker.take().map(|w| w.join()) {
+            Some(Ok(Err(e))) => Err(e),
+            Some(Err(_)) => bail!("the replay thread panicked"),
+            _ => bail!("the stream is finished"),
+        }
+    }
+
+    /// One IMU row: rates `w` (rad/s) and `f` (m/s^2) at time `t` (s), held forward as the
+    /// CSV rows are.
+    pub fn push_imu(&mut self, t: f64, w: Vector3<f64>, f: Vector3<f64>) -> Result<()> {
+        if !t.is_finite() {
+            bail!("imu: time is {t} (times must be finite numbers)");
+        }
+        self.imu_span = Some(self.imu_span.map_or((t, t), |(a, _)| (a, t)));
+        let s = self.rates.push(t, w, f);
+        let (start, end) = (self.start, self.args.end);
+        if start.is_none_or(|t0| s.t_s >= t0 - 1e-9) && end.is_none_or(|t1| s.t_s <= t1) {
+            let s = replay::mount(s, self.plan.mounting);
+            self.send(Sample::Imu(s))?;
+        }
+        Ok(())
+    }
+
+    /// One GNSS epoch (SI: radians, metres).
+    pub fn push_gnss(&mut self, g: GnssSample) -> Result<()> {
+        if !g.t_s.is_finite() {
+            bail!("gnss: time is {} (times must be finite numbers)", g.t_s);
+        }
+        self.gnss_in += 1;
+        if replay::keep_gnss(&self.args, self.start, g.t_s) {
+            self.send(Sample::Gnss(g))
+        } else {
+            self.gnss_excluded += 1;
+            Ok(())
+        }
+    }
+
+    /// End the input: the pipeline finishes (and smooths, when asked), the solution is
+    /// committed, the summary returned.
+    pub fn finish(mut self) -> Result<Summary> {
+        self.tx = None;
+        let worker = self.worker.take().context("the stream is finished")?;
+        let (mut summary, pending) = match worker.join() {
+            Ok(r) => r?,
+            Err(_) => bail!("the replay thread panicked"),
+        };
+        summary.wall_s = self.wall.elapsed().as_secs_f64();
+        summary.gnss_in_file = self.gnss_in;
+        summary.gnss_excluded = self.gnss_excluded;
+        summary.imu_input_span = self.imu_span;
+        let input = ImuInput {
+            path: Path::new("imu"),
+            format: None,
+            unreadable: SkipLog::default(),
+        };
+        replay::check_solution(&mut summary, &self.args, &self.plan, &input)?;
+        pending.commit()?;
+        Ok(summary)
+    }
 }

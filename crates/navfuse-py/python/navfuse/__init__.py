@@ -30,6 +30,7 @@ __all__ = [
     "replay_log",
     "read_log",
     "evaluate",
+    "Navigator",
 ]
 
 
@@ -262,3 +263,65 @@ def evaluate(solution: Any, reference: Any, *, config: Any = None) -> Dict[str, 
             as_path(solution, "solution"), as_path(reference, "reference"), cfg
         )
     return json.loads(text)
+
+
+class Navigator:
+    """The replay driven from your own loop: push IMU rows and GNSS epochs in time order (each
+    GNSS epoch before the first IMU row at or after its time), then :meth:`solution`.
+
+    The filter runs on a thread of its own while you push (the samples are queued, a full
+    queue waits without the GIL); the pipeline is that of :func:`replay`, so the same rows
+    pushed in that order give the same solution. Options as for :func:`replay`
+    (``out_rate_hz`` is capped at the config's ``[imu] rate_hz``)."""
+
+    def __init__(
+        self,
+        config: Any,
+        *,
+        smooth: bool = False,
+        gnss_outages: Iterable[Sequence[float]] = (),
+        start: Optional[float] = None,
+        end: Optional[float] = None,
+        out_rate_hz: Optional[float] = None,
+    ) -> None:
+        kind, value = _config(config)
+        self._stream = _navfuse.Stream(
+            kind,
+            value,
+            bool(smooth),
+            _outages(gnss_outages),
+            _opt_float("start", start),
+            _opt_float("end", end),
+            _opt_float("out_rate_hz", out_rate_hz),
+        )
+
+    def push_imu(self, t_s: float, gyro: Sequence[float], accel: Sequence[float]) -> None:
+        """One IMU row: time (s), angular rate (rad/s, body x/y/z), specific force (m/s^2)."""
+        self._stream.push_imu(float(t_s), [float(x) for x in gyro], [float(x) for x in accel])
+
+    def push_gnss(
+        self,
+        t_s: float,
+        lat_deg: float,
+        lon_deg: float,
+        height_m: float,
+        *,
+        vel_n_mps: Optional[Sequence[float]] = None,
+        pos_std_m: Optional[Sequence[float]] = None,
+        vel_std_mps: Optional[Sequence[float]] = None,
+        fix_type: Optional[int] = None,
+        num_sats: Optional[int] = None,
+        hdop: Optional[float] = None,
+    ) -> None:
+        """One GNSS epoch: time (s), latitude and longitude (deg), ellipsoidal height (m), and
+        the optional NED velocity (m/s), position and velocity std (m, m/s), fix quality."""
+        f3 = lambda v: None if v is None else [float(x) for x in v]
+        self._stream.push_gnss(
+            float(t_s), float(lat_deg), float(lon_deg), float(height_m), f3(vel_n_mps), f3(pos_std_m),
+            f3(vel_std_mps), fix_type, num_sats, None if hdop is None else float(hdop),
+        )
+
+    def solution(self) -> Tuple[Solution, Dict[str, Any]]:
+        """End the input and return (solution, summary); the navigator is then finished."""
+        cols, summary = self._stream.finish()
+        return _solution(cols), summary

@@ -44,3 +44,31 @@ def read_log(path: Path) -> Dict[str, Any]: ...
 def evaluate(
     solution: Union[Path, Table], reference: Union[Path, Table], *, config: Optional[Config] = ...
 ) -> Dict[str, Any]: ...
+
+class Navigator:
+    def __init__(
+        self,
+        config: Config,
+        *,
+        smooth: bool = ...,
+        gnss_outages: Iterable[Sequence[float]] = ...,
+        start: Optional[float] = ...,
+        end: Optional[float] = ...,
+        out_rate_hz: Optional[float] = ...,
+    ) -> None: ...
+    def push_imu(self, t_s: float, gyro: Sequence[float], accel: Sequence[float]) -> None: ...
+    def push_gnss(
+        self,
+        t_s: float,
+        lat_deg: float,
+        lon_deg: float,
+        height_m: float,
+        *,
+        vel_n_mps: Optional[Sequence[float]] = ...,
+        pos_std_m: Optional[Sequence[float]] = ...,
+        vel_std_mps: Optional[Sequence[float]] = ...,
+        fix_type: Optional[int] = ...,
+        num_sats: Optional[int] = ...,
+        hdop: Optional[float] = ...,
+    ) -> None: ...
+    def solution(self) -> Tuple[Solution, Dict[str, Any]]: ...

@@ -32,3 +32,30 @@ def replay_log(
 ) -> Tuple[_OutCols, Dict[str, Any]]: ...
 def read_log(path: str) -> Dict[str, Any]: ...
 def evaluate_files(solution: str, reference: str, config: Optional[str] = ...) -> str: ...
+
+class Stream:
+    def __init__(
+        self,
+        config_kind: str,
+        config: str,
+        smooth: bool,
+        gnss_outages: Sequence[Tuple[float, float]],
+        start: Optional[float],
+        end: Optional[float],
+        out_rate_hz: Optional[float],
+    ) -> None: ...
+    def push_imu(self, t_s: float, gyro: List[float], accel: List[float]) -> None: ...
+    def push_gnss(
+        self,
+        t_s: float,
+        lat_deg: float,
+        lon_deg: float,
+        height_m: float,
+        vel_n_mps: Optional[List[float]] = ...,
+        pos_std_m: Optional[List[float]] = ...,
+        vel_std_mps: Optional[List[float]] = ...,
+        fix_type: Optional[int] = ...,
+        num_sats: Optional[int] = ...,
+        hdop: Optional[float] = ...,
+    ) -> None: ...
+    def finish(self) -> Tuple[_OutCols, Dict[str, Any]]: ...
