@@ -572,6 +572,67 @@ impl Stream {
     }
 }
 
+/// One log of a fleet: `navfuse replay LOG --out-dir DIR` (the batch mode, for one log): its
+/// row of the batch table as a dict (`error` set, the rest None, when the log failed); the
+/// solution is `DIR/<name>.csv`.
+#[pyfunction]
+#[pyo3(signature = (path, out_dir, config=None, out_rate_hz=None))]
+fn batch_row<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+    out_dir: PathBuf,
+    config: Option<PathBuf>,
+    out_rate_hz: Option<f64>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let log = path.display().to_string();
+    let rows = py
+        .detach(|| {
+            let args = ReplayArgs {
+                logs: vec![path],
+                config,
+                out: None,
+                out_dir: Some(out_dir),
+                out_rate: out_rate_hz,
+                ..ReplayArgs::quiet_to(PathBuf::new())
+            };
+            navfuse::logs::batch(&args)
+        })
+        .map_err(py_err)?;
+    let d = PyDict::new(py);
+    d.set_item("log", &log)?;
+    let none = py.None();
+    match rows.first().map(|r| &r.result) {
+        Some(Ok((s, score))) => {
+            d.set_item("duration_s", s.t_last - s.t_first)?;
+            d.set_item("imu_samples", s.stats.imu_samples)?;
+            d.set_item("gnss_used", s.stats.gnss_pos_used)?;
+            d.set_item("gnss_rejected", s.stats.gnss_pos_rejected)?;
+            d.set_item("gnss_resets", s.stats.gnss_resets)?;
+            d.set_item("covariance_resets", s.stats.covariance_resets)?;
+            d.set_item("vs_onboard_m", score.as_ref().map(|c| c.horizontal_m.rms))?;
+            d.set_item("warnings", s.trouble().join("; "))?;
+            d.set_item("error", &none)?;
+        }
+        Some(Err(e)) => {
+            for k in [
+                "duration_s",
+                "imu_samples",
+                "gnss_used",
+                "gnss_rejected",
+                "gnss_resets",
+                "covariance_resets",
+                "vs_onboard_m",
+            ] {
+                d.set_item(k, &none)?;
+            }
+            d.set_item("warnings", "")?;
+            d.set_item("error", format!("{e:#}"))?;
+        }
+        None => return Err(NavfuseError::new_err(format!("{log}: no row"))),
+    }
+    Ok(d)
+}
+
 #[pymodule]
 fn _navfuse(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("NavfuseError", m.py().get_type::<NavfuseError>())?;
@@ -580,5 +641,6 @@ fn _navfuse(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read_log, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate_files, m)?)?;
     m.add_class::<Stream>()?;
+    m.add_function(wrap_pyfunction!(batch_row, m)?)?;
     Ok(())
 }

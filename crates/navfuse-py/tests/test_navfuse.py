@@ -301,3 +301,43 @@ def test_navigator_bad_input():
         nav.push_imu(0.0, (0, 0), (0, 0, -9.8))
     with pytest.raises(navfuse.NavfuseError, match="no IMU sample|IMU"):
         nav.solution()
+
+
+def cli_batch_table(logs, out_dir):
+    """`navfuse replay LOG... --out-dir DIR`'s table: log -> its printed fields."""
+    p = subprocess.run([str(cli_binary()), "-q", "replay", *map(str, logs), "--out-dir", str(out_dir)],
+                       capture_output=True, timeout=300, text=True)
+    rows = {}
+    for line in p.stdout.splitlines()[1:]:
+        if line.startswith("warning: "):
+            continue
+        log, rest = line.split(None, 1)
+        rows[log] = rest.strip()
+    return rows
+
+
+def test_fleet_on_a_two_worker_local_cluster(tmp_path):
+    from navfuse import fleet
+    import pyarrow.parquet as pq
+
+    logs = sorted(str(p) for p in (shared_data() / "logs").glob("*/*") if p.suffix in (".ulg", ".bin", ".tlog"))
+    assert len(logs) >= 10
+    corrupt = tmp_path / "corrupt.ulg"
+    corrupt.write_bytes(b"ULog\x01\x12\x35" + bytes(range(256)) * 4)
+    logs.append(str(corrupt))
+    df = fleet.replay_many(logs, out_dir=tmp_path / "fleet", out_rate_hz=None, n_workers=2)
+    assert len(df) == len(logs) and list(df["log"]) == logs
+    summary = pq.read_table(tmp_path / "fleet" / "summary.parquet").to_pandas()
+    assert list(summary["log"]) == logs
+    want = cli_batch_table(logs, tmp_path / "cli")
+    for r in df.itertuples(index=False):
+        if not pd.isna(r.error):
+            assert want[r.log] == "error: " + r.error
+            continue
+        agree = "-" if r.vs_onboard_m is None or np.isnan(r.vs_onboard_m) else f"{r.vs_onboard_m:.3f}"
+        got = f"{r.duration_s:.1f} {int(r.imu_samples)} {int(r.gnss_used)} {int(r.gnss_rejected)} {agree}"
+        assert " ".join(want[r.log].split()) == got, r.log
+        sol = pq.read_table(r.solution).to_pandas()
+        assert len(sol) > 10 and "lat_deg" in sol.columns
+    assert df.loc[df["log"] == str(corrupt), "error"].iloc[0]
+    assert df["error"].isna().sum() == len(logs) - 1

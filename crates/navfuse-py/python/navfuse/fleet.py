@@ -1,0 +1,141 @@
+"""Whole fleets of logs on Dask (issue 21): one task per log, each the CLI's batch replay of
+that log (``navfuse replay LOG --out-dir DIR``), its solution written as Parquet, and one
+summary table (one row per log, Parquet) returned as a pandas DataFrame. A log that fails is
+a row with its error, never a lost batch.
+
+    python -m navfuse.fleet LOG_OR_DIR... --out-dir DIR [--config FILE] [--scheduler ADDR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+from typing import Any, Iterable, List, Optional
+
+from . import _navfuse
+
+#: The summary table's columns, in order.
+COLUMNS = [
+    "log",
+    "duration_s",
+    "imu_samples",
+    "gnss_used",
+    "gnss_rejected",
+    "gnss_resets",
+    "covariance_resets",
+    "vs_onboard_m",
+    "warnings",
+    "error",
+    "solution",
+]
+
+_LOG_SUFFIXES = (".ulg", ".bin", ".tlog")
+
+
+def _logs(paths: Iterable[Any]) -> List[str]:
+    """Files as given; directories searched for logs (by suffix), sorted."""
+    out: List[str] = []
+    for p in paths:
+        p = Path(p)
+        if p.is_dir():
+            out.extend(str(f) for f in sorted(p.rglob("*")) if f.suffix.lower() in _LOG_SUFFIXES)
+        else:
+            out.append(str(p))
+    return out
+
+
+def replay_one(path: str, out_dir: str, config: Optional[str] = None,
+               out_rate_hz: Optional[float] = None, index: int = 0) -> dict:
+    """One log: its summary row. The solution goes to ``out_dir/<index>-<name>.parquet``
+    (the index keeps two logs of the same name apart)."""
+    import pyarrow.csv as pacsv
+    import pyarrow.parquet as pq
+
+    name = f"{index:05d}-{Path(path).stem}"
+    work = Path(out_dir) / ".csv" / name
+    try:
+        row = _navfuse.batch_row(path, str(work), config, out_rate_hz)
+    except Exception as e:  # the row carries any failure, never the batch
+        row = {c: None for c in COLUMNS}
+        row.update(log=path, warnings="", error=str(e))
+    row["solution"] = None
+    csv = work / f"{Path(path).stem}.csv"
+    if row.get("error") is None and csv.exists():
+        parquet = Path(out_dir) / f"{name}.parquet"
+        table = pacsv.read_csv(csv, convert_options=pacsv.ConvertOptions(
+            column_types={"status": "string"}, strings_can_be_null=False))
+        pq.write_table(table, parquet)
+        row["solution"] = str(parquet)
+    if csv.exists():
+        csv.unlink()
+    try:
+        work.rmdir()
+    except OSError:
+        pass
+    return row
+
+
+def replay_many(paths: Iterable[Any], config: Any = None, *, client: Any = None,
+                out_dir: Any = "navfuse-fleet", out_rate_hz: Optional[float] = None,
+                n_workers: int = 2):
+    """Replay every log (files, or directories of logs) as one Dask task each.
+
+    ``client``: a ``dask.distributed.Client``, a scheduler address (``tcp://host:8786``), or
+    None for a ``LocalCluster`` of ``n_workers`` single-threaded worker processes. Writes each
+    solution and ``summary.parquet`` to ``out_dir``; returns the summary as a DataFrame."""
+    import pandas as pd
+    from dask.distributed import Client, LocalCluster
+
+    logs = _logs(paths)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    cfg = None if config is None else os.fspath(config)
+    own = None
+    if client is None:
+        own = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                           dashboard_address=None)
+        client = Client(own)
+    elif isinstance(client, str):
+        client = Client(client)
+    try:
+        futures = [client.submit(replay_one, p, str(out.resolve()), cfg, out_rate_hz, k, pure=False)
+                   for k, p in enumerate(logs)]
+        rows = []
+        for p, f in zip(logs, futures):
+            try:
+                rows.append(f.result())
+            except Exception as e:  # a worker lost: the row says so
+                r = {c: None for c in COLUMNS}
+                r.update(log=p, warnings="", error=f"task failed: {e}")
+                rows.append(r)
+    finally:
+        if own is not None:
+            client.close()
+            own.close()
+    df = pd.DataFrame(rows, columns=COLUMNS)
+    df.to_parquet(out / "summary.parquet", index=False)
+    return df
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m navfuse.fleet", description=__doc__.split("\n\n")[0])
+    ap.add_argument("logs", nargs="+", help="log files or directories of logs")
+    ap.add_argument("--out-dir", required=True)
+    ap.add_argument("--config", help="sensor setup (TOML); the autopilot default when omitted")
+    ap.add_argument("--scheduler", help="address of a Dask scheduler; a LocalCluster when omitted")
+    ap.add_argument("--workers", type=int, default=2, help="LocalCluster workers (default 2)")
+    ap.add_argument("--out-rate", type=float, help="output rate (Hz)")
+    a = ap.parse_args(argv)
+    df = replay_many(a.logs, a.config, client=a.scheduler, out_dir=a.out_dir,
+                     out_rate_hz=a.out_rate, n_workers=a.workers)
+    import pandas as pd
+
+    with pd.option_context("display.max_rows", None, "display.width", 200, "display.max_colwidth", 60):
+        print(df.drop(columns=["solution", "warnings"]).to_string(index=False))
+    return 0 if df["error"].isna().any() else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
