@@ -441,8 +441,9 @@ fn gnss(input: Input) -> Result<(Vec<GnssSample>, SkipLog), ReadError> {
 }
 
 /// The dual-antenna heading of a `gnss.csv` row: an empty cell (or `nan`) is an epoch
-/// without one; a std needs a heading and must be positive.
-fn heading(h: Option<f64>, std: Option<f64>) -> Result<Option<GnssHeading>, String> {
+/// without one; a std needs a heading and must be positive. (Also the Python binding's
+/// reading of the same columns.)
+pub fn heading(h: Option<f64>, std: Option<f64>) -> Result<Option<GnssHeading>, String> {
     let h = h.filter(|x| !x.is_nan());
     let std = std.filter(|x| !x.is_nan());
     match (h, std) {

@@ -261,7 +261,7 @@ mod tests {
     fn a_clock_restart_releases_the_old_segment_then_starts_afresh() {
         let mut w = ReorderWindow::new(2, 0.2, 1000);
         let mut out: Vec<Option<f64>> = Vec::new();
-        let mut run = |w: &mut ReorderWindow, out: &mut Vec<Option<f64>>| loop {
+        let run = |w: &mut ReorderWindow, out: &mut Vec<Option<f64>>| loop {
             if w.take_restart() {
                 out.push(None);
             }

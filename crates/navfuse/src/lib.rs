@@ -11,6 +11,7 @@ pub mod geomag;
 pub mod imu_cal;
 pub mod live;
 pub mod logs;
+pub mod memory;
 pub mod output;
 pub mod replay;
 pub mod report;
