@@ -148,7 +148,8 @@ fn open_csv(input: Input) -> Result<(CsvReader, csv::StringRecord), ReadError> {
     Ok((rdr, headers))
 }
 
-const IMU_COLS: [Quantity; 7] = [
+/// The columns of `imu.csv`, in the order the readers index them (also the Python binding's).
+pub const IMU_COLS: [Quantity; 7] = [
     columns::TIME,
     columns::GYRO[0],
     columns::GYRO[1],
@@ -314,7 +315,8 @@ fn for_each_record<T, R: std::io::Read>(
     Ok((out, skipped))
 }
 
-const ODO_COLS: [Quantity; 2] = [columns::TIME, columns::SPEED];
+/// The columns of `odo.csv`, in the order the reader indexes them.
+pub const ODO_COLS: [Quantity; 2] = [columns::TIME, columns::SPEED];
 
 /// Read a whole wheel-speed CSV. Rows with a non-finite value are skipped and counted.
 pub fn read_odometer(path: &Path) -> Result<(Vec<OdoSample>, SkipLog), ReadError> {
@@ -348,7 +350,8 @@ fn odometer(input: Input) -> Result<(Vec<OdoSample>, SkipLog), ReadError> {
     })
 }
 
-const GNSS_COLS: [Quantity; 19] = [
+/// The columns of `gnss.csv`, in the order the reader indexes them.
+pub const GNSS_COLS: [Quantity; 19] = [
     columns::TIME,
     columns::LAT,
     columns::LON,

@@ -11,8 +11,9 @@ use nalgebra::Vector3;
 use navfuse_config::Plan;
 use navfuse_core::{GnssFix, GnssSample, ImuSample, OdoSample, Sample, VelAxes};
 use navfuse_io::columns::{self, Found, Quantity};
-use navfuse_io::csvfmt::{RateHold, RateSampler};
-use navfuse_io::{Merged, ReadError, SkipLog};
+// The CSV readers' column tables: the same names, units and order as `navfuse replay`.
+use navfuse_io::csvfmt::{RateHold, RateSampler, GNSS_COLS, IMU_COLS, ODO_COLS};
+use navfuse_io::{ReadError, SkipLog};
 use std::path::Path;
 use std::time::Instant;
 
@@ -76,40 +77,6 @@ impl Table {
         Ok(())
     }
 }
-
-const IMU_COLS: [Quantity; 7] = [
-    columns::TIME,
-    columns::GYRO[0],
-    columns::GYRO[1],
-    columns::GYRO[2],
-    columns::ACCEL[0],
-    columns::ACCEL[1],
-    columns::ACCEL[2],
-];
-
-const GNSS_COLS: [Quantity; 19] = [
-    columns::TIME,
-    columns::LAT,
-    columns::LON,
-    columns::VEL[0],
-    columns::VEL[1],
-    columns::VEL[2],
-    columns::POS_STD[0],
-    columns::POS_STD[1],
-    columns::POS_STD[2],
-    columns::VEL_STD[0],
-    columns::VEL_STD[1],
-    columns::VEL_STD[2],
-    columns::FIX_TYPE,
-    columns::NUM_SATS,
-    columns::HDOP,
-    columns::HEIGHT,
-    columns::ALT,
-    columns::HEADING,
-    columns::HEADING_STD,
-];
-
-const ODO_COLS: [Quantity; 2] = [columns::TIME, columns::SPEED];
 
 /// IMU rates -> increments, as the CSV reader's rows (each row holding forward).
 fn imu_samples(t: &Table) -> Result<Vec<ImuSample>> {
@@ -281,42 +248,12 @@ pub fn replay(
         plan.nav.odo.enabled = false;
     }
     replay::calibration_overrides(&mut plan, args);
-    let start = args.start.or(plan.initial.as_ref().and_then(|(t, _)| *t));
-    let end = args.end;
-    let gnss_in_file = gnss_all.len();
-    let kept: Vec<GnssSample> = gnss_all
-        .into_iter()
-        .filter(|g| replay::keep_gnss(args, start, g.t_s))
-        .collect();
-    let gnss_excluded = gnss_in_file - kept.len();
-    let edge = plan.imu_edge();
     let mut span: Option<(f64, f64)> = None;
     if let (Some(f), Some(l)) = (imu_t(imu, 0), imu_t(imu, imu_n.saturating_sub(1) as usize)) {
         span = Some((f, l));
     }
-    let imu_iter = imu_iter
-        .filter(move |s| match s {
-            Ok(s) => start.is_none_or(|t0| s.t_s >= t0 - 1e-9) && end.is_none_or(|t1| s.t_s <= t1),
-            Err(_) => true,
-        })
-        .map(move |s| s.map(|s| edge.imu(s)));
-    let mut aiding: Vec<Sample> = kept.into_iter().map(Sample::Gnss).collect();
-    let mut odo_skip = None;
-    if let Some((odo, skip)) = odo {
-        aiding.extend(
-            odo.into_iter()
-                .filter(|o| start.is_none_or(|s| o.t_s >= s) && end.is_none_or(|e| o.t_s <= e))
-                .map(Sample::Odo),
-        );
-        odo_skip = Some(skip);
-    }
-    let samples = Merged::with_aiding(imu_iter, aiding);
-    let mut summary = Summary {
-        gnss_in_file,
-        gnss_excluded,
-        notes: rate_note.into_iter().collect(),
-        ..Summary::default()
-    };
+    let (samples, mut summary, odo_skip) = replay::in_span(&plan, args, imu_iter, gnss_all, odo);
+    summary.notes.extend(rate_note);
     let pending = replay::run_pipeline(
         &plan,
         samples,

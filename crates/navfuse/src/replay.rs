@@ -603,24 +603,14 @@ fn replay_files(args: &ReplayArgs, imu_path: &Path, gnss_path: &Path) -> Result<
         plan.nav.odo.enabled = false;
     }
     calibration_overrides(&mut plan, args);
-    let start = args.start.or(plan.initial.as_ref().and_then(|(t, _)| *t));
-    let end = args.end;
-    let gnss_in_file = gnss_all.len();
-    let gnss: Vec<GnssSample> = gnss_all
-        .into_iter()
-        .filter(|g| keep_gnss(args, start, g.t_s))
-        .collect();
-    let gnss_excluded = gnss_in_file - gnss.len();
-
-    let edge = plan.imu_edge();
     // The input's first and last IMU time before the span is applied (f64 bits, NaN: none).
     let input_span = std::sync::Arc::new([
         std::sync::atomic::AtomicU64::new(f64::NAN.to_bits()),
         std::sync::atomic::AtomicU64::new(f64::NAN.to_bits()),
     ]);
     let span_in = input_span.clone();
-    let imu = imu.filter(move |s| match s {
-        Ok(s) => {
+    let imu = imu.inspect(move |s| {
+        if let Ok(s) = s {
             if s.t_s.is_finite() {
                 use std::sync::atomic::Ordering::Relaxed;
                 if f64::from_bits(span_in[0].load(Relaxed)).is_nan() {
@@ -628,28 +618,10 @@ fn replay_files(args: &ReplayArgs, imu_path: &Path, gnss_path: &Path) -> Result<
                 }
                 span_in[1].store(s.t_s.to_bits(), Relaxed);
             }
-            start.is_none_or(|t0| s.t_s >= t0 - 1e-9) && end.is_none_or(|t1| s.t_s <= t1)
         }
-        Err(_) => true,
     });
-    let imu = imu.map(move |s| s.map(|s| edge.imu(s)));
-    let mut aiding: Vec<Sample> = gnss.into_iter().map(Sample::Gnss).collect();
-    let mut odo_skip = None;
-    if let Some((odo, skip)) = odo {
-        aiding.extend(
-            odo.into_iter()
-                .filter(|o| start.is_none_or(|s| o.t_s >= s) && end.is_none_or(|e| o.t_s <= e))
-                .map(Sample::Odo),
-        );
-        odo_skip = Some(skip);
-    }
-    let samples = Merged::with_aiding(imu, aiding);
-    let mut summary = Summary {
-        gnss_in_file,
-        gnss_excluded,
-        notes: rate_note.into_iter().collect(),
-        ..Summary::default()
-    };
+    let (samples, mut summary, odo_skip) = in_span(&plan, args, imu, gnss_all, odo);
+    summary.notes.extend(rate_note);
     let pending = run_pipeline(&plan, samples, args, args.out_file()?, &mut summary, extent)?;
     summary.wall_s = wall.elapsed().as_secs_f64();
     let [a, b] = &*input_span;
@@ -757,6 +729,55 @@ impl Extent {
 
 /// Steps of the progress bar (per mille, for a steady percentage).
 const PROGRESS_STEPS: u64 = 1000;
+
+/// The samples a replay runs on, from the inputs as read: the IMU inside [start, end] through
+/// the one edge conversion (calibration, mounting), the GNSS epochs the span and the outages
+/// keep, the wheel speeds in the span, merged in time order; and the summary's GNSS counts.
+/// The file replay and the in-memory one (`memory`, the Python binding) both come here.
+#[allow(clippy::type_complexity)]
+pub(crate) fn in_span<I: Iterator<Item = Result<ImuSample, ReadError>>>(
+    plan: &Plan,
+    args: &ReplayArgs,
+    imu: I,
+    gnss_all: Vec<GnssSample>,
+    odo: Option<(Vec<navfuse_core::OdoSample>, SkipLog)>,
+) -> (
+    Merged<impl Iterator<Item = Result<ImuSample, ReadError>>>,
+    Summary,
+    Option<SkipLog>,
+) {
+    let start = args.start.or(plan.initial.as_ref().and_then(|(t, _)| *t));
+    let end = args.end;
+    let gnss_in_file = gnss_all.len();
+    let gnss: Vec<GnssSample> = gnss_all
+        .into_iter()
+        .filter(|g| keep_gnss(args, start, g.t_s))
+        .collect();
+    let gnss_excluded = gnss_in_file - gnss.len();
+    let edge = plan.imu_edge();
+    let imu = imu
+        .filter(move |s| match s {
+            Ok(s) => start.is_none_or(|t0| s.t_s >= t0 - 1e-9) && end.is_none_or(|t1| s.t_s <= t1),
+            Err(_) => true,
+        })
+        .map(move |s| s.map(|s| edge.imu(s)));
+    let mut aiding: Vec<Sample> = gnss.into_iter().map(Sample::Gnss).collect();
+    let mut odo_skip = None;
+    if let Some((odo, skip)) = odo {
+        aiding.extend(
+            odo.into_iter()
+                .filter(|o| start.is_none_or(|s| o.t_s >= s) && end.is_none_or(|e| o.t_s <= e))
+                .map(Sample::Odo),
+        );
+        odo_skip = Some(skip);
+    }
+    let summary = Summary {
+        gnss_in_file,
+        gnss_excluded,
+        ..Summary::default()
+    };
+    (Merged::with_aiding(imu, aiding), summary, odo_skip)
+}
 
 /// Samples -> engine -> solution file (written atomically), for any source.
 pub(crate) fn run_pipeline(
