@@ -516,8 +516,9 @@ impl Stream {
         py.detach(|| s.push_imu(t_s, w, f)).map_err(py_err)
     }
 
-    /// One GNSS epoch (degrees, metres; the optional values None).
-    #[pyo3(signature = (t_s, lat_deg, lon_deg, height_m, vel_n_mps=None, pos_std_m=None, vel_std_mps=None, fix_type=None, num_sats=None, hdop=None))]
+    /// One GNSS epoch (degrees, metres; the optional values None), with the dual-antenna
+    /// heading of `gnss.csv` (`heading_deg`, `heading_std_deg`) when it has one.
+    #[pyo3(signature = (t_s, lat_deg, lon_deg, height_m, vel_n_mps=None, pos_std_m=None, vel_std_mps=None, fix_type=None, num_sats=None, hdop=None, heading_deg=None, heading_std_deg=None))]
     #[allow(clippy::too_many_arguments)]
     fn push_gnss(
         &mut self,
@@ -532,7 +533,15 @@ impl Stream {
         fix_type: Option<u8>,
         num_sats: Option<u8>,
         hdop: Option<f64>,
+        heading_deg: Option<f64>,
+        heading_std_deg: Option<f64>,
     ) -> PyResult<()> {
+        // The CSV reader's rule for the heading columns, so both inputs agree.
+        let heading = navfuse_io::csvfmt::heading(
+            heading_deg.map(|h| h * DEG),
+            heading_std_deg.map(|s| s * DEG),
+        )
+        .map_err(|e| NavfuseError::new_err(format!("push_gnss: {e}")))?;
         let g = navfuse_core::GnssSample {
             t_s,
             lat_rad: lat_deg * DEG,
@@ -547,6 +556,7 @@ impl Stream {
                 num_sats,
                 hdop,
             },
+            heading,
         };
         let s = self.inner()?;
         py.detach(|| s.push_gnss(g)).map_err(py_err)

@@ -303,6 +303,17 @@ def test_navigator_bad_input():
         nav.solution()
 
 
+def test_navigator_takes_the_heading_as_the_csv_reader_does():
+    """The dual-antenna heading (issue 24) by the gnss.csv columns' rule: a std needs a
+    heading and must be positive."""
+    nav = navfuse.Navigator(CONFIG)
+    nav.push_gnss(0.0, 45.0, 7.0, 300.0, heading_deg=12.0, heading_std_deg=0.3)
+    with pytest.raises(navfuse.NavfuseError, match="heading_std_deg without heading_deg"):
+        nav.push_gnss(1.0, 45.0, 7.0, 300.0, heading_std_deg=0.3)
+    with pytest.raises(navfuse.NavfuseError, match="must be positive"):
+        nav.push_gnss(2.0, 45.0, 7.0, 300.0, heading_deg=12.0, heading_std_deg=-1.0)
+
+
 def cli_batch_table(logs, out_dir):
     """`navfuse replay LOG... --out-dir DIR`'s table: log -> its printed fields."""
     p = subprocess.run([str(cli_binary()), "-q", "replay", *map(str, logs), "--out-dir", str(out_dir)],

@@ -312,13 +312,17 @@ class Navigator:
         fix_type: Optional[int] = None,
         num_sats: Optional[int] = None,
         hdop: Optional[float] = None,
+        heading_deg: Optional[float] = None,
+        heading_std_deg: Optional[float] = None,
     ) -> None:
         """One GNSS epoch: time (s), latitude and longitude (deg), ellipsoidal height (m), and
-        the optional NED velocity (m/s), position and velocity std (m, m/s), fix quality."""
+        the optional NED velocity (m/s), position and velocity std (m, m/s), fix quality, and
+        dual-antenna heading and its std (deg)."""
         f3 = lambda v: None if v is None else [float(x) for x in v]
+        f1 = lambda x: None if x is None else float(x)
         self._stream.push_gnss(
             float(t_s), float(lat_deg), float(lon_deg), float(height_m), f3(vel_n_mps), f3(pos_std_m),
-            f3(vel_std_mps), fix_type, num_sats, None if hdop is None else float(hdop),
+            f3(vel_std_mps), fix_type, num_sats, f1(hdop), f1(heading_deg), f1(heading_std_deg),
         )
 
     def solution(self) -> Tuple[Solution, Dict[str, Any]]:

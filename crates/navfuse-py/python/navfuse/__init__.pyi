@@ -70,5 +70,7 @@ class Navigator:
         fix_type: Optional[int] = ...,
         num_sats: Optional[int] = ...,
         hdop: Optional[float] = ...,
+        heading_deg: Optional[float] = ...,
+        heading_std_deg: Optional[float] = ...,
     ) -> None: ...
     def solution(self) -> Tuple[Solution, Dict[str, Any]]: ...

@@ -57,5 +57,7 @@ class Stream:
         fix_type: Optional[int] = ...,
         num_sats: Optional[int] = ...,
         hdop: Optional[float] = ...,
+        heading_deg: Optional[float] = ...,
+        heading_std_deg: Optional[float] = ...,
     ) -> None: ...
     def finish(self) -> Tuple[_OutCols, Dict[str, Any]]: ...
