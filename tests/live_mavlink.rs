@@ -6,7 +6,7 @@
 
 mod common;
 use common::*;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -28,40 +28,7 @@ fn wait_bounded(child: &mut Child, limit: Duration) -> Option<std::process::Exit
 
 /// A venv with pymavlink (made once per target dir), or why not.
 fn pymavlink_python() -> Result<PathBuf, String> {
-    let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join("pymavlink-venv");
-    let python = venv.join("bin/python");
-    let has = |p: &Path| {
-        Command::new(p)
-            .args(["-c", "import pymavlink"])
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .status()
-            .is_ok_and(|s| s.success())
-    };
-    if has(&python) {
-        return Ok(python);
-    }
-    let status = Command::new("python3")
-        .args(["-m", "venv"])
-        .arg(&venv)
-        .status()
-        .map_err(|e| format!("python3 not found ({e})"))?;
-    if !status.success() {
-        return Err("python3 -m venv failed (python3-venv missing?)".into());
-    }
-    let mut pip = Command::new(venv.join("bin/pip"))
-        .args([
-            "install",
-            "--disable-pip-version-check",
-            "--quiet",
-            "pymavlink",
-        ])
-        .spawn()
-        .map_err(|e| format!("pip: {e}"))?;
-    match wait_bounded(&mut pip, Duration::from_secs(300)) {
-        Some(s) if s.success() && has(&python) => Ok(python),
-        _ => Err("pip could not install pymavlink from PyPI".into()),
-    }
+    python_venv("pymavlink-venv", "pymavlink", &["pymavlink"])
 }
 
 #[test]

@@ -537,53 +537,11 @@ fn car_mems_through_ros_bags_replays_like_the_csv() {
 
 /// A venv with the Python MCAP readers (made once per target dir), or why not.
 fn mcap_python() -> Result<std::path::PathBuf, String> {
-    use std::process::{Command, Stdio};
-    let venv = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("mcap-venv");
-    let python = venv.join("bin/python");
-    let has = |p: &std::path::Path| {
-        Command::new(p)
-            .args(["-c", "import mcap, mcap_ros2, mcap_ros1"])
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .status()
-            .is_ok_and(|s| s.success())
-    };
-    if has(&python) {
-        return Ok(python);
-    }
-    let ok = Command::new("python3")
-        .args(["-m", "venv"])
-        .arg(&venv)
-        .status()
-        .map_err(|e| format!("python3 not found ({e})"))?;
-    if !ok.success() {
-        return Err("python3 -m venv failed (python3-venv missing?)".into());
-    }
-    let mut pip = Command::new(venv.join("bin/pip"))
-        .args([
-            "install",
-            "--disable-pip-version-check",
-            "--quiet",
-            "mcap",
-            "mcap-ros2-support",
-            "mcap-ros1-support",
-        ])
-        .spawn()
-        .map_err(|e| format!("pip: {e}"))?;
-    let end = std::time::Instant::now() + std::time::Duration::from_secs(300);
-    loop {
-        match pip.try_wait() {
-            Ok(Some(s)) if s.success() && has(&python) => return Ok(python),
-            Ok(None) if std::time::Instant::now() < end => {
-                std::thread::sleep(std::time::Duration::from_millis(100))
-            }
-            _ => {
-                let _ = pip.kill();
-                let _ = pip.wait();
-                return Err("pip could not install the mcap readers from PyPI".into());
-            }
-        }
-    }
+    common::python_venv(
+        "mcap-venv",
+        "mcap, mcap_ros2, mcap_ros1",
+        &["mcap", "mcap-ros2-support", "mcap-ros1-support"],
+    )
 }
 
 /// The output MCAP read by independent tools: Python's mcap with mcap-ros2-support and

@@ -204,3 +204,53 @@ pub fn run_files(
     args.extend_from_slice(extra);
     navfuse_ok(&args)
 }
+
+/// A venv under the cargo target dir named `name` (made once) in which Python can `import`
+/// every module of `imports`, `packages` installed from PyPI with pip (at most 300 s); or why
+/// not, for the caller to print as a visible skip.
+#[allow(dead_code)]
+pub fn python_venv(name: &str, imports: &str, packages: &[&str]) -> Result<PathBuf, String> {
+    use std::process::Stdio;
+    use std::time::{Duration, Instant};
+    let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let python = venv.join("bin/python");
+    let has = |p: &Path| {
+        Command::new(p)
+            .args(["-c", &format!("import {imports}")])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success())
+    };
+    if has(&python) {
+        return Ok(python);
+    }
+    let status = Command::new("python3")
+        .args(["-m", "venv"])
+        .arg(&venv)
+        .status()
+        .map_err(|e| format!("python3 not found ({e})"))?;
+    if !status.success() {
+        return Err("python3 -m venv failed (python3-venv missing?)".into());
+    }
+    let mut pip = Command::new(venv.join("bin/pip"))
+        .args(["install", "--disable-pip-version-check", "--quiet"])
+        .args(packages)
+        .spawn()
+        .map_err(|e| format!("pip: {e}"))?;
+    let end = Instant::now() + Duration::from_secs(300);
+    loop {
+        match pip.try_wait() {
+            Ok(Some(s)) if s.success() && has(&python) => return Ok(python),
+            Ok(None) if Instant::now() < end => std::thread::sleep(Duration::from_millis(100)),
+            _ => {
+                let _ = pip.kill();
+                let _ = pip.wait();
+                return Err(format!(
+                    "pip could not install {} from PyPI",
+                    packages.join(", ")
+                ));
+            }
+        }
+    }
+}
