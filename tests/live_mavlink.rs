@@ -145,9 +145,9 @@ fn pymavlink_drone_mems_over_udp_meets_the_offline_accuracy() {
 
 /// Issue 19: the autopilot reboots 100 s into the flight (its clock starts again at 0.5 s while
 /// the vehicle flies on). The live session closes the first segment, starts a second one that
-/// aligns again in flight and navigates on, as a replay of the same bytes written as a tlog
-/// does. (Row-for-row equality with that replay needs the one session of issue 19: the tlog
-/// reader and the live source still convert the samples in two places.)
+/// aligns again in flight and navigates on. The bytes the session received, played back as its
+/// link (`connection = "tlog:FILE"`), give the live solution to the row: replay and live
+/// differ only in the link.
 #[test]
 fn an_autopilot_reboot_mid_stream_starts_a_new_segment_as_the_replay_does() {
     let Some(data) = shared_data() else { return };
@@ -166,6 +166,7 @@ fn an_autopilot_reboot_mid_stream_starts_a_new_segment_as_the_replay_does() {
         .port();
     let sol = dir.join("live.csv");
     let tlog = dir.join("stream.tlog");
+    let recorded = dir.join("received.tlog");
     let live = dir.join("live.toml");
     // A wide reorder window and no frame limit: nothing of the stream may be dropped, or the
     // two runs would see different samples.
@@ -173,8 +174,9 @@ fn an_autopilot_reboot_mid_stream_starts_a_new_segment_as_the_replay_does() {
         &live,
         format!(
             "[sources.mavlink]\nconnection = \"udpin:127.0.0.1:{port}\"\nimu_rate_hz = 200.0\n\
-             gnss_rate_hz = 5.0\nmax_frames_per_s = 100000.0\n\n[merge]\nwindow_s = 0.5\n\n\
-             [sinks]\ncsv = \"{}\"\nout_rate_hz = 10.0\n",
+             gnss_rate_hz = 5.0\nmax_frames_per_s = 100000.0\nrecord_tlog = \"{}\"\n\n\
+             [merge]\nwindow_s = 0.5\n\n[sinks]\ncsv = \"{}\"\nout_rate_hz = 10.0\n",
+            recorded.display(),
             sol.display()
         ),
     )
@@ -287,7 +289,70 @@ fn an_autopilot_reboot_mid_stream_starts_a_new_segment_as_the_replay_does() {
     println!("second boot from 60 s after the reboot: horizontal rms {h2:.3} m");
     assert!(h2 <= 0.40, "second boot horizontal rms {h2}");
 
-    // The same bytes as a tlog replay into two segments as well.
+    // The session's own recording played back as the link gives the live run's solution to
+    // the row. (Not the sender's tlog: UDP on a loaded host loses a few dozen of its 59,000
+    // datagrams, and a frame that never arrived changes the solution from there on.)
+    assert!(
+        summary.contains("frames recorded to"),
+        "no recording: {summary}"
+    );
+    let live_text = std::fs::read_to_string(&sol).expect("live solution");
+    {
+        let (name, file) = ("recording", &recorded);
+        let again = dir.join(format!("again-{}.csv", name.len()));
+        let play = dir.join(format!("play-{}.toml", name.len()));
+        std::fs::write(
+            &play,
+            format!(
+                "[sources.mavlink]\nconnection = \"tlog:{}\"\nimu_rate_hz = 200.0\n\
+                 gnss_rate_hz = 5.0\nmax_frames_per_s = 100000.0\n\n[merge]\nwindow_s = 0.5\n\n\
+                 [sinks]\ncsv = \"{}\"\nout_rate_hz = 10.0\n",
+                file.display(),
+                again.display()
+            ),
+        )
+        .expect("playback toml");
+        let out = Command::new(env!("CARGO_BIN_EXE_navfuse"))
+            .arg("run")
+            .arg("--config")
+            .arg(&cfg)
+            .arg("--live")
+            .arg(&play)
+            .args(["--duration-s", "120"])
+            .output()
+            .expect("navfuse run on the tlog");
+        let played = String::from_utf8_lossy(&out.stdout).to_string();
+        assert!(
+            out.status.success(),
+            "{name}: {played} {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(
+            played.contains("live run ended: all sources ended"),
+            "{played}"
+        );
+        assert!(
+            played.contains("segments: 2 (the recording clock restarted)"),
+            "{played}"
+        );
+        let again_text = std::fs::read_to_string(&again).expect("played-back solution");
+        let (a, b): (Vec<&str>, Vec<&str>) =
+            (live_text.lines().collect(), again_text.lines().collect());
+        let first_diff = a.iter().zip(&b).position(|(x, y)| x != y);
+        assert!(
+            a.len() == b.len() && first_diff.is_none(),
+            "{name}: {} live rows, {} played back; first difference at line {first_diff:?}",
+            a.len(),
+            b.len()
+        );
+        println!(
+            "{name} played back: {} rows, identical to the live run",
+            a.len() - 1
+        );
+    }
+
+    // The same bytes through the log reader (`navfuse replay`, which picks the primary IMU
+    // and reads the log's parameters with the whole file in view) replay into two segments.
     let replayed = dir.join("replay.csv");
     let replay_summary = navfuse_ok(&[
         "replay",

@@ -560,6 +560,71 @@ fn issue_25_live_run_without_a_solution_fails_naming_the_port() {
     );
 }
 
+/// Issue 19: a MAVLink recording played back as the link ends the run by itself; a recording
+/// that would overwrite the tlog being played is refused before anything is written; a tlog
+/// without a single frame is a run without a solution (exit 1), not a hang.
+#[test]
+fn live_tlog_playback_refuses_to_record_onto_itself_and_ends_by_itself() {
+    let st = set("live-tlog", false);
+    let tlog = st.dir.join("flight.tlog");
+    std::fs::write(&tlog, b"not a telemetry log at all, only text\n").expect("write tlog");
+    let live = |record: &Path| {
+        let p = st.dir.join("play.toml");
+        std::fs::write(
+            &p,
+            format!(
+                "[sources.mavlink]\nconnection = \"tlog:{}\"\nrecord_tlog = {:?}\n\n[sinks]\ncsv = {:?}\n",
+                s(&tlog),
+                s(record),
+                s(&st.dir.join("live.csv"))
+            ),
+        )
+        .expect("write live config");
+        p
+    };
+    let before = snapshot(&st.dir);
+    let p = live(&tlog);
+    let o = navfuse(&["run", "--config", s(&st.cfg), "--live", s(&p)]);
+    assert_refused(&o, &["record_tlog", "refusing to overwrite an input"]);
+    let mut after = snapshot(&st.dir);
+    after.retain(|(n, _)| n != "play.toml");
+    let mut before = before;
+    before.retain(|(n, _)| n != "play.toml");
+    assert_eq!(before, after, "a refused run changed a file");
+
+    let p = live(&st.dir.join("again.tlog"));
+    let o = navfuse(&[
+        "run",
+        "--config",
+        s(&st.cfg),
+        "--live",
+        s(&p),
+        "--duration-s",
+        "60",
+    ]);
+    assert_eq!(
+        o.code,
+        Some(1),
+        "stdout:\n{}\nstderr:\n{}",
+        o.stdout,
+        o.stderr
+    );
+    assert!(o.stdout.contains("all sources ended"), "{}", o.stdout);
+    assert!(
+        o.stderr.contains("produced no navigation solution"),
+        "{}",
+        o.stderr
+    );
+    assert!(
+        !st.dir.join("again.tlog").exists(),
+        "an empty recording was made"
+    );
+    assert!(
+        !st.dir.join("live.csv").exists(),
+        "a solution file without rows"
+    );
+}
+
 /// `evaluate` of a solution with a NaN row scores the finite rows and says how many it
 /// skipped, instead of printing `rms NaN m`.
 #[test]

@@ -41,7 +41,9 @@
 //! time_offset_s = 0.0           # "host": t_s = reception of the frame - latency_s
 //!
 //! [sources.mavlink]            # a MAVLink vehicle (IMU, GNSS, mag/baro when present)
-//! connection = "udpin:14550"    # udpin/udpout/tcpin/tcpout:[HOST:]PORT or serial:PATH:BAUD
+//! connection = "udpin:14550"    # udpin/udpout/tcpin/tcpout:[HOST:]PORT, serial:PATH:BAUD,
+//!                               # or tlog:PATH to play a recording back
+//! # record_tlog = "session.tlog" # optional: every frame with its arrival time
 //! target_system = 0             # 0 = the first autopilot heard
 //! imu_rate_hz = 200.0           # requested with MAV_CMD_SET_MESSAGE_INTERVAL
 //! gnss_rate_hz = 5.0
@@ -125,6 +127,9 @@ pub struct MavlinkConfig {
     #[serde(default = "default_max_datagram_bytes")]
     pub max_datagram_bytes: usize,
     pub signing: Option<SigningConfig>,
+    /// Write every checked frame, stamped with its arrival, to this tlog: playing it back
+    /// with `connection = "tlog:PATH"` repeats the session to the row.
+    pub record_tlog: Option<PathBuf>,
 }
 
 /// MAVLink 2 message signing: incoming signed frames are verified with this key, outgoing
@@ -561,6 +566,32 @@ pub struct Sinks {
 }
 
 impl LiveConfig {
+    /// Files the run reads besides the configs (a tlog played back as the MAVLink link).
+    pub fn files_read(&self) -> Vec<(&'static str, PathBuf)> {
+        let tlog =
+            self.sources.mavlink.as_ref().and_then(|m| {
+                match crate::mav_link::Address::parse(&m.connection) {
+                    Ok(crate::mav_link::Address::Tlog(p)) => Some(p),
+                    _ => None,
+                }
+            });
+        tlog.map(|p| ("[sources.mavlink] connection", p))
+            .into_iter()
+            .collect()
+    }
+
+    /// Files the run writes besides the solution CSV (the MAVLink recording).
+    pub fn files_written(&self) -> Vec<(&'static str, PathBuf)> {
+        let rec = self
+            .sources
+            .mavlink
+            .as_ref()
+            .and_then(|m| m.record_tlog.clone());
+        rec.map(|p| ("[sources.mavlink] record_tlog", p))
+            .into_iter()
+            .collect()
+    }
+
     /// Is this a live file (a top-level `[sources]` table) rather than a sensor setup?
     pub fn is_live_file(path: &Path) -> bool {
         std::fs::read_to_string(path)

@@ -90,6 +90,11 @@ pub trait Source: Send {
     fn ready(&mut self) -> Option<Sample> {
         None
     }
+    /// The source has given everything it ever will (a played-back recording at its end; a
+    /// port never ends, it may only go quiet).
+    fn ended(&self) -> bool {
+        false
+    }
     /// The source's running counters (shared with the thread that reads them).
     fn counters(&self) -> Arc<Counters>;
     /// A line for the closing summary beyond the counters, if the source has one.

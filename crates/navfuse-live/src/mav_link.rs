@@ -6,15 +6,22 @@
 //! listening address without a host binds 127.0.0.1: nothing is exposed beyond this machine
 //! unless the config names an address.
 //!
+//! `tlog:PATH` plays a telemetry log (a recording of this source, or any ground station's) as
+//! the link: each record's frame arrives with the record's receive stamp as its time of
+//! arrival, as fast as the filter takes them, and the link ends at the end of the file. A
+//! live run and the replay of its recording therefore differ only in this link.
+//!
 //! Every read waits at most [`READ_TIMEOUT`], so the caller can send heartbeats and see a stop
-//! request. A UDP datagram over `max_datagram_bytes` is dropped whole and counted.
+//! request. A UDP datagram over `max_datagram_bytes` is dropped whole and counted. Each read
+//! carries its arrival time ([`Link::stamp_us`], Unix microseconds as a tlog records it).
 
 use crate::serial::{Counters, Port, Read, READ_TIMEOUT};
 use std::io::{Read as _, Write as _};
 use std::net::{SocketAddr, TcpListener, TcpStream, ToSocketAddrs, UdpSocket};
+use std::path::PathBuf;
 use std::sync::atomic::Ordering::Relaxed;
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 const LOOPBACK: &str = "127.0.0.1";
 const RECONNECT_MIN: Duration = Duration::from_millis(100);
@@ -64,6 +71,7 @@ pub enum Address {
     TcpIn(SocketAddr),
     TcpOut(SocketAddr),
     Serial { path: String, baud: u32 },
+    Tlog(PathBuf),
 }
 
 fn socket(s: &str, default_host: bool) -> Result<SocketAddr, String> {
@@ -81,10 +89,10 @@ fn socket(s: &str, default_host: bool) -> Result<SocketAddr, String> {
 }
 
 impl Address {
-    /// Parse `udpin:`, `udpout:`, `tcpin:`, `tcpout:` or `serial:` strings.
+    /// Parse `udpin:`, `udpout:`, `tcpin:`, `tcpout:`, `serial:` or `tlog:` strings.
     pub fn parse(s: &str) -> Result<Address, String> {
         let (kind, rest) = s.split_once(':').ok_or_else(|| {
-            format!("{s}: expected KIND:ADDRESS (udpin, udpout, tcpin, tcpout, serial)")
+            format!("{s}: expected KIND:ADDRESS (udpin, udpout, tcpin, tcpout, serial, tlog)")
         })?;
         match kind {
             "udpin" => Ok(Address::UdpIn(socket(rest, true)?)),
@@ -103,8 +111,10 @@ impl Address {
                     baud,
                 })
             }
+            "tlog" if !rest.is_empty() => Ok(Address::Tlog(PathBuf::from(rest))),
+            "tlog" => Err(format!("{s}: expected tlog:PATH")),
             _ => Err(format!(
-                "{s}: unknown kind {kind:?} (udpin, udpout, tcpin, tcpout, serial)"
+                "{s}: unknown kind {kind:?} (udpin, udpout, tcpin, tcpout, serial, tlog)"
             )),
         }
     }
@@ -138,6 +148,11 @@ enum Kind {
         backoff: Duration,
     },
     Serial(Port),
+    /// A telemetry log played back: its bytes and the next record's offset.
+    Tlog {
+        bytes: Vec<u8>,
+        pos: usize,
+    },
 }
 
 /// One open link.
@@ -146,6 +161,16 @@ pub struct Link {
     max_datagram: usize,
     counters: Arc<Counters>,
     dgram: Vec<u8>,
+    /// Arrival time of the last read's bytes (Unix us).
+    stamp_us: u64,
+    ended: bool,
+}
+
+/// The host's clock as a tlog stamps a record (Unix us; 0 before 1970).
+pub fn unix_now_us() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_micros() as u64)
 }
 
 fn timed_out(e: &std::io::Error) -> bool {
@@ -200,13 +225,30 @@ impl Link {
             Address::Serial { path, baud } => {
                 Kind::Serial(Port::new(path, *baud, counters.clone()))
             }
+            Address::Tlog(path) => Kind::Tlog {
+                bytes: std::fs::read(path)?,
+                pos: 0,
+            },
         };
         Ok(Link {
             kind,
             max_datagram,
             counters,
             dgram: vec![0; max_datagram + 1],
+            stamp_us: 0,
+            ended: false,
         })
+    }
+
+    /// When the bytes of the last [`Link::recv`] arrived (Unix us): the host clock at the
+    /// read, or a played-back record's own stamp.
+    pub fn stamp_us(&self) -> u64 {
+        self.stamp_us
+    }
+
+    /// A played-back log has given all its records (a live link never ends).
+    pub fn ended(&self) -> bool {
+        self.ended
     }
 
     /// The bound local address of a network link.
@@ -220,6 +262,27 @@ impl Link {
 
     /// Received bytes go to `out` (appended); waits at most [`READ_TIMEOUT`].
     pub fn recv(&mut self, out: &mut Vec<u8>) -> Read {
+        if let Kind::Tlog { bytes, pos } = &mut self.kind {
+            let r = next_record(bytes, pos, out, &self.counters);
+            match r {
+                Some(stamp) => {
+                    self.stamp_us = stamp;
+                    return Read::Data(out.len());
+                }
+                None => {
+                    self.ended = true;
+                    return Read::Closed;
+                }
+            }
+        }
+        let r = self.recv_live(out);
+        if matches!(r, Read::Data(_)) {
+            self.stamp_us = unix_now_us();
+        }
+        r
+    }
+
+    fn recv_live(&mut self, out: &mut Vec<u8>) -> Read {
         let c = &self.counters;
         match &mut self.kind {
             Kind::Udp { sock, peer, fixed } => match sock.recv_from(&mut self.dgram) {
@@ -294,6 +357,7 @@ impl Link {
                 }
                 r => r,
             },
+            Kind::Tlog { .. } => Read::Closed,
         }
     }
 
@@ -313,8 +377,40 @@ impl Link {
                 }
             }
             Kind::Serial(port) => port.write(frame),
+            // A recording does not answer.
+            Kind::Tlog { .. } => {}
         }
     }
+}
+
+/// The next record of a tlog from `pos`: its frame appended to `out`, its stamp returned;
+/// `None` at the end. Bytes that do not start a checked frame after a stamp are skipped one
+/// at a time and counted, as the tlog reader does; a frame cut by the end of the file is
+/// counted and ends the log.
+fn next_record(bytes: &[u8], pos: &mut usize, out: &mut Vec<u8>, c: &Counters) -> Option<u64> {
+    const STAMP: usize = 8;
+    while *pos + STAMP < bytes.len() {
+        let at = *pos;
+        let stamp = u64::from_be_bytes(bytes[at..at + STAMP].try_into().ok()?);
+        match navfuse_logs::mavmsg::check_frame(&bytes[at + STAMP..]) {
+            navfuse_logs::mavmsg::Frame::Good { len, .. } => {
+                let frame = &bytes[at + STAMP..at + STAMP + len];
+                c.bytes.fetch_add((STAMP + len) as u64, Relaxed);
+                out.extend_from_slice(frame);
+                *pos = at + STAMP + len;
+                return Some(stamp);
+            }
+            navfuse_logs::mavmsg::Frame::PastEnd => break,
+            navfuse_logs::mavmsg::Frame::Bad => {
+                c.corrupt_bytes.fetch_add(1, Relaxed);
+                *pos += 1;
+            }
+        }
+    }
+    let rest = bytes.len().saturating_sub(*pos);
+    c.corrupt_bytes.fetch_add(rest as u64, Relaxed);
+    *pos = bytes.len();
+    None
 }
 
 fn read_stream(
@@ -348,6 +444,45 @@ fn read_stream(
 mod tests {
     use super::*;
 
+    /// A HEARTBEAT frame (MAVLink 2) as the dialect writes it.
+    fn heartbeat_frame(seq: u8) -> Vec<u8> {
+        let mut out = Vec::new();
+        let header = mavlink::MavHeader {
+            system_id: 1,
+            component_id: 1,
+            sequence: seq,
+        };
+        mavlink::write_versioned_msg(&mut out, mavlink::MavlinkVersion::V2, header, &heartbeat())
+            .expect("frame");
+        out
+    }
+
+    #[test]
+    fn a_played_back_tlog_gives_each_frame_with_its_stamp_and_skips_junk() {
+        let (a, b) = (heartbeat_frame(1), heartbeat_frame(2));
+        let mut bytes = Vec::new();
+        bytes.extend(1_000_u64.to_be_bytes());
+        bytes.extend(&a);
+        bytes.extend([0x55; 5]); // junk between records
+        bytes.extend(2_500_u64.to_be_bytes());
+        bytes.extend(&b);
+        bytes.extend(3_000_u64.to_be_bytes());
+        bytes.extend(&a[..4]); // a record cut by the end of the file
+        let c = Counters::default();
+        let (mut pos, mut out) = (0, Vec::new());
+        assert_eq!(next_record(&bytes, &mut pos, &mut out, &c), Some(1_000));
+        assert_eq!(out, a);
+        out.clear();
+        assert_eq!(next_record(&bytes, &mut pos, &mut out, &c), Some(2_500));
+        assert_eq!(out, b);
+        out.clear();
+        assert_eq!(next_record(&bytes, &mut pos, &mut out, &c), None);
+        assert!(out.is_empty());
+        assert_eq!(pos, bytes.len());
+        assert_eq!(c.corrupt_bytes.load(Relaxed), 5 + 8 + 4);
+        assert_eq!(next_record(&bytes, &mut pos, &mut out, &c), None);
+    }
+
     #[test]
     fn connection_strings() {
         assert_eq!(
@@ -369,6 +504,11 @@ mod tests {
                 baud: 57600
             })
         );
+        assert_eq!(
+            Address::parse("tlog:flights/a b.tlog"),
+            Ok(Address::Tlog(PathBuf::from("flights/a b.tlog")))
+        );
+        assert!(Address::parse("tlog:").is_err());
         assert!(Address::parse("udp:1").is_err());
         assert!(Address::parse("serial:/dev/x").is_err());
         assert!(Address::parse("udpout:14550").is_err());

@@ -18,6 +18,10 @@
 //!   buffer never holds more than one incomplete frame.
 //! * Signing (optional): signed frames must verify with the configured key (and a fresh
 //!   timestamp); unsigned ones are rejected when `require` is set. Outgoing frames are signed.
+//! * Time of arrival: every decision that depends on when a frame came (the flood limit, which
+//!   IMU message is fresh) uses the link's arrival stamp, never a clock read of its own. With
+//!   `record_tlog`, every checked frame is written with that stamp as a tlog record, so
+//!   `connection = "tlog:FILE"` on the recording replays the session to the row.
 
 use crate::config::MavlinkConfig;
 use crate::imu_line::ForwardHold;
@@ -36,6 +40,7 @@ use navfuse_core::Sample;
 use navfuse_logs::convert::{MS, US};
 use navfuse_logs::mavmsg::{self, Frame, HIGHRES_ABS_PRESSURE_BIT, HIGHRES_MAG_BITS, IFLAG_SIGNED};
 use std::collections::VecDeque;
+use std::io::Write as _;
 use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -44,8 +49,8 @@ use std::time::{Duration, Instant};
 pub const SET_INTERVAL_TRIES: u32 = 3;
 const HEARTBEAT_EVERY: Duration = Duration::from_secs(1);
 const REQUEST_EVERY: Duration = Duration::from_secs(1);
-/// A message kind counts as "arriving" for this long after its last frame.
-const FRESH: Duration = Duration::from_secs(2);
+/// A message kind counts as "arriving" for this long after its last frame (us).
+const FRESH_US: u64 = 2_000_000;
 const MSG_HIGHRES_IMU: u32 = 105;
 const MSG_GPS_RAW_INT: u32 = 24;
 
@@ -91,10 +96,61 @@ pub struct MavlinkSource {
     heartbeat: Every,
     last_request: Option<Instant>,
     tokens: f64,
-    last_refill: Instant,
+    /// Arrival stamps (Unix us, from the link) of the last refill and of the last
+    /// HIGHRES_IMU and GPS_RAW_INT.
+    last_refill_us: Option<u64>,
     hold: ForwardHold,
-    highres_at: Option<Instant>,
-    gps1_at: Option<Instant>,
+    highres_at_us: Option<u64>,
+    gps1_at_us: Option<u64>,
+    /// The arrival stamp of the frames being handled.
+    now_us: u64,
+    record: Option<Recorder>,
+}
+
+/// The session's frames as a tlog: arrival stamp (big-endian Unix us) and frame bytes. The
+/// file is made at the first frame, so a run that hears nothing leaves an earlier recording of
+/// the same name as it was.
+struct Recorder {
+    path: std::path::PathBuf,
+    out: Option<std::io::BufWriter<std::fs::File>>,
+    frames: u64,
+    error: Option<String>,
+}
+
+impl Recorder {
+    fn write(&mut self, stamp_us: u64, frame: &[u8]) {
+        if self.error.is_some() {
+            return;
+        }
+        if self.out.is_none() {
+            match std::fs::File::create(&self.path) {
+                Ok(f) => self.out = Some(std::io::BufWriter::new(f)),
+                Err(e) => {
+                    self.error = Some(e.to_string());
+                    return;
+                }
+            }
+        }
+        let Some(out) = self.out.as_mut() else {
+            return;
+        };
+        let r = out
+            .write_all(&stamp_us.to_be_bytes())
+            .and_then(|()| out.write_all(frame));
+        match r {
+            Ok(()) => self.frames += 1,
+            // The navigation goes on; the summary says the recording stopped and why.
+            Err(e) => self.error = Some(e.to_string()),
+        }
+    }
+
+    fn flush(&mut self) {
+        if let (None, Some(out)) = (&self.error, self.out.as_mut()) {
+            if let Err(e) = out.flush() {
+                self.error = Some(e.to_string());
+            }
+        }
+    }
 }
 
 impl MavlinkSource {
@@ -121,6 +177,12 @@ impl MavlinkSource {
             }
             None => (None, false),
         };
+        let record = cfg.record_tlog.as_ref().map(|path| Recorder {
+            path: path.clone(),
+            out: None,
+            frames: 0,
+            error: None,
+        });
         let interval = |hz: f64| (1.0e6 / hz) as f32;
         Ok(MavlinkSource {
             wanted: vec![
@@ -152,10 +214,12 @@ impl MavlinkSource {
             heartbeat: Every::new(HEARTBEAT_EVERY),
             last_request: None,
             tokens: cfg.max_frames_per_s,
-            last_refill: Instant::now(),
+            last_refill_us: None,
             hold: ForwardHold::default(),
-            highres_at: None,
-            gps1_at: None,
+            highres_at_us: None,
+            gps1_at_us: None,
+            now_us: 0,
+            record,
         })
     }
 
@@ -254,10 +318,13 @@ impl MavlinkSource {
 
     /// The flood limit: true when this frame may pass.
     fn admit(&mut self) -> bool {
-        let now = Instant::now();
+        let now = self.now_us;
         let rate = self.cfg.max_frames_per_s;
-        self.tokens = (self.tokens + (now - self.last_refill).as_secs_f64() * rate).min(rate);
-        self.last_refill = now;
+        let dt_s = self
+            .last_refill_us
+            .map_or(0.0, |t| now.saturating_sub(t) as f64 * 1e-6);
+        self.tokens = (self.tokens + dt_s * rate).min(rate);
+        self.last_refill_us = Some(now);
         if self.tokens >= 1.0 {
             self.tokens -= 1.0;
             true
@@ -295,11 +362,15 @@ impl MavlinkSource {
         let mut pos = 0;
         let mut junk = 0u64;
         let buf = std::mem::take(&mut self.buf);
+        self.now_us = self.link.stamp_us();
         while pos < buf.len() {
             match mavmsg::check_frame(&buf[pos..]) {
                 Frame::Good { len, version } => {
                     let f = &buf[pos..pos + len];
                     pos += len;
+                    if let Some(r) = self.record.as_mut() {
+                        r.write(self.now_us, f);
+                    }
                     if !self.admit() || !self.signature_ok(f, version) {
                         continue;
                     }
@@ -355,7 +426,7 @@ impl MavlinkSource {
             self.status.other_system.fetch_add(1, Relaxed);
             return;
         }
-        let now = Instant::now();
+        let now = self.now_us;
         match msg {
             MavMessage::COMMAND_ACK(a)
                 if a.command == MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL
@@ -368,7 +439,7 @@ impl MavlinkSource {
                 }
             }
             MavMessage::HIGHRES_IMU(m) => {
-                self.highres_at = Some(now);
+                self.highres_at_us = Some(now);
                 let h = mavmsg::highres_imu(m);
                 let s = self.hold.push(h.t_s, h.omega_ib_b, h.f_b);
                 self.push(Sample::Imu(s));
@@ -395,10 +466,10 @@ impl MavlinkSource {
                 self.scaled(t, [m.xacc, m.yacc, m.zacc], [m.xgyro, m.ygyro, m.zgyro]);
             }
             MavMessage::GPS_RAW_INT(m) => {
-                self.gps1_at = Some(now);
+                self.gps1_at_us = Some(now);
                 self.push(Sample::Gnss(mavmsg::gps_raw_int(m)));
             }
-            MavMessage::GPS2_RAW(m) if self.gps1_at.is_none_or(|t| now - t > FRESH) => {
+            MavMessage::GPS2_RAW(m) if stale(self.gps1_at_us, now) => {
                 self.push(Sample::Gnss(mavmsg::gps2_raw(m)));
             }
             MavMessage::SCALED_PRESSURE(m) => self.push(Sample::Baro(mavmsg::scaled_pressure(m))),
@@ -406,8 +477,8 @@ impl MavlinkSource {
         }
     }
 
-    fn highres_stale(&self, now: Instant) -> bool {
-        self.highres_at.is_none_or(|t| now - t > FRESH)
+    fn highres_stale(&self, now_us: u64) -> bool {
+        stale(self.highres_at_us, now_us)
     }
 
     fn scaled(&mut self, t: f64, acc_mg: [i16; 3], gyro_mrad: [i16; 3]) {
@@ -415,6 +486,11 @@ impl MavlinkSource {
         let s = self.hold.push(t, w, f);
         self.push(Sample::Imu(s));
     }
+}
+
+/// No frame of a kind since `FRESH_US` before `now_us` (or none at all).
+fn stale(last_us: Option<u64>, now_us: u64) -> bool {
+    last_us.is_none_or(|t| now_us.saturating_sub(t) > FRESH_US)
 }
 
 impl Source for MavlinkSource {
@@ -431,7 +507,12 @@ impl Source for MavlinkSource {
         let r = self.link.recv(&mut buf);
         self.buf = buf;
         match r {
-            Read::Data(_) => self.frames(),
+            Read::Data(_) => {
+                self.frames();
+                if let Some(rec) = self.record.as_mut() {
+                    rec.flush();
+                }
+            }
             Read::Closed => {
                 self.counters
                     .corrupt_bytes
@@ -447,6 +528,10 @@ impl Source for MavlinkSource {
         self.ready.pop_front()
     }
 
+    fn ended(&self) -> bool {
+        self.link.ended() && self.ready.is_empty()
+    }
+
     fn counters(&self) -> Arc<Counters> {
         self.counters.clone()
     }
@@ -457,8 +542,26 @@ impl Source for MavlinkSource {
             Some((s, c)) => format!("vehicle system {s} component {c}"),
             None => "no vehicle heard".to_string(),
         };
+        let record = match &self.record {
+            Some(Recorder {
+                path,
+                frames,
+                error: None,
+                ..
+            }) => format!("; {frames} frames recorded to {}", path.display()),
+            Some(Recorder {
+                path,
+                frames,
+                error: Some(e),
+                ..
+            }) => format!(
+                "; recording to {} stopped after {frames} frames: {e}",
+                path.display()
+            ),
+            None => String::new(),
+        };
         Some(format!(
-            "{vehicle}; SET_MESSAGE_INTERVAL {} sent, {} accepted; REQUEST_DATA_STREAM {} sent; {} frames from other systems",
+            "{vehicle}; SET_MESSAGE_INTERVAL {} sent, {} accepted; REQUEST_DATA_STREAM {} sent; {} frames from other systems{record}",
             st.set_interval_sent.load(Relaxed),
             st.set_interval_accepted.load(Relaxed),
             st.data_stream_sent.load(Relaxed),

@@ -611,6 +611,7 @@ fn read_source<const N: usize>(
                 let rest = std::iter::from_fn(|| src.ready());
                 hub.deliver(i, std::iter::once(s).chain(rest), &mut buf);
             }
+            Ok(None) if src.ended() => break,
             Ok(None) => {}
             Err(_) => std::thread::sleep(Duration::from_millis(100)),
         }

@@ -31,6 +31,7 @@ fn cfg() -> MavlinkConfig {
         gnss_rate_hz: 5.0,
         max_frames_per_s: 5000.0,
         max_datagram_bytes: 2048,
+        record_tlog: None,
         signing: None,
     }
 }

@@ -53,12 +53,16 @@ pub fn run(args: &RunArgs) -> Result<()> {
         );
     }
     let cfg = navfuse_live::LiveConfig::load(&args.live)?;
-    crate::output::refuse_overwrite(
-        &[("--config", &args.config), ("--live", &args.live)],
-        &[("[sinks] csv", &cfg.sinks.csv)],
-    )?;
-    // The same directory policy as every command: a missing parent of the CSV is created.
-    crate::output::create_parents(&cfg.sinks.csv)?;
+    let (read, written) = (cfg.files_read(), cfg.files_written());
+    let mut inputs = vec![("--config", args.config.as_path()), ("--live", &args.live)];
+    inputs.extend(read.iter().map(|(k, p)| (*k, p.as_path())));
+    let mut outputs = vec![("[sinks] csv", cfg.sinks.csv.as_path())];
+    outputs.extend(written.iter().map(|(k, p)| (*k, p.as_path())));
+    crate::output::refuse_overwrite(&inputs, &outputs)?;
+    // The same directory policy as every command: a missing parent of an output is created.
+    for (_, p) in &outputs {
+        crate::output::create_parents(p)?;
+    }
     let stop = navfuse_live::stop_on_ctrl_c()?;
     let bounds = navfuse_live::Bounds {
         duration_s: args.duration_s,
