@@ -17,10 +17,10 @@ use crate::ubx::UbxDecoder;
 use crate::vectornav::VectorNavDecoder;
 use crate::{ImuLineDecoder, LiveError, NmeaDecoder, Source};
 use navfuse_config::Plan;
-use navfuse_core::ImuEdge;
 use navfuse_core::Sample;
-use navfuse_filter::{Alignment, Engine, Event, OutputRate, SolutionRow, Stats, Status};
+use navfuse_filter::{Alignment, Event, OutputRate, SolutionRow, Stats, Status};
 use navfuse_io::solution::{OutRow, SolutionWriter};
+use navfuse_session::{SegmentRecord, Session, SessionParams};
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -63,16 +63,6 @@ pub struct SourceReport {
     pub summary: Option<String>,
 }
 
-/// One segment of a live run: from the start, or from a restart of the sender's clock.
-#[derive(Clone, Debug, Default)]
-pub struct LiveSegment {
-    /// First and last solution row (NaN without rows).
-    pub t_first: f64,
-    pub t_last: f64,
-    pub stats: Stats,
-    pub alignment: Option<Alignment>,
-}
-
 /// What a live run did.
 #[derive(Clone, Debug, Default)]
 pub struct LiveReport {
@@ -88,7 +78,7 @@ pub struct LiveReport {
     /// Samples the reorder window dropped as too late.
     pub late: u64,
     /// One per clock of the sender: more than one when it restarted (an autopilot reboot).
-    pub segments: Vec<LiveSegment>,
+    pub segments: Vec<SegmentRecord>,
     pub sources: Vec<SourceReport>,
     pub wall_s: f64,
     /// Why the run ended.
@@ -344,8 +334,6 @@ struct RowSinks<'a> {
     rows: u64,
     t_first: f64,
     t_last: f64,
-    /// First row of the current segment.
-    segment_t_first: f64,
     /// The newest row's state, for the status line.
     status: Status,
 }
@@ -356,15 +344,12 @@ impl RowSinks<'_> {
         if self.t_first.is_nan() {
             self.t_first = r.t_s;
         }
-        if self.segment_t_first.is_nan() {
-            self.segment_t_first = r.t_s;
-        }
         self.t_last = r.t_s;
         self.status = r.status;
         if let Some(j) = self.json.as_mut() {
             j.row(r);
         }
-        self.pending.push(to_out(r));
+        self.pending.push(navfuse_session::out_row(r));
         if self.pending.len() >= CSV_SPILL_ROWS {
             lock(self.csv).write_rows(&mut self.pending);
         }
@@ -381,22 +366,13 @@ impl RowSinks<'_> {
     }
 }
 
-/// The reorder window, the engine and the row sinks, behind one lock. Whichever source thread
-/// delivered a sample runs it through here, so a sample goes from its port read to its solution
-/// row on one thread.
+/// The reorder window, the session and the row sinks, behind one lock. Whichever source
+/// thread delivered a sample runs it through here, so a sample goes from its port read to its
+/// solution row on one thread.
 struct Core<'a, const N: usize> {
     window: ReorderWindow,
-    engine: Engine<N>,
-    /// What a new segment's engine is made from (after the sender's clock restarted).
-    nav_params: navfuse_filter::NavigatorParams,
-    align_params: navfuse_filter::AlignParams,
-    rate: OutputRate,
-    /// Counters and events of the segments already closed.
-    closed_stats: Stats,
-    closed_events: Vec<Event>,
-    closed_segments: Vec<LiveSegment>,
-    /// Raw sample to body: calibration and mounting (navfuse-core's one conversion).
-    edge: ImuEdge,
+    /// The IMU edge, segments, engine: what a replay drives too.
+    session: Session<N>,
     sinks: RowSinks<'a>,
     max_samples: Option<u64>,
     /// Samples fed to the engine.
@@ -437,47 +413,22 @@ impl<const N: usize> Core<'_, N> {
     /// The sender's clock restarted: the segment's last rows, then a fresh engine that aligns
     /// again, as a replay does at a clock restart in a log.
     fn new_segment(&mut self) {
-        let Core { engine, sinks, .. } = self;
-        engine.finish(&mut |r| sinks.row(r));
-        self.closed_stats = self.closed_stats.merged(&self.engine.stats());
-        self.closed_events.extend(self.engine.events());
-        self.closed_segments.push(self.segment());
-        self.sinks.segment_t_first = f64::NAN;
-        self.closed_events.push(Event {
-            t_s: self.sinks.t_last,
-            what: format!(
-                "the sender's clock restarted (an autopilot reboot): segment {} starts, aligning again",
-                self.closed_segments.len() + 1
-            ),
-        });
-        // The parameters made the first engine, so they make this one; were it refused, the
-        // old engine goes on (it skips the new clock's samples until they pass its time).
-        match Engine::<N>::new(&self.nav_params, self.align_params, None, self.rate) {
-            Ok(e) => self.engine = e,
-            Err(e) => self.closed_events.push(Event {
-                t_s: self.sinks.t_last,
-                what: format!("no engine for the new segment: {e}"),
-            }),
-        }
-    }
-
-    /// The current segment as it stands.
-    fn segment(&self) -> LiveSegment {
-        LiveSegment {
-            t_first: self.sinks.segment_t_first,
-            t_last: self.sinks.t_last,
-            stats: self.engine.stats(),
-            alignment: self.engine.alignment,
-        }
+        let why = format!(
+            "the sender's clock restarted (an autopilot reboot): segment {} starts, aligning again",
+            self.session.closed().len() + 2
+        );
+        let Core { session, sinks, .. } = self;
+        session.restart(&mut |r| sinks.row(r), Some(why));
     }
 
     /// Counters over all segments.
     fn stats(&self) -> Stats {
-        self.closed_stats.merged(&self.engine.stats())
+        self.session.stats()
     }
 
-    /// The end of the run: whatever the window holds, then the engine's last rows.
-    fn finish(&mut self) {
+    /// The end of the run: whatever the window holds (the engine's last rows come with
+    /// [`Session::finish`]).
+    fn drain_window(&mut self) {
         while !self.limit_reached() {
             let Some(s) = self.window.drain() else {
                 if self.window.take_restart() {
@@ -488,9 +439,6 @@ impl<const N: usize> Core<'_, N> {
             };
             self.feed(s);
         }
-        let Core { engine, sinks, .. } = self;
-        engine.finish(&mut |r| sinks.row(r));
-        sinks.end_batch();
     }
 
     fn feed(&mut self, s: Sample) {
@@ -500,18 +448,8 @@ impl<const N: usize> Core<'_, N> {
             Sample::Gnss(g) => self.last_gnss_t = g.t_s,
             _ => {}
         }
-        // The sensor frame to body, for the IMU and a magnetometer in the same housing (as
-        // replay of logs does).
-        let s = match s {
-            Sample::Imu(m) => Sample::Imu(self.edge.imu(m)),
-            Sample::Mag(mut m) => {
-                m.field_b_t = self.edge.field(m.field_b_t);
-                Sample::Mag(m)
-            }
-            s => s,
-        };
-        let Core { engine, sinks, .. } = self;
-        engine.push(s, &mut |r| sinks.row(r));
+        let Core { session, sinks, .. } = self;
+        session.push(s, &mut |r| sinks.row(r));
     }
 }
 
@@ -657,18 +595,17 @@ fn drive<const N: usize>(
         writer: None,
         err: None,
     });
-    let init = plan.initial.as_ref().map(|(_, i)| *i);
-    let engine = Engine::<N>::new(&plan.nav, plan.align, init.as_ref(), rate)?;
+    let session = Session::<N>::new(SessionParams {
+        nav: plan.nav,
+        align: plan.align,
+        initial: plan.initial.as_ref().map(|(_, i)| *i),
+        rate,
+        edge: plan.imu_edge(),
+        smooth_grid_s: None,
+    })?;
     let core = Core {
         window: ReorderWindow::new(sources.len(), window_s, WINDOW_CAPACITY),
-        engine,
-        nav_params: plan.nav.clone(),
-        align_params: plan.align,
-        rate,
-        closed_stats: Stats::default(),
-        closed_events: Vec::new(),
-        closed_segments: Vec::new(),
-        edge: plan.imu_edge(),
+        session,
         sinks: RowSinks {
             pending: Vec::new(),
             csv: &csv,
@@ -682,7 +619,6 @@ fn drive<const N: usize>(
             rows: 0,
             t_first: f64::NAN,
             t_last: f64::NAN,
-            segment_t_first: f64::NAN,
             status: Status::Aligning,
         },
         max_samples: bounds.max_samples,
@@ -751,7 +687,7 @@ fn drive<const N: usize>(
                     c.sinks.status,
                     c.last_gnss_t,
                     c.stats(),
-                    c.closed_segments.len() + 1,
+                    c.session.closed().len() + 1,
                 );
                 let imu_hz = c.imu_in_second as f64 / since_flush.as_secs_f64();
                 c.imu_in_second = 0;
@@ -808,20 +744,19 @@ fn drive<const N: usize>(
     for (i, s) in inbox.into_inner().unwrap_or_else(PoisonError::into_inner) {
         core.take(i, s);
     }
-    core.finish();
-    let stats = core.stats();
-    let last = core.segment();
+    core.drain_window();
     let Core {
-        engine,
+        session,
         mut sinks,
         fed,
         window,
-        mut closed_events,
-        mut closed_segments,
         ..
     } = core;
-    closed_segments.push(last);
-    closed_events.extend(engine.events());
+    let segments = session.finish(&mut |r| sinks.row(r));
+    sinks.end_batch();
+    let stats = segments
+        .iter()
+        .fold(Stats::default(), |a, s| a.merged(&s.stats));
     let mut csv = lock(&csv);
     csv.write_rows(&mut sinks.pending);
     if let Some(e) = csv.err.take() {
@@ -829,9 +764,9 @@ fn drive<const N: usize>(
     }
     Ok(LiveReport {
         stats,
-        alignment: engine.alignment,
-        events: closed_events,
-        segments: closed_segments,
+        alignment: segments.iter().find_map(|s| s.alignment),
+        events: segments.iter().flat_map(|s| s.events.clone()).collect(),
+        segments,
         states: N,
         rows: sinks.rows,
         t_first: sinks.t_first,
@@ -851,40 +786,6 @@ fn drive<const N: usize>(
         wall_s: wall.elapsed().as_secs_f64(),
         stop_reason: reason.to_string(),
     })
-}
-
-/// A filter row as the solution writer takes it (shared by replay and live sinks).
-pub fn to_out(r: &SolutionRow) -> OutRow {
-    OutRow {
-        t_s: r.t_s,
-        lat_rad: r.nav.lat_rad,
-        lon_rad: r.nav.lon_rad,
-        height_m: r.nav.height_m,
-        v_n: r.nav.v_n,
-        q_nb: r.nav.q_nb,
-        accel_bias: r.accel_bias,
-        gyro_bias: r.gyro_bias,
-        pos_std_m: r.pos_std_m,
-        vel_std_mps: r.vel_std_mps,
-        att_std_rad: r.att_std_rad,
-        accel_bias_std: r.accel_bias_std,
-        gyro_bias_std: r.gyro_bias_std,
-        gnss_pos_test_ratio: r.gnss_pos_test_ratio,
-        gnss_vel_test_ratio: r.gnss_vel_test_ratio,
-        status: r.status.as_str(),
-        cal: navfuse_io::solution::CalOut {
-            lever_arm_m: r.cal.lever_arm_b,
-            gnss_time_offset_s: r.cal.time_offset_s,
-            odo_scale: r.cal.odo_scale,
-            baro_offset_m: r.cal.baro_offset_m,
-            mag_heading_offset_rad: r.cal.mag_heading_rad,
-            lever_arm_std_m: r.cal_std.lever_arm_b,
-            gnss_time_offset_std_s: r.cal_std.time_offset_s,
-            odo_scale_std: r.cal_std.odo_scale,
-            baro_offset_std_m: r.cal_std.baro_offset_m,
-            mag_heading_offset_std_rad: r.cal_std.mag_heading_rad,
-        },
-    }
 }
 
 /// One solution row as a JSON object on one line, appended to `out`: units in the key names,

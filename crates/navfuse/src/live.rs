@@ -165,7 +165,7 @@ pub fn summary(r: &navfuse_live::LiveReport, cfg: &navfuse_live::LiveConfig) -> 
                 t_last: g.t_last,
                 stats: g.stats,
                 alignment: g.alignment,
-                no_position: false,
+                no_position: g.no_position,
             })
             .collect(),
         notes,

@@ -257,15 +257,14 @@ fn samples<'a>(
     data: &'a LogData,
     imu_k: usize,
     keep: impl Fn(&GnssSample) -> bool + 'a,
-    plan: &Plan,
 ) -> impl Iterator<Item = Result<Sample, ReadError>> + 'a {
-    let edge = plan.imu_edge();
+    // Raw samples: the session applies the IMU edge.
     data.segments.iter().flat_map(move |seg| {
         let mut v: Vec<(f64, u8, Sample)> = Vec::new();
         v.extend(
             data.imu[imu_k].samples[seg.imu[imu_k].clone()]
                 .iter()
-                .map(|s| (s.t_s, 1, Sample::Imu(edge.imu(*s)))),
+                .map(|s| (s.t_s, 1, Sample::Imu(*s))),
         );
         v.extend(
             data.gnss[seg.gnss.clone()]
@@ -273,11 +272,11 @@ fn samples<'a>(
                 .filter(|g| keep(g))
                 .map(|g| (g.t_s, 0, Sample::Gnss(*g))),
         );
-        v.extend(data.mag[seg.mag.clone()].iter().map(|m| {
-            let mut m = *m;
-            m.field_b_t = edge.field(m.field_b_t);
-            (m.t_s, 0, Sample::Mag(m))
-        }));
+        v.extend(
+            data.mag[seg.mag.clone()]
+                .iter()
+                .map(|m| (m.t_s, 0, Sample::Mag(*m))),
+        );
         v.extend(
             data.baro[seg.baro.clone()]
                 .iter()
@@ -375,7 +374,7 @@ fn replay_data(path: &Path, data: &LogData, args: &ReplayArgs, out: &Path) -> Re
     summary.gnss_in_file = data.gnss.len();
     summary.gnss_excluded = data.gnss.iter().filter(|g| !keep(g)).count();
     let end = args.end;
-    let stream = samples(data, imu_k, keep, &plan).filter(move |s| match s {
+    let stream = samples(data, imu_k, keep).filter(move |s| match s {
         Ok(Sample::Imu(i)) => start.is_none_or(|t| i.t_s >= t) && end.is_none_or(|t| i.t_s <= t),
         _ => true,
     });

@@ -389,7 +389,7 @@ impl Stream {
         let s = self.rates.push(t, w, f);
         let (start, end) = (self.start, self.args.end);
         if start.is_none_or(|t0| s.t_s >= t0 - 1e-9) && end.is_none_or(|t1| s.t_s <= t1) {
-            let s = self.plan.imu_edge().imu(s);
+            // Raw: the session applies the IMU edge.
             self.send(Sample::Imu(s))?;
         }
         Ok(())

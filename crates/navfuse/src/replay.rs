@@ -6,10 +6,11 @@ use anyhow::{bail, Context, Result};
 use navfuse_config::Plan;
 use navfuse_core::units::DEG;
 use navfuse_core::{GnssSample, ImuSample, Sample};
-use navfuse_filter::{AlignMethod, Alignment, Engine, Event, OutputRate, SolutionRow, Stats};
+use navfuse_filter::{AlignMethod, Alignment, Event, OutputRate, SolutionRow, Stats};
 use navfuse_io::csvfmt::{self, RateHold};
 use navfuse_io::solution::SolutionWriter;
 use navfuse_io::{kfgins, Merged, ReadError, SkipLog};
+use navfuse_session::{SegmentRecord, Session, SessionParams};
 use std::io::{BufWriter, IsTerminal, Write};
 use std::path::Path;
 use std::time::Instant;
@@ -129,26 +130,27 @@ pub struct Segment {
 }
 
 impl Summary {
-    /// Fold the finished engine's counters into the summary and close the open segment.
-    fn close_segment<const N: usize>(&mut self, nav: &Engine<N>, t_last: f64) {
-        let st = nav.stats();
-        if let Some(seg) = self.segments.last_mut() {
-            seg.t_last = t_last;
-            seg.stats = st;
-            seg.alignment = nav.alignment;
-            seg.no_position = nav.no_position;
+    /// Fold a closed segment of the session into the summary.
+    fn add_segment(&mut self, seg: SegmentRecord) {
+        if seg.t_first.is_finite() {
+            self.segments.push(Segment {
+                t_first: seg.t_first,
+                t_last: seg.t_last,
+                stats: seg.stats,
+                alignment: seg.alignment,
+                no_position: seg.no_position,
+            });
         }
-        self.realignments.extend(nav.realignments.iter().copied());
+        self.realignments.extend(seg.realignments);
         if self.alignment.is_none() {
-            self.alignment = nav.alignment;
+            self.alignment = seg.alignment;
         }
-        self.events.extend(nav.events().iter().cloned());
-        self.innovations.extend(nav.innovations());
-        self.stats = self.stats.merged(&st);
-        if let (Some(c), Some(n)) = (&mut self.calibration, nav.navigator()) {
-            let row = n.current();
-            c.value = row.cal;
-            c.std = row.cal_std;
+        self.events.extend(seg.events);
+        self.innovations.extend(seg.innovations);
+        self.stats = self.stats.merged(&seg.stats);
+        if let (Some(c), Some((value, std))) = (&mut self.calibration, seg.calibration) {
+            c.value = value;
+            c.std = std;
         }
     }
 
@@ -754,13 +756,11 @@ pub(crate) fn in_span<I: Iterator<Item = Result<ImuSample, ReadError>>>(
         .filter(|g| keep_gnss(args, start, g.t_s))
         .collect();
     let gnss_excluded = gnss_in_file - gnss.len();
-    let edge = plan.imu_edge();
-    let imu = imu
-        .filter(move |s| match s {
-            Ok(s) => start.is_none_or(|t0| s.t_s >= t0 - 1e-9) && end.is_none_or(|t1| s.t_s <= t1),
-            Err(_) => true,
-        })
-        .map(move |s| s.map(|s| edge.imu(s)));
+    // Raw samples: the session applies the IMU edge.
+    let imu = imu.filter(move |s| match s {
+        Ok(s) => start.is_none_or(|t0| s.t_s >= t0 - 1e-9) && end.is_none_or(|t1| s.t_s <= t1),
+        Err(_) => true,
+    });
     let mut aiding: Vec<Sample> = gnss.into_iter().map(Sample::Gnss).collect();
     let mut odo_skip = None;
     if let Some((odo, skip)) = odo {
@@ -1055,11 +1055,10 @@ fn write_innovations(
     tmp.commit(file)
 }
 
-/// Where solution rows go: straight to the writer, or (smoothing) held per segment until the
-/// backward pass has corrected them.
+/// Where solution rows go: the writer, counting them (smoothing, when asked, is the
+/// session's: rows come here corrected).
 struct Sink<'w> {
     writer: &'w mut SolutionWriter<BufWriter<std::fs::File>>,
-    held: Option<Vec<SolutionRow>>,
     io_err: Option<std::io::Error>,
     rows: u64,
     first_t: f64,
@@ -1073,29 +1072,10 @@ impl Sink<'_> {
             self.first_t = r.t_s;
         }
         self.last_t = r.t_s;
-        match &mut self.held {
-            Some(v) => v.push(*r),
-            None => self.write(r),
-        }
-    }
-
-    fn write(&mut self, r: &SolutionRow) {
         if self.io_err.is_none() {
-            if let Err(e) = self.writer.write(&navfuse_live::to_out(r)) {
+            if let Err(e) = self.writer.write(&navfuse_session::out_row(r)) {
                 self.io_err = Some(e);
             }
-        }
-    }
-
-    /// End of a segment: smooth the held rows with the engine's backward pass and write them.
-    fn end_segment<const N: usize>(&mut self, nav: &mut Engine<N>) {
-        if let Some(mut rows) = self.held.take() {
-            let sm = nav.smoothed();
-            navfuse_filter::smoother::smooth_rows(&mut rows, &sm);
-            for r in &rows {
-                self.write(r);
-            }
-            self.held = Some(Vec::new());
         }
     }
 }
@@ -1180,33 +1160,29 @@ fn drive<const N: usize>(
     progress: Option<&(indicatif::ProgressBar, Extent)>,
     smooth: Option<f64>,
 ) -> Result<()> {
-    let init = plan.initial.as_ref().map(|(_, i)| *i);
-    let new_engine = |init: Option<&navfuse_filter::Initial>| -> Result<Engine<N>> {
-        let mut e = Engine::<N>::new(&plan.nav, plan.align, init, rate)?;
-        if let Some(g) = smooth {
-            e.smooth(g);
-        }
-        Ok(e)
-    };
-    let mut nav = new_engine(init.as_ref())?;
-    let sink = std::cell::RefCell::new(Sink {
+    let mut session = Session::<N>::new(SessionParams {
+        nav: plan.nav,
+        align: plan.align,
+        initial: plan.initial.as_ref().map(|(_, i)| *i),
+        rate,
+        edge: plan.imu_edge(),
+        smooth_grid_s: smooth,
+    })?;
+    let mut sink = Sink {
         writer,
-        held: smooth.map(|_| Vec::new()),
         io_err: None,
         rows: 0,
         first_t: f64::NAN,
         last_t: f64::NAN,
-    });
-    let mut emit = |r: &SolutionRow| sink.borrow_mut().row(r);
+    };
     let mut count = 0u64;
-    let mut last_imu_t = f64::NAN;
     // [initial] time_s against the first IMU sample, checked once the IMU interval is known
     // (the configured rate, else the first two samples). Nothing is written on an error.
     let mut initial_check = plan.initial.as_ref().and_then(|(t, _)| *t);
     let mut first_imu_t = f64::NAN;
     for s in samples {
         let s = s?;
-        if let Sample::Imu(imu) = s {
+        if let Sample::Imu(imu) = &s {
             if let Some(time_s) = initial_check {
                 let configured = plan.imu_rate_hz.map(|hz| 1.0 / hz);
                 if first_imu_t.is_nan() {
@@ -1219,27 +1195,6 @@ fn drive<const N: usize>(
                     initial_check = None;
                 }
             }
-            if imu.t_s < last_imu_t - navfuse_io::NEW_SEGMENT_BACKSTEP_S {
-                // The recording clock restarted: finish this segment, align afresh for the next.
-                nav.finish(&mut emit);
-                sink.borrow_mut().end_segment(&mut nav);
-                summary.close_segment(&nav, last_imu_t);
-                summary.segments.push(Segment {
-                    t_first: imu.t_s,
-                    ..Segment::default()
-                });
-                nav = new_engine(None)?;
-                last_imu_t = imu.t_s;
-            }
-            if summary.segments.is_empty() {
-                summary.segments.push(Segment {
-                    t_first: imu.t_s,
-                    ..Segment::default()
-                });
-            }
-            if imu.t_s.is_finite() && (last_imu_t.is_nan() || imu.t_s >= last_imu_t) {
-                last_imu_t = imu.t_s;
-            }
             count += 1;
             if count.is_multiple_of(16_384) {
                 if let Some((pb, extent)) = progress {
@@ -1250,7 +1205,7 @@ fn drive<const N: usize>(
             }
         }
         summary.seen.push(&s);
-        nav.push(s, &mut emit);
+        session.push(s, &mut |r| sink.row(r));
     }
     if let Some((pb, _)) = progress {
         pb.set_position(PROGRESS_STEPS);
@@ -1259,10 +1214,9 @@ fn drive<const N: usize>(
             pb.set_message("smoothing (backward pass)");
         }
     }
-    nav.finish(&mut emit);
-    sink.borrow_mut().end_segment(&mut nav);
-    summary.close_segment(&nav, last_imu_t);
-    let sink = sink.into_inner();
+    for seg in session.finish(&mut |r| sink.row(r)) {
+        summary.add_segment(seg);
+    }
     if let Some(e) = sink.io_err {
         return Err(e).context("writing the solution");
     }
