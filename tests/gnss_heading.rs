@@ -1,7 +1,8 @@
 //! Issue 24: the dual-antenna GNSS heading on gnss-ins-sim's car_mems. Each test writes a
 //! copy of the set's `gnss.csv` with `heading_deg` / `heading_std_deg` columns made from the
 //! truth yaw plus white noise (0.3 deg std at the GNSS rate, 1 Hz; fixed seeds), and judges
-//! the result over several seeds.
+//! the result over several seeds. car_mems is one IMU draw: the outage question is asked
+//! again over independent IMU draws of `navfuse simulate` (no shared data needed).
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -192,50 +193,144 @@ fn issue_24_start_in_motion_aligns_within_3_s_of_the_first_heading() {
     }
 }
 
-/// Outages of 30 s (the heading goes with the GNSS epoch, as it does in a receiver): the gap
-/// maxima with the heading no worse than without. One outage's maximum depends on the sign
-/// of the yaw error it starts with: these drifts are dominated by the velocity and lateral
-/// accelerometer-bias errors at the outage's start, which the heading does not observe, and a
-/// yaw error of the right sign partly cancels them (the run without a heading has 0.2 deg of
-/// yaw error to do that with). So ten windows (two runs of five) per seed are judged by their
-/// mean, within 5% of the run without a heading; a nearly perfect heading (0.02 deg) is
-/// printed beside them to show what the yaw alone is worth here.
+/// Mean and standard error of the paired differences `with[i] - without[i]`.
+fn paired(with: &[f64], without: &[f64]) -> (f64, f64) {
+    let d: Vec<f64> = with.iter().zip(without).map(|(a, b)| a - b).collect();
+    let n = d.len() as f64;
+    let mean = d.iter().sum::<f64>() / n;
+    let var = d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (mean, (var / n).sqrt())
+}
+
+fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len() as f64
+}
+
+/// Element-wise mean of equally long rows.
+fn column_means(rows: &[Vec<f64>]) -> Vec<f64> {
+    (0..rows[0].len())
+        .map(|i| rows.iter().map(|r| r[i]).sum::<f64>() / rows.len() as f64)
+        .collect()
+}
+
+/// Outage runs: each inner list is one replay with those 30 s outages (starts in s, far
+/// enough apart for the filter to recover between them).
+fn outage_runs(first: &[f64], offsets: &[f64]) -> Vec<Vec<f64>> {
+    offsets
+        .iter()
+        .map(|o| first.iter().map(|s| s + o).collect())
+        .collect()
+}
+
+/// The maximum horizontal error of each 30 s outage, and the yaw error (deg) at each
+/// outage's start, in the order of `runs` flattened.
+fn gap_maxima(
+    cfg: &Path,
+    d: &Path,
+    gnss: &Path,
+    sol: &Path,
+    runs: &[Vec<f64>],
+) -> (Vec<f64>, Vec<f64>) {
+    let truth_yaw = truth(d);
+    let (mut maxima, mut yaw0) = (Vec::new(), Vec::new());
+    for starts in runs {
+        let windows: Vec<String> = starts.iter().map(|s| format!("{s}:30")).collect();
+        let mut extra = Vec::new();
+        let mut gaps = Vec::new();
+        for w in &windows {
+            extra.extend(["--gnss-outage", w.as_str()]);
+            gaps.extend(["--gaps", w.as_str()]);
+        }
+        replay(cfg, d, gnss, sol, &extra);
+        let s = evaluate(sol, &d.join("truth.csv"), &gaps);
+        maxima.extend(
+            (0..starts.len()).map(|i| num(&s, &["gaps", &i.to_string(), "max_horizontal_m"])),
+        );
+        let (t, yaw) = (values(sol, "time_s"), values(sol, "yaw_deg"));
+        for s in starts {
+            let k = t
+                .iter()
+                .position(|x| (x - s).abs() < 1e-6)
+                .expect("a row at the outage start");
+            let truth = truth_yaw[&((s * 10.0).round() as i64)].0;
+            yaw0.push((yaw[k] - truth + 180.0).rem_euclid(360.0) - 180.0);
+        }
+    }
+    (maxima, yaw0)
+}
+
+fn rms(v: &[f64]) -> f64 {
+    (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt()
+}
+
+/// Outages of 30 s on car_mems: the heading goes with the GNSS epoch, as in a receiver (a
+/// dual-antenna heading is a carrier-phase solution between the antennas: no satellites, no
+/// heading), so inside an outage the filter dead-reckons with the yaw it had at the start.
+///
+/// What the heading can and cannot do for the drift (figures in the session report): it
+/// takes the yaw error at the outage starts from 0.20 to 0.07 deg RMS (asserted below), but
+/// a yaw error only turns the specific force sideways, worth at most a few metres in 30 s
+/// when the car accelerates or turns; the maxima (0.7-17 m) are made by the velocity error
+/// and the split between tilt and horizontal accelerometer bias at the start, which GNSS
+/// position and velocity observe only as their sum until the car turns, and which the
+/// heading does not observe at all. Those differ between the runs with and without a
+/// heading by chance (within their std), and one run's window beats the other's either way.
+/// So the comparison is statistical: the outage windows are the draws (20 of them, each
+/// starting from its own error state), each window's maximum with the heading is the mean
+/// over three heading-noise seeds, and the paired difference (with minus without) must not
+/// be significantly positive: its mean at most two standard errors (one-sided, about 98%).
+/// A nearly perfect heading (0.02 deg) is held to the same.
 #[test]
 fn issue_24_outage_gap_maxima_no_worse_with_heading() {
     let Some(data) = shared_data() else { return };
     let d = car(&data);
     let dir = scratch("heading-outage");
     let sol = dir.join("sol.csv");
-    let windows = [
-        ["100:30", "200:30", "300:30", "400:30", "500:30"],
-        ["150:30", "250:30", "350:30", "450:30", "550:30"],
-    ];
-    let maxima = |gnss: &Path| -> Vec<f64> {
-        let mut all = Vec::new();
-        for w in &windows {
-            let mut extra = Vec::new();
-            let mut gaps = Vec::new();
-            for o in w {
-                extra.extend(["--gnss-outage", o]);
-                gaps.extend(["--gaps", o]);
-            }
-            replay(&car_config(), &d, gnss, &sol, &extra);
-            let s = evaluate(&sol, &d.join("truth.csv"), &gaps);
-            all.extend(
-                (0..w.len()).map(|i| num(&s, &["gaps", &i.to_string(), "max_horizontal_m"])),
-            );
-        }
-        all
-    };
-    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
-    let without = maxima(&d.join("gnss.csv"));
-    println!(
-        "without heading: gap maxima {without:.2?}, mean {:.3} m",
-        mean(&without)
+    let runs = outage_runs(
+        &[100.0, 200.0, 300.0, 400.0, 500.0],
+        &[0.0, 25.0, 50.0, 75.0],
     );
+    let (without, yaw_without) = gap_maxima(&car_config(), &d, &d.join("gnss.csv"), &sol, &runs);
+    println!(
+        "without heading: gap maxima {without:.2?}, mean {:.3} m; yaw error at the starts {:.3} deg rms",
+        mean(&without),
+        rms(&yaw_without)
+    );
+    let mut with = Vec::new();
+    let mut yaw_with = Vec::new();
+    for seed in [1, 2, 3] {
+        let g = with_heading(&d, &dir.join("gnss.csv"), seed, 0.0, |_, h| h);
+        let (m, y) = gap_maxima(&car_config(), &d, &g, &sol, &runs);
+        println!(
+            "seed {seed}: gap maxima {m:.2?}, mean {:.3} m; yaw error at the starts {:.3} deg rms",
+            mean(&m),
+            rms(&y)
+        );
+        with.push(m);
+        yaw_with.extend(y);
+    }
+    let with = column_means(&with);
+    let (diff, se) = paired(&with, &without);
+    println!(
+        "with heading (mean of 3 seeds): mean {:.3} m against {:.3}; paired difference {diff:+.3} m, standard error {se:.3} m over {} windows",
+        mean(&with),
+        mean(&without),
+        with.len()
+    );
+    assert!(
+        rms(&yaw_with) < 0.6 * rms(&yaw_without),
+        "the heading must shrink the yaw error the outages start with: {} against {}",
+        rms(&yaw_with),
+        rms(&yaw_without)
+    );
+    assert!(
+        diff <= 2.0 * se,
+        "gap maxima with the heading significantly worse: {diff} m (se {se}) from {with:?} against {without:?}"
+    );
+
+    // The same yaw without its noise, claimed at 0.02 deg.
     let exact = dir.join("gnss-exact.csv");
     with_heading(&d, &exact, 0, 0.0, |_, h| h);
-    // The same yaw without its noise, claimed at 0.02 deg.
     let truth_yaw = truth(&d);
     let text = std::fs::read_to_string(&exact).unwrap();
     let mut lines = text.lines();
@@ -248,27 +343,102 @@ fn issue_24_outage_gap_maxima_no_worse_with_heading() {
         out.push_str(&format!("{},{y:.5},0.02\n", c[..n - 2].join(",")));
     }
     std::fs::write(&exact, out).unwrap();
-    let perfect = maxima(&exact);
+    let (perfect, yaw_perfect) = gap_maxima(&car_config(), &d, &exact, &sol, &runs);
+    let (diff, se) = paired(&perfect, &without);
     println!(
-        "nearly perfect heading: gap maxima {perfect:.2?}, mean {:.3} m",
-        mean(&perfect)
+        "nearly perfect heading: gap maxima {perfect:.2?}, mean {:.3} m, yaw error at the starts {:.3} deg rms; paired difference {diff:+.3} m, se {se:.3}",
+        mean(&perfect),
+        rms(&yaw_perfect)
     );
     assert!(
-        mean(&perfect) <= 1.05 * mean(&without),
-        "{perfect:?} against {without:?}"
+        diff <= 2.0 * se,
+        "gap maxima with a perfect heading significantly worse: {diff} (se {se})"
     );
-    for seed in [1, 2, 3] {
-        let g = with_heading(&d, &dir.join("gnss.csv"), seed, 0.0, |_, h| h);
-        let with = maxima(&g);
+}
+
+/// The same question over independent IMU draws: `navfuse simulate`'s car (one path; the
+/// IMU noise and bias drift drawn from each seed), GNSS at car_mems' accuracy (5 m, 0.05
+/// m/s), the simulated sensor's noise model with the turn-on biases unknown (no
+/// `[initial]`: the filter levels and finds its yaw itself, from the bank or the heading),
+/// the heading from the truth yaw plus 0.3 deg white noise. Ten 30 s outages per draw; each
+/// draw's mean paired difference is one sample, and their mean over twelve draws must be at
+/// most two standard errors above zero. Needs no shared data.
+#[test]
+fn issue_24_outage_gap_maxima_over_simulated_imu_draws() {
+    let dir = scratch("heading-outage-sim");
+    let runs = outage_runs(&[100.0, 200.0, 300.0, 400.0, 500.0], &[0.0, 50.0]);
+    let mut per_draw = Vec::new();
+    let (mut all_with, mut all_without) = (Vec::new(), Vec::new());
+    for seed in 1..=12u64 {
+        let sim = dir.join(format!("sim{seed}"));
+        navfuse_ok(&[
+            "simulate",
+            "-q",
+            "--scenario",
+            "car",
+            "--duration-s",
+            "640",
+            "--seed",
+            &seed.to_string(),
+            "--gnss-pos-std-m",
+            "5,5,7",
+            "--gnss-vel-std-mps",
+            "0.05,0.05,0.05",
+            "--out-dir",
+            sim.to_str().unwrap(),
+        ]);
+        // The simulated unit's [imu] section, its turn-on biases unknown.
+        let written = std::fs::read_to_string(sim.join("config.toml")).unwrap();
+        let imu: Vec<&str> = written
+            .lines()
+            .skip_while(|l| l.trim() != "[imu]")
+            .skip(1)
+            .take_while(|l| !l.starts_with('['))
+            .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+            .collect();
+        assert!(imu.iter().any(|l| l.starts_with("gyro_arw")), "{written}");
+        let cfg = sim.join("nav.toml");
+        std::fs::write(
+            &cfg,
+            format!(
+                "[imu]\n{}\naccel_bias_initial_std_mps2 = 0.1\ngyro_bias_initial_std_dph = 10.0\n\n\
+                 [gnss]\npos_std_m = [5.0, 5.0, 7.0]\nvel_std_mps = [0.05, 0.05, 0.05]\n",
+                imu.join("\n")
+            ),
+        )
+        .unwrap();
+        let sol = sim.join("sol.csv");
+        let (without, _) = gap_maxima(&cfg, &sim, &sim.join("gnss.csv"), &sol, &runs);
+        let g = with_heading(
+            &sim,
+            &sim.join("gnss-heading.csv"),
+            100 + seed,
+            0.0,
+            |_, h| h,
+        );
+        let (with, _) = gap_maxima(&cfg, &sim, &g, &sol, &runs);
+        let (diff, _) = paired(&with, &without);
         println!(
-            "seed {seed}: gap maxima {with:.2?}, mean {:.3} m",
-            mean(&with)
+            "draw {seed}: gap maxima mean {:.3} m with heading, {:.3} without; paired difference {diff:+.3} m",
+            mean(&with),
+            mean(&without)
         );
-        assert!(
-            mean(&with) <= 1.05 * mean(&without),
-            "seed {seed}: {with:?} against {without:?}"
-        );
+        per_draw.push(diff);
+        all_with.extend(with);
+        all_without.extend(without);
     }
+    let zeros = vec![0.0; per_draw.len()];
+    let (diff, se) = paired(&per_draw, &zeros);
+    println!(
+        "over {} draws: gap maxima mean {:.3} m with heading, {:.3} without; paired difference {diff:+.3} m, standard error {se:.3} m",
+        per_draw.len(),
+        mean(&all_with),
+        mean(&all_without)
+    );
+    assert!(
+        diff <= 2.0 * se,
+        "gap maxima with the heading significantly worse over the draws: {per_draw:?}"
+    );
 }
 
 /// A baseline turned 90 deg in the body (antennas across the car), the config saying so by
