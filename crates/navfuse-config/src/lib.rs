@@ -14,26 +14,11 @@ use navfuse_filter::{
 use serde::Deserialize;
 use std::path::Path;
 
-#[derive(Debug, thiserror::Error)]
-pub enum ConfigError {
-    #[error("{path}: {source}")]
-    Read {
-        path: String,
-        source: std::io::Error,
-    },
-    #[error("{path}: {msg}")]
-    Syntax { path: String, msg: String },
-    #[error("{path}:{line}: `{key}` = {value}: {msg}")]
-    Invalid {
-        path: String,
-        line: usize,
-        key: String,
-        value: String,
-        msg: String,
-    },
-    #[error("{path}: {msg}")]
-    Missing { path: String, msg: String },
-}
+pub mod defaults;
+mod error;
+mod plan;
+
+pub use error::{ConfigError, Position, Spans};
 
 /// The file as written. Every section and key is optional unless stated.
 #[derive(Debug, Default, Deserialize)]
@@ -297,15 +282,16 @@ impl TryFrom<ImuSectionRaw> for ImuSection {
 impl Default for ImuSection {
     /// A consumer MEMS unit, for when a config gives no `[imu]` section.
     fn default() -> Self {
+        use defaults::imu as d;
         ImuSection {
-            gyro_arw_deg_per_sqrt_h: 0.3,
-            accel_vrw_mps_per_sqrt_h: 0.1,
-            gyro_bias_std_dph: 10.0,
-            gyro_bias_corr_time_s: Some(100.0),
+            gyro_arw_deg_per_sqrt_h: d::GYRO_ARW_DEG_PER_SQRT_H,
+            accel_vrw_mps_per_sqrt_h: d::ACCEL_VRW_MPS_PER_SQRT_H,
+            gyro_bias_std_dph: d::GYRO_BIAS_STD_DPH,
+            gyro_bias_corr_time_s: Some(d::GYRO_BIAS_CORR_TIME_S),
             gyro_bias_rw_dph_per_sqrt_h: None,
             accel_bias_std_mgal: None,
-            accel_bias_std_mps2: Some(0.05),
-            accel_bias_corr_time_s: Some(100.0),
+            accel_bias_std_mps2: Some(d::ACCEL_BIAS_STD_MPS2),
+            accel_bias_corr_time_s: Some(d::ACCEL_BIAS_CORR_TIME_S),
             accel_bias_rw_mps2_per_sqrt_h: None,
             gyro_bias_initial_std_dph: None,
             accel_bias_initial_std_mps2: None,
@@ -421,16 +407,9 @@ pub fn load(path: &Path) -> Result<Plan, ConfigError> {
 
 /// Parse and validate config text; `path` is used in messages.
 pub fn parse(text: &str, path: &str) -> Result<Plan, ConfigError> {
-    let file: ConfigFile = toml::from_str(text).map_err(|e| ConfigError::Syntax {
-        path: path.to_string(),
-        msg: e.to_string().trim_end().to_string(),
-    })?;
-    Validator {
-        text,
-        path,
-        section: std::cell::Cell::new(""),
-    }
-    .plan(&file)
+    let file: ConfigFile = toml::from_str(text)
+        .map_err(|e| ConfigError::syntax(path, text, &e.to_string(), e.span()))?;
+    plan::plan(&file, text, path)
 }
 
 /// A key given from outside the file, e.g. by the vehicle's own parameters in a log.
@@ -477,12 +456,9 @@ pub fn layered_text(
     layer: &[Layer],
     file_wins: bool,
 ) -> Result<(String, Vec<Origin>), ConfigError> {
-    let mut doc: toml_edit::DocumentMut =
-        text.parse()
-            .map_err(|e: toml_edit::TomlError| ConfigError::Syntax {
-                path: path.to_string(),
-                msg: e.to_string().trim_end().to_string(),
-            })?;
+    let mut doc: toml_edit::DocumentMut = text.parse().map_err(|e: toml_edit::TomlError| {
+        ConfigError::syntax(path, text, &e.to_string(), e.span())
+    })?;
     let mut origins = Vec::new();
     for l in layer {
         let key = format!("{}.{}", l.section, l.key);
@@ -492,6 +468,7 @@ pub fn layered_text(
             .as_table_like_mut()
             .ok_or_else(|| ConfigError::Syntax {
                 path: path.to_string(),
+                at: None,
                 msg: format!("`{}` is not a section", l.section),
             })?;
         let spellings = other_spellings(&l.section, &l.key);
@@ -537,653 +514,6 @@ pub fn parse_layered(
     let (merged, origins) = layered_text(text, path, layer, file_wins)?;
     let plan = parse(&merged, &format!("{path} with the log's parameters"))?;
     Ok((plan, origins))
-}
-
-struct Validator<'a> {
-    text: &'a str,
-    path: &'a str,
-    /// The section being validated: several sections share key names (`lever_arm_m`,
-    /// `mounting_rpy_deg`, `pos_std_m`), so a message names the line inside this one.
-    section: std::cell::Cell<&'static str>,
-}
-
-impl Validator<'_> {
-    /// Line (1-based) where `key` is assigned, for messages.
-    fn line_of(&self, key: &str) -> usize {
-        self.text
-            .lines()
-            .position(|l| {
-                let l = l.trim_start();
-                l.starts_with(key) && l[key.len()..].trim_start().starts_with('=')
-            })
-            .map_or(0, |i| i + 1)
-    }
-
-    /// From here on, messages are about keys of `[section]`.
-    fn enter(&self, section: &'static str) {
-        self.section.set(section);
-    }
-
-    fn invalid(&self, key: &str, value: impl std::fmt::Debug, msg: &str) -> ConfigError {
-        let line = match self.section.get() {
-            "" => self.line_of(key),
-            s => match self.line_in(s, key) {
-                0 => self.line_of(key),
-                l => l,
-            },
-        };
-        ConfigError::Invalid {
-            path: self.path.to_string(),
-            line,
-            key: key.to_string(),
-            value: format!("{value:?}"),
-            msg: msg.to_string(),
-        }
-    }
-
-    /// Line (1-based) where `key` is assigned inside `[section]`, for messages about keys
-    /// that several sections share.
-    fn line_in(&self, section: &str, key: &str) -> usize {
-        let header = format!("[{section}]");
-        let mut inside = false;
-        for (i, l) in self.text.lines().enumerate() {
-            let l = l.trim_start();
-            if l.starts_with('[') {
-                inside = l.trim_end().starts_with(&header);
-            } else if inside && l.starts_with(key) && l[key.len()..].trim_start().starts_with('=') {
-                return i + 1;
-            }
-        }
-        0
-    }
-
-    /// A source's gate probability: inside (0, 1), else the GNSS gate's.
-    fn gate_probability(
-        &self,
-        section: &str,
-        v: Option<f64>,
-        gnss: f64,
-    ) -> Result<f64, ConfigError> {
-        match v {
-            None => Ok(gnss),
-            Some(p) if p.is_finite() && p > 0.0 && p < 1.0 => Ok(p),
-            Some(p) => Err(ConfigError::Invalid {
-                path: self.path.to_string(),
-                line: self.line_in(section, "gate_probability"),
-                key: format!("{section}.gate_probability"),
-                value: format!("{p:?}"),
-                msg: "accepted range is (0, 1)".to_string(),
-            }),
-        }
-    }
-
-    /// A finite value inside `[lo, hi]`.
-    fn range(&self, key: &str, v: f64, lo: f64, hi: f64) -> Result<f64, ConfigError> {
-        if v.is_finite() && v >= lo && v <= hi {
-            Ok(v)
-        } else {
-            Err(self.invalid(key, v, &format!("accepted range is [{lo}, {hi}]")))
-        }
-    }
-
-    fn positive(&self, key: &str, v: f64, hi: f64) -> Result<f64, ConfigError> {
-        if v.is_finite() && v > 0.0 && v <= hi {
-            Ok(v)
-        } else {
-            Err(self.invalid(key, v, &format!("accepted range is (0, {hi}]")))
-        }
-    }
-
-    fn vec3(&self, key: &str, v: [f64; 3], lo: f64, hi: f64) -> Result<Vector3<f64>, ConfigError> {
-        for x in v {
-            if !(x.is_finite() && x >= lo && x <= hi) {
-                return Err(self.invalid(key, v, &format!("each element must be in [{lo}, {hi}]")));
-            }
-        }
-        Ok(Vector3::from(v))
-    }
-
-    /// A drift model from its std, optional correlation time and optional random-walk density.
-    #[allow(clippy::too_many_arguments)]
-    fn drift(
-        &self,
-        std_key: &str,
-        std: f64,
-        tau_key: &str,
-        tau: Option<f64>,
-        rw_key: &str,
-        rw: Option<f64>,
-        rw_scale: f64,
-    ) -> Result<Drift, ConfigError> {
-        match (tau, rw) {
-            (Some(_), Some(v)) => Err(self.invalid(rw_key, v, &format!("give either `{tau_key}` (Gauss-Markov) or `{rw_key}` (random walk), not both"))),
-            (Some(t), None) => Ok(Drift::GaussMarkov { std, tau_s: self.positive(tau_key, t, 1e9)? }),
-            (None, Some(v)) => Ok(Drift::RandomWalk { density: self.range(rw_key, v, 0.0, 1e6)? * rw_scale, std }),
-            (None, None) => Err(ConfigError::Missing {
-                path: self.path.to_string(),
-                msg: format!("`{std_key}` needs `{tau_key}` (Gauss-Markov correlation time, s) or `{rw_key}` (random walk)"),
-            }),
-        }
-    }
-
-    fn plan(&self, f: &ConfigFile) -> Result<Plan, ConfigError> {
-        let i = &f.imu;
-        self.enter("imu");
-        let arw = self.range(
-            "gyro_arw_deg_per_sqrt_h",
-            i.gyro_arw_deg_per_sqrt_h,
-            0.0,
-            100.0,
-        )? * DEG_PER_SQRT_H;
-        let vrw = self.range(
-            "accel_vrw_mps_per_sqrt_h",
-            i.accel_vrw_mps_per_sqrt_h,
-            0.0,
-            100.0,
-        )? * MPS_PER_SQRT_H;
-        let bg_std = self.range("gyro_bias_std_dph", i.gyro_bias_std_dph, 0.0, 1e5)? * DEG_PER_H;
-        let gyro_bias = self.drift(
-            "gyro_bias_std_dph",
-            bg_std,
-            "gyro_bias_corr_time_s",
-            i.gyro_bias_corr_time_s,
-            "gyro_bias_rw_dph_per_sqrt_h",
-            i.gyro_bias_rw_dph_per_sqrt_h,
-            DEG_PER_H / 60.0,
-        )?;
-        let ba_std = match (i.accel_bias_std_mgal, i.accel_bias_std_mps2) {
-            (Some(m), None) => self.range("accel_bias_std_mgal", m, 0.0, 1e6)? * MGAL,
-            (None, Some(v)) => self.range("accel_bias_std_mps2", v, 0.0, 10.0)?,
-            (Some(m), Some(_)) => {
-                return Err(self.invalid(
-                    "accel_bias_std_mgal",
-                    m,
-                    "give either `accel_bias_std_mgal` or `accel_bias_std_mps2`, not both",
-                ))
-            }
-            (None, None) => {
-                return Err(ConfigError::Missing {
-                    path: self.path.to_string(),
-                    msg: "[imu] needs `accel_bias_std_mgal` or `accel_bias_std_mps2`".into(),
-                })
-            }
-        };
-        let accel_bias = self.drift(
-            "accel_bias_std_mps2",
-            ba_std,
-            "accel_bias_corr_time_s",
-            i.accel_bias_corr_time_s,
-            "accel_bias_rw_mps2_per_sqrt_h",
-            i.accel_bias_rw_mps2_per_sqrt_h,
-            1.0 / 60.0,
-        )?;
-        let scale = |std_key: &str,
-                     std: Option<f64>,
-                     tau_key: &str,
-                     tau: Option<f64>|
-         -> Result<Option<Drift>, ConfigError> {
-            let Some(s) = std else { return Ok(None) };
-            let s = self.range(std_key, s, 0.0, 1e5)? * PPM;
-            let tau = self.positive(tau_key, tau.unwrap_or(1e9), 1e12)?;
-            Ok(Some(Drift::GaussMarkov { std: s, tau_s: tau }))
-        };
-        let gyro_scale = scale(
-            "gyro_scale_std_ppm",
-            i.gyro_scale_std_ppm,
-            "gyro_scale_corr_time_s",
-            i.gyro_scale_corr_time_s,
-        )?;
-        let accel_scale = scale(
-            "accel_scale_std_ppm",
-            i.accel_scale_std_ppm,
-            "accel_scale_corr_time_s",
-            i.accel_scale_corr_time_s,
-        )?;
-        // The 21-state filter carries both scale blocks; one given alone gets a zero-std twin.
-        let (gyro_scale, accel_scale) = match (gyro_scale, accel_scale) {
-            (Some(g), None) => (
-                Some(g),
-                Some(Drift::GaussMarkov {
-                    std: 0.0,
-                    tau_s: 1e9,
-                }),
-            ),
-            (None, Some(a)) => (
-                Some(Drift::GaussMarkov {
-                    std: 0.0,
-                    tau_s: 1e9,
-                }),
-                Some(a),
-            ),
-            other => other,
-        };
-        let imu_rate_hz = i
-            .rate_hz
-            .map(|r| self.positive("rate_hz", r, 100_000.0))
-            .transpose()?;
-        let mounting = i
-            .mounting_rpy_deg
-            .map(|v| self.vec3("mounting_rpy_deg", v, -360.0, 360.0))
-            .transpose()?
-            .map(|v| quat_from_euler(v.x * DEG, v.y * DEG, v.z * DEG));
-        let imu_calibration = i
-            .calibration
-            .as_ref()
-            .map(|c| self.imu_calibration(c))
-            .transpose()?;
-
-        let initial = f.initial.as_ref().map(|s| self.initial(s)).transpose()?;
-
-        let g = &f.gnss;
-        self.enter("gnss");
-        let mut gnss = GnssParams::default();
-        if let Some(l) = g.lever_arm_m {
-            gnss.lever_arm_b = self.vec3("lever_arm_m", l, -100.0, 100.0)?;
-        }
-        if let Some(s) = g.pos_std_m {
-            gnss.pos_std_m = self.vec3("pos_std_m", s, 1e-4, 1e4)?;
-        }
-        if let Some(s) = g.vel_std_mps {
-            gnss.vel_std_mps = self.vec3("vel_std_mps", s, 1e-4, 1e3)?;
-        }
-        if let Some(u) = g.use_velocity {
-            gnss.use_velocity = u;
-        }
-        if let Some(p) = g.gate_probability {
-            if !(p > 0.5 && p < 1.0) {
-                return Err(self.invalid("gate_probability", p, "accepted range is (0.5, 1)"));
-            }
-            gnss.gate_probability = p;
-        }
-        if let Some(d) = g.delay_s {
-            gnss.delay_s = self.range("delay_s", d, 0.0, 2.0)?;
-        }
-        let mut quality = QualityParams::default();
-        if let Some(v) = g.min_fix_type {
-            quality.min_fix_type = v;
-        }
-        if let Some(v) = g.min_sats {
-            quality.min_sats = v;
-        }
-        if let Some(v) = g.max_hdop {
-            quality.max_hdop = self.positive("max_hdop", v, 100.0)?;
-        }
-        if let Some(v) = g.max_pos_std_m {
-            quality.max_pos_std_m = self.positive("max_pos_std_m", v, 1e6)?;
-        }
-        let mut faults = FaultParams::default();
-        if let Some(v) = g.reset_after_s {
-            faults.reset_after_s = self.positive("reset_after_s", v, 1e6)?;
-        }
-        faults.gyro_range_radps = i
-            .gyro_range_dps
-            .map(|v| self.positive("gyro_range_dps", v, 1e5))
-            .transpose()?
-            .map(|v| v * DEG);
-        faults.accel_range_mps2 = i
-            .accel_range_mps2
-            .map(|v| self.positive("accel_range_mps2", v, 1e5))
-            .transpose()?;
-
-        let z = &f.zupt;
-        self.enter("zupt");
-        let mut zupt = ZuptParams::default();
-        if let Some(v) = z.enabled {
-            zupt.enabled = v;
-        }
-        if let Some(v) = z.window_s {
-            zupt.window_s = self.positive("window_s", v, 60.0)?;
-        }
-        if let Some(v) = z.accel_std_mps2 {
-            zupt.accel_std_mps2 = self.positive("accel_std_mps2", v, 10.0)?;
-        }
-        if let Some(v) = z.gyro_rate_dps {
-            zupt.gyro_rate_radps = self.positive("gyro_rate_dps", v, 100.0)? * DEG;
-        }
-        if let Some(v) = z.max_speed_mps {
-            zupt.max_speed_mps = self.positive("max_speed_mps", v, 10.0)?;
-        }
-        if let Some(v) = z.vel_std_mps {
-            zupt.vel_std_mps = self.positive("vel_std_mps", v, 10.0)?;
-        }
-        if let Some(v) = z.rate_std_dph {
-            zupt.rate_std_radps = self.range("rate_std_dph", v, 0.0, 3600.0)? * DEG_PER_H;
-        }
-        zupt.gate_probability =
-            self.gate_probability("zupt", z.gate_probability, gnss.gate_probability)?;
-
-        let a = &f.align;
-        self.enter("align");
-        let mut align = AlignParams::default();
-        if let Some(v) = a.min_static_s {
-            align.min_static_s = self.positive("min_static_s", v, 3600.0)?;
-        }
-        if let Some(v) = a.gyrocompass_max_yaw_std_deg {
-            align.gyrocompass_max_yaw_std_rad =
-                self.range("gyrocompass_max_yaw_std_deg", v, 0.0, 180.0)? * DEG;
-        }
-        if let Some(v) = a.yaw_hypotheses {
-            if !(1..=72).contains(&v) {
-                return Err(self.invalid("yaw_hypotheses", v, "accepted range is [1, 72]"));
-            }
-            align.hypotheses = v;
-        }
-        if let Some(v) = a.max_bank_s {
-            align.max_bank_s = self.positive("max_bank_s", v, 1e5)?;
-        }
-
-        let gyro_bias_initial_std = i
-            .gyro_bias_initial_std_dph
-            .map(|v| self.range("gyro_bias_initial_std_dph", v, 0.0, 1e5))
-            .transpose()?
-            .map(|v| v * DEG_PER_H);
-        let accel_bias_initial_std = i
-            .accel_bias_initial_std_mps2
-            .map(|v| self.range("accel_bias_initial_std_mps2", v, 0.0, 10.0))
-            .transpose()?;
-        let imu = ImuNoise {
-            gyro_arw: arw,
-            accel_vrw: vrw,
-            gyro_bias,
-            accel_bias,
-            gyro_bias_initial_std,
-            accel_bias_initial_std,
-            gyro_scale,
-            accel_scale,
-        };
-        let c = &f.nhc;
-        self.enter("nhc");
-        let mut nhc = NhcParams::default();
-        if let Some(v) = c.enabled {
-            nhc.enabled = v;
-        }
-        if let Some(v) = c.mounting_rpy_deg {
-            let v = self.vec3("mounting_rpy_deg", v, -360.0, 360.0)?;
-            nhc.q_vb = quat_from_euler(v.x * DEG, v.y * DEG, v.z * DEG);
-        }
-        if let Some(v) = c.lateral_std_mps {
-            nhc.lateral_std_mps = self.positive("lateral_std_mps", v, 10.0)?;
-        }
-        if let Some(v) = c.vertical_std_mps {
-            nhc.vertical_std_mps = self.positive("vertical_std_mps", v, 10.0)?;
-        }
-        if let Some(v) = c.min_speed_mps {
-            nhc.min_speed_mps = self.range("min_speed_mps", v, 0.0, 100.0)?;
-        }
-        nhc.gate_probability =
-            self.gate_probability("nhc", c.gate_probability, gnss.gate_probability)?;
-        let heading = self.heading(&g.heading, gnss.gate_probability)?;
-        let m = &f.mag;
-        self.enter("mag");
-        let mut mag = MagParams::default();
-        if let Some(v) = m.enabled {
-            mag.enabled = v;
-        }
-        if let Some(v) = m.declination_deg {
-            mag.declination_rad = Some(self.range("declination_deg", v, -180.0, 180.0)? * DEG);
-        }
-        if let Some(v) = m.heading_std_deg {
-            mag.heading_std_rad = self.positive("heading_std_deg", v, 180.0)? * DEG;
-        }
-        mag.gate_probability =
-            self.gate_probability("mag", m.gate_probability, gnss.gate_probability)?;
-        let o = &f.odometer;
-        self.enter("odometer");
-        let mut odo = OdoParams::default();
-        if let Some(v) = o.enabled {
-            odo.enabled = v;
-        }
-        if let Some(v) = o.lever_arm_m {
-            odo.lever_arm_b = self.vec3("lever_arm_m", v, -100.0, 100.0)?;
-        }
-        if let Some(v) = o.speed_std_mps {
-            odo.speed_std_mps = self.positive("speed_std_mps", v, 10.0)?;
-        }
-        if let Some(v) = o.scale {
-            odo.scale = self.range("scale", v, -0.5, 0.5)?;
-        }
-        odo.gate_probability =
-            self.gate_probability("odometer", o.gate_probability, gnss.gate_probability)?;
-        let c = &f.calibration;
-        self.enter("calibration");
-        let flag = |on: Option<bool>, std: Option<f64>, key: &str, default: f64, hi: f64| {
-            let std = std.map(|v| self.positive(key, v, hi)).transpose()?;
-            Ok::<_, ConfigError>(on.unwrap_or(false).then(|| std.unwrap_or(default)))
-        };
-        let cal = CalibrationParams {
-            lever_arm_std_m: flag(c.lever_arm, c.lever_arm_std_m, "lever_arm_std_m", 0.5, 10.0)?,
-            time_offset_std_s: flag(
-                c.time_offset,
-                c.time_offset_std_s,
-                "time_offset_std_s",
-                0.1,
-                2.0,
-            )?,
-            odo_scale_std: flag(c.odo_scale, c.odo_scale_std, "odo_scale_std", 0.05, 0.5)?,
-            mag_heading_std_rad: flag(
-                c.mag_heading,
-                c.mag_heading_std_deg,
-                "mag_heading_std_deg",
-                10.0,
-                180.0,
-            )?
-            .map(|d| d * DEG),
-            baro_offset_rw: None,
-        };
-        let mut cal = cal;
-        let b = &f.baro;
-        self.enter("baro");
-        let mut baro = BaroParams::default();
-        if let Some(v) = b.enabled {
-            baro.enabled = v;
-        }
-        if let Some(v) = b.std_m {
-            baro.std_m = self.positive("std_m", v, 100.0)?;
-        }
-        if let Some(v) = b.offset_rw_m_per_sqrt_s {
-            baro.offset_rw_mps = self.range("offset_rw_m_per_sqrt_s", v, 0.0, 10.0)?;
-        }
-        if let Some(v) = b.height_reference {
-            baro.height_reference = v;
-        }
-        baro.gate_probability =
-            self.gate_probability("baro", b.gate_probability, gnss.gate_probability)?;
-        let mut gnss = gnss;
-        if baro.enabled {
-            // As the height reference the offset cannot be observed: hold it.
-            cal.baro_offset_rw = Some(if baro.height_reference {
-                0.0
-            } else {
-                baro.offset_rw_mps
-            });
-            gnss.use_height = !baro.height_reference;
-        }
-        Ok(Plan {
-            nav: NavigatorParams {
-                odo,
-                baro,
-                cal,
-                nhc,
-                mag,
-                imu,
-                gnss,
-                heading,
-                zupt,
-                quality,
-                faults,
-                record_innovations: false,
-            },
-            align,
-            mounting,
-            imu_calibration,
-            initial,
-            imu_rate_hz,
-        })
-    }
-
-    /// `[gnss.heading]`: the baseline's direction from its yaw or from the two antennas
-    /// (one or the other), the fallback std and the gate.
-    fn heading(&self, h: &HeadingSection, gnss_gate: f64) -> Result<HeadingParams, ConfigError> {
-        self.enter("gnss.heading");
-        let mut p = HeadingParams::default();
-        if let Some(v) = h.enabled {
-            p.enabled = v;
-        }
-        match (h.baseline_yaw_deg, h.antenna1_m, h.antenna2_m) {
-            (Some(y), None, None) => {
-                let a = self.range("baseline_yaw_deg", y, -360.0, 360.0)? * DEG;
-                p.baseline_b = Vector3::new(a.cos(), a.sin(), 0.0);
-            }
-            (Some(y), _, _) => {
-                return Err(self.invalid(
-                    "baseline_yaw_deg",
-                    y,
-                    "give either `baseline_yaw_deg` or `antenna1_m` and `antenna2_m`, not both",
-                ))
-            }
-            (None, Some(a1), Some(a2)) => {
-                let a1 = self.vec3("antenna1_m", a1, -100.0, 100.0)?;
-                let a2 = self.vec3("antenna2_m", a2, -100.0, 100.0)?;
-                let b = a2 - a1;
-                // The heading of a baseline within about 6 deg of the vertical means nothing.
-                if b.norm() < 0.05 || b.x.hypot(b.y) < 0.1 * b.norm() {
-                    return Err(self.invalid(
-                        "antenna2_m",
-                        [a2.x, a2.y, a2.z],
-                        "the antennas must be at least 5 cm apart and the baseline between them not vertical",
-                    ));
-                }
-                p.baseline_b = b.normalize();
-            }
-            (None, Some(a), None) | (None, None, Some(a)) => {
-                let key = if h.antenna1_m.is_some() {
-                    "antenna1_m"
-                } else {
-                    "antenna2_m"
-                };
-                return Err(self.invalid(key, a, "give both `antenna1_m` and `antenna2_m`"));
-            }
-            (None, None, None) => {}
-        }
-        if let Some(v) = h.heading_std_deg {
-            p.std_rad = self.positive("heading_std_deg", v, 180.0)? * DEG;
-        }
-        p.gate_probability =
-            self.gate_probability("gnss.heading", h.gate_probability, gnss_gate)?;
-        Ok(p)
-    }
-
-    /// `[imu.calibration]` in SI, checked: biases and scale factors of a sensor that works
-    /// (at most 10 m/s^2, 36,000 deg/h = 10 deg/s, 20%), misalignments small angles (at most
-    /// 10 deg) with a zero diagonal. Within those bounds `M` is diagonally dominant, so it
-    /// always has an inverse.
-    fn imu_calibration(&self, c: &ImuCalibrationSection) -> Result<ImuCalibration, ConfigError> {
-        self.enter("imu.calibration");
-        let zero = [0.0; 3];
-        let triad = |bias_key: &str,
-                     bias: Option<[f64; 3]>,
-                     bias_max: f64,
-                     bias_unit: f64,
-                     scale_key: &str,
-                     scale: Option<[f64; 3]>,
-                     mis_key: &str,
-                     mis: Option<[[f64; 3]; 3]>|
-         -> Result<TriadErrors, ConfigError> {
-            let b = self.vec3(bias_key, bias.unwrap_or(zero), -bias_max, bias_max)? * bias_unit;
-            let s = self.vec3(scale_key, scale.unwrap_or(zero), -200_000.0, 200_000.0)? * PPM;
-            let mut m = nalgebra::Matrix3::zeros();
-            for (r, row) in mis.unwrap_or([zero; 3]).iter().enumerate() {
-                for (col, &v) in row.iter().enumerate() {
-                    if r == col && v != 0.0 {
-                        return Err(self.invalid(
-                            mis_key,
-                            v,
-                            "the diagonal must be 0 (the scale factors are the diagonal)",
-                        ));
-                    }
-                    m[(r, col)] = self.range(mis_key, v, -10.0, 10.0)? * DEG;
-                }
-            }
-            Ok(TriadErrors::from_parts(b, s, m))
-        };
-        let accel = triad(
-            "accel_bias_mps2",
-            c.accel_bias_mps2,
-            10.0,
-            1.0,
-            "accel_scale_ppm",
-            c.accel_scale_ppm,
-            "accel_misalignment_deg",
-            c.accel_misalignment_deg,
-        )?;
-        let gyro = triad(
-            "gyro_bias_dph",
-            c.gyro_bias_dph,
-            36_000.0,
-            DEG_PER_H,
-            "gyro_scale_ppm",
-            c.gyro_scale_ppm,
-            "gyro_misalignment_deg",
-            c.gyro_misalignment_deg,
-        )?;
-        ImuCalibration::new(accel, gyro).ok_or_else(|| {
-            self.invalid(
-                "accel_misalignment_deg",
-                "",
-                "the sensor matrix has no inverse",
-            )
-        })
-    }
-
-    fn initial(&self, s: &InitialSection) -> Result<(Option<f64>, Initial), ConfigError> {
-        self.enter("initial");
-        let lat = self.range("lat_deg", s.lat_deg, -90.0, 90.0)? * DEG;
-        let lon = self.range("lon_deg", s.lon_deg, -180.0, 360.0)? * DEG;
-        let h = self.range("height_m", s.height_m, -12_000.0, 1e6)?;
-        let v = self.vec3("vel_ned_mps", s.vel_ned_mps, -1e4, 1e4)?;
-        let roll = self.range("roll_deg", s.roll_deg, -180.0, 180.0)? * DEG;
-        let pitch = self.range("pitch_deg", s.pitch_deg, -90.0, 90.0)? * DEG;
-        let yaw = self.range("yaw_deg", s.yaw_deg, -360.0, 360.0)? * DEG;
-        let std3 = |key: &str,
-                    v: Option<[f64; 3]>,
-                    default: [f64; 3],
-                    scale: f64|
-         -> Result<Vector3<f64>, ConfigError> {
-            Ok(self.vec3(key, v.unwrap_or(default), 0.0, 1e7)? * scale)
-        };
-        let t = s
-            .time_s
-            .map(|t| self.range("time_s", t, -1e12, 1e12))
-            .transpose()?;
-        Ok((
-            t,
-            Initial {
-                nav: NavState {
-                    lat_rad: lat,
-                    lon_rad: navfuse_core::wgs84::wrap_pi(lon),
-                    height_m: h,
-                    v_n: v,
-                    q_nb: quat_from_euler(roll, pitch, yaw),
-                },
-                gyro_bias: s.gyro_bias_dph.map_or(Ok(Vector3::zeros()), |b| {
-                    self.vec3("gyro_bias_dph", b, -1e5, 1e5)
-                        .map(|v| v * DEG_PER_H)
-                })?,
-                accel_bias: s.accel_bias_mps2.map_or(Ok(Vector3::zeros()), |b| {
-                    self.vec3("accel_bias_mps2", b, -10.0, 10.0)
-                })?,
-                gyro_scale: Vector3::zeros(),
-                accel_scale: Vector3::zeros(),
-                pos_std_m: std3("pos_std_m", s.pos_std_m, [1.0, 1.0, 1.0], 1.0)?,
-                vel_std_mps: std3("vel_std_mps", s.vel_std_mps, [0.1, 0.1, 0.1], 1.0)?,
-                att_std_rad: std3("att_std_deg", s.att_std_deg, [1.0, 1.0, 5.0], DEG)?,
-                gyro_bias_std: None,
-                accel_bias_std: None,
-                gyro_scale_std: None,
-                accel_scale_std: None,
-            },
-        ))
-    }
 }
 
 #[cfg(test)]
@@ -1260,6 +590,107 @@ mod tests {
         let text = "[odometer]\nlever_arm_m = [0.0, 0.0, 0.0]\n\n[gnss]\nlever_arm_m = [500.0, 0.0, 0.0]\n";
         let e = parse(text, "car.toml").unwrap_err().to_string();
         assert!(e.starts_with("car.toml:5:"), "{e}");
+    }
+
+    /// Issue 19: keys that several sections share (`lever_arm_m`, `pos_std_m`,
+    /// `vel_std_mps`, `mounting_rpy_deg`, `gate_probability`), each set validly in every
+    /// section that has it, then made bad in one section at a time: the error names that
+    /// section's key at its own line and column (the parser's span), however the file spells
+    /// its tables (spaced headers, dotted keys, inline tables, quoted keys).
+    #[test]
+    fn a_key_repeated_in_several_sections_is_reported_at_its_own_section() {
+        let file = |bad: &str| {
+            let v = |sec: &str, good: &str, badv: &str| {
+                if sec == bad {
+                    badv.to_string()
+                } else {
+                    good.to_string()
+                }
+            };
+            format!(
+                "{MIN}mounting_rpy_deg = {}\n\
+                 [initial]\nlat_deg = 30\nlon_deg = 114\nheight_m = 20\nroll_deg = 0\n\
+                 pitch_deg = 0\nyaw_deg = 0\npos_std_m = {}\nvel_std_mps = {}\n\
+                 [ odometer ]  # spaced header\n  lever_arm_m = {}\ngate_probability = {}\n\
+                 [zupt]\nvel_std_mps = {}\ngate_probability = {}\n\
+                 [nhc]\n\"mounting_rpy_deg\" = {}\ngate_probability = {}\n\
+                 [gnss]\nheading = {{ gate_probability = {} }}\npos_std_m = {}\n\
+                 vel_std_mps = {}\n   lever_arm_m   =   {}\n\
+                 [mag]\ngate_probability = {}\n",
+                v("imu", "[0, 0, 90]", "[0, 0, 400]"),
+                v("initial.pos", "[1, 1, 1]", "[1, -1, 1]"),
+                v("initial.vel", "[0.1, 0.1, 0.1]", "[0.1, 0.1, 1e9]"),
+                v("odometer.arm", "[0, 0, 0.3]", "[0, 0, 300]"),
+                v("odometer.gate", "0.99", "1.5"),
+                v("zupt.vel", "0.01", "-1"),
+                v("zupt.gate", "0.99", "0"),
+                v("nhc.mount", "[0, 0, 0]", "[0, 500, 0]"),
+                v("nhc.gate", "0.99", "2"),
+                v("heading.gate", "0.99", "7"),
+                v("gnss.pos", "[2, 2, 4]", "[2, 2, 0]"),
+                v("gnss.vel", "[0.1, 0.1, 0.2]", "[0.1, 0.1, 1e6]"),
+                v("gnss.arm", "[0.1, 0, -1]", "[0.1, 0, -101]"),
+                v("mag.gate", "0.99", "1"),
+            )
+        };
+        parse(&file(""), "all.toml").expect("every section valid");
+        // MIN has 7 lines: the rest counts on from line 8.
+        let cases = [
+            ("imu", "imu.mounting_rpy_deg", 8, 1),
+            ("initial.pos", "initial.pos_std_m", 16, 1),
+            ("initial.vel", "initial.vel_std_mps", 17, 1),
+            ("odometer.arm", "odometer.lever_arm_m", 19, 3),
+            ("odometer.gate", "odometer.gate_probability", 20, 1),
+            ("zupt.vel", "zupt.vel_std_mps", 22, 1),
+            ("zupt.gate", "zupt.gate_probability", 23, 1),
+            ("nhc.mount", "nhc.mounting_rpy_deg", 25, 1),
+            ("nhc.gate", "nhc.gate_probability", 26, 1),
+            ("heading.gate", "gnss.heading.gate_probability", 28, 13),
+            ("gnss.pos", "gnss.pos_std_m", 29, 1),
+            ("gnss.vel", "gnss.vel_std_mps", 30, 1),
+            ("gnss.arm", "gnss.lever_arm_m", 31, 4),
+            ("mag.gate", "mag.gate_probability", 33, 1),
+        ];
+        for (bad, key, line, column) in cases {
+            let text = file(bad);
+            let e = parse(&text, "all.toml").expect_err(bad);
+            assert_eq!(e.key(), Some(key), "{bad}: {e}");
+            assert_eq!(e.position(), Some(Position { line, column }), "{bad}: {e}");
+            let msg = e.to_string();
+            assert!(
+                msg.starts_with(&format!("all.toml:{line}: `{key}` = ")),
+                "{bad}: {msg}"
+            );
+            // The line named is the one that sets the bad value.
+            let at = text.lines().nth(line - 1).expect("a line");
+            let last = key.rsplit('.').next().expect("a key");
+            assert!(at.contains(last), "{bad}: line {line} is {at:?}");
+        }
+    }
+
+    /// A key the file leaves out but needs is placed at its section's header.
+    #[test]
+    fn a_missing_key_is_placed_at_its_section() {
+        let text = format!(
+            "# a car\n\n{}",
+            MIN.replace("gyro_bias_corr_time_s = 100\n", "")
+        );
+        let e = parse(&text, "t.toml").expect_err("no drift model");
+        assert_eq!(e.key(), Some("imu.gyro_bias_std_dph"));
+        assert!(
+            e.to_string()
+                .starts_with("t.toml:6: [imu] `gyro_bias_std_dph` needs"),
+            "{e}"
+        );
+        let e = parse(
+            "[imu]\ngyro_arw_deg_per_sqrt_h = 0.1\naccel_vrw_mps_per_sqrt_h = 0.05\ngyro_bias_std_dph = 1\ngyro_bias_corr_time_s = 100\n",
+            "t.toml",
+        )
+        .expect_err("no accel bias");
+        assert!(e.to_string().starts_with("t.toml:1: [imu] needs"), "{e}");
+        // Syntax errors carry the parser's position too.
+        let e = parse(&format!("{MIN}gyro_arv = 3\n"), "t.toml").expect_err("unknown key");
+        assert_eq!(e.position(), Some(Position { line: 8, column: 1 }), "{e}");
     }
 
     #[test]
