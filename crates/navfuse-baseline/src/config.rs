@@ -51,26 +51,8 @@ impl Default for SeedKfConfig {
     }
 }
 
-#[derive(Debug, thiserror::Error)]
-pub enum ConfigError {
-    #[error("{path}: {source}")]
-    Read {
-        path: String,
-        #[source]
-        source: std::io::Error,
-    },
-    #[error("{path}: {msg}")]
-    Syntax { path: String, msg: String },
-    /// `line` is 0 when the value did not come from a file (code, command-line flags).
-    #[error("{path}:{line}: `{key}` = {value}: {msg}")]
-    Invalid {
-        path: String,
-        line: usize,
-        key: &'static str,
-        value: f64,
-        msg: String,
-    },
-}
+/// The one error of navfuse's config readers: file, line and column, key, message.
+pub use navfuse_config::ConfigError;
 
 impl SeedKfConfig {
     /// Load and validate a TOML file.
@@ -84,25 +66,25 @@ impl SeedKfConfig {
 
     /// Parse and validate TOML text; `path` is only used in messages.
     pub fn parse(text: &str, path: &str) -> Result<Self, ConfigError> {
-        let cfg: SeedKfConfig = toml::from_str(text).map_err(|e| ConfigError::Syntax {
-            path: path.to_string(),
-            msg: e.to_string().trim_end().to_string(),
-        })?;
-        cfg.check(|key| line_of(text, key), path)?;
+        let cfg: SeedKfConfig = toml::from_str(text)
+            .map_err(|e| ConfigError::syntax(path, text, &e.to_string(), e.span()))?;
+        let spans = navfuse_config::Spans::parse(text);
+        cfg.check(path, Some(&spans))?;
         Ok(cfg)
     }
 
     /// Validate values built in code or from flags (`source` names them in messages).
     pub fn validate(&self, source: &str) -> Result<(), ConfigError> {
-        self.check(|_| 0, source)
+        self.check(source, None)
     }
 
-    fn check(&self, line: impl Fn(&str) -> usize, path: &str) -> Result<(), ConfigError> {
-        let invalid = |key: &'static str, value: f64, msg: &str| ConfigError::Invalid {
+    /// The ranges; a message names the key at its line when `spans` (of the file) are given.
+    fn check(&self, path: &str, spans: Option<&navfuse_config::Spans>) -> Result<(), ConfigError> {
+        let invalid = |key: &str, value: f64, msg: &str| ConfigError::Invalid {
             path: path.to_string(),
-            line: line(key),
-            key,
-            value,
+            at: spans.and_then(|s| s.at(key)),
+            key: key.to_string(),
+            value: Some(value.to_string()),
             msg: msg.to_string(),
         };
         let q = self.process_noise_var;
@@ -147,17 +129,6 @@ impl SeedKfConfig {
             self.measurement_noise_var,
         )
     }
-}
-
-/// Line (1-based) where `key` is assigned; 0 when not found.
-fn line_of(text: &str, key: &str) -> usize {
-    text.lines()
-        .position(|l| {
-            let l = l.trim_start();
-            l.strip_prefix(key)
-                .is_some_and(|rest| rest.trim_start().starts_with('='))
-        })
-        .map_or(0, |i| i + 1)
 }
 
 #[cfg(test)]

@@ -48,7 +48,8 @@ pub enum ConfigError {
     /// A value, or a combination of keys, the reader does not accept.
     #[error("{}", invalid_text(path, at, value, key, msg))]
     Invalid {
-        /// The file, or what else the values came from (`command line`, `live config`).
+        /// The file, or what else the values came from (`command line`, `live config`);
+        /// empty for values built in code until [`ConfigError::in_file`] names them.
         path: String,
         /// Where the file sets `key` (or, for a key the file leaves out, the nearest table
         /// that it has); `None` for values that did not come from a file.
@@ -63,6 +64,8 @@ pub enum ConfigError {
     },
 }
 
+/// ``path:line: `key` = value: msg``, or `path:line: msg`; without a path (values built
+/// in code that no caller has named yet) the message alone.
 fn invalid_text(
     path: &str,
     at: &Option<Position>,
@@ -74,13 +77,14 @@ fn invalid_text(
     if let Some(p) = at {
         let _ = write!(s, ":{}", p.line);
     }
+    if !s.is_empty() {
+        s.push_str(": ");
+    }
     match value {
         Some(v) => {
-            let _ = write!(s, ": `{key}` = {v}: {msg}");
+            let _ = write!(s, "`{key}` = {v}: {msg}");
         }
-        None => {
-            let _ = write!(s, ": {msg}");
-        }
+        None => s.push_str(msg),
     }
     s
 }

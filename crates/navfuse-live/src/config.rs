@@ -71,6 +71,7 @@
 
 use crate::imu_line::{AccelUnit, CsvFormat, GyroUnit, LineTime, Separator, TimeUnit};
 use crate::LiveError;
+use navfuse_config::{ConfigError, Spans};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -142,16 +143,16 @@ pub struct SigningConfig {
 
 impl SigningConfig {
     /// The key bytes, or why the hex is wrong.
-    pub fn key(&self) -> Result<[u8; 32], String> {
+    pub fn key(&self) -> Result<[u8; 32], ConfigError> {
+        const K: &str = "sources.mavlink.signing.secret_key_hex";
+        let bad = || ConfigError::rule(K, format!("{K} must be 64 hex digits (32 bytes)"));
         let h = self.secret_key_hex.trim();
         if h.len() != 64 || !h.is_ascii() {
-            return Err("signing.secret_key_hex must be 64 hex digits (32 bytes)".into());
+            return Err(bad());
         }
         let mut k = [0u8; 32];
         for (i, b) in k.iter_mut().enumerate() {
-            *b = u8::from_str_radix(&h[2 * i..2 * i + 2], 16).map_err(|_| {
-                "signing.secret_key_hex must be 64 hex digits (32 bytes)".to_string()
-            })?;
+            *b = u8::from_str_radix(&h[2 * i..2 * i + 2], 16).map_err(|_| bad())?;
         }
         Ok(k)
     }
@@ -270,11 +271,12 @@ impl ImuDecoding {
 }
 
 /// A `latency_s` value, checked.
-fn latency(key: &str, v: Option<f64>) -> Result<f64, String> {
+fn latency(key: &str, v: Option<f64>) -> Result<f64, ConfigError> {
     let l = v.unwrap_or(0.0);
     if !(l.is_finite() && (0.0..=MAX_LATENCY_S).contains(&l)) {
-        return Err(format!(
-            "{key}.latency_s must be between 0 and {MAX_LATENCY_S} s"
+        return Err(ConfigError::rule(
+            format!("{key}.latency_s"),
+            format!("{key}.latency_s must be between 0 and {MAX_LATENCY_S} s"),
         ));
     }
     Ok(l)
@@ -282,14 +284,22 @@ fn latency(key: &str, v: Option<f64>) -> Result<f64, String> {
 
 impl ImuSerialConfig {
     /// The decoder settings, or why the keys do not fit together (naming the key).
-    pub fn decoding(&self) -> Result<ImuDecoding, String> {
+    pub fn decoding(&self) -> Result<ImuDecoding, ConfigError> {
         const K: &str = "sources.imu_serial";
+        // A rule about `K.key`.
+        let bad = |key: &str, msg: String| ConfigError::rule(format!("{K}.{key}"), msg);
         let rate = || match self.rate_hz {
             Some(r) if r.is_finite() && r > 0.0 && r <= 100_000.0 => Ok(r),
-            Some(_) => Err(format!("{K}.rate_hz must be a positive number of Hz")),
-            None => Err(format!(
-                "{K}.rate_hz is required with host time (VectorNav, or no columns.time): the \
-                 device's output rate, which spaces lines that arrive in one read"
+            Some(_) => Err(bad(
+                "rate_hz",
+                format!("{K}.rate_hz must be a positive number of Hz"),
+            )),
+            None => Err(bad(
+                "rate_hz",
+                format!(
+                    "{K}.rate_hz is required with host time (VectorNav, or no columns.time): \
+                     the device's output rate, which spaces lines that arrive in one read"
+                ),
             )),
         };
         if self.protocol == ImuProtocol::Vectornav {
@@ -304,9 +314,12 @@ impl ImuSerialConfig {
                 ("time_unit", self.time_unit.is_some()),
             ];
             if let Some((k, _)) = csv_only.iter().find(|(_, set)| *set) {
-                return Err(format!(
-                    "{K}.{k} applies to protocol = \"csv\", not \"vectornav\" (whose sentences \
-                     fix the fields and units)"
+                return Err(bad(
+                    k,
+                    format!(
+                        "{K}.{k} applies to protocol = \"csv\", not \"vectornav\" (whose \
+                         sentences fix the fields and units)"
+                    ),
                 ));
             }
             return Ok(ImuDecoding::VectorNav {
@@ -328,7 +341,12 @@ impl ImuSerialConfig {
             let mut idx = [0usize; 6];
             for (k, (name, v)) in named.iter().enumerate() {
                 idx[k] = v.ok_or_else(|| {
-                    format!("{K}.columns.{name} is required (the 0-based field of that quantity)")
+                    bad(
+                        &format!("columns.{name}"),
+                        format!(
+                            "{K}.columns.{name} is required (the 0-based field of that quantity)"
+                        ),
+                    )
                 })?;
             }
             f.gyro_columns = [idx[0], idx[1], idx[2]];
@@ -344,12 +362,16 @@ impl ImuSerialConfig {
             }
             for (k, &(a, i)) in all.iter().enumerate() {
                 if i >= MAX_FIELDS {
-                    return Err(format!(
-                        "{K}.columns.{a} = {i}: field indices must be below {MAX_FIELDS}"
+                    return Err(bad(
+                        &format!("columns.{a}"),
+                        format!("{K}.columns.{a} = {i}: field indices must be below {MAX_FIELDS}"),
                     ));
                 }
                 if let Some(&(b, _)) = all[..k].iter().find(|(_, j)| *j == i) {
-                    return Err(format!("{K}.columns: {b} and {a} both use field {i}"));
+                    return Err(bad(
+                        &format!("columns.{a}"),
+                        format!("{K}.columns: {b} and {a} both use field {i}"),
+                    ));
                 }
             }
             f.field_count = None;
@@ -363,8 +385,12 @@ impl ImuSerialConfig {
                 .max()
                 .map_or(0, |m| m + 1);
             if !(used..=MAX_FIELDS).contains(&n) {
-                return Err(format!(
-                    "{K}.field_count = {n}: the columns use {used} fields (at most {MAX_FIELDS})"
+                return Err(bad(
+                    "field_count",
+                    format!(
+                        "{K}.field_count = {n}: the columns use {used} fields (at most \
+                         {MAX_FIELDS})"
+                    ),
                 ));
             }
             f.field_count = Some(n);
@@ -373,9 +399,12 @@ impl ImuSerialConfig {
         f.gyro_unit = self.gyro_unit.unwrap_or_default();
         f.accel_unit = self.accel_unit.unwrap_or_default();
         if f.gyro_unit.is_increment() != f.accel_unit.is_increment() {
-            return Err(format!(
-                "{K}.gyro_unit and {K}.accel_unit must both be rates (\"rad/s\", \"deg/s\"; \
+            return Err(bad(
+                "accel_unit",
+                format!(
+                    "{K}.gyro_unit and {K}.accel_unit must both be rates (\"rad/s\", \"deg/s\"; \
                  \"m/s^2\", \"g\") or both increments per line (\"rad\", \"deg\"; \"m/s\")"
+                ),
             ));
         }
         for (k, v, out) in [
@@ -384,7 +413,7 @@ impl ImuSerialConfig {
         ] {
             let x = v.unwrap_or(1.0);
             if !(x.is_finite() && x > 0.0) {
-                return Err(format!("{K}.{k} must be a positive number"));
+                return Err(bad(k, format!("{K}.{k} must be a positive number")));
             }
             *out = x;
         }
@@ -395,9 +424,12 @@ impl ImuSerialConfig {
                     ("latency_s", self.latency_s.is_some()),
                 ] {
                     if set {
-                        return Err(format!(
-                            "{K}.{k} applies to host time; the lines carry the device time \
-                             (columns.time)"
+                        return Err(bad(
+                            k,
+                            format!(
+                                "{K}.{k} applies to host time; the lines carry the device time \
+                                 (columns.time)"
+                            ),
                         ));
                     }
                 }
@@ -408,9 +440,12 @@ impl ImuSerialConfig {
             }
             None => {
                 if self.time_unit.is_some() {
-                    return Err(format!(
-                        "{K}.time_unit applies to a time field (columns.time); without one the \
-                         host time is used"
+                    return Err(bad(
+                        "time_unit",
+                        format!(
+                            "{K}.time_unit applies to a time field (columns.time); without one \
+                             the host time is used"
+                        ),
                     ));
                 }
                 LineTime::Host {
@@ -478,25 +513,35 @@ fn gnss_time(
     base: TimeBase,
     time_offset_s: f64,
     latency_s: Option<f64>,
-) -> Result<GnssTime, String> {
+) -> Result<GnssTime, ConfigError> {
+    let bad = |k: &str, msg: String| ConfigError::rule(format!("{key}.{k}"), msg);
     if !time_offset_s.is_finite() {
-        return Err(format!("{key}.time_offset_s must be finite"));
+        return Err(bad(
+            "time_offset_s",
+            format!("{key}.time_offset_s must be finite"),
+        ));
     }
     match base {
         TimeBase::Device => {
             if latency_s.is_some() {
-                return Err(format!(
-                    "{key}.latency_s applies to time_base = \"host\"; with device time use \
-                     time_offset_s"
+                return Err(bad(
+                    "latency_s",
+                    format!(
+                        "{key}.latency_s applies to time_base = \"host\"; with device time use \
+                         time_offset_s"
+                    ),
                 ));
             }
             Ok(GnssTime::Device { time_offset_s })
         }
         TimeBase::Host => {
             if time_offset_s != 0.0 {
-                return Err(format!(
-                    "{key}.time_offset_s applies to time_base = \"device\"; with host time use \
-                     latency_s"
+                return Err(bad(
+                    "time_offset_s",
+                    format!(
+                        "{key}.time_offset_s applies to time_base = \"device\"; with host time \
+                         use latency_s"
+                    ),
                 ));
             }
             Ok(GnssTime::Host {
@@ -507,7 +552,7 @@ fn gnss_time(
 }
 
 impl NmeaConfig {
-    pub fn time(&self) -> Result<GnssTime, String> {
+    pub fn time(&self) -> Result<GnssTime, ConfigError> {
         gnss_time(
             "sources.gnss_nmea",
             self.time_base,
@@ -518,7 +563,7 @@ impl NmeaConfig {
 }
 
 impl UbxConfig {
-    pub fn time(&self) -> Result<GnssTime, String> {
+    pub fn time(&self) -> Result<GnssTime, ConfigError> {
         gnss_time(
             "sources.gnss_ubx",
             self.time_base,
@@ -576,7 +621,7 @@ impl LiveConfig {
         if let Some(p) = &s.imu_serial {
             let what = match p.decoding() {
                 Ok(d) => describe_imu(&d),
-                Err(e) => e,
+                Err(e) => e.message(),
             };
             v.push(format!(
                 "source imu_serial: {what} on {} at {} baud",
@@ -664,27 +709,24 @@ impl LiveConfig {
         Self::parse(&text, &path.display().to_string())
     }
 
-    /// Parse and validate; `path` is used in messages.
+    /// Parse and validate; `path` is used in messages, which name the key at its line.
     pub fn parse(text: &str, path: &str) -> Result<Self, LiveError> {
-        let c: LiveConfig = toml::from_str(text).map_err(|e| LiveError::Config {
-            path: path.to_string(),
-            msg: e.to_string(),
-        })?;
-        c.validate().map_err(|msg| LiveError::Config {
-            path: path.to_string(),
-            msg,
-        })?;
+        let c: LiveConfig = toml::from_str(text)
+            .map_err(|e| ConfigError::syntax(path, text, &e.to_string(), e.span()))?;
+        c.validate()
+            .map_err(|e| e.in_file(path, Some(&Spans::parse(text))))?;
         Ok(c)
     }
 
     /// Check what the schema cannot: ranges, keys that only apply together, one time base.
     /// The message names the key.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ConfigError> {
         let c = self;
         if c.sources.imu_serial.is_none() && c.sources.mavlink.is_none() {
-            return Err(
-                "an IMU source is required: [sources.imu_serial] or [sources.mavlink]".into(),
-            );
+            return Err(ConfigError::rule(
+                "sources",
+                "an IMU source is required: [sources.imu_serial] or [sources.mavlink]",
+            ));
         }
         // (table, host time?, why) of every source.
         let mut bases: Vec<(&str, bool, &str)> = Vec::new();
@@ -709,56 +751,91 @@ impl LiveConfig {
             bases.push(("sources.mavlink", false, "the vehicle's boot time"));
         }
         if let (Some(h), Some(d)) = (bases.iter().find(|b| b.1), bases.iter().find(|b| !b.1)) {
-            return Err(format!(
-                "{} uses host time ({}) but {} uses device time ({}): the merge orders samples \
-                 by time, so every source needs the same base (for GNSS set time_base = \"host\" \
-                 and latency_s)",
-                h.0, h.2, d.0, d.2
+            return Err(ConfigError::rule(
+                h.0,
+                format!(
+                    "{} uses host time ({}) but {} uses device time ({}): the merge orders \
+                     samples by time, so every source needs the same base (for GNSS set \
+                     time_base = \"host\" and latency_s)",
+                    h.0, h.2, d.0, d.2
+                ),
             ));
         }
         if let Some(m) = &c.sources.mavlink {
-            crate::mav_link::Address::parse(&m.connection)
-                .map_err(|e| format!("sources.mavlink.connection: {e}"))?;
+            crate::mav_link::Address::parse(&m.connection).map_err(|e| {
+                ConfigError::rule(
+                    "sources.mavlink.connection",
+                    format!("sources.mavlink.connection: {e}"),
+                )
+            })?;
             for (k, v) in [
                 ("imu_rate_hz", m.imu_rate_hz),
                 ("gnss_rate_hz", m.gnss_rate_hz),
                 ("max_frames_per_s", m.max_frames_per_s),
             ] {
                 if !(v.is_finite() && v > 0.0) {
-                    return Err(format!("sources.mavlink.{k} must be a positive number"));
+                    return Err(ConfigError::rule(
+                        format!("sources.mavlink.{k}"),
+                        format!("sources.mavlink.{k} must be a positive number"),
+                    ));
                 }
             }
             if !(64..=65_507).contains(&m.max_datagram_bytes) {
-                return Err("sources.mavlink.max_datagram_bytes must be in 64..=65507".into());
+                return Err(ConfigError::rule(
+                    "sources.mavlink.max_datagram_bytes",
+                    "sources.mavlink.max_datagram_bytes must be in 64..=65507",
+                ));
             }
             if let Some(s) = &m.signing {
-                s.key().map_err(|e| format!("sources.mavlink.{e}"))?;
+                s.key()?;
             }
         }
         if let Some(m) = &c.sinks.mavlink {
             match crate::mav_link::Address::parse(&m.connection) {
                 Ok(crate::mav_link::Address::UdpOut(_)) => {}
-                Ok(_) => return Err("sinks.mavlink.connection must be udpout:HOST:PORT".into()),
-                Err(e) => return Err(format!("sinks.mavlink.connection: {e}")),
+                Ok(_) => {
+                    return Err(ConfigError::rule(
+                        "sinks.mavlink.connection",
+                        "sinks.mavlink.connection must be udpout:HOST:PORT",
+                    ))
+                }
+                Err(e) => {
+                    return Err(ConfigError::rule(
+                        "sinks.mavlink.connection",
+                        format!("sinks.mavlink.connection: {e}"),
+                    ))
+                }
             }
             if !(m.rate_hz.is_finite() && m.rate_hz > 0.0) {
-                return Err("sinks.mavlink.rate_hz must be a positive number of Hz".into());
+                return Err(ConfigError::rule(
+                    "sinks.mavlink.rate_hz",
+                    "sinks.mavlink.rate_hz must be a positive number of Hz",
+                ));
             }
         }
         if !(c.merge.window_s.is_finite() && c.merge.window_s >= 0.0) {
-            return Err("merge.window_s must be a non-negative number of seconds".into());
+            return Err(ConfigError::rule(
+                "merge.window_s",
+                "merge.window_s must be a non-negative number of seconds",
+            ));
         }
         if c.merge
             .idle_stop_s
             .is_some_and(|s| !(s.is_finite() && s > 0.0))
         {
-            return Err("merge.idle_stop_s must be a positive number of seconds".into());
+            return Err(ConfigError::rule(
+                "merge.idle_stop_s",
+                "merge.idle_stop_s must be a positive number of seconds",
+            ));
         }
         if c.sinks
             .out_rate_hz
             .is_some_and(|h| !(h.is_finite() && h > 0.0))
         {
-            return Err("sinks.out_rate_hz must be a positive number of Hz".into());
+            return Err(ConfigError::rule(
+                "sinks.out_rate_hz",
+                "sinks.out_rate_hz must be a positive number of Hz",
+            ));
         }
         Ok(())
     }
@@ -799,13 +876,13 @@ fn describe_imu(d: &ImuDecoding) -> String {
     }
 }
 
-fn describe_gnss_time(t: Result<GnssTime, String>) -> String {
+fn describe_gnss_time(t: Result<GnssTime, ConfigError>) -> String {
     match t {
         Ok(GnssTime::Device { time_offset_s }) => {
             format!("device time, offset {time_offset_s} s")
         }
         Ok(GnssTime::Host { latency_s }) => format!("host time less {latency_s} s latency"),
-        Err(e) => e,
+        Err(e) => e.message(),
     }
 }
 
@@ -847,8 +924,8 @@ mod tests {
         let c = LiveConfig::parse(&toml, "doc").expect("the documented example");
         let imu = c.sources.imu_serial.expect("imu");
         assert_eq!(
-            imu.decoding(),
-            Ok(ImuDecoding::Csv(CsvFormat::default())),
+            imu.decoding().ok(),
+            Some(ImuDecoding::Csv(CsvFormat::default())),
             "the documented values are the defaults"
         );
     }
@@ -947,8 +1024,8 @@ mod tests {
         let vn = "protocol = \"vectornav\"\nrate_hz = 200.0\nlatency_s = 0.002\n";
         let c = imu(vn).expect("valid");
         assert_eq!(
-            c.sources.imu_serial.expect("imu").decoding(),
-            Ok(ImuDecoding::VectorNav {
+            c.sources.imu_serial.expect("imu").decoding().ok(),
+            Some(ImuDecoding::VectorNav {
                 rate_hz: 200.0,
                 latency_s: 0.002
             })
@@ -975,8 +1052,8 @@ mod tests {
         );
         let c = imu(&nmea("time_base = \"host\"\nlatency_s = 0.1\n")).expect("host time");
         assert_eq!(
-            c.sources.gnss_nmea.expect("nmea").time(),
-            Ok(GnssTime::Host { latency_s: 0.1 })
+            c.sources.gnss_nmea.expect("nmea").time().ok(),
+            Some(GnssTime::Host { latency_s: 0.1 })
         );
         fails(
             &nmea("time_base = \"host\"\ntime_offset_s = 3.0\n"),

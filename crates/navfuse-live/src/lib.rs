@@ -63,8 +63,10 @@ pub enum LiveError {
         path: String,
         source: std::io::Error,
     },
-    #[error("{path}: {msg}")]
-    Config { path: String, msg: String },
+    /// A live file, or a setting of a source or sink, that is not accepted (the one config
+    /// error: file, line, key, message).
+    #[error(transparent)]
+    Config(#[from] navfuse_config::ConfigError),
     #[error(transparent)]
     Filter(#[from] navfuse_filter::FilterError),
     #[error("writing {path}: {source}")]

@@ -85,10 +85,14 @@ impl MavlinkSink {
         let to = match Address::parse(&cfg.connection) {
             Ok(Address::UdpOut(a)) => a,
             Ok(_) | Err(_) => {
-                return Err(LiveError::Config {
-                    path: "sinks.mavlink.connection".into(),
-                    msg: format!("{}: expected udpout:HOST:PORT", cfg.connection),
-                })
+                return Err(navfuse_config::ConfigError::rule(
+                    "sinks.mavlink.connection",
+                    format!(
+                        "sinks.mavlink.connection: {}: expected udpout:HOST:PORT",
+                        cfg.connection
+                    ),
+                )
+                .into())
             }
         };
         let local: SocketAddr = if to.ip().is_loopback() {

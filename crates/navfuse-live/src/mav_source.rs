@@ -99,9 +99,11 @@ pub struct MavlinkSource {
 
 impl MavlinkSource {
     pub fn open(cfg: &MavlinkConfig) -> Result<Self, LiveError> {
-        let addr = Address::parse(&cfg.connection).map_err(|msg| LiveError::Config {
-            path: "sources.mavlink.connection".into(),
-            msg,
+        let addr = Address::parse(&cfg.connection).map_err(|msg| {
+            navfuse_config::ConfigError::rule(
+                "sources.mavlink.connection",
+                format!("sources.mavlink.connection: {msg}"),
+            )
         })?;
         let counters = Arc::new(Counters::default());
         let link = Link::open(&addr, cfg.max_datagram_bytes, counters.clone()).map_err(|e| {
@@ -112,10 +114,7 @@ impl MavlinkSource {
         })?;
         let (signing, require_signed) = match &cfg.signing {
             Some(s) => {
-                let key = s.key().map_err(|msg| LiveError::Config {
-                    path: "sources.mavlink.signing".into(),
-                    msg,
-                })?;
+                let key = s.key()?;
                 let c = SigningConfig::new(key, s.link_id, true, !s.require);
                 (Some(SigningData::from_config(c)), s.require)
             }

@@ -109,10 +109,7 @@ fn serial<D: crate::StreamDecoder + 'static>(
 
 /// Open the sources of a live config (validated here too: it may have been built in code).
 pub fn sources(cfg: &LiveConfig) -> Result<Vec<Box<dyn Source>>, LiveError> {
-    let bad = |msg: String| LiveError::Config {
-        path: "live config".to_string(),
-        msg,
-    };
+    let bad = |e: navfuse_config::ConfigError| LiveError::Config(e.in_file("live config", None));
     cfg.validate().map_err(bad)?;
     // Fix the host-time epoch before the first read.
     crate::host_time::epoch();
