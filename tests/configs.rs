@@ -147,3 +147,26 @@ fn config_check_reports_the_key_and_line() {
         o.stderr
     );
 }
+
+/// Issue 19: keys that several sections share are reported at their own section's line,
+/// however the file writes its headers and keys (the line comes from the TOML parser's
+/// spans, not from searching the text for the key).
+#[test]
+fn a_key_shared_by_sections_is_reported_at_its_own_line() {
+    let initial = "[initial]\nlat_deg = 30\nlon_deg = 114\nheight_m = 20\nroll_deg = 0\n\
+                   pitch_deg = 0\nyaw_deg = 0\npos_std_m = [1, 1, 1]\n";
+    // IMU has 7 lines; [initial] 8-15, [odometer] 16-17, [ gnss ] 18, its keys 19 and 20.
+    let text = format!(
+        "{IMU}{initial}[odometer]\nlever_arm_m = [0, 0, 0]\n[ gnss ]  # antenna\n\
+         lever_arm_m = [0, 0, 0.5]\n\"pos_std_m\" = [1, 1, 0]\n"
+    );
+    check(
+        &text,
+        &[
+            "bad.toml:20: `gnss.pos_std_m` = [1.0, 1.0, 0.0]",
+            "[0.0001, 10000]",
+        ],
+    );
+    let text = text.replace("[0, 0, 0.5]", "[0, 0, 500]");
+    check(&text, &["bad.toml:19: `gnss.lever_arm_m`", "[-100, 100]"]);
+}

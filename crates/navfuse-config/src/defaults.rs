@@ -33,3 +33,27 @@ pub mod calibration {
     pub const ODO_SCALE_STD: f64 = 0.05;
     pub const MAG_HEADING_STD_DEG: f64 = 10.0;
 }
+
+#[cfg(test)]
+mod tests {
+    /// The template's header states the built-in `[imu]` defaults in words: they must be
+    /// these (the numbers are written twice, so a test keeps them one).
+    #[test]
+    fn the_template_states_the_builtin_imu_defaults() {
+        let t = include_str!("../../../configs/template.toml");
+        let header: String = t.lines().take_while(|l| l.starts_with('#')).collect();
+        use super::imu::*;
+        for stated in [
+            format!("gyro ARW {GYRO_ARW_DEG_PER_SQRT_H} deg/sqrt(h)"),
+            format!("accel VRW {ACCEL_VRW_MPS_PER_SQRT_H} m/s/sqrt(h)"),
+            format!("biases {GYRO_BIAS_STD_DPH} deg/h and {ACCEL_BIAS_STD_MPS2} m/s^2"),
+            format!("correlation times {GYRO_BIAS_CORR_TIME_S} s"),
+        ] {
+            assert!(header.contains(&stated), "{stated:?} not in {header:?}");
+        }
+        assert_eq!(
+            GYRO_BIAS_CORR_TIME_S, ACCEL_BIAS_CORR_TIME_S,
+            "stated as one"
+        );
+    }
+}
