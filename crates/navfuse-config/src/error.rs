@@ -215,10 +215,10 @@ mod tests {
         let t = "a = 1\n[b]\n é = 2\n";
         assert_eq!(Position::of_offset(t, 0), Position { line: 1, column: 1 });
         assert_eq!(
-            Position::of_offset(t, t.find('=').unwrap()),
+            Position::of_offset(t, t.find('=').expect("an =")),
             Position { line: 1, column: 3 }
         );
-        let e = t.find('é').unwrap();
+        let e = t.find('é').expect("an é");
         assert_eq!(
             Position::of_offset(t, e + 2),
             Position { line: 3, column: 3 }
