@@ -671,10 +671,11 @@ impl<'a> Validator<'a> {
             c.gyro_misalignment_deg,
         )?;
         ImuCalibration::new(accel, gyro).ok_or_else(|| {
-            s.invalid(
+            s.rule(
                 "accel_misalignment_deg",
-                "",
-                "the sensor matrix has no inverse",
+                "[imu.calibration]: the sensor matrix (scale factors and misalignments) has no \
+                 inverse"
+                    .into(),
             )
         })
     }
