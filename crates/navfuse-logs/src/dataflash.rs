@@ -292,6 +292,28 @@ pub(crate) fn read(bytes: &[u8]) -> LogData {
     col.finish()
 }
 
+/// One decoded record of a data format, with its time and sensor instance.
+struct Rec<'a> {
+    fmt: &'a Fmt,
+    values: &'a [FieldValue],
+    t: f64,
+    instance: u32,
+}
+
+impl Rec<'_> {
+    /// The value of the format's `k`-th field of interest (see [`Fmt::idx`]), as a number.
+    fn get(&self, k: usize) -> Option<f64> {
+        self.fmt
+            .idx
+            .get(k)
+            .copied()
+            .flatten()
+            .and_then(|i| self.values.get(i))
+            .and_then(FieldValue::as_f64)
+    }
+}
+
+/// Push one record of a data format into the collector.
 fn handle(
     col: &mut Collector,
     fmt: &Fmt,
@@ -299,14 +321,6 @@ fn handle(
     meta: &mut Meta,
     imu_streams: &mut Vec<(u32, usize)>,
 ) {
-    let get = |k: usize| -> Option<f64> {
-        fmt.idx
-            .get(k)
-            .copied()
-            .flatten()
-            .and_then(|i| values.get(i))
-            .and_then(FieldValue::as_f64)
-    };
     if fmt.kind == Kind::Msg {
         if let Some(text) = fmt.idx[0]
             .and_then(|i| values.get(i))
@@ -324,111 +338,23 @@ fn handle(
     }) else {
         return;
     };
+    let r = Rec {
+        fmt,
+        values,
+        t,
+        instance: 0,
+    };
     // Instance: the I (or C) field where the format has one, else the digit in the name.
-    let instance = get(0)
+    let instance = r
+        .get(0)
         .map(|v| v.max(0.0) as u32)
         .unwrap_or(fmt.name_instance);
+    let r = Rec { instance, ..r };
+    let get = |k| r.get(k);
     match fmt.kind {
-        Kind::Imu => {
-            let (Some(gx), Some(gy), Some(gz), Some(ax), Some(ay), Some(az)) =
-                (get(1), get(2), get(3), get(4), get(5), get(6))
-            else {
-                return;
-            };
-            let s = match imu_streams.iter().find(|(i, _)| *i == instance) {
-                Some(&(_, s)) => s,
-                None => {
-                    let s =
-                        col.imu_stream(instance, &format!("IMU[{instance}]"), ImuKind::Snapshot);
-                    imu_streams.push((instance, s));
-                    s
-                }
-            };
-            col.push_imu(
-                s,
-                t,
-                ImuRaw {
-                    omega_ib_b: Vector3::new(gx, gy, gz),
-                    f_b: Vector3::new(ax, ay, az),
-                    dt_log_s: None,
-                },
-            );
-        }
-        Kind::Gps => {
-            if let (Some(week), Some(ms)) = (get(10), get(11)) {
-                if week > 0.0 {
-                    col.note_utc(gps_to_unix_s(week, ms * 1e-3));
-                }
-            }
-            let (Some(lat), Some(lng), Some(alt)) = (get(4), get(5), get(6)) else {
-                return;
-            };
-            let vel_n_mps = match (get(7), get(8), get(9)) {
-                (Some(spd), Some(crs), Some(vz)) => {
-                    let c = crs * DEG;
-                    Some(Vector3::new(spd * c.cos(), spd * c.sin(), vz))
-                }
-                _ => None,
-            };
-            col.push_gnss(
-                instance,
-                GnssSample {
-                    t_s: t,
-                    lat_rad: lat * DEG_E7,
-                    lon_rad: lng * DEG_E7,
-                    height_m: alt,
-                    pos_std_m: None,
-                    vel_n_mps,
-                    vel_std_mps: None,
-                    vel_axes: VelAxes::Ned,
-                    fix: GnssFix {
-                        fix_type: get(1).map(|s| fix_from_mavlink(s.clamp(0.0, 255.0) as u8)),
-                        num_sats: get(2).map(|n| n.clamp(0.0, 255.0) as u8),
-                        hdop: get(3),
-                    },
-                    // GPS yaw (deg) of a moving-baseline or dual-antenna receiver: the
-                    // vehicle's, the antennas' offsets already applied. ArduPilot logs 0 when
-                    // it has none; the GPA record's YAcc (0 then too) decides below.
-                    heading: get(12)
-                        .filter(|y| y.is_finite() && *y != 0.0)
-                        .map(|y| GnssHeading {
-                            heading_rad: navfuse_core::wgs84::wrap_pi(y * DEG),
-                            std_rad: None,
-                            valid: true,
-                            of: HeadingOf::Body,
-                        }),
-                },
-                false,
-            );
-        }
-        Kind::Gpa => {
-            // Accuracies of the GPS record just before, same instance and time.
-            let (h, v, s) = (get(1), get(2), get(3));
-            if let Some(g) = col.last_gnss_mut(instance) {
-                if (g.t_s - t).abs() < 1.0e-3 {
-                    if let (Some(h), Some(v)) = (h, v) {
-                        if h < GPA_UNKNOWN_M && v < GPA_UNKNOWN_M {
-                            g.pos_std_m = Some(Vector3::new(h, h, v));
-                        }
-                    }
-                    if let (Some(s), Some(_)) = (s, g.vel_n_mps) {
-                        if s < GPA_UNKNOWN_M {
-                            g.vel_std_mps = Some(Vector3::new(s, s, s));
-                        }
-                    }
-                    // YAcc (deg): the yaw's accuracy, 0 when the receiver gives no yaw.
-                    if let Some(a) = get(4) {
-                        if a.is_finite() && a > 0.0 {
-                            if let Some(h) = &mut g.heading {
-                                h.std_rad = Some(a * DEG);
-                            }
-                        } else {
-                            g.heading = None;
-                        }
-                    }
-                }
-            }
-        }
+        Kind::Imu => imu(col, &r, imu_streams),
+        Kind::Gps => gps(col, &r),
+        Kind::Gpa => gpa(col, &r),
         Kind::Mag => {
             let (Some(x), Some(y), Some(z)) = (get(1), get(2), get(3)) else {
                 return;
@@ -497,6 +423,116 @@ fn handle(
         }
         Kind::Fmt | Kind::Msg | Kind::Other => {
             col.mark(t);
+        }
+    }
+}
+
+/// An `IMU` record, into the stream of its instance (created on its first record).
+fn imu(col: &mut Collector, r: &Rec, imu_streams: &mut Vec<(u32, usize)>) {
+    let get = |k| r.get(k);
+    let instance = r.instance;
+    let (Some(gx), Some(gy), Some(gz), Some(ax), Some(ay), Some(az)) =
+        (get(1), get(2), get(3), get(4), get(5), get(6))
+    else {
+        return;
+    };
+    let s = match imu_streams.iter().find(|(i, _)| *i == instance) {
+        Some(&(_, s)) => s,
+        None => {
+            let s = col.imu_stream(instance, &format!("IMU[{instance}]"), ImuKind::Snapshot);
+            imu_streams.push((instance, s));
+            s
+        }
+    };
+    col.push_imu(
+        s,
+        r.t,
+        ImuRaw {
+            omega_ib_b: Vector3::new(gx, gy, gz),
+            f_b: Vector3::new(ax, ay, az),
+            dt_log_s: None,
+        },
+    );
+}
+
+/// A `GPS` record: a fix, with velocity from speed and course, and the receiver's GPS time.
+fn gps(col: &mut Collector, r: &Rec) {
+    let get = |k| r.get(k);
+    if let (Some(week), Some(ms)) = (get(10), get(11)) {
+        if week > 0.0 {
+            col.note_utc(gps_to_unix_s(week, ms * 1e-3));
+        }
+    }
+    let (Some(lat), Some(lng), Some(alt)) = (get(4), get(5), get(6)) else {
+        return;
+    };
+    let vel_n_mps = match (get(7), get(8), get(9)) {
+        (Some(spd), Some(crs), Some(vz)) => {
+            let c = crs * DEG;
+            Some(Vector3::new(spd * c.cos(), spd * c.sin(), vz))
+        }
+        _ => None,
+    };
+    col.push_gnss(
+        r.instance,
+        GnssSample {
+            t_s: r.t,
+            lat_rad: lat * DEG_E7,
+            lon_rad: lng * DEG_E7,
+            height_m: alt,
+            pos_std_m: None,
+            vel_n_mps,
+            vel_std_mps: None,
+            vel_axes: VelAxes::Ned,
+            fix: GnssFix {
+                fix_type: get(1).map(|s| fix_from_mavlink(s.clamp(0.0, 255.0) as u8)),
+                num_sats: get(2).map(|n| n.clamp(0.0, 255.0) as u8),
+                hdop: get(3),
+            },
+            // GPS yaw (deg) of a moving-baseline or dual-antenna receiver: the
+            // vehicle's, the antennas' offsets already applied. ArduPilot logs 0 when
+            // it has none; the GPA record's YAcc (0 then too) decides below.
+            heading: get(12)
+                .filter(|y| y.is_finite() && *y != 0.0)
+                .map(|y| GnssHeading {
+                    heading_rad: navfuse_core::wgs84::wrap_pi(y * DEG),
+                    std_rad: None,
+                    valid: true,
+                    of: HeadingOf::Body,
+                }),
+        },
+        false,
+    );
+}
+
+/// A `GPA` record: the accuracies of the GPS record just before, same instance and time.
+fn gpa(col: &mut Collector, r: &Rec) {
+    let get = |k| r.get(k);
+    let (h, v, s) = (get(1), get(2), get(3));
+    let Some(g) = col.last_gnss_mut(r.instance) else {
+        return;
+    };
+    if (g.t_s - r.t).abs() >= 1.0e-3 {
+        return;
+    }
+    if let (Some(h), Some(v)) = (h, v) {
+        if h < GPA_UNKNOWN_M && v < GPA_UNKNOWN_M {
+            g.pos_std_m = Some(Vector3::new(h, h, v));
+        }
+    }
+    if let (Some(s), Some(_)) = (s, g.vel_n_mps) {
+        if s < GPA_UNKNOWN_M {
+            g.vel_std_mps = Some(Vector3::new(s, s, s));
+        }
+    }
+    // YAcc (deg): the yaw's accuracy, 0 when the receiver gives no yaw.
+    if let Some(a) = get(4) {
+        if a.is_finite() && a > 0.0 {
+            if let Some(h) = &mut g.heading {
+                h.std_rad = Some(a * DEG);
+            }
+        } else {
+            g.heading = None;
         }
     }
 }

@@ -132,13 +132,6 @@ pub struct GnssInfo {
 /// Summarise `log`.
 pub fn info(log: &LogData) -> LogInfo {
     let duration_s = log.duration_s();
-    let rate = |n: usize| {
-        if duration_s > 0.0 {
-            n as f64 / duration_s
-        } else {
-            0.0
-        }
-    };
     let messages = log
         .stats
         .decoded
@@ -146,12 +139,52 @@ pub fn info(log: &LogData) -> LogInfo {
         .map(|(name, &count)| MessageRate {
             name: name.clone(),
             count,
-            rate_hz: rate(count as usize),
+            rate_hz: mean_rate_hz(count as usize, duration_s),
         })
         .collect();
+    let imu = imu_info(log);
+    let warnings = warnings(log, &imu);
+    LogInfo {
+        format: log.format,
+        vehicle: log.vehicle.clone(),
+        firmware: log.firmware.clone(),
+        bytes: log.stats.bytes_total,
+        duration_s,
+        segments: log
+            .segments
+            .iter()
+            .map(|s| (s.index, s.t_start_s, s.t_end_s))
+            .collect(),
+        messages,
+        imu,
+        gnss: gnss_info(log, duration_s),
+        mag_samples: log.mag.len(),
+        baro_samples: log.baro.len(),
+        onboard_samples: log.onboard.len(),
+        skipped: log.stats.skipped.iter().map(|(r, c)| (*r, *c)).collect(),
+        truncated: log.stats.truncated,
+        warnings,
+        params: log.params.len(),
+        autopilot: crate::setup::Autopilot::of(&log.params),
+        used_params: used_params(log),
+        odo_samples: log.odo.len(),
+        ros: log.ros.as_ref().map(ros_lines).unwrap_or_default(),
+        setup: setup_lines(log),
+    }
+}
 
-    let imu: Vec<ImuInfo> = log
-        .imu
+/// `n` events over `duration_s` as a mean rate (Hz), 0 for an empty log.
+fn mean_rate_hz(n: usize, duration_s: f64) -> f64 {
+    if duration_s > 0.0 {
+        n as f64 / duration_s
+    } else {
+        0.0
+    }
+}
+
+/// Each IMU's samples, rates and gaps, with its largest interval within a segment.
+fn imu_info(log: &LogData) -> Vec<ImuInfo> {
+    log.imu
         .iter()
         .enumerate()
         .map(|(k, inst)| {
@@ -172,11 +205,14 @@ pub fn info(log: &LogData) -> LogInfo {
                 max_interval_s,
             }
         })
-        .collect();
+        .collect()
+}
 
+/// The GNSS epochs: rate, fix types, satellites, median HDOP, what they carry.
+fn gnss_info(log: &LogData, duration_s: f64) -> GnssInfo {
     let mut gnss = GnssInfo {
         samples: log.gnss.len(),
-        rate_hz: rate(log.gnss.len()),
+        rate_hz: mean_rate_hz(log.gnss.len(), duration_s),
         ..GnssInfo::default()
     };
     let mut hdops = Vec::new();
@@ -197,9 +233,13 @@ pub fn info(log: &LogData) -> LogInfo {
     }
     hdops.sort_by(f64::total_cmp);
     gnss.hdop_median = hdops.get(hdops.len() / 2).copied();
+    gnss
+}
 
+/// What a user of the log should know: slow IMUs, no IMU, reboots, damage.
+fn warnings(log: &LogData, imu: &[ImuInfo]) -> Vec<String> {
     let mut warnings = Vec::new();
-    for i in &imu {
+    for i in imu {
         let min_rate = min_strapdown_rate_hz(log.format);
         if i.nominal_rate_hz < min_rate {
             warnings.push(format!(
@@ -225,62 +265,44 @@ pub fn info(log: &LogData) -> LogInfo {
     if lost > 0 {
         warnings.push(format!("{lost} bytes could not be decoded"));
     }
+    warnings
+}
 
-    LogInfo {
-        format: log.format,
-        vehicle: log.vehicle.clone(),
-        firmware: log.firmware.clone(),
-        bytes: log.stats.bytes_total,
-        duration_s,
-        segments: log
-            .segments
-            .iter()
-            .map(|s| (s.index, s.t_start_s, s.t_end_s))
-            .collect(),
-        messages,
-        imu,
-        gnss,
-        mag_samples: log.mag.len(),
-        baro_samples: log.baro.len(),
-        onboard_samples: log.onboard.len(),
-        skipped: log.stats.skipped.iter().map(|(r, c)| (*r, *c)).collect(),
-        truncated: log.stats.truncated,
-        warnings,
-        params: log.params.len(),
-        autopilot: crate::setup::Autopilot::of(&log.params),
-        used_params: crate::setup::Autopilot::of(&log.params)
-            .map(|a| {
-                crate::setup::used_params(a)
-                    .iter()
-                    .filter_map(|n| {
-                        log.params
-                            .param(n)
-                            .map(|p| (n.to_string(), p.value, p.changes.len()))
-                    })
-                    .collect()
-            })
-            .unwrap_or_default(),
-        odo_samples: log.odo.len(),
-        ros: log.ros.as_ref().map(ros_lines).unwrap_or_default(),
-        setup: {
-            let s = crate::setup::from_params(&log.params);
-            s.values
+/// The parameters navfuse reads that the log has: name, start value, number of changes.
+fn used_params(log: &LogData) -> Vec<(String, f64, usize)> {
+    crate::setup::Autopilot::of(&log.params)
+        .map(|a| {
+            crate::setup::used_params(a)
                 .iter()
-                .map(|v| {
-                    let value = match v.value {
-                        crate::setup::SetupNumber::Scalar(x) => navfuse_io::fmt_value(x, 4),
-                        crate::setup::SetupNumber::Vec3(v) => navfuse_io::fmt_values(&v, 4),
-                    };
-                    format!("[{}] {} = {value} (from {})", v.section, v.key, v.from)
+                .filter_map(|n| {
+                    log.params
+                        .param(n)
+                        .map(|p| (n.to_string(), p.value, p.changes.len()))
                 })
-                .chain(
-                    s.notes
-                        .iter()
-                        .map(|n| format!("{} = {}: not used, {}", n.param, n.value as f32, n.why)),
-                )
                 .collect()
-        },
-    }
+        })
+        .unwrap_or_default()
+}
+
+/// The setup the parameters give, one `[section] key = value (from ...)` line each, then
+/// the parameters not used and why.
+fn setup_lines(log: &LogData) -> Vec<String> {
+    let s = crate::setup::from_params(&log.params);
+    s.values
+        .iter()
+        .map(|v| {
+            let value = match v.value {
+                crate::setup::SetupNumber::Scalar(x) => navfuse_io::fmt_value(x, 4),
+                crate::setup::SetupNumber::Vec3(v) => navfuse_io::fmt_values(&v, 4),
+            };
+            format!("[{}] {} = {value} (from {})", v.section, v.key, v.from)
+        })
+        .chain(
+            s.notes
+                .iter()
+                .map(|n| format!("{} = {}: not used, {}", n.param, n.value as f32, n.why)),
+        )
+        .collect()
 }
 
 impl fmt::Display for LogInfo {

@@ -9,7 +9,9 @@
 //! Framing and the per-message conversion to SI live in [`crate::mavmsg`], shared with the live
 //! MAVLink source.
 
-use mavlink::dialects::ardupilotmega::MavMessage;
+use mavlink::dialects::ardupilotmega::{
+    MavMessage, HIGHRES_IMU_DATA, RAW_IMU_DATA, STATUSTEXT_DATA,
+};
 use mavlink::{MavlinkVersion, Message};
 use navfuse_core::Vector3;
 
@@ -222,6 +224,8 @@ macro_rules! scaled_fields {
     };
 }
 
+/// Push one message of the autopilot into the collector (or into what the log says about
+/// the autopilot).
 fn handle(col: &mut Collector, ctx: Ctx<'_>, msg: &MavMessage) {
     if let MavMessage::HEARTBEAT(hb) = msg {
         let autopilot = hb.autopilot as u32;
@@ -258,71 +262,12 @@ fn handle(col: &mut Collector, ctx: Ctx<'_>, msg: &MavMessage) {
         return;
     }
     match msg {
-        MavMessage::RAW_IMU(m) => {
-            // ArduPilot fills RAW_IMU with scaled values (milli-g, milli-rad/s, milligauss),
-            // the same as SCALED_IMU; other autopilots send raw sensor counts.
-            if ctx
-                .ap
-                .autopilot
-                .is_some_and(|a| a != MAV_AUTOPILOT_ARDUPILOTMEGA)
-            {
-                col.stats.skip_sample(SkipReason::UnscaledRawImu);
-                return;
-            }
-            let t = m.time_usec as f64 * US;
-            let s = *ctx
-                .streams
-                .raw
-                .get_or_insert_with(|| col.imu_stream(0, "RAW_IMU", ImuKind::Snapshot));
-            scaled_imu(
-                col,
-                s,
-                t,
-                [m.xacc, m.yacc, m.zacc],
-                [m.xgyro, m.ygyro, m.zgyro],
-            );
-            push_mag_mgauss(col, 0, t, [m.xmag, m.ymag, m.zmag]);
-        }
+        MavMessage::RAW_IMU(m) => raw_imu(col, ctx, m),
         // The three SCALED_IMU messages have the same fields in different types.
         MavMessage::SCALED_IMU(m) => scaled_fields!(col, ctx, 0, m),
         MavMessage::SCALED_IMU2(m) => scaled_fields!(col, ctx, 1, m),
         MavMessage::SCALED_IMU3(m) => scaled_fields!(col, ctx, 2, m),
-        MavMessage::HIGHRES_IMU(m) => {
-            let t = m.time_usec as f64 * US;
-            let id = m.id;
-            let s = match ctx.streams.highres.iter().find(|(i, _)| *i == id) {
-                Some(&(_, s)) => s,
-                None => {
-                    let s = col.imu_stream(
-                        u32::from(id),
-                        &format!("HIGHRES_IMU[{id}]"),
-                        ImuKind::Snapshot,
-                    );
-                    ctx.streams.highres.push((id, s));
-                    s
-                }
-            };
-            let h = mavmsg::highres_imu(m);
-            col.push_imu(
-                s,
-                t,
-                ImuRaw {
-                    omega_ib_b: h.omega_ib_b,
-                    f_b: h.f_b,
-                    dt_log_s: None,
-                },
-            );
-            // Magnetometer and pressure only when `fields_updated` says this message carries
-            // new ones (a sender that fills acceleration and rates leaves them zero), as the
-            // live MAVLink source reads them.
-            let fields = m.fields_updated.bits();
-            if fields & mavmsg::HIGHRES_MAG_BITS == mavmsg::HIGHRES_MAG_BITS {
-                col.push_mag(10 + u32::from(id), h.mag);
-            }
-            if fields & mavmsg::HIGHRES_ABS_PRESSURE_BIT != 0 {
-                col.push_baro(10 + u32::from(id), h.baro);
-            }
-        }
+        MavMessage::HIGHRES_IMU(m) => highres_imu(col, ctx.streams, m),
         MavMessage::GPS_RAW_INT(m) => {
             if m.time_usec == 0 {
                 col.stats.skip_sample(SkipReason::NoTime);
@@ -359,18 +304,7 @@ fn handle(col: &mut Collector, ctx: Ctx<'_>, msg: &MavMessage) {
         MavMessage::SYSTEM_TIME(m) if m.time_boot_ms != 0 => {
             col.mark(f64::from(m.time_boot_ms) * MS);
         }
-        MavMessage::STATUSTEXT(m) => {
-            let text = m.text.to_str().unwrap_or("").trim().to_string();
-            if ctx.firmware_text.is_none()
-                && (text.starts_with("Ardu") || text.starts_with("PX4"))
-                && text.contains(" V")
-            {
-                *ctx.firmware_text = Some(text);
-            } else if let Some(frame) = text.strip_prefix("Frame: ") {
-                ctx.frame_text
-                    .get_or_insert_with(|| frame.trim().to_string());
-            }
-        }
+        MavMessage::STATUSTEXT(m) => status_text(ctx, m),
         MavMessage::PARAM_VALUE(m) => {
             let name = m.param_id.to_str().unwrap_or("").trim_end_matches('\0');
             let value = param_value(ctx.ap.autopilot, m.param_value, m.param_type as u32);
@@ -390,6 +324,86 @@ fn handle(col: &mut Collector, ctx: Ctx<'_>, msg: &MavMessage) {
                 .get_or_insert_with(|| format!("{name} {v}"));
         }
         _ => {}
+    }
+}
+
+/// `RAW_IMU`: an IMU sample and the magnetometer, when the autopilot scales it (ArduPilot).
+fn raw_imu(col: &mut Collector, ctx: Ctx<'_>, m: &RAW_IMU_DATA) {
+    // ArduPilot fills RAW_IMU with scaled values (milli-g, milli-rad/s, milligauss),
+    // the same as SCALED_IMU; other autopilots send raw sensor counts.
+    if ctx
+        .ap
+        .autopilot
+        .is_some_and(|a| a != MAV_AUTOPILOT_ARDUPILOTMEGA)
+    {
+        col.stats.skip_sample(SkipReason::UnscaledRawImu);
+        return;
+    }
+    let t = m.time_usec as f64 * US;
+    let s = *ctx
+        .streams
+        .raw
+        .get_or_insert_with(|| col.imu_stream(0, "RAW_IMU", ImuKind::Snapshot));
+    scaled_imu(
+        col,
+        s,
+        t,
+        [m.xacc, m.yacc, m.zacc],
+        [m.xgyro, m.ygyro, m.zgyro],
+    );
+    push_mag_mgauss(col, 0, t, [m.xmag, m.ymag, m.zmag]);
+}
+
+/// `HIGHRES_IMU`: an IMU sample into the stream of its id, with the magnetometer and the
+/// pressure when the message carries new ones.
+fn highres_imu(col: &mut Collector, streams: &mut ImuStreams, m: &HIGHRES_IMU_DATA) {
+    let t = m.time_usec as f64 * US;
+    let id = m.id;
+    let s = match streams.highres.iter().find(|(i, _)| *i == id) {
+        Some(&(_, s)) => s,
+        None => {
+            let s = col.imu_stream(
+                u32::from(id),
+                &format!("HIGHRES_IMU[{id}]"),
+                ImuKind::Snapshot,
+            );
+            streams.highres.push((id, s));
+            s
+        }
+    };
+    let h = mavmsg::highres_imu(m);
+    col.push_imu(
+        s,
+        t,
+        ImuRaw {
+            omega_ib_b: h.omega_ib_b,
+            f_b: h.f_b,
+            dt_log_s: None,
+        },
+    );
+    // Magnetometer and pressure only when `fields_updated` says this message carries
+    // new ones (a sender that fills acceleration and rates leaves them zero), as the
+    // live MAVLink source reads them.
+    let fields = m.fields_updated.bits();
+    if fields & mavmsg::HIGHRES_MAG_BITS == mavmsg::HIGHRES_MAG_BITS {
+        col.push_mag(10 + u32::from(id), h.mag);
+    }
+    if fields & mavmsg::HIGHRES_ABS_PRESSURE_BIT != 0 {
+        col.push_baro(10 + u32::from(id), h.baro);
+    }
+}
+
+/// `STATUSTEXT`: the firmware's name and version, or the frame, from the start-up lines.
+fn status_text(ctx: Ctx<'_>, m: &STATUSTEXT_DATA) {
+    let text = m.text.to_str().unwrap_or("").trim().to_string();
+    if ctx.firmware_text.is_none()
+        && (text.starts_with("Ardu") || text.starts_with("PX4"))
+        && text.contains(" V")
+    {
+        *ctx.firmware_text = Some(text);
+    } else if let Some(frame) = text.strip_prefix("Frame: ") {
+        ctx.frame_text
+            .get_or_insert_with(|| frame.trim().to_string());
     }
 }
 

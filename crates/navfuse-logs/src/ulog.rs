@@ -185,16 +185,9 @@ fn latlon(fmt: &FlattenedFormat, int_name: &str, float_name: &str) -> Option<Sca
 }
 
 /// Decoders for the topics we read, resolved once per subscription.
+#[derive(Clone, Copy)]
 enum Topic {
-    Combined {
-        ts: F,
-        gyro: [F; 3],
-        gyro_dt: Option<Scaled>,
-        acc: [F; 3],
-        mag: Option<[F; 3]>,
-        baro_alt: Option<F>,
-        baro_temp: Option<F>,
-    },
+    Combined(Combined),
     Accel {
         ts: F,
         xyz: [F; 3],
@@ -203,26 +196,7 @@ enum Topic {
         ts: F,
         xyz: [F; 3],
     },
-    Gps {
-        rank: u32,
-        ts: F,
-        lat: Scaled,
-        lon: Scaled,
-        alt: Scaled,
-        eph: Option<F>,
-        epv: Option<F>,
-        vel: Option<[F; 3]>,
-        vel_valid: Option<F>,
-        speed_std: Option<F>,
-        fix: Option<F>,
-        sats: Option<F>,
-        hdop: Option<F>,
-        /// Receiver UTC (us since the Unix epoch), 0 before the receiver knows it.
-        utc_us: Option<F>,
-        /// Dual-antenna heading of the body (rad, NaN when none) and its accuracy (rad).
-        heading: Option<F>,
-        heading_acc: Option<F>,
-    },
+    Gps(Gps),
     Mag {
         rank: u32,
         ts: F,
@@ -242,33 +216,28 @@ enum Topic {
         alt: F,
         vel: Option<[F; 3]>,
     },
-    LocalPos {
-        ts: F,
-        v: [F; 3],
-        v_valid: Option<[F; 2]>,
-        xyz: [F; 3],
-        global: Option<[F; 2]>,
-        ref_lat: F,
-        ref_lon: F,
-        ref_alt: F,
-    },
+    LocalPos(LocalPos),
     Attitude {
         ts: F,
         q: [F; 4],
     },
 }
 
-fn topic(fmt: &FlattenedFormat, multi: u8) -> Option<Topic> {
-    let ts = field(fmt, "timestamp")?;
-    let rank = |primary: u32| {
-        if multi == 0 {
-            primary
-        } else {
-            10 * (primary + 1) + u32::from(multi)
-        }
-    };
-    Some(match fmt.message_name() {
-        "sensor_combined" => Topic::Combined {
+/// `sensor_combined`: the averaged IMU, and on old logs the magnetometer and barometer.
+#[derive(Clone, Copy)]
+struct Combined {
+    ts: F,
+    gyro: [F; 3],
+    gyro_dt: Option<Scaled>,
+    acc: [F; 3],
+    mag: Option<[F; 3]>,
+    baro_alt: Option<F>,
+    baro_temp: Option<F>,
+}
+
+impl Combined {
+    fn of(fmt: &FlattenedFormat, ts: F) -> Option<Combined> {
+        Some(Combined {
             ts,
             gyro: array3(fmt, "gyro_rad")?,
             gyro_dt: field(fmt, "gyro_integral_dt").map(|f| Scaled {
@@ -284,17 +253,37 @@ fn topic(fmt: &FlattenedFormat, multi: u8) -> Option<Topic> {
             mag: array3(fmt, "magnetometer_ga"),
             baro_alt: field(fmt, "baro_alt_meter"),
             baro_temp: field(fmt, "baro_temp_celcius"),
-        },
-        "sensor_accel" => Topic::Accel {
-            ts,
-            xyz: fields3(fmt, ["x", "y", "z"])?,
-        },
-        "sensor_gyro" => Topic::Gyro {
-            ts,
-            xyz: fields3(fmt, ["x", "y", "z"])?,
-        },
-        name @ ("vehicle_gps_position" | "sensor_gps") => Topic::Gps {
-            rank: rank(if name == "vehicle_gps_position" { 0 } else { 1 }),
+        })
+    }
+}
+
+/// `vehicle_gps_position` / `sensor_gps`: a receiver's fix.
+#[derive(Clone, Copy)]
+struct Gps {
+    rank: u32,
+    ts: F,
+    lat: Scaled,
+    lon: Scaled,
+    alt: Scaled,
+    eph: Option<F>,
+    epv: Option<F>,
+    vel: Option<[F; 3]>,
+    vel_valid: Option<F>,
+    speed_std: Option<F>,
+    fix: Option<F>,
+    sats: Option<F>,
+    hdop: Option<F>,
+    /// Receiver UTC (us since the Unix epoch), 0 before the receiver knows it.
+    utc_us: Option<F>,
+    /// Dual-antenna heading of the body (rad, NaN when none) and its accuracy (rad).
+    heading: Option<F>,
+    heading_acc: Option<F>,
+}
+
+impl Gps {
+    fn of(fmt: &FlattenedFormat, ts: F, rank: u32) -> Option<Gps> {
+        Some(Gps {
+            rank,
             ts,
             lat: latlon(fmt, "lat", "latitude_deg")?,
             lon: latlon(fmt, "lon", "longitude_deg")?,
@@ -324,7 +313,67 @@ fn topic(fmt: &FlattenedFormat, multi: u8) -> Option<Topic> {
             // baseline's yaw in the body, off it already); NaN without a dual-antenna fix.
             heading: field(fmt, "heading"),
             heading_acc: field(fmt, "heading_accuracy"),
+        })
+    }
+}
+
+/// `vehicle_local_position`: the estimator's NED velocity and local position.
+#[derive(Clone, Copy)]
+struct LocalPos {
+    ts: F,
+    v: [F; 3],
+    v_valid: Option<[F; 2]>,
+    xyz: [F; 3],
+    global: Option<[F; 2]>,
+    ref_lat: F,
+    ref_lon: F,
+    ref_alt: F,
+}
+
+impl LocalPos {
+    fn of(fmt: &FlattenedFormat, ts: F) -> Option<LocalPos> {
+        Some(LocalPos {
+            ts,
+            v: fields3(fmt, ["vx", "vy", "vz"])?,
+            v_valid: field(fmt, "v_xy_valid")
+                .zip(field(fmt, "v_z_valid"))
+                .map(|(a, b)| [a, b]),
+            xyz: fields3(fmt, ["x", "y", "z"])?,
+            global: field(fmt, "xy_global")
+                .zip(field(fmt, "z_global"))
+                .map(|(a, b)| [a, b]),
+            ref_lat: field(fmt, "ref_lat")?,
+            ref_lon: field(fmt, "ref_lon")?,
+            ref_alt: field(fmt, "ref_alt")?,
+        })
+    }
+}
+
+/// The decoder of a topic navfuse reads (`None` for the others, or when a field is missing).
+fn topic(fmt: &FlattenedFormat, multi: u8) -> Option<Topic> {
+    let ts = field(fmt, "timestamp")?;
+    let rank = |primary: u32| {
+        if multi == 0 {
+            primary
+        } else {
+            10 * (primary + 1) + u32::from(multi)
+        }
+    };
+    Some(match fmt.message_name() {
+        "sensor_combined" => Topic::Combined(Combined::of(fmt, ts)?),
+        "sensor_accel" => Topic::Accel {
+            ts,
+            xyz: fields3(fmt, ["x", "y", "z"])?,
         },
+        "sensor_gyro" => Topic::Gyro {
+            ts,
+            xyz: fields3(fmt, ["x", "y", "z"])?,
+        },
+        name @ ("vehicle_gps_position" | "sensor_gps") => Topic::Gps(Gps::of(
+            fmt,
+            ts,
+            rank(if name == "vehicle_gps_position" { 0 } else { 1 }),
+        )?),
         "vehicle_magnetometer" => Topic::Mag {
             rank: rank(0),
             ts,
@@ -356,20 +405,7 @@ fn topic(fmt: &FlattenedFormat, multi: u8) -> Option<Topic> {
             alt: field(fmt, "alt")?,
             vel: fields3(fmt, ["vel_n", "vel_e", "vel_d"]),
         },
-        "vehicle_local_position" if multi == 0 => Topic::LocalPos {
-            ts,
-            v: fields3(fmt, ["vx", "vy", "vz"])?,
-            v_valid: field(fmt, "v_xy_valid")
-                .zip(field(fmt, "v_z_valid"))
-                .map(|(a, b)| [a, b]),
-            xyz: fields3(fmt, ["x", "y", "z"])?,
-            global: field(fmt, "xy_global")
-                .zip(field(fmt, "z_global"))
-                .map(|(a, b)| [a, b]),
-            ref_lat: field(fmt, "ref_lat")?,
-            ref_lon: field(fmt, "ref_lon")?,
-            ref_alt: field(fmt, "ref_alt")?,
-        },
+        "vehicle_local_position" if multi == 0 => Topic::LocalPos(LocalPos::of(fmt, ts)?),
         "vehicle_attitude" if multi == 0 => Topic::Attitude {
             ts,
             q: [
@@ -425,196 +461,31 @@ impl Sink {
         s
     }
 
+    /// One data record: counted by topic, then decoded into samples if navfuse reads its
+    /// topic.
     fn on_data(&mut self, m: &DataMessage) {
         let multi = m.multi_id.value();
-        let entry = self.topics.entry(m.msg_id).or_insert_with(|| {
-            let fmt = m.flattened_format;
-            let name = format!("{}[{}]", fmt.message_name(), multi);
-            Some((name, topic(fmt, multi)?))
-        });
-        self.sizes.insert(m.msg_id, m.data.len());
-        let name = match entry {
-            Some((name, _)) => name.clone(),
-            None => format!("{}[{}]", m.flattened_format.message_name(), multi),
-        };
-        // The record itself was counted by the framing loop; count it by topic here.
-        *self.col.stats.decoded.entry(name.clone()).or_default() += 1;
-        let Some(Some((_, t))) = self.topics.get(&m.msg_id) else {
+        let Some(t) = self.subscription(m, multi) else {
             return;
         };
         let d = m.data;
-        let Some(time) = ts_of(t).get(d).map(|v| v * US) else {
+        let Some(time) = ts_of(&t).get(d).map(|v| v * US) else {
             return;
         };
         if time.is_finite() {
             self.last_t_s = Some(time);
         }
         self.col.begin_record();
-        // Re-borrow the topic (the stream lookup below needs &mut self).
-        let t: &Topic = match self.topics.get(&m.msg_id) {
-            Some(Some((_, t))) => t,
-            _ => return,
-        };
-        match *t {
-            Topic::Combined {
-                gyro,
-                gyro_dt,
-                acc,
-                mag,
-                baro_alt,
-                baro_temp,
-                ..
-            } => {
-                let (Some(w), Some(f)) = (vec3(d, gyro), vec3(d, acc)) else {
-                    return;
-                };
-                // gyro_rad and accelerometer_m_s2 are averages over integration intervals
-                // ending at `timestamp` (accelerometer_timestamp_relative is 0 in every log
-                // here). The accelerometer's interval can differ from the gyro's by a few
-                // hundred microseconds (px4_fmuv5_roboto); both increments are taken over the
-                // gyro's interval, so that the samples tile time without gaps or overlaps.
-                let dt = gyro_dt.and_then(|s| s.get(d)).filter(|x| *x > 0.0);
-                let mag = mag.and_then(|m| vec3(d, m));
-                let baro = baro_alt.and_then(|f| f.get(d));
-                let temp = baro_temp.and_then(|f| f.get(d));
-                let s = self.stream(
-                    format!("sensor_combined[{multi}]"),
-                    u32::from(multi),
-                    ImuKind::Integrated,
-                );
-                self.col.push_imu(
-                    s,
-                    time,
-                    ImuRaw {
-                        omega_ib_b: w,
-                        f_b: f,
-                        dt_log_s: dt,
-                    },
-                );
-                if let Some(mag) = mag {
-                    self.col.push_mag(
-                        2,
-                        MagSample {
-                            t_s: time,
-                            field_b_t: mag * GAUSS,
-                        },
-                    );
-                }
-                if let Some(alt) = baro {
-                    self.col.push_baro(
-                        2,
-                        BaroSample {
-                            t_s: time,
-                            pressure_pa: None,
-                            altitude_m: Some(alt),
-                            temperature_k: temp.map(|c| c + CELSIUS_ZERO_K),
-                        },
-                    );
-                }
-            }
+        match t {
+            Topic::Combined(c) => self.on_combined(&c, d, time, multi),
             Topic::Accel { xyz, .. } => {
                 if let Some(a) = vec3(d, xyz) {
                     self.last_accel.insert(multi, (time, a));
                 }
                 self.col.mark(time);
             }
-            Topic::Gyro { xyz, .. } => {
-                let Some(w) = vec3(d, xyz) else { return };
-                let accel = self
-                    .last_accel
-                    .get(&multi)
-                    .filter(|(ta, _)| (time - ta).abs() <= ACCEL_PAIR_TOL_S)
-                    .map(|(_, a)| *a);
-                match accel {
-                    Some(f) => {
-                        let s = self.stream(
-                            format!("sensor_gyro+sensor_accel[{multi}]"),
-                            u32::from(multi),
-                            ImuKind::Snapshot,
-                        );
-                        self.col.push_imu(
-                            s,
-                            time,
-                            ImuRaw {
-                                omega_ib_b: w,
-                                f_b: f,
-                                dt_log_s: None,
-                            },
-                        );
-                    }
-                    None => {
-                        self.col.mark(time);
-                    }
-                }
-            }
-            Topic::Gps {
-                rank,
-                lat,
-                lon,
-                alt,
-                eph,
-                epv,
-                vel,
-                vel_valid,
-                speed_std,
-                fix,
-                sats,
-                hdop,
-                utc_us,
-                heading,
-                heading_acc,
-                ..
-            } => {
-                if let Some(us) = utc_us.and_then(|f| f.get(d)) {
-                    self.col.note_utc(us * 1e-6);
-                }
-                let (Some(lat), Some(lon), Some(alt)) = (lat.get(d), lon.get(d), alt.get(d)) else {
-                    return;
-                };
-                let vel_ok = vel_valid.and_then(|f| f.flag(d)).unwrap_or(true);
-                let vel_n_mps = vel.filter(|_| vel_ok).and_then(|v| vec3(d, v));
-                let pos_std_m = match (eph.and_then(|f| f.get(d)), epv.and_then(|f| f.get(d))) {
-                    (Some(h), Some(v)) => Some(Vector3::new(h, h, v)),
-                    _ => None,
-                };
-                let vel_std_mps = vel_n_mps
-                    .and(speed_std.and_then(|f| f.get(d)))
-                    .map(|s| Vector3::new(s, s, s));
-                self.col.push_gnss(
-                    rank,
-                    GnssSample {
-                        t_s: time,
-                        lat_rad: lat,
-                        lon_rad: lon,
-                        height_m: alt,
-                        pos_std_m,
-                        vel_n_mps,
-                        vel_std_mps,
-                        vel_axes: VelAxes::Ned,
-                        fix: GnssFix {
-                            fix_type: fix
-                                .and_then(|f| f.get(d))
-                                .map(|v| fix_from_px4(v.clamp(0.0, 255.0) as u8)),
-                            num_sats: sats
-                                .and_then(|f| f.get(d))
-                                .map(|v| v.clamp(0.0, 255.0) as u8),
-                            hdop: hdop.and_then(|f| f.get(d)),
-                        },
-                        heading: heading
-                            .and_then(|f| f.get(d))
-                            .filter(|h| h.is_finite())
-                            .map(|h| GnssHeading {
-                                heading_rad: navfuse_core::wgs84::wrap_pi(h),
-                                std_rad: heading_acc
-                                    .and_then(|f| f.get(d))
-                                    .filter(|a| a.is_finite() && *a > 0.0),
-                                valid: true,
-                                of: HeadingOf::Body,
-                            }),
-                    },
-                    false,
-                );
-            }
+            Topic::Gyro { xyz, .. } => self.on_gyro(xyz, d, time, multi),
+            Topic::Gps(g) => self.on_gps(&g, d, time),
             Topic::Mag { rank, xyz, .. } => {
                 if let Some(m) = vec3(d, xyz) {
                     self.col.push_mag(
@@ -660,59 +531,222 @@ impl Sink {
                     },
                 );
             }
-            Topic::LocalPos {
-                v,
-                v_valid,
-                xyz,
-                global,
-                ref_lat,
-                ref_lon,
-                ref_alt,
-                ..
-            } => {
-                let v_ok =
-                    v_valid.is_none_or(|[a, b]| a.flag(d) == Some(true) && b.flag(d) == Some(true));
-                let vel = vec3(d, v).filter(|_| v_ok);
-                if let Some(vel) = vel {
-                    self.col.push_vel(0, time, vel);
-                }
-                let global_ok =
-                    global.is_some_and(|[a, b]| a.flag(d) == Some(true) && b.flag(d) == Some(true));
-                let refs = (ref_lat.get(d), ref_lon.get(d), ref_alt.get(d), vec3(d, xyz));
-                if let (true, (Some(la), Some(lo), Some(h0), Some(p))) = (global_ok, refs) {
-                    let (lat, lon) = px4_reproject(la * DEG, lo * DEG, p.x, p.y);
-                    self.col.push_pos(
-                        1,
-                        time,
-                        PosRec {
-                            lat_rad: lat,
-                            lon_rad: lon,
-                            height_m: h0 - p.z,
-                            vel_n_mps: vel,
-                        },
-                    );
-                } else if vel.is_none() {
-                    self.col.mark(time);
-                }
+            Topic::LocalPos(l) => self.on_local_pos(&l, d, time),
+            Topic::Attitude { q, .. } => self.on_attitude(q, d, time),
+        }
+    }
+
+    /// The decoder of a data record's subscription (resolved on its first record), after
+    /// counting the record by topic; `None` for a topic navfuse does not read.
+    fn subscription(&mut self, m: &DataMessage, multi: u8) -> Option<Topic> {
+        let entry = self.topics.entry(m.msg_id).or_insert_with(|| {
+            let fmt = m.flattened_format;
+            let name = format!("{}[{}]", fmt.message_name(), multi);
+            Some((name, topic(fmt, multi)?))
+        });
+        self.sizes.insert(m.msg_id, m.data.len());
+        let name = match entry {
+            Some((name, _)) => name.clone(),
+            None => format!("{}[{}]", m.flattened_format.message_name(), multi),
+        };
+        // The record itself was counted by the framing loop; count it by topic here.
+        *self.col.stats.decoded.entry(name).or_default() += 1;
+        match self.topics.get(&m.msg_id) {
+            Some(Some((_, t))) => Some(*t),
+            _ => None,
+        }
+    }
+
+    /// `sensor_combined`: an IMU sample, with the magnetometer and barometer of old logs.
+    fn on_combined(&mut self, c: &Combined, d: &[u8], time: f64, multi: u8) {
+        let (Some(w), Some(f)) = (vec3(d, c.gyro), vec3(d, c.acc)) else {
+            return;
+        };
+        // gyro_rad and accelerometer_m_s2 are averages over integration intervals
+        // ending at `timestamp` (accelerometer_timestamp_relative is 0 in every log
+        // here). The accelerometer's interval can differ from the gyro's by a few
+        // hundred microseconds (px4_fmuv5_roboto); both increments are taken over the
+        // gyro's interval, so that the samples tile time without gaps or overlaps.
+        let dt = c.gyro_dt.and_then(|s| s.get(d)).filter(|x| *x > 0.0);
+        let mag = c.mag.and_then(|m| vec3(d, m));
+        let baro = c.baro_alt.and_then(|f| f.get(d));
+        let temp = c.baro_temp.and_then(|f| f.get(d));
+        let s = self.stream(
+            format!("sensor_combined[{multi}]"),
+            u32::from(multi),
+            ImuKind::Integrated,
+        );
+        self.col.push_imu(
+            s,
+            time,
+            ImuRaw {
+                omega_ib_b: w,
+                f_b: f,
+                dt_log_s: dt,
+            },
+        );
+        if let Some(mag) = mag {
+            self.col.push_mag(
+                2,
+                MagSample {
+                    t_s: time,
+                    field_b_t: mag * GAUSS,
+                },
+            );
+        }
+        if let Some(alt) = baro {
+            self.col.push_baro(
+                2,
+                BaroSample {
+                    t_s: time,
+                    pressure_pa: None,
+                    altitude_m: Some(alt),
+                    temperature_k: temp.map(|c| c + CELSIUS_ZERO_K),
+                },
+            );
+        }
+    }
+
+    /// `sensor_gyro`: an IMU sample when the same instance's `sensor_accel` is recent enough.
+    fn on_gyro(&mut self, xyz: [F; 3], d: &[u8], time: f64, multi: u8) {
+        let Some(w) = vec3(d, xyz) else { return };
+        let accel = self
+            .last_accel
+            .get(&multi)
+            .filter(|(ta, _)| (time - ta).abs() <= ACCEL_PAIR_TOL_S)
+            .map(|(_, a)| *a);
+        match accel {
+            Some(f) => {
+                let s = self.stream(
+                    format!("sensor_gyro+sensor_accel[{multi}]"),
+                    u32::from(multi),
+                    ImuKind::Snapshot,
+                );
+                self.col.push_imu(
+                    s,
+                    time,
+                    ImuRaw {
+                        omega_ib_b: w,
+                        f_b: f,
+                        dt_log_s: None,
+                    },
+                );
             }
-            Topic::Attitude { q, .. } => {
-                let (Some(w), Some(x), Some(y), Some(z)) =
-                    (q[0].get(d), q[1].get(d), q[2].get(d), q[3].get(d))
-                else {
-                    return;
-                };
-                let q = Quaternion::new(w, x, y, z);
-                let n = q.norm();
-                if n.is_finite() && n > 0.5 && n < 1.5 {
-                    let (r, p, y) = euler_from_quat(&UnitQuaternion::from_quaternion(q));
-                    self.col.push_att(0, time, [r, p, y]);
-                } else {
-                    self.col.stats.skip_sample(SkipReason::InvalidValue);
-                }
+            None => {
+                self.col.mark(time);
             }
         }
     }
 
+    /// A receiver's fix (and its receiver UTC, for the log's date).
+    fn on_gps(&mut self, g: &Gps, d: &[u8], time: f64) {
+        if let Some(us) = g.utc_us.and_then(|f| f.get(d)) {
+            self.col.note_utc(us * 1e-6);
+        }
+        let (Some(lat), Some(lon), Some(alt)) = (g.lat.get(d), g.lon.get(d), g.alt.get(d)) else {
+            return;
+        };
+        let vel_ok = g.vel_valid.and_then(|f| f.flag(d)).unwrap_or(true);
+        let vel_n_mps = g.vel.filter(|_| vel_ok).and_then(|v| vec3(d, v));
+        let pos_std_m = match (g.eph.and_then(|f| f.get(d)), g.epv.and_then(|f| f.get(d))) {
+            (Some(h), Some(v)) => Some(Vector3::new(h, h, v)),
+            _ => None,
+        };
+        let vel_std_mps = vel_n_mps
+            .and(g.speed_std.and_then(|f| f.get(d)))
+            .map(|s| Vector3::new(s, s, s));
+        self.col.push_gnss(
+            g.rank,
+            GnssSample {
+                t_s: time,
+                lat_rad: lat,
+                lon_rad: lon,
+                height_m: alt,
+                pos_std_m,
+                vel_n_mps,
+                vel_std_mps,
+                vel_axes: VelAxes::Ned,
+                fix: GnssFix {
+                    fix_type: g
+                        .fix
+                        .and_then(|f| f.get(d))
+                        .map(|v| fix_from_px4(v.clamp(0.0, 255.0) as u8)),
+                    num_sats: g
+                        .sats
+                        .and_then(|f| f.get(d))
+                        .map(|v| v.clamp(0.0, 255.0) as u8),
+                    hdop: g.hdop.and_then(|f| f.get(d)),
+                },
+                heading: g
+                    .heading
+                    .and_then(|f| f.get(d))
+                    .filter(|h| h.is_finite())
+                    .map(|h| GnssHeading {
+                        heading_rad: navfuse_core::wgs84::wrap_pi(h),
+                        std_rad: g
+                            .heading_acc
+                            .and_then(|f| f.get(d))
+                            .filter(|a| a.is_finite() && *a > 0.0),
+                        valid: true,
+                        of: HeadingOf::Body,
+                    }),
+            },
+            false,
+        );
+    }
+
+    /// `vehicle_local_position`: the estimator's velocity, and its position reprojected
+    /// to lat/lon when it has a global reference.
+    fn on_local_pos(&mut self, l: &LocalPos, d: &[u8], time: f64) {
+        let v_ok = l
+            .v_valid
+            .is_none_or(|[a, b]| a.flag(d) == Some(true) && b.flag(d) == Some(true));
+        let vel = vec3(d, l.v).filter(|_| v_ok);
+        if let Some(vel) = vel {
+            self.col.push_vel(0, time, vel);
+        }
+        let global_ok = l
+            .global
+            .is_some_and(|[a, b]| a.flag(d) == Some(true) && b.flag(d) == Some(true));
+        let refs = (
+            l.ref_lat.get(d),
+            l.ref_lon.get(d),
+            l.ref_alt.get(d),
+            vec3(d, l.xyz),
+        );
+        if let (true, (Some(la), Some(lo), Some(h0), Some(p))) = (global_ok, refs) {
+            let (lat, lon) = px4_reproject(la * DEG, lo * DEG, p.x, p.y);
+            self.col.push_pos(
+                1,
+                time,
+                PosRec {
+                    lat_rad: lat,
+                    lon_rad: lon,
+                    height_m: h0 - p.z,
+                    vel_n_mps: vel,
+                },
+            );
+        } else if vel.is_none() {
+            self.col.mark(time);
+        }
+    }
+
+    /// `vehicle_attitude`: the estimator's attitude (a quaternion far from unit is skipped).
+    fn on_attitude(&mut self, q: [F; 4], d: &[u8], time: f64) {
+        let (Some(w), Some(x), Some(y), Some(z)) =
+            (q[0].get(d), q[1].get(d), q[2].get(d), q[3].get(d))
+        else {
+            return;
+        };
+        let q = Quaternion::new(w, x, y, z);
+        let n = q.norm();
+        if n.is_finite() && n > 0.5 && n < 1.5 {
+            let (r, p, y) = euler_from_quat(&UnitQuaternion::from_quaternion(q));
+            self.col.push_att(0, time, [r, p, y]);
+        } else {
+            self.col.stats.skip_sample(SkipReason::InvalidValue);
+        }
+    }
     fn on_info(&mut self, m: &InfoMessage) {
         if matches!(m.key, "sys_name" | "ver_hw" | "ver_sw" | "ver_sw_release") {
             self.info.insert(m.key.to_string(), m.value.to_vec());
@@ -737,14 +771,14 @@ impl Sink {
 
 fn ts_of(t: &Topic) -> F {
     match t {
-        Topic::Combined { ts, .. }
+        Topic::Combined(Combined { ts, .. })
         | Topic::Accel { ts, .. }
         | Topic::Gyro { ts, .. }
-        | Topic::Gps { ts, .. }
+        | Topic::Gps(Gps { ts, .. })
         | Topic::Mag { ts, .. }
         | Topic::Baro { ts, .. }
         | Topic::GlobalPos { ts, .. }
-        | Topic::LocalPos { ts, .. }
+        | Topic::LocalPos(LocalPos { ts, .. })
         | Topic::Attitude { ts, .. } => *ts,
     }
 }
@@ -1016,6 +1050,16 @@ fn vet_formats(bytes: &[u8]) -> HashMap<usize, (String, usize)> {
     keep
 }
 
+/// Count the bytes `[from, to)` as skipped (nothing if the run is empty).
+fn skip_bytes(sink: &RefCell<Sink>, reason: SkipReason, records: u64, from: usize, to: usize) {
+    if to > from {
+        sink.borrow_mut()
+            .col
+            .stats
+            .skip(reason, records, (to - from) as u64, Some(from as u64));
+    }
+}
+
 struct Framer<'b, 'c> {
     bytes: &'b [u8],
     parser: LogParser<'c>,
@@ -1116,17 +1160,6 @@ impl Framer<'_, '_> {
         // of the file: if no good record follows, the run's tail is a cut record.
         let mut skip_from: Option<usize> = None;
         let mut past_end_at: Option<usize> = None;
-        let skip =
-            |sink: &RefCell<Sink>, reason: SkipReason, records: u64, from: usize, to: usize| {
-                if to > from {
-                    sink.borrow_mut().col.stats.skip(
-                        reason,
-                        records,
-                        (to - from) as u64,
-                        Some(from as u64),
-                    );
-                }
-            };
         while *pos < *end {
             let p = *pos;
             if *end - p < RECORD_HEADER_LEN {
@@ -1159,28 +1192,14 @@ impl Framer<'_, '_> {
                 continue;
             }
             if let Some(from) = skip_from.take() {
-                skip(sink, SkipReason::Resync, 0, from, p);
+                skip_bytes(sink, SkipReason::Resync, 0, from, p);
                 past_end_at = None;
             }
             let rec = &bytes[p..p + total];
-            let body = &rec[RECORD_HEADER_LEN..];
-            let fed = if would_panic(ty, body) {
-                Fed::Rejected(format!(
-                    "'{}' record of {size} bytes is too short",
-                    ty as char
-                ))
-            } else if ty == b'F' && !self.parser.in_data() && !self.good_formats.contains_key(&p) {
-                Fed::Rejected("format definition that cannot be flattened".to_string())
-            } else if ty == b'A' && !self.subscription_fits(body) {
-                Fed::Rejected("subscriptions exceed the field budget".to_string())
-            } else {
-                self.feed(rec)
-            };
-            match fed {
+            match self.feed_checked(p, rec) {
                 Fed::Ok => {
                     if ty == b'A' {
-                        self.registered
-                            .insert(u16::from_le_bytes([body[1], body[2]]));
+                        self.registered.insert(u16::from_le_bytes([rec[4], rec[5]]));
                     }
                     let mut s = sink.borrow_mut();
                     s.col.stats.records += 1;
@@ -1188,67 +1207,107 @@ impl Framer<'_, '_> {
                     *pos += total;
                 }
                 Fed::Panicked => {
-                    skip(sink, SkipReason::Malformed, 1, p, p + total);
+                    skip_bytes(sink, SkipReason::Malformed, 1, p, p + total);
                     *pos += total;
                     return Ok(true);
                 }
                 Fed::Rejected(message) => {
-                    let defining = !self.parser.in_data();
-                    if defining && matches!(ty, b'A' | b'L' | b'C' | b'O' | b'S' | b'R' | b'D') {
-                        // The definitions do not flatten (or data came before them): nothing
-                        // after this point can be decoded.
-                        return Err(LogError::malformed(
-                            LogFormat::Ulog,
-                            p as u64,
-                            format!("definitions section unusable: {message}"),
-                        ));
-                    }
-                    if p + total >= *end || self.chain_ok(sink, p + total, *end) {
-                        // Framing holds: drop just this record.
-                        skip(sink, SkipReason::Malformed, 1, p, p + total);
-                        *pos += total;
-                    } else {
-                        // Its size field may be bad too: look for the next real record from
-                        // the byte after this one's start.
-                        sink.borrow_mut().col.stats.skip(
-                            SkipReason::Malformed,
-                            1,
-                            0,
-                            Some(p as u64),
-                        );
-                        skip_from = Some(p);
-                        *pos += 1;
-                    }
+                    *pos = self.rejected(sink, p, rec, *end, &message, &mut skip_from)?;
                 }
             }
             if !*checked_flags && self.parser.header_complete() {
                 *checked_flags = true;
-                let mut offs: Vec<usize> = self
-                    .parser
-                    .appended_offsets()
-                    .iter()
-                    .map(|o| *o as usize)
-                    .filter(|o| *o > *pos && *o < len)
-                    .collect();
-                offs.sort_unstable();
-                offs.dedup();
-                if let Some(first) = offs.first() {
+                *sections = self.appended_sections(*pos);
+                if let Some(first) = sections.first() {
                     *end = *first;
                 }
-                *sections = offs;
             }
         }
         if let Some(from) = skip_from {
             match past_end_at {
                 Some(cut) => {
-                    skip(sink, SkipReason::Resync, 0, from, cut);
-                    skip(sink, SkipReason::Truncated, 1, cut, *end);
+                    skip_bytes(sink, SkipReason::Resync, 0, from, cut);
+                    skip_bytes(sink, SkipReason::Truncated, 1, cut, *end);
                     sink.borrow_mut().col.stats.truncated = true;
                 }
-                None => skip(sink, SkipReason::Resync, 0, from, *end),
+                None => skip_bytes(sink, SkipReason::Resync, 0, from, *end),
             }
         }
         Ok(false)
+    }
+
+    /// Hand the complete record at `p` to px4_ulog, unless it is one the crate would panic
+    /// on, a format it cannot flatten, or a subscription over the field budget.
+    fn feed_checked(&mut self, p: usize, rec: &[u8]) -> Fed {
+        let ty = rec[2];
+        let body = &rec[RECORD_HEADER_LEN..];
+        if would_panic(ty, body) {
+            Fed::Rejected(format!(
+                "'{}' record of {} bytes is too short",
+                ty as char,
+                body.len()
+            ))
+        } else if ty == b'F' && !self.parser.in_data() && !self.good_formats.contains_key(&p) {
+            Fed::Rejected("format definition that cannot be flattened".to_string())
+        } else if ty == b'A' && !self.subscription_fits(body) {
+            Fed::Rejected("subscriptions exceed the field budget".to_string())
+        } else {
+            self.feed(rec)
+        }
+    }
+
+    /// A record px4_ulog rejected at `p` (before `end`): an error if the definitions are
+    /// unusable, else the record is skipped, and the position to go on from is returned.
+    fn rejected(
+        &mut self,
+        sink: &RefCell<Sink>,
+        p: usize,
+        rec: &[u8],
+        end: usize,
+        message: &str,
+        skip_from: &mut Option<usize>,
+    ) -> Result<usize, LogError> {
+        let ty = rec[2];
+        let total = rec.len();
+        let defining = !self.parser.in_data();
+        if defining && matches!(ty, b'A' | b'L' | b'C' | b'O' | b'S' | b'R' | b'D') {
+            // The definitions do not flatten (or data came before them): nothing
+            // after this point can be decoded.
+            return Err(LogError::malformed(
+                LogFormat::Ulog,
+                p as u64,
+                format!("definitions section unusable: {message}"),
+            ));
+        }
+        if p + total >= end || self.chain_ok(sink, p + total, end) {
+            // Framing holds: drop just this record.
+            skip_bytes(sink, SkipReason::Malformed, 1, p, p + total);
+            Ok(p + total)
+        } else {
+            // Its size field may be bad too: look for the next real record from
+            // the byte after this one's start.
+            sink.borrow_mut()
+                .col
+                .stats
+                .skip(SkipReason::Malformed, 1, 0, Some(p as u64));
+            *skip_from = Some(p);
+            Ok(p + 1)
+        }
+    }
+
+    /// The appended-data sections after `pos`, in order, once the FlagBits record is parsed.
+    fn appended_sections(&self, pos: usize) -> Vec<usize> {
+        let len = self.bytes.len();
+        let mut offs: Vec<usize> = self
+            .parser
+            .appended_offsets()
+            .iter()
+            .map(|o| *o as usize)
+            .filter(|o| *o > pos && *o < len)
+            .collect();
+        offs.sort_unstable();
+        offs.dedup();
+        offs
     }
 
     /// Count a subscription's fields against [`MAX_SUBSCRIBED_FIELDS`]; `false` if over.

@@ -287,82 +287,10 @@ pub(crate) fn assemble(
         mut msgs,
         stats,
     } = c;
-    // Messages per connection.
-    let mut count: HashMap<usize, u64> = HashMap::new();
-    let mut orphans = 0u64;
-    for m in &msgs {
-        match ids.get(&m.conn_id) {
-            Some(&k) => *count.entry(k).or_default() += 1,
-            None => orphans += 1,
-        }
-    }
-    // Topics (several connections can share one topic in ROS 1).
-    let mut by_topic: BTreeMap<String, TopicInfo> = BTreeMap::new();
-    for (k, cn) in conns.iter().enumerate() {
-        let e = by_topic.entry(cn.topic.clone()).or_insert(TopicInfo {
-            topic: cn.topic.clone(),
-            type_name: cn.type_name.clone(),
-            messages: 0,
-            used_as: None,
-        });
-        e.messages += count.get(&k).copied().unwrap_or(0);
-    }
-    let mut topics: Vec<TopicInfo> = by_topic.into_values().collect();
-    let not_cmd = |t: &str| !t.contains("cmd");
-    let any = |_: &str| true;
-    let imu_t = choose("IMU", "--imu-topic", &want.imu, &topics, &[Kind::Imu], any)?;
-    let gnss_t = choose(
-        "GNSS fix",
-        "--gnss-topic",
-        &want.gnss,
-        &topics,
-        &[Kind::NavSatFix],
-        any,
-    )?;
-    let vel_t = choose(
-        "GNSS velocity",
-        "--gnss-vel-topic",
-        &want.gnss_vel,
-        &topics,
-        &[Kind::TwistWithCovarianceStamped, Kind::TwistStamped],
-        not_cmd,
-    )?;
-    let odo_t = choose(
-        "odometry",
-        "--odom-topic",
-        &want.odom,
-        &topics,
-        &[Kind::Odometry],
-        any,
-    )?;
-    let mag_t = choose(
-        "magnetometer",
-        "--mag-topic",
-        &want.mag,
-        &topics,
-        &[Kind::MagneticField],
-        any,
-    )?;
-    let role = |topic: &str| -> Option<&'static str> {
-        let is = |t: &Option<String>| t.as_deref() == Some(topic);
-        if is(&imu_t) {
-            Some("imu")
-        } else if is(&gnss_t) {
-            Some("gnss")
-        } else if is(&vel_t) {
-            Some("gnss velocity")
-        } else if is(&odo_t) {
-            Some("odometry")
-        } else if is(&mag_t) {
-            Some("magnetometer")
-        } else if strip(topic) == "tf_static" {
-            Some("tf_static")
-        } else {
-            None
-        }
-    };
+    let (mut topics, orphans) = topic_table(&conns, &msgs, ids);
+    let roles = Roles::choose(want, &topics)?;
     for t in &mut topics {
-        t.used_as = role(&t.topic);
+        t.used_as = roles.of(&t.topic);
     }
 
     let mut col = Collector::new(format, stats.bytes_total as usize);
@@ -373,21 +301,149 @@ pub(crate) fn assemble(
         col.stats.skip(SkipReason::Malformed, orphans, 0, None);
     }
     msgs.sort_by_key(|m| m.log_time_ns);
-    let imu_name = imu_t.clone().unwrap_or_default();
+    let imu_name = roles.imu.clone().unwrap_or_default();
     let imu_stream = col.imu_stream(0, &imu_name, ImuKind::Snapshot);
-    let mut vels: Vec<(f64, Vector3<f64>, Option<Vector3<f64>>)> = Vec::new();
-    let mut tree: HashMap<String, (String, Rigid)> = HashMap::new();
-    let mut imu_frame = None;
-    let mut gnss_frame = None;
-    let mut odo_child = None;
-    let mut zero_stamps = 0u64;
     // GNSS velocities first, so that each fix takes the nearest one as it is pushed in order.
+    let vels = gnss_velocities(&msgs, &conns, ids, &roles, &mut col);
+    let mut d = Decoder {
+        col,
+        imu_stream,
+        vels,
+        tree: HashMap::new(),
+        imu_frame: None,
+        gnss_frame: None,
+        odo_child: None,
+        zero_stamps: 0,
+        attached: 0,
+        approximated: 0,
+    };
     for m in &msgs {
+        let Some(&k) = ids.get(&m.conn_id) else {
+            continue;
+        };
+        d.message(m, &conns[k], &roles);
+    }
+    let setup = d.setup(topics, &roles);
+    let mut col = d.col;
+    col.ros = Some(setup);
+    Ok(col.finish())
+}
+
+/// The recording's topics with their message counts (several connections can share one
+/// topic in ROS 1), and the number of messages whose connection is unknown.
+fn topic_table(conns: &[Conn], msgs: &[Msg], ids: &HashMap<u32, usize>) -> (Vec<TopicInfo>, u64) {
+    // Messages per connection.
+    let mut count: HashMap<usize, u64> = HashMap::new();
+    let mut orphans = 0u64;
+    for m in msgs {
+        match ids.get(&m.conn_id) {
+            Some(&k) => *count.entry(k).or_default() += 1,
+            None => orphans += 1,
+        }
+    }
+    let mut by_topic: BTreeMap<String, TopicInfo> = BTreeMap::new();
+    for (k, cn) in conns.iter().enumerate() {
+        let e = by_topic.entry(cn.topic.clone()).or_insert(TopicInfo {
+            topic: cn.topic.clone(),
+            type_name: cn.type_name.clone(),
+            messages: 0,
+            used_as: None,
+        });
+        e.messages += count.get(&k).copied().unwrap_or(0);
+    }
+    (by_topic.into_values().collect(), orphans)
+}
+
+/// The topic chosen for each role (`None`: the recording has none).
+struct Roles {
+    imu: Option<String>,
+    gnss: Option<String>,
+    vel: Option<String>,
+    odo: Option<String>,
+    mag: Option<String>,
+}
+
+impl Roles {
+    /// The user's topics, checked against the recording, or the automatic choice.
+    fn choose(want: &RosTopics, topics: &[TopicInfo]) -> Result<Roles, LogError> {
+        let not_cmd = |t: &str| !t.contains("cmd");
+        let any = |_: &str| true;
+        Ok(Roles {
+            imu: choose("IMU", "--imu-topic", &want.imu, topics, &[Kind::Imu], any)?,
+            gnss: choose(
+                "GNSS fix",
+                "--gnss-topic",
+                &want.gnss,
+                topics,
+                &[Kind::NavSatFix],
+                any,
+            )?,
+            vel: choose(
+                "GNSS velocity",
+                "--gnss-vel-topic",
+                &want.gnss_vel,
+                topics,
+                &[Kind::TwistWithCovarianceStamped, Kind::TwistStamped],
+                not_cmd,
+            )?,
+            odo: choose(
+                "odometry",
+                "--odom-topic",
+                &want.odom,
+                topics,
+                &[Kind::Odometry],
+                any,
+            )?,
+            mag: choose(
+                "magnetometer",
+                "--mag-topic",
+                &want.mag,
+                topics,
+                &[Kind::MagneticField],
+                any,
+            )?,
+        })
+    }
+
+    /// What a topic is used for (the names of [`TopicInfo::used_as`]).
+    fn of(&self, topic: &str) -> Option<&'static str> {
+        let is = |t: &Option<String>| t.as_deref() == Some(topic);
+        if is(&self.imu) {
+            Some("imu")
+        } else if is(&self.gnss) {
+            Some("gnss")
+        } else if is(&self.vel) {
+            Some("gnss velocity")
+        } else if is(&self.odo) {
+            Some("odometry")
+        } else if is(&self.mag) {
+            Some("magnetometer")
+        } else if strip(topic) == "tf_static" {
+            Some("tf_static")
+        } else {
+            None
+        }
+    }
+}
+
+/// A GNSS velocity: time (s), NED velocity (m/s), its std when the message has one.
+type Vel = (f64, Vector3<f64>, Option<Vector3<f64>>);
+
+/// The GNSS velocity topic's messages, in time order (malformed ones counted as skipped).
+fn gnss_velocities(
+    msgs: &[Msg],
+    conns: &[Conn],
+    ids: &HashMap<u32, usize>,
+    roles: &Roles,
+    col: &mut Collector,
+) -> Vec<Vel> {
+    let mut vels: Vec<Vel> = Vec::new();
+    for m in msgs {
         let Some(cn) = ids.get(&m.conn_id).map(|&k| &conns[k]) else {
             continue;
         };
         let kind = Kind::of(&cn.type_name);
-        if role(&cn.topic) != Some("gnss velocity") {
+        if roles.of(&cn.topic) != Some("gnss velocity") {
             continue;
         }
         let v = Wire::new(&m.data, cn.encoding)
@@ -409,213 +465,261 @@ pub(crate) fn assemble(
         }
     }
     vels.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let mut attached = 0usize;
-    let mut approximated = 0u64;
-    for m in &msgs {
-        let Some(&k) = ids.get(&m.conn_id) else {
-            continue;
-        };
-        let cn = &conns[k];
-        let Some(r) = role(&cn.topic) else {
-            *col.stats.decoded.entry(cn.topic.clone()).or_default() += 1;
-            continue;
+    vels
+}
+
+/// The state of the pass that decodes the messages into the collector.
+struct Decoder {
+    col: Collector,
+    imu_stream: usize,
+    /// The GNSS velocities in time order, attached to the fixes.
+    vels: Vec<Vel>,
+    /// The static transforms: child -> (parent, transform).
+    tree: HashMap<String, (String, Rigid)>,
+    imu_frame: Option<String>,
+    gnss_frame: Option<String>,
+    odo_child: Option<String>,
+    zero_stamps: u64,
+    /// Fixes that got a velocity.
+    attached: usize,
+    /// Fixes with a type-1 (approximated) covariance.
+    approximated: u64,
+}
+
+impl Decoder {
+    /// Decode one message of a used topic into the collector (others are only counted).
+    fn message(&mut self, m: &Msg, cn: &Conn, roles: &Roles) {
+        let Some(r) = roles.of(&cn.topic) else {
+            *self.col.stats.decoded.entry(cn.topic.clone()).or_default() += 1;
+            return;
         };
         let Some(kind) = Kind::of(&cn.type_name) else {
-            continue;
+            return;
         };
         let recv_s = m.log_time_ns as f64 * 1e-9;
-        let mut stamp = |t: f64| {
-            if t > 0.0 {
-                t
-            } else {
-                zero_stamps += 1;
-                recv_s
-            }
-        };
         let Ok(mut w) = Wire::new(&m.data, cn.encoding) else {
-            col.stats.skip(SkipReason::Malformed, 1, 0, None);
-            continue;
+            self.col.stats.skip(SkipReason::Malformed, 1, 0, None);
+            return;
         };
-        col.begin_record();
+        self.col.begin_record();
+        let w = &mut w;
         let ok = match (r, kind) {
-            ("imu", Kind::Imu) => msgs::imu(&mut w).map(|i| {
-                imu_frame.get_or_insert_with(|| strip(&i.frame_id));
-                let t = stamp(i.t_s);
-                col.note_utc(t);
-                col.push_imu(
-                    imu_stream,
-                    t,
-                    ImuRaw {
-                        omega_ib_b: flu_to_frd(i.angular_velocity),
-                        f_b: flu_to_frd(i.linear_acceleration),
-                        dt_log_s: None,
-                    },
-                );
-            }),
-            ("gnss", Kind::NavSatFix) => msgs::nav_sat_fix(&mut w).map(|f| {
-                gnss_frame.get_or_insert_with(|| strip(&f.frame_id));
-                let c = &f.position_covariance;
-                // Type 1 is "approximated" (from a DOP and a guessed range error): not a
-                // measured std, so the config's fallback applies; 2 and 3 are known.
-                approximated += u64::from(f.position_covariance_type == 1);
-                let pos_std_m = (f.position_covariance_type >= 2
-                    && [c[0], c[4], c[8]].iter().all(|v| v.is_finite() && *v > 0.0))
-                .then(|| Vector3::new(c[4].sqrt(), c[0].sqrt(), c[8].sqrt()));
-                let fix_type = match f.status {
-                    s if s < 0 => 0,
-                    0 => 3,
-                    // SBAS / GBAS augmented: the DGPS grade.
-                    _ => 6,
-                };
-                let t_s = stamp(f.t_s);
-                let i = vels.partition_point(|v| v.0 < t_s);
-                let vel = [i.wrapping_sub(1), i]
-                    .into_iter()
-                    .filter_map(|j| vels.get(j))
-                    .min_by(|a, b| (a.0 - t_s).abs().total_cmp(&(b.0 - t_s).abs()))
-                    .filter(|v| (v.0 - t_s).abs() <= VEL_MATCH_S);
-                attached += usize::from(vel.is_some());
-                col.push_gnss(
-                    0,
-                    GnssSample {
-                        t_s,
-                        lat_rad: f.latitude_deg * DEG,
-                        lon_rad: f.longitude_deg * DEG,
-                        height_m: f.altitude_m,
-                        pos_std_m,
-                        vel_n_mps: vel.map(|v| v.1),
-                        vel_std_mps: vel.and_then(|v| v.2),
-                        vel_axes: VelAxes::Ned,
-                        fix: GnssFix {
-                            fix_type: Some(fix_type),
-                            num_sats: None,
-                            hdop: None,
-                        },
-                        heading: None,
-                    },
-                    false,
-                );
-            }),
-            ("odometry", Kind::Odometry) => msgs::odometry(&mut w).map(|o| {
-                odo_child.get_or_insert_with(|| strip(&o.child_frame_id));
-                col.push_odo(OdoSample {
-                    t_s: stamp(o.t_s),
+            ("imu", Kind::Imu) => msgs::imu(w).map(|i| self.imu(i, recv_s)),
+            ("gnss", Kind::NavSatFix) => msgs::nav_sat_fix(w).map(|f| self.fix(f, recv_s)),
+            ("odometry", Kind::Odometry) => msgs::odometry(w).map(|o| {
+                self.odo_child
+                    .get_or_insert_with(|| strip(&o.child_frame_id));
+                let t_s = self.stamp(o.t_s, recv_s);
+                self.col.push_odo(OdoSample {
+                    t_s,
                     speed_mps: o.linear[0],
                 });
             }),
-            ("magnetometer", Kind::MagneticField) => msgs::magnetic_field(&mut w).map(|f| {
-                col.push_mag(
+            ("magnetometer", Kind::MagneticField) => msgs::magnetic_field(w).map(|f| {
+                let t_s = self.stamp(f.t_s, recv_s);
+                self.col.push_mag(
                     0,
                     MagSample {
-                        t_s: stamp(f.t_s),
+                        t_s,
                         field_b_t: flu_to_frd(f.field_t),
                     },
                 );
             }),
-            ("tf_static", Kind::TfMessage) => msgs::tf_message(&mut w).map(|v| {
-                for t in v {
-                    let [x, y, z, qw] =
-                        [t.rotation[0], t.rotation[1], t.rotation[2], t.rotation[3]];
-                    let q = nalgebra::Quaternion::new(qw, x, y, z);
-                    if q.norm() > 0.5 && t.translation_m.iter().all(|v| v.is_finite()) {
-                        tree.insert(
-                            t.child,
-                            (
-                                t.parent,
-                                Rigid {
-                                    rot: UnitQuaternion::from_quaternion(q),
-                                    trans: Vector3::from(t.translation_m),
-                                },
-                            ),
-                        );
-                    }
-                }
-            }),
+            ("tf_static", Kind::TfMessage) => msgs::tf_message(w).map(|v| self.tf(v)),
             _ => Ok(()),
         };
         match ok {
-            Ok(()) => *col.stats.decoded.entry(cn.topic.clone()).or_default() += 1,
-            Err(_) => col.stats.skip(SkipReason::Malformed, 1, 0, None),
+            Ok(()) => *self.col.stats.decoded.entry(cn.topic.clone()).or_default() += 1,
+            Err(_) => self.col.stats.skip(SkipReason::Malformed, 1, 0, None),
         }
     }
-    // The setup from tf.
-    let base = odo_child.clone().unwrap_or_else(|| "base_link".to_string());
-    let mut setup = RosSetup {
-        topics,
-        base_frame: base.clone(),
-        imu_frame: imu_frame.clone(),
-        gnss_frame: gnss_frame.clone(),
-        ..RosSetup::default()
-    };
-    if zero_stamps > 0 {
-        setup.notes.push(format!(
-            "{zero_stamps} messages with a zero header stamp: their receive time used"
-        ));
+
+    /// The header stamp, or the receive time when the stamp is zero (counted).
+    fn stamp(&mut self, t: f64, recv_s: f64) -> f64 {
+        if t > 0.0 {
+            t
+        } else {
+            self.zero_stamps += 1;
+            recv_s
+        }
     }
-    if approximated > 0 {
-        setup.notes.push(format!(
-            "{approximated} fixes with an approximated position covariance (type 1, from a DOP): the config's [gnss] pos_std_m used for them"
-        ));
+
+    /// A `sensor_msgs/Imu`: FLU rates and specific force to FRD.
+    fn imu(&mut self, i: msgs::Imu, recv_s: f64) {
+        self.imu_frame.get_or_insert_with(|| strip(&i.frame_id));
+        let t = self.stamp(i.t_s, recv_s);
+        self.col.note_utc(t);
+        self.col.push_imu(
+            self.imu_stream,
+            t,
+            ImuRaw {
+                omega_ib_b: flu_to_frd(i.angular_velocity),
+                f_b: flu_to_frd(i.linear_acceleration),
+                dt_log_s: None,
+            },
+        );
     }
-    if !vels.is_empty() {
-        setup.notes.push(format!(
-            "GNSS velocity on {attached} of the fixes (nearest within {VEL_MATCH_S} s)"
-        ));
+
+    /// A `sensor_msgs/NavSatFix`, with the GNSS velocity nearest in time attached.
+    fn fix(&mut self, f: msgs::NavSatFix, recv_s: f64) {
+        self.gnss_frame.get_or_insert_with(|| strip(&f.frame_id));
+        let c = &f.position_covariance;
+        // Type 1 is "approximated" (from a DOP and a guessed range error): not a
+        // measured std, so the config's fallback applies; 2 and 3 are known.
+        self.approximated += u64::from(f.position_covariance_type == 1);
+        let pos_std_m = (f.position_covariance_type >= 2
+            && [c[0], c[4], c[8]].iter().all(|v| v.is_finite() && *v > 0.0))
+        .then(|| Vector3::new(c[4].sqrt(), c[0].sqrt(), c[8].sqrt()));
+        let fix_type = match f.status {
+            s if s < 0 => 0,
+            0 => 3,
+            // SBAS / GBAS augmented: the DGPS grade.
+            _ => 6,
+        };
+        let t_s = self.stamp(f.t_s, recv_s);
+        let vels = &self.vels;
+        let i = vels.partition_point(|v| v.0 < t_s);
+        let vel = [i.wrapping_sub(1), i]
+            .into_iter()
+            .filter_map(|j| vels.get(j))
+            .min_by(|a, b| (a.0 - t_s).abs().total_cmp(&(b.0 - t_s).abs()))
+            .filter(|v| (v.0 - t_s).abs() <= VEL_MATCH_S);
+        self.attached += usize::from(vel.is_some());
+        self.col.push_gnss(
+            0,
+            GnssSample {
+                t_s,
+                lat_rad: f.latitude_deg * DEG,
+                lon_rad: f.longitude_deg * DEG,
+                height_m: f.altitude_m,
+                pos_std_m,
+                vel_n_mps: vel.map(|v| v.1),
+                vel_std_mps: vel.and_then(|v| v.2),
+                vel_axes: VelAxes::Ned,
+                fix: GnssFix {
+                    fix_type: Some(fix_type),
+                    num_sats: None,
+                    hdop: None,
+                },
+                heading: None,
+            },
+            false,
+        );
     }
-    let flip = |r: &UnitQuaternion<f64>| -> UnitQuaternion<f64> {
-        // F R F with F = diag(1, -1, -1), a rotation of pi about x.
-        let f = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
-        f * r * f.inverse()
-    };
-    let imu_pose = imu_frame.as_deref().and_then(|f| pose_in(&tree, &base, f));
-    let have_tf = !tree.is_empty();
-    match (&imu_frame, imu_pose) {
-        (Some(f), Some(p)) => {
-            let (r, pch, y) = euler_from_quat(&flip(&p.rot));
-            let from = format!("/tf_static {base} -> {f}");
-            setup.imu_mounting_rpy_deg = Some(TfValue {
-                value: [r / DEG, pch / DEG, y / DEG],
-                from: from.clone(),
-            });
-            if odo_t.is_some() {
-                setup.odo_lever_arm_m = Some(TfValue {
-                    value: (-flu_to_frd(p.trans.into())).into(),
-                    from,
-                });
+
+    /// A `tf2_msgs/TFMessage` of `/tf_static`: its valid transforms into the tree.
+    fn tf(&mut self, v: Vec<msgs::Transform>) {
+        for t in v {
+            let [x, y, z, qw] = [t.rotation[0], t.rotation[1], t.rotation[2], t.rotation[3]];
+            let q = nalgebra::Quaternion::new(qw, x, y, z);
+            if q.norm() > 0.5 && t.translation_m.iter().all(|v| v.is_finite()) {
+                self.tree.insert(
+                    t.child,
+                    (
+                        t.parent,
+                        Rigid {
+                            rot: UnitQuaternion::from_quaternion(q),
+                            trans: Vector3::from(t.translation_m),
+                        },
+                    ),
+                );
             }
-            if let Some(g) = &gnss_frame {
-                if let Some(pg) = pose_in(&tree, &base, g) {
-                    setup.gnss_lever_arm_m = Some(TfValue {
-                        value: flu_to_frd((pg.trans - p.trans).into()).into(),
-                        from: format!("/tf_static {base} -> {g} and -> {f}"),
+        }
+    }
+
+    /// The sensor setup from tf, with the notes on what the pass found.
+    fn setup(&self, topics: Vec<TopicInfo>, roles: &Roles) -> RosSetup {
+        let base = self
+            .odo_child
+            .clone()
+            .unwrap_or_else(|| "base_link".to_string());
+        let mut setup = RosSetup {
+            topics,
+            base_frame: base.clone(),
+            imu_frame: self.imu_frame.clone(),
+            gnss_frame: self.gnss_frame.clone(),
+            ..RosSetup::default()
+        };
+        let (zero_stamps, approximated, attached) =
+            (self.zero_stamps, self.approximated, self.attached);
+        if zero_stamps > 0 {
+            setup.notes.push(format!(
+                "{zero_stamps} messages with a zero header stamp: their receive time used"
+            ));
+        }
+        if approximated > 0 {
+            setup.notes.push(format!(
+                "{approximated} fixes with an approximated position covariance (type 1, from a DOP): the config's [gnss] pos_std_m used for them"
+            ));
+        }
+        if !self.vels.is_empty() {
+            setup.notes.push(format!(
+                "GNSS velocity on {attached} of the fixes (nearest within {VEL_MATCH_S} s)"
+            ));
+        }
+        self.tf_setup(&mut setup, &base, roles);
+        if roles.imu.is_none() {
+            setup
+                .notes
+                .push("no sensor_msgs/Imu topic in the recording".to_string());
+        }
+        setup
+    }
+
+    /// The IMU mounting and the lever arms from the static transforms, or a note on why not.
+    fn tf_setup(&self, setup: &mut RosSetup, base: &str, roles: &Roles) {
+        let tree = &self.tree;
+        let flip = |r: &UnitQuaternion<f64>| -> UnitQuaternion<f64> {
+            // F R F with F = diag(1, -1, -1), a rotation of pi about x.
+            let f = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+            f * r * f.inverse()
+        };
+        let imu_pose = self
+            .imu_frame
+            .as_deref()
+            .and_then(|f| pose_in(tree, base, f));
+        let have_tf = !tree.is_empty();
+        match (&self.imu_frame, imu_pose) {
+            (Some(f), Some(p)) => {
+                let (r, pch, y) = euler_from_quat(&flip(&p.rot));
+                let from = format!("/tf_static {base} -> {f}");
+                setup.imu_mounting_rpy_deg = Some(TfValue {
+                    value: [r / DEG, pch / DEG, y / DEG],
+                    from: from.clone(),
+                });
+                if roles.odo.is_some() {
+                    setup.odo_lever_arm_m = Some(TfValue {
+                        value: (-flu_to_frd(p.trans.into())).into(),
+                        from,
                     });
-                } else {
-                    setup.notes.push(format!(
-                        "no {} transform {base} -> {g}: GNSS lever arm not from tf",
-                        if have_tf {
-                            "/tf_static"
-                        } else {
-                            "/tf_static (none recorded)"
-                        }
-                    ));
+                }
+                if let Some(g) = &self.gnss_frame {
+                    if let Some(pg) = pose_in(tree, base, g) {
+                        setup.gnss_lever_arm_m = Some(TfValue {
+                            value: flu_to_frd((pg.trans - p.trans).into()).into(),
+                            from: format!("/tf_static {base} -> {g} and -> {f}"),
+                        });
+                    } else {
+                        setup.notes.push(format!(
+                            "no {} transform {base} -> {g}: GNSS lever arm not from tf",
+                            if have_tf {
+                                "/tf_static"
+                            } else {
+                                "/tf_static (none recorded)"
+                            }
+                        ));
+                    }
                 }
             }
+            (Some(f), None) => setup.notes.push(format!(
+                "no {} transform {base} -> {f}: IMU mounting and lever arms not from tf",
+                if have_tf {
+                    "/tf_static"
+                } else {
+                    "/tf_static (none recorded)"
+                }
+            )),
+            _ => {}
         }
-        (Some(f), None) => setup.notes.push(format!(
-            "no {} transform {base} -> {f}: IMU mounting and lever arms not from tf",
-            if have_tf {
-                "/tf_static"
-            } else {
-                "/tf_static (none recorded)"
-            }
-        )),
-        _ => {}
     }
-    if imu_t.is_none() {
-        setup
-            .notes
-            .push("no sensor_msgs/Imu topic in the recording".to_string());
-    }
-    col.ros = Some(setup);
-    Ok(col.finish())
 }
