@@ -206,16 +206,7 @@ fn check_geometry(poses: &[Pose]) -> Result<(), CalError> {
 
 /// Calibrate from a recording of raw IMU samples (sensor axes, before any mounting).
 pub fn calibrate(samples: &[ImuSample], o: &CalOptions) -> Result<Estimate, CalError> {
-    for (what, value) in [
-        ("latitude", o.lat_rad),
-        ("height", o.height_m),
-        ("accel bias stability", o.accel_bias_stability_mps2),
-        ("gyro bias stability", o.gyro_bias_stability_radps),
-    ] {
-        if !value.is_finite() || (what.contains("stability") && value < 0.0) {
-            return Err(CalError::BadOption { what, value });
-        }
-    }
+    check_options(o)?;
     // A reader's first sample has no interval yet (dt 0, no increment): skip such a start.
     let skip = samples.iter().take_while(|x| x.dt_s == 0.0).count();
     let samples = &samples[skip..];
@@ -230,31 +221,7 @@ pub fn calibrate(samples: &[ImuSample], o: &CalOptions) -> Result<Estimate, CalE
         .fold(Vector3::zeros(), |a, p| a + p.w_mean * p.samples() as f64)
         / n_all;
 
-    // Rotations between consecutive poses over an unbroken stretch of samples.
-    let mut links = Vec::new();
-    let mut angles = Vec::new();
-    for (k, w) in poses.windows(2).enumerate() {
-        let range = w[0].range.end..w[1].range.start;
-        let seg = &samples[w[0].range.end - 1..w[1].range.start + 1];
-        let unbroken = seg
-            .windows(2)
-            .all(|p| (p[1].t_s - p[0].t_s - p[1].dt_s).abs() <= 0.5 * dt);
-        if !unbroken || range.is_empty() {
-            continue;
-        }
-        let d = samples[range.clone()]
-            .iter()
-            .fold(UnitQuaternion::identity(), |q, x| {
-                q * UnitQuaternion::from_scaled_axis(x.dtheta_b - bg0 * x.dt_s)
-            });
-        let duration_s: f64 = samples[range.clone()].iter().map(|x| x.dt_s).sum();
-        links.push(Link {
-            from: k,
-            range,
-            duration_s,
-        });
-        angles.push(d.angle());
-    }
+    let (mut links, mut angles) = find_links(samples, &poses, dt, bg0);
     let total_deg: f64 = angles.iter().sum::<f64>().to_degrees();
     let rotating = angles
         .iter()
@@ -270,29 +237,12 @@ pub fn calibrate(samples: &[ImuSample], o: &CalOptions) -> Result<Estimate, CalE
 
     let gravity = wgs84::normal_gravity(o.lat_rad, o.height_m);
     let omega_ie_n = wgs84::omega_ie_n(o.lat_rad);
-    // Start: no sensor error but the rests' mean rate as gyro bias; pose 1 levelled at yaw 0,
-    // each later pose carried from the one before through the gyro where a link joins them.
-    let mut q_nb: Vec<UnitQuaternion<f64>> = Vec::with_capacity(poses.len());
-    for (k, p) in poses.iter().enumerate() {
-        let q = match links.iter().find(|l| l.from + 1 == k) {
-            Some(l) => {
-                let d = samples[l.range.clone()]
-                    .iter()
-                    .fold(UnitQuaternion::identity(), |q, x| {
-                        q * UnitQuaternion::from_scaled_axis(x.dtheta_b - bg0 * x.dt_s)
-                    });
-                UnitQuaternion::from_scaled_axis(-omega_ie_n * l.duration_s) * q_nb[k - 1] * d
-            }
-            None => level(&p.f_mean, 0.0),
-        };
-        q_nb.push(q);
-    }
     let p0 = Params {
         ba: Vector3::zeros(),
         ma: Matrix3::identity(),
         bg: bg0,
         mg: Matrix3::identity(),
-        q_nb,
+        q_nb: initial_attitudes(samples, &poses, &links, bg0, omega_ie_n),
     };
     let pr = Problem {
         samples,
@@ -308,8 +258,111 @@ pub fn calibrate(samples: &[ImuSample], o: &CalOptions) -> Result<Estimate, CalE
         gyro_bias_stability: o.gyro_bias_stability_radps,
     };
     let sol = solve::solve(&pr, p0)?;
+    let (accel_std_est, gyro_std_est) = triad_stds(&pr, &sol);
+    let p = &sol.params;
+    Ok(Estimate {
+        accel: TriadErrors {
+            bias: p.ba,
+            matrix: p.ma,
+        },
+        gyro: TriadErrors {
+            bias: p.bg,
+            matrix: p.mg,
+        },
+        accel_std: accel_std_est,
+        gyro_std: gyro_std_est,
+        gyro_matrix_estimated: estimate_gyro_matrix,
+        poses: pose_reports(&poses, &sol),
+        links: link_reports(&pr, &angles, &sol),
+        accel_noise_std: accel_std,
+        gyro_noise_std: gyro_std,
+        variance_factors: sol.variance_factors,
+        gravity_mps2: gravity,
+        iterations: sol.iterations,
+    })
+}
 
-    // Std of every unknown from the covariance of the active ones.
+/// Refuse a non-finite latitude or height, or a bias stability that is not a finite
+/// non-negative number.
+fn check_options(o: &CalOptions) -> Result<(), CalError> {
+    for (what, value) in [
+        ("latitude", o.lat_rad),
+        ("height", o.height_m),
+        ("accel bias stability", o.accel_bias_stability_mps2),
+        ("gyro bias stability", o.gyro_bias_stability_radps),
+    ] {
+        if !value.is_finite() || (what.contains("stability") && value < 0.0) {
+            return Err(CalError::BadOption { what, value });
+        }
+    }
+    Ok(())
+}
+
+/// The rotation the gyro measures over `samples`, with the bias `bg` taken off.
+fn integrate_gyro(samples: &[ImuSample], bg: Vector3<f64>) -> UnitQuaternion<f64> {
+    samples.iter().fold(UnitQuaternion::identity(), |q, x| {
+        q * UnitQuaternion::from_scaled_axis(x.dtheta_b - bg * x.dt_s)
+    })
+}
+
+/// Rotations between consecutive poses over an unbroken stretch of samples, with the angle
+/// each turns (gyro bias `bg0` taken off).
+fn find_links(
+    samples: &[ImuSample],
+    poses: &[Pose],
+    dt: f64,
+    bg0: Vector3<f64>,
+) -> (Vec<Link>, Vec<f64>) {
+    let mut links = Vec::new();
+    let mut angles = Vec::new();
+    for (k, w) in poses.windows(2).enumerate() {
+        let range = w[0].range.end..w[1].range.start;
+        let seg = &samples[w[0].range.end - 1..w[1].range.start + 1];
+        let unbroken = seg
+            .windows(2)
+            .all(|p| (p[1].t_s - p[0].t_s - p[1].dt_s).abs() <= 0.5 * dt);
+        if !unbroken || range.is_empty() {
+            continue;
+        }
+        let d = integrate_gyro(&samples[range.clone()], bg0);
+        let duration_s: f64 = samples[range.clone()].iter().map(|x| x.dt_s).sum();
+        links.push(Link {
+            from: k,
+            range,
+            duration_s,
+        });
+        angles.push(d.angle());
+    }
+    (links, angles)
+}
+
+/// The poses' starting attitudes: no sensor error but the rests' mean rate as gyro bias;
+/// pose 1 levelled at yaw 0, each later pose carried from the one before through the gyro
+/// where a link joins them.
+fn initial_attitudes(
+    samples: &[ImuSample],
+    poses: &[Pose],
+    links: &[Link],
+    bg0: Vector3<f64>,
+    omega_ie_n: Vector3<f64>,
+) -> Vec<UnitQuaternion<f64>> {
+    let mut q_nb: Vec<UnitQuaternion<f64>> = Vec::with_capacity(poses.len());
+    for (k, p) in poses.iter().enumerate() {
+        let q = match links.iter().find(|l| l.from + 1 == k) {
+            Some(l) => {
+                let d = integrate_gyro(&samples[l.range.clone()], bg0);
+                UnitQuaternion::from_scaled_axis(-omega_ie_n * l.duration_s) * q_nb[k - 1] * d
+            }
+            None => level(&p.f_mean, 0.0),
+        };
+        q_nb.push(q);
+    }
+    q_nb
+}
+
+/// Std of every unknown of the two triads, from the covariance of the active ones (0 where
+/// not estimated).
+fn triad_stds(pr: &Problem, sol: &solve::Solution) -> (TriadStd, TriadStd) {
     let mut var = vec![0.0; pr.n_params()];
     for (a, &i) in sol.active.iter().enumerate() {
         var[i] = sol.cov[(a, a)].max(0.0);
@@ -320,11 +373,25 @@ pub fn calibrate(samples: &[ImuSample], o: &CalOptions) -> Result<Estimate, CalE
         accel_std_m[(r, c)] = sd(MA.start + j);
     }
     let mut gyro_std_m = Matrix3::zeros();
-    if estimate_gyro_matrix {
+    if pr.estimate_gyro_matrix {
         for j in 0..9 {
             gyro_std_m[(j / 3, j % 3)] = sd(MG.start + j);
         }
     }
+    (
+        TriadStd {
+            bias: Vector3::new(sd(BA.start), sd(BA.start + 1), sd(BA.start + 2)),
+            matrix: accel_std_m,
+        },
+        TriadStd {
+            bias: Vector3::new(sd(BG.start), sd(BG.start + 1), sd(BG.start + 2)),
+            matrix: gyro_std_m,
+        },
+    )
+}
+
+/// Each pose's estimated attitude and residuals (the solution's first `6 * poses` rows).
+fn pose_reports(poses: &[Pose], sol: &solve::Solution) -> Vec<PoseReport> {
     let p = &sol.params;
     let mut pose_reports = Vec::with_capacity(poses.len());
     for (k, pose) in poses.iter().enumerate() {
@@ -351,11 +418,15 @@ pub fn calibrate(samples: &[ImuSample], o: &CalOptions) -> Result<Estimate, CalE
             gyro_residual_radps: rg,
         });
     }
-    let base = 6 * poses.len();
-    let link_reports = pr
-        .links
+    pose_reports
+}
+
+/// Each rotation's residual against the next pose (the rows after the poses').
+fn link_reports(pr: &Problem, angles: &[f64], sol: &solve::Solution) -> Vec<LinkReport> {
+    let base = 6 * pr.poses.len();
+    pr.links
         .iter()
-        .zip(&angles)
+        .zip(angles)
         .enumerate()
         .map(|(i, (l, a))| {
             let o = base + 3 * i;
@@ -372,31 +443,5 @@ pub fn calibrate(samples: &[ImuSample], o: &CalOptions) -> Result<Estimate, CalE
                 residual_rad: r,
             }
         })
-        .collect();
-    Ok(Estimate {
-        accel: TriadErrors {
-            bias: p.ba,
-            matrix: p.ma,
-        },
-        gyro: TriadErrors {
-            bias: p.bg,
-            matrix: p.mg,
-        },
-        accel_std: TriadStd {
-            bias: Vector3::new(sd(BA.start), sd(BA.start + 1), sd(BA.start + 2)),
-            matrix: accel_std_m,
-        },
-        gyro_std: TriadStd {
-            bias: Vector3::new(sd(BG.start), sd(BG.start + 1), sd(BG.start + 2)),
-            matrix: gyro_std_m,
-        },
-        gyro_matrix_estimated: estimate_gyro_matrix,
-        poses: pose_reports,
-        links: link_reports,
-        accel_noise_std: accel_std,
-        gyro_noise_std: gyro_std,
-        variance_factors: sol.variance_factors,
-        gravity_mps2: gravity,
-        iterations: sol.iterations,
-    })
+        .collect()
 }
