@@ -308,7 +308,7 @@ pub fn simulate(cfg: &SimConfig) -> Result<SimRun, SimError> {
     let time = |k: u64| k as f64 / cfg.imu_rate_hz;
 
     let mut imu_rng = StdRng::seed_from_u64(cfg.seed);
-    let mut gnss_rng = StdRng::seed_from_u64(cfg.seed.wrapping_add(GNSS_SEED_OFFSET));
+    let gnss_rng = StdRng::seed_from_u64(cfg.seed.wrapping_add(GNSS_SEED_OFFSET));
     let mut gyro = SensorState::new(cfg.imu_errors.gyro, &mut imu_rng);
     let mut accel = SensorState::new(cfg.imu_errors.accel, &mut imu_rng);
 
@@ -331,48 +331,13 @@ pub fn simulate(cfg: &SimConfig) -> Result<SimRun, SimError> {
         accel_scale_factor: accel.scale_factor,
     };
 
-    // Truth and GNSS at the boundary t_k (the marcher sits exactly there).
-    let mut truth_due = Every::new(truth_dec);
-    let mut gnss_due = Every::new(gnss_dec);
-    let mut record =
-        |m: &Marcher<'_>, gyro: &SensorState, accel: &SensorState, run: &mut SimRun| {
-            let want_truth = truth_due.tick();
-            let want_gnss = gnss_due.tick();
-            if !(want_truth || want_gnss) {
-                return;
-            }
-            let kin = traj.kinematics(m.t);
-            if want_truth {
-                run.truth.push(TruthRow {
-                    t_s: m.t,
-                    lat_rad: m.pos.x,
-                    lon_rad: wrap(m.pos.y),
-                    height_m: m.pos.z,
-                    v_n: kin.v_n,
-                    roll_rad: wrap(kin.roll_rad),
-                    pitch_rad: kin.pitch_rad,
-                    yaw_rad: wrap(kin.yaw_rad),
-                    accel_bias_b: accel.bias(),
-                    gyro_bias_b: gyro.bias(),
-                });
-            }
-            if let (true, Some(g)) = (want_gnss, &cfg.gnss) {
-                if !g.in_outage(m.t) {
-                    let env = Environment::at(m.pos.x, m.pos.z, &kin.v_n);
-                    let omega_eb_b = kin.omega_nb_b + kin.c_nb.transpose() * env.omega_en_n;
-                    let truth = EpochTruth {
-                        t_s: m.t,
-                        pos: &m.pos,
-                        v_n: &kin.v_n,
-                        c_nb: &kin.c_nb,
-                        omega_eb_b: &omega_eb_b,
-                    };
-                    run.gnss.push(gnss::epoch(g, &truth, &mut gnss_rng));
-                }
-            }
-        };
-
-    record(&m, &gyro, &accel, &mut run);
+    let mut rec = Recorder {
+        cfg,
+        truth_due: Every::new(truth_dec),
+        gnss_due: Every::new(gnss_dec),
+        gnss_rng,
+    };
+    rec.record(&m, &gyro, &accel, &mut run);
     let mut knot_idx = 0;
     let mut pieces: Vec<f64> = Vec::with_capacity(8);
     for k in 1..=n_imu {
@@ -390,25 +355,7 @@ pub fn simulate(cfg: &SimConfig) -> Result<SimRun, SimError> {
         }
         pieces.push(tb);
 
-        let mut dtheta = Vector3::zeros();
-        let mut dvel = Vector3::zeros();
-        for w in pieces.windows(2) {
-            let sub = cfg.integration.sub_intervals;
-            let len = (w[1] - w[0]) / f64::from(sub);
-            for s in 0..sub {
-                let a = w[0] + len * f64::from(s);
-                let half = 0.5 * len;
-                let mid = a + half;
-                for (x, wt) in GL_X.iter().zip(GL_W) {
-                    let t = mid + half * x;
-                    m.advance_to(t);
-                    let kin = traj.kinematics(t);
-                    let (om, f) = imu_truth(&kin, &m.pos);
-                    dtheta += (wt * half) * om;
-                    dvel += (wt * half) * f;
-                }
-            }
-        }
+        let (dtheta, dvel) = true_increments(&mut m, &pieces, cfg.integration.sub_intervals);
         m.advance_to(tb);
 
         let dt = tb - ta;
@@ -420,7 +367,87 @@ pub fn simulate(cfg: &SimConfig) -> Result<SimRun, SimError> {
             dtheta_b,
             dvel_b,
         });
-        record(&m, &gyro, &accel, &mut run);
+        rec.record(&m, &gyro, &accel, &mut run);
     }
     Ok(run)
+}
+
+/// The true angle and velocity increments over an IMU interval split at the trajectory's
+/// knots (`pieces`: its boundaries), by Gauss-Legendre quadrature on `sub` sub-intervals of
+/// each piece, the marcher carried along to each node.
+fn true_increments(m: &mut Marcher<'_>, pieces: &[f64], sub: u32) -> (Vector3<f64>, Vector3<f64>) {
+    let traj = m.traj;
+    let mut dtheta = Vector3::zeros();
+    let mut dvel = Vector3::zeros();
+    for w in pieces.windows(2) {
+        let len = (w[1] - w[0]) / f64::from(sub);
+        for s in 0..sub {
+            let a = w[0] + len * f64::from(s);
+            let half = 0.5 * len;
+            let mid = a + half;
+            for (x, wt) in GL_X.iter().zip(GL_W) {
+                let t = mid + half * x;
+                m.advance_to(t);
+                let kin = traj.kinematics(t);
+                let (om, f) = imu_truth(&kin, &m.pos);
+                dtheta += (wt * half) * om;
+                dvel += (wt * half) * f;
+            }
+        }
+    }
+    (dtheta, dvel)
+}
+
+/// Truth rows and GNSS epochs at the IMU boundaries, each at its decimation.
+struct Recorder<'a> {
+    cfg: &'a SimConfig,
+    truth_due: Every,
+    gnss_due: Every,
+    gnss_rng: StdRng,
+}
+
+impl Recorder<'_> {
+    /// Truth and GNSS at the boundary t_k (the marcher sits exactly there), when due.
+    fn record(
+        &mut self,
+        m: &Marcher<'_>,
+        gyro: &SensorState,
+        accel: &SensorState,
+        run: &mut SimRun,
+    ) {
+        let want_truth = self.truth_due.tick();
+        let want_gnss = self.gnss_due.tick();
+        if !(want_truth || want_gnss) {
+            return;
+        }
+        let kin = m.traj.kinematics(m.t);
+        if want_truth {
+            run.truth.push(TruthRow {
+                t_s: m.t,
+                lat_rad: m.pos.x,
+                lon_rad: wrap(m.pos.y),
+                height_m: m.pos.z,
+                v_n: kin.v_n,
+                roll_rad: wrap(kin.roll_rad),
+                pitch_rad: kin.pitch_rad,
+                yaw_rad: wrap(kin.yaw_rad),
+                accel_bias_b: accel.bias(),
+                gyro_bias_b: gyro.bias(),
+            });
+        }
+        if let (true, Some(g)) = (want_gnss, &self.cfg.gnss) {
+            if !g.in_outage(m.t) {
+                let env = Environment::at(m.pos.x, m.pos.z, &kin.v_n);
+                let omega_eb_b = kin.omega_nb_b + kin.c_nb.transpose() * env.omega_en_n;
+                let truth = EpochTruth {
+                    t_s: m.t,
+                    pos: &m.pos,
+                    v_n: &kin.v_n,
+                    c_nb: &kin.c_nb,
+                    omega_eb_b: &omega_eb_b,
+                };
+                run.gnss.push(gnss::epoch(g, &truth, &mut self.gnss_rng));
+            }
+        }
+    }
 }
