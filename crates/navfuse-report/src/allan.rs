@@ -500,27 +500,7 @@ impl Analysis {
     /// per sensor: the largest of the three axes.
     pub fn toml_snippet(&self, source: &str) -> String {
         let mut s = String::new();
-        let per_axis = |axes: &[Axis; 3], f: &dyn Fn(&NoiseFit) -> f64| {
-            axes.iter()
-                .map(|a| num(f(&a.fit)))
-                .collect::<Vec<_>>()
-                .join(", ")
-        };
-        let _ = writeln!(s, "# navfuse allan {source}");
-        let _ = writeln!(
-            s,
-            "# {} samples at {:.3} Hz ({:.1} s); overlapping Allan deviation, octave clusters.",
-            self.samples,
-            1.0 / self.tau0_s,
-            self.duration_s
-        );
-        let _ = writeln!(
-            s,
-            "# One value per sensor: the largest of the x, y, z axes (per axis in the comments)."
-        );
-        if let Some(m) = &self.motion {
-            let _ = writeln!(s, "# WARNING: {m}.");
-        }
+        self.snippet_header(&mut s, source);
         let _ = writeln!(s, "[imu]");
         let (arw, _) = Self::worst(&self.gyro, |f| f.white);
         let _ = writeln!(
@@ -536,6 +516,47 @@ impl Analysis {
             num(vrw / MPS_PER_SQRT_H),
             per_axis(&self.accel, &|f| f.white / MPS_PER_SQRT_H)
         );
+        self.snippet_bias_note(&mut s);
+        snippet_bias_keys(&mut s, &self.gyro, "gyro", "deg/h", "dph", DEG_PER_H);
+        snippet_bias_keys(&mut s, &self.accel, "accel", "m/s^2", "mps2", 1.0);
+        let (grw, _) = Self::worst(&self.gyro, |f| f.random_walk);
+        let (arw_b, _) = Self::worst(&self.accel, |f| f.random_walk);
+        let _ = writeln!(
+            s,
+            "# Rate random walk K (slope +1/2 line at tau = 3 s). To model the bias drift as a random\n\
+             # walk instead, replace the two *_corr_time_s keys with (keeping *_bias_std_* as the\n\
+             # initial uncertainty):\n\
+             # gyro_bias_rw_dph_per_sqrt_h = {}    # x, y, z: {}\n\
+             # accel_bias_rw_mps2_per_sqrt_h = {}    # x, y, z: {}",
+            num(grw / GYRO_RW_UNIT),
+            per_axis(&self.gyro, &|f| f.random_walk / GYRO_RW_UNIT),
+            num(arw_b / ACCEL_RW_UNIT),
+            per_axis(&self.accel, &|f| f.random_walk / ACCEL_RW_UNIT)
+        );
+        s
+    }
+
+    /// The snippet's opening comments: the source, the recording, and any motion warning.
+    fn snippet_header(&self, s: &mut String, source: &str) {
+        let _ = writeln!(s, "# navfuse allan {source}");
+        let _ = writeln!(
+            s,
+            "# {} samples at {:.3} Hz ({:.1} s); overlapping Allan deviation, octave clusters.",
+            self.samples,
+            1.0 / self.tau0_s,
+            self.duration_s
+        );
+        let _ = writeln!(
+            s,
+            "# One value per sensor: the largest of the x, y, z axes (per axis in the comments)."
+        );
+        if let Some(m) = &self.motion {
+            let _ = writeln!(s, "# WARNING: {m}.");
+        }
+    }
+
+    /// How the bias keys follow from the curve, and a remark when the minimum is not a floor.
+    fn snippet_bias_note(&self, s: &mut String) {
         let _ = writeln!(
             s,
             "# Bias instability B = (minimum of the Allan deviation) / {FLICKER_FLOOR}, at tau_min, as a\n\
@@ -562,73 +583,56 @@ impl Analysis {
                 }
             );
         }
-        let (_, gi) = Self::worst(&self.gyro, |f| f.bias_instability);
-        let gf = &self.gyro[gi].fit;
-        let (g_std, g_tau) = gf.gauss_markov();
-        let _ = writeln!(
-            s,
-            "# gyro B (deg/h) x, y, z: {}; tau_min (s): {}",
-            per_axis(&self.gyro, &|f| f.bias_instability / DEG_PER_H),
-            per_axis(&self.gyro, &|f| f.tau_min_s)
-        );
-        let _ = writeln!(
-            s,
-            "gyro_bias_std_dph = {}    # {} axis",
-            num(g_std / DEG_PER_H),
-            AXES[gi]
-        );
-        let _ = writeln!(
-            s,
-            "gyro_bias_corr_time_s = {}{}",
-            num(g_tau),
-            if gf.min_at_end {
-                "    # the curve still falls at the longest tau: its floor may lie further out (record longer)"
-            } else {
-                ""
-            }
-        );
-        let (_, ai) = Self::worst(&self.accel, |f| f.bias_instability);
-        let af = &self.accel[ai].fit;
-        let (a_std, a_tau) = af.gauss_markov();
-        let _ = writeln!(
-            s,
-            "# accel B (m/s^2) x, y, z: {}; tau_min (s): {}",
-            per_axis(&self.accel, &|f| f.bias_instability),
-            per_axis(&self.accel, &|f| f.tau_min_s)
-        );
-        let _ = writeln!(
-            s,
-            "accel_bias_std_mps2 = {}    # {} axis",
-            num(a_std),
-            AXES[ai]
-        );
-        let _ = writeln!(
-            s,
-            "accel_bias_corr_time_s = {}{}",
-            num(a_tau),
-            if af.min_at_end {
-                "    # the curve still falls at the longest tau: its floor may lie further out (record longer)"
-            } else {
-                ""
-            }
-        );
-        let (grw, _) = Self::worst(&self.gyro, |f| f.random_walk);
-        let (arw_b, _) = Self::worst(&self.accel, |f| f.random_walk);
-        let _ = writeln!(
-            s,
-            "# Rate random walk K (slope +1/2 line at tau = 3 s). To model the bias drift as a random\n\
-             # walk instead, replace the two *_corr_time_s keys with (keeping *_bias_std_* as the\n\
-             # initial uncertainty):\n\
-             # gyro_bias_rw_dph_per_sqrt_h = {}    # x, y, z: {}\n\
-             # accel_bias_rw_mps2_per_sqrt_h = {}    # x, y, z: {}",
-            num(grw / GYRO_RW_UNIT),
-            per_axis(&self.gyro, &|f| f.random_walk / GYRO_RW_UNIT),
-            num(arw_b / ACCEL_RW_UNIT),
-            per_axis(&self.accel, &|f| f.random_walk / ACCEL_RW_UNIT)
-        );
-        s
     }
+}
 
+/// A value per axis, `x, y, z`.
+fn per_axis(axes: &[Axis; 3], f: &dyn Fn(&NoiseFit) -> f64) -> String {
+    axes.iter()
+        .map(|a| num(f(&a.fit)))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// One sensor's Gauss-Markov bias keys (`{sensor}_bias_std_{std_suffix}` and
+/// `{sensor}_bias_corr_time_s`) from its worst axis, with every axis's B (in `unit`, SI
+/// divided by `scale`) and tau_min in a comment.
+fn snippet_bias_keys(
+    s: &mut String,
+    axes: &[Axis; 3],
+    sensor: &str,
+    unit: &str,
+    std_suffix: &str,
+    scale: f64,
+) {
+    let (_, i) = Analysis::worst(axes, |f| f.bias_instability);
+    let fit = &axes[i].fit;
+    let (std, tau) = fit.gauss_markov();
+    let _ = writeln!(
+        s,
+        "# {sensor} B ({unit}) x, y, z: {}; tau_min (s): {}",
+        per_axis(axes, &|f| f.bias_instability / scale),
+        per_axis(axes, &|f| f.tau_min_s)
+    );
+    let _ = writeln!(
+        s,
+        "{sensor}_bias_std_{std_suffix} = {}    # {} axis",
+        num(std / scale),
+        AXES[i]
+    );
+    let _ = writeln!(
+        s,
+        "{sensor}_bias_corr_time_s = {}{}",
+        num(tau),
+        if fit.min_at_end {
+            "    # the curve still falls at the longest tau: its floor may lie further out (record longer)"
+        } else {
+            ""
+        }
+    );
+}
+
+impl Analysis {
     /// The curves as CSV: `tau_s` then the Allan deviation of each axis.
     pub fn csv(&self) -> String {
         let mut s = String::from(
