@@ -181,14 +181,67 @@ impl NmeaDecoder {
         self.item(Item::Heading(h))
     }
 
+    /// One sentence into its epoch (or, late, into what later epochs wait for); returns an
+    /// epoch when one is complete.
     fn item(&mut self, s: Item) -> Option<GnssSample> {
+        let Some((t, kind)) = s.time_and_kind() else {
+            self.ignored += 1;
+            return None;
+        };
+        let late = self.pending.is_none()
+            && match t {
+                Some(_) => t == self.last_tod,
+                // Without a time: after a released epoch, before the next one's sentences.
+                None => self.last_tod.is_some(),
+            };
+        if late {
+            // A sentence of an epoch already released: the receiver sends this kind too, so
+            // wait for it from the next epoch on.
+            if let Some(e) = &mut self.expect {
+                e.gga |= kind.gga;
+                e.vel |= kind.vel;
+                e.gst |= kind.gst;
+                e.gsa |= kind.gsa;
+                e.hdg |= kind.hdg;
+            }
+            return None;
+        }
+        let p = self.epoch(t);
+        if p.tod_s.is_nan() {
+            p.tod_s = t.unwrap_or(f64::NAN);
+        }
+        p.take(s);
+        if let Some(g) = self.ready.take() {
+            return Some(g);
+        }
+        let complete = match (&self.pending, self.expect) {
+            (Some(p), Some(k)) => {
+                (p.kinds.gga || !k.gga)
+                    && (p.kinds.vel || !k.vel)
+                    && (p.kinds.gst || !k.gst)
+                    && (p.kinds.gsa || !k.gsa)
+                    && (p.kinds.hdg || !k.hdg)
+            }
+            _ => false,
+        };
+        if complete {
+            return self.flush();
+        }
+        None
+    }
+}
+
+impl Item {
+    /// The sentence's UTC time of day (s), when it has one, and its kind; `None` for a
+    /// sentence not used here.
+    fn time_and_kind(&self) -> Option<(Option<f64>, Kinds)> {
         let tod = |t: Option<chrono::NaiveTime>| {
             t.map(|t| {
                 use chrono::Timelike;
                 f64::from(t.num_seconds_from_midnight()) + f64::from(t.nanosecond()) * 1e-9
             })
         };
-        let (t, kind) = match &s {
+        Some(match self {
             Item::Nmea(ParseResult::GGA(g)) => (
                 tod(g.fix_time),
                 Kinds {
@@ -232,33 +285,15 @@ impl NmeaDecoder {
                     ..Kinds::default()
                 },
             ),
-            _ => {
-                self.ignored += 1;
-                return None;
-            }
-        };
-        let late = self.pending.is_none()
-            && match t {
-                Some(_) => t == self.last_tod,
-                // Without a time: after a released epoch, before the next one's sentences.
-                None => self.last_tod.is_some(),
-            };
-        if late {
-            // A sentence of an epoch already released: the receiver sends this kind too, so
-            // wait for it from the next epoch on.
-            if let Some(e) = &mut self.expect {
-                e.gga |= kind.gga;
-                e.vel |= kind.vel;
-                e.gst |= kind.gst;
-                e.gsa |= kind.gsa;
-                e.hdg |= kind.hdg;
-            }
-            return None;
-        }
-        let p = self.epoch(t);
-        if p.tod_s.is_nan() {
-            p.tod_s = t.unwrap_or(f64::NAN);
-        }
+            _ => return None,
+        })
+    }
+}
+
+impl Pending {
+    /// Take what a sentence of this epoch says.
+    fn take(&mut self, s: Item) {
+        let p = self;
         match s {
             Item::Nmea(ParseResult::GGA(g)) => {
                 p.kinds.gga = true;
@@ -317,23 +352,6 @@ impl NmeaDecoder {
             }
             _ => {}
         }
-        if let Some(g) = self.ready.take() {
-            return Some(g);
-        }
-        let complete = match (&self.pending, self.expect) {
-            (Some(p), Some(k)) => {
-                (p.kinds.gga || !k.gga)
-                    && (p.kinds.vel || !k.vel)
-                    && (p.kinds.gst || !k.gst)
-                    && (p.kinds.gsa || !k.gsa)
-                    && (p.kinds.hdg || !k.hdg)
-            }
-            _ => false,
-        };
-        if complete {
-            return self.flush();
-        }
-        None
     }
 }
 
