@@ -129,6 +129,11 @@ impl Transition {
     /// `vsa` and `phisg` are left zero, which is what a filter without those states reads
     /// (it reads nothing there). Always inlined: the filter's AVX2 build of its prediction
     /// compiles it for that instruction set.
+    ///
+    /// Long on purpose (issue 19's exception for table-like code): it is the table of the
+    /// nonzero entries of `I + F dt`, one 3x3 block after another, each entry a formula of
+    /// Shin's error model; split up, the blocks would only be scattered over functions that
+    /// each share all of the terms computed at the top.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     pub fn at(

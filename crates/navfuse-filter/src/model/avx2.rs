@@ -117,6 +117,12 @@ pub(super) fn propagate<const N: usize>(
 }
 
 /// [`propagate`] proper; `sc` holds the working tables (see [`Scratch`]).
+///
+/// Long on purpose (issue 19's exception for unrolled kernels): one instruction schedule.
+/// Its stages hand each other values in registers and in scratch stores placed so that the
+/// next loads forward from them (see the comments below), and its macro expansions (one per
+/// column or chunk, with literal indices) make each sparsity pattern a compile-time constant.
+/// Split into functions, the pieces would all have to be inlined back into it to keep that.
 #[target_feature(enable = "avx2,fma")]
 fn kernel<const N: usize>(
     t: &Transition,
