@@ -584,55 +584,7 @@ impl Analysis {
             );
         }
     }
-}
 
-/// A value per axis, `x, y, z`.
-fn per_axis(axes: &[Axis; 3], f: &dyn Fn(&NoiseFit) -> f64) -> String {
-    axes.iter()
-        .map(|a| num(f(&a.fit)))
-        .collect::<Vec<_>>()
-        .join(", ")
-}
-
-/// One sensor's Gauss-Markov bias keys (`{sensor}_bias_std_{std_suffix}` and
-/// `{sensor}_bias_corr_time_s`) from its worst axis, with every axis's B (in `unit`, SI
-/// divided by `scale`) and tau_min in a comment.
-fn snippet_bias_keys(
-    s: &mut String,
-    axes: &[Axis; 3],
-    sensor: &str,
-    unit: &str,
-    std_suffix: &str,
-    scale: f64,
-) {
-    let (_, i) = Analysis::worst(axes, |f| f.bias_instability);
-    let fit = &axes[i].fit;
-    let (std, tau) = fit.gauss_markov();
-    let _ = writeln!(
-        s,
-        "# {sensor} B ({unit}) x, y, z: {}; tau_min (s): {}",
-        per_axis(axes, &|f| f.bias_instability / scale),
-        per_axis(axes, &|f| f.tau_min_s)
-    );
-    let _ = writeln!(
-        s,
-        "{sensor}_bias_std_{std_suffix} = {}    # {} axis",
-        num(std / scale),
-        AXES[i]
-    );
-    let _ = writeln!(
-        s,
-        "{sensor}_bias_corr_time_s = {}{}",
-        num(tau),
-        if fit.min_at_end {
-            "    # the curve still falls at the longest tau: its floor may lie further out (record longer)"
-        } else {
-            ""
-        }
-    );
-}
-
-impl Analysis {
     /// The curves as CSV: `tau_s` then the Allan deviation of each axis.
     pub fn csv(&self) -> String {
         let mut s = String::from(
@@ -737,6 +689,52 @@ impl Analysis {
         }
         fig
     }
+}
+
+/// A value per axis, `x, y, z`.
+fn per_axis(axes: &[Axis; 3], f: &dyn Fn(&NoiseFit) -> f64) -> String {
+    axes.iter()
+        .map(|a| num(f(&a.fit)))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// One sensor's Gauss-Markov bias keys (`{sensor}_bias_std_{std_suffix}` and
+/// `{sensor}_bias_corr_time_s`) from its worst axis, with every axis's B (in `unit`, SI
+/// divided by `scale`) and tau_min in a comment.
+fn snippet_bias_keys(
+    s: &mut String,
+    axes: &[Axis; 3],
+    sensor: &str,
+    unit: &str,
+    std_suffix: &str,
+    scale: f64,
+) {
+    let (_, i) = Analysis::worst(axes, |f| f.bias_instability);
+    let fit = &axes[i].fit;
+    let (std, tau) = fit.gauss_markov();
+    let _ = writeln!(
+        s,
+        "# {sensor} B ({unit}) x, y, z: {}; tau_min (s): {}",
+        per_axis(axes, &|f| f.bias_instability / scale),
+        per_axis(axes, &|f| f.tau_min_s)
+    );
+    let _ = writeln!(
+        s,
+        "{sensor}_bias_std_{std_suffix} = {}    # {} axis",
+        num(std / scale),
+        AXES[i]
+    );
+    let _ = writeln!(
+        s,
+        "{sensor}_bias_corr_time_s = {}{}",
+        num(tau),
+        if fit.min_at_end {
+            "    # the curve still falls at the longest tau: its floor may lie further out (record longer)"
+        } else {
+            ""
+        }
+    );
 }
 
 /// Grey for legend entries that stand for all three axes.
