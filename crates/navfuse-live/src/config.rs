@@ -62,6 +62,11 @@
 //! [sinks.mavlink]               # optional: the solution to a ground station
 //! connection = "udpout:127.0.0.1:14551"
 //! rate_hz = 10.0
+//!
+//! [sinks.foxglove]              # optional: the solution live in the Foxglove app
+//! listen = "127.0.0.1:8765"     # the default, loopback; another address only if written
+//! rate_hz = 10.0
+//! max_clients = 4
 //! ```
 //!
 //! Time bases: every source's samples must share one. Device time (a CSV time field, NMEA UTC
@@ -558,6 +563,9 @@ pub struct Sinks {
     pub out_rate_hz: Option<f64>,
     #[serde(default)]
     pub mavlink: Option<MavlinkSinkConfig>,
+    /// The Foxglove WebSocket sink (see [`crate::foxglove`]).
+    #[serde(default)]
+    pub foxglove: Option<crate::foxglove::FoxgloveSinkConfig>,
 }
 
 impl LiveConfig {
@@ -653,6 +661,9 @@ impl LiveConfig {
                 m.connection, m.rate_hz, m.system_id
             ));
         }
+        if let Some(f) = &self.sinks.foxglove {
+            v.push(f.describe());
+        }
         v.join("\n")
     }
 
@@ -744,6 +755,9 @@ impl LiveConfig {
             if !(m.rate_hz.is_finite() && m.rate_hz > 0.0) {
                 return Err("sinks.mavlink.rate_hz must be a positive number of Hz".into());
             }
+        }
+        if let Some(f) = &c.sinks.foxglove {
+            f.check()?;
         }
         if !(c.merge.window_s.is_finite() && c.merge.window_s >= 0.0) {
             return Err("merge.window_s must be a non-negative number of seconds".into());

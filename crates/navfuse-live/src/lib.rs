@@ -10,7 +10,8 @@
 //! ```
 //!
 //! A MAVLink vehicle ([`MavlinkSource`], over UDP, TCP or serial) is one more source; the
-//! solution can also go out as MAVLink to a ground station ([`MavlinkSink`]).
+//! solution can also go out as MAVLink to a ground station ([`MavlinkSink`]), and live to the
+//! Foxglove app over its WebSocket protocol ([`FoxgloveSink`]).
 //!
 //! Every source implements [`Source`]; a port that closes is reopened with backoff, bytes that
 //! do not decode are skipped and counted in the source's [`Counters`].
@@ -26,6 +27,7 @@
 //!   `time_base = "host"` too.
 
 pub mod config;
+pub mod foxglove;
 pub mod host_time;
 pub mod imu_line;
 pub mod mav_link;
@@ -39,6 +41,7 @@ pub mod ubx;
 pub mod vectornav;
 
 pub use config::LiveConfig;
+pub use foxglove::FoxgloveSink;
 pub use imu_line::ImuLineDecoder;
 pub use mav_sink::{HeightDatum, MavlinkSink};
 pub use mav_source::MavlinkSource;

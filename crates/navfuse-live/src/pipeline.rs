@@ -9,6 +9,7 @@
 //! CSV rows the sample path left in memory) and watches the stop conditions.
 
 use crate::config::{GnssTime, ImuDecoding, LiveConfig};
+use crate::foxglove::{FoxgloveReport, FoxgloveSink};
 use crate::mav_sink::{HeightDatum, MavlinkSink};
 use crate::mav_source::MavlinkSource;
 use crate::merge::ReorderWindow;
@@ -93,6 +94,8 @@ pub struct LiveReport {
     pub wall_s: f64,
     /// Why the run ended.
     pub stop_reason: String,
+    /// The Foxglove WebSocket sink's address and counters, when it ran.
+    pub foxglove: Option<FoxgloveReport>,
 }
 
 /// A serial source, set up for host time when its samples are stamped on reception.
@@ -171,7 +174,7 @@ pub fn run<'a>(
     mut bounds: Bounds,
     stop: Arc<AtomicBool>,
     jsonl: Option<&'a mut (dyn Write + Send)>,
-    status: Option<&'a mut dyn Write>,
+    mut status: Option<&'a mut dyn Write>,
 ) -> Result<LiveReport, LiveError> {
     if bounds.idle_stop_s.is_none() {
         bounds.idle_stop_s = cfg.merge.idle_stop_s;
@@ -193,6 +196,21 @@ pub fn run<'a>(
         .as_ref()
         .map(|c| MavlinkSink::open(c, datum))
         .transpose()?;
+    let foxglove = cfg
+        .sinks
+        .foxglove
+        .as_ref()
+        .map(FoxgloveSink::open)
+        .transpose()?;
+    if let (Some(f), Some(w)) = (&foxglove, status.as_mut()) {
+        // The address with the port the system chose when the config said port 0.
+        let _ = writeln!(
+            w,
+            "live: foxglove WebSocket on ws://{} ({})",
+            f.local_addr(),
+            crate::foxglove::SUBPROTOCOL
+        );
+    }
     run_sources(
         plan,
         sources(cfg)?,
@@ -202,6 +220,7 @@ pub fn run<'a>(
             out: cfg.sinks.csv.clone(),
             jsonl,
             mavlink: sink,
+            foxglove,
             status,
         },
         bounds,
@@ -220,6 +239,8 @@ pub struct Sinks<'a> {
     pub jsonl: Option<&'a mut (dyn Write + Send)>,
     /// MAVLink to a ground station, if given.
     pub mavlink: Option<MavlinkSink>,
+    /// The Foxglove WebSocket server, if given.
+    pub foxglove: Option<FoxgloveSink>,
     /// A one-line status once a second (state, GNSS age, accepted/rejected, IMU rate), if given.
     pub status: Option<&'a mut dyn Write>,
 }
@@ -341,6 +362,7 @@ struct RowSinks<'a> {
     csv: &'a Mutex<CsvOut>,
     json: Option<JsonLines<'a>>,
     mavlink: Option<MavlinkSink>,
+    foxglove: Option<FoxgloveSink>,
     rows: u64,
     t_first: f64,
     t_last: f64,
@@ -370,6 +392,9 @@ impl RowSinks<'_> {
         }
         if let Some(m) = self.mavlink.as_mut() {
             m.row(r);
+        }
+        if let Some(f) = self.foxglove.as_mut() {
+            f.row(r);
         }
     }
 
@@ -630,6 +655,7 @@ fn drive<const N: usize>(
         out,
         jsonl,
         mavlink,
+        foxglove,
         mut status,
     } = sinks;
     let out: &Path = &out;
@@ -678,6 +704,7 @@ fn drive<const N: usize>(
                 failed: false,
             }),
             mavlink,
+            foxglove,
             rows: 0,
             t_first: f64::NAN,
             t_last: f64::NAN,
@@ -745,12 +772,13 @@ fn drive<const N: usize>(
             if since_flush >= FLUSH_EVERY {
                 last_flush = Instant::now();
                 let mut c = lock(&hub.core);
-                let (t, state, gnss_t, stats, segments) = (
+                let (t, state, gnss_t, stats, segments, foxglove) = (
                     c.sinks.t_last,
                     c.sinks.status,
                     c.last_gnss_t,
                     c.stats(),
                     c.closed_segments.len() + 1,
+                    c.sinks.foxglove.as_ref().map(FoxgloveSink::stats),
                 );
                 let imu_hz = c.imu_in_second as f64 / since_flush.as_secs_f64();
                 c.imu_in_second = 0;
@@ -789,6 +817,9 @@ fn drive<const N: usize>(
                         stats.gnss_pos_used,
                         stats.gnss_pos_rejected,
                     );
+                    if let Some(f) = foxglove {
+                        let _ = writeln!(w, "live: foxglove {}", f.describe());
+                    }
                 }
                 continue;
             }
@@ -823,6 +854,11 @@ fn drive<const N: usize>(
     closed_events.extend(engine.events());
     let mut csv = lock(&csv);
     csv.write_rows(&mut sinks.pending);
+    // The clients get their last messages and a close frame.
+    let foxglove = sinks.foxglove.take().map(|f| FoxgloveReport {
+        addr: f.local_addr(),
+        stats: f.close(),
+    });
     if let Some(e) = csv.err.take() {
         return Err(write_err(e));
     }
@@ -849,6 +885,7 @@ fn drive<const N: usize>(
             .collect(),
         wall_s: wall.elapsed().as_secs_f64(),
         stop_reason: reason.to_string(),
+        foxglove,
     })
 }
 

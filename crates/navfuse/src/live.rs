@@ -16,7 +16,8 @@ pub struct RunArgs {
     #[arg(long)]
     pub config: PathBuf,
     /// Live sources and sinks (TOML): [sources.imu_serial], [sources.gnss_nmea],
-    /// [sources.gnss_ubx], [sources.mavlink], [merge], [sinks] (+ [sinks.mavlink]).
+    /// [sources.gnss_ubx], [sources.mavlink], [merge], [sinks] (+ [sinks.mavlink],
+    /// [sinks.foxglove]).
     #[arg(long)]
     pub live: PathBuf,
     /// Stop after this long (s, wall clock).
@@ -137,6 +138,9 @@ pub fn summary(r: &navfuse_live::LiveReport, cfg: &navfuse_live::LiveConfig) -> 
                 s.name, c.rate_dropped, c.size_dropped, c.bad_signatures, c.unsigned_rejected
             ));
         }
+    }
+    if let Some(f) = &r.foxglove {
+        notes.push(format!("foxglove: ws://{}, {}", f.addr, f.stats.describe()));
     }
     if r.late > 0 {
         notes.push(format!(

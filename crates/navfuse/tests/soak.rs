@@ -267,6 +267,7 @@ fn soak_one_hour_400hz_live_path_memory_flat() {
         out: out.clone(),
         jsonl: None,
         mavlink: None,
+        foxglove: None,
         status: None,
     };
     let report = run_sources(
@@ -425,6 +426,7 @@ fn issue5_long_alignment_batch_is_not_idle_sources() {
             out: dir.path().join("sol.csv"),
             jsonl: None,
             mavlink: None,
+            foxglove: None,
             status: None,
         },
         Bounds {

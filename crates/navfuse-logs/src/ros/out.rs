@@ -207,6 +207,122 @@ fn fin(x: f64) -> f64 {
     }
 }
 
+/// Nanoseconds of a solution time (clamped at 0), the messages' log time.
+pub fn stamp_ns(t_s: f64) -> u64 {
+    (t_s.max(0.0) * 1e9).round() as u64
+}
+
+/// The ENU position covariance (row-major 3x3) of NED std, non-finite values as 0.
+fn enu_covariance(s: &Vector3<f64>) -> [f64; 9] {
+    [
+        s.y * s.y,
+        0.0,
+        0.0,
+        0.0,
+        s.x * s.x,
+        0.0,
+        0.0,
+        0.0,
+        s.z * s.z,
+    ]
+    .map(fin)
+}
+
+/// One JSON channel of the solution for Foxglove: topic, schema name and JSON schema.
+#[derive(Clone, Debug)]
+pub struct JsonChannel {
+    pub topic: &'static str,
+    pub schema_name: &'static str,
+    pub schema: serde_json::Value,
+}
+
+/// The solution's JSON channels (`/navfuse/fix`, `/tf`, `/navfuse/pose`, `/navfuse/status`),
+/// in the order of [`JsonMessages::messages`]. The MCAP writer and the live Foxglove
+/// WebSocket sink (navfuse-live) both use them, so a file and a live stream carry the same
+/// messages.
+pub fn json_channels() -> [JsonChannel; 4] {
+    [
+        JsonChannel {
+            topic: "/navfuse/fix",
+            schema_name: "foxglove.LocationFix",
+            schema: location_fix_schema(),
+        },
+        JsonChannel {
+            topic: "/tf",
+            schema_name: "foxglove.FrameTransform",
+            schema: frame_transform_schema(),
+        },
+        JsonChannel {
+            topic: "/navfuse/pose",
+            schema_name: "foxglove.PoseInFrame",
+            schema: pose_in_frame_schema(),
+        },
+        JsonChannel {
+            topic: "/navfuse/status",
+            schema_name: "navfuse.Status",
+            schema: status_schema(),
+        },
+    ]
+}
+
+/// The JSON messages of solution rows, one per [`json_channels`] entry. The local `map` frame
+/// (ENU) has its origin at the first row given.
+#[derive(Clone, Debug, Default)]
+pub struct JsonMessages {
+    origin: Option<(f64, f64, f64)>,
+}
+
+impl JsonMessages {
+    /// The four messages of row `r` (LocationFix, FrameTransform, PoseInFrame, Status), with
+    /// the row's position in `map` (ENU, m) and its attitude `q_enu_flu`.
+    pub fn messages(
+        &mut self,
+        r: &SolutionMsg,
+    ) -> ([String; 4], Vector3<f64>, UnitQuaternion<f64>) {
+        let (lat0, lon0, h0) = *self
+            .origin
+            .get_or_insert((r.lat_rad, r.lon_rad, r.height_m));
+        let (sec, nsec) = stamp(r.t_s);
+        let ts = json!({"sec": sec, "nsec": nsec});
+        let fix = json!({
+            "timestamp": ts, "frame_id": "wgs84",
+            "latitude": fin(r.lat_rad.to_degrees()), "longitude": fin(r.lon_rad.to_degrees()),
+            "altitude": fin(r.height_m),
+            "position_covariance": enu_covariance(&r.pos_std_m), "position_covariance_type": 2
+        });
+        // Local ENU position from the first row.
+        let ned = navfuse_core::wgs84::ned_offset(lat0, lon0, h0, r.lat_rad, r.lon_rad, r.height_m);
+        let p_enu = Vector3::new(ned.y, ned.x, -ned.z);
+        let q = q_enu_flu(&r.q_nb);
+        let pos = json!({"x": fin(p_enu.x), "y": fin(p_enu.y), "z": fin(p_enu.z)});
+        let rot = json!({"x": fin(q.i), "y": fin(q.j), "z": fin(q.k), "w": fin(q.w)});
+        let tf = json!({"timestamp": ts, "parent_frame_id": "map", "child_frame_id": "base_link", "translation": pos, "rotation": rot});
+        let pose = json!({"timestamp": ts, "frame_id": "map", "pose": {"position": pos, "orientation": rot}});
+        let (roll, pitch, yaw) = navfuse_core::rotation::euler_from_quat(&r.q_nb);
+        let st = json!({
+            "timestamp": ts, "status": r.status,
+            "gnss_pos_test_ratio": fin(r.gnss_pos_test_ratio),
+            "gnss_vel_test_ratio": fin(r.gnss_vel_test_ratio),
+            "pos_std_n_m": fin(r.pos_std_m.x), "pos_std_e_m": fin(r.pos_std_m.y), "pos_std_d_m": fin(r.pos_std_m.z),
+            "vel_std_n_mps": fin(r.vel_std_mps.x), "vel_std_e_mps": fin(r.vel_std_mps.y), "vel_std_d_mps": fin(r.vel_std_mps.z),
+            "roll_deg": fin(roll.to_degrees()), "pitch_deg": fin(pitch.to_degrees()), "yaw_deg": fin(yaw.to_degrees()),
+            "roll_std_deg": fin(r.att_std_rad.x.to_degrees()), "pitch_std_deg": fin(r.att_std_rad.y.to_degrees()),
+            "yaw_std_deg": fin(r.att_std_rad.z.to_degrees()),
+            "speed_mps": fin(r.v_n_mps.norm())
+        });
+        (
+            [
+                fix.to_string(),
+                tf.to_string(),
+                pose.to_string(),
+                st.to_string(),
+            ],
+            p_enu,
+            q,
+        )
+    }
+}
+
 /// Write `rows` (and, with `inputs`, every message of the input recording on its own
 /// channel) as MCAP into `w`. Returns the number of messages written.
 pub fn write_mcap<W: Write + Seek>(
@@ -223,25 +339,10 @@ pub fn write_mcap<W: Write + Seek>(
         let id = m.add_schema(title, "jsonschema", schema.to_string().as_bytes())?;
         m.add_channel(id, topic, "json", &no_meta)
     };
-    let ch_fix = js(
-        &mut m,
-        "foxglove.LocationFix",
-        location_fix_schema(),
-        "/navfuse/fix",
-    )?;
-    let ch_tf = js(
-        &mut m,
-        "foxglove.FrameTransform",
-        frame_transform_schema(),
-        "/tf",
-    )?;
-    let ch_pose = js(
-        &mut m,
-        "foxglove.PoseInFrame",
-        pose_in_frame_schema(),
-        "/navfuse/pose",
-    )?;
-    let ch_status = js(&mut m, "navfuse.Status", status_schema(), "/navfuse/status")?;
+    let mut json_ch = Vec::new();
+    for c in json_channels() {
+        json_ch.push(js(&mut m, c.schema_name, c.schema, c.topic)?);
+    }
     let odo_schema = m.add_schema(
         "nav_msgs/msg/Odometry",
         "ros2msg",
@@ -268,7 +369,7 @@ pub fn write_mcap<W: Write + Seek>(
         }
     }
 
-    let origin = rows.first().map(|r| (r.lat_rad, r.lon_rad, r.height_m));
+    let mut foxglove = JsonMessages::default();
     let mut seq = 0u32;
     let mut count = 0u64;
     // Merge the solution rows and the input messages by time.
@@ -287,7 +388,7 @@ pub fn write_mcap<W: Write + Seek>(
         )
     };
     for r in rows {
-        let t_ns = (r.t_s.max(0.0) * 1e9).round() as u64;
+        let t_ns = stamp_ns(r.t_s);
         if let Some(it) = inputs_iter.as_mut() {
             while let Some(msg) = it.next_if(|x| x.log_time_ns <= t_ns) {
                 if let Some(&ch) = input_channels.get(msg.topic) {
@@ -295,62 +396,14 @@ pub fn write_mcap<W: Write + Seek>(
                 }
             }
         }
-        let (sec, nsec) = stamp(r.t_s);
-        let ts = json!({"sec": sec, "nsec": nsec});
+        let (json, p_enu, q) = foxglove.messages(r);
+        for (ch, text) in json_ch.iter().zip(&json) {
+            put(&mut m, *ch, t_ns, text.as_bytes())?;
+        }
+        let s = r.pos_std_m;
+        let cov = enu_covariance(&s);
         let lat_deg = r.lat_rad.to_degrees();
         let lon_deg = r.lon_rad.to_degrees();
-        let s = r.pos_std_m;
-        // ENU covariance, row-major.
-        let cov = [
-            s.y * s.y,
-            0.0,
-            0.0,
-            0.0,
-            s.x * s.x,
-            0.0,
-            0.0,
-            0.0,
-            s.z * s.z,
-        ]
-        .map(fin);
-        let fix = json!({
-            "timestamp": ts, "frame_id": "wgs84",
-            "latitude": fin(lat_deg), "longitude": fin(lon_deg), "altitude": fin(r.height_m),
-            "position_covariance": cov, "position_covariance_type": 2
-        });
-        put(&mut m, ch_fix, t_ns, fix.to_string().as_bytes())?;
-
-        // Local ENU position from the first row.
-        let p_enu = match origin {
-            Some((lat0, lon0, h0)) => {
-                let ned = navfuse_core::wgs84::ned_offset(
-                    lat0, lon0, h0, r.lat_rad, r.lon_rad, r.height_m,
-                );
-                Vector3::new(ned.y, ned.x, -ned.z)
-            }
-            None => Vector3::zeros(),
-        };
-        let q = q_enu_flu(&r.q_nb);
-        let pos = json!({"x": fin(p_enu.x), "y": fin(p_enu.y), "z": fin(p_enu.z)});
-        let rot = json!({"x": fin(q.i), "y": fin(q.j), "z": fin(q.k), "w": fin(q.w)});
-        let tf = json!({"timestamp": ts, "parent_frame_id": "map", "child_frame_id": "base_link", "translation": pos, "rotation": rot});
-        put(&mut m, ch_tf, t_ns, tf.to_string().as_bytes())?;
-        let pose = json!({"timestamp": ts, "frame_id": "map", "pose": {"position": pos, "orientation": rot}});
-        put(&mut m, ch_pose, t_ns, pose.to_string().as_bytes())?;
-
-        let (roll, pitch, yaw) = navfuse_core::rotation::euler_from_quat(&r.q_nb);
-        let st = json!({
-            "timestamp": ts, "status": r.status,
-            "gnss_pos_test_ratio": fin(r.gnss_pos_test_ratio),
-            "gnss_vel_test_ratio": fin(r.gnss_vel_test_ratio),
-            "pos_std_n_m": fin(r.pos_std_m.x), "pos_std_e_m": fin(r.pos_std_m.y), "pos_std_d_m": fin(r.pos_std_m.z),
-            "vel_std_n_mps": fin(r.vel_std_mps.x), "vel_std_e_mps": fin(r.vel_std_mps.y), "vel_std_d_mps": fin(r.vel_std_mps.z),
-            "roll_deg": fin(roll.to_degrees()), "pitch_deg": fin(pitch.to_degrees()), "yaw_deg": fin(yaw.to_degrees()),
-            "roll_std_deg": fin(r.att_std_rad.x.to_degrees()), "pitch_std_deg": fin(r.att_std_rad.y.to_degrees()),
-            "yaw_std_deg": fin(r.att_std_rad.z.to_degrees()),
-            "speed_mps": fin(r.v_n_mps.norm())
-        });
-        put(&mut m, ch_status, t_ns, st.to_string().as_bytes())?;
 
         // nav_msgs/Odometry: pose in map (ENU), twist in base_link (FLU).
         let v_b = r.q_nb.inverse() * r.v_n_mps;
