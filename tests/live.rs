@@ -5,7 +5,8 @@
 //! frames in the GNSS stream are survived and counted; a GNSS port that goes away and comes back
 //! is reopened while the filter coasts; a VectorNav sensor without time of its own, paced in
 //! real time, runs on host time; NMEA's horizontal-only velocity does as well as UBX's full one
-//! on gnss-ins-sim's car. Loopback only (pty pairs), bounded in time.
+//! on gnss-ins-sim's car; the Foxglove WebSocket sink streams the solution to an independent
+//! client (Python's `websockets`). Loopback only (pty pairs, 127.0.0.1), bounded in time.
 
 mod common;
 
@@ -1109,4 +1110,251 @@ fn live_applies_the_imu_calibration_as_replay_does() {
         .fold(0.0f64, f64::max);
     println!("the calibration moves the live solution by up to {moved:.3} m");
     assert!(moved > 0.01, "the calibration changed nothing ({moved} m)");
+}
+
+/// Stream the IMU lines and the GNSS epochs into the two pty masters at `speed` times real
+/// time; returns when the last byte was written, and the masters (kept open until the run
+/// has ended, as a device that stays connected).
+fn paced_stream(
+    mut imu_pty: TTYPort,
+    mut gnss_pty: TTYPort,
+    imu: Vec<(f64, String)>,
+    epochs: Vec<(f64, Vec<u8>)>,
+    speed: f64,
+) -> std::thread::JoinHandle<(Instant, TTYPort, TTYPort)> {
+    std::thread::spawn(move || {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        let start = Instant::now();
+        let t0 = imu.first().map_or(0.0, |l| l.0);
+        let mut e = epochs.into_iter().peekable();
+        for (t, line) in &imu {
+            let due = start + Duration::from_secs_f64(((t - t0) / speed).max(0.0));
+            let now = Instant::now();
+            if due > now + Duration::from_millis(2) {
+                std::thread::sleep(due - now);
+            }
+            write_all(&mut imu_pty, format!("{line}\n").as_bytes(), deadline);
+            while let Some((_, bytes)) = e.next_if(|(tg, _)| tg <= t) {
+                write_all(&mut gnss_pty, &bytes, deadline);
+            }
+        }
+        (Instant::now(), imu_pty, gnss_pty)
+    })
+}
+
+/// Issue 20: the Foxglove WebSocket sink of `navfuse run`. An independent client (Python's
+/// `websockets`, tests/scripts/foxglove_client.py) connects to the sink on a free loopback
+/// port, subscribes to every advertised channel and decodes what comes, while the sample drive
+/// streams into two ptys (IMU lines, NMEA) at 20x real time: every message fits the JSON schema
+/// its channel advertised, the positions are the solution CSV's at the same times, the first
+/// message came while the drive was still streaming, every message the sink sent arrived, and
+/// the run stops by itself (3 s without data), closing the connection.
+#[test]
+fn issue_20_foxglove_websocket_sink_streams_the_solution_to_a_client() {
+    use std::io::BufRead;
+    use std::process::{Command, Stdio};
+    let python = match common::python_venv(
+        "websockets-venv",
+        "websockets.sync.client",
+        &["websockets>=12"],
+    ) {
+        Ok(p) => p,
+        Err(why) => {
+            println!("skipped: {why}");
+            return;
+        }
+    };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (imu, gnss) = sample_car();
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("free port")
+        .port();
+    let (imu_master, imu_slave) = TTYPort::pair().expect("pty");
+    let (gnss_master, gnss_slave) = TTYPort::pair().expect("pty");
+    let csv = dir.path().join("live.csv");
+    let live = dir.path().join("live.toml");
+    std::fs::write(
+        &live,
+        format!(
+            "[sources.imu_serial]\nport = \"{}\"\nbaud = 115200\n\n\
+             [sources.gnss_nmea]\nport = \"{}\"\nbaud = 9600\ntime_offset_s = 0.0\n\n\
+             # Faster than real time: order by the sources' progress.\n\
+             [merge]\nwindow_s = 1000000.0\n\n\
+             [sinks]\ncsv = \"{}\"\nout_rate_hz = 10.0\n\n\
+             [sinks.foxglove]\nlisten = \"127.0.0.1:{port}\"\nrate_hz = 10.0\n",
+            imu_slave.name().expect("name"),
+            gnss_slave.name().expect("name"),
+            csv.display()
+        ),
+    )
+    .expect("live toml");
+    let mut run = Command::new(env!("CARGO_BIN_EXE_navfuse"))
+        .arg("run")
+        .arg("--config")
+        .arg(repo().join("data/sample-car/config.toml"))
+        .arg("--live")
+        .arg(&live)
+        .args(["--idle-stop-s", "3", "--duration-s", "90"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("navfuse run");
+    let mut client = Command::new(&python)
+        .arg(repo().join("tests/scripts/foxglove_client.py"))
+        .args(["--url", &format!("ws://127.0.0.1:{port}")])
+        .args(["--max-wall-s", "80"])
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("client");
+    // The client's lines, each with the moment it came.
+    let (tx, rx) = std::sync::mpsc::channel();
+    let out = client.stdout.take().expect("client stdout");
+    let reader = std::thread::spawn(move || {
+        for l in std::io::BufReader::new(out).lines().map_while(Result::ok) {
+            let _ = tx.send((Instant::now(), l));
+        }
+    });
+    let kill = |run: &mut std::process::Child, client: &mut std::process::Child| {
+        let _ = run.kill();
+        let _ = client.kill();
+    };
+    match rx.recv_timeout(Duration::from_secs(60)) {
+        Ok((_, l)) if l == "subscribed" => {}
+        other => {
+            kill(&mut run, &mut client);
+            panic!("the client did not subscribe: {other:?}");
+        }
+    }
+    let imu_lines: Vec<(f64, String)> = imu[1..].iter().map(|r| (row_time(r), r.clone())).collect();
+    let epochs: Vec<(f64, Vec<u8>)> = nmea_epochs(&gnss)
+        .into_iter()
+        .map(|(t, v)| (t, v.concat().into_bytes()))
+        .collect();
+    let (streamed, _imu_master, _gnss_master) =
+        paced_stream(imu_master, gnss_master, imu_lines, epochs, 20.0)
+            .join()
+            .expect("writer");
+    // The run ends 3 s after the last sample; bounded here.
+    let end = Instant::now() + Duration::from_secs(60);
+    let status = loop {
+        match run.try_wait() {
+            Ok(Some(s)) => break Some(s),
+            Ok(None) if Instant::now() < end => std::thread::sleep(Duration::from_millis(50)),
+            _ => {
+                kill(&mut run, &mut client);
+                break None;
+            }
+        }
+    };
+    let out = run.wait_with_output().expect("navfuse output");
+    let summary = String::from_utf8_lossy(&out.stdout).to_string();
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    println!("{summary}");
+    assert!(
+        status.is_some_and(|s| s.success()),
+        "navfuse run: {status:?} {stderr}"
+    );
+    let end = Instant::now() + Duration::from_secs(20);
+    while client.try_wait().ok().flatten().is_none() {
+        if Instant::now() > end {
+            let _ = client.kill();
+            panic!("the client did not end after the run closed the connection");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    reader.join().expect("reader");
+    let lines: Vec<(Instant, String)> = rx.try_iter().collect();
+    let first = lines
+        .iter()
+        .find(|(_, l)| l == "first")
+        .map(|(t, _)| *t)
+        .expect("a message arrived");
+    assert!(
+        first < streamed,
+        "the first message came after the drive had been streamed"
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&lines.last().expect("report").1).expect("client report");
+    assert_eq!(report["subprotocol"], "foxglove.websocket.v1");
+    assert_eq!(
+        (report["first_op"].as_str(), report["second_op"].as_str()),
+        (Some("serverInfo"), Some("advertise"))
+    );
+    assert_eq!(report["errors"], serde_json::json!([]), "{report}");
+    assert_eq!(report["closed"], true, "the run closed the connection");
+    let counts: Vec<(String, u64)> = report["counts"]
+        .as_object()
+        .expect("counts")
+        .iter()
+        .map(|(k, v)| (k.clone(), v.as_u64().expect("count")))
+        .collect();
+    let topics: Vec<&str> = counts.iter().map(|(k, _)| k.as_str()).collect();
+    assert_eq!(
+        topics,
+        ["/navfuse/fix", "/navfuse/pose", "/navfuse/status", "/tf"]
+    );
+    let n = counts[0].1;
+    assert!(counts.iter().all(|(_, c)| *c == n), "{counts:?}");
+    assert!(
+        stderr.contains(&format!(
+            "live: foxglove WebSocket on ws://127.0.0.1:{port}"
+        )),
+        "{stderr}"
+    );
+    // The summary's counters: every row offered was sent or dropped (counted), and every
+    // message sent arrived.
+    let note = summary
+        .lines()
+        .find(|l| l.contains(&format!("foxglove: ws://127.0.0.1:{port}, ")))
+        .unwrap_or_else(|| panic!("no foxglove line in the summary:\n{summary}"));
+    let v = common::numbers(
+        note.split(", ")
+            .skip(1)
+            .collect::<Vec<_>>()
+            .join(", ")
+            .as_str(),
+    );
+    let (clients, rows, sent, dropped) = (v[0], v[4], v[5], v[6]);
+    println!(
+        "foxglove client: {n} rows x 4 messages received; sink: {clients} client, {rows} rows, \
+         {sent} sent, {dropped} dropped"
+    );
+    assert_eq!(clients, 1.0, "{note}");
+    assert_eq!(sent, 4.0 * n as f64, "{note}");
+    assert_eq!(sent + dropped, 4.0 * rows, "{note}");
+    // The solution CSV's rows at the messages' times, position for position.
+    let sol = positions(&csv);
+    assert!(sol.len() > 1500, "{} rows", sol.len());
+    assert!(
+        dropped <= 0.01 * 4.0 * rows && n as f64 >= 0.9 * sol.len() as f64,
+        "{n} of {} rows came ({note})",
+        sol.len()
+    );
+    let mut worst = 0.0f64;
+    for f in report["fixes"].as_array().expect("fixes") {
+        let f: Vec<f64> = f
+            .as_array()
+            .expect("fix")
+            .iter()
+            .map(|x| x.as_f64().expect("number"))
+            .collect();
+        let t = f[0] * 1e-9;
+        let row = sol
+            .iter()
+            .find(|r| (r[0] - t).abs() < 1e-6)
+            .unwrap_or_else(|| panic!("no CSV row at {t} s"));
+        let dn = (f[1] - row[1]) * DEG * 6.378e6;
+        let de = (f[2] - row[2]) * DEG * 6.378e6 * (row[1] * DEG).cos();
+        worst = worst.max((dn * dn + de * de + (f[3] - row[3]).powi(2)).sqrt());
+    }
+    println!("foxglove LocationFix vs the CSV: worst position difference {worst:.2e} m");
+    assert!(worst < 1e-6, "{worst} m");
+    // The sample drive navigates: its rows are "nominal" once aligned.
+    let statuses = report["statuses"].as_array().expect("statuses");
+    assert!(
+        statuses.contains(&serde_json::json!("nominal")),
+        "{statuses:?}"
+    );
+    drop((imu_slave, gnss_slave));
 }

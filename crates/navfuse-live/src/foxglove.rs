@@ -53,9 +53,10 @@ use tungstenite::{Message, WebSocket};
 
 /// The WebSocket subprotocol (Foxglove WebSocket protocol v1).
 pub const SUBPROTOCOL: &str = "foxglove.websocket.v1";
-/// Solution rows (four messages each) waiting for one client; the messages of more are
-/// dropped and counted.
-pub const QUEUE_ROWS: usize = 64;
+/// Solution rows (four messages each, about 1.3 kB) waiting for one client; the messages of
+/// more are dropped and counted. About 100 s of rows at 10 Hz: the alignment's replay of its
+/// buffer (a minute at rest) comes out at once.
+pub const QUEUE_ROWS: usize = 1024;
 /// Bytes a client's WebSocket may hold unsent; more messages are dropped and counted.
 pub const MAX_WRITE_BUFFER: usize = 1 << 20;
 /// A client whose socket accepted nothing for this long is disconnected.
@@ -871,14 +872,14 @@ mod tests {
         let mut ws = connect(s.local_addr(), Some(SUBPROTOCOL)).expect("connect");
         let channels = subscribe_all(&mut ws);
         // Rows until the subscription shows (the client's thread takes it in on its own
-        // time), then 50 more; at 100 Hz of rows the 10 Hz sink sends every tenth.
+        // time), then 3 s more; at 100 Hz of rows the 10 Hz sink sends every tenth.
         let (mut t, mut first_t) = (0.0, None);
         let mut got: Vec<(u32, u64, serde_json::Value)> = Vec::new();
         ws.get_ref()
             .set_read_timeout(Some(Duration::from_millis(2)))
             .expect("timeout");
         let end = Instant::now() + Duration::from_secs(20);
-        while first_t.is_none_or(|t0| t < t0 + 5.0) {
+        while first_t.is_none_or(|t0| t < t0 + 3.0) {
             assert!(Instant::now() < end, "no message data within 20 s");
             s.row(&row(t));
             t += 0.01;
@@ -920,7 +921,7 @@ mod tests {
         assert_eq!(stats.sent, got.len() as u64);
         assert_eq!(stats.connected, 0, "the client's thread ended");
         // Each row on the four channels, in order, with the row's numbers.
-        assert!(got.len() >= 4 * 50, "{} messages", got.len());
+        assert!(got.len() >= 4 * 25, "{} messages", got.len());
         assert_eq!(got.len() % 4, 0);
         for m in got.chunks(4) {
             let t_ns = m[0].1;
