@@ -39,6 +39,7 @@ use crate::LiveError;
 use navfuse_filter::SolutionRow;
 use navfuse_logs::ros::out::{json_channels, stamp_ns, JsonMessages, SolutionMsg};
 use serde::Deserialize;
+use std::collections::hash_map::Entry;
 use std::collections::HashMap;
 use std::io::ErrorKind;
 use std::net::{SocketAddr, TcpListener, TcpStream};
@@ -329,10 +330,14 @@ impl Subscriptions {
                         replies.push(status(1, &format!("no channel {ch}")));
                     } else if self.by_channel.values().any(|&i| i == id) {
                         replies.push(status(1, &format!("subscription id {id} is in use")));
-                    } else if self.by_channel.contains_key(&ch) {
-                        replies.push(status(1, &format!("channel {ch} is subscribed already")));
                     } else {
-                        self.by_channel.insert(ch, id);
+                        match self.by_channel.entry(ch) {
+                            Entry::Occupied(_) => replies
+                                .push(status(1, &format!("channel {ch} is subscribed already"))),
+                            Entry::Vacant(v) => {
+                                v.insert(id);
+                            }
+                        }
                     }
                 }
             }
