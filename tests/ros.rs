@@ -255,10 +255,10 @@ fn mcap_output_holds_the_solution_and_the_inputs() {
 /// The gnss-ins-sim car_mems set written as ROS bags the way a ROS driver would publish it
 /// (IMU FLU, NavSatFix with its ENU covariance, a TwistWithCovarianceStamped ENU velocity),
 /// in all three containers: the three replays are identical row for row, and they agree with
-/// the CSV replay of the same data to 6.8 mm and 0.066 deg at most (bound 1 cm, 0.1 deg), the
-/// same GNSS counts and zero-velocity updates within 3. The remaining difference is between
-/// the log and the file replay paths, not in the bags: the static levelling already differs
-/// by 0.008 deg of roll (the 1 mm / 0.001 deg is not met yet).
+/// the CSV replay of the same data within the 1 mm and 0.001 deg (today to the bit),
+/// with the same GNSS, zero-velocity and zero-rate counts. (Stamps read as `sec + nsec * 1e-9`
+/// were a unit in the last place off the CSV's times, 1.4300000000000002 for 1.43, which moved
+/// the 0.1 s zero-velocity schedule by a sample: 6.8 mm and 0.066 deg apart.)
 #[test]
 fn car_mems_through_ros_bags_replays_like_the_csv() {
     use navfuse_logs::ros::msgs::encode;
@@ -515,19 +515,8 @@ fn car_mems_through_ros_bags_replays_like_the_csv() {
             "{text}"
         );
         let got = counts(&text);
-        assert_eq!(got[..2], want[..2], "{}: {text}", bag.display());
-        assert_eq!(got[3], want[3], "{}", bag.display());
-        let zupts = |l: &str| {
-            l.split_whitespace()
-                .nth(2)
-                .and_then(|n| n.parse::<i64>().ok())
-                .unwrap()
-        };
-        assert!(
-            (zupts(&got[2]) - zupts(&want[2])).abs() <= 3,
-            "{got:?} {want:?}"
-        );
-        assert!(dp < 1e-2 && da < 0.1, "{}: {dp} m {da} deg", bag.display());
+        assert_eq!(got, want, "{}: {text}", bag.display());
+        assert!(dp < 1e-3 && da < 1e-3, "{}: {dp} m {da} deg", bag.display());
         match &first_bag {
             None => first_bag = Some(sol),
             Some(f) => assert_eq!(f, &sol, "{}: not the rows of the ROS 1 bag", bag.display()),

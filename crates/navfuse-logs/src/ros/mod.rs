@@ -401,7 +401,7 @@ pub(crate) fn assemble(
                 let t = if v.t_s > 0.0 {
                     v.t_s
                 } else {
-                    m.log_time_ns as f64 * 1e-9
+                    wire::ns_seconds(m.log_time_ns)
                 };
                 vels.push((t, enu_to_ned(v.linear), std));
             }
@@ -423,7 +423,7 @@ pub(crate) fn assemble(
         let Some(kind) = Kind::of(&cn.type_name) else {
             continue;
         };
-        let recv_s = m.log_time_ns as f64 * 1e-9;
+        let recv_s = wire::ns_seconds(m.log_time_ns);
         let mut stamp = |t: f64| {
             if t > 0.0 {
                 t

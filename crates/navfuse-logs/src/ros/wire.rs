@@ -36,6 +36,29 @@ pub struct Wire<'a> {
 /// Longest string or sequence accepted (elements); longer is corruption.
 const MAX_LEN: usize = 1 << 20;
 
+/// Largest integer count of nanoseconds that a double holds exactly (2^53, about 104 days).
+const EXACT_NS: i128 = 1 << 53;
+
+/// Seconds of a `(sec, nsec)` stamp. Below 2^53 ns the count is exact in a double and one
+/// correctly rounded division gives the double nearest the stamp, the one a text time of the
+/// same value (`1.43`) parses to; `sec + nsec * 1e-9` rounds twice and gave
+/// 1.4300000000000002, which moved every schedule keyed on time (the zero-velocity updates'
+/// 0.1 s) by a sample against a replay of the same data as CSV. Larger stamps (the Unix
+/// epoch) are `sec + nsec / 1e9`, within a unit in the last place.
+pub fn stamp_seconds(sec: i64, nsec: u32) -> f64 {
+    let total = i128::from(sec) * 1_000_000_000 + i128::from(nsec);
+    if total.abs() < EXACT_NS {
+        total as f64 / 1e9
+    } else {
+        sec as f64 + f64::from(nsec) / 1e9
+    }
+}
+
+/// Seconds of a count of nanoseconds (a container's log time), as [`stamp_seconds`].
+pub fn ns_seconds(ns: u64) -> f64 {
+    stamp_seconds((ns / 1_000_000_000) as i64, (ns % 1_000_000_000) as u32)
+}
+
 impl<'a> Wire<'a> {
     /// A cursor over `buf`; for CDR the encapsulation header is read and checked here.
     pub fn new(buf: &'a [u8], enc: Encoding) -> Result<Self, Short> {
@@ -153,12 +176,12 @@ impl<'a> Wire<'a> {
                 let _seq = self.u32()?;
                 let s = self.u32()?;
                 let ns = self.u32()?;
-                s as f64 + ns as f64 * 1e-9
+                stamp_seconds(i64::from(s), ns)
             }
             Encoding::Cdr => {
                 let s = self.i32()?;
                 let ns = self.u32()?;
-                s as f64 + ns as f64 * 1e-9
+                stamp_seconds(i64::from(s), ns)
             }
         };
         Ok((t, self.string()?))
@@ -254,6 +277,28 @@ impl WireOut {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A stamp reads back as the double its time's text parses to (issue 20: the bag replay
+    /// against the CSV replay of the same data).
+    #[test]
+    fn stamps_read_as_the_nearest_double() {
+        for k in 0..200_000u64 {
+            let text = format!("{}.{:02}", k / 100, k % 100);
+            let t: f64 = text.parse().expect("number");
+            assert_eq!(
+                stamp_seconds((k / 100) as i64, (k % 100) as u32 * 10_000_000),
+                t,
+                "{text}"
+            );
+            assert_eq!(ns_seconds(k * 10_000_000), t, "{text}");
+        }
+        assert_ne!(1.0 + 430_000_000.0 * 1e-9, 1.43, "the old rounding");
+        // Unix-epoch stamps: within a unit in the last place.
+        let t: f64 = "1700000000.123456789".parse().expect("number");
+        let s = stamp_seconds(1_700_000_000, 123_456_789);
+        assert!((s - t).abs() <= f64::EPSILON * t, "{s} {t}");
+        assert_eq!(stamp_seconds(-2, 500_000_000), -1.5);
+    }
 
     #[test]
     fn both_encodings_round_trip_and_cdr_aligns() {
