@@ -19,9 +19,9 @@
 //!
 //! The navigation never waits for a client: each client has its own thread and a bounded
 //! queue ([`QUEUE_ROWS`]); a message that finds the queue full, or the client's write
-//! buffer over [`MAX_WRITE_BUFFER`], is dropped and counted; a client whose socket takes
-//! nothing for [`STALL_LIMIT`] is disconnected and counted. A client that goes away ends its
-//! thread; the run goes on.
+//! buffer over [`MAX_WRITE_BUFFER`], is dropped and counted; a client that has not taken its
+//! backlog for [`STALL_LIMIT`] (a vanished peer, or one too slow for the rate) is disconnected
+//! and counted. A client that goes away ends its thread; the run goes on.
 //!
 //! Why the protocol is written here and not taken from the Foxglove SDK crate (`foxglove`):
 //! every SDK release with the WebSocket server (0.6 to 0.30, features `live_visualization` or
@@ -60,7 +60,7 @@ pub const SUBPROTOCOL: &str = "foxglove.websocket.v1";
 pub const QUEUE_ROWS: usize = 1024;
 /// Bytes a client's WebSocket may hold unsent; more messages are dropped and counted.
 pub const MAX_WRITE_BUFFER: usize = 1 << 20;
-/// A client whose socket accepted nothing for this long is disconnected.
+/// A client whose socket has not taken its backlog for this long is disconnected.
 pub const STALL_LIMIT: Duration = Duration::from_secs(10);
 /// Largest message accepted from a client (subscriptions are small).
 const MAX_INCOMING: usize = 64 * 1024;
@@ -160,7 +160,7 @@ pub struct FoxgloveStats {
     pub connected: u64,
     /// Connections refused: over `max_clients`, or a failed handshake.
     pub refused: u64,
-    /// Clients disconnected because their socket took nothing for [`STALL_LIMIT`].
+    /// Clients disconnected because they had not taken their backlog for [`STALL_LIMIT`].
     pub stalled: u64,
     /// Solution rows turned into messages.
     pub rows: u64,
@@ -597,10 +597,11 @@ fn serve(stream: TcpStream, shared: &Shared) {
     c.clients.fetch_add(1, Ordering::Relaxed);
     let (tx, rx) = sync_channel(QUEUE_ROWS);
     for h in &shared.hello {
-        if !matches!(ws.write(Message::text(h.clone())), Ok(()))
-            && !matches!(ws.flush(), Err(ref e) if would_block(e))
-        {
-            return;
+        match ws.write(Message::text(h.clone())) {
+            Ok(()) => {}
+            // Written when the socket takes it (the loop below flushes).
+            Err(e) if would_block(&e) => {}
+            Err(_) => return,
         }
     }
     lock(&shared.queues).push(tx);
@@ -1016,6 +1017,33 @@ mod tests {
         );
         let stats = s.close();
         assert_eq!((stats.clients, stats.refused), (1, 3), "{stats:?}");
+    }
+
+    /// `[sinks.foxglove]` in a live file: an empty table is the loopback default; a wrong
+    /// key or address names the key.
+    #[test]
+    fn live_files_with_the_foxglove_table() {
+        let base = "[sources.imu_serial]\nport = \"/dev/a\"\nbaud = 1\n[sinks]\ncsv = \"x.csv\"\n\
+                    [sinks.foxglove]\n";
+        let c = crate::LiveConfig::parse(base, "t").expect("valid");
+        assert_eq!(c.sinks.foxglove, Some(FoxgloveSinkConfig::default()));
+        assert!(c.describe().contains("sink foxglove: WebSocket (foxglove.websocket.v1) on ws://127.0.0.1:8765 (loopback only)"));
+        for (keys, expect) in [
+            (
+                "listen = \"8765\"",
+                "sinks.foxglove.listen = \"8765\": expected IP:PORT",
+            ),
+            (
+                "rate_hz = -1.0",
+                "sinks.foxglove.rate_hz must be a positive",
+            ),
+            ("port = 8765", "unknown field `port`"),
+        ] {
+            let e = crate::LiveConfig::parse(&format!("{base}{keys}\n"), "t")
+                .expect_err(keys)
+                .to_string();
+            assert!(e.contains(expect), "{keys}: {e}");
+        }
     }
 
     #[test]
