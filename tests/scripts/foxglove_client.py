@@ -130,8 +130,7 @@ def session(ws, end):
         if errs:
             report["errors"].append(f"{topic} ({name}): {errs[:3]}")
         ts = msg.get("timestamp", {})
-        # The stamp's nanoseconds and the frame's are rounded apart (at most a nanosecond).
-        if abs(ts.get("sec", -1) * 1_000_000_000 + ts.get("nsec", -1) - t_ns) > 1:
+        if ts.get("sec", -1) * 1_000_000_000 + ts.get("nsec", -1) != t_ns:
             report["errors"].append(f"{topic}: timestamp {ts} is not the frame's {t_ns} ns")
         counts[topic] += 1
         if name == "foxglove.LocationFix":

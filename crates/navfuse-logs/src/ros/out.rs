@@ -191,11 +191,11 @@ fn q_enu_flu(q_nb: &UnitQuaternion<f64>) -> UnitQuaternion<f64> {
     c_en * q_nb * f
 }
 
-fn stamp(t_s: f64) -> (u32, u32) {
-    let t = t_s.max(0.0);
-    let sec = t.floor();
-    let nsec = (((t - sec) * 1e9).round() as u32).min(999_999_999);
-    (sec as u32, nsec)
+/// A message's `timestamp` (sec, nsec): the log time's nanoseconds split, so the two agree
+/// to the nanosecond.
+fn stamp(t_s: f64) -> (u64, u32) {
+    let ns = stamp_ns(t_s);
+    (ns / 1_000_000_000, (ns % 1_000_000_000) as u32)
 }
 
 /// Finite, else 0 (JSON has no NaN; the status says when a value means nothing).
