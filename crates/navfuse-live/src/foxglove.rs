@@ -1002,6 +1002,47 @@ mod tests {
         drop(ws);
     }
 
+    /// A client that vanishes (its socket closed without a close frame) ends its thread; the
+    /// rows go on being taken, and a new client is served in its place.
+    #[test]
+    fn a_vanished_client_ends_its_thread_and_the_sink_goes_on() {
+        let mut s = sink(1, 1e6);
+        let mut ws = connect(s.local_addr(), Some(SUBPROTOCOL)).expect("connect");
+        subscribe_all(&mut ws);
+        let mut t = 0.0;
+        let mut step = |s: &mut FoxgloveSink| {
+            s.row(&row(t));
+            t += 0.01;
+        };
+        let end = Instant::now() + Duration::from_secs(20);
+        ws.get_ref()
+            .set_read_timeout(Some(Duration::from_millis(2)))
+            .expect("timeout");
+        loop {
+            assert!(Instant::now() < end, "no message data within 20 s");
+            step(&mut s);
+            if matches!(ws.read(), Ok(Message::Binary(_))) {
+                break;
+            }
+        }
+        drop(ws);
+        while s.stats().connected > 0 {
+            assert!(Instant::now() < end, "the client's thread did not end");
+            step(&mut s);
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        // Its place is free again (max_clients = 1).
+        let mut again = connect(s.local_addr(), Some(SUBPROTOCOL)).expect("a new client");
+        assert_eq!(text(&mut again)["op"], "serverInfo");
+        step(&mut s);
+        let stats = s.close();
+        assert_eq!(
+            (stats.clients, stats.refused, stats.stalled),
+            (2, 0, 0),
+            "{stats:?}"
+        );
+    }
+
     #[test]
     fn clients_without_the_subprotocol_or_over_the_limit_are_refused() {
         let s = sink(1, 10.0);
