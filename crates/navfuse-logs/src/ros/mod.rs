@@ -457,7 +457,7 @@ fn gnss_velocities(
                 let t = if v.t_s > 0.0 {
                     v.t_s
                 } else {
-                    m.log_time_ns as f64 * 1e-9
+                    wire::ns_seconds(m.log_time_ns)
                 };
                 vels.push((t, enu_to_ned(v.linear), std));
             }
@@ -496,7 +496,7 @@ impl Decoder {
         let Some(kind) = Kind::of(&cn.type_name) else {
             return;
         };
-        let recv_s = m.log_time_ns as f64 * 1e-9;
+        let recv_s = wire::ns_seconds(m.log_time_ns);
         let Ok(mut w) = Wire::new(&m.data, cn.encoding) else {
             self.col.stats.skip(SkipReason::Malformed, 1, 0, None);
             return;
