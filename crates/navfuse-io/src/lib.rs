@@ -2,6 +2,7 @@
 //! body FRD, the file's own time base); writers turn solution rows into files. Nothing here
 //! sees a covariance.
 
+pub mod batch_table;
 pub mod columns;
 pub mod csvfmt;
 pub mod error;

@@ -608,37 +608,33 @@ fn batch_row<'py>(
             navfuse::logs::batch(&args)
         })
         .map_err(py_err)?;
+    let Some(row) = rows.first().map(navfuse::batch::summary_row) else {
+        return Err(NavfuseError::new_err(format!("{log}: no row")));
+    };
+    // The batch table's row (`navfuse replay LOG... --out-dir`'s summary.parquet), column
+    // for column; `solution` is the fleet's own (its Parquet file).
     let d = PyDict::new(py);
     d.set_item("log", &log)?;
     let none = py.None();
-    match rows.first().map(|r| &r.result) {
-        Some(Ok((s, score))) => {
-            d.set_item("duration_s", s.t_last - s.t_first)?;
-            d.set_item("imu_samples", s.stats.imu_samples)?;
-            d.set_item("gnss_used", s.stats.gnss_pos_used)?;
-            d.set_item("gnss_rejected", s.stats.gnss_pos_rejected)?;
-            d.set_item("gnss_resets", s.stats.gnss_resets)?;
-            d.set_item("covariance_resets", s.stats.covariance_resets)?;
-            d.set_item("vs_onboard_m", score.as_ref().map(|c| c.horizontal_m.rms))?;
-            d.set_item("warnings", s.trouble().join("; "))?;
+    match &row.result {
+        Ok(f) => {
+            d.set_item("duration_s", f.duration_s)?;
+            d.set_item("imu_samples", f.imu_samples)?;
+            d.set_item("gnss_used", f.gnss_used)?;
+            d.set_item("gnss_rejected", f.gnss_rejected)?;
+            d.set_item("gnss_resets", f.gnss_resets)?;
+            d.set_item("covariance_resets", f.covariance_resets)?;
+            d.set_item("vs_onboard_m", f.vs_onboard_m)?;
+            d.set_item("warnings", f.warnings_text())?;
             d.set_item("error", &none)?;
         }
-        Some(Err(e)) => {
-            for k in [
-                "duration_s",
-                "imu_samples",
-                "gnss_used",
-                "gnss_rejected",
-                "gnss_resets",
-                "covariance_resets",
-                "vs_onboard_m",
-            ] {
+        Err(e) => {
+            for k in &navfuse_io::batch_table::COLUMNS[1..8] {
                 d.set_item(k, &none)?;
             }
             d.set_item("warnings", "")?;
-            d.set_item("error", format!("{e:#}"))?;
+            d.set_item("error", e)?;
         }
-        None => return Err(NavfuseError::new_err(format!("{log}: no row"))),
     }
     Ok(d)
 }

@@ -3,6 +3,7 @@
 
 pub mod allan;
 pub mod baseline;
+pub mod batch;
 pub mod calibrate;
 pub mod cli;
 pub mod describe;
@@ -38,6 +39,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             args.quiet |= quiet;
             let rows = logs::batch(&args)?;
             logs::print_batch(&rows, &mut std::io::stdout().lock())?;
+            batch::write_tables(args.batch_dir()?, &rows)?;
             if rows.iter().all(|r| r.result.is_err()) {
                 anyhow::bail!("no log replayed");
             }

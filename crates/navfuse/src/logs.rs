@@ -638,6 +638,8 @@ pub fn agreement_by_segment(
 /// One row of the batch table.
 pub struct BatchRow {
     pub log: String,
+    /// The solution file it was given (written when `result` is Ok).
+    pub solution: std::path::PathBuf,
     pub result: Result<(Summary, Option<Score>)>,
 }
 
@@ -682,6 +684,7 @@ pub fn batch(args: &ReplayArgs) -> Result<Vec<BatchRow>> {
                     inputs.push(("--config", c.as_path()));
                 }
                 crate::output::refuse_overwrite(&inputs, &[("--out-dir", &out)])?;
+                crate::batch::refuse_table_name(&out)?;
                 let data = read(f)?;
                 let mut a = args.clone();
                 a.quiet = true;
@@ -694,6 +697,7 @@ pub fn batch(args: &ReplayArgs) -> Result<Vec<BatchRow>> {
             }
             BatchRow {
                 log: f.display().to_string(),
+                solution: out,
                 result,
             }
         })

@@ -16,7 +16,8 @@ from typing import Any, Iterable, List, Optional
 
 from . import _navfuse
 
-#: The summary table's columns, in order.
+#: The summary table's columns, in order: those of `navfuse replay LOG... --out-dir DIR`'s
+#: DIR/summary.parquet (crates/navfuse-io/src/batch_table.rs), with the same types.
 COLUMNS = [
     "log",
     "duration_s",
@@ -30,6 +31,19 @@ COLUMNS = [
     "error",
     "solution",
 ]
+
+#: The integer columns (nullable: a failed log's row holds nulls).
+_INT_COLUMNS = ("imu_samples", "gnss_used", "gnss_rejected", "gnss_resets", "covariance_resets")
+_FLOAT_COLUMNS = ("duration_s", "vs_onboard_m")
+
+
+def _schema():
+    """The Parquet schema of the summary, as the Rust batch table's."""
+    import pyarrow as pa
+
+    return pa.schema([(c, pa.int64() if c in _INT_COLUMNS else pa.float64() if c in _FLOAT_COLUMNS
+                       else pa.string()) for c in COLUMNS])
+
 
 _LOG_SUFFIXES = (".ulg", ".bin", ".tlog")
 
@@ -114,8 +128,13 @@ def replay_many(paths: Iterable[Any], config: Any = None, *, client: Any = None,
         if own is not None:
             client.close()
             own.close()
-    df = pd.DataFrame(rows, columns=COLUMNS)
-    df.to_parquet(out / "summary.parquet", index=False)
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    df = pd.DataFrame(rows, columns=COLUMNS).astype({c: "Int64" for c in _INT_COLUMNS})
+    df = df.astype({c: "float64" for c in _FLOAT_COLUMNS})
+    pq.write_table(pa.Table.from_pandas(df, schema=_schema(), preserve_index=False),
+                   out / "summary.parquet")
     return df
 
 
