@@ -352,3 +352,49 @@ def test_fleet_on_a_two_worker_local_cluster(tmp_path):
         assert len(sol) > 10 and "lat_deg" in sol.columns
     assert df.loc[df["log"] == str(corrupt), "error"].iloc[0]
     assert df["error"].isna().sum() == len(logs) - 1
+
+
+def test_fleet_table_equals_the_rust_batch_table(tmp_path):
+    """The fleet's summary.parquet and `navfuse replay LOG... --out-dir DIR`'s DIR/summary.parquet
+    (and DIR/summary.csv): the same columns and types, and row for row the same values; each
+    `solution` names its own path's file (Parquet here, CSV there), with the same rows."""
+    from navfuse import fleet
+    import pyarrow.csv as pacsv
+    import pyarrow.parquet as pq
+
+    names = ["px4_sitl_mission/px4_sitl_mission.ulg", "ap_copter_cuavv5_a/ap_copter_cuavv5_a.bin",
+             "ap_quadplane_sitl_tlog/ap_quadplane_sitl_tlog.tlog"]
+    logs = [str(shared_data() / "logs" / n) for n in names]
+    corrupt = tmp_path / "corrupt.ulg"
+    corrupt.write_bytes(b"ULog\x01\x12\x35" + bytes(range(256)) * 4)
+    logs.append(str(corrupt))
+    fleet.replay_many(logs, out_dir=tmp_path / "fleet", n_workers=2)
+    p = subprocess.run([str(cli_binary()), "-q", "replay", *logs, "--out-dir", str(tmp_path / "cli")],
+                       capture_output=True, timeout=300, text=True)
+    assert p.returncode == 0, p.stderr
+    py = pq.read_table(tmp_path / "fleet" / "summary.parquet")
+    rs = pq.read_table(tmp_path / "cli" / "summary.parquet")
+    assert py.schema.names == rs.schema.names == fleet.COLUMNS
+    assert [f.type for f in py.schema] == [f.type for f in rs.schema]
+    rs_csv = pd.read_csv(tmp_path / "cli" / "summary.csv", keep_default_na=False, na_values={
+        c: [""] for c in fleet.COLUMNS if c != "warnings"})
+    assert list(rs_csv.columns) == fleet.COLUMNS
+    py_rows, rs_rows = py.to_pylist(), rs.to_pylist()
+    assert len(py_rows) == len(rs_rows) == len(logs)
+    for k, (a, b) in enumerate(zip(py_rows, rs_rows)):
+        assert a["log"] == b["log"] == logs[k]
+        for c in fleet.COLUMNS:
+            if c == "solution":
+                continue
+            assert a[c] == b[c], (logs[k], c, a[c], b[c])  # floats equal to the bit, nulls None
+            want = rs_csv.iloc[k][c]
+            assert (pd.isna(want) and b[c] is None) or want == b[c], (logs[k], c, want, b[c])
+        assert (a["solution"] is None) == (b["solution"] is None) == (a["error"] is not None)
+        if a["solution"] is not None:
+            sol_py = pq.read_table(a["solution"])
+            sol_rs = pacsv.read_csv(b["solution"], convert_options=pacsv.ConvertOptions(
+                column_types={"status": "string"}, strings_can_be_null=False))
+            assert sol_py.num_rows == sol_rs.num_rows > 10
+            assert sol_py.equals(sol_rs), logs[k]
+    assert rs_rows[-1]["error"] and "corrupt.ulg" in rs_rows[-1]["error"]
+    assert all(r["error"] is None for r in rs_rows[:-1])
