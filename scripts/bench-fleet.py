@@ -1,35 +1,103 @@
 #!/usr/bin/env python3
-"""Fleet throughput on a LocalCluster of 1 and of 2 workers (issue 21): every shared log
-repeated to a batch of at least 40, `navfuse.fleet.replay_many` timed on each cluster (the
-cluster started before the clock). Usage: python scripts/bench-fleet.py [--times 4]."""
+"""Fleet throughput on a LocalCluster of 1 and of 2 workers (issue 21; goal >= 1.8x).
+
+Every log in ../shared/data/logs, repeated to a batch of at least 40 (``--times``), replayed by
+``navfuse.fleet.replay_many`` on a LocalCluster of single-threaded worker processes
+(``processes=True``, 1 thread each: a task is one log on one core; the tasks release the GIL,
+and each returns only its summary row, the solution going to disk, so no array crosses the
+scheduler). What is kept out of the clock: starting the cluster, and each worker's first
+import of navfuse and pyarrow and its first replay (``client.run`` of one log on every
+worker before timing). Each cluster size runs ``--repeat`` times; the best and the median
+wall time are printed with the load average (the machine is shared), the tasks' own compute
+time from Dask's task stream (so the overhead of scheduling shows), and the same batch replayed
+in this process without Dask (``fleet.replay_one`` in a loop) as the one-core reference.
+The workers' CPU time (all their threads, ``time.process_time`` on each) over the wall time
+says how many cores the cluster actually obtained: on a shared machine the wall-time speed-up
+is bounded by that, not by Dask.
+
+Usage: python scripts/bench-fleet.py [--times 4] [--repeat 3] [--out-rate HZ]
+"""
 
 import argparse
+import os
+import statistics
 import tempfile
 import time
 from pathlib import Path
 
-from dask.distributed import Client, LocalCluster
+from dask.distributed import Client, LocalCluster, get_task_stream
 
 from navfuse import fleet
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def warm(log: str, out_dir: str) -> None:
+    """On a worker: the imports and one replay, outside the clock."""
+    fleet.replay_one(log, out_dir, None, None, 99999)
+
+
+def load() -> str:
+    return "load average " + " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def cpu_s(client) -> float:
+    """The CPU time (s) the worker processes have used so far (all their threads)."""
+    return sum(client.run(time.process_time).values())
+
+
+def compute_s(stream) -> float:
+    """The tasks' compute time (s) in a Dask task stream."""
+    return sum(ss["stop"] - ss["start"] for t in stream for ss in t.get("startstops", ())
+               if ss.get("action") == "compute")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--times", type=int, default=4)
+    ap.add_argument("--times", type=int, default=4, help="repeat the shared logs this often")
+    ap.add_argument("--repeat", type=int, default=3, help="timed runs per cluster size")
+    ap.add_argument("--out-rate", type=float, default=None, help="output rate (Hz)")
     a = ap.parse_args()
-    logs = fleet._logs([ROOT.parent / "shared" / "data" / "logs"]) * a.times
+    shared = fleet._logs([ROOT.parent / "shared" / "data" / "logs"])
+    logs = shared * a.times
+    print(f"{len(logs)} logs ({len(shared)} shared x {a.times}), out rate "
+          f"{a.out_rate or 'the IMU rate'}; {os.cpu_count()} cores; {load()}")
+
+    with tempfile.TemporaryDirectory() as out:
+        warm(shared[0], out)
+        walls = []
+        for _ in range(a.repeat):
+            t0 = time.perf_counter()
+            for k, p in enumerate(logs):
+                fleet.replay_one(p, out, None, a.out_rate, k)
+            walls.append(time.perf_counter() - t0)
+        print(f"no Dask, this process: best {min(walls):.2f} s, median "
+              f"{statistics.median(walls):.2f} s; {load()}")
+
+    best = {}
     for workers in (1, 2):
         with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                          dashboard_address=None) as cluster, Client(cluster) as client, \
-                tempfile.TemporaryDirectory() as out:
-            client.submit(sum, [1]).result()  # workers up
-            t0 = time.perf_counter()
-            df = fleet.replay_many(logs, client=client, out_dir=out)
-            wall = time.perf_counter() - t0
-            print(f"{workers} worker(s): {len(df)} logs in {wall:.2f} s ({len(df) / wall:.1f} logs/s), "
-                  f"{df['error'].isna().sum()} replayed")
+                          dashboard_address=None) as cluster, Client(cluster) as client:
+            walls, computes, cpus = [], [], []
+            for _ in range(a.repeat):
+                with tempfile.TemporaryDirectory() as out:
+                    client.run(warm, shared[0], out)
+                    c0 = cpu_s(client)
+                    with get_task_stream(client) as ts:
+                        t0 = time.perf_counter()
+                        df = fleet.replay_many(logs, client=client, out_dir=out,
+                                               out_rate_hz=a.out_rate)
+                        walls.append(time.perf_counter() - t0)
+                    cpus.append(cpu_s(client) - c0)
+                    computes.append(compute_s(ts.data))
+                    assert df["error"].isna().all(), df[df["error"].notna()]
+            best[workers] = min(walls)
+            print(f"{workers} worker(s): best {min(walls):.2f} s, median "
+                  f"{statistics.median(walls):.2f} s ({len(logs) / min(walls):.1f} logs/s); "
+                  f"tasks' wall {statistics.median(computes):.2f} s, workers' CPU "
+                  f"{statistics.median(cpus):.2f} s (CPU obtained: "
+                  f"{statistics.median(cpus) / statistics.median(walls):.2f} cores); {load()}")
+    print(f"speed-up 2 vs 1 worker (best wall times): {best[1] / best[2]:.2f}x")
 
 
 if __name__ == "__main__":
