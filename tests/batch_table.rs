@@ -53,7 +53,12 @@ fn parquet_rows(path: &std::path::Path) -> (Vec<String>, Vec<Vec<Value>>) {
 /// column, whose empty text is a value in both).
 fn csv_rows(path: &std::path::Path, like: &[Vec<Value>]) -> (Vec<String>, Vec<Vec<Value>>) {
     let mut r = csv::Reader::from_path(path).expect("summary.csv");
-    let names = r.headers().expect("header").iter().map(String::from).collect();
+    let names = r
+        .headers()
+        .expect("header")
+        .iter()
+        .map(String::from)
+        .collect();
     let rows = r
         .records()
         .zip(like)
@@ -97,7 +102,12 @@ fn batch_writes_the_summary_table_as_csv_and_parquet() {
     let out = dir.join("out");
     let mut args = vec!["replay", "-q"];
     args.extend(logs.iter().map(|p| p.to_str().expect("utf-8 path")));
-    args.extend(["--out-dir", out.to_str().expect("utf-8 path"), "--out-rate", "10"]);
+    args.extend([
+        "--out-dir",
+        out.to_str().expect("utf-8 path"),
+        "--out-rate",
+        "10",
+    ]);
     let printed = navfuse_ok(&args);
 
     let (names, rows) = parquet_rows(&out.join("summary.parquet"));
@@ -116,11 +126,16 @@ fn batch_writes_the_summary_table_as_csv_and_parquet() {
     for ((log, row), line) in logs.iter().zip(&rows).zip(&printed) {
         let log = log.to_str().expect("utf-8 path");
         assert_eq!(row[0], Value::Text(log.to_string()));
-        let rest = line.strip_prefix(log).expect("the printed row starts with its log");
+        let rest = line
+            .strip_prefix(log)
+            .expect("the printed row starts with its log");
         if let Value::Text(e) = &row[9] {
             // A failed log: its error as printed, nulls for the figures and the solution.
             assert_eq!(rest.trim(), format!("error: {e}"), "{log}");
-            assert!(row[1..8].iter().all(|v| *v == Value::Null), "{log}: {row:?}");
+            assert!(
+                row[1..8].iter().all(|v| *v == Value::Null),
+                "{log}: {row:?}"
+            );
             assert_eq!(row[8], Value::Text(String::new()));
             assert_eq!(row[10], Value::Null);
             continue;
@@ -155,7 +170,12 @@ fn batch_writes_the_summary_table_as_csv_and_parquet() {
         assert_eq!(row[9], Value::Null);
     }
     // The three shared logs replayed; the onboard estimate of each compared.
-    assert!(rows[..3].iter().all(|r| matches!(r[7], Value::Float(m) if m < 20.0)), "{rows:?}");
+    assert!(
+        rows[..3]
+            .iter()
+            .all(|r| matches!(r[7], Value::Float(m) if m < 20.0)),
+        "{rows:?}"
+    );
     let error = |k: usize| match &rows[k][9] {
         Value::Text(e) => e.clone(),
         v => panic!("row {k}: {v:?}"),

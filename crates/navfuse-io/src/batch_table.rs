@@ -182,7 +182,9 @@ pub fn write_parquet<W: Write + Send>(out: W, rows: &[BatchSummaryRow]) -> std::
             "BYTE_ARRAY" => col
                 .typed::<ByteArrayType>()
                 .write_batch(&texts, Some(&defs), None),
-            "INT64" => col.typed::<Int64Type>().write_batch(&ints, Some(&defs), None),
+            "INT64" => col
+                .typed::<Int64Type>()
+                .write_batch(&ints, Some(&defs), None),
             _ => col
                 .typed::<DoubleType>()
                 .write_batch(&floats, Some(&defs), None),
@@ -212,6 +214,7 @@ pub fn write_tables(dir: &Path, rows: &[BatchSummaryRow]) -> std::io::Result<()>
 pub const TABLE_STEM: &str = "summary";
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
     use parquet::file::reader::{FileReader, SerializedFileReader};
@@ -280,7 +283,11 @@ mod tests {
         let fields = reader.metadata().file_metadata().schema().get_fields();
         let names: Vec<&str> = fields.iter().map(|f| f.name()).collect();
         assert_eq!(names, COLUMNS);
-        let got: Vec<_> = reader.get_row_iter(None).unwrap().map(Result::unwrap).collect();
+        let got: Vec<_> = reader
+            .get_row_iter(None)
+            .unwrap()
+            .map(Result::unwrap)
+            .collect();
         assert_eq!(got.len(), 3);
         assert_eq!(got[0].get_string(0).unwrap(), "a/one.ulg");
         assert_eq!(got[0].get_double(1).unwrap(), 31.123456789012345);

@@ -27,7 +27,10 @@ pub fn summary_row(r: &BatchRow) -> BatchSummaryRow {
                 warnings: s
                     .trouble()
                     .into_iter()
-                    .map(|w| w.strip_prefix("warning: ").map_or(w.clone(), str::to_string))
+                    .map(|w| {
+                        w.strip_prefix("warning: ")
+                            .map_or(w.clone(), str::to_string)
+                    })
                     .collect(),
                 solution: r.solution.display().to_string(),
             }),
