@@ -5,10 +5,10 @@ Every log in ../shared/data/logs, repeated to a batch of at least 40 (``--times`
 ``navfuse.fleet.replay_many`` on a LocalCluster of single-threaded worker processes
 (``processes=True``, 1 thread each: a task is one log on one core; the tasks release the GIL,
 and each returns only its summary row, the solution going to disk, so no array crosses the
-scheduler). What is kept out of the clock: starting the cluster, and each worker's first
+scheduler). What is kept out of the clock: starting the cluster, a first small batch, and each worker's first
 import of navfuse and pyarrow and its first replay (``client.run`` of one log on every
-worker before timing). Each cluster size runs ``--repeat`` times; the best and the median
-wall time are printed with the load average (the machine is shared), the tasks' own compute
+worker before timing). Both cluster sizes are up at once and their runs alternate, ``--repeat`` times each; the
+best and the median wall time are printed with the load average (the machine is shared), the tasks' own compute
 time from Dask's task stream (so the overhead of scheduling shows), and the same batch replayed
 in this process without Dask (``fleet.replay_one`` in a loop) as the one-core reference.
 The workers' CPU time (all their threads, ``time.process_time`` on each) over the wall time
@@ -34,7 +34,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def warm(log: str, out_dir: str) -> None:
     """On a worker: the imports and one replay, outside the clock."""
-    fleet.replay_one(log, out_dir, None, None, 99999)
+    fleet.replay_one(log, out_dir, None, None, 90000 + os.getpid() % 10000)  # one per worker
 
 
 def load() -> str:
@@ -74,12 +74,22 @@ def main() -> None:
         print(f"no Dask, this process: best {min(walls):.2f} s, median "
               f"{statistics.median(walls):.2f} s; {load()}")
 
-    best = {}
-    for workers in (1, 2):
-        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                          dashboard_address=None) as cluster, Client(cluster) as client:
-            walls, computes, cpus = [], [], []
-            for _ in range(a.repeat):
+    # Both clusters up at once and the runs alternated (1, 2, 1, 2, ...), so that the two
+    # sizes see the same load from the machine's other users; the speed-up is the median of
+    # the per-pair ratios, and the ratio of the best times.
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as c1, Client(c1) as client1, \
+            LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                         dashboard_address=None) as c2, Client(c2) as client2:
+        clients = {1: client1, 2: client2}
+        walls = {1: [], 2: []}
+        computes = {1: [], 2: []}
+        cpus = {1: [], 2: []}
+        for client in clients.values():  # this process's first batch (imports), untimed
+            with tempfile.TemporaryDirectory() as out:
+                fleet.replay_many(shared[:2], client=client, out_dir=out)
+        for _ in range(a.repeat):
+            for workers, client in clients.items():
                 with tempfile.TemporaryDirectory() as out:
                     client.run(warm, shared[0], out)
                     c0 = cpu_s(client)
@@ -87,18 +97,21 @@ def main() -> None:
                         t0 = time.perf_counter()
                         df = fleet.replay_many(logs, client=client, out_dir=out,
                                                out_rate_hz=a.out_rate)
-                        walls.append(time.perf_counter() - t0)
-                    cpus.append(cpu_s(client) - c0)
-                    computes.append(compute_s(ts.data))
+                        walls[workers].append(time.perf_counter() - t0)
+                    cpus[workers].append(cpu_s(client) - c0)
+                    computes[workers].append(compute_s(ts.data))
                     assert df["error"].isna().all(), df[df["error"].notna()]
-            best[workers] = min(walls)
-            print(f"{workers} worker(s): best {min(walls):.2f} s, median "
-                  f"{statistics.median(walls):.2f} s ({len(logs) / min(walls):.1f} logs/s); "
-                  f"tasks' wall {statistics.median(computes):.2f} s, workers' CPU "
-                  f"{statistics.median(cpus):.2f} s (CPU obtained: "
-                  f"{statistics.median(cpus) / statistics.median(walls):.2f} cores); {load()}")
-    print(f"speed-up 2 vs 1 worker (best wall times): {best[1] / best[2]:.2f}x")
-
+        for workers in (1, 2):
+            w = walls[workers]
+            print(f"{workers} worker(s): best {min(w):.2f} s, median {statistics.median(w):.2f} s "
+                  f"({len(logs) / min(w):.1f} logs/s); tasks' wall "
+                  f"{statistics.median(computes[workers]):.2f} s, workers' CPU "
+                  f"{statistics.median(cpus[workers]):.2f} s (CPU obtained: "
+                  f"{statistics.median(cpus[workers]) / statistics.median(w):.2f} cores)")
+    pairs = [one / two for one, two in zip(walls[1], walls[2])]
+    print(f"speed-up 2 vs 1 worker: median of {len(pairs)} alternated pairs "
+          f"{statistics.median(pairs):.2f}x (pairs {', '.join(f'{p:.2f}' for p in pairs)}), "
+          f"best times {min(walls[1]) / min(walls[2]):.2f}x; {load()}")
 
 if __name__ == "__main__":
     main()

@@ -78,8 +78,10 @@ def replay_one(path: str, out_dir: str, config: Optional[str] = None,
     csv = work / f"{Path(path).stem}.csv"
     if row.get("error") is None and csv.exists():
         parquet = Path(out_dir) / f"{name}.parquet"
-        table = pacsv.read_csv(csv, convert_options=pacsv.ConvertOptions(
-            column_types={"status": "string"}, strings_can_be_null=False))
+        # One thread: a task is one log on one core (the workers are the parallelism).
+        table = pacsv.read_csv(csv, read_options=pacsv.ReadOptions(use_threads=False),
+                               convert_options=pacsv.ConvertOptions(
+                                   column_types={"status": "string"}, strings_can_be_null=False))
         pq.write_table(table, parquet)
         row["solution"] = str(parquet)
     if csv.exists():
@@ -100,7 +102,7 @@ def replay_many(paths: Iterable[Any], config: Any = None, *, client: Any = None,
     None for a ``LocalCluster`` of ``n_workers`` single-threaded worker processes. Writes each
     solution and ``summary.parquet`` to ``out_dir``; returns the summary as a DataFrame."""
     import pandas as pd
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client, LocalCluster, wait
 
     logs = _logs(paths)
     out = Path(out_dir)
@@ -114,16 +116,27 @@ def replay_many(paths: Iterable[Any], config: Any = None, *, client: Any = None,
     elif isinstance(client, str):
         client = Client(client)
     try:
-        futures = [client.submit(replay_one, p, str(out.resolve()), cfg, out_rate_hz, k, pure=False)
-                   for k, p in enumerate(logs)]
+        # One message for the batch (client.map) and one for the rows (gather), rather than
+        # a scheduler round trip per log and per row: the scheduler's cost per log was about a
+        # third of a small log's replay. The rows are small; solutions stay on disk.
+        futures = client.map(replay_one, logs, [str(out.resolve())] * len(logs),
+                             [cfg] * len(logs), [out_rate_hz] * len(logs), range(len(logs)),
+                             pure=False)
+        wait(futures)
+        done = [f for f in futures if f.status == "finished"]
+        results = dict(zip((f.key for f in done), client.gather(done)))
         rows = []
         for p, f in zip(logs, futures):
-            try:
-                rows.append(f.result())
-            except Exception as e:  # a worker lost: the row says so
-                r = {c: None for c in COLUMNS}
-                r.update(log=p, warnings="", error=f"task failed: {e}")
-                rows.append(r)
+            if f.key in results:
+                rows.append(results[f.key])
+                continue
+            try:  # a task that raised, or a worker lost: the row says so
+                e = f.exception()
+            except Exception as lost:
+                e = lost
+            r = {c: None for c in COLUMNS}
+            r.update(log=p, warnings="", error=f"task failed: {e}")
+            rows.append(r)
     finally:
         if own is not None:
             client.close()
