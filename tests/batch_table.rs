@@ -94,11 +94,12 @@ fn batch_writes_the_summary_table_as_csv_and_parquet() {
     let mut bytes = b"ULog\x01\x12\x35".to_vec();
     bytes.extend((0..1024).map(|k| (k % 256) as u8));
     std::fs::write(&corrupt, bytes).expect("test I/O");
-    // A log whose solution would be the table: refused, its row says why.
+    // A log whose solution would be the table, and the same log twice: each its own solution.
     let clash = dir.join("summary.ulg");
     std::fs::copy(&logs[0], &clash).expect("test I/O");
     logs.push(corrupt.clone());
     logs.push(clash.clone());
+    logs.push(logs[1].clone());
     let out = dir.join("out");
     let mut args = vec!["replay", "-q"];
     args.extend(logs.iter().map(|p| p.to_str().expect("utf-8 path")));
@@ -169,17 +170,28 @@ fn batch_writes_the_summary_table_as_csv_and_parquet() {
         assert!(std::path::Path::new(sol).is_file(), "{sol}");
         assert_eq!(row[9], Value::Null);
     }
-    // The three shared logs replayed; the onboard estimate of each compared.
+    // The shared logs replayed; the onboard estimate of each compared.
+    let ok = [0, 1, 2, 4, 5];
     assert!(
-        rows[..3]
-            .iter()
-            .all(|r| matches!(r[7], Value::Float(m) if m < 20.0)),
+        ok.iter()
+            .all(|&k| matches!(rows[k][7], Value::Float(m) if m < 20.0)),
         "{rows:?}"
     );
-    let error = |k: usize| match &rows[k][9] {
-        Value::Text(e) => e.clone(),
+    match &rows[3][9] {
+        Value::Text(e) => assert!(e.contains("corrupt.ulg"), "{e}"),
+        v => panic!("the corrupt log: {v:?}"),
+    }
+    let solution = |k: usize| match &rows[k][10] {
+        Value::Text(s) => PathBuf::from(s),
         v => panic!("row {k}: {v:?}"),
     };
-    assert!(error(3).contains("corrupt.ulg"), "{}", error(3));
-    assert!(error(4).contains("batch summary table"), "{}", error(4));
+    assert_eq!(solution(4), out.join("summary-2.csv"));
+    assert_eq!(solution(5), out.join("ap_copter_cuavv5_a-2.csv"));
+    // The same log twice: the same solution, in two files.
+    assert_eq!(
+        std::fs::read(solution(1)).expect("solution"),
+        std::fs::read(solution(5)).expect("solution")
+    );
+    // The row of summary.ulg equals that of the log it copies, but for the names.
+    assert_eq!(rows[4][1..10], rows[0][1..10]);
 }

@@ -6,7 +6,8 @@
 use crate::logs::BatchRow;
 use anyhow::{Context, Result};
 use navfuse_io::batch_table::{self, BatchFigures, BatchSummaryRow, TABLE_STEM};
-use std::path::Path;
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
 
 /// A batch row as a table row: the figures the CLI prints (duration, IMU samples, GNSS used
 /// and rejected, agreement with the onboard estimate) plus the resets and the warnings, or
@@ -46,14 +47,47 @@ pub fn write_tables(dir: &Path, rows: &[BatchRow]) -> Result<()> {
         .with_context(|| format!("writing the batch summary table in {}", dir.display()))
 }
 
-/// A log's solution file must not be one of the tables (a log named `summary.*`).
-pub fn refuse_table_name(solution: &Path) -> Result<()> {
-    if solution.file_stem().is_some_and(|s| s == TABLE_STEM) {
-        anyhow::bail!(
-            "its solution {} would be overwritten by the batch summary table: rename the log \
-             or replay it on its own",
-            solution.display()
+/// Each log's solution file in `dir`: `NAME.csv` after the log's file stem, or `NAME-2.csv`,
+/// `NAME-3.csv`, ... when an earlier log of the batch took that name (the same log given twice,
+/// or two folders' `log.ulg`) or it is the summary table's, so that no solution is written
+/// over by another or by the table.
+pub fn solution_files(dir: &Path, logs: &[PathBuf]) -> Vec<PathBuf> {
+    let mut taken: HashSet<String> = [format!("{TABLE_STEM}.csv")].into();
+    logs.iter()
+        .map(|f| {
+            let stem = f
+                .file_stem()
+                .map_or_else(|| "log".into(), |s| s.to_string_lossy().into_owned());
+            let mut name = format!("{stem}.csv");
+            let mut k = 2;
+            while taken.contains(&name) {
+                name = format!("{stem}-{k}.csv");
+                k += 1;
+            }
+            taken.insert(name.clone());
+            dir.join(name)
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn solution_files_are_distinct_and_never_the_table() {
+        let logs: Vec<PathBuf> = ["a/x.ulg", "b/x.ulg", "x-2.bin", "summary.tlog", "y"]
+            .iter()
+            .map(PathBuf::from)
+            .collect();
+        let got = solution_files(Path::new("out"), &logs);
+        let names: Vec<_> = got
+            .iter()
+            .map(|p| p.strip_prefix("out").expect("in out").display().to_string())
+            .collect();
+        assert_eq!(
+            names,
+            ["x.csv", "x-2.csv", "x-2-2.csv", "summary-2.csv", "y.csv"]
         );
     }
-    Ok(())
 }

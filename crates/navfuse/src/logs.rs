@@ -644,7 +644,8 @@ pub struct BatchRow {
 }
 
 /// `navfuse replay LOG... --out-dir DIR`: every log (or every log in a directory) in
-/// parallel, each solution written to DIR/<name>.csv.
+/// parallel, each solution written to DIR/<name>.csv (DIR/<name>-2.csv ... for a name taken,
+/// see [`crate::batch::solution_files`]).
 pub fn batch(args: &ReplayArgs) -> Result<Vec<BatchRow>> {
     use rayon::prelude::*;
     let mut files = Vec::new();
@@ -671,20 +672,17 @@ pub fn batch(args: &ReplayArgs) -> Result<Vec<BatchRow>> {
         );
         pb
     });
+    let outs = crate::batch::solution_files(dir, &files);
     let rows = files
         .par_iter()
-        .map(|f| {
-            let name = f
-                .file_stem()
-                .map_or_else(|| "log".into(), |s| s.to_string_lossy().into_owned());
-            let out = dir.join(format!("{name}.csv"));
+        .zip(outs)
+        .map(|(f, out)| {
             let result = (|| {
                 let mut inputs = vec![("LOG", f.as_path())];
                 if let Some(c) = &args.config {
                     inputs.push(("--config", c.as_path()));
                 }
                 crate::output::refuse_overwrite(&inputs, &[("--out-dir", &out)])?;
-                crate::batch::refuse_table_name(&out)?;
                 let data = read(f)?;
                 let mut a = args.clone();
                 a.quiet = true;
