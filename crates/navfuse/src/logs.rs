@@ -637,11 +637,14 @@ pub fn agreement_by_segment(
 /// One row of the batch table.
 pub struct BatchRow {
     pub log: String,
+    /// The solution file it was given (written when `result` is Ok).
+    pub solution: std::path::PathBuf,
     pub result: Result<(Summary, Option<Score>)>,
 }
 
 /// `navfuse replay LOG... --out-dir DIR`: every log (or every log in a directory) in
-/// parallel, each solution written to DIR/<name>.csv.
+/// parallel, each solution written to DIR/<name>.csv (DIR/<name>-2.csv ... for a name taken,
+/// see [`crate::batch::solution_files`]).
 pub fn batch(args: &ReplayArgs) -> Result<Vec<BatchRow>> {
     use rayon::prelude::*;
     let mut files = Vec::new();
@@ -668,13 +671,11 @@ pub fn batch(args: &ReplayArgs) -> Result<Vec<BatchRow>> {
         );
         pb
     });
+    let outs = crate::batch::solution_files(dir, &files);
     let rows = files
         .par_iter()
-        .map(|f| {
-            let name = f
-                .file_stem()
-                .map_or_else(|| "log".into(), |s| s.to_string_lossy().into_owned());
-            let out = dir.join(format!("{name}.csv"));
+        .zip(outs)
+        .map(|(f, out)| {
             let result = (|| {
                 let mut inputs = vec![("LOG", f.as_path())];
                 if let Some(c) = &args.config {
@@ -693,6 +694,7 @@ pub fn batch(args: &ReplayArgs) -> Result<Vec<BatchRow>> {
             }
             BatchRow {
                 log: f.display().to_string(),
+                solution: out,
                 result,
             }
         })
