@@ -452,6 +452,24 @@ pub struct NavigatorParams {
 }
 
 impl NavigatorParams {
+    /// These IMU noises, every aiding section at its default, no innovation log.
+    pub fn with_imu(imu: ImuNoise) -> Self {
+        NavigatorParams {
+            imu,
+            gnss: Default::default(),
+            heading: Default::default(),
+            zupt: Default::default(),
+            quality: Default::default(),
+            faults: Default::default(),
+            mag: Default::default(),
+            nhc: Default::default(),
+            odo: Default::default(),
+            baro: Default::default(),
+            cal: Default::default(),
+            record_innovations: false,
+        }
+    }
+
     /// Error-state size: the IMU model's, plus the calibration block when enabled.
     pub fn state_count(&self) -> usize {
         self.imu.state_count()

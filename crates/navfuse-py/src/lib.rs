@@ -648,5 +648,7 @@ fn _navfuse(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(evaluate_files, m)?)?;
     m.add_class::<Stream>()?;
     m.add_function(wrap_pyfunction!(batch_row, m)?)?;
+    // The summary table's columns, from the one list the Rust batch writes.
+    m.add("BATCH_COLUMNS", navfuse_io::batch_table::COLUMNS.to_vec())?;
     Ok(())
 }

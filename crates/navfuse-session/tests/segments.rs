@@ -13,29 +13,16 @@ const DT: f64 = 0.01;
 
 fn params(smooth: Option<f64>, q_bs: Option<UnitQuaternion<f64>>) -> SessionParams {
     let gm = |std: f64| Drift::GaussMarkov { std, tau_s: 300.0 };
-    let nav = NavigatorParams {
-        imu: ImuNoise {
-            gyro_arw: 1e-4,
-            accel_vrw: 1e-3,
-            gyro_bias: gm(1e-5),
-            accel_bias: gm(1e-3),
-            gyro_bias_initial_std: None,
-            accel_bias_initial_std: None,
-            gyro_scale: None,
-            accel_scale: None,
-        },
-        gnss: Default::default(),
-        zupt: Default::default(),
-        quality: Default::default(),
-        faults: Default::default(),
-        mag: Default::default(),
-        heading: Default::default(),
-        nhc: Default::default(),
-        odo: Default::default(),
-        baro: Default::default(),
-        cal: Default::default(),
-        record_innovations: false,
-    };
+    let nav = NavigatorParams::with_imu(ImuNoise {
+        gyro_arw: 1e-4,
+        accel_vrw: 1e-3,
+        gyro_bias: gm(1e-5),
+        accel_bias: gm(1e-3),
+        gyro_bias_initial_std: None,
+        accel_bias_initial_std: None,
+        gyro_scale: None,
+        accel_scale: None,
+    });
     let initial = Initial {
         nav: NavState {
             lat_rad: LAT,

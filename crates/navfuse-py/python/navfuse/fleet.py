@@ -17,20 +17,9 @@ from typing import Any, Iterable, List, Optional
 from . import _navfuse
 
 #: The summary table's columns, in order: those of `navfuse replay LOG... --out-dir DIR`'s
-#: DIR/summary.parquet (crates/navfuse-io/src/batch_table.rs), with the same types.
-COLUMNS = [
-    "log",
-    "duration_s",
-    "imu_samples",
-    "gnss_used",
-    "gnss_rejected",
-    "gnss_resets",
-    "covariance_resets",
-    "vs_onboard_m",
-    "warnings",
-    "error",
-    "solution",
-]
+#: DIR/summary.parquet, from the list the Rust batch table writes
+#: (crates/navfuse-io/src/batch_table.rs), with the same types.
+COLUMNS = list(_navfuse.BATCH_COLUMNS)
 
 #: The integer columns (nullable: a failed log's row holds nulls).
 _INT_COLUMNS = ("imu_samples", "gnss_used", "gnss_rejected", "gnss_resets", "covariance_resets")
