@@ -446,6 +446,37 @@ fn car_mems_through_ros_bags_replays_like_the_csv() {
         )) && text.contains("setup gnss.lever_arm_m: from the bag"),
         "{text}"
     );
+    let (csv_sol, want) = car_mems_csv_replay(&d, &cfg, &dir);
+    let mut first_bag: Option<Vec<navfuse_io::TrajectoryRow>> = None;
+    for bag in [&bag1, &mcap_path, &db3] {
+        let sol = assert_replays_like_the_csv(bag, &cfg, &dir, &csv_sol, &want);
+        match &first_bag {
+            None => first_bag = Some(sol),
+            Some(f) => assert_eq!(f, &sol, "{}: not the rows of the ROS 1 bag", bag.display()),
+        }
+    }
+}
+
+/// The summary's GNSS, zero-velocity and zero-rate count lines.
+fn aid_counts(s: &str) -> Vec<String> {
+    s.lines()
+        .filter(|l| {
+            l.starts_with("gnss position:")
+                || l.starts_with("gnss velocity:")
+                || l.starts_with("zero-velocity")
+                || l.starts_with("zero-rate")
+        })
+        .map(str::to_string)
+        .collect()
+}
+
+/// The CSV replay of the car_mems set `d` with `cfg` at 10 Hz: its solution and its count
+/// lines.
+fn car_mems_csv_replay(
+    d: &std::path::Path,
+    cfg: &std::path::Path,
+    dir: &std::path::Path,
+) -> (Vec<navfuse_io::TrajectoryRow>, Vec<String>) {
     let csv_out = dir.join("csv.csv");
     let r = navfuse(&[
         "replay",
@@ -461,66 +492,120 @@ fn car_mems_through_ros_bags_replays_like_the_csv() {
         "10",
     ]);
     assert!(r.ok, "{}", r.stderr);
-    let counts = |s: &str| -> Vec<String> {
-        s.lines()
-            .filter(|l| {
-                l.starts_with("gnss position:")
-                    || l.starts_with("gnss velocity:")
-                    || l.starts_with("zero-velocity")
-                    || l.starts_with("zero-rate")
-            })
-            .map(str::to_string)
-            .collect()
+    let (sol, _) = navfuse_io::solution::read(&csv_out).unwrap();
+    (sol, aid_counts(&format!("{}{}", r.stdout, r.stderr)))
+}
+
+/// `navfuse replay BAG` of the car_mems set with `cfg` at 10 Hz agrees with its CSV replay
+/// `csv_sol` / `want` (counts): the same rows and times, positions within 1 mm, attitude
+/// within 0.001 deg, the same count lines, the sensors' frames from /tf_static. Its rows.
+fn assert_replays_like_the_csv(
+    bag: &std::path::Path,
+    cfg: &std::path::Path,
+    dir: &std::path::Path,
+    csv_sol: &[navfuse_io::TrajectoryRow],
+    want: &[String],
+) -> Vec<navfuse_io::TrajectoryRow> {
+    let out = dir.join("bag.csv");
+    let r = navfuse(&[
+        "replay",
+        "--config",
+        cfg.to_str().unwrap(),
+        bag.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--out-rate",
+        "10",
+    ]);
+    assert!(r.ok, "{}: {}", bag.display(), r.stderr);
+    let text = format!("{}{}", r.stdout, r.stderr);
+    let (sol, _) = navfuse_io::solution::read(&out).unwrap();
+    assert_eq!(sol.len(), csv_sol.len(), "{}", bag.display());
+    let (r_m, r_n) = navfuse_core::wgs84::radii(37.4 * DEG);
+    let (mut dp, mut da) = (0.0f64, 0.0f64);
+    for (a, b) in sol.iter().zip(csv_sol) {
+        assert!((a.t_s - b.t_s).abs() < 1e-9);
+        let dn = (a.lat_rad - b.lat_rad) * r_m;
+        let de = (a.lon_rad - b.lon_rad) * r_n * a.lat_rad.cos();
+        dp = dp.max((dn * dn + de * de + (a.height_m - b.height_m).powi(2)).sqrt());
+        let (ra, rb) = (a.rpy_rad.unwrap(), b.rpy_rad.unwrap());
+        for k in 0..3 {
+            da = da.max(navfuse_core::wgs84::wrap_pi(ra[k] - rb[k]).abs() / DEG);
+        }
+    }
+    println!(
+        "{}: {} rows, largest position difference {dp:.2e} m, attitude {da:.2e} deg",
+        bag.display(),
+        sol.len()
+    );
+    assert!(
+        text.contains(
+            "setup imu.mounting_rpy_deg: from the bag (/tf_static base_link -> imu_link)"
+        ) && text.contains(
+            "setup gnss.lever_arm_m: from the bag (/tf_static base_link -> gps and -> imu_link)"
+        ),
+        "{text}"
+    );
+    assert_eq!(aid_counts(&text), want, "{}: {text}", bag.display());
+    assert!(dp < 1e-3 && da < 1e-3, "{}: {dp} m {da} deg", bag.display());
+    sol
+}
+
+/// A venv with Python's `rosbags` (made once per target dir), or why not.
+fn rosbags_python() -> Result<std::path::PathBuf, String> {
+    common::python_venv("rosbags-venv", "rosbags, numpy", &["rosbags"])
+}
+
+/// Round trip through an independent tool: tests/scripts/write_rosbags.py writes the
+/// car_mems set with Python's `rosbags` (its own type stores and serialisers: CDR into a
+/// ROS 2 bag with MCAP storage and one with SQLite3 storage, ROS 1 into a v2.0 bag with lz4
+/// chunks; FLU/ENU, NavSatFix with its covariance, TwistWithCovarianceStamped velocity, both
+/// sensor frames in one /tf_static message), and each replays like the CSV: within 1 mm and
+/// 0.001 deg with the same counts (measured: identical rows).
+#[test]
+fn car_mems_written_by_python_rosbags_replays_like_the_csv() {
+    let Some(data) = shared_data() else { return };
+    let d = data.join("gnss-ins-sim/car_mems");
+    let python = match rosbags_python() {
+        Ok(p) => p,
+        Err(why) => {
+            println!("skipped: {why}");
+            return;
+        }
     };
-    let want = counts(&format!("{}{}", r.stdout, r.stderr));
-    let mut first_bag: Option<Vec<navfuse_io::TrajectoryRow>> = None;
-    let (csv_sol, _) = navfuse_io::solution::read(&csv_out).unwrap();
-    let csv_sol_all = csv_sol.len();
-    for bag in [&bag1, &mcap_path, &db3] {
-        let out = dir.join("bag.csv");
-        let r = navfuse(&[
-            "replay",
-            "--config",
-            cfg.to_str().unwrap(),
-            bag.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--out-rate",
-            "10",
-        ]);
-        assert!(r.ok, "{}: {}", bag.display(), r.stderr);
-        let text = format!("{}{}", r.stdout, r.stderr);
-        let (sol, _) = navfuse_io::solution::read(&out).unwrap();
-        assert_eq!(sol.len(), csv_sol_all, "{}", bag.display());
-        let (r_m, r_n) = navfuse_core::wgs84::radii(37.4 * DEG);
-        let (mut dp, mut da) = (0.0f64, 0.0f64);
-        for (a, b) in sol.iter().zip(&csv_sol) {
-            assert!((a.t_s - b.t_s).abs() < 1e-9);
-            let dn = (a.lat_rad - b.lat_rad) * r_m;
-            let de = (a.lon_rad - b.lon_rad) * r_n * a.lat_rad.cos();
-            dp = dp.max((dn * dn + de * de + (a.height_m - b.height_m).powi(2)).sqrt());
-            let (ra, rb) = (a.rpy_rad.unwrap(), b.rpy_rad.unwrap());
-            for k in 0..3 {
-                da = da.max(navfuse_core::wgs84::wrap_pi(ra[k] - rb[k]).abs() / DEG);
-            }
-        }
-        println!(
-            "{}: {} rows, largest position difference {dp:.2e} m, attitude {da:.2e} deg",
-            bag.display(),
-            sol.len()
-        );
+    let dir = scratch("car-rosbags");
+    let script = common::repo().join("tests/scripts/write_rosbags.py");
+    let out = std::process::Command::new(&python)
+        .arg(&script)
+        .arg(&d)
+        .arg(dir.join("bags"))
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_str(text.trim()).unwrap();
+    println!("{j}");
+    assert_eq!(j["counts"]["/imu/data"].as_u64(), Some(64400));
+    assert_eq!(j["counts"]["/fix"].as_u64(), Some(644));
+    assert_eq!(j["counts"]["/vel"].as_u64(), Some(644));
+    let cfg = common::config("gnss-ins-sim-car-mems.toml");
+    let (csv_sol, want) = car_mems_csv_replay(&d, &cfg, &dir);
+    for kind in ["mcap", "db3", "bag"] {
+        let bag = std::path::PathBuf::from(j["bags"][kind].as_str().unwrap());
         assert!(
-            text.contains("setup imu.mounting_rpy_deg: from the bag (/tf_static base_link -> imu_link)")
-                && text.contains("setup gnss.lever_arm_m: from the bag (/tf_static base_link -> gps and -> imu_link)"),
-            "{text}"
+            bag.extension().is_some_and(|e| e == kind),
+            "{}",
+            bag.display()
         );
-        let got = counts(&text);
-        assert_eq!(got, want, "{}: {text}", bag.display());
-        assert!(dp < 1e-3 && da < 1e-3, "{}: {dp} m {da} deg", bag.display());
-        match &first_bag {
-            None => first_bag = Some(sol),
-            Some(f) => assert_eq!(f, &sol, "{}: not the rows of the ROS 1 bag", bag.display()),
-        }
+        let sol = assert_replays_like_the_csv(&bag, &cfg, &dir, &csv_sol, &want);
+        println!(
+            "{kind}: rows identical to the CSV replay's: {}",
+            sol == csv_sol
+        );
     }
 }
 
