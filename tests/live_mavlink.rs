@@ -6,7 +6,7 @@
 
 mod common;
 use common::*;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -31,6 +31,51 @@ fn pymavlink_python() -> Result<PathBuf, String> {
     python_venv("pymavlink-venv", "pymavlink", &["pymavlink"])
 }
 
+/// A free loopback UDP port.
+fn free_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .and_then(|s| s.local_addr())
+        .expect("free port")
+        .port()
+}
+
+/// A live file at `path`: the MAVLink source on `connection` asking 200 Hz IMU and 5 Hz GNSS
+/// (`extra`: more lines of that table), the reorder window, the CSV sink at 10 Hz.
+fn mavlink_live(
+    path: &Path,
+    connection: &str,
+    max_frames_per_s: f64,
+    window_s: f64,
+    extra: &str,
+    csv: &Path,
+) {
+    std::fs::write(
+        path,
+        format!(
+            "[sources.mavlink]\nconnection = \"{connection}\"\nimu_rate_hz = 200.0\n\
+             gnss_rate_hz = 5.0\nmax_frames_per_s = {max_frames_per_s:?}\n{extra}\n\
+             [merge]\nwindow_s = {window_s:?}\n\n[sinks]\ncsv = \"{}\"\nout_rate_hz = 10.0\n",
+            csv.display()
+        ),
+    )
+    .expect("live toml");
+}
+
+/// `navfuse run --config CFG --live LIVE ARGS...`, output piped.
+fn spawn_run(cfg: &Path, live: &Path, args: &[&str]) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_navfuse"))
+        .arg("run")
+        .arg("--config")
+        .arg(cfg)
+        .arg("--live")
+        .arg(live)
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("navfuse run")
+}
+
 #[test]
 fn pymavlink_drone_mems_over_udp_meets_the_offline_accuracy() {
     let Some(data) = shared_data() else { return };
@@ -43,34 +88,14 @@ fn pymavlink_drone_mems_over_udp_meets_the_offline_accuracy() {
         }
     };
     let dir = scratch("pymavlink");
-    let port = std::net::UdpSocket::bind("127.0.0.1:0")
-        .and_then(|s| s.local_addr())
-        .expect("free port")
-        .port();
+    let port = free_port();
     let sol = dir.join("sol.csv");
     let live = dir.join("live.toml");
-    std::fs::write(
-        &live,
-        format!(
-            "[sources.mavlink]\nconnection = \"udpin:127.0.0.1:{port}\"\nimu_rate_hz = 200.0\n\
-             gnss_rate_hz = 5.0\n# 20x real time: 4000 frames/s plus heartbeats\n\
-             max_frames_per_s = 20000.0\n\n[merge]\nwindow_s = 0.2\n\n\
-             [sinks]\ncsv = \"{}\"\nout_rate_hz = 10.0\n",
-            sol.display()
-        ),
-    )
-    .expect("live toml");
-    let mut run = Command::new(env!("CARGO_BIN_EXE_navfuse"))
-        .arg("run")
-        .arg("--config")
-        .arg(config("gnss-ins-sim-drone-mems.toml"))
-        .arg("--live")
-        .arg(&live)
-        .args(["--idle-stop-s", "3", "--duration-s", "120"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("navfuse run");
+    // 20x real time: 4000 frames/s plus heartbeats.
+    let udp = format!("udpin:127.0.0.1:{port}");
+    mavlink_live(&live, &udp, 20000.0, 0.2, "", &sol);
+    let cfg = config("gnss-ins-sim-drone-mems.toml");
+    let mut run = spawn_run(&cfg, &live, &["--idle-stop-s", "3", "--duration-s", "120"]);
     // Let it bind before the player starts.
     std::thread::sleep(Duration::from_millis(500));
     let script = repo().join("tests/scripts/stream_mavlink.py");
@@ -160,39 +185,18 @@ fn an_autopilot_reboot_mid_stream_starts_a_new_segment_as_the_replay_does() {
         }
     };
     let dir = scratch("pymavlink-reboot");
-    let port = std::net::UdpSocket::bind("127.0.0.1:0")
-        .and_then(|s| s.local_addr())
-        .expect("free port")
-        .port();
+    let port = free_port();
     let sol = dir.join("live.csv");
     let tlog = dir.join("stream.tlog");
     let recorded = dir.join("received.tlog");
     let live = dir.join("live.toml");
     // A wide reorder window and no frame limit: nothing of the stream may be dropped, or the
     // two runs would see different samples.
-    std::fs::write(
-        &live,
-        format!(
-            "[sources.mavlink]\nconnection = \"udpin:127.0.0.1:{port}\"\nimu_rate_hz = 200.0\n\
-             gnss_rate_hz = 5.0\nmax_frames_per_s = 100000.0\nrecord_tlog = \"{}\"\n\n\
-             [merge]\nwindow_s = 0.5\n\n[sinks]\ncsv = \"{}\"\nout_rate_hz = 10.0\n",
-            recorded.display(),
-            sol.display()
-        ),
-    )
-    .expect("live toml");
+    let udp = format!("udpin:127.0.0.1:{port}");
+    let record = format!("record_tlog = \"{}\"\n", recorded.display());
+    mavlink_live(&live, &udp, 100000.0, 0.5, &record, &sol);
     let cfg = config("gnss-ins-sim-drone-mems.toml");
-    let mut run = Command::new(env!("CARGO_BIN_EXE_navfuse"))
-        .arg("run")
-        .arg("--config")
-        .arg(&cfg)
-        .arg("--live")
-        .arg(&live)
-        .args(["--idle-stop-s", "3", "--duration-s", "120"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("navfuse run");
+    let mut run = spawn_run(&cfg, &live, &["--idle-stop-s", "3", "--duration-s", "120"]);
     std::thread::sleep(Duration::from_millis(500));
     let player = Command::new(&python)
         .arg(repo().join("tests/scripts/stream_mavlink.py"))
@@ -301,25 +305,10 @@ fn an_autopilot_reboot_mid_stream_starts_a_new_segment_as_the_replay_does() {
         let (name, file) = ("recording", &recorded);
         let again = dir.join(format!("again-{}.csv", name.len()));
         let play = dir.join(format!("play-{}.toml", name.len()));
-        std::fs::write(
-            &play,
-            format!(
-                "[sources.mavlink]\nconnection = \"tlog:{}\"\nimu_rate_hz = 200.0\n\
-                 gnss_rate_hz = 5.0\nmax_frames_per_s = 100000.0\n\n[merge]\nwindow_s = 0.5\n\n\
-                 [sinks]\ncsv = \"{}\"\nout_rate_hz = 10.0\n",
-                file.display(),
-                again.display()
-            ),
-        )
-        .expect("playback toml");
-        let out = Command::new(env!("CARGO_BIN_EXE_navfuse"))
-            .arg("run")
-            .arg("--config")
-            .arg(&cfg)
-            .arg("--live")
-            .arg(&play)
-            .args(["--duration-s", "120"])
-            .output()
+        let link = format!("tlog:{}", file.display());
+        mavlink_live(&play, &link, 100000.0, 0.5, "", &again);
+        let out = spawn_run(&cfg, &play, &["--duration-s", "120"])
+            .wait_with_output()
             .expect("navfuse run on the tlog");
         let played = String::from_utf8_lossy(&out.stdout).to_string();
         assert!(
