@@ -578,6 +578,314 @@ fn read_source<const N: usize>(
     }
 }
 
+/// The error for the solution CSV at `out`.
+fn write_err(out: &Path, e: std::io::Error) -> LiveError {
+    LiveError::Write {
+        path: out.display().to_string(),
+        source: e,
+    }
+}
+
+/// Fails if the solution CSV's directory does not exist.
+fn check_out_dir(out: &Path) -> Result<(), LiveError> {
+    // The file itself is created at the first row; its directory is checked now so that a
+    // wrong path fails before the sensors are opened.
+    let dir = match out.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        return Err(write_err(
+            out,
+            std::io::Error::new(
+                std::io::ErrorKind::NotFound,
+                format!("directory {} does not exist", dir.display()),
+            ),
+        ));
+    }
+    Ok(())
+}
+
+impl<'a> RowSinks<'a> {
+    /// The row sinks before the first row: nothing written, the state still aligning.
+    fn new<'w: 'a>(
+        csv: &'a Mutex<CsvOut>,
+        jsonl: Option<&'a mut (dyn Write + Send + 'w)>,
+        mavlink: Option<MavlinkSink>,
+        foxglove: Option<FoxgloveSink>,
+    ) -> Self {
+        RowSinks {
+            pending: Vec::new(),
+            csv,
+            json: jsonl.map(|out| JsonLines {
+                out,
+                buf: Vec::with_capacity(1024),
+                fmt: ryu::Buffer::new(),
+                failed: false,
+            }),
+            mavlink,
+            foxglove,
+            rows: 0,
+            t_first: f64::NAN,
+            t_last: f64::NAN,
+            status: Status::Aligning,
+        }
+    }
+}
+
+impl<'a, const N: usize> Core<'a, N> {
+    /// The sample path at the start: an empty reorder window for `n_sources` sources, a new
+    /// session from the plan, nothing fed.
+    fn new(
+        plan: &Plan,
+        n_sources: usize,
+        window_s: f64,
+        rate: OutputRate,
+        max_samples: Option<u64>,
+        sinks: RowSinks<'a>,
+    ) -> Result<Self, LiveError> {
+        let session = Session::<N>::new(SessionParams {
+            nav: plan.nav,
+            align: plan.align,
+            initial: plan.initial.as_ref().map(|(_, i)| *i),
+            rate,
+            edge: plan.imu_edge(),
+            smooth_grid_s: None,
+        })?;
+        Ok(Core {
+            window: ReorderWindow::new(n_sources, window_s, WINDOW_CAPACITY),
+            session,
+            sinks,
+            max_samples,
+            fed: 0,
+            last_rx: Instant::now(),
+            last_gnss_t: f64::NAN,
+            imu_in_second: 0,
+        })
+    }
+}
+
+/// What one status line shows, taken from the core under its lock.
+struct StatusSnapshot {
+    /// The newest row's time (s), NaN before the first row.
+    t: f64,
+    state: Status,
+    /// The last GNSS fix's time (s), NaN before the first fix.
+    gnss_t: f64,
+    stats: Stats,
+    /// Segments so far, the open one included.
+    segments: usize,
+    foxglove: Option<crate::foxglove::FoxgloveStats>,
+    imu_hz: f64,
+}
+
+impl StatusSnapshot {
+    /// Writes the status line (and the Foxglove line, if serving) to `w`.
+    fn write(&self, w: &mut dyn Write) {
+        let StatusSnapshot {
+            t,
+            state,
+            gnss_t,
+            stats,
+            segments,
+            foxglove,
+            imu_hz,
+        } = self;
+        // A status line that cannot be written is not worth stopping the run for.
+        // Before the first row and the first fix there is no time or age to show.
+        let t_text = if t.is_finite() {
+            format!("{t:.2} s")
+        } else {
+            "- (no solution yet)".to_string()
+        };
+        let age = t - gnss_t;
+        let age_text = if age.is_finite() {
+            format!("{age:.1} s")
+        } else {
+            "- (no fix yet)".to_string()
+        };
+        // After a reboot of the sender the segment is said: times start again.
+        let segment = if *segments > 1 {
+            format!(", segment {segments} (the sender's clock restarted)")
+        } else {
+            String::new()
+        };
+        let _ = writeln!(
+            w,
+            "live: t {t_text}, {}, gnss age {age_text}, gnss {} used / {} rejected, imu {imu_hz:.0} Hz{segment}",
+            state.as_str(),
+            stats.gnss_pos_used,
+            stats.gnss_pos_rejected,
+        );
+        if let Some(f) = foxglove {
+            let _ = writeln!(w, "live: foxglove {}", f.describe());
+        }
+    }
+}
+
+/// The once-a-second work but the status line itself: the snapshot for it, and the rows the
+/// sample path left in memory written to the CSV. `since_flush` is the time since the last one.
+fn flush<const N: usize>(
+    hub: &Hub<'_, N>,
+    csv: &Mutex<CsvOut>,
+    rows: &mut Vec<OutRow>,
+    buf: &mut Vec<(usize, Sample)>,
+    since_flush: Duration,
+) -> StatusSnapshot {
+    let mut c = lock(&hub.core);
+    let snap = StatusSnapshot {
+        t: c.sinks.t_last,
+        state: c.sinks.status,
+        gnss_t: c.last_gnss_t,
+        stats: c.stats(),
+        segments: c.session.closed().len() + 1,
+        foxglove: c.sinks.foxglove.as_ref().map(FoxgloveSink::stats),
+        imu_hz: c.imu_in_second as f64 / since_flush.as_secs_f64(),
+    };
+    c.imu_in_second = 0;
+    // Take the waiting rows; hold the CSV before letting the sample path go on, so
+    // that a spill of theirs cannot overtake these rows.
+    std::mem::swap(&mut c.sinks.pending, rows);
+    let mut csv = lock(csv);
+    drop(c);
+    csv.write_rows(rows);
+    drop(csv);
+    hub.drain(false, buf);
+    snap
+}
+
+/// The calling thread's loop while the sources run: the status line and the CSV once a second,
+/// and the stop conditions. Returns why it stopped.
+fn watch<const N: usize>(
+    hub: &Hub<'_, N>,
+    csv: &Mutex<CsvOut>,
+    threads: &[std::thread::ScopedJoinHandle<'_, Option<String>>],
+    bounds: &Bounds,
+    stop: &AtomicBool,
+    wall: Instant,
+    mut status: Option<&mut dyn Write>,
+) -> &'static str {
+    let mut rows: Vec<OutRow> = Vec::new();
+    let mut buf = Vec::new();
+    let mut last_flush = Instant::now();
+    loop {
+        if stop.load(Ordering::SeqCst) {
+            return "interrupted";
+        }
+        if bounds
+            .duration_s
+            .is_some_and(|d| wall.elapsed().as_secs_f64() >= d)
+        {
+            return "duration reached";
+        }
+        let (limit, idle_s) = {
+            let c = lock(&hub.core);
+            (c.limit_reached(), c.last_rx.elapsed().as_secs_f64())
+        };
+        // Samples handed over while this thread held the core are this thread's to run.
+        hub.drain(false, &mut buf);
+        if limit {
+            return "sample limit reached";
+        }
+        if bounds.idle_stop_s.is_some_and(|d| idle_s >= d) {
+            return "no data from any source";
+        }
+        if threads.iter().all(|t| t.is_finished()) {
+            return "all sources ended";
+        }
+        let since_flush = last_flush.elapsed();
+        if since_flush >= FLUSH_EVERY {
+            last_flush = Instant::now();
+            let snap = flush(hub, csv, &mut rows, &mut buf, since_flush);
+            if let Some(w) = status.as_mut() {
+                snap.write(&mut **w);
+            }
+            continue;
+        }
+        std::thread::park_timeout(TICK.min(FLUSH_EVERY - since_flush));
+    }
+}
+
+/// The sources as the report names them: taken before they move to their threads, with what
+/// their threads returned.
+struct SourceBook {
+    names: Vec<String>,
+    counters: Vec<Arc<Counters>>,
+    summaries: Vec<Option<String>>,
+}
+
+impl SourceBook {
+    /// One report per source, its counters read now.
+    fn reports(self) -> Vec<SourceReport> {
+        self.names
+            .into_iter()
+            .zip(self.counters)
+            .zip(self.summaries)
+            .map(|((name, c), summary)| SourceReport {
+                name,
+                counters: c.get(),
+                summary,
+            })
+            .collect()
+    }
+}
+
+/// After the source threads have ended: the samples still waiting run, the session finishes,
+/// the last rows reach the sinks, and the report is put together.
+fn finish<const N: usize>(
+    hub: Hub<'_, N>,
+    csv: &Mutex<CsvOut>,
+    out: &Path,
+    sources: SourceBook,
+    reason: &str,
+    wall: Instant,
+) -> Result<LiveReport, LiveError> {
+    let Hub { core, inbox, .. } = hub;
+    let mut core = core.into_inner().unwrap_or_else(PoisonError::into_inner);
+    for (i, s) in inbox.into_inner().unwrap_or_else(PoisonError::into_inner) {
+        core.take(i, s);
+    }
+    core.drain_window();
+    let Core {
+        session,
+        mut sinks,
+        fed,
+        window,
+        ..
+    } = core;
+    let segments = session.finish(&mut |r| sinks.row(r));
+    sinks.end_batch();
+    let stats = segments
+        .iter()
+        .fold(Stats::default(), |a, s| a.merged(&s.stats));
+    let mut csv = lock(csv);
+    csv.write_rows(&mut sinks.pending);
+    // The clients get their last messages and a close frame.
+    let foxglove = sinks.foxglove.take().map(|f| FoxgloveReport {
+        addr: f.local_addr(),
+        stats: f.close(),
+    });
+    if let Some(e) = csv.err.take() {
+        return Err(write_err(out, e));
+    }
+    Ok(LiveReport {
+        stats,
+        alignment: segments.iter().find_map(|s| s.alignment),
+        events: segments.iter().flat_map(|s| s.events.clone()).collect(),
+        segments,
+        states: N,
+        rows: sinks.rows,
+        t_first: sinks.t_first,
+        t_last: sinks.t_last,
+        samples: fed,
+        late: window.late,
+        sources: sources.reports(),
+        wall_s: wall.elapsed().as_secs_f64(),
+        stop_reason: reason.to_string(),
+        foxglove,
+    })
+}
+
 fn drive<const N: usize>(
     plan: &Plan,
     sources: Vec<Box<dyn Source>>,
@@ -592,65 +900,26 @@ fn drive<const N: usize>(
         jsonl,
         mavlink,
         foxglove,
-        mut status,
+        status,
     } = sinks;
     let out: &Path = &out;
     let wall = Instant::now();
-    let write_err = |e: std::io::Error| LiveError::Write {
-        path: out.display().to_string(),
-        source: e,
-    };
-    // The file itself is created at the first row; its directory is checked now so that a
-    // wrong path fails before the sensors are opened.
-    let dir = match out.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    if !dir.is_dir() {
-        return Err(write_err(std::io::Error::new(
-            std::io::ErrorKind::NotFound,
-            format!("directory {} does not exist", dir.display()),
-        )));
-    }
+    check_out_dir(out)?;
     let csv = Mutex::new(CsvOut {
         path: out.to_path_buf(),
         calibration: plan.nav.cal.enabled(),
         writer: None,
         err: None,
     });
-    let session = Session::<N>::new(SessionParams {
-        nav: plan.nav,
-        align: plan.align,
-        initial: plan.initial.as_ref().map(|(_, i)| *i),
+    let row_sinks = RowSinks::new(&csv, jsonl, mavlink, foxglove);
+    let core = Core::<N>::new(
+        plan,
+        sources.len(),
+        window_s,
         rate,
-        edge: plan.imu_edge(),
-        smooth_grid_s: None,
-    })?;
-    let core = Core {
-        window: ReorderWindow::new(sources.len(), window_s, WINDOW_CAPACITY),
-        session,
-        sinks: RowSinks {
-            pending: Vec::new(),
-            csv: &csv,
-            json: jsonl.map(|out| JsonLines {
-                out,
-                buf: Vec::with_capacity(1024),
-                fmt: ryu::Buffer::new(),
-                failed: false,
-            }),
-            mavlink,
-            foxglove,
-            rows: 0,
-            t_first: f64::NAN,
-            t_last: f64::NAN,
-            status: Status::Aligning,
-        },
-        max_samples: bounds.max_samples,
-        fed: 0,
-        last_rx: Instant::now(),
-        last_gnss_t: f64::NAN,
-        imu_in_second: 0,
-    };
+        bounds.max_samples,
+        row_sinks,
+    )?;
     let hub = Hub {
         core: Mutex::new(core),
         inbox: Mutex::new(Vec::new()),
@@ -672,93 +941,7 @@ fn drive<const N: usize>(
                 })
             })
             .collect();
-
-        // This thread: the status line and the CSV once a second, and the stop conditions.
-        let mut rows: Vec<OutRow> = Vec::new();
-        let mut buf = Vec::new();
-        let mut last_flush = Instant::now();
-        let reason = loop {
-            if stop.load(Ordering::SeqCst) {
-                break "interrupted";
-            }
-            if bounds
-                .duration_s
-                .is_some_and(|d| wall.elapsed().as_secs_f64() >= d)
-            {
-                break "duration reached";
-            }
-            let (limit, idle_s) = {
-                let c = lock(&hub.core);
-                (c.limit_reached(), c.last_rx.elapsed().as_secs_f64())
-            };
-            // Samples handed over while this thread held the core are this thread's to run.
-            hub.drain(false, &mut buf);
-            if limit {
-                break "sample limit reached";
-            }
-            if bounds.idle_stop_s.is_some_and(|d| idle_s >= d) {
-                break "no data from any source";
-            }
-            if threads.iter().all(|t| t.is_finished()) {
-                break "all sources ended";
-            }
-            let since_flush = last_flush.elapsed();
-            if since_flush >= FLUSH_EVERY {
-                last_flush = Instant::now();
-                let mut c = lock(&hub.core);
-                let (t, state, gnss_t, stats, segments, foxglove) = (
-                    c.sinks.t_last,
-                    c.sinks.status,
-                    c.last_gnss_t,
-                    c.stats(),
-                    c.session.closed().len() + 1,
-                    c.sinks.foxglove.as_ref().map(FoxgloveSink::stats),
-                );
-                let imu_hz = c.imu_in_second as f64 / since_flush.as_secs_f64();
-                c.imu_in_second = 0;
-                // Take the waiting rows; hold the CSV before letting the sample path go on, so
-                // that a spill of theirs cannot overtake these rows.
-                std::mem::swap(&mut c.sinks.pending, &mut rows);
-                let mut csv = lock(&csv);
-                drop(c);
-                csv.write_rows(&mut rows);
-                drop(csv);
-                hub.drain(false, &mut buf);
-                if let Some(w) = status.as_mut() {
-                    // A status line that cannot be written is not worth stopping the run for.
-                    // Before the first row and the first fix there is no time or age to show.
-                    let t_text = if t.is_finite() {
-                        format!("{t:.2} s")
-                    } else {
-                        "- (no solution yet)".to_string()
-                    };
-                    let age = t - gnss_t;
-                    let age_text = if age.is_finite() {
-                        format!("{age:.1} s")
-                    } else {
-                        "- (no fix yet)".to_string()
-                    };
-                    // After a reboot of the sender the segment is said: times start again.
-                    let segment = if segments > 1 {
-                        format!(", segment {segments} (the sender's clock restarted)")
-                    } else {
-                        String::new()
-                    };
-                    let _ = writeln!(
-                        w,
-                        "live: t {t_text}, {}, gnss age {age_text}, gnss {} used / {} rejected, imu {imu_hz:.0} Hz{segment}",
-                        state.as_str(),
-                        stats.gnss_pos_used,
-                        stats.gnss_pos_rejected,
-                    );
-                    if let Some(f) = foxglove {
-                        let _ = writeln!(w, "live: foxglove {}", f.describe());
-                    }
-                }
-                continue;
-            }
-            std::thread::park_timeout(TICK.min(FLUSH_EVERY - since_flush));
-        };
+        let reason = watch(&hub, &csv, &threads, &bounds, &stop, wall, status);
         quit.store(true, Ordering::Relaxed);
         let summaries: Vec<Option<String>> = threads
             .into_iter()
@@ -766,60 +949,12 @@ fn drive<const N: usize>(
             .collect();
         (reason, summaries)
     });
-
-    let Hub { core, inbox, .. } = hub;
-    let mut core = core.into_inner().unwrap_or_else(PoisonError::into_inner);
-    for (i, s) in inbox.into_inner().unwrap_or_else(PoisonError::into_inner) {
-        core.take(i, s);
-    }
-    core.drain_window();
-    let Core {
-        session,
-        mut sinks,
-        fed,
-        window,
-        ..
-    } = core;
-    let segments = session.finish(&mut |r| sinks.row(r));
-    sinks.end_batch();
-    let stats = segments
-        .iter()
-        .fold(Stats::default(), |a, s| a.merged(&s.stats));
-    let mut csv = lock(&csv);
-    csv.write_rows(&mut sinks.pending);
-    // The clients get their last messages and a close frame.
-    let foxglove = sinks.foxglove.take().map(|f| FoxgloveReport {
-        addr: f.local_addr(),
-        stats: f.close(),
-    });
-    if let Some(e) = csv.err.take() {
-        return Err(write_err(e));
-    }
-    Ok(LiveReport {
-        stats,
-        alignment: segments.iter().find_map(|s| s.alignment),
-        events: segments.iter().flat_map(|s| s.events.clone()).collect(),
-        segments,
-        states: N,
-        rows: sinks.rows,
-        t_first: sinks.t_first,
-        t_last: sinks.t_last,
-        samples: fed,
-        late: window.late,
-        sources: names
-            .into_iter()
-            .zip(counters)
-            .zip(summaries)
-            .map(|((name, c), summary)| SourceReport {
-                name,
-                counters: c.get(),
-                summary,
-            })
-            .collect(),
-        wall_s: wall.elapsed().as_secs_f64(),
-        stop_reason: reason.to_string(),
-        foxglove,
-    })
+    let sources = SourceBook {
+        names,
+        counters,
+        summaries,
+    };
+    finish(hub, &csv, out, sources, reason, wall)
 }
 
 /// One solution row as a JSON object on one line, appended to `out`: units in the key names,
