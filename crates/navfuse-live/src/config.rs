@@ -292,99 +292,25 @@ fn latency(key: &str, v: Option<f64>) -> Result<f64, ConfigError> {
     Ok(l)
 }
 
+/// The table `[sources.imu_serial]` the rules of [`ImuSerialConfig::decoding`] name.
+const IMU_SERIAL: &str = "sources.imu_serial";
+
+/// A rule about `sources.imu_serial.key`.
+fn imu_rule(key: &str, msg: String) -> ConfigError {
+    ConfigError::rule(format!("{IMU_SERIAL}.{key}"), msg)
+}
+
 impl ImuSerialConfig {
     /// The decoder settings, or why the keys do not fit together (naming the key).
     pub fn decoding(&self) -> Result<ImuDecoding, ConfigError> {
-        const K: &str = "sources.imu_serial";
-        // A rule about `K.key`.
-        let bad = |key: &str, msg: String| ConfigError::rule(format!("{K}.{key}"), msg);
-        let rate = || match self.rate_hz {
-            Some(r) if r.is_finite() && r > 0.0 && r <= 100_000.0 => Ok(r),
-            Some(_) => Err(bad(
-                "rate_hz",
-                format!("{K}.rate_hz must be a positive number of Hz"),
-            )),
-            None => Err(bad(
-                "rate_hz",
-                format!(
-                    "{K}.rate_hz is required with host time (VectorNav, or no columns.time): \
-                     the device's output rate, which spaces lines that arrive in one read"
-                ),
-            )),
-        };
+        const K: &str = IMU_SERIAL;
         if self.protocol == ImuProtocol::Vectornav {
-            let csv_only = [
-                ("separator", self.separator.is_some()),
-                ("columns", self.columns.is_some()),
-                ("field_count", self.field_count.is_some()),
-                ("gyro_unit", self.gyro_unit.is_some()),
-                ("accel_unit", self.accel_unit.is_some()),
-                ("gyro_scale", self.gyro_scale.is_some()),
-                ("accel_scale", self.accel_scale.is_some()),
-                ("time_unit", self.time_unit.is_some()),
-            ];
-            if let Some((k, _)) = csv_only.iter().find(|(_, set)| *set) {
-                return Err(bad(
-                    k,
-                    format!(
-                        "{K}.{k} applies to protocol = \"csv\", not \"vectornav\" (whose \
-                         sentences fix the fields and units)"
-                    ),
-                ));
-            }
-            return Ok(ImuDecoding::VectorNav {
-                rate_hz: rate()?,
-                latency_s: latency(K, self.latency_s)?,
-            });
+            return self.vectornav_decoding();
         }
         let mut f = CsvFormat::default();
         let mut time_column = Some(0);
         if let Some(c) = &self.columns {
-            let named = [
-                ("gyro_x", c.gyro_x),
-                ("gyro_y", c.gyro_y),
-                ("gyro_z", c.gyro_z),
-                ("accel_x", c.accel_x),
-                ("accel_y", c.accel_y),
-                ("accel_z", c.accel_z),
-            ];
-            let mut idx = [0usize; 6];
-            for (k, (name, v)) in named.iter().enumerate() {
-                idx[k] = v.ok_or_else(|| {
-                    bad(
-                        &format!("columns.{name}"),
-                        format!(
-                            "{K}.columns.{name} is required (the 0-based field of that quantity)"
-                        ),
-                    )
-                })?;
-            }
-            f.gyro_columns = [idx[0], idx[1], idx[2]];
-            f.accel_columns = [idx[3], idx[4], idx[5]];
-            time_column = c.time;
-            let mut all: Vec<(&str, usize)> = named
-                .iter()
-                .zip(idx)
-                .map(|((name, _), i)| (*name, i))
-                .collect();
-            if let Some(t) = c.time {
-                all.insert(0, ("time", t));
-            }
-            for (k, &(a, i)) in all.iter().enumerate() {
-                if i >= MAX_FIELDS {
-                    return Err(bad(
-                        &format!("columns.{a}"),
-                        format!("{K}.columns.{a} = {i}: field indices must be below {MAX_FIELDS}"),
-                    ));
-                }
-                if let Some(&(b, _)) = all[..k].iter().find(|(_, j)| *j == i) {
-                    return Err(bad(
-                        &format!("columns.{a}"),
-                        format!("{K}.columns: {b} and {a} both use field {i}"),
-                    ));
-                }
-            }
-            f.field_count = None;
+            time_column = csv_columns(c, &mut f)?;
         }
         if let Some(n) = self.field_count {
             let used = f
@@ -395,7 +321,7 @@ impl ImuSerialConfig {
                 .max()
                 .map_or(0, |m| m + 1);
             if !(used..=MAX_FIELDS).contains(&n) {
-                return Err(bad(
+                return Err(imu_rule(
                     "field_count",
                     format!(
                         "{K}.field_count = {n}: the columns use {used} fields (at most \
@@ -405,11 +331,67 @@ impl ImuSerialConfig {
             }
             f.field_count = Some(n);
         }
+        self.csv_units(&mut f)?;
+        f.time = self.line_time(time_column)?;
+        Ok(ImuDecoding::Csv(f))
+    }
+
+    /// The output rate that spaces lines stamped with the host time (Hz), required then.
+    fn host_rate(&self) -> Result<f64, ConfigError> {
+        const K: &str = IMU_SERIAL;
+        match self.rate_hz {
+            Some(r) if r.is_finite() && r > 0.0 && r <= 100_000.0 => Ok(r),
+            Some(_) => Err(imu_rule(
+                "rate_hz",
+                format!("{K}.rate_hz must be a positive number of Hz"),
+            )),
+            None => Err(imu_rule(
+                "rate_hz",
+                format!(
+                    "{K}.rate_hz is required with host time (VectorNav, or no columns.time): \
+                     the device's output rate, which spaces lines that arrive in one read"
+                ),
+            )),
+        }
+    }
+
+    /// `protocol = "vectornav"`: no CSV key may be set; host time at the given rate.
+    fn vectornav_decoding(&self) -> Result<ImuDecoding, ConfigError> {
+        const K: &str = IMU_SERIAL;
+        let csv_only = [
+            ("separator", self.separator.is_some()),
+            ("columns", self.columns.is_some()),
+            ("field_count", self.field_count.is_some()),
+            ("gyro_unit", self.gyro_unit.is_some()),
+            ("accel_unit", self.accel_unit.is_some()),
+            ("gyro_scale", self.gyro_scale.is_some()),
+            ("accel_scale", self.accel_scale.is_some()),
+            ("time_unit", self.time_unit.is_some()),
+        ];
+        if let Some((k, _)) = csv_only.iter().find(|(_, set)| *set) {
+            return Err(imu_rule(
+                k,
+                format!(
+                    "{K}.{k} applies to protocol = \"csv\", not \"vectornav\" (whose \
+                     sentences fix the fields and units)"
+                ),
+            ));
+        }
+        Ok(ImuDecoding::VectorNav {
+            rate_hz: self.host_rate()?,
+            latency_s: latency(K, self.latency_s)?,
+        })
+    }
+
+    /// The separator, units and scales of a CSV line into `f`: units both rates or both
+    /// increments, scales positive.
+    fn csv_units(&self, f: &mut CsvFormat) -> Result<(), ConfigError> {
+        const K: &str = IMU_SERIAL;
         f.separator = self.separator.unwrap_or_default();
         f.gyro_unit = self.gyro_unit.unwrap_or_default();
         f.accel_unit = self.accel_unit.unwrap_or_default();
         if f.gyro_unit.is_increment() != f.accel_unit.is_increment() {
-            return Err(bad(
+            return Err(imu_rule(
                 "accel_unit",
                 format!(
                     "{K}.gyro_unit and {K}.accel_unit must both be rates (\"rad/s\", \"deg/s\"; \
@@ -423,18 +405,25 @@ impl ImuSerialConfig {
         ] {
             let x = v.unwrap_or(1.0);
             if !(x.is_finite() && x > 0.0) {
-                return Err(bad(k, format!("{K}.{k} must be a positive number")));
+                return Err(imu_rule(k, format!("{K}.{k} must be a positive number")));
             }
             *out = x;
         }
-        f.time = match time_column {
+        Ok(())
+    }
+
+    /// How a CSV line is stamped: the device time in `time_column`, or (none) the host time;
+    /// the keys of the other kind must not be set.
+    fn line_time(&self, time_column: Option<usize>) -> Result<LineTime, ConfigError> {
+        const K: &str = IMU_SERIAL;
+        Ok(match time_column {
             Some(column) => {
                 for (k, set) in [
                     ("rate_hz", self.rate_hz.is_some()),
                     ("latency_s", self.latency_s.is_some()),
                 ] {
                     if set {
-                        return Err(bad(
+                        return Err(imu_rule(
                             k,
                             format!(
                                 "{K}.{k} applies to host time; the lines carry the device time \
@@ -450,7 +439,7 @@ impl ImuSerialConfig {
             }
             None => {
                 if self.time_unit.is_some() {
-                    return Err(bad(
+                    return Err(imu_rule(
                         "time_unit",
                         format!(
                             "{K}.time_unit applies to a time field (columns.time); without one \
@@ -459,13 +448,61 @@ impl ImuSerialConfig {
                     ));
                 }
                 LineTime::Host {
-                    rate_hz: rate()?,
+                    rate_hz: self.host_rate()?,
                     latency_s: latency(K, self.latency_s)?,
                 }
             }
-        };
-        Ok(ImuDecoding::Csv(f))
+        })
     }
+}
+
+/// `[sources.imu_serial.columns]` into `f`: all six axes required, indices distinct and below
+/// [`MAX_FIELDS`]. Returns the time column (none: host time).
+fn csv_columns(c: &ColumnsConfig, f: &mut CsvFormat) -> Result<Option<usize>, ConfigError> {
+    const K: &str = IMU_SERIAL;
+    let named = [
+        ("gyro_x", c.gyro_x),
+        ("gyro_y", c.gyro_y),
+        ("gyro_z", c.gyro_z),
+        ("accel_x", c.accel_x),
+        ("accel_y", c.accel_y),
+        ("accel_z", c.accel_z),
+    ];
+    let mut idx = [0usize; 6];
+    for (k, (name, v)) in named.iter().enumerate() {
+        idx[k] = v.ok_or_else(|| {
+            imu_rule(
+                &format!("columns.{name}"),
+                format!("{K}.columns.{name} is required (the 0-based field of that quantity)"),
+            )
+        })?;
+    }
+    f.gyro_columns = [idx[0], idx[1], idx[2]];
+    f.accel_columns = [idx[3], idx[4], idx[5]];
+    let mut all: Vec<(&str, usize)> = named
+        .iter()
+        .zip(idx)
+        .map(|((name, _), i)| (*name, i))
+        .collect();
+    if let Some(t) = c.time {
+        all.insert(0, ("time", t));
+    }
+    for (k, &(a, i)) in all.iter().enumerate() {
+        if i >= MAX_FIELDS {
+            return Err(imu_rule(
+                &format!("columns.{a}"),
+                format!("{K}.columns.{a} = {i}: field indices must be below {MAX_FIELDS}"),
+            ));
+        }
+        if let Some(&(b, _)) = all[..k].iter().find(|(_, j)| *j == i) {
+            return Err(imu_rule(
+                &format!("columns.{a}"),
+                format!("{K}.columns: {b} and {a} both use field {i}"),
+            ));
+        }
+    }
+    f.field_count = None;
+    Ok(c.time)
 }
 
 /// Where a GNSS source's epoch times come from.
@@ -770,90 +807,12 @@ impl LiveConfig {
                 "an IMU source is required: [sources.imu_serial] or [sources.mavlink]",
             ));
         }
-        // (table, host time?, why) of every source.
-        let mut bases: Vec<(&str, bool, &str)> = Vec::new();
-        if let Some(i) = &c.sources.imu_serial {
-            let host = i.decoding()?.host_time();
-            let why = match (host, i.protocol) {
-                (true, ImuProtocol::Vectornav) => "VectorNav sentences carry no time",
-                (true, _) => "no columns.time",
-                (false, _) => "its columns.time",
-            };
-            bases.push(("sources.imu_serial", host, why));
-        }
-        if let Some(g) = &c.sources.gnss_nmea {
-            let host = matches!(g.time()?, GnssTime::Host { .. });
-            bases.push(("sources.gnss_nmea", host, "its time_base"));
-        }
-        if let Some(g) = &c.sources.gnss_ubx {
-            let host = matches!(g.time()?, GnssTime::Host { .. });
-            bases.push(("sources.gnss_ubx", host, "its time_base"));
-        }
-        if c.sources.mavlink.is_some() {
-            bases.push(("sources.mavlink", false, "the vehicle's boot time"));
-        }
-        if let (Some(h), Some(d)) = (bases.iter().find(|b| b.1), bases.iter().find(|b| !b.1)) {
-            return Err(ConfigError::rule(
-                h.0,
-                format!(
-                    "{} uses host time ({}) but {} uses device time ({}): the merge orders \
-                     samples by time, so every source needs the same base (for GNSS set \
-                     time_base = \"host\" and latency_s)",
-                    h.0, h.2, d.0, d.2
-                ),
-            ));
-        }
+        check_time_bases(&c.sources)?;
         if let Some(m) = &c.sources.mavlink {
-            crate::mav_link::Address::parse(&m.connection).map_err(|e| {
-                ConfigError::rule(
-                    "sources.mavlink.connection",
-                    format!("sources.mavlink.connection: {e}"),
-                )
-            })?;
-            for (k, v) in [
-                ("imu_rate_hz", m.imu_rate_hz),
-                ("gnss_rate_hz", m.gnss_rate_hz),
-                ("max_frames_per_s", m.max_frames_per_s),
-            ] {
-                if !(v.is_finite() && v > 0.0) {
-                    return Err(ConfigError::rule(
-                        format!("sources.mavlink.{k}"),
-                        format!("sources.mavlink.{k} must be a positive number"),
-                    ));
-                }
-            }
-            if !(64..=65_507).contains(&m.max_datagram_bytes) {
-                return Err(ConfigError::rule(
-                    "sources.mavlink.max_datagram_bytes",
-                    "sources.mavlink.max_datagram_bytes must be in 64..=65507",
-                ));
-            }
-            if let Some(s) = &m.signing {
-                s.key()?;
-            }
+            check_mavlink_source(m)?;
         }
         if let Some(m) = &c.sinks.mavlink {
-            match crate::mav_link::Address::parse(&m.connection) {
-                Ok(crate::mav_link::Address::UdpOut(_)) => {}
-                Ok(_) => {
-                    return Err(ConfigError::rule(
-                        "sinks.mavlink.connection",
-                        "sinks.mavlink.connection must be udpout:HOST:PORT",
-                    ))
-                }
-                Err(e) => {
-                    return Err(ConfigError::rule(
-                        "sinks.mavlink.connection",
-                        format!("sinks.mavlink.connection: {e}"),
-                    ))
-                }
-            }
-            if !(m.rate_hz.is_finite() && m.rate_hz > 0.0) {
-                return Err(ConfigError::rule(
-                    "sinks.mavlink.rate_hz",
-                    "sinks.mavlink.rate_hz must be a positive number of Hz",
-                ));
-            }
+            check_mavlink_sink(m)?;
         }
         if let Some(f) = &c.sinks.foxglove {
             f.check()?;
@@ -884,6 +843,104 @@ impl LiveConfig {
         }
         Ok(())
     }
+}
+
+/// One time base for all sources: each is stamped with the host time or with the device's, and
+/// the merge orders samples by time.
+fn check_time_bases(c: &Sources) -> Result<(), ConfigError> {
+    // (table, host time?, why) of every source.
+    let mut bases: Vec<(&str, bool, &str)> = Vec::new();
+    if let Some(i) = &c.imu_serial {
+        let host = i.decoding()?.host_time();
+        let why = match (host, i.protocol) {
+            (true, ImuProtocol::Vectornav) => "VectorNav sentences carry no time",
+            (true, _) => "no columns.time",
+            (false, _) => "its columns.time",
+        };
+        bases.push(("sources.imu_serial", host, why));
+    }
+    if let Some(g) = &c.gnss_nmea {
+        let host = matches!(g.time()?, GnssTime::Host { .. });
+        bases.push(("sources.gnss_nmea", host, "its time_base"));
+    }
+    if let Some(g) = &c.gnss_ubx {
+        let host = matches!(g.time()?, GnssTime::Host { .. });
+        bases.push(("sources.gnss_ubx", host, "its time_base"));
+    }
+    if c.mavlink.is_some() {
+        bases.push(("sources.mavlink", false, "the vehicle's boot time"));
+    }
+    if let (Some(h), Some(d)) = (bases.iter().find(|b| b.1), bases.iter().find(|b| !b.1)) {
+        return Err(ConfigError::rule(
+            h.0,
+            format!(
+                "{} uses host time ({}) but {} uses device time ({}): the merge orders \
+                 samples by time, so every source needs the same base (for GNSS set \
+                 time_base = \"host\" and latency_s)",
+                h.0, h.2, d.0, d.2
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// `[sources.mavlink]`: the connection parses, rates are positive, datagrams fit UDP, the
+/// signing key (if any) reads.
+fn check_mavlink_source(m: &MavlinkConfig) -> Result<(), ConfigError> {
+    crate::mav_link::Address::parse(&m.connection).map_err(|e| {
+        ConfigError::rule(
+            "sources.mavlink.connection",
+            format!("sources.mavlink.connection: {e}"),
+        )
+    })?;
+    for (k, v) in [
+        ("imu_rate_hz", m.imu_rate_hz),
+        ("gnss_rate_hz", m.gnss_rate_hz),
+        ("max_frames_per_s", m.max_frames_per_s),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(ConfigError::rule(
+                format!("sources.mavlink.{k}"),
+                format!("sources.mavlink.{k} must be a positive number"),
+            ));
+        }
+    }
+    if !(64..=65_507).contains(&m.max_datagram_bytes) {
+        return Err(ConfigError::rule(
+            "sources.mavlink.max_datagram_bytes",
+            "sources.mavlink.max_datagram_bytes must be in 64..=65507",
+        ));
+    }
+    if let Some(s) = &m.signing {
+        s.key()?;
+    }
+    Ok(())
+}
+
+/// `[sinks.mavlink]`: a `udpout:` connection and a positive rate.
+fn check_mavlink_sink(m: &MavlinkSinkConfig) -> Result<(), ConfigError> {
+    match crate::mav_link::Address::parse(&m.connection) {
+        Ok(crate::mav_link::Address::UdpOut(_)) => {}
+        Ok(_) => {
+            return Err(ConfigError::rule(
+                "sinks.mavlink.connection",
+                "sinks.mavlink.connection must be udpout:HOST:PORT",
+            ))
+        }
+        Err(e) => {
+            return Err(ConfigError::rule(
+                "sinks.mavlink.connection",
+                format!("sinks.mavlink.connection: {e}"),
+            ))
+        }
+    }
+    if !(m.rate_hz.is_finite() && m.rate_hz > 0.0) {
+        return Err(ConfigError::rule(
+            "sinks.mavlink.rate_hz",
+            "sinks.mavlink.rate_hz must be a positive number of Hz",
+        ));
+    }
+    Ok(())
 }
 
 /// One line on how an IMU is read (for `navfuse config check`).
