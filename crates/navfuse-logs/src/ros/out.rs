@@ -400,45 +400,8 @@ pub fn write_mcap<W: Write + Seek>(
         for (ch, text) in json_ch.iter().zip(&json) {
             put(&mut m, *ch, t_ns, text.as_bytes())?;
         }
-        let s = r.pos_std_m;
-        let cov = enu_covariance(&s);
-        let lat_deg = r.lat_rad.to_degrees();
-        let lon_deg = r.lon_rad.to_degrees();
-
-        // nav_msgs/Odometry: pose in map (ENU), twist in base_link (FLU).
-        let v_b = r.q_nb.inverse() * r.v_n_mps;
-        let v_flu = Vector3::new(v_b.x, -v_b.y, -v_b.z);
-        let mut o = WireOut::new(Encoding::Cdr);
-        o.header(r.t_s, "map");
-        o.string("base_link");
-        o.f64s(&[p_enu.x, p_enu.y, p_enu.z].map(fin));
-        o.f64s(&[q.i, q.j, q.k, q.w].map(fin));
-        let mut pc = [0.0; 36];
-        pc[0] = fin(s.y * s.y);
-        pc[7] = fin(s.x * s.x);
-        pc[14] = fin(s.z * s.z);
-        let a = r.att_std_rad;
-        pc[21] = fin(a.x * a.x);
-        pc[28] = fin(a.y * a.y);
-        pc[35] = fin(a.z * a.z);
-        o.f64s(&pc);
-        o.f64s(&[v_flu.x, v_flu.y, v_flu.z].map(fin));
-        o.f64s(&[0.0; 3]);
-        let mut tc = [0.0; 36];
-        for k in 0..3 {
-            tc[7 * k] = fin(r.vel_std_mps[k] * r.vel_std_mps[k]);
-        }
-        o.f64s(&tc);
-        put(&mut m, ch_odom, t_ns, &o.buf)?;
-
-        let mut f = WireOut::new(Encoding::Cdr);
-        f.header(r.t_s, "base_link");
-        f.u8(0); // STATUS_FIX (the fused solution)
-        f.u16(1);
-        f.f64s(&[fin(lat_deg), fin(lon_deg), fin(r.height_m)]);
-        f.f64s(&cov);
-        f.u8(2);
-        put(&mut m, ch_navsat, t_ns, &f.buf)?;
+        put(&mut m, ch_odom, t_ns, &odometry_cdr(r, p_enu, q))?;
+        put(&mut m, ch_navsat, t_ns, &nav_sat_fix_cdr(r))?;
     }
     if let Some(it) = inputs_iter.as_mut() {
         for msg in it {
@@ -449,4 +412,49 @@ pub fn write_mcap<W: Write + Seek>(
     }
     m.finish()?;
     Ok(count)
+}
+
+/// Row `r` as a CDR `nav_msgs/Odometry`: pose `p_enu`, `q` in map (ENU), twist in base_link
+/// (FLU).
+fn odometry_cdr(r: &SolutionMsg, p_enu: Vector3<f64>, q: UnitQuaternion<f64>) -> Vec<u8> {
+    let s = r.pos_std_m;
+    let v_b = r.q_nb.inverse() * r.v_n_mps;
+    let v_flu = Vector3::new(v_b.x, -v_b.y, -v_b.z);
+    let mut o = WireOut::new(Encoding::Cdr);
+    o.header(r.t_s, "map");
+    o.string("base_link");
+    o.f64s(&[p_enu.x, p_enu.y, p_enu.z].map(fin));
+    o.f64s(&[q.i, q.j, q.k, q.w].map(fin));
+    let mut pc = [0.0; 36];
+    pc[0] = fin(s.y * s.y);
+    pc[7] = fin(s.x * s.x);
+    pc[14] = fin(s.z * s.z);
+    let a = r.att_std_rad;
+    pc[21] = fin(a.x * a.x);
+    pc[28] = fin(a.y * a.y);
+    pc[35] = fin(a.z * a.z);
+    o.f64s(&pc);
+    o.f64s(&[v_flu.x, v_flu.y, v_flu.z].map(fin));
+    o.f64s(&[0.0; 3]);
+    let mut tc = [0.0; 36];
+    for k in 0..3 {
+        tc[7 * k] = fin(r.vel_std_mps[k] * r.vel_std_mps[k]);
+    }
+    o.f64s(&tc);
+    o.buf
+}
+
+/// Row `r` as a CDR `sensor_msgs/NavSatFix` in base_link.
+fn nav_sat_fix_cdr(r: &SolutionMsg) -> Vec<u8> {
+    let cov = enu_covariance(&r.pos_std_m);
+    let lat_deg = r.lat_rad.to_degrees();
+    let lon_deg = r.lon_rad.to_degrees();
+    let mut f = WireOut::new(Encoding::Cdr);
+    f.header(r.t_s, "base_link");
+    f.u8(0); // STATUS_FIX (the fused solution)
+    f.u16(1);
+    f.f64s(&[fin(lat_deg), fin(lon_deg), fin(r.height_m)]);
+    f.f64s(&cov);
+    f.u8(2);
+    f.buf
 }
