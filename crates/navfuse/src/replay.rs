@@ -171,8 +171,9 @@ impl Summary {
         v
     }
 
+    /// The summary: notes and trouble, the alignment, the time span, what each input and aid
+    /// contributed, skipped lines and segments, warnings, rows and speed.
     pub fn print(&self, out: &mut impl Write) -> std::io::Result<()> {
-        let s = &self.stats;
         for n in &self.notes {
             writeln!(out, "{n}")?;
         }
@@ -180,40 +181,28 @@ impl Summary {
             writeln!(out, "{t}")?;
         }
         writeln!(out, "error states: {}", self.states)?;
+        self.print_alignment(out)?;
+        self.print_time_span(out)?;
+        self.print_counts(out)?;
+        self.print_skipped_and_segments(out)?;
+        for e in &self.events {
+            writeln!(out, "warning: {}", e.what)?;
+        }
+        writeln!(out, "solution rows: {}", self.rows)?;
+        let rate = self.stats.imu_samples as f64 / self.wall_s.max(1e-9);
+        writeln!(
+            out,
+            "wall time: {:.3} s ({:.0} samples/s)",
+            self.wall_s, rate
+        )
+    }
+
+    /// The alignment: how, when and the attitude it found; then the realignments.
+    fn print_alignment(&self, out: &mut impl Write) -> std::io::Result<()> {
         if let Some(a) = &self.alignment {
             let (r, p, y) = (a.rpy_rad.x / DEG, a.rpy_rad.y / DEG, a.rpy_rad.z / DEG);
             let std = a.att_std_rad / DEG;
-            let method = match a.method {
-                AlignMethod::Given => "initial attitude from the config".to_string(),
-                AlignMethod::Gyrocompass { static_s } => {
-                    format!("static levelling and gyrocompass over {static_s:.1} s")
-                }
-                AlignMethod::Magnetometer { static_s } => {
-                    format!("levelling ({static_s:.1} s at rest) and magnetometer heading")
-                }
-                AlignMethod::YawBank {
-                    static_s,
-                    hypotheses,
-                } => {
-                    format!("levelling ({static_s:.1} s at rest) and a bank of {hypotheses} yaw hypotheses on GNSS")
-                }
-                AlignMethod::InMotion { window_s } => {
-                    format!("in motion, attitude from specific force against GNSS velocity change over {window_s:.1} s")
-                }
-                AlignMethod::InMotionBank {
-                    window_s,
-                    hypotheses,
-                } => {
-                    format!("in motion, tilt from specific force against GNSS velocity change over {window_s:.1} s, yaw from a bank of {hypotheses} hypotheses on GNSS")
-                }
-                AlignMethod::GnssHeading { static_s } if static_s > 0.0 => {
-                    format!("levelling ({static_s:.1} s at rest) and the dual-antenna GNSS heading")
-                }
-                AlignMethod::GnssHeading { .. } => {
-                    "in motion, levelling on the last window and the dual-antenna GNSS heading"
-                        .to_string()
-                }
-            };
+            let method = align_method(&a.method);
             writeln!(out, "alignment: {method}")?;
             if a.t_s.is_finite() {
                 use navfuse_io::fmt_value;
@@ -242,6 +231,11 @@ impl Summary {
                 a.t_s
             )?;
         }
+        Ok(())
+    }
+
+    /// The span of sample time the solution rows cover.
+    fn print_time_span(&self, out: &mut impl Write) -> std::io::Result<()> {
         if self.segments.len() > 1 {
             // The clocks of the segments overlap: one span from the first row to the last
             // would mean nothing. Each segment's span is listed below.
@@ -268,6 +262,13 @@ impl Summary {
         } else {
             writeln!(out, "time span: none (no solution row)")?;
         }
+        Ok(())
+    }
+
+    /// What each input and aid contributed: samples, faults, updates used and rejected,
+    /// the calibration estimates.
+    fn print_counts(&self, out: &mut impl Write) -> std::io::Result<()> {
+        let s = &self.stats;
         writeln!(out, "imu samples: {}", s.imu_samples)?;
         writeln!(
             out,
@@ -345,6 +346,11 @@ impl Summary {
                 s.covariance_resets, s.numerical_rejections
             )?;
         }
+        Ok(())
+    }
+
+    /// The lines skipped in each input file, and the segments if the clock restarted.
+    fn print_skipped_and_segments(&self, out: &mut impl Write) -> std::io::Result<()> {
         for (file, log) in &self.skipped {
             if log.count > 0 {
                 writeln!(out, "skipped lines in {file}: {}", log.count)?;
@@ -371,16 +377,41 @@ impl Summary {
                 )?;
             }
         }
-        for e in &self.events {
-            writeln!(out, "warning: {}", e.what)?;
+        Ok(())
+    }
+}
+
+/// How the alignment was done, as the summary says it.
+fn align_method(m: &AlignMethod) -> String {
+    match *m {
+        AlignMethod::Given => "initial attitude from the config".to_string(),
+        AlignMethod::Gyrocompass { static_s } => {
+            format!("static levelling and gyrocompass over {static_s:.1} s")
         }
-        writeln!(out, "solution rows: {}", self.rows)?;
-        let rate = s.imu_samples as f64 / self.wall_s.max(1e-9);
-        writeln!(
-            out,
-            "wall time: {:.3} s ({:.0} samples/s)",
-            self.wall_s, rate
-        )
+        AlignMethod::Magnetometer { static_s } => {
+            format!("levelling ({static_s:.1} s at rest) and magnetometer heading")
+        }
+        AlignMethod::YawBank {
+            static_s,
+            hypotheses,
+        } => {
+            format!("levelling ({static_s:.1} s at rest) and a bank of {hypotheses} yaw hypotheses on GNSS")
+        }
+        AlignMethod::InMotion { window_s } => {
+            format!("in motion, attitude from specific force against GNSS velocity change over {window_s:.1} s")
+        }
+        AlignMethod::InMotionBank {
+            window_s,
+            hypotheses,
+        } => {
+            format!("in motion, tilt from specific force against GNSS velocity change over {window_s:.1} s, yaw from a bank of {hypotheses} hypotheses on GNSS")
+        }
+        AlignMethod::GnssHeading { static_s } if static_s > 0.0 => {
+            format!("levelling ({static_s:.1} s at rest) and the dual-antenna GNSS heading")
+        }
+        AlignMethod::GnssHeading { .. } => {
+            "in motion, levelling on the last window and the dual-antenna GNSS heading".to_string()
+        }
     }
 }
 
