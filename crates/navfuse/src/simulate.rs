@@ -18,7 +18,7 @@ use nalgebra::Vector3;
 use navfuse_core::units::{DEG, DEG_PER_H, DEG_PER_SQRT_H, MPS_PER_SQRT_H};
 use navfuse_sim::{
     simulate as run_simulation, write_gnss_csv, write_imu_csv, write_truth_csv, BiasDrift,
-    GnssConfig, ImuErrors, Scenario, SensorErrors, SimConfig, SimRun,
+    GnssConfig, ImuErrors, Scenario, SensorErrors, SimConfig, SimRun, TruthRow,
 };
 use std::fmt::Write as _;
 use std::io::{BufWriter, Write};
@@ -405,10 +405,26 @@ fn config_toml(args: &SimulateArgs, cfg: &SimConfig, run: &SimRun) -> Result<Str
         );
     }
     let error_free = e.is_error_free();
-    let floor = |v: f64, f: f64| if error_free { v.max(f) } else { v };
 
     let mut t = String::new();
     let w = &mut t;
+    header_comment(w, args, cfg, uncalibrated, error_free)?;
+    imu_section(w, cfg, uncalibrated, error_free)?;
+    initial_section(w, cfg, t0, first_imu_t, uncalibrated)?;
+    if let Some(g) = &cfg.gnss {
+        gnss_section(w, g)?;
+    }
+    Ok(t)
+}
+
+/// The comment that opens the config: the run it matches, and what it leaves out.
+fn header_comment(
+    w: &mut String,
+    args: &SimulateArgs,
+    cfg: &SimConfig,
+    uncalibrated: bool,
+    error_free: bool,
+) -> Result<()> {
     writeln!(
         w,
         "# Sensor setup matching a navfuse-sim run (`navfuse simulate`): {} trajectory of {} s,",
@@ -438,6 +454,19 @@ fn config_toml(args: &SimulateArgs, cfg: &SimConfig, run: &SimRun) -> Result<Str
             "# The IMU has no errors: the noise values are floors that keep the filter well conditioned."
         )?;
     }
+    Ok(())
+}
+
+/// `[imu]`: the noise densities and the bias drift of the simulated unit, floored if it has
+/// no errors; with the rate.
+fn imu_section(
+    w: &mut String,
+    cfg: &SimConfig,
+    uncalibrated: bool,
+    error_free: bool,
+) -> Result<()> {
+    let e = &cfg.imu_errors;
+    let floor = |v: f64, f: f64| if error_free { v.max(f) } else { v };
     writeln!(w)?;
     writeln!(w, "[imu]")?;
     let arw = isotropic(&e.gyro.random_walk, "gyro random walk")? / DEG_PER_SQRT_H;
@@ -487,7 +516,18 @@ fn config_toml(args: &SimulateArgs, cfg: &SimConfig, run: &SimRun) -> Result<Str
     }
     writeln!(w, "rate_hz = {}", num(cfg.imu_rate_hz))?;
     writeln!(w)?;
+    Ok(())
+}
 
+/// `[initial]`: the truth at the first IMU row `t0` (at `first_imu_t`) and its uncertainty.
+fn initial_section(
+    w: &mut String,
+    cfg: &SimConfig,
+    t0: &TruthRow,
+    first_imu_t: f64,
+    uncalibrated: bool,
+) -> Result<()> {
+    let e = &cfg.imu_errors;
     writeln!(
         w,
         "# Truth at the first IMU row; biases at the simulated known constant part."
@@ -509,25 +549,27 @@ fn config_toml(args: &SimulateArgs, cfg: &SimConfig, run: &SimRun) -> Result<Str
         writeln!(w, "gyro_bias_dph = {}", num3(&(e.gyro.bias / DEG_PER_H)))?;
         writeln!(w, "accel_bias_mps2 = {}", num3(&e.accel.bias))?;
     }
+    Ok(())
+}
 
-    if let Some(g) = &cfg.gnss {
-        writeln!(w)?;
-        writeln!(
-            w,
-            "# Epochs carry their std in gnss.csv; these are the fallbacks."
-        )?;
-        writeln!(w, "[gnss]")?;
-        writeln!(w, "lever_arm_m = {}", num3(&g.lever_arm_b))?;
-        writeln!(w, "pos_std_m = {}", num3(&g.pos_std_m))?;
-        match &g.vel_std_mps {
-            Some(v) => {
-                writeln!(w, "vel_std_mps = {}", num3(v))?;
-                writeln!(w, "use_velocity = true")?;
-            }
-            None => writeln!(w, "use_velocity = false")?,
+/// `[gnss]`: the lever arm and the fallback stds of the simulated receiver.
+fn gnss_section(w: &mut String, g: &GnssConfig) -> Result<()> {
+    writeln!(w)?;
+    writeln!(
+        w,
+        "# Epochs carry their std in gnss.csv; these are the fallbacks."
+    )?;
+    writeln!(w, "[gnss]")?;
+    writeln!(w, "lever_arm_m = {}", num3(&g.lever_arm_b))?;
+    writeln!(w, "pos_std_m = {}", num3(&g.pos_std_m))?;
+    match &g.vel_std_mps {
+        Some(v) => {
+            writeln!(w, "vel_std_mps = {}", num3(v))?;
+            writeln!(w, "use_velocity = true")?;
         }
+        None => writeln!(w, "use_velocity = false")?,
     }
-    Ok(t)
+    Ok(())
 }
 
 #[cfg(test)]
