@@ -723,8 +723,8 @@ impl StatusSnapshot {
     }
 }
 
-/// The once-a-second work but the status line itself: the snapshot for it, and the rows the
-/// sample path left in memory written to the CSV. `since_flush` is the time since the last one.
+/// The once-a-second work short of printing: the rows the sample path left in memory go to the
+/// CSV, and what the status line shows is taken. `since_flush`: the time since the last one.
 fn flush<const N: usize>(
     hub: &Hub<'_, N>,
     csv: &Mutex<CsvOut>,
