@@ -23,6 +23,7 @@ pub mod sample;
 pub mod strapdown;
 pub mod units;
 pub mod wgs84;
+pub mod window;
 
 pub use calibration::{ImuCalibration, ImuEdge, TriadErrors};
 pub use nalgebra::{Matrix3, UnitQuaternion, Vector3};
@@ -31,3 +32,4 @@ pub use sample::{
     Sample, VelAxes,
 };
 pub use strapdown::{NavState, Strapdown};
+pub use window::Window;

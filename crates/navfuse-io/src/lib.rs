@@ -6,15 +6,18 @@ pub mod batch_table;
 pub mod columns;
 pub mod csvfmt;
 pub mod error;
+pub mod format;
 pub mod innovations;
 pub mod kfgins;
 pub mod merge;
 pub mod numfmt;
+pub mod output;
 pub mod solution;
 pub mod text;
 pub mod trajectory;
 
 pub use error::{ReadError, SkipLog};
+pub use format::TextFormat;
 
 /// Time stepping back by more than this is a restart of the recording clock (an autopilot
 /// reboot): readers restart their interval bookkeeping and the replay starts a new segment.

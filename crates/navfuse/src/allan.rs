@@ -4,12 +4,12 @@
 //! navfuse-report's [`navfuse_report::allan`].
 
 use crate::cli::InputFormat;
-use crate::output::AtomicFile;
 use crate::report::has_header_row;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use navfuse_core::ImuSample;
 use navfuse_io::csvfmt::{ImuCsvReader, RateHold};
+use navfuse_io::output::AtomicFile;
 use navfuse_io::{kfgins, ReadError};
 use navfuse_report::allan::{self, Recording};
 use std::io::Write;
@@ -99,7 +99,7 @@ pub fn allan(args: &AllanArgs) -> Result<()> {
     // Files first: a closed stdout (`| head`) must not lose them.
     let mut written = Vec::new();
     if let Some(dir) = &args.out_dir {
-        crate::output::create_out_dir(dir)?;
+        navfuse_io::output::create_out_dir(dir)?;
         let fig = a.figure(&format!("Overlapping Allan deviation: {name}"));
         let svg = fig.to_svg()?;
         for (file, text) in [

@@ -76,7 +76,7 @@ pub fn calibrate(args: CalibrateArgs, out: &mut impl Write) -> Result<()> {
     }
     // Refused before the first pass: a second-pass output that is an input.
     if let Some(p) = &args.replay.out {
-        crate::output::refuse_overwrite(&args.replay.inputs(), &[("--out", p)])?;
+        navfuse_io::output::refuse_overwrite(&args.replay.inputs(), &[("--out", p)])?;
     }
     let tmp = FirstPass(std::env::temp_dir().join(format!(
         "navfuse-calibrate-{}-first-pass.csv",

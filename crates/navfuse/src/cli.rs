@@ -18,7 +18,7 @@
 //!
 //! `--gnss-outage` keeps the name most scripts used: the windows that `evaluate` scores are
 //! the outages that `replay` made. A missing parent directory of any output, or a missing
-//! `--out-dir`, is created, the same way in every command (`crate::output::create_parents`).
+//! `--out-dir`, is created, the same way in every command (`navfuse_io::output::create_parents`).
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
@@ -78,41 +78,16 @@ pub enum InputFormat {
     Csv,
 }
 
-/// A `START:DURATION` window in the input's time base (s).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Window {
-    pub start: f64,
-    pub duration: f64,
-}
-
-impl Window {
-    pub fn contains(&self, t: f64) -> bool {
-        t >= self.start && t < self.start + self.duration
-    }
-}
-
-impl std::str::FromStr for Window {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        let (a, b) = s
-            .split_once(':')
-            .ok_or_else(|| format!("expected START:DURATION, got {s:?}"))?;
-        let start: f64 = a
-            .trim()
-            .parse()
-            .map_err(|_| format!("START is not a number: {a:?}"))?;
-        let duration: f64 = b
-            .trim()
-            .parse()
-            .map_err(|_| format!("DURATION is not a number: {b:?}"))?;
-        if !(start.is_finite() && duration.is_finite() && duration > 0.0) {
-            return Err(format!(
-                "need a finite START and a positive DURATION, got {s:?}"
-            ));
+impl From<InputFormat> for navfuse_io::TextFormat {
+    fn from(f: InputFormat) -> Self {
+        match f {
+            InputFormat::KfGins => navfuse_io::TextFormat::KfGins,
+            InputFormat::Csv => navfuse_io::TextFormat::Csv,
         }
-        Ok(Window { start, duration })
     }
 }
+
+pub use navfuse_core::Window;
 
 /// Which topic of a ROS bag is which sensor; chosen by message type when omitted.
 #[derive(Debug, Args, Clone, Default, PartialEq, Eq)]
@@ -223,8 +198,8 @@ pub struct ReplayArgs {
 
 impl ReplayArgs {
     /// Every file the replay reads, with its flag: an output must be none of them.
-    pub fn inputs(&self) -> Vec<crate::output::Named<'_>> {
-        let mut v: Vec<crate::output::Named<'_>> =
+    pub fn inputs(&self) -> Vec<navfuse_io::output::Named<'_>> {
+        let mut v: Vec<navfuse_io::output::Named<'_>> =
             self.logs.iter().map(|p| ("LOG", p.as_path())).collect();
         for (flag, p) in [
             ("--config", &self.config),
@@ -298,6 +273,15 @@ pub enum TruthFormat {
     KfGins,
     /// CSV with named columns (truth.csv).
     Csv,
+}
+
+impl From<TruthFormat> for navfuse_io::TextFormat {
+    fn from(f: TruthFormat) -> Self {
+        match f {
+            TruthFormat::KfGins => navfuse_io::TextFormat::KfGins,
+            TruthFormat::Csv => navfuse_io::TextFormat::Csv,
+        }
+    }
 }
 
 #[derive(Debug, Args)]

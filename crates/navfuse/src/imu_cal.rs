@@ -3,7 +3,6 @@
 //! math, the pose detection and the snippet's text are the library's.
 
 use crate::cli::InputFormat;
-use crate::output::AtomicFile;
 use crate::report::has_header_row;
 use anyhow::{bail, Context, Result};
 use clap::Args;
@@ -12,6 +11,7 @@ use navfuse_core::units::{DEG, DEG_PER_H};
 use navfuse_core::ImuSample;
 use navfuse_io::csvfmt::{ImuCsvReader, RateHold};
 use navfuse_io::kfgins;
+use navfuse_io::output::AtomicFile;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -92,7 +92,10 @@ pub fn imu_cal(args: &ImuCalArgs) -> Result<()> {
         None => InputFormat::KfGins,
     };
     if let Some(p) = &args.out_toml {
-        crate::output::refuse_overwrite(&[("RECORDING", &args.recording)], &[("--out-toml", p)])?;
+        navfuse_io::output::refuse_overwrite(
+            &[("RECORDING", &args.recording)],
+            &[("--out-toml", p)],
+        )?;
     }
     let samples = read(&args.recording, format)?;
     let mut opts = CalOptions::at(args.lat_deg * DEG, args.height_m);
@@ -108,7 +111,7 @@ pub fn imu_cal(args: &ImuCalArgs) -> Result<()> {
     let snippet = est.toml_snippet(&name);
     // The file first: a closed stdout (`| head`) must not lose it.
     if let Some(p) = &args.out_toml {
-        crate::output::create_parents(p)?;
+        navfuse_io::output::create_parents(p)?;
         let out = AtomicFile::create(p)?;
         let mut f = out.file()?;
         f.write_all(snippet.as_bytes())

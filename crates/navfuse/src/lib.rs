@@ -13,7 +13,6 @@ pub mod imu_cal;
 pub mod live;
 pub mod logs;
 pub mod memory;
-pub mod output;
 pub mod replay;
 pub mod report;
 pub mod ros_out;
@@ -23,10 +22,23 @@ use anyhow::Result;
 use cli::{Cli, Command};
 use std::process::ExitCode;
 
+/// On SIGINT or SIGTERM remove every temporary output and exit with 130 (the shell's code
+/// for an interrupted command), so an interrupted run leaves nothing behind. Not for `run`,
+/// which installs its own handler to stop cleanly and keep the solution it wrote.
+fn remove_temporaries_on_signal() -> Result<()> {
+    use anyhow::Context;
+    ctrlc::set_handler(|| {
+        navfuse_io::output::remove_temporaries();
+        eprintln!("interrupted: no output written");
+        std::process::exit(130);
+    })
+    .context("installing the SIGINT/SIGTERM handler")
+}
+
 /// Run one command; errors become exit code 1 in `main`.
 pub fn run(cli: Cli) -> Result<ExitCode> {
     if !matches!(cli.command, Command::Run(_)) {
-        output::remove_temporaries_on_signal()?;
+        remove_temporaries_on_signal()?;
     }
     let quiet = cli.quiet;
     match cli.command {

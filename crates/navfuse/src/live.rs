@@ -59,10 +59,10 @@ pub fn run(args: &RunArgs) -> Result<()> {
     inputs.extend(read.iter().map(|(k, p)| (*k, p.as_path())));
     let mut outputs = vec![("[sinks] csv", cfg.sinks.csv.as_path())];
     outputs.extend(written.iter().map(|(k, p)| (*k, p.as_path())));
-    crate::output::refuse_overwrite(&inputs, &outputs)?;
+    navfuse_io::output::refuse_overwrite(&inputs, &outputs)?;
     // The same directory policy as every command: a missing parent of an output is created.
     for (_, p) in &outputs {
-        crate::output::create_parents(p)?;
+        navfuse_io::output::create_parents(p)?;
     }
     let stop = navfuse_live::stop_on_ctrl_c()?;
     let bounds = navfuse_live::Bounds {

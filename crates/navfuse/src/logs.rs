@@ -473,7 +473,7 @@ fn onboard_rows(data: &LogData) -> Vec<TrajectoryRow> {
 /// known), its altitude as `alt_m` when the log gives it above MSL; atomically like every
 /// output.
 fn write_onboard(rows: &[TrajectoryRow], vertical: navfuse_io::Vertical, out: &Path) -> Result<()> {
-    let tmp = crate::output::AtomicFile::create(out)?;
+    let tmp = navfuse_io::output::AtomicFile::create(out)?;
     let mut f = std::io::BufWriter::new(tmp.file()?);
     navfuse_io::trajectory::write_csv(&mut f, rows, vertical)
         .with_context(|| format!("writing {}", out.display()))?;
@@ -481,7 +481,7 @@ fn write_onboard(rows: &[TrajectoryRow], vertical: navfuse_io::Vertical, out: &P
         .into_inner()
         .map_err(|e| e.into_error())
         .with_context(|| format!("writing {}", out.display()))?;
-    tmp.commit(f)
+    Ok(tmp.commit(f)?)
 }
 
 /// `navfuse compare LOG`: replay, then score against the onboard estimate after alignment,
@@ -492,12 +492,12 @@ pub fn compare(args: &CompareArgs) -> Result<(Summary, Score, String)> {
     if let Some(c) = &args.config {
         inputs.push(("--config", c.as_path()));
     }
-    let outputs: Vec<crate::output::Named> =
+    let outputs: Vec<navfuse_io::output::Named> =
         [("--out", &args.out), ("--out-onboard", &args.out_onboard)]
             .into_iter()
             .filter_map(|(f, p)| p.as_deref().map(|p| (f, p)))
             .collect();
-    crate::output::refuse_overwrite(&inputs, &outputs)?;
+    navfuse_io::output::refuse_overwrite(&inputs, &outputs)?;
     let data = read(&args.log)?;
     // Nothing to compare with: say so before anything is replayed or written.
     if data.onboard.is_empty() {
@@ -659,7 +659,7 @@ pub fn batch(args: &ReplayArgs) -> Result<Vec<BatchRow>> {
         bail!("no logs found in {:?}", args.logs);
     }
     let dir = args.batch_dir()?;
-    crate::output::create_out_dir(dir)?;
+    navfuse_io::output::create_out_dir(dir)?;
     // On a terminal: logs done out of all, and time left (each log's own bar is off).
     let bar = (!args.quiet && std::io::IsTerminal::is_terminal(&std::io::stderr())).then(|| {
         let pb = indicatif::ProgressBar::new(files.len() as u64);
@@ -681,7 +681,7 @@ pub fn batch(args: &ReplayArgs) -> Result<Vec<BatchRow>> {
                 if let Some(c) = &args.config {
                     inputs.push(("--config", c.as_path()));
                 }
-                crate::output::refuse_overwrite(&inputs, &[("--out-dir", &out)])?;
+                navfuse_io::output::refuse_overwrite(&inputs, &[("--out-dir", &out)])?;
                 let data = read(f)?;
                 let mut a = args.clone();
                 a.quiet = true;

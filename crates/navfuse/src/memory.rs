@@ -294,7 +294,7 @@ fn imu_t(t: &Table, k: usize) -> Option<f64> {
 /// summary, the solution committed to `args.out`.
 pub struct Stream {
     tx: Option<std::sync::mpsc::SyncSender<Sample>>,
-    worker: Option<std::thread::JoinHandle<Result<(Summary, crate::output::Pending)>>>,
+    worker: Option<std::thread::JoinHandle<Result<(Summary, navfuse_io::output::Pending)>>>,
     rates: RateSampler,
     plan: Plan,
     args: ReplayArgs,
@@ -336,22 +336,23 @@ impl Stream {
         let start = args.start.or(plan.initial.as_ref().and_then(|(t, _)| *t));
         let (tx, rx) = std::sync::mpsc::sync_channel::<Sample>(STREAM_DEPTH);
         let (p, a) = (plan.clone(), args.clone());
-        let worker = std::thread::spawn(move || -> Result<(Summary, crate::output::Pending)> {
-            let mut summary = Summary {
-                notes: rate_note.into_iter().collect(),
-                ..Summary::default()
-            };
-            let samples = rx.into_iter().map(Ok::<_, ReadError>);
-            let pending = replay::run_pipeline(
-                &p,
-                samples,
-                &a,
-                a.out_file()?,
-                &mut summary,
-                Extent::Samples(0),
-            )?;
-            Ok((summary, pending))
-        });
+        let worker =
+            std::thread::spawn(move || -> Result<(Summary, navfuse_io::output::Pending)> {
+                let mut summary = Summary {
+                    notes: rate_note.into_iter().collect(),
+                    ..Summary::default()
+                };
+                let samples = rx.into_iter().map(Ok::<_, ReadError>);
+                let pending = replay::run_pipeline(
+                    &p,
+                    samples,
+                    &a,
+                    a.out_file()?,
+                    &mut summary,
+                    Extent::Samples(0),
+                )?;
+                Ok((summary, pending))
+            });
         Ok(Stream {
             tx: Some(tx),
             worker: Some(worker),

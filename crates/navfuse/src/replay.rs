@@ -1,13 +1,13 @@
 //! `navfuse replay`: sources -> time-ordered merge -> navigator -> solution CSV.
 
 use crate::cli::{InputFormat, ReplayArgs, Window};
-use crate::output::{refuse_overwrite, AtomicFile, Pending};
 use anyhow::{bail, Context, Result};
 use navfuse_config::Plan;
 use navfuse_core::units::DEG;
 use navfuse_core::{GnssSample, ImuSample, Sample};
 use navfuse_filter::{AlignMethod, Alignment, Event, OutputRate, SolutionRow, Stats};
 use navfuse_io::csvfmt::{self, RateHold};
+use navfuse_io::output::{refuse_overwrite, AtomicFile, Pending};
 use navfuse_io::solution::SolutionWriter;
 use navfuse_io::{kfgins, Merged, ReadError, SkipLog};
 use navfuse_session::{SegmentRecord, Session, SessionParams};
@@ -1083,7 +1083,7 @@ fn write_innovations(
         .finish()
         .and_then(|w| w.into_inner().map_err(|e| e.into_error()))
         .with_context(|| format!("writing {}", path.display()))?;
-    tmp.commit(file)
+    Ok(tmp.commit(file)?)
 }
 
 /// Where solution rows go: the writer, counting them (smoothing, when asked, is the

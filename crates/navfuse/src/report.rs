@@ -123,14 +123,14 @@ fn track_formats(paths: &[PathBuf]) -> Result<Vec<(PathBuf, TrackFormat)>> {
 
 fn write_tracks(sol: &SolutionTable, tracks: &[(PathBuf, TrackFormat)], quiet: bool) -> Result<()> {
     for (p, f) in tracks {
-        crate::output::create_parents(p)?;
+        navfuse_io::output::create_parents(p)?;
         if let Some(d) = p.parent() {
             let d = if d.as_os_str().is_empty() {
                 Path::new(".")
             } else {
                 d
             };
-            crate::output::watch_library_temporaries(d);
+            navfuse_io::output::watch_library_temporaries(d);
         }
         let n = track::write(sol, p, *f)?;
         if !quiet {
@@ -209,13 +209,13 @@ pub fn report(args: &ReportArgs) -> Result<()> {
             inputs.push((flag, p.as_path()));
         }
     }
-    let mut outputs: Vec<crate::output::Named> = args
+    let mut outputs: Vec<navfuse_io::output::Named> = args
         .track
         .iter()
         .map(|p| ("--track", p.as_path()))
         .collect();
     outputs.push(("--out-dir", &args.out_dir));
-    crate::output::refuse_overwrite(&inputs, &outputs)?;
+    navfuse_io::output::refuse_overwrite(&inputs, &outputs)?;
     let gate_probability = crate::evaluate::gate_probability(args.config.as_deref())?;
     let sol = read_solution(&args.solution)?;
     let reference = match &args.reference {
@@ -284,11 +284,11 @@ pub fn report(args: &ReportArgs) -> Result<()> {
         .map(|f| dir.join(format!("{}.svg", f.name)))
         .chain([dir.join(navfuse_report::report::HTML_NAME)])
         .collect();
-    let outputs: Vec<crate::output::Named> =
+    let outputs: Vec<navfuse_io::output::Named> =
         files.iter().map(|p| ("--out-dir", p.as_path())).collect();
-    crate::output::refuse_overwrite(&inputs, &outputs)?;
-    crate::output::create_out_dir(dir)?;
-    crate::output::watch_library_temporaries(dir);
+    navfuse_io::output::refuse_overwrite(&inputs, &outputs)?;
+    navfuse_io::output::create_out_dir(dir)?;
+    navfuse_io::output::watch_library_temporaries(dir);
     let written = report
         .write(dir)
         .with_context(|| format!("writing the report into {}", dir.display()))?;
@@ -301,9 +301,9 @@ pub fn report(args: &ReportArgs) -> Result<()> {
 
 pub fn track(args: &TrackArgs) -> Result<()> {
     let tracks = track_formats(&args.out)?;
-    let outputs: Vec<crate::output::Named> =
+    let outputs: Vec<navfuse_io::output::Named> =
         args.out.iter().map(|p| ("--out", p.as_path())).collect();
-    crate::output::refuse_overwrite(&[("SOLUTION", &args.solution)], &outputs)?;
+    navfuse_io::output::refuse_overwrite(&[("SOLUTION", &args.solution)], &outputs)?;
     let sol = read_solution(&args.solution)?;
     write_tracks(&sol, &tracks, args.quiet)
 }

@@ -113,7 +113,7 @@ pub fn write(csv: &Path, out: &Path, inputs: Option<&Path>) -> Result<u64> {
         }
         None => None,
     };
-    let tmp = crate::output::AtomicFile::create(out)?;
+    let tmp = navfuse_io::output::AtomicFile::create(out)?;
     let mut f = std::io::BufWriter::new(tmp.file()?);
     let n = navfuse_logs::ros::out::write_mcap(&mut f, &rows, raw.as_ref())
         .with_context(|| out.display().to_string())?;

@@ -11,11 +11,11 @@
 //!   estimate (what a factory calibration would give), and its `[gnss]` fallbacks are the
 //!   simulated receiver's std.
 
-use crate::output::AtomicFile;
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use nalgebra::Vector3;
 use navfuse_core::units::{DEG, DEG_PER_H, DEG_PER_SQRT_H, MPS_PER_SQRT_H};
+use navfuse_io::output::AtomicFile;
 use navfuse_sim::{
     simulate as run_simulation, write_gnss_csv, write_imu_csv, write_truth_csv, BiasDrift,
     GnssConfig, ImuErrors, Scenario, SensorErrors, SimConfig, SimRun, TruthRow,
@@ -225,7 +225,7 @@ fn write_file(
         .into_inner()
         .map_err(|e| e.into_error())
         .with_context(|| format!("writing {}", path.display()))?;
-    tmp.commit(file)
+    Ok(tmp.commit(file)?)
 }
 
 /// Run the simulation and write the data set into `args.out_dir`.
@@ -233,7 +233,7 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
     let cfg = sim_config(args)?;
     let run = run_simulation(&cfg).context("invalid simulation settings")?;
     let dir = &args.out_dir;
-    crate::output::create_out_dir(dir)?;
+    navfuse_io::output::create_out_dir(dir)?;
 
     let mut written = Vec::new();
     let imu_name = if args.gzip { "imu.csv.gz" } else { "imu.csv" };

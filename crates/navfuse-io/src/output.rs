@@ -6,10 +6,62 @@
 //! [`create_out_dir`]); directories created for a run that then fails are removed again
 //! when they are still empty.
 
-use anyhow::{Context, Result};
 use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
+
+/// Why an output could not be placed or written, or would replace an input.
+#[derive(Debug, thiserror::Error)]
+pub enum OutputError {
+    #[error("{} is a file, not a directory: give a directory to write into", .0.display())]
+    NotADirectory(PathBuf),
+    #[error("{} is a directory: give the file to write (a name inside it)", .0.display())]
+    IsADirectory(PathBuf),
+    #[error("{} is not a file path", .0.display())]
+    NotAFile(PathBuf),
+    #[error("{what} {}: {source}", .path.display())]
+    Io {
+        what: &'static str,
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error(
+        "{output_flag} {} is the same file as the input {input_flag} {}: refusing to \
+         overwrite an input; give {output_flag} another path",
+        .output.display(),
+        .input.display()
+    )]
+    OverwritesInput {
+        output_flag: String,
+        output: PathBuf,
+        input_flag: String,
+        input: PathBuf,
+    },
+    #[error(
+        "{flag} {} and {other_flag} {} are the same file: give each output its own path",
+        .path.display(),
+        .other.display()
+    )]
+    SameOutput {
+        flag: String,
+        path: PathBuf,
+        other_flag: String,
+        other: PathBuf,
+    },
+}
+
+impl OutputError {
+    fn io<'a>(what: &'static str, path: &'a Path) -> impl FnOnce(std::io::Error) -> Self + 'a {
+        move |source| OutputError::Io {
+            what,
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+}
+
+type Result<T> = std::result::Result<T, OutputError>;
 
 /// Temporary files not yet moved into place, removed by the SIGINT/SIGTERM handler.
 static OPEN_TMP: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
@@ -29,10 +81,7 @@ pub fn create_parents(path: &Path) -> Result<Vec<PathBuf>> {
 /// directories created, outermost first.
 pub fn create_out_dir(dir: &Path) -> Result<Vec<PathBuf>> {
     if dir.exists() && !dir.is_dir() {
-        anyhow::bail!(
-            "{} is a file, not a directory: give a directory to write into",
-            dir.display()
-        );
+        return Err(OutputError::NotADirectory(dir.to_path_buf()));
     }
     let mut missing = Vec::new();
     let mut d = Some(dir);
@@ -41,8 +90,7 @@ pub fn create_out_dir(dir: &Path) -> Result<Vec<PathBuf>> {
         d = p.parent();
     }
     missing.reverse();
-    std::fs::create_dir_all(dir)
-        .with_context(|| format!("creating the directory {}", dir.display()))?;
+    std::fs::create_dir_all(dir).map_err(OutputError::io("creating the directory", dir))?;
     if let Ok(mut v) = CREATED_DIRS.lock() {
         v.extend(missing.iter().cloned());
     }
@@ -99,32 +147,30 @@ fn forget(tmp: &Path) {
     }
 }
 
-/// On SIGINT or SIGTERM remove every temporary output and exit with 130 (the shell's code
-/// for an interrupted command), so an interrupted run leaves nothing behind. Not for `run`,
-/// which installs its own handler to stop cleanly and keep the solution it wrote.
-pub fn remove_temporaries_on_signal() -> Result<()> {
-    ctrlc::set_handler(|| {
-        if let Ok(v) = OPEN_TMP.lock() {
-            for p in v.iter() {
-                let _ = std::fs::remove_file(p);
-            }
+/// Remove every temporary output of this process and the directories made for them (the
+/// work of a SIGINT/SIGTERM handler, which the binary installs: an interrupted run leaves
+/// nothing behind). Safe to call from any thread.
+pub fn remove_temporaries() {
+    if let Ok(v) = OPEN_TMP.lock() {
+        for p in v.iter() {
+            let _ = std::fs::remove_file(p);
         }
-        if let Ok(v) = LIBRARY_TMP_DIRS.lock() {
-            for d in v.iter() {
-                remove_library_temporaries(d);
-            }
+    }
+    if let Ok(v) = LIBRARY_TMP_DIRS.lock() {
+        for d in v.iter() {
+            remove_library_temporaries(d);
         }
-        if let Ok(v) = CREATED_DIRS.lock() {
-            for d in v.iter().rev() {
-                let _ = std::fs::remove_dir(d);
-            }
+    }
+    if let Ok(v) = CREATED_DIRS.lock() {
+        for d in v.iter().rev() {
+            let _ = std::fs::remove_dir(d);
         }
-        eprintln!("interrupted: no output written");
-        std::process::exit(130);
-    })
-    .context("installing the SIGINT/SIGTERM handler")
+    }
 }
 
+/// An output written under a temporary name beside its target and renamed into place by
+/// [`AtomicFile::commit`]; dropped uncommitted, the temporary (and any directory made for it)
+/// is removed.
 pub struct AtomicFile {
     tmp: PathBuf,
     target: PathBuf,
@@ -138,14 +184,11 @@ impl AtomicFile {
     pub fn create(target: &Path) -> Result<Self> {
         // Before any work: the rename at the end would fail on a directory.
         if target.is_dir() {
-            anyhow::bail!(
-                "{} is a directory: give the file to write (a name inside it)",
-                target.display()
-            );
+            return Err(OutputError::IsADirectory(target.to_path_buf()));
         }
         let name = target
             .file_name()
-            .with_context(|| format!("{} is not a file path", target.display()))?;
+            .ok_or_else(|| OutputError::NotAFile(target.to_path_buf()))?;
         let mut tmp_name = std::ffi::OsString::from(".");
         tmp_name.push(name);
         tmp_name.push(format!(".{}.tmp", std::process::id()));
@@ -163,16 +206,16 @@ impl AtomicFile {
     }
 
     pub fn file(&self) -> Result<File> {
-        File::create(&self.tmp).with_context(|| format!("creating {}", self.tmp.display()))
+        File::create(&self.tmp).map_err(OutputError::io("creating", &self.tmp))
     }
 
     /// Flush to disk and move into place.
     pub fn commit(mut self, file: File) -> Result<()> {
         file.sync_all()
-            .with_context(|| format!("writing {}", self.tmp.display()))?;
+            .map_err(OutputError::io("writing", &self.tmp))?;
         drop(file);
         std::fs::rename(&self.tmp, &self.target)
-            .with_context(|| format!("renaming to {}", self.target.display()))?;
+            .map_err(OutputError::io("renaming to", &self.target))?;
         self.committed = true;
         forget(&self.tmp);
         keep_created(&self.created);
@@ -219,21 +262,22 @@ pub fn refuse_overwrite(inputs: &[Named], outputs: &[Named]) -> Result<()> {
     for (k, (oflag, out)) in outputs.iter().enumerate() {
         for (iflag, input) in inputs {
             if same_file(out, input) {
-                anyhow::bail!(
-                    "{oflag} {} is the same file as the input {iflag} {}: refusing to \
-                     overwrite an input; give {oflag} another path",
-                    out.display(),
-                    input.display()
-                );
+                return Err(OutputError::OverwritesInput {
+                    output_flag: oflag.to_string(),
+                    output: out.to_path_buf(),
+                    input_flag: iflag.to_string(),
+                    input: input.to_path_buf(),
+                });
             }
         }
         for (oflag2, out2) in &outputs[..k] {
             if out == out2 || same_file(out, out2) {
-                anyhow::bail!(
-                    "{oflag} {} and {oflag2} {} are the same file: give each output its own path",
-                    out.display(),
-                    out2.display()
-                );
+                return Err(OutputError::SameOutput {
+                    flag: oflag.to_string(),
+                    path: out.to_path_buf(),
+                    other_flag: oflag2.to_string(),
+                    other: out2.to_path_buf(),
+                });
             }
         }
     }
