@@ -1,7 +1,7 @@
 //! `navfuse._navfuse`: the native half of the `navfuse` Python package (issue 21). The Python
 //! half (`python/navfuse/`) turns arrays, DataFrames and dicts into named float64 columns and
 //! back; this half runs the CLI's own code on them with the GIL released:
-//! - [`replay_tables`]: [`navfuse::memory::replay`], the pipeline of `navfuse replay --imu
+//! - [`replay_tables`]: [`navfuse_replay::memory::replay`], the pipeline of `navfuse replay --imu
 //!   --gnss`, writing the solution CSV to a temporary file that is read back into columns (the
 //!   CSV is the one the CLI writes, so a Python solution is the CLI's, value for value);
 //! - [`replay_log`]: `navfuse replay LOG`;
@@ -11,10 +11,12 @@
 //! Errors are `navfuse.NavfuseError` with the CLI's message (the cause chain as `main` prints
 //! it, without the `error: ` prefix).
 
-use navfuse::cli::{EvaluateArgs, ReplayArgs, Window};
-use navfuse::memory::Table;
-use navfuse::replay::Summary;
+use navfuse::cli::EvaluateArgs;
 use navfuse_core::units::DEG;
+use navfuse_core::Window;
+use navfuse_replay::memory::Table;
+use navfuse_replay::ReplayOptions;
+use navfuse_replay::Summary;
 use pyo3::create_exception;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -45,8 +47,8 @@ fn chain(e: &anyhow::Error) -> String {
     out
 }
 
-fn py_err(e: anyhow::Error) -> PyErr {
-    NavfuseError::new_err(chain(&e))
+fn py_err(e: impl Into<anyhow::Error>) -> PyErr {
+    NavfuseError::new_err(chain(&e.into()))
 }
 
 /// Little-endian float64 bytes (what `numpy.ndarray.tobytes()` gives for `<f8`) -> values.
@@ -101,19 +103,19 @@ fn replay_args(
     start: Option<f64>,
     end: Option<f64>,
     out_rate_hz: Option<f64>,
-) -> anyhow::Result<ReplayArgs> {
+) -> anyhow::Result<ReplayOptions> {
     let gnss_outage = outages
         .into_iter()
         .map(|(s, d)| format!("{s}:{d}").parse::<Window>())
         .collect::<Result<Vec<_>, _>>()
         .map_err(|e| anyhow::anyhow!("gnss_outages: {e}"))?;
-    Ok(ReplayArgs {
+    Ok(ReplayOptions {
         smooth,
         gnss_outage,
         start,
         end,
         out_rate: out_rate_hz,
-        ..ReplayArgs::quiet_to(out)
+        ..ReplayOptions::quiet_to(out)
     })
 }
 
@@ -267,7 +269,7 @@ fn replay_tables<'py>(
         let dir = tempfile::tempdir()?;
         let out = dir.path().join("solution.csv");
         let args = replay_args(out.clone(), smooth, gnss_outages, start, end, out_rate_hz)?;
-        let summary = navfuse::memory::replay(plan, &imu, &gnss, odo.as_ref(), &args)?;
+        let summary = navfuse_replay::memory::replay(plan, &imu, &gnss, odo.as_ref(), &args)?;
         Ok((read_solution(&out)?, summary))
     };
     let (cols, summary) = py.detach(run).map_err(py_err)?;
@@ -303,13 +305,13 @@ fn replay_log<'py>(
             }
             _ => None,
         };
-        let args = ReplayArgs {
+        let args = ReplayOptions {
             logs: vec![path],
             config,
             imu_instance,
             ..replay_args(out.clone(), smooth, gnss_outages, start, end, out_rate_hz)?
         };
-        let summary = navfuse::replay::replay(&args)?;
+        let summary = navfuse_replay::replay(&args)?;
         Ok((read_solution(&out)?, summary))
     };
     let (cols, summary) = py.detach(run).map_err(py_err)?;
@@ -329,7 +331,9 @@ fn float_cols<'py>(py: Python<'py>, cols: &[(&str, Vec<f64>)]) -> PyResult<Bound
 /// fixes and the onboard estimate, each as columns in the CSV vocabulary.
 #[pyfunction]
 fn read_log<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>> {
-    let data = py.detach(|| navfuse::logs::read(&path)).map_err(py_err)?;
+    let data = py
+        .detach(|| navfuse_replay::log::read(&path))
+        .map_err(py_err)?;
     let d = PyDict::new(py);
     d.set_item("format", data.format.to_string())?;
     let imus = PyList::empty(py);
@@ -449,15 +453,15 @@ fn evaluate_files(
 }
 
 /// The streaming replay: `push_imu`/`push_gnss` from the caller's loop, `finish` for the
-/// solution (see [`navfuse::memory::Stream`]).
+/// solution (see [`navfuse_replay::memory::Stream`]).
 #[pyclass(module = "navfuse._navfuse")]
 struct Stream {
-    inner: Option<navfuse::memory::Stream>,
+    inner: Option<navfuse_replay::memory::Stream>,
     dir: Option<tempfile::TempDir>,
 }
 
 impl Stream {
-    fn inner(&mut self) -> PyResult<&mut navfuse::memory::Stream> {
+    fn inner(&mut self) -> PyResult<&mut navfuse_replay::memory::Stream> {
         self.inner
             .as_mut()
             .ok_or_else(|| NavfuseError::new_err("the navigator is finished: make a new one"))
@@ -495,7 +499,7 @@ impl Stream {
             let out = dir.path().join("solution.csv");
             let args = replay_args(out, smooth, gnss_outages, start, end, out_rate_hz)?;
             Ok(Stream {
-                inner: Some(navfuse::memory::Stream::start(plan, &args)?),
+                inner: Some(navfuse_replay::memory::Stream::start(plan, &args)?),
                 dir: Some(dir),
             })
         };
@@ -597,13 +601,13 @@ fn batch_row<'py>(
     let log = path.display().to_string();
     let rows = py
         .detach(|| {
-            let args = ReplayArgs {
+            let args = ReplayOptions {
                 logs: vec![path],
                 config,
                 out: None,
                 out_dir: Some(out_dir),
                 out_rate: out_rate_hz,
-                ..ReplayArgs::quiet_to(PathBuf::new())
+                ..ReplayOptions::quiet_to(PathBuf::new())
             };
             navfuse::logs::batch(&args)
         })

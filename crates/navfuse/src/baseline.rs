@@ -2,7 +2,7 @@
 //! with the full filter (see the `navfuse-baseline` crate); with `--compare`, both seed filters
 //! and the full filter side by side against a truth trajectory.
 
-use crate::cli::{InputFormat, ReplayArgs, Window};
+use crate::cli::{InputFormat, Window};
 use anyhow::{bail, Context, Result};
 use clap::{ArgGroup, Args, ValueEnum};
 use navfuse_baseline::{
@@ -11,7 +11,9 @@ use navfuse_baseline::{
 };
 use navfuse_core::{GnssSample, ImuSample};
 use navfuse_io::csvfmt::{self, RateHold};
+use navfuse_io::TextFormat;
 use navfuse_io::{kfgins, ReadError};
+use navfuse_replay::ReplayOptions;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -169,14 +171,15 @@ fn run_seed_kf(args: &BaselineArgs) -> Result<BaselineOutcome> {
         });
     }
     if let Some(path) = &args.gnss {
-        let (result, _, _) = run_gnss_speed(path, args.format, &args.gnss_outage, &cfg)?;
+        let (result, _, _) =
+            run_gnss_speed(path, args.format.map(Into::into), &args.gnss_outage, &cfg)?;
         return Ok(BaselineOutcome::Speed {
             source: path.clone(),
             result,
         });
     }
     if let Some(path) = &args.imu {
-        let result = run_imu(path, args.format, &cfg)?;
+        let result = run_imu(path, args.format.map(Into::into), &cfg)?;
         return Ok(BaselineOutcome::Accel {
             source: path.clone(),
             result,
@@ -190,7 +193,7 @@ fn run_seed_kf(args: &BaselineArgs) -> Result<BaselineOutcome> {
 /// those the outages removed.
 fn run_gnss_speed(
     path: &Path,
-    format: Option<InputFormat>,
+    format: Option<TextFormat>,
     outages: &[Window],
     cfg: &SeedKfConfig,
 ) -> Result<(SpeedBaselineResult, usize, usize)> {
@@ -250,21 +253,21 @@ fn run_compare(args: &BaselineArgs, cfg: &SeedKfConfig) -> Result<Comparison> {
     else {
         bail!("--compare needs --config, --imu, --gnss and --reference");
     };
-    let accel = run_imu(imu, args.format, cfg)?;
+    let accel = run_imu(imu, args.format.map(Into::into), cfg)?;
     let (speed, gnss_speed_epochs, gnss_speed_removed) =
-        run_gnss_speed(gnss, args.format, &args.gnss_outage, cfg)?;
+        run_gnss_speed(gnss, args.format.map(Into::into), &args.gnss_outage, cfg)?;
 
     let out = TempPath::new("navfuse-baseline-compare");
-    let replay_args = ReplayArgs {
+    let replay_args = ReplayOptions {
         config: Some(config.clone()),
         imu: Some(imu.clone()),
         gnss: Some(gnss.clone()),
-        format: args.format,
+        format: args.format.map(Into::into),
         out_rate: Some(COMPARE_OUT_RATE_HZ),
         gnss_outage: args.gnss_outage.clone(),
-        ..ReplayArgs::quiet_to(out.0.clone())
+        ..ReplayOptions::quiet_to(out.0.clone())
     };
-    let summary = crate::replay::replay(&replay_args)
+    let summary = navfuse_replay::replay(&replay_args)
         .with_context(|| format!("full filter ({})", config.display()))?;
     if args.verbose {
         eprintln!("full filter:");
@@ -423,14 +426,14 @@ fn print_comparison(c: &Comparison, out: &mut impl Write) -> std::io::Result<()>
     write!(out, "{}", c.table)
 }
 
-fn read_gnss(path: &Path, format: Option<InputFormat>) -> Result<Vec<GnssSample>> {
+fn read_gnss(path: &Path, format: Option<TextFormat>) -> Result<Vec<GnssSample>> {
     let format = match format {
         Some(f) => f,
-        None => crate::replay::detect_format(path)?,
+        None => TextFormat::detect(path)?,
     };
     let (gnss, skipped) = match format {
-        InputFormat::KfGins => kfgins::read_gnss(path)?,
-        InputFormat::Csv => csvfmt::read_gnss(path)?,
+        TextFormat::KfGins => kfgins::read_gnss(path)?,
+        TextFormat::Csv => csvfmt::read_gnss(path)?,
     };
     report_skips(path, &skipped);
     Ok(gnss)
@@ -438,23 +441,23 @@ fn read_gnss(path: &Path, format: Option<InputFormat>) -> Result<Vec<GnssSample>
 
 fn run_imu(
     path: &Path,
-    format: Option<InputFormat>,
+    format: Option<TextFormat>,
     cfg: &SeedKfConfig,
 ) -> Result<AccelBaselineResult> {
     let format = match format {
         Some(f) => f,
-        None => crate::replay::detect_format(path)?,
+        None => TextFormat::detect(path)?,
     };
     // The readers yield `Result`s; stop at the first error and report it after the run.
     let mut err: Option<ReadError> = None;
     let result = match format {
-        InputFormat::KfGins => {
+        TextFormat::KfGins => {
             let mut r = kfgins::ImuReader::open(path)?;
             let res = run_accel_baseline(ok_until_error(&mut r, &mut err), cfg);
             report_skips(path, &r.skipped);
             res
         }
-        InputFormat::Csv => {
+        TextFormat::Csv => {
             let mut r = csvfmt::ImuCsvReader::open(path, RateHold::Forward)?;
             let res = run_accel_baseline(ok_until_error(&mut r, &mut err), cfg);
             report_skips(path, &r.skipped);

@@ -187,82 +187,33 @@ pub struct ReplayArgs {
     /// always stored.
     #[arg(long, default_value_t = 1.0)]
     pub smooth_grid_s: f64,
-    /// Estimate the calibration states the config leaves fixed (set by `calibrate`).
-    #[arg(skip)]
-    pub calibrate: bool,
-    /// Replace the config's calibration values by these estimates and hold them fixed (the
-    /// second pass of `calibrate --apply`).
-    #[arg(skip)]
-    pub apply_calibration: Option<crate::replay::CalibrationResult>,
 }
 
 impl ReplayArgs {
-    /// Every file the replay reads, with its flag: an output must be none of them.
-    pub fn inputs(&self) -> Vec<navfuse_io::output::Named<'_>> {
-        let mut v: Vec<navfuse_io::output::Named<'_>> =
-            self.logs.iter().map(|p| ("LOG", p.as_path())).collect();
-        for (flag, p) in [
-            ("--config", &self.config),
-            ("--imu", &self.imu),
-            ("--gnss", &self.gnss),
-            ("--odo", &self.odo),
-        ] {
-            if let Some(p) = p {
-                v.push((flag, p.as_path()));
-            }
-        }
-        v
-    }
-
-    /// No inputs chosen yet, no progress bar, every option at its default: for commands
-    /// that run a replay themselves (set the inputs with struct update syntax).
-    pub fn quiet_to(out: PathBuf) -> Self {
-        ReplayArgs {
-            logs: Vec::new(),
-            config: None,
-            imu: None,
-            gnss: None,
-            odo: None,
-            format: None,
-            imu_instance: None,
-            topics: TopicArgs::default(),
-            out: Some(out),
-            with_inputs: false,
-            out_dir: None,
-            out_rate: None,
-            start: None,
-            end: None,
-            gnss_outage: Vec::new(),
-            innovations: None,
-            quiet: true,
-            smooth: false,
-            smooth_grid_s: 1.0,
+    /// The replay these flags ask for.
+    pub fn options(&self) -> navfuse_replay::ReplayOptions {
+        navfuse_replay::ReplayOptions {
+            logs: self.logs.clone(),
+            config: self.config.clone(),
+            imu: self.imu.clone(),
+            gnss: self.gnss.clone(),
+            odo: self.odo.clone(),
+            format: self.format.map(Into::into),
+            imu_instance: self.imu_instance,
+            read: self.topics.read_options(),
+            out: self.out.clone(),
+            with_inputs: self.with_inputs,
+            out_dir: self.out_dir.clone(),
+            out_rate: self.out_rate,
+            start: self.start,
+            end: self.end,
+            gnss_outage: self.gnss_outage.clone(),
+            innovations: self.innovations.clone(),
+            quiet: self.quiet,
+            smooth: self.smooth,
+            smooth_grid_s: self.smooth_grid_s,
             calibrate: false,
             apply_calibration: None,
-        }
-    }
-
-    /// The solution file of a single replay.
-    pub fn out_file(&self) -> anyhow::Result<&std::path::Path> {
-        match (&self.out, &self.out_dir) {
-            (Some(p), _) => Ok(p),
-            (None, Some(_)) => anyhow::bail!(
-                "--out-dir is for several logs (or a directory of logs); give --out FILE.csv \
-                 for the solution of one replay"
-            ),
-            (None, None) => anyhow::bail!("give --out FILE.csv: the solution to write"),
-        }
-    }
-
-    /// The output directory of a batch replay: `--out-dir`, or `--out` as scripts gave it
-    /// before `--out-dir` existed.
-    pub fn batch_dir(&self) -> anyhow::Result<&std::path::Path> {
-        match (&self.out_dir, &self.out) {
-            (Some(d), _) => Ok(d),
-            (None, Some(d)) => Ok(d),
-            (None, None) => {
-                anyhow::bail!("give --out-dir DIR: each log's solution goes to DIR/NAME.csv")
-            }
         }
     }
 }

@@ -8,14 +8,10 @@ pub mod calibrate;
 pub mod cli;
 pub mod describe;
 pub mod evaluate;
-pub mod geomag;
 pub mod imu_cal;
 pub mod live;
 pub mod logs;
-pub mod memory;
-pub mod replay;
 pub mod report;
-pub mod ros_out;
 pub mod simulate;
 
 use anyhow::Result;
@@ -49,16 +45,17 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
                     || args.logs.iter().any(|p| p.is_dir())) =>
         {
             args.quiet |= quiet;
-            let rows = logs::batch(&args)?;
+            let opts = args.options();
+            let rows = logs::batch(&opts)?;
             logs::print_batch(&rows, &mut std::io::stdout().lock())?;
-            batch::write_tables(args.batch_dir()?, &rows)?;
+            batch::write_tables(opts.batch_dir()?, &rows)?;
             if rows.iter().all(|r| r.result.is_err()) {
                 anyhow::bail!("no log replayed");
             }
         }
         Command::Replay(mut args) => {
             args.quiet |= quiet;
-            let summary = replay::replay(&args)?;
+            let summary = navfuse_replay::replay(&args.options())?;
             summary.print(&mut std::io::stdout().lock())?;
         }
         Command::Calibrate(mut args) => {
@@ -102,9 +99,9 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             print!("{}", include_str!("../../../configs/template.toml"))
         }
         Command::Config(cli::ConfigCommand::FromLog { log }) => {
-            print!("{}", logs::setup_toml(&log)?)
+            print!("{}", navfuse_replay::log::setup_toml(&log)?)
         }
-        Command::Info(args) => print!("{}", logs::info(&args.log)?),
+        Command::Info(args) => print!("{}", navfuse_replay::log::info(&args.log)?),
         Command::Compare(args) => {
             let (summary, score, per_segment) = logs::compare(&args)?;
             if args.json {

@@ -5,9 +5,9 @@
 //! The sources and sinks live in their own file (see `navfuse_live::config`) so that the
 //! sensor config keeps its strict schema.
 
-use crate::replay::{Segment, Summary};
 use anyhow::{bail, Context, Result};
 use clap::Args;
+use navfuse_replay::{Segment, Summary};
 use std::path::PathBuf;
 
 #[derive(Debug, Args, Clone)]

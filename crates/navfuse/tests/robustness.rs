@@ -18,7 +18,7 @@
 //!
 //! Every outcome is printed as one table row, with the distribution over draws; the assertion
 //! lists the failing rows. Scoring is `navfuse::evaluate::score`, the code of `navfuse
-//! evaluate`; replays are `navfuse::replay::replay`, the code of `navfuse replay`, run
+//! evaluate`; replays are `navfuse_replay::replay`, the code of `navfuse replay`, run
 //! in-process on as many threads as the machine has cores.
 //!
 //! `scripts/robustness.sh` runs more draws through this same code: with
@@ -27,9 +27,9 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use navfuse::cli::ReplayArgs;
 use navfuse::evaluate::{read_reference, score};
 use navfuse_io::TrajectoryRow;
+use navfuse_replay::ReplayOptions;
 use navfuse_sim::{
     simulate, write_gnss_csv, write_imu_csv, write_truth_csv, GnssConfig, ImuErrors, Scenario,
     SimConfig,
@@ -162,15 +162,15 @@ fn write(path: &Path, f: impl FnOnce(&mut BufWriter<std::fs::File>) -> std::io::
 
 fn replay(dir: &Path, config: &Path, start_s: Option<f64>, name: &str) -> Run {
     let out = dir.join(format!("{name}.csv"));
-    let args = ReplayArgs {
+    let args = ReplayOptions {
         config: Some(config.to_path_buf()),
         imu: Some(dir.join("imu.csv")),
         gnss: Some(dir.join("gnss.csv")),
         out_rate: Some(10.0),
         start: start_s,
-        ..ReplayArgs::quiet_to(out.clone())
+        ..ReplayOptions::quiet_to(out.clone())
     };
-    let summary = navfuse::replay::replay(&args).expect("replay");
+    let summary = navfuse_replay::replay(&args).expect("replay");
     let (solution, _) = navfuse_io::solution::read(&out).expect("read solution");
     Run {
         aligned_s: summary.alignment.map(|a| a.t_s).filter(|t| t.is_finite()),

@@ -1,12 +1,14 @@
 //! Replay of inputs held in memory (the Python package, issue 21): columns named in the one
 //! vocabulary of [`navfuse_io::columns`], turned into samples the way the CSV readers turn
 //! rows into samples, then the very pipeline of `navfuse replay --imu --gnss`
-//! ([`replay::run_pipeline`] and [`replay::check_solution`]), so that the solution CSV it
+//! (the pipeline and the no-solution check), so that the solution CSV it
 //! writes is the CLI's, byte for byte, for the same values.
 
-use crate::cli::ReplayArgs;
-use crate::replay::{self, Extent, ImuInput, Summary};
-use anyhow::{bail, Context, Result};
+use crate::error::{fail, ReplayError, Result};
+use crate::no_solution::{check_solution, ImuInput};
+use crate::pipeline::{in_span, run_pipeline, write_innovations_if_asked, Extent};
+use crate::replay::{calibration_overrides, cap_out_rate, measured_rate, ImuIter};
+use crate::{ReplayOptions, Summary};
 use nalgebra::Vector3;
 use navfuse_config::Plan;
 use navfuse_core::{GnssFix, GnssSample, ImuSample, OdoSample, Sample, VelAxes};
@@ -30,7 +32,8 @@ impl Table {
     fn rows(&self) -> Result<usize> {
         let n = self.columns.first().map_or(0, |(_, c)| c.len());
         if let Some((name, c)) = self.columns.iter().find(|(_, c)| c.len() != n) {
-            bail!(
+            fail!(
+                Input,
                 "{}: column {name} has {} rows, the first column {n}",
                 self.name,
                 c.len()
@@ -52,7 +55,12 @@ impl Table {
             .map(|i| qs[i].describe())
             .collect();
         if !missing.is_empty() {
-            bail!("{}: missing column(s) {}", self.name, missing.join(", "));
+            fail!(
+                Input,
+                "{}: missing column(s) {}",
+                self.name,
+                missing.join(", ")
+            );
         }
         Ok(())
     }
@@ -67,7 +75,8 @@ impl Table {
     fn check_time(&self, f: Option<Found>, n: usize) -> Result<()> {
         let Some(found) = f else { return Ok(()) };
         if let Some(k) = (0..n).find(|&k| !self.columns[found.index].1[k].is_finite()) {
-            bail!(
+            fail!(
+                Input,
                 "{}: row {k}: {} is {} (times must be finite numbers)",
                 self.name,
                 found.name,
@@ -109,7 +118,8 @@ fn gnss_samples(t: &Table) -> Result<(Vec<GnssSample>, SkipLog)> {
     } else if f[16].is_some() {
         16
     } else {
-        bail!(
+        fail!(
+            Input,
             "{}: missing column(s) {}, or {}",
             t.name,
             columns::HEIGHT.describe(),
@@ -201,24 +211,31 @@ pub fn replay(
     imu: &Table,
     gnss: &Table,
     odo: Option<&Table>,
-    args: &ReplayArgs,
+    args: &ReplayOptions,
 ) -> Result<Summary> {
-    // The checks `replay::replay` makes of the options before it opens any file.
+    // The checks `replay` makes of the options before it opens any file.
     if let Some(hz) = args.out_rate {
         if !(hz.is_finite() && hz > 0.0) {
-            bail!("--out-rate must be a positive number of Hz, got {hz}");
+            fail!(
+                Options,
+                "--out-rate must be a positive number of Hz, got {hz}"
+            );
         }
     }
     if let (Some(s), Some(e)) = (args.start, args.end) {
         if s.partial_cmp(&e) != Some(std::cmp::Ordering::Less) {
-            bail!("--start {s} is not before --end {e}: the time span is empty");
+            fail!(
+                Options,
+                "--start {s} is not before --end {e}: the time span is empty"
+            );
         }
     }
     let wall = Instant::now();
     let imu_all = imu_samples(imu)?;
     let (gnss_all, gskip) = gnss_samples(gnss)?;
     if gnss_all.is_empty() && gskip.count > 0 {
-        bail!(
+        fail!(
+            Input,
             "{}: no GNSS epoch could be read ({} rows skipped; first: {})",
             gnss.name,
             gskip.count,
@@ -226,19 +243,19 @@ pub fn replay(
         );
     }
     let imu_n = imu_all.len() as u64;
-    let imu_iter: replay::ImuIter = Box::new(imu_all.into_iter().map(Ok::<_, ReadError>));
+    let imu_iter: ImuIter = Box::new(imu_all.into_iter().map(Ok::<_, ReadError>));
     let (imu_iter, imu_hz, from) = match (args.out_rate, plan.imu_rate_hz) {
         (None, _) => (imu_iter, None, ""),
         (Some(_), Some(hz)) => (imu_iter, Some(hz), "[imu] rate_hz in the config"),
         (Some(_), None) => {
-            let (imu, hz) = replay::measured_rate(imu_iter);
+            let (imu, hz) = measured_rate(imu_iter);
             (imu, hz, "measured on the file's first samples")
         }
     };
     let (out_rate, rate_note) = imu_hz.map_or((args.out_rate, None), |hz| {
-        replay::cap_out_rate(args.out_rate, hz, from)
+        cap_out_rate(args.out_rate, hz, from)
     });
-    let args = &ReplayArgs {
+    let args = &ReplayOptions {
         out_rate,
         odo: odo.map(|t| t.name.clone().into()),
         ..args.clone()
@@ -247,14 +264,14 @@ pub fn replay(
     if odo.is_none() {
         plan.nav.odo.enabled = false;
     }
-    replay::calibration_overrides(&mut plan, args);
+    calibration_overrides(&mut plan, args);
     let mut span: Option<(f64, f64)> = None;
     if let (Some(f), Some(l)) = (imu_t(imu, 0), imu_t(imu, imu_n.saturating_sub(1) as usize)) {
         span = Some((f, l));
     }
-    let (samples, mut summary, odo_skip) = replay::in_span(&plan, args, imu_iter, gnss_all, odo);
+    let (samples, mut summary, odo_skip) = in_span(&plan, args, imu_iter, gnss_all, odo);
     summary.notes.extend(rate_note);
-    let pending = replay::run_pipeline(
+    let pending = run_pipeline(
         &plan,
         samples,
         args,
@@ -274,9 +291,9 @@ pub fn replay(
         format: None,
         unreadable: SkipLog::default(),
     };
-    replay::check_solution(&mut summary, args, &plan, &input)?;
+    check_solution(&mut summary, args, &plan, &input)?;
     pending.commit()?;
-    replay::write_innovations_if_asked(args, &summary)?;
+    write_innovations_if_asked(args, &summary)?;
     Ok(summary)
 }
 
@@ -297,7 +314,7 @@ pub struct Stream {
     worker: Option<std::thread::JoinHandle<Result<(Summary, navfuse_io::output::Pending)>>>,
     rates: RateSampler,
     plan: Plan,
-    args: ReplayArgs,
+    args: ReplayOptions,
     start: Option<f64>,
     gnss_in: usize,
     gnss_excluded: usize,
@@ -311,28 +328,34 @@ const STREAM_DEPTH: usize = 4096;
 impl Stream {
     /// Start the pipeline (the options as in [`replay`]; `--out-rate` is capped at the
     /// config's `[imu] rate_hz` when it gives one).
-    pub fn start(mut plan: Plan, args: &ReplayArgs) -> Result<Stream> {
+    pub fn start(mut plan: Plan, args: &ReplayOptions) -> Result<Stream> {
         if let Some(hz) = args.out_rate {
             if !(hz.is_finite() && hz > 0.0) {
-                bail!("--out-rate must be a positive number of Hz, got {hz}");
+                fail!(
+                    Options,
+                    "--out-rate must be a positive number of Hz, got {hz}"
+                );
             }
         }
         if let (Some(s), Some(e)) = (args.start, args.end) {
             if s.partial_cmp(&e) != Some(std::cmp::Ordering::Less) {
-                bail!("--start {s} is not before --end {e}: the time span is empty");
+                fail!(
+                    Options,
+                    "--start {s} is not before --end {e}: the time span is empty"
+                );
             }
         }
         let (out_rate, rate_note) = match plan.imu_rate_hz {
-            Some(hz) => replay::cap_out_rate(args.out_rate, hz, "[imu] rate_hz in the config"),
+            Some(hz) => cap_out_rate(args.out_rate, hz, "[imu] rate_hz in the config"),
             None => (args.out_rate, None),
         };
-        let args = ReplayArgs {
+        let args = ReplayOptions {
             out_rate,
             odo: None,
             ..args.clone()
         };
         plan.nav.odo.enabled = false;
-        replay::calibration_overrides(&mut plan, &args);
+        calibration_overrides(&mut plan, &args);
         let start = args.start.or(plan.initial.as_ref().and_then(|(t, _)| *t));
         let (tx, rx) = std::sync::mpsc::sync_channel::<Sample>(STREAM_DEPTH);
         let (p, a) = (plan.clone(), args.clone());
@@ -343,7 +366,7 @@ impl Stream {
                     ..Summary::default()
                 };
                 let samples = rx.into_iter().map(Ok::<_, ReadError>);
-                let pending = replay::run_pipeline(
+                let pending = run_pipeline(
                     &p,
                     samples,
                     &a,
@@ -375,8 +398,8 @@ impl Stream {
         self.tx = None;
         match self.worker.take().map(|w| w.join()) {
             Some(Ok(Err(e))) => Err(e),
-            Some(Err(_)) => bail!("the replay thread panicked"),
-            _ => bail!("the stream is finished"),
+            Some(Err(_)) => fail!(Internal, "the replay thread panicked"),
+            _ => fail!(Options, "the stream is finished"),
         }
     }
 
@@ -384,7 +407,7 @@ impl Stream {
     /// CSV rows are.
     pub fn push_imu(&mut self, t: f64, w: Vector3<f64>, f: Vector3<f64>) -> Result<()> {
         if !t.is_finite() {
-            bail!("imu: time is {t} (times must be finite numbers)");
+            fail!(Input, "imu: time is {t} (times must be finite numbers)");
         }
         self.imu_span = Some(self.imu_span.map_or((t, t), |(a, _)| (a, t)));
         let s = self.rates.push(t, w, f);
@@ -399,10 +422,14 @@ impl Stream {
     /// One GNSS epoch (SI: radians, metres).
     pub fn push_gnss(&mut self, g: GnssSample) -> Result<()> {
         if !g.t_s.is_finite() {
-            bail!("gnss: time is {} (times must be finite numbers)", g.t_s);
+            fail!(
+                Input,
+                "gnss: time is {} (times must be finite numbers)",
+                g.t_s
+            );
         }
         self.gnss_in += 1;
-        if replay::keep_gnss(&self.args, self.start, g.t_s) {
+        if self.args.keep_gnss(self.start, g.t_s) {
             self.send(Sample::Gnss(g))
         } else {
             self.gnss_excluded += 1;
@@ -414,10 +441,13 @@ impl Stream {
     /// committed, the summary returned.
     pub fn finish(mut self) -> Result<Summary> {
         self.tx = None;
-        let worker = self.worker.take().context("the stream is finished")?;
+        let worker = self
+            .worker
+            .take()
+            .ok_or_else(|| ReplayError::Options("the stream is finished".into()))?;
         let (mut summary, pending) = match worker.join() {
             Ok(r) => r?,
-            Err(_) => bail!("the replay thread panicked"),
+            Err(_) => fail!(Internal, "the replay thread panicked"),
         };
         summary.wall_s = self.wall.elapsed().as_secs_f64();
         summary.gnss_in_file = self.gnss_in;
@@ -428,7 +458,7 @@ impl Stream {
             format: None,
             unreadable: SkipLog::default(),
         };
-        replay::check_solution(&mut summary, &self.args, &self.plan, &input)?;
+        check_solution(&mut summary, &self.args, &self.plan, &input)?;
         pending.commit()?;
         Ok(summary)
     }

@@ -4,7 +4,7 @@
 //! its rows are read back by column name and written as messages, so that the MCAP and the
 //! CSV of a run hold the same numbers.
 
-use anyhow::{bail, Context, Result};
+use crate::error::{fail, ReplayError, Result};
 use navfuse_core::rotation::quat_from_euler;
 use navfuse_core::units::DEG;
 use navfuse_core::Vector3;
@@ -19,13 +19,13 @@ pub fn is_mcap(path: &Path) -> bool {
 
 /// The rows of a solution CSV, every column found by name.
 pub fn solution_rows(csv: &Path) -> Result<Vec<SolutionMsg>> {
-    let text = std::fs::read_to_string(csv).with_context(|| csv.display().to_string())?;
+    let text = std::fs::read_to_string(csv).map_err(ReplayError::io("reading", csv))?;
     let mut lines = text.lines();
     let head: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
     let col = |name: &str| -> Result<usize> {
         head.iter()
             .position(|h| h.trim() == name)
-            .with_context(|| format!("{}: no column {name}", csv.display()))
+            .ok_or_else(|| ReplayError::Input(format!("{}: no column {name}", csv.display())))
     };
     let num = [
         "time_s",
@@ -71,7 +71,7 @@ pub fn solution_rows(csv: &Path) -> Result<Vec<SolutionMsg>> {
         };
         let v3 = |k: usize| Vector3::new(v(k), v(k + 1), v(k + 2));
         if !v(0).is_finite() {
-            bail!("{}: row {} has no time", csv.display(), n + 2);
+            fail!(Input, "{}: row {} has no time", csv.display(), n + 2);
         }
         let rpy = v3(7) * DEG;
         rows.push(SolutionMsg {
@@ -100,12 +100,15 @@ pub fn write(csv: &Path, out: &Path, inputs: Option<&Path>) -> Result<u64> {
     let rows = solution_rows(csv)?;
     let raw = match inputs {
         Some(p) => {
-            let bytes = std::fs::read(p).with_context(|| p.display().to_string())?;
-            match navfuse_logs::ros::read_raw(&bytes)
-                .with_context(|| format!("reading {}", p.display()))?
-            {
+            let bytes = std::fs::read(p).map_err(ReplayError::io("reading", p))?;
+            let read = navfuse_logs::ros::read_raw(&bytes).map_err(|source| ReplayError::Log {
+                path: p.to_path_buf(),
+                source,
+            })?;
+            match read {
                 Some(r) => Some(r),
-                None => bail!(
+                None => fail!(
+                    Input,
                     "--with-inputs copies the topics of a ROS bag; {} is not one",
                     p.display()
                 ),
@@ -115,12 +118,16 @@ pub fn write(csv: &Path, out: &Path, inputs: Option<&Path>) -> Result<u64> {
     };
     let tmp = navfuse_io::output::AtomicFile::create(out)?;
     let mut f = std::io::BufWriter::new(tmp.file()?);
-    let n = navfuse_logs::ros::out::write_mcap(&mut f, &rows, raw.as_ref())
-        .with_context(|| out.display().to_string())?;
+    let n = navfuse_logs::ros::out::write_mcap(&mut f, &rows, raw.as_ref()).map_err(|source| {
+        ReplayError::Mcap {
+            path: out.to_path_buf(),
+            source,
+        }
+    })?;
     let f = f
         .into_inner()
         .map_err(|e| e.into_error())
-        .with_context(|| format!("writing {}", out.display()))?;
+        .map_err(ReplayError::io("writing", out))?;
     tmp.commit(f)?;
     Ok(n)
 }
