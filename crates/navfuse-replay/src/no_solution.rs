@@ -35,7 +35,8 @@ pub(crate) fn check_solution(
     // the input but none used, the run means nothing.
     let lost = summary.segments.iter().filter(|g| g.no_position).count();
     if lost > 0 && lost == summary.segments.len() && summary.gnss_in_file > 0 {
-        fail!(NoSolution, 
+        fail!(
+            NoSolution,
             "no GNSS fix was used ({} epochs in the file, {} excluded by --gnss-outage/--start/--end) \
              and the config has no [initial] position: nothing places the solution on Earth",
             summary.gnss_in_file,
