@@ -18,10 +18,12 @@
 //! Local gravity and the Earth rate come from navfuse-core's WGS-84 model at the given
 //! latitude and height. The static windows come from the filter's still detector
 //! ([`poses`]), the solution from Levenberg-Marquardt on faer's dense QR ([`solve`]).
-//! No I/O: samples in, an [`Estimate`] out.
+//! No I/O in the solver: samples in, an [`Estimate`] out; [`recording`] reads a recording
+//! file and writes the snippet (the work of `navfuse imu-cal`).
 
 pub mod error;
 pub mod poses;
+pub mod recording;
 pub mod snippet;
 pub mod solve;
 

@@ -15,9 +15,11 @@ use serde::Deserialize;
 use std::path::Path;
 
 pub mod defaults;
+pub mod describe;
 mod error;
 mod plan;
 
+pub use describe::describe;
 pub use error::{ConfigError, Position, Spans};
 
 /// The file as written. Every section and key is optional unless stated.

@@ -46,6 +46,36 @@ impl TextFormat {
     }
 }
 
+/// Stream every IMU sample of `path` (in `format`, told apart by content when `None`) into
+/// `f`, in file order; the rows skipped as unreadable are counted in the returned log. The
+/// CSV rate columns are held forward (as `navfuse allan` and `imu-cal` read recordings).
+pub fn for_each_imu(
+    path: &Path,
+    format: Option<TextFormat>,
+    mut f: impl FnMut(navfuse_core::ImuSample),
+) -> Result<crate::SkipLog, ReadError> {
+    let format = match format {
+        Some(t) => t,
+        None => TextFormat::detect(path)?,
+    };
+    Ok(match format {
+        TextFormat::KfGins => {
+            let mut r = crate::kfgins::ImuReader::open(path)?;
+            for s in r.by_ref() {
+                f(s?);
+            }
+            r.skipped
+        }
+        TextFormat::Csv => {
+            let mut r = crate::csvfmt::ImuCsvReader::open(path, crate::csvfmt::RateHold::Forward)?;
+            for s in r.by_ref() {
+                f(s?);
+            }
+            r.skipped
+        }
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::TextFormat;

@@ -17,7 +17,7 @@ pub mod text;
 pub mod trajectory;
 
 pub use error::{ReadError, SkipLog};
-pub use format::TextFormat;
+pub use format::{for_each_imu, TextFormat};
 
 /// Time stepping back by more than this is a restart of the recording clock (an autopilot
 /// reboot): readers restart their interval bookkeeping and the replay starts a new segment.

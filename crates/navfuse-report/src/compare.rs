@@ -4,6 +4,7 @@
 //! point, angles are wrapped to +-180 deg. `navfuse evaluate` goes the other way (solution onto
 //! reference epochs); both agree to interpolation error.
 
+use nalgebra::Vector3;
 use navfuse_core::units::DEG;
 use navfuse_core::wgs84::{ned_offset, wrap_pi};
 use navfuse_io::TrajectoryRow;
@@ -102,6 +103,60 @@ pub fn unwrapped_yaw(rows: &[TrajectoryRow]) -> Vec<f64> {
     out
 }
 
+/// The error of one estimate row against the reference row at the same time (estimate minus
+/// reference): the one per-epoch error of every scorer (the report's series, `navfuse
+/// evaluate`, `compare` and the report's summary).
+#[derive(Clone, Copy, Debug)]
+pub struct EpochError {
+    /// North, east, down position error (m); the down error is `NaN` when one side has no
+    /// height (both are then put at the height known, so the horizontal is still right).
+    pub pos_ned_m: Vector3<f64>,
+    /// NED velocity error (m/s).
+    pub vel_n_mps: Option<Vector3<f64>>,
+    /// Roll, pitch, yaw error, wrapped to +-180 deg (deg).
+    pub att_deg: Option<Vector3<f64>>,
+    /// Accelerometer bias error (m/s^2).
+    pub accel_bias_mps2: Option<Vector3<f64>>,
+    /// Gyro bias error (deg/h).
+    pub gyro_bias_dph: Option<Vector3<f64>>,
+}
+
+impl EpochError {
+    /// Whether both sides had a height (the down error is scored).
+    pub fn has_vertical(&self) -> bool {
+        self.pos_ned_m.z.is_finite()
+    }
+}
+
+/// [`EpochError`] of `est` against `reference` (rows at the same time).
+pub fn epoch_error(est: &TrajectoryRow, reference: &TrajectoryRow) -> EpochError {
+    let (s, r) = (est, reference);
+    // Without a height on one side, horizontal errors only (both at the known height).
+    let both = r.height_m.is_finite() && s.height_m.is_finite();
+    let h = [r.height_m, s.height_m, 0.0]
+        .into_iter()
+        .find(|h| h.is_finite())
+        .unwrap_or(0.0);
+    let (hr, hs) = if both {
+        (r.height_m, s.height_m)
+    } else {
+        (h, h)
+    };
+    let mut pos_ned_m = ned_offset(r.lat_rad, r.lon_rad, hr, s.lat_rad, s.lon_rad, hs);
+    if !both {
+        pos_ned_m.z = f64::NAN;
+    }
+    let diff = |a: Option<Vector3<f64>>, b: Option<Vector3<f64>>| Some(a? - b?);
+    EpochError {
+        pos_ned_m,
+        vel_n_mps: diff(s.vel_n_mps, r.vel_n_mps),
+        att_deg: diff(s.rpy_rad, r.rpy_rad).map(|d| d.map(|x| wrap_pi(x) / DEG)),
+        accel_bias_mps2: diff(s.accel_bias_mps2, r.accel_bias_mps2),
+        gyro_bias_dph: diff(s.gyro_bias_radps, r.gyro_bias_radps)
+            .map(|d| d / navfuse_core::units::DEG_PER_H),
+    }
+}
+
 /// Errors of `est` against `reference` at every epoch of `est`.
 pub fn errors(est: &[TrajectoryRow], reference: &[TrajectoryRow]) -> ErrorSeries {
     let yaw = unwrapped_yaw(reference);
@@ -120,44 +175,19 @@ pub fn errors(est: &[TrajectoryRow], reference: &[TrajectoryRow]) -> ErrorSeries
         let Some(r) = interpolate(reference, &yaw, s.t_s, &mut k, MAX_REFERENCE_GAP_S) else {
             continue;
         };
-        // Without a height on one side, horizontal errors only (both at the known height).
-        let both = r.height_m.is_finite() && s.height_m.is_finite();
-        let h = [r.height_m, s.height_m, 0.0]
-            .into_iter()
-            .find(|h| h.is_finite())
-            .unwrap_or(0.0);
-        let (hr, hs) = if both {
-            (r.height_m, s.height_m)
-        } else {
-            (h, h)
+        let d = epoch_error(s, &r);
+        let put = |series: &mut [Vec<f64>; 3], v: Option<Vector3<f64>>| {
+            if let Some(v) = v {
+                for j in 0..3 {
+                    series[j][i] = v[j];
+                }
+            }
         };
-        let d = ned_offset(r.lat_rad, r.lon_rad, hr, s.lat_rad, s.lon_rad, hs);
-        for j in 0..3 {
-            e.pos_m[j][i] = d[j];
-        }
-        if !both {
-            e.pos_m[2][i] = f64::NAN;
-        }
-        if let (Some(a), Some(b)) = (s.vel_n_mps, r.vel_n_mps) {
-            for j in 0..3 {
-                e.vel_mps[j][i] = a[j] - b[j];
-            }
-        }
-        if let (Some(a), Some(b)) = (s.rpy_rad, r.rpy_rad) {
-            for j in 0..3 {
-                e.att_deg[j][i] = wrap_pi(a[j] - b[j]) / DEG;
-            }
-        }
-        if let (Some(a), Some(b)) = (s.accel_bias_mps2, r.accel_bias_mps2) {
-            for j in 0..3 {
-                e.accel_bias_mps2[j][i] = a[j] - b[j];
-            }
-        }
-        if let (Some(a), Some(b)) = (s.gyro_bias_radps, r.gyro_bias_radps) {
-            for j in 0..3 {
-                e.gyro_bias_dph[j][i] = (a[j] - b[j]) / navfuse_core::units::DEG_PER_H;
-            }
-        }
+        put(&mut e.pos_m, Some(d.pos_ned_m));
+        put(&mut e.vel_mps, d.vel_n_mps);
+        put(&mut e.att_deg, d.att_deg);
+        put(&mut e.accel_bias_mps2, d.accel_bias_mps2);
+        put(&mut e.gyro_bias_dph, d.gyro_bias_dph);
     }
     e
 }
@@ -165,7 +195,6 @@ pub fn errors(est: &[TrajectoryRow], reference: &[TrajectoryRow]) -> ErrorSeries
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::Vector3;
 
     fn row(t: f64, lat_deg: f64, yaw_deg: f64) -> TrajectoryRow {
         TrajectoryRow {

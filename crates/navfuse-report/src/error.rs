@@ -23,6 +23,17 @@ pub enum ReportError {
         kind: &'static str,
         msg: String,
     },
+    #[error(transparent)]
+    Output(#[from] navfuse_io::output::OutputError),
+    #[error(transparent)]
+    Config(#[from] navfuse_config::ConfigError),
+    /// Writing the report's files into a directory failed.
+    #[error("writing the report into {}: {source}", .dir.display())]
+    Writing {
+        dir: PathBuf,
+        #[source]
+        source: Box<ReportError>,
+    },
     #[error("{0}")]
     Input(String),
 }

@@ -3,6 +3,10 @@
 //! * [`table`]: the solution CSV read back with every documented column (status, test ratios,
 //!   bias sigmas included);
 //! * [`compare`]: per-epoch errors against a reference trajectory;
+//! * [`command`]: the work of `navfuse report` and `navfuse track` (inputs read, scored,
+//!   drawn and written);
+//! * [`score`]: RMS and maximum errors against a reference (the one scorer of `navfuse
+//!   evaluate`, `navfuse compare` and the report's summary), reading the reference;
 //! * [`consistency`]: NIS per aiding source and NEES against a reference, against chi-square
 //!   bounds, with a verdict in plain words;
 //! * [`decimate`]: thinning 100 k+ row series for plotting while keeping every extreme;
@@ -20,6 +24,7 @@
 //! names of the solution columns and of the labels.
 
 pub mod allan;
+pub mod command;
 pub mod compare;
 pub mod consistency;
 pub mod decimate;
@@ -27,6 +32,7 @@ mod error;
 pub mod html;
 pub mod plot;
 pub mod report;
+pub mod score;
 pub mod table;
 pub mod track;
 pub mod verify;

@@ -1,19 +1,15 @@
 //! `navfuse imu-cal`: multi-position calibration of a raw IMU recording into an
-//! `[imu.calibration]` snippet. Parses, reads the samples, calls navfuse-calib, prints; the
-//! math, the pose detection and the snippet's text are the library's.
+//! `[imu.calibration]` snippet. Checks the arguments, calls navfuse-calib (reading, the math,
+//! the pose detection, the snippet and its file are the library's), prints.
 
 use crate::cli::InputFormat;
-use crate::report::has_header_row;
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use clap::Args;
-use navfuse_calib::{calibrate, CalOptions};
+use navfuse_calib::recording::calibrate_file;
+use navfuse_calib::CalOptions;
 use navfuse_core::units::{DEG, DEG_PER_H};
-use navfuse_core::ImuSample;
-use navfuse_io::csvfmt::{ImuCsvReader, RateHold};
-use navfuse_io::kfgins;
-use navfuse_io::output::AtomicFile;
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 #[derive(Debug, Args)]
 pub struct ImuCalArgs {
@@ -47,35 +43,6 @@ pub struct ImuCalArgs {
     pub quiet: bool,
 }
 
-fn read(path: &Path, format: InputFormat) -> Result<Vec<ImuSample>> {
-    let mut out = Vec::new();
-    let skipped = match format {
-        InputFormat::KfGins => {
-            let mut r = kfgins::ImuReader::open(path)?;
-            for s in r.by_ref() {
-                out.push(s?);
-            }
-            r.skipped
-        }
-        InputFormat::Csv => {
-            let mut r = ImuCsvReader::open(path, RateHold::Forward)?;
-            for s in r.by_ref() {
-                out.push(s?);
-            }
-            r.skipped
-        }
-    };
-    if skipped.count > 0 {
-        eprintln!(
-            "warning: {}: {} unreadable rows skipped (first: {})",
-            path.display(),
-            skipped.count,
-            skipped.first.first().map_or("", String::as_str)
-        );
-    }
-    Ok(out)
-}
-
 pub fn imu_cal(args: &ImuCalArgs) -> Result<()> {
     if !(args.lat_deg.is_finite() && args.lat_deg.abs() <= 90.0) {
         bail!(
@@ -86,40 +53,22 @@ pub fn imu_cal(args: &ImuCalArgs) -> Result<()> {
     if !(args.min_pose_s.is_finite() && args.min_pose_s >= 1.0) {
         bail!("--min-pose-s must be at least 1 s, got {}", args.min_pose_s);
     }
-    let format = match args.format {
-        Some(f) => f,
-        None if has_header_row(&args.recording)? => InputFormat::Csv,
-        None => InputFormat::KfGins,
-    };
-    if let Some(p) = &args.out_toml {
-        navfuse_io::output::refuse_overwrite(
-            &[("RECORDING", &args.recording)],
-            &[("--out-toml", p)],
-        )?;
-    }
-    let samples = read(&args.recording, format)?;
     let mut opts = CalOptions::at(args.lat_deg * DEG, args.height_m);
     opts.accel_bias_stability_mps2 = args.accel_bias_stability_mps2;
     opts.gyro_bias_stability_radps = args.gyro_bias_stability_dph * DEG_PER_H;
     opts.detect.min_pose_s = args.min_pose_s;
-    let est = calibrate(&samples, &opts)
-        .with_context(|| format!("{}: no calibration", args.recording.display()))?;
-    let name = args
-        .recording
-        .file_name()
-        .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
-    let snippet = est.toml_snippet(&name);
-    // The file first: a closed stdout (`| head`) must not lose it.
-    if let Some(p) = &args.out_toml {
-        navfuse_io::output::create_parents(p)?;
-        let out = AtomicFile::create(p)?;
-        let mut f = out.file()?;
-        f.write_all(snippet.as_bytes())
-            .with_context(|| format!("writing {}", p.display()))?;
-        out.commit(f)?;
+    let c = calibrate_file(
+        &args.recording,
+        args.format.map(Into::into),
+        &opts,
+        args.out_toml.as_deref(),
+    )?;
+    for w in &c.warnings {
+        eprintln!("warning: {w}");
     }
+    // The file is written first: a closed stdout (`| head`) must not lose it.
     let mut out = std::io::stdout().lock();
-    write!(out, "{}\n{snippet}", est.report())?;
+    write!(out, "{}\n{}", c.estimate.report(), c.snippet)?;
     if args.accel_bias_stability_mps2 == 0.0 || args.gyro_bias_stability_dph == 0.0 {
         // Without them the std hold white noise and the rests' own scatter, not how far the
         // biases wander between poses: on a MEMS unit they come out too small.

@@ -6,7 +6,6 @@ pub mod baseline;
 pub mod batch;
 pub mod calibrate;
 pub mod cli;
-pub mod describe;
 pub mod evaluate;
 pub mod geomag;
 pub mod imu_cal;
@@ -95,7 +94,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             } else {
                 let plan = navfuse_config::load(&file)?;
                 println!("{}: ok", file.display());
-                println!("{}", describe::describe(&plan));
+                println!("{}", navfuse_config::describe(&plan));
             }
         }
         Command::Config(cli::ConfigCommand::Init) => {

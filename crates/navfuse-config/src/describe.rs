@@ -1,8 +1,8 @@
-//! `navfuse config check`: the resolved sensor setup printed back with its units. Every value
+//! The resolved sensor setup described with its units (what `navfuse config check` prints). Every value
 //! in significant digits (`5e-5 m/s^2`, `1.5e-4 m/s^2` for 15 mGal), never rounded to zero
 //! (issue 25, item 9).
 
-use navfuse_config::Plan;
+use crate::Plan;
 use navfuse_core::units::{DEG, DEG_PER_H, DEG_PER_SQRT_H, MPS_PER_SQRT_H, PPM};
 use navfuse_filter::Drift;
 use navfuse_io::{fmt_value, fmt_values};
