@@ -34,6 +34,29 @@ pub struct TrajectoryRow {
     pub att_std_rad: Option<Vector3<f64>>,
 }
 
+impl TrajectoryRow {
+    /// A solution row as the trajectory readers read it back from the solution CSV: a vector
+    /// with a non-finite element is absent, as its empty cells are. Lets a command score a
+    /// replay's rows in memory instead of through a file.
+    pub fn from_solution(r: &crate::solution::OutRow) -> Self {
+        let (roll, pitch, yaw) = navfuse_core::rotation::euler_from_quat(&r.q_nb);
+        let finite = |v: Vector3<f64>| v.iter().all(|x| x.is_finite()).then_some(v);
+        TrajectoryRow {
+            t_s: r.t_s,
+            lat_rad: r.lat_rad,
+            lon_rad: r.lon_rad,
+            height_m: r.height_m,
+            vel_n_mps: finite(r.v_n),
+            rpy_rad: finite(Vector3::new(roll, pitch, yaw)),
+            accel_bias_mps2: finite(r.accel_bias),
+            gyro_bias_radps: finite(r.gyro_bias),
+            pos_std_m: finite(r.pos_std_m),
+            vel_std_mps: finite(r.vel_std_mps),
+            att_std_rad: finite(r.att_std_rad),
+        }
+    }
+}
+
 /// Write `rows` as a trajectory CSV in the solution's column names (the first ten of
 /// [`crate::solution::COLUMNS`]): `time_s, lat_deg, lon_deg`, the height as `height_m`, or as
 /// `alt_m` when it is on [`Vertical::OtherDatum`] (no height column for [`Vertical::None`]),

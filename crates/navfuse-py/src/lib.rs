@@ -609,10 +609,10 @@ fn batch_row<'py>(
                 out_rate: out_rate_hz,
                 ..ReplayOptions::quiet_to(PathBuf::new())
             };
-            navfuse::logs::batch(&args)
+            navfuse_replay::batch::batch(&args)
         })
         .map_err(py_err)?;
-    let Some(row) = rows.first().map(navfuse::batch::summary_row) else {
+    let Some(row) = rows.first().map(navfuse_replay::batch::summary_row) else {
         return Err(NavfuseError::new_err(format!("{log}: no row")));
     };
     // The batch table's row (`navfuse replay LOG... --out-dir`'s summary.parquet), column

@@ -41,6 +41,29 @@ pub enum ReplayError {
         #[source]
         source: navfuse_logs::ros::out::McapOutError,
     },
+    /// A seed filter of the baseline failed on an input.
+    #[error("{what}: {source}")]
+    Baseline {
+        what: String,
+        #[source]
+        source: navfuse_baseline::BaselineError,
+    },
+    /// The full filter's replay behind the baseline comparison failed.
+    #[error("full filter ({}): {source}", .config.display())]
+    FullFilter {
+        config: PathBuf,
+        #[source]
+        source: Box<ReplayError>,
+    },
+    #[error(transparent)]
+    Report(#[from] navfuse_report::ReportError),
+    /// The batch summary table could not be written.
+    #[error("writing the batch summary table in {}: {source}", .dir.display())]
+    BatchTable {
+        dir: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
     /// Writing an output failed.
     #[error("{what} {}: {source}", .path.display())]
     Io {

@@ -8,7 +8,10 @@
 //! navigation solution writes nothing and says why ([`no_solution`]). Every run returns its
 //! [`Summary`].
 
+pub mod baseline;
+pub mod batch;
 pub mod calibration;
+pub mod compare;
 mod error;
 pub mod geomag;
 pub mod log;

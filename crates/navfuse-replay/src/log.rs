@@ -298,7 +298,7 @@ fn samples<'a>(
 }
 
 /// `navfuse replay LOG`.
-pub fn replay_log(path: &Path, args: &ReplayOptions, out: &Path) -> Result<Summary> {
+pub fn replay_log(path: &Path, args: &ReplayOptions, out: Option<&Path>) -> Result<Summary> {
     let wall = std::time::Instant::now();
     let data = read_with(path, &args.read)?;
     let mut summary = replay_data(path, &data, args, out)?;
@@ -306,12 +306,12 @@ pub fn replay_log(path: &Path, args: &ReplayOptions, out: &Path) -> Result<Summa
     Ok(summary)
 }
 
-/// Replay a log already read.
+/// Replay a log already read; the solution to `out` (none written when `None`).
 pub fn replay_data(
     path: &Path,
     data: &LogData,
     args: &ReplayOptions,
-    out: &Path,
+    out: Option<&Path>,
 ) -> Result<Summary> {
     let wall = std::time::Instant::now();
     let imu_k = pick_imu(data, args.imu_instance, path)?;
@@ -396,7 +396,9 @@ pub fn replay_data(
         unreadable: Default::default(),
     };
     check_solution(&mut summary, args, &plan, &input)?;
-    pending.commit()?;
+    if let Some(p) = pending {
+        p.commit()?;
+    }
     write_innovations_if_asked(args, &summary)?;
     Ok(summary)
 }

@@ -275,7 +275,7 @@ pub fn replay(
         &plan,
         samples,
         args,
-        args.out_file()?,
+        Some(args.out_file()?),
         &mut summary,
         Extent::Samples(imu_n),
     )?;
@@ -292,7 +292,9 @@ pub fn replay(
         unreadable: SkipLog::default(),
     };
     check_solution(&mut summary, args, &plan, &input)?;
-    pending.commit()?;
+    if let Some(p) = pending {
+        p.commit()?;
+    }
     write_innovations_if_asked(args, &summary)?;
     Ok(summary)
 }
@@ -304,6 +306,9 @@ fn imu_t(t: &Table, k: usize) -> Option<f64> {
     t.columns[f.index].1.get(k).map(|v| v * f.to_si)
 }
 
+/// The replay thread of a [`Stream`]: its summary and the solution still to commit.
+type Worker = std::thread::JoinHandle<Result<(Summary, Option<navfuse_io::output::Pending>)>>;
+
 /// A replay fed sample by sample from the caller's own loop (the Python `Navigator`): the
 /// pipeline of [`replay`] runs on a thread of its own, reading the samples pushed here in
 /// the order they are pushed (push each GNSS epoch before the first IMU sample at or after
@@ -311,7 +316,7 @@ fn imu_t(t: &Table, k: usize) -> Option<f64> {
 /// summary, the solution committed to `args.out`.
 pub struct Stream {
     tx: Option<std::sync::mpsc::SyncSender<Sample>>,
-    worker: Option<std::thread::JoinHandle<Result<(Summary, navfuse_io::output::Pending)>>>,
+    worker: Option<Worker>,
     rates: RateSampler,
     plan: Plan,
     args: ReplayOptions,
@@ -359,8 +364,8 @@ impl Stream {
         let start = args.start.or(plan.initial.as_ref().and_then(|(t, _)| *t));
         let (tx, rx) = std::sync::mpsc::sync_channel::<Sample>(STREAM_DEPTH);
         let (p, a) = (plan.clone(), args.clone());
-        let worker =
-            std::thread::spawn(move || -> Result<(Summary, navfuse_io::output::Pending)> {
+        let worker = std::thread::spawn(
+            move || -> Result<(Summary, Option<navfuse_io::output::Pending>)> {
                 let mut summary = Summary {
                     notes: rate_note.into_iter().collect(),
                     ..Summary::default()
@@ -370,12 +375,13 @@ impl Stream {
                     &p,
                     samples,
                     &a,
-                    a.out_file()?,
+                    Some(a.out_file()?),
                     &mut summary,
                     Extent::Samples(0),
                 )?;
                 Ok((summary, pending))
-            });
+            },
+        );
         Ok(Stream {
             tx: Some(tx),
             worker: Some(worker),
@@ -459,7 +465,9 @@ impl Stream {
             unreadable: SkipLog::default(),
         };
         check_solution(&mut summary, &self.args, &self.plan, &input)?;
-        pending.commit()?;
+        if let Some(p) = pending {
+            p.commit()?;
+        }
         Ok(summary)
     }
 }

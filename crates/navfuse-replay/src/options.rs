@@ -25,8 +25,11 @@ pub struct ReplayOptions {
     pub imu_instance: Option<u32>,
     /// ROS topics, chosen by message type when not given.
     pub read: navfuse_logs::ReadOptions,
-    /// The solution file (CSV, or MCAP by its extension).
+    /// The solution file (CSV, or MCAP by its extension); none written when `None` (for the
+    /// commands that score the rows in memory, with `keep_rows`).
     pub out: Option<PathBuf>,
+    /// Keep the solution rows in the summary ([`Summary::kept`](crate::Summary::kept)).
+    pub keep_rows: bool,
     /// With an MCAP output and a ROS bag: copy the input topics too.
     pub with_inputs: bool,
     /// A batch's output directory (each solution DIR/NAME.csv).
@@ -64,6 +67,7 @@ impl Default for ReplayOptions {
             imu_instance: None,
             read: navfuse_logs::ReadOptions::default(),
             out: None,
+            keep_rows: false,
             with_inputs: false,
             out_dir: None,
             out_rate: None,

@@ -10,7 +10,7 @@ use navfuse_core::{GnssSample, ImuSample, Sample};
 use navfuse_filter::{OutputRate, SolutionRow};
 use navfuse_io::output::{AtomicFile, Pending};
 use navfuse_io::solution::SolutionWriter;
-use navfuse_io::{Merged, ReadError, SkipLog};
+use navfuse_io::{Merged, ReadError, SkipLog, TrajectoryRow};
 use navfuse_session::{Session, SessionParams};
 use std::io::{BufWriter, IsTerminal};
 use std::path::Path;
@@ -101,24 +101,31 @@ pub(crate) fn in_span<I: Iterator<Item = Result<ImuSample, ReadError>>>(
     (Merged::with_aiding(imu, aiding), summary, odo_skip)
 }
 
-/// Samples -> engine -> solution file (written atomically), for any source.
+/// Samples -> engine -> solution file (written atomically; none when `out` is `None`) and,
+/// with `keep_rows`, the rows in the summary, for any source.
 pub(crate) fn run_pipeline(
     plan: &Plan,
     samples: impl Iterator<Item = Result<Sample, ReadError>>,
     args: &ReplayOptions,
-    out: &Path,
+    out: Option<&Path>,
     summary: &mut Summary,
     extent: Extent,
-) -> Result<Pending> {
+) -> Result<Option<Pending>> {
     let mut plan = plan.clone();
     plan.nav.record_innovations = args.innovations.is_some();
     let plan = &plan;
-    let tmp = AtomicFile::create(out)?;
-    let mut writer = SolutionWriter::with_columns(
-        BufWriter::with_capacity(1 << 20, tmp.file()?),
-        plan.nav.cal.enabled(),
-    )
-    .map_err(ReplayError::io("writing", out))?;
+    let mut file = match out {
+        Some(out) => {
+            let tmp = AtomicFile::create(out)?;
+            let writer = SolutionWriter::with_columns(
+                BufWriter::with_capacity(1 << 20, tmp.file()?),
+                plan.nav.cal.enabled(),
+            )
+            .map_err(ReplayError::io("writing", out))?;
+            Some((out, tmp, writer))
+        }
+        None => None,
+    };
     let rate = args.out_rate.map_or(OutputRate::Imu, OutputRate::Hz);
     // On a terminal only: percentage, time left and the input time reached.
     let progress = (!args.quiet && std::io::stderr().is_terminal()).then(|| {
@@ -152,7 +159,8 @@ pub(crate) fn run_pipeline(
             rate,
             samples,
             args.start,
-            &mut writer,
+            file.as_mut().map(|(_, _, w)| w),
+            args.keep_rows,
             summary,
             progress.as_ref(),
             smooth,
@@ -161,12 +169,15 @@ pub(crate) fn run_pipeline(
         pb.finish_and_clear();
     }
     result?;
+    summary.states = n;
+    let Some((out, tmp, writer)) = file else {
+        return Ok(None);
+    };
     let file = writer
         .finish()
         .and_then(|w| w.into_inner().map_err(|e| e.into_error()))
         .map_err(ReplayError::io("writing", out))?;
-    summary.states = n;
-    Ok(Pending::new(tmp, file))
+    Ok(Some(Pending::new(tmp, file)))
 }
 
 /// The innovation log when `--innovations` asks for it (after the solution is committed: a
@@ -210,7 +221,9 @@ fn write_innovations(
 /// Where solution rows go: the writer, counting them (smoothing, when asked, is the
 /// session's: rows come here corrected).
 struct Sink<'w> {
-    writer: &'w mut SolutionWriter<BufWriter<std::fs::File>>,
+    writer: Option<&'w mut SolutionWriter<BufWriter<std::fs::File>>>,
+    /// The rows as trajectory rows with their status, when they are kept.
+    kept: Option<Vec<(TrajectoryRow, &'static str)>>,
     io_err: Option<std::io::Error>,
     rows: u64,
     first_t: f64,
@@ -224,8 +237,12 @@ impl Sink<'_> {
             self.first_t = r.t_s;
         }
         self.last_t = r.t_s;
-        if self.io_err.is_none() {
-            if let Err(e) = self.writer.write(&navfuse_session::out_row(r)) {
+        let row = navfuse_session::out_row(r);
+        if let Some(kept) = &mut self.kept {
+            kept.push((TrajectoryRow::from_solution(&row), row.status));
+        }
+        if let (Some(w), None) = (&mut self.writer, &self.io_err) {
+            if let Err(e) = w.write(&row) {
                 self.io_err = Some(e);
             }
         }
@@ -267,7 +284,8 @@ fn drive<const N: usize>(
     rate: OutputRate,
     samples: impl Iterator<Item = Result<Sample, ReadError>>,
     start: Option<f64>,
-    writer: &mut SolutionWriter<BufWriter<std::fs::File>>,
+    writer: Option<&mut SolutionWriter<BufWriter<std::fs::File>>>,
+    keep_rows: bool,
     summary: &mut Summary,
     progress: Option<&(indicatif::ProgressBar, Extent)>,
     smooth: Option<f64>,
@@ -282,6 +300,7 @@ fn drive<const N: usize>(
     })?;
     let mut sink = Sink {
         writer,
+        kept: keep_rows.then(Vec::new),
         io_err: None,
         rows: 0,
         first_t: f64::NAN,
@@ -338,6 +357,7 @@ fn drive<const N: usize>(
     }
     summary.imu_read = count;
     summary.rows = sink.rows;
+    summary.kept = sink.kept.unwrap_or_default();
     summary.t_first = sink.first_t;
     summary.t_last = sink.last_t;
     Ok(())

@@ -126,13 +126,18 @@ pub fn replay(args: &ReplayOptions) -> Result<Summary> {
             );
         }
     }
-    let out = args.out_file()?;
-    let mut outputs = vec![("--out", out)];
+    // Rows kept in memory need no file; every other replay writes one.
+    let out = match args.keep_rows && args.out.is_none() && args.out_dir.is_none() {
+        true => None,
+        false => Some(args.out_file()?),
+    };
+    let mut outputs: Vec<navfuse_io::output::Named> =
+        out.map(|o| ("--out", o)).into_iter().collect();
     if let Some(p) = &args.innovations {
         outputs.push(("--innovations", p.as_path()));
     }
     refuse_overwrite(&args.inputs(), &outputs)?;
-    if crate::mcap::is_mcap(out) {
+    if let Some(out) = out.filter(|o| crate::mcap::is_mcap(o)) {
         return replay_to_mcap(args, out);
     }
     if args.with_inputs {
@@ -253,7 +258,14 @@ fn replay_files(args: &ReplayOptions, imu_path: &Path, gnss_path: &Path) -> Resu
     });
     let (samples, mut summary, odo_skip) = in_span(&plan, args, imu, gnss_all, odo);
     summary.notes.extend(rate_note);
-    let pending = run_pipeline(&plan, samples, args, args.out_file()?, &mut summary, extent)?;
+    let pending = run_pipeline(
+        &plan,
+        samples,
+        args,
+        args.out.as_deref(),
+        &mut summary,
+        extent,
+    )?;
     summary.wall_s = wall.elapsed().as_secs_f64();
     let [a, b] = &*input_span;
     let (a, b) = (
@@ -277,7 +289,9 @@ fn replay_files(args: &ReplayOptions, imu_path: &Path, gnss_path: &Path) -> Resu
         unreadable: imu_log,
     };
     check_solution(&mut summary, args, &plan, &input)?;
-    pending.commit()?;
+    if let Some(p) = pending {
+        p.commit()?;
+    }
     write_innovations_if_asked(args, &summary)?;
     Ok(summary)
 }

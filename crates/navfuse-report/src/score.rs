@@ -36,7 +36,7 @@ fn rms_max(v: &[f64]) -> RmsMax {
     RmsMax { rms, max }
 }
 
-#[derive(Debug, Default, Serialize)]
+#[derive(Debug, Default, Serialize, Clone)]
 pub struct GapScore {
     pub start_s: f64,
     pub duration_s: f64,
@@ -44,7 +44,7 @@ pub struct GapScore {
     pub epochs: usize,
 }
 
-#[derive(Debug, Default, Serialize)]
+#[derive(Debug, Default, Serialize, Clone)]
 pub struct Score {
     pub epochs: usize,
     pub horizontal_m: RmsMax,

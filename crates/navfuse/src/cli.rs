@@ -202,6 +202,7 @@ impl ReplayArgs {
             imu_instance: self.imu_instance,
             read: self.topics.read_options(),
             out: self.out.clone(),
+            keep_rows: false,
             with_inputs: self.with_inputs,
             out_dir: self.out_dir.clone(),
             out_rate: self.out_rate,
@@ -294,6 +295,18 @@ pub struct CompareArgs {
     /// Machine-readable output.
     #[arg(long)]
     pub json: bool,
+}
+
+impl CompareArgs {
+    pub fn options(&self) -> navfuse_replay::compare::CompareOptions {
+        navfuse_replay::compare::CompareOptions {
+            log: self.log.clone(),
+            config: self.config.clone(),
+            imu_instance: self.imu_instance,
+            out: self.out.clone(),
+            out_onboard: self.out_onboard.clone(),
+        }
+    }
 }
 
 #[derive(Debug, Subcommand)]

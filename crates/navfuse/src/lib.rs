@@ -3,13 +3,11 @@
 
 pub mod allan;
 pub mod baseline;
-pub mod batch;
 pub mod calibrate;
 pub mod cli;
 pub mod evaluate;
 pub mod imu_cal;
 pub mod live;
-pub mod logs;
 pub mod report;
 pub mod simulate;
 
@@ -45,9 +43,9 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         {
             args.quiet |= quiet;
             let opts = args.options();
-            let rows = logs::batch(&opts)?;
-            logs::print_batch(&rows, &mut std::io::stdout().lock())?;
-            batch::write_tables(opts.batch_dir()?, &rows)?;
+            let rows = navfuse_replay::batch::batch(&opts)?;
+            navfuse_replay::batch::print_batch(&rows, &mut std::io::stdout().lock())?;
+            navfuse_replay::batch::write_tables(opts.batch_dir()?, &rows)?;
             if rows.iter().all(|r| r.result.is_err()) {
                 anyhow::bail!("no log replayed");
             }
@@ -102,17 +100,18 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         }
         Command::Info(args) => print!("{}", navfuse_replay::log::info(&args.log)?),
         Command::Compare(args) => {
-            let (summary, score, per_segment) = logs::compare(&args)?;
+            let c = navfuse_replay::compare::compare(&args.options())?;
+            let (summary, score, per_segment) = (&c.summary, &c.score, c.segment_lines());
             if args.json {
                 // The JSON holds the score; partial trouble with the log still goes to stderr.
                 for w in summary.trouble() {
                     eprintln!("{w}");
                 }
-                println!("{}", serde_json::to_string_pretty(&score)?);
+                println!("{}", serde_json::to_string_pretty(score)?);
             } else {
                 summary.print(&mut std::io::stdout().lock())?;
                 println!("agreement with the onboard estimate (after alignment, mean vertical offset removed):");
-                evaluate::print(&score, &mut std::io::stdout().lock())?;
+                evaluate::print(score, &mut std::io::stdout().lock())?;
                 print!("{per_segment}");
             }
         }
