@@ -232,8 +232,8 @@ fn run_compare(
         source: Box::new(e),
     })?;
     let solution: Vec<TrajectoryRow> = std::mem::take(&mut full.kept)
-        .into_iter()
-        .map(|(r, _)| r)
+        .iter()
+        .map(TrajectoryRow::from_solution)
         .collect();
     let reference = navfuse_report::score::read_reference(truth, None)?;
 

@@ -6,7 +6,7 @@
 //! run's last value is the smoothed value, and `--smooth` only changes the trajectory.
 //!
 //! Only `--apply` writes a solution (`--out`, from the second pass with the estimates held
-//! fixed); the first pass's solution is a temporary file. An estimate within two sigma of
+//! fixed); the first pass writes no solution. An estimate within two sigma of
 //! zero is not significant: it is marked as such and left out of the snippet, so that the
 //! configured value stays (issue 25, item 10).
 
@@ -34,15 +34,6 @@ pub fn significant(value: f64, std: f64) -> bool {
     value.is_finite() && std.is_finite() && value.abs() >= SIGNIFICANT_SIGMA * std
 }
 
-/// A temporary solution file for the first pass, removed when dropped.
-struct FirstPass(std::path::PathBuf);
-
-impl Drop for FirstPass {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_file(&self.0);
-    }
-}
-
 /// What [`calibrate`] found: the first pass's summary (calibration states on), the second
 /// pass's (estimates held fixed, with `apply`), and the estimates.
 pub struct Calibrated {
@@ -67,8 +58,7 @@ impl Calibrated {
 }
 
 /// Replay with the calibration states on; then, with `apply`, once more with the estimates
-/// held fixed, writing that solution to `opts.out`. Without `apply` no solution is written
-/// (the first pass's is a temporary file).
+/// held fixed, writing that solution to `opts.out`. Without `apply` no solution is written.
 pub fn calibrate(opts: ReplayOptions, apply: bool) -> Result<Calibrated> {
     match (&opts.out, apply) {
         (Some(p), false) => fail!(
@@ -95,19 +85,15 @@ pub fn calibrate(opts: ReplayOptions, apply: bool) -> Result<Calibrated> {
     if let Some(p) = &opts.out {
         navfuse_io::output::refuse_overwrite(&opts.inputs(), &[("--out", p)])?;
     }
-    let tmp = FirstPass(std::env::temp_dir().join(format!(
-        "navfuse-calibrate-{}-first-pass.csv",
-        std::process::id()
-    )));
-    // With apply the second pass writes the innovation log, else the first.
+    // The first pass writes no solution; with apply the second pass writes the innovation
+    // log, else the first.
     let first = ReplayOptions {
-        out: Some(tmp.0.clone()),
+        out: None,
         innovations: opts.innovations.clone().filter(|_| !apply),
         calibrate: true,
         ..opts.clone()
     };
     let first = crate::replay(&first)?;
-    drop(tmp);
     let Some(result) = first.calibration else {
         fail!(NoSolution, "no calibration state was estimated");
     };

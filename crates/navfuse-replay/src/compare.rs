@@ -5,6 +5,7 @@
 use crate::error::{fail, Result};
 use crate::log::{onboard_rows, pick_imu, read, replay_data, write_onboard};
 use crate::{ReplayOptions, Summary};
+use navfuse_io::solution::OutRow;
 use navfuse_io::TrajectoryRow;
 use navfuse_logs::LogData;
 use navfuse_report::score::{combine, score_with, Score};
@@ -107,9 +108,9 @@ pub fn compare(o: &CompareOptions) -> Result<Comparison> {
     })
 }
 
-/// Agreement of a replay's rows (with their status) with the log's onboard estimate, over
-/// all segments. `None` when the log has no onboard estimate.
-pub fn agreement(data: &LogData, rows: &[(TrajectoryRow, &str)]) -> Option<Score> {
+/// Agreement of a replay's rows with the log's onboard estimate, over all segments. `None`
+/// when the log has no onboard estimate.
+pub fn agreement(data: &LogData, rows: &[OutRow]) -> Option<Score> {
     agreement_by_segment(data, rows).map(|per| combined(&per))
 }
 
@@ -121,14 +122,15 @@ fn combined(per: &[(usize, Score)]) -> Score {
 /// [`agreement`] per segment (boot): `(segment index, score)`. A segment's rows are scored
 /// against that segment's estimate only, since clocks overlap across reboots; over the rows
 /// after alignment (all rows when the heading never became observable).
-pub fn agreement_by_segment(
-    data: &LogData,
-    rows: &[(TrajectoryRow, &str)],
-) -> Option<Vec<(usize, Score)>> {
+pub fn agreement_by_segment(data: &LogData, rows: &[OutRow]) -> Option<Vec<(usize, Score)>> {
     let onboard = onboard_rows(data);
     if onboard.is_empty() {
         return None;
     }
+    let rows: Vec<(TrajectoryRow, &str)> = rows
+        .iter()
+        .map(|r| (TrajectoryRow::from_solution(r), r.status))
+        .collect();
     // The rows of each segment: successive runs of increasing time.
     let mut runs = Vec::new();
     let mut k0 = 0;

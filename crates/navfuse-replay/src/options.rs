@@ -109,7 +109,7 @@ impl ReplayOptions {
         v
     }
 
-    /// The solution file of a single replay.
+    /// The solution file of a single replay, which a replay from the command line must have.
     pub fn out_file(&self) -> Result<&Path> {
         match (&self.out, &self.out_dir) {
             (Some(p), _) => Ok(p),

@@ -10,7 +10,8 @@ use navfuse_core::{GnssSample, ImuSample, Sample};
 use navfuse_filter::{OutputRate, SolutionRow};
 use navfuse_io::output::{AtomicFile, Pending};
 use navfuse_io::solution::SolutionWriter;
-use navfuse_io::{Merged, ReadError, SkipLog, TrajectoryRow};
+use navfuse_io::solution::OutRow;
+use navfuse_io::{Merged, ReadError, SkipLog};
 use navfuse_session::{Session, SessionParams};
 use std::io::{BufWriter, IsTerminal};
 use std::path::Path;
@@ -222,8 +223,8 @@ fn write_innovations(
 /// session's: rows come here corrected).
 struct Sink<'w> {
     writer: Option<&'w mut SolutionWriter<BufWriter<std::fs::File>>>,
-    /// The rows as trajectory rows with their status, when they are kept.
-    kept: Option<Vec<(TrajectoryRow, &'static str)>>,
+    /// The rows, when they are kept.
+    kept: Option<Vec<OutRow>>,
     io_err: Option<std::io::Error>,
     rows: u64,
     first_t: f64,
@@ -239,7 +240,7 @@ impl Sink<'_> {
         self.last_t = r.t_s;
         let row = navfuse_session::out_row(r);
         if let Some(kept) = &mut self.kept {
-            kept.push((TrajectoryRow::from_solution(&row), row.status));
+            kept.push(row);
         }
         if let (Some(w), None) = (&mut self.writer, &self.io_err) {
             if let Err(e) = w.write(&row) {

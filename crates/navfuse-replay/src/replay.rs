@@ -126,10 +126,10 @@ pub fn replay(args: &ReplayOptions) -> Result<Summary> {
             );
         }
     }
-    // Rows kept in memory need no file; every other replay writes one.
-    let out = match args.keep_rows && args.out.is_none() && args.out_dir.is_none() {
-        true => None,
-        false => Some(args.out_file()?),
+    // Without `out` no solution file is written (the rows may be kept in memory).
+    let out = match (&args.out, &args.out_dir) {
+        (None, Some(_)) => Some(args.out_file()?),
+        _ => args.out.as_deref(),
     };
     let mut outputs: Vec<navfuse_io::output::Named> =
         out.map(|o| ("--out", o)).into_iter().collect();
@@ -158,22 +158,13 @@ pub fn replay(args: &ReplayOptions) -> Result<Summary> {
     }
 }
 
-/// `--out FILE.mcap`: the replay's solution CSV, written next to the MCAP and removed
-/// after, becomes the MCAP's messages.
+/// `--out FILE.mcap`: the replay's rows (the ones its CSV would hold) become the MCAP's
+/// messages.
 fn replay_to_mcap(args: &ReplayOptions, out: &Path) -> Result<Summary> {
-    let name = out
-        .file_name()
-        .map_or_else(|| "out".into(), |n| n.to_string_lossy().into_owned());
-    let csv = out.with_file_name(format!(".{name}.{}.csv", std::process::id()));
-    struct Remove<'a>(&'a Path);
-    impl Drop for Remove<'_> {
-        fn drop(&mut self) {
-            let _ = std::fs::remove_file(self.0);
-        }
-    }
-    let _guard = Remove(&csv);
     let inner = ReplayOptions {
-        out: Some(csv.clone()),
+        out: None,
+        out_dir: None,
+        keep_rows: true,
         with_inputs: false,
         ..args.clone()
     };
@@ -199,7 +190,8 @@ fn replay_to_mcap(args: &ReplayOptions, out: &Path) -> Result<Summary> {
         }
     }
     let mut summary = replay(&inner)?;
-    let n = crate::mcap::write(&csv, out, inputs)?;
+    let rows = std::mem::take(&mut summary.kept);
+    let n = crate::mcap::write(&rows, out, inputs)?;
     summary
         .notes
         .push(format!("MCAP {}: {n} messages", out.display()));

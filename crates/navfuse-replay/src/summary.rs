@@ -41,9 +41,9 @@ pub struct Summary {
     pub seen: Seen,
     /// Partial trouble with the input (a cut log, undecodable bytes), one warning each.
     pub trouble: Vec<String>,
-    /// The solution rows as trajectory rows with their status, when
-    /// [`ReplayOptions::keep_rows`](crate::ReplayOptions::keep_rows) asked for them.
-    pub kept: Vec<(navfuse_io::TrajectoryRow, &'static str)>,
+    /// The solution rows, when [`ReplayOptions::keep_rows`](crate::ReplayOptions::keep_rows)
+    /// asked for them.
+    pub kept: Vec<navfuse_io::solution::OutRow>,
 }
 
 /// What the stream offered the alignment: GNSS epochs, the fastest GNSS ground speed, the

@@ -52,7 +52,9 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         }
         Command::Replay(mut args) => {
             args.quiet |= quiet;
-            let summary = navfuse_replay::replay(&args.options())?;
+            let opts = args.options();
+            opts.out_file()?;
+            let summary = navfuse_replay::replay(&opts)?;
             summary.print(&mut std::io::stdout().lock())?;
         }
         Command::Calibrate(mut args) => {
