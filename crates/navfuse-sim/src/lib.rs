@@ -27,7 +27,9 @@
 //! assert_eq!(run.gnss.len(), 121);
 //! ```
 
+pub mod config_toml;
 pub mod csv;
+pub mod dataset;
 mod error;
 pub mod gnss;
 pub mod imu;
