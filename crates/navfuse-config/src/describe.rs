@@ -80,6 +80,12 @@ pub fn describe(p: &Plan) -> String {
             sig(off(&c.gyro.matrix))
         );
     }
+    describe_aiding(p, &mut s);
+    s
+}
+
+/// The aiding sources, the initial state and the calibration states, as [`describe`] ends.
+fn describe_aiding(p: &Plan, s: &mut String) {
     let g = &p.nav.gnss;
     let _ = writeln!(
         s,
@@ -140,5 +146,4 @@ pub fn describe(p: &Plan) -> String {
         est(c.time_offset_std_s, "s"),
         est(c.odo_scale_std, "")
     );
-    s
 }

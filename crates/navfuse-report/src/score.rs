@@ -527,3 +527,84 @@ pub fn print(s: &Score, out: &mut impl std::io::Write) -> std::io::Result<()> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use navfuse_core::units::{DEG, DEG_PER_H};
+
+    fn row(t: f64, lat_deg: f64, gyro_bias_dph: f64) -> TrajectoryRow {
+        TrajectoryRow {
+            t_s: t,
+            lat_rad: lat_deg * DEG,
+            lon_rad: 10.0 * DEG,
+            height_m: 5.0,
+            vel_n_mps: Some(Vector3::new(1.0, 0.0, 0.0)),
+            rpy_rad: Some(Vector3::new(0.0, 0.0, 0.5)),
+            accel_bias_mps2: Some(Vector3::zeros()),
+            gyro_bias_radps: Some(Vector3::repeat(gyro_bias_dph * DEG_PER_H)),
+            ..TrajectoryRow::default()
+        }
+    }
+
+    /// The scorer and the report's error series are one per-epoch error: at the reference's
+    /// own epochs they give the same horizontal errors, and the gyro bias is scored too.
+    #[test]
+    fn score_and_error_series_agree_and_the_gyro_bias_is_scored() {
+        let truth: Vec<_> = (0..5).map(|k| row(k as f64, 45.0, 0.0)).collect();
+        let sol: Vec<_> = (0..5)
+            .map(|k| row(k as f64, 45.0 + 1e-5 * k as f64, 2.0))
+            .collect();
+        let s = score(&sol, &truth, None, None, &[]);
+        assert_eq!(s.epochs, 5);
+        let e = crate::compare::errors(&sol, &truth);
+        let max_north = e.pos_m[0].iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        assert!((s.horizontal_m.max - max_north).abs() < 1e-9, "{s:?}");
+        assert!((s.horizontal_m.max - 4.0 * 1.1113).abs() < 5e-3, "{s:?}");
+        let gb = s.gyro_bias_dph.expect("gyro bias scored");
+        assert!(gb.iter().all(|a| (a.rms - 2.0).abs() < 1e-9), "{gb:?}");
+        let mut text = Vec::new();
+        print(&s, &mut text).expect("print");
+        let text = String::from_utf8(text).expect("utf8");
+        assert!(
+            text.contains("gyro bias error rms: x 2 y 2 z 2 deg/h"),
+            "{text}"
+        );
+    }
+
+    /// A gap window with no reference epoch says so rather than scoring 0 m; combining two
+    /// spans weights each RMS by its epochs.
+    #[test]
+    fn gaps_and_combined_spans() {
+        let truth: Vec<_> = (0..10).map(|k| row(k as f64, 45.0, 0.0)).collect();
+        let sol: Vec<_> = (0..10).map(|k| row(k as f64, 45.0 + 1e-5, 0.0)).collect();
+        let gaps = [
+            Window {
+                start: 2.0,
+                duration: 3.0,
+            },
+            Window {
+                start: 50.0,
+                duration: 1.0,
+            },
+        ];
+        let a = score(&sol, &truth, None, Some(5.0), &gaps);
+        assert_eq!((a.epochs, a.gaps[0].epochs, a.gaps[1].epochs), (5, 3, 0));
+        let b = score(&sol, &truth, Some(5.0), None, &[]);
+        let c = combine(&[a, b]);
+        assert_eq!(c.epochs, 10);
+        assert!((c.horizontal_m.rms - 1.1113).abs() < 1e-3, "{c:?}");
+        assert!(c.gyro_bias_dph.is_none() && c.accel_bias_mps2.is_none());
+    }
+
+    /// A reference without heights is scored horizontally, and says so.
+    #[test]
+    fn a_reference_without_height_scores_horizontally() {
+        let mut truth: Vec<_> = (0..3).map(|k| row(k as f64, 45.0, 0.0)).collect();
+        truth.iter_mut().for_each(|r| r.height_m = f64::NAN);
+        let sol: Vec<_> = (0..3).map(|k| row(k as f64, 45.0, 0.0)).collect();
+        let s = score(&sol, &truth, None, None, &[]);
+        assert_eq!(s.vertical_note, Some(NO_HEIGHT));
+        assert!(s.horizontal_m.max < 1e-9);
+    }
+}
