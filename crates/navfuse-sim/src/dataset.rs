@@ -452,11 +452,8 @@ mod tests {
         let gbias = if uncal { Vector3::zeros() } else { e.gyro.bias };
         assert!((init.gyro_bias - gbias).norm() < 1e-9 * DEG_PER_H, "{what}");
         let (_, _, yaw) = init.nav.q_nb.euler_angles();
-        assert!(
-            (yaw - truth.yaw_rad).abs() < 1e-9 || (yaw - truth.yaw_rad).abs() > 6.28,
-            "{what}: {yaw} {}",
-            truth.yaw_rad / DEG
-        );
+        let yaw_error = navfuse_core::wgs84::wrap_pi(yaw - truth.yaw_rad);
+        assert!(yaw_error.abs() < 1e-9, "{what}: yaw off by {} deg", yaw_error / DEG);
         match &cfg.gnss {
             Some(g) => {
                 assert_eq!(plan.nav.gnss.pos_std_m, g.pos_std_m, "{what}");
