@@ -83,3 +83,34 @@ pub fn calibrate_file(
         warnings,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A recording of one still pose gives no calibration, named by the file; a snippet that
+    /// would replace the recording is refused before anything is read.
+    #[test]
+    fn one_pose_is_no_calibration_and_the_recording_is_never_overwritten() {
+        let dir = tempfile::tempdir().expect("dir");
+        let path = dir.path().join("still.csv");
+        let mut cfg = navfuse_sim::SimConfig::new(navfuse_sim::Scenario::static_(20.0));
+        cfg.imu_errors = navfuse_sim::ImuErrors::mems();
+        let run = navfuse_sim::simulate(&cfg).expect("simulate");
+        let mut text = Vec::new();
+        navfuse_sim::write_imu_csv(&mut text, &run.imu).expect("csv");
+        std::fs::write(&path, text).expect("write");
+        let opts = CalOptions::at(45f64.to_radians(), 0.0);
+        let e = calibrate_file(&path, None, &opts, Some(&dir.path().join("cal.toml")))
+            .err()
+            .expect("one pose");
+        let msg = e.to_string();
+        assert!(msg.contains("still.csv: no calibration: "), "{msg}");
+        assert!(matches!(e, RecordingError::Calibration { .. }), "{e:?}");
+        assert!(!dir.path().join("cal.toml").exists());
+        let e = calibrate_file(&path, None, &opts, Some(&path))
+            .err()
+            .expect("overwrite");
+        assert!(matches!(e, RecordingError::Output(_)), "{e:?}");
+    }
+}

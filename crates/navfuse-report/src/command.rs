@@ -394,3 +394,57 @@ pub fn allan(o: &AllanOptions) -> Result<AllanOutcome, ReportError> {
         },
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn static_imu(dir: &Path, seconds: f64) -> PathBuf {
+        let mut cfg = navfuse_sim::SimConfig::new(navfuse_sim::Scenario::static_(seconds));
+        cfg.imu_errors = navfuse_sim::ImuErrors::mems();
+        let run = navfuse_sim::simulate(&cfg).expect("simulate");
+        let mut text = Vec::new();
+        navfuse_sim::write_imu_csv(&mut text, &run.imu).expect("csv");
+        let path = dir.join("imu.csv");
+        std::fs::write(&path, text).expect("write");
+        path
+    }
+
+    #[test]
+    fn an_unknown_track_format_is_refused_before_anything_is_read() {
+        let o = TrackOptions {
+            solution: PathBuf::from("does-not-exist.csv"),
+            tracks: vec![PathBuf::from("out.txt")],
+        };
+        let e = track(&o).err().expect("unknown format");
+        assert!(e.to_string().contains("unknown track format"), "{e}");
+    }
+
+    #[test]
+    fn allan_needs_enough_samples_and_writes_its_three_files() {
+        let dir = tempfile::tempdir().expect("dir");
+        let short = AllanOptions {
+            imu: static_imu(dir.path(), 0.3),
+            format: None,
+            out_dir: None,
+        };
+        let e = allan(&short).err().expect("too short");
+        assert!(
+            e.to_string()
+                .contains("the Allan deviation needs at least 64"),
+            "{e}"
+        );
+        let out = dir.path().join("allan");
+        let o = AllanOptions {
+            imu: static_imu(dir.path(), 60.0),
+            format: Some(TextFormat::Csv),
+            out_dir: Some(out.clone()),
+        };
+        let a = allan(&o).expect("allan");
+        assert!(a.text.contains("[imu]"), "{}", a.text);
+        for f in ["allan.svg", "allan.csv", "imu-noise.toml"] {
+            assert!(a.written.files.contains(&out.join(f)), "{f}");
+            assert!(std::fs::metadata(out.join(f)).expect(f).len() > 0, "{f}");
+        }
+    }
+}

@@ -453,7 +453,11 @@ mod tests {
         assert!((init.gyro_bias - gbias).norm() < 1e-9 * DEG_PER_H, "{what}");
         let (_, _, yaw) = init.nav.q_nb.euler_angles();
         let yaw_error = navfuse_core::wgs84::wrap_pi(yaw - truth.yaw_rad);
-        assert!(yaw_error.abs() < 1e-9, "{what}: yaw off by {} deg", yaw_error / DEG);
+        assert!(
+            yaw_error.abs() < 1e-9,
+            "{what}: yaw off by {} deg",
+            yaw_error / DEG
+        );
         match &cfg.gnss {
             Some(g) => {
                 assert_eq!(plan.nav.gnss.pos_std_m, g.pos_std_m, "{what}");
