@@ -1,8 +1,8 @@
 //! A trajectory scored against a reference, as the README describes: the solution is linearly
 //! interpolated onto each reference epoch inside its span (yaw unwrapped), position errors in
 //! NED metres with the radii at the reference point, attitude errors wrapped. The per-epoch
-//! error is [`crate::compare::epoch_error`], the same as the report's error series: this module is
-//! the one scorer of `navfuse evaluate`, `navfuse compare` and the report's summary.
+//! error is [`crate::compare::epoch_error`], the same as the report's error series: this
+//! module is the one scorer of `navfuse evaluate`, `navfuse compare` and the report's summary.
 
 use crate::compare::{epoch_error, interpolate, unwrapped_yaw};
 use crate::consistency::{self, Consistency};
