@@ -11,7 +11,6 @@
 //! Errors are `navfuse.NavfuseError` with the CLI's message (the cause chain as `main` prints
 //! it, without the `error: ` prefix).
 
-use navfuse::cli::EvaluateArgs;
 use navfuse_core::units::DEG;
 use navfuse_core::Window;
 use navfuse_replay::memory::Table;
@@ -435,18 +434,18 @@ fn evaluate_files(
     config: Option<PathBuf>,
 ) -> PyResult<String> {
     py.detach(|| -> anyhow::Result<String> {
-        let args = EvaluateArgs {
+        use navfuse_report::score;
+        let e = score::evaluate(&score::EvaluateOptions {
             solution,
             reference,
             reference_format: None,
-            start: None,
-            end: None,
+            start_s: None,
+            end_s: None,
             gnss_outage: Vec::new(),
-            config,
+            gate_probability: score::gate_probability(config.as_deref())?,
             innovations: None,
-            json: true,
-        };
-        let (score, _) = navfuse::evaluate::evaluate(&args)?;
+        })?;
+        let score = e.score;
         Ok(serde_json::to_string(&score)?)
     })
     .map_err(py_err)

@@ -17,7 +17,7 @@
 //!   for this grade, against maxima of about a metre) from counting as harm.
 //!
 //! Every outcome is printed as one table row, with the distribution over draws; the assertion
-//! lists the failing rows. Scoring is `navfuse::evaluate::score`, the code of `navfuse
+//! lists the failing rows. Scoring is `navfuse_report::score::score`, the code of `navfuse
 //! evaluate`; replays are `navfuse_replay::replay`, the code of `navfuse replay`, run
 //! in-process on as many threads as the machine has cores.
 //!
@@ -27,9 +27,9 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use navfuse::evaluate::{read_reference, score};
 use navfuse_io::TrajectoryRow;
 use navfuse_replay::ReplayOptions;
+use navfuse_report::score::{read_reference, score};
 use navfuse_sim::{
     simulate, write_gnss_csv, write_imu_csv, write_truth_csv, GnssConfig, ImuErrors, Scenario,
     SimConfig,
