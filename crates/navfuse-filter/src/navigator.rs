@@ -203,6 +203,10 @@ struct Gates {
     /// GNSS horizontal-only velocity (2 dof).
     gnss_horizontal: f64,
     zupt: f64,
+    /// Without a GNSS speed, the filter's speed passes as still up to this many of its
+    /// per-axis velocity std (beyond `max_speed_mps`): the 3-D error norm of a consistent
+    /// filter at rest stays inside with the detector's probability.
+    still_speed_sigmas: f64,
     nhc: f64,
     odo: f64,
     mag: f64,
@@ -216,6 +220,7 @@ impl Gates {
             gnss: chi2_quantile(p.gnss.gate_probability, 3),
             gnss_horizontal: chi2_quantile(p.gnss.gate_probability, 2),
             zupt: chi2_quantile(p.zupt.gate_probability, 3),
+            still_speed_sigmas: chi2_quantile(zupt::DETECT_PROBABILITY, 3).sqrt(),
             nhc: chi2_quantile(p.nhc.gate_probability, 2),
             odo: chi2_quantile(p.odo.gate_probability, 1),
             mag: chi2_quantile(p.mag.gate_probability, 1),
@@ -854,7 +859,9 @@ impl<const N: usize> Navigator<N> {
         // steady speed does not get them. The filter's speed is taken with its uncertainty:
         // deep in an outage a stopped car's velocity may be off by metres per second, and the
         // stop is what brings it back (the update's gate against the predicted velocity still
-        // has the last word).
+        // has the last word). The allowance is the 3-D velocity error's chi-square bound, not
+        // two sigma: a velocity error norm of a consistent filter exceeds 2 sigma in 26 % of
+        // stops (chi-square, 3 dof), and a missed stop deep in an outage costs metres.
         // A fresh measured GNSS velocity at rest is believed over the filter's own speed: a
         // filter that has drifted into a false motion (an IMU that did not feel a landing)
         // is exactly what the update must correct; the gate still guards it.
@@ -870,7 +877,7 @@ impl<const N: usize> Navigator<N> {
                 let p = &self.eskf.p;
                 let (i, j, k) = (VEL.start, VEL.start + 1, VEL.start + 2);
                 let vel_std = ((p[(i, i)] + p[(j, j)] + p[(k, k)]) / 3.0).max(0.0).sqrt();
-                speed < z.max_speed_mps + 2.0 * vel_std
+                speed < z.max_speed_mps + self.gates.still_speed_sigmas * vel_std
             }
         };
         // The speeds first: they are cheaper than the window tests and rule out most samples
