@@ -360,3 +360,85 @@ fn check_log(path: &Path) -> std::collections::BTreeMap<String, (u64, u64)> {
     }
     counts
 }
+
+/// Found by issue 24's outage study: a stop deep in a GNSS outage went unseen when the
+/// filter's velocity error (0.3 m/s after 30 s of MEMS dead reckoning) stood at four times
+/// its own std, because the speed test allowed two sigma of a 3-D error norm (passed by only
+/// 74 % of a consistent filter's stops). car_mems, 30 s outages ending 4 to 20 s into each of
+/// its two stops: every stop inside an outage gets its zero-velocity updates (at least two
+/// per second of the stop inside the window; about nine when found), and the window's
+/// maximum horizontal error is no worse than without them (470:30 was 15.4 m, 2.3 m now).
+#[test]
+fn issue24_zero_velocity_found_deep_in_an_outage() {
+    let Some(data) = data() else { return };
+    let car = data.join("gnss-ins-sim/car_mems");
+    let (cfg, truth) = (config("gnss-ins-sim-car-mems.toml"), car.join("truth.csv"));
+    let dir = scratch("zupt-deep-outage");
+    let off = zupt_off(&cfg, &dir);
+    let (t, vn, ve) = (
+        values(&truth, "t_s"),
+        values(&truth, "vel_n"),
+        values(&truth, "vel_e"),
+    );
+    let truth_dt = t[1] - t[0];
+    let mut missed = Vec::new();
+    for start in [170.0, 175.0, 180.0, 460.0, 465.0, 470.0] {
+        let end = start + 30.0;
+        let stopped_s = (0..t.len())
+            .filter(|&k| t[k] >= start && t[k] < end && vn[k].hypot(ve[k]) < 0.05)
+            .count() as f64
+            * truth_dt;
+        assert!(
+            stopped_s >= 4.0,
+            "{start}: {stopped_s} s stopped in the window"
+        );
+        let window = format!("{start}:30");
+        let log = dir.join("inn.csv");
+        let mut maxima = Vec::new();
+        for (c, tag) in [(&cfg, "on"), (&off, "off")] {
+            let sol = dir.join(format!("{tag}.csv"));
+            let mut extra = vec!["--gnss-outage", window.as_str()];
+            if tag == "on" {
+                extra.extend(["--innovations", log.to_str().unwrap()]);
+            }
+            run_files(
+                "replay",
+                c,
+                &car.join("imu.csv"),
+                &car.join("gnss.csv"),
+                &sol,
+                &extra,
+            );
+            maxima.push(gap_maxima(&sol, &truth, false, &[window.as_str()])[0]);
+        }
+        let used = log_rows(&log)
+            .into_iter()
+            .filter(|(time, source, accepted)| {
+                source == "zupt" && *accepted && *time >= start && *time < end
+            })
+            .count() as f64;
+        println!(
+            "outage {window}: {stopped_s:.1} s stopped, {used} zero-velocity updates used; gap maximum {:.3} m with them, {:.3} m without",
+            maxima[0], maxima[1]
+        );
+        if used < 2.0 * stopped_s || maxima[0] > 1.05 * maxima[1] {
+            missed.push(format!(
+                "{window}: {used} updates over {stopped_s:.1} s stopped, gap {:.3} m (without {:.3} m)",
+                maxima[0], maxima[1]
+            ));
+        }
+    }
+    assert!(missed.is_empty(), "{missed:#?}");
+}
+
+/// The rows of an innovation log as (time, source, accepted).
+fn log_rows(path: &Path) -> Vec<(f64, String, bool)> {
+    let text = std::fs::read_to_string(path).unwrap();
+    text.lines()
+        .skip(1)
+        .map(|l| {
+            let c: Vec<&str> = l.split(',').collect();
+            (c[0].parse().unwrap(), c[1].to_string(), c[5] == "1")
+        })
+        .collect()
+}
