@@ -15,7 +15,14 @@ The workers' CPU time (all their threads, ``time.process_time`` on each) over th
 says how many cores the cluster actually obtained: on a shared machine the wall-time speed-up
 is bounded by that, not by Dask.
 
-Usage: python scripts/bench-fleet.py [--times 4] [--repeat 3] [--out-rate HZ]
+The serial part, which no second worker divides: the scheduler's CPU per log (its event-loop
+thread, ``time.thread_time`` through ``client.run_on_scheduler``; in a LocalCluster that thread
+also runs the nannies and this client's messages) and this whole process's CPU per log (the
+scheduler, the nannies and the client). Both clusters are ``fleet.local_cluster`` (the fleet's
+Dask settings, ``fleet.LOCAL_CLUSTER_CONFIG``); ``--dask-defaults`` makes them with Dask's
+defaults instead, for comparison.
+
+Usage: python scripts/bench-fleet.py [--times 4] [--repeat 3] [--out-rate HZ] [--dask-defaults]
 """
 
 import argparse
@@ -46,6 +53,14 @@ def cpu_s(client) -> float:
     return sum(client.run(time.process_time).values())
 
 
+def cluster(n_workers: int, defaults: bool):
+    """The fleet's LocalCluster, or (``defaults``) the same cluster with Dask's settings."""
+    if not defaults:
+        return fleet.local_cluster(n_workers)
+    return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                        dashboard_address=None)
+
+
 def compute_s(stream) -> float:
     """The tasks' compute time (s) in a Dask task stream."""
     return sum(ss["stop"] - ss["start"] for t in stream for ss in t.get("startstops", ())
@@ -57,11 +72,14 @@ def main() -> None:
     ap.add_argument("--times", type=int, default=4, help="repeat the shared logs this often")
     ap.add_argument("--repeat", type=int, default=3, help="timed runs per cluster size")
     ap.add_argument("--out-rate", type=float, default=None, help="output rate (Hz)")
+    ap.add_argument("--dask-defaults", action="store_true",
+                    help="clusters with Dask's default settings, not the fleet's")
     a = ap.parse_args()
     shared = fleet._logs([ROOT.parent / "shared" / "data" / "logs"])
     logs = shared * a.times
     print(f"{len(logs)} logs ({len(shared)} shared x {a.times}), out rate "
-          f"{a.out_rate or 'the IMU rate'}; {os.cpu_count()} cores; {load()}")
+          f"{a.out_rate or 'the IMU rate'}; {os.cpu_count()} cores "
+          f"({len(os.sched_getaffinity(0))} usable here); {load()}")
 
     with tempfile.TemporaryDirectory() as out:
         warm(shared[0], out)
@@ -77,14 +95,16 @@ def main() -> None:
     # Both clusters up at once and the runs alternated (1, 2, 1, 2, ...), so that the two
     # sizes see the same load from the machine's other users; the speed-up is the median of
     # the per-pair ratios, and the ratio of the best times.
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as c1, Client(c1) as client1, \
-            LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                         dashboard_address=None) as c2, Client(c2) as client2:
+    print("Dask settings: " + ("Dask's defaults" if a.dask_defaults else
+                               "the fleet's (fleet.LOCAL_CLUSTER_CONFIG)"))
+    with cluster(1, a.dask_defaults) as c1, Client(c1) as client1, \
+            cluster(2, a.dask_defaults) as c2, Client(c2) as client2:
         clients = {1: client1, 2: client2}
         walls = {1: [], 2: []}
         computes = {1: [], 2: []}
         cpus = {1: [], 2: []}
+        sched = {1: [], 2: []}  # the scheduler's event-loop thread, CPU s per batch
+        here = {1: [], 2: []}  # this process (scheduler, nannies, client), CPU s per batch
         for client in clients.values():  # this process's first batch (imports), untimed
             with tempfile.TemporaryDirectory() as out:
                 fleet.replay_many(shared[:2], client=client, out_dir=out)
@@ -94,10 +114,14 @@ def main() -> None:
                     client.run(warm, shared[0], out)
                     c0 = cpu_s(client)
                     with get_task_stream(client) as ts:
+                        s0 = client.run_on_scheduler(time.thread_time)
+                        p0 = time.process_time()
                         t0 = time.perf_counter()
                         df = fleet.replay_many(logs, client=client, out_dir=out,
                                                out_rate_hz=a.out_rate)
                         walls[workers].append(time.perf_counter() - t0)
+                        here[workers].append(time.process_time() - p0)
+                        sched[workers].append(client.run_on_scheduler(time.thread_time) - s0)
                     cpus[workers].append(cpu_s(client) - c0)
                     computes[workers].append(compute_s(ts.data))
                     assert df["error"].isna().all(), df[df["error"].notna()]
@@ -107,7 +131,11 @@ def main() -> None:
                   f"({len(logs) / min(w):.1f} logs/s); tasks' wall "
                   f"{statistics.median(computes[workers]):.2f} s, workers' CPU "
                   f"{statistics.median(cpus[workers]):.2f} s (CPU obtained: "
-                  f"{statistics.median(cpus[workers]) / statistics.median(w):.2f} cores)")
+                  f"{statistics.median(cpus[workers]) / statistics.median(w):.2f} cores); "
+                  f"per log: workers' CPU {statistics.median(cpus[workers]) / len(logs) * 1e3:.1f}"
+                  f" ms, scheduler CPU {statistics.median(sched[workers]) / len(logs) * 1e3:.2f} "
+                  f"ms, this process's (scheduler, nannies, client) CPU "
+                  f"{statistics.median(here[workers]) / len(logs) * 1e3:.2f} ms")
     pairs = [one / two for one, two in zip(walls[1], walls[2])]
     print(f"speed-up 2 vs 1 worker: median of {len(pairs)} alternated pairs "
           f"{statistics.median(pairs):.2f}x (pairs {', '.join(f'{p:.2f}' for p in pairs)}), "

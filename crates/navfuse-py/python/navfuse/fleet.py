@@ -34,6 +34,48 @@ def _schema():
                        else pa.string()) for c in COLUMNS])
 
 
+#: The Dask settings of the fleet's own LocalCluster (``replay_many`` without a client, and
+#: :func:`local_cluster`): a batch of CPU-bound tasks on the machine that also hosts the
+#: scheduler, the client and the nannies (all in this process's event loop, on the same cores
+#: as the workers), so that every millisecond they spend per log is taken from a worker. Each
+#: is a documented Dask option; measured with ``scripts/bench-fleet.py`` (scheduler + client
+#: CPU per log about 4.5 ms with Dask's defaults, about 2 ms with these):
+LOCAL_CLUSTER_CONFIG = {
+    # The system monitor (psutil: CPU, memory, disk and network counters) feeds the
+    # dashboard's plots, which a fleet cluster does not start; Dask samples it every 500 ms in
+    # the scheduler, each nanny and each worker. A worker's memory limits read the process
+    # memory on their own, not this monitor.
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.admin.system-monitor.disk": False,
+    # The event-loop watchdog ("event loop unresponsive for N s" warnings, 3 s limit) ticks
+    # every 20 ms in every server; 250 ms still catches a blocked loop long before the limit.
+    "distributed.admin.tick.interval": "250ms",
+    # The nanny's check of its worker's memory against the terminate fraction, every 100 ms:
+    # once a second still stops a runaway worker (a log is replayed in a bounded memory).
+    "distributed.worker.memory.monitor-interval": "1s",
+    # Work stealing rebalances tasks of unknown length between busy workers; with the
+    # scheduler's queue (worker-saturation) each single-threaded worker holds at most one task
+    # beyond the running one, so there is nothing to steal and only its bookkeeping per task.
+    "distributed.scheduler.work-stealing": False,
+    # The workers' statistical profiler (a stack sample every 10 ms, for the dashboard).
+    "distributed.worker.profile.enabled": False,
+}
+
+
+def local_cluster(n_workers: int = 2):
+    """The fleet's LocalCluster: ``n_workers`` single-threaded worker processes (a task is one
+    log on one core; the tasks release the GIL), no dashboard, :data:`LOCAL_CLUSTER_CONFIG`.
+    A cluster given by its scheduler address keeps its own settings."""
+    import dask
+    from dask.distributed import LocalCluster
+
+    # The nannies hand the config to the worker processes they start; the scheduler and the
+    # nannies read it when they are made.
+    with dask.config.set(LOCAL_CLUSTER_CONFIG):
+        return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                            dashboard_address=None)
+
+
 _LOG_SUFFIXES = (".ulg", ".bin", ".tlog")
 
 
@@ -47,6 +89,14 @@ def _logs(paths: Iterable[Any]) -> List[str]:
         else:
             out.append(str(p))
     return out
+
+
+def _size(path: str) -> int:
+    """A log's size in bytes (0 when it cannot be read: its task reports why)."""
+    try:
+        return os.path.getsize(path)
+    except OSError:
+        return 0
 
 
 def replay_one(path: str, out_dir: str, config: Optional[str] = None,
@@ -91,7 +141,7 @@ def replay_many(paths: Iterable[Any], config: Any = None, *, client: Any = None,
     None for a ``LocalCluster`` of ``n_workers`` single-threaded worker processes. Writes each
     solution and ``summary.parquet`` to ``out_dir``; returns the summary as a DataFrame."""
     import pandas as pd
-    from dask.distributed import Client, LocalCluster, wait
+    from dask.distributed import Client, wait
 
     logs = _logs(paths)
     out = Path(out_dir)
@@ -99,8 +149,7 @@ def replay_many(paths: Iterable[Any], config: Any = None, *, client: Any = None,
     cfg = None if config is None else os.fspath(config)
     own = None
     if client is None:
-        own = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                           dashboard_address=None)
+        own = local_cluster(n_workers)
         client = Client(own)
     elif isinstance(client, str):
         client = Client(client)
@@ -108,9 +157,16 @@ def replay_many(paths: Iterable[Any], config: Any = None, *, client: Any = None,
         # One message for the batch (client.map) and one for the rows (gather), rather than
         # a scheduler round trip per log and per row: the scheduler's cost per log was about a
         # third of a small log's replay. The rows are small; solutions stay on disk.
-        futures = client.map(replay_one, logs, [str(out.resolve())] * len(logs),
-                             [cfg] * len(logs), [out_rate_hz] * len(logs), range(len(logs)),
-                             pure=False)
+        # The largest logs first (the scheduler runs the tasks in the order given): the batch
+        # then ends on small logs, and no worker waits idle while another finishes a long one.
+        # The file size stands for the replay's cost; the rows keep the order of `paths`.
+        order = sorted(range(len(logs)), key=lambda k: -_size(logs[k]))
+        submitted = client.map(replay_one, [logs[k] for k in order],
+                               [str(out.resolve())] * len(logs), [cfg] * len(logs),
+                               [out_rate_hz] * len(logs), order, pure=False)
+        futures = [None] * len(logs)
+        for k, f in zip(order, submitted):
+            futures[k] = f
         wait(futures)
         done = [f for f in futures if f.status == "finished"]
         results = dict(zip((f.key for f in done), client.gather(done)))
