@@ -12,13 +12,14 @@
 //! it, without the `error: ` prefix).
 
 use navfuse::cli::{EvaluateArgs, ReplayArgs, Window};
-use navfuse::memory::Table;
+use navfuse::memory::{Column, Table};
 use navfuse::replay::Summary;
 use navfuse_core::units::DEG;
+use numpy::{PyArray1, PyReadonlyArray1};
 use pyo3::create_exception;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyDict, PyList};
+use pyo3::types::{PyDict, PyList};
 use std::path::{Path, PathBuf};
 
 create_exception!(
@@ -49,23 +50,31 @@ fn py_err(e: anyhow::Error) -> PyErr {
     NavfuseError::new_err(chain(&e))
 }
 
-/// Little-endian float64 bytes (what `numpy.ndarray.tobytes()` gives for `<f8`) -> values.
-fn floats(name: &str, b: &[u8]) -> PyResult<Vec<f64>> {
-    if !b.len().is_multiple_of(8) {
-        return Err(NavfuseError::new_err(format!(
-            "column {name}: {} bytes is not a whole number of float64 values",
-            b.len()
-        )));
-    }
-    Ok(b.chunks_exact(8)
-        .map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]))
-        .collect())
-}
+/// One input column from the Python side: (name, a contiguous float64 array, the index of
+/// the column's first value in it, values per row). A float64 column is itself (start 0,
+/// stride 1); a field of packed float64 records is the records' buffer seen as float64
+/// (start the field's position in a record, stride the values per record).
+type InCol<'py> = (String, PyReadonlyArray1<'py, f64>, usize, usize);
 
-fn table(name: &str, cols: Vec<(String, Bound<'_, PyBytes>)>) -> PyResult<Table> {
+/// The columns as a [`Table`] borrowing the arrays' memory: no copy. The arrays are read
+/// while the GIL is released (as numpy's own functions do): another thread must not write
+/// them during the call.
+fn table<'a>(name: &str, cols: &'a [InCol<'_>]) -> PyResult<Table<'a>> {
     let columns = cols
-        .into_iter()
-        .map(|(n, b)| floats(&n, b.as_bytes()).map(|v| (n, v)))
+        .iter()
+        .map(|(n, values, start, stride)| {
+            let values = values.as_slice().map_err(|_| {
+                NavfuseError::new_err(format!("{name}: column {n} is not a contiguous array"))
+            })?;
+            let column = Column::strided(values, *start, *stride).ok_or_else(|| {
+                NavfuseError::new_err(format!(
+                    "{name}: column {n}: {} values are not records of {stride} with the \
+                     column at {start}",
+                    values.len()
+                ))
+            })?;
+            Ok((n.clone(), column))
+        })
         .collect::<PyResult<_>>()?;
     Ok(Table {
         name: name.to_string(),
@@ -161,14 +170,16 @@ fn read_solution(path: &Path) -> anyhow::Result<Columns> {
     })
 }
 
-fn columns_dict<'py>(py: Python<'py>, c: &Columns) -> PyResult<Bound<'py, PyList>> {
+/// The solution's columns for the Python side: each float column handed over as a numpy
+/// array that takes the vector as it is (no copy).
+fn columns_dict<'py>(py: Python<'py>, c: Columns) -> PyResult<Bound<'py, PyList>> {
     let out = PyList::empty(py);
-    for (i, name) in c.names.iter().enumerate() {
+    let mut status = Some(c.status);
+    for (i, (name, values)) in c.names.iter().zip(c.floats).enumerate() {
         if Some(i) == c.status_col {
-            out.append((name, PyList::new(py, &c.status)?))?;
+            out.append((name, PyList::new(py, status.take().unwrap_or_default())?))?;
         } else {
-            let bytes: Vec<u8> = c.floats[i].iter().flat_map(|x| x.to_le_bytes()).collect();
-            out.append((name, PyBytes::new(py, &bytes)))?;
+            out.append((name, PyArray1::from_vec(py, values)))?;
         }
     }
     Ok(out)
@@ -238,17 +249,15 @@ fn summary_dict<'py>(py: Python<'py>, s: &Summary) -> PyResult<Bound<'py, PyDict
     Ok(d)
 }
 
-type Cols<'py> = Vec<(String, Bound<'py, PyBytes>)>;
-
 /// Replay IMU, GNSS (and wheel-speed) columns; returns (solution columns, summary).
 #[pyfunction]
 #[pyo3(signature = (imu, gnss, odo, config_kind, config, smooth, gnss_outages, start, end, out_rate_hz))]
 #[allow(clippy::too_many_arguments)]
 fn replay_tables<'py>(
     py: Python<'py>,
-    imu: Cols<'py>,
-    gnss: Cols<'py>,
-    odo: Option<Cols<'py>>,
+    imu: Vec<InCol<'py>>,
+    gnss: Vec<InCol<'py>>,
+    odo: Option<Vec<InCol<'py>>>,
     config_kind: &str,
     config: &str,
     smooth: bool,
@@ -257,9 +266,9 @@ fn replay_tables<'py>(
     end: Option<f64>,
     out_rate_hz: Option<f64>,
 ) -> PyResult<(Bound<'py, PyList>, Bound<'py, PyDict>)> {
-    let imu = table("imu", imu)?;
-    let gnss = table("gnss", gnss)?;
-    let odo = odo.map(|o| table("odo", o)).transpose()?;
+    let imu = table("imu", &imu)?;
+    let gnss = table("gnss", &gnss)?;
+    let odo = odo.as_deref().map(|o| table("odo", o)).transpose()?;
     let (kind, value) = (config_kind.to_string(), config.to_string());
     let run = move || -> anyhow::Result<(Columns, Summary)> {
         let (text, name) = config_text(&kind, &value)?;
@@ -271,7 +280,7 @@ fn replay_tables<'py>(
         Ok((read_solution(&out)?, summary))
     };
     let (cols, summary) = py.detach(run).map_err(py_err)?;
-    Ok((columns_dict(py, &cols)?, summary_dict(py, &summary)?))
+    Ok((columns_dict(py, cols)?, summary_dict(py, &summary)?))
 }
 
 /// `navfuse replay LOG`: (solution columns, summary).
@@ -313,14 +322,16 @@ fn replay_log<'py>(
         Ok((read_solution(&out)?, summary))
     };
     let (cols, summary) = py.detach(run).map_err(py_err)?;
-    Ok((columns_dict(py, &cols)?, summary_dict(py, &summary)?))
+    Ok((columns_dict(py, cols)?, summary_dict(py, &summary)?))
 }
 
-fn float_cols<'py>(py: Python<'py>, cols: &[(&str, Vec<f64>)]) -> PyResult<Bound<'py, PyList>> {
+fn float_cols<'py, const N: usize>(
+    py: Python<'py>,
+    cols: [(&str, Vec<f64>); N],
+) -> PyResult<Bound<'py, PyList>> {
     let out = PyList::empty(py);
     for (name, v) in cols {
-        let bytes: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
-        out.append((*name, PyBytes::new(py, &bytes)))?;
+        out.append((name, PyArray1::from_vec(py, v)))?;
     }
     Ok(out)
 }
@@ -361,7 +372,7 @@ fn read_log<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>>
         i.set_item("id", inst.id)?;
         i.set_item("name", &inst.name)?;
         i.set_item("rate_hz", inst.nominal_rate_hz)?;
-        i.set_item("columns", float_cols(py, &cols)?)?;
+        i.set_item("columns", float_cols(py, cols)?)?;
         imus.append(i)?;
     }
     d.set_item("imu", imus)?;
@@ -391,7 +402,7 @@ fn read_log<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>>
         ),
         ("hdop", g.iter().map(|x| opt(x.fix.hdop)).collect()),
     ];
-    d.set_item("gnss", float_cols(py, &gnss)?)?;
+    d.set_item("gnss", float_cols(py, gnss)?)?;
     let o = &data.onboard;
     let oh = match data.onboard_height_ref {
         navfuse_logs::HeightRef::Msl => "alt_m",
@@ -415,7 +426,7 @@ fn read_log<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>>
         ),
         ("yaw_deg", o.iter().map(|x| opt(x.yaw_rad) / DEG).collect()),
     ];
-    d.set_item("onboard", float_cols(py, &onboard)?)?;
+    d.set_item("onboard", float_cols(py, onboard)?)?;
     d.set_item("vehicle", data.vehicle.clone())?;
     d.set_item("firmware", data.firmware.clone())?;
     Ok(d)
@@ -578,7 +589,7 @@ impl Stream {
             Ok((read_solution(&dir.path().join("solution.csv"))?, summary))
         };
         let (cols, summary) = py.detach(run).map_err(py_err)?;
-        Ok((columns_dict(py, &cols)?, summary_dict(py, &summary)?))
+        Ok((columns_dict(py, cols)?, summary_dict(py, &summary)?))
     }
 }
 

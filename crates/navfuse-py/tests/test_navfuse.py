@@ -115,6 +115,66 @@ def test_every_input_kind_gives_the_same_solution(sample):
     assert len(ref["time_s"]) > 5000
 
 
+def test_inputs_are_read_in_place_and_every_layout_agrees(sample):
+    """Float64 columns and packed float64 records reach the native code without a copy (the
+    arrays it reads share the caller's memory); every other layout (padded records, a field
+    of another dtype, a strided slice, big-endian, integers) is converted and gives the same
+    solution, bit for bit."""
+    from navfuse import _columns
+
+    imu, gnss = sample
+    imu, gnss = imu.iloc[:12000], gnss[gnss["t_s"] <= 120.0]
+    as_dict = lambda df: {c: np.ascontiguousarray(df[c].to_numpy(dtype=np.float64)) for c in df.columns}
+    ref, _ = navfuse.replay(as_dict(imu), as_dict(gnss), CONFIG)
+    assert len(ref["time_s"]) > 1000
+
+    d = as_dict(imu)
+    for (name, arr, start, stride), src in zip(_columns(d, "imu"), d.values()):
+        assert arr is src and (start, stride) == (0, 1), name
+    rec = imu.to_records(index=False)
+    assert rec.dtype.itemsize == 8 * len(imu.columns)
+    cols = _columns(rec, "imu")
+    assert all(np.shares_memory(a, rec) and stride == len(imu.columns) for _, a, _, stride in cols)
+    assert [start for _, _, start, _ in cols] == list(range(len(imu.columns)))
+
+    def padded(df):  # records of 8 bytes more than their fields, the fields in reverse order
+        names = list(df.columns)
+        k = len(names)
+        dt = np.dtype({"names": names, "formats": ["<f8"] * k,
+                       "offsets": [8 * (k - i) for i in range(k)], "itemsize": 8 * (k + 1)})
+        out = np.zeros(len(df), dtype=dt)
+        for n in names:
+            out[n] = df[n].to_numpy()
+        return out
+
+    def mixed(df):  # one field of float32 beside float64 ones: converted field by field
+        r = df.to_records(index=False)
+        return r.astype([(n, "<f4" if i == len(df.columns) - 1 else "<f8") for i, n in enumerate(df.columns)])
+
+    imu_mixed = mixed(imu)
+    gnss_ints = as_dict(gnss)
+    gnss_ints["t_s"] = gnss_ints["t_s"].astype(">f8")  # big-endian
+    assert np.array_equal(gnss_ints["std_d"], np.round(gnss_ints["std_d"]))
+    gnss_ints["std_d"] = gnss_ints["std_d"].astype(np.int64)  # whole numbers as integers
+    imu_strided = {c: np.repeat(v, 2)[::2] for c, v in as_dict(imu).items()}
+    assert not imu_strided["t_s"].flags.c_contiguous
+    for imu_in, gnss_in in [(padded(imu), padded(gnss)), (imu_strided, gnss_ints),
+                            (rec, gnss.to_records(index=False))]:
+        sol, _ = navfuse.replay(imu_in, gnss_in, CONFIG)
+        assert list(sol) == list(ref)
+        for k in ref:
+            if k == "status":
+                assert list(sol[k]) == list(ref[k])
+            else:
+                np.testing.assert_array_equal(sol[k], ref[k], err_msg=k)
+    # A float32 field among float64 ones: converted, as the same values given as float64.
+    sol, _ = navfuse.replay(imu_mixed, gnss, CONFIG)
+    want, _ = navfuse.replay({n: imu_mixed[n].astype(np.float64) for n in imu_mixed.dtype.names}, gnss, CONFIG)
+    for k in want:
+        if k != "status":
+            np.testing.assert_array_equal(sol[k], want[k], err_msg=k)
+
+
 def test_options_match_the_cli(sample, tmp_path):
     imu, gnss = sample
     imu, gnss = imu.iloc[:20000], gnss[gnss["t_s"] <= 200.0]

@@ -14,18 +14,71 @@ use navfuse_io::columns::{self, Found, Quantity};
 // The CSV readers' column tables: the same names, units and order as `navfuse replay`.
 use navfuse_io::csvfmt::{RateHold, RateSampler, GNSS_COLS, IMU_COLS, ODO_COLS};
 use navfuse_io::{ReadError, SkipLog};
+use std::borrow::Cow;
 use std::path::Path;
 use std::time::Instant;
+
+/// One column of a [`Table`]: row `k` is `values[start + k * stride]`. The values are
+/// borrowed from the caller's buffer where they can be (a float64 array, `stride` 1; or one
+/// field of packed float64 records, `stride` the values per record, `start` the field's), so
+/// that the one pass over the input is the one that makes the samples; or owned.
+#[derive(Debug, Clone)]
+pub struct Column<'a> {
+    values: Cow<'a, [f64]>,
+    start: usize,
+    stride: usize,
+}
+
+impl<'a> Column<'a> {
+    /// Consecutive values, borrowed (`&[f64]`) or owned (`Vec<f64>`).
+    pub fn new(values: impl Into<Cow<'a, [f64]>>) -> Self {
+        Column {
+            values: values.into(),
+            start: 0,
+            stride: 1,
+        }
+    }
+
+    /// Field `start` of records of `stride` values each, laid end to end in `values`; None
+    /// when `start` is not within a record or `values` is not a whole number of records.
+    pub fn strided(values: &'a [f64], start: usize, stride: usize) -> Option<Self> {
+        (start < stride && values.len().is_multiple_of(stride)).then_some(Column {
+            values: Cow::Borrowed(values),
+            start,
+            stride,
+        })
+    }
+
+    /// The number of rows.
+    pub fn len(&self) -> usize {
+        self.values.len() / self.stride
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The value of row `k` (None past the end).
+    pub fn get(&self, k: usize) -> Option<f64> {
+        (k < self.len()).then(|| self.values[self.start + k * self.stride])
+    }
+}
+
+impl From<Vec<f64>> for Column<'static> {
+    fn from(v: Vec<f64>) -> Self {
+        Column::new(v)
+    }
+}
 
 /// A table of named float columns of equal length (one input: IMU, GNSS or wheel speed).
 /// `name` stands where a file name would in messages (`imu`, `gnss`, `odo`).
 #[derive(Debug, Clone)]
-pub struct Table {
+pub struct Table<'a> {
     pub name: String,
-    pub columns: Vec<(String, Vec<f64>)>,
+    pub columns: Vec<(String, Column<'a>)>,
 }
 
-impl Table {
+impl Table<'_> {
     /// Check that every column has the same length; the row count.
     fn rows(&self) -> Result<usize> {
         let n = self.columns.first().map_or(0, |(_, c)| c.len());
@@ -37,6 +90,11 @@ impl Table {
             );
         }
         Ok(n)
+    }
+
+    /// The value of column `i` at row `k` (rows checked by [`Table::rows`]).
+    fn at(&self, i: usize, k: usize) -> f64 {
+        self.columns[i].1.get(k).unwrap_or(f64::NAN)
     }
 
     /// The quantities `qs`, found by any of their names as a CSV header would be.
@@ -59,19 +117,19 @@ impl Table {
 
     /// Value of a found column at row `k`, in SI (as the CSV reader scales it).
     fn get(&self, f: Option<Found>, k: usize) -> Option<f64> {
-        f.map(|f| self.columns[f.index].1[k] * f.to_si)
+        f.map(|f| self.at(f.index, k) * f.to_si)
     }
 
     /// Time must be a finite number on every row: a NaN time is an error here (a CSV cell
     /// cannot hold one by accident; an array can).
     fn check_time(&self, f: Option<Found>, n: usize) -> Result<()> {
         let Some(found) = f else { return Ok(()) };
-        if let Some(k) = (0..n).find(|&k| !self.columns[found.index].1[k].is_finite()) {
+        if let Some(k) = (0..n).find(|&k| !self.at(found.index, k).is_finite()) {
             bail!(
                 "{}: row {k}: {} is {} (times must be finite numbers)",
                 self.name,
                 found.name,
-                self.columns[found.index].1[k]
+                self.at(found.index, k)
             );
         }
         Ok(())
@@ -430,5 +488,88 @@ impl Stream {
         replay::check_solution(&mut summary, &self.args, &self.plan, &input)?;
         pending.commit()?;
         Ok(summary)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const NAMES: [&str; 7] = [
+        "t_s", "gyro_x", "gyro_y", "gyro_z", "accel_x", "accel_y", "accel_z",
+    ];
+
+    /// Rows of 7 IMU values plus one unused value each (records of 8 values).
+    fn records(n: usize) -> Vec<f64> {
+        (0..n)
+            .flat_map(|k| {
+                let t = k as f64 * 0.01;
+                [t, 0.01, -0.02, 0.03, 0.1, 0.2, -9.8 + t, f64::NAN]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_strided_column_reads_the_same_samples_as_a_contiguous_one() {
+        let buf = records(50);
+        let strided = Table {
+            name: "imu".into(),
+            columns: NAMES
+                .iter()
+                .enumerate()
+                .map(|(i, n)| (n.to_string(), Column::strided(&buf, i, 8).expect("layout")))
+                .collect(),
+        };
+        let owned = Table {
+            name: "imu".into(),
+            columns: NAMES
+                .iter()
+                .enumerate()
+                .map(|(i, n)| {
+                    let v: Vec<f64> = buf.iter().skip(i).step_by(8).copied().collect();
+                    (n.to_string(), Column::from(v))
+                })
+                .collect(),
+        };
+        assert_eq!(strided.rows().expect("rows"), 50);
+        let (a, b) = (
+            imu_samples(&strided).expect("strided"),
+            imu_samples(&owned).expect("owned"),
+        );
+        assert_eq!(a.len(), 50);
+        for (x, y) in a.iter().zip(&b) {
+            assert_eq!(x.t_s.to_bits(), y.t_s.to_bits());
+            assert_eq!(x.dt_s.to_bits(), y.dt_s.to_bits());
+            assert_eq!(x.dtheta_b, y.dtheta_b);
+            assert_eq!(x.dvel_b, y.dvel_b);
+        }
+        assert_eq!(strided.columns[6].1.get(49), Some(-9.8 + 0.49));
+        assert_eq!(strided.columns[6].1.get(50), None);
+    }
+
+    #[test]
+    fn a_layout_that_does_not_fit_is_refused() {
+        let buf = records(3);
+        assert!(
+            Column::strided(&buf, 8, 8).is_none(),
+            "start beyond a record"
+        );
+        assert!(Column::strided(&buf[..23], 0, 8).is_none(), "a cut record");
+        assert!(
+            Column::strided(&buf, 0, 0).is_none(),
+            "no values per record"
+        );
+        let t = Table {
+            name: "imu".into(),
+            columns: vec![
+                ("t_s".into(), Column::strided(&buf, 0, 8).expect("layout")),
+                ("gyro_x".into(), Column::new(&buf[..2])),
+            ],
+        };
+        let e = t.rows().expect_err("unequal columns");
+        assert_eq!(
+            e.to_string(),
+            "imu: column gyro_x has 2 rows, the first column 3"
+        );
     }
 }

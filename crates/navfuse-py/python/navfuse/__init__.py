@@ -45,8 +45,27 @@ class Solution(dict):
         return pd.DataFrame({k: v for k, v in self.items()})
 
 
+_F8 = np.dtype(np.float64)
+
+
+def _packed_records(table: np.ndarray) -> Optional[Tuple[np.ndarray, int]]:
+    """A 1-D, C-contiguous structured array whose fields are all float64 (native order) at
+    offsets of whole float64s: its buffer seen as float64 (no copy) and the values per
+    record; None for any other layout."""
+    dt = table.dtype
+    if table.ndim != 1 or not table.flags.c_contiguous or dt.itemsize % 8 or dt.itemsize == 0:
+        return None
+    if any(dt.fields[n][0] != _F8 or dt.fields[n][1] % 8 for n in dt.names):
+        return None
+    return table.view(_F8), dt.itemsize // 8
+
+
 def _columns(table: Any, what: str) -> list:
-    """A table -> [(name, little-endian float64 bytes)], one pass over each column."""
+    """A table -> [(name, float64 array, start, stride)]: the column's row k is
+    ``array[start + k * stride]``. A float64 column is passed as it is (start 0, stride 1),
+    the fields of packed float64 records as the records' buffer: the native code reads them
+    where they are. Any other column (another dtype, not contiguous) is converted to float64
+    once."""
     if table is None:
         raise TypeError(f"{what}: no table given")
     if isinstance(table, np.ndarray):
@@ -54,6 +73,10 @@ def _columns(table: Any, what: str) -> list:
             raise TypeError(
                 f"{what}: a numpy array needs named fields (a structured array), got dtype {table.dtype}"
             )
+        packed = _packed_records(table)
+        if packed is not None:
+            flat, stride = packed
+            return [(n, flat, table.dtype.fields[n][1] // 8, stride) for n in table.dtype.names]
         items = [(n, table[n]) for n in table.dtype.names]
     elif hasattr(table, "columns") and hasattr(table, "to_numpy") and hasattr(table, "__getitem__"):
         items = [(str(n), table[n].to_numpy()) for n in table.columns]
@@ -75,7 +98,8 @@ def _columns(table: Any, what: str) -> list:
             raise TypeError(
                 f"{what}: column {name} has dtype {arr.dtype}: navfuse needs numbers (float or int)"
             )
-        out.append((name, np.ascontiguousarray(arr, dtype="<f8").tobytes()))
+        # No copy when the column is already contiguous float64 in native order.
+        out.append((name, np.ascontiguousarray(arr, dtype=_F8), 0, 1))
     return out
 
 
@@ -120,8 +144,8 @@ def _opt_float(name: str, v: Any) -> Optional[float]:
 def _solution(cols: list) -> Solution:
     sol = Solution()
     for name, values in cols:
-        if isinstance(values, bytes):
-            sol[name] = np.frombuffer(values, dtype="<f8").copy()
+        if isinstance(values, np.ndarray):
+            sol[name] = values  # float64, made by the native code for this solution
         else:
             sol[name] = np.array(values, dtype=object)
     return sol
@@ -193,7 +217,7 @@ def replay_log(
 
 
 def _arrays(cols: list) -> Dict[str, np.ndarray]:
-    return {n: np.frombuffer(b, dtype="<f8").copy() for n, b in cols}
+    return dict(cols)  # name -> float64 array, made by the native code
 
 
 def read_log(path: "os.PathLike[str] | str") -> Dict[str, Any]:

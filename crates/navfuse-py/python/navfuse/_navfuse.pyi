@@ -1,9 +1,12 @@
-# Typed stubs of the native module (crates/navfuse-py/src/lib.rs). Columns cross as
-# (name, little-endian float64 bytes); the solution's `status` as a list of str.
+# Typed stubs of the native module (crates/navfuse-py/src/lib.rs). Input columns cross as
+# (name, contiguous float64 array, start, stride): row k is array[start + k * stride], read
+# in place; output columns as (name, float64 array), the solution's `status` a list of str.
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
-_Cols = Sequence[Tuple[str, bytes]]
-_OutCols = List[Tuple[str, Union[bytes, List[str]]]]
+import numpy as np
+
+_Cols = Sequence[Tuple[str, np.ndarray, int, int]]
+_OutCols = List[Tuple[str, Union[np.ndarray, List[str]]]]
 
 class NavfuseError(ValueError): ...
 
