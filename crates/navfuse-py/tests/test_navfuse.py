@@ -414,6 +414,34 @@ def test_fleet_on_a_two_worker_local_cluster(tmp_path):
     assert df["error"].isna().sum() == len(logs) - 1
 
 
+def test_the_fleet_cluster_runs_with_its_settings():
+    """`fleet.local_cluster`: the scheduler and the worker processes (started by the nannies)
+    run with `LOCAL_CLUSTER_CONFIG`, not Dask's defaults: no work stealing, no profiler."""
+    import dask
+    from dask.distributed import Client
+    from navfuse import fleet
+
+    def settings():
+        return {k: dask.config.get(k) for k in fleet.LOCAL_CLUSTER_CONFIG}
+
+    with fleet.local_cluster(2) as cluster, Client(cluster) as client:
+        workers = client.run(settings)
+        assert len(workers) == 2
+        for got in workers.values():
+            assert got == fleet.LOCAL_CLUSTER_CONFIG
+        # The scheduler and the nannies live in this process: they read the settings when
+        # they were made, which their periodic callbacks show (milliseconds).
+        sched = cluster.scheduler
+        assert "stealing" not in sched.extensions
+        assert sched.periodic_callbacks["tick"].callback_time == 250
+        assert sched.periodic_callbacks["monitor"].callback_time == 5000
+        for nanny in cluster.workers.values():
+            assert nanny.periodic_callbacks["memory_monitor"].callback_time == 1000
+            assert nanny.periodic_callbacks["tick"].callback_time == 250
+        assert all(n == 1 for n in client.nthreads().values())
+    assert settings() != fleet.LOCAL_CLUSTER_CONFIG  # this process's config is left as it was
+
+
 def test_fleet_table_equals_the_rust_batch_table(tmp_path):
     """The fleet's summary.parquet and `navfuse replay LOG... --out-dir DIR`'s DIR/summary.parquet
     (and DIR/summary.csv): the same columns and types, and row for row the same values; each
