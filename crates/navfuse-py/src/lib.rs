@@ -64,7 +64,9 @@ fn table<'a>(name: &str, cols: &'a [InCol<'_>]) -> PyResult<Table<'a>> {
         .iter()
         .map(|(n, values, start, stride)| {
             let values = values.as_slice().map_err(|_| {
-                NavfuseError::new_err(format!("{name}: column {n} is not a contiguous array"))
+                NavfuseError::new_err(format!(
+                    "{name}: column {n} is not a contiguous, aligned array"
+                ))
             })?;
             let column = Column::strided(values, *start, *stride).ok_or_else(|| {
                 NavfuseError::new_err(format!(

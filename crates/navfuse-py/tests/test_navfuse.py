@@ -158,8 +158,15 @@ def test_inputs_are_read_in_place_and_every_layout_agrees(sample):
     gnss_ints["std_d"] = gnss_ints["std_d"].astype(np.int64)  # whole numbers as integers
     imu_strided = {c: np.repeat(v, 2)[::2] for c, v in as_dict(imu).items()}
     assert not imu_strided["t_s"].flags.c_contiguous
+    # Unaligned float64 (one byte into a buffer): converted, never read where it lies.
+    unaligned = np.frombuffer(b"\0" + imu_strided["gyro_x"].tobytes(), dtype=np.float64, offset=1)
+    assert not unaligned.flags.aligned
+    imu_strided["gyro_x"] = unaligned
+    # Packed records one byte into a buffer: not aligned for float64, read field by field.
+    shifted = np.frombuffer(b"\0" + rec.tobytes(), dtype=rec.dtype, offset=1)
+    assert _columns(shifted, "imu")[0][3] == 1
     for imu_in, gnss_in in [(padded(imu), padded(gnss)), (imu_strided, gnss_ints),
-                            (rec, gnss.to_records(index=False))]:
+                            (rec, gnss.to_records(index=False)), (shifted, gnss)]:
         sol, _ = navfuse.replay(imu_in, gnss_in, CONFIG)
         assert list(sol) == list(ref)
         for k in ref:

@@ -50,14 +50,17 @@ _F8 = np.dtype(np.float64)
 
 def _packed_records(table: np.ndarray) -> Optional[Tuple[np.ndarray, int]]:
     """A 1-D, C-contiguous structured array whose fields are all float64 (native order) at
-    offsets of whole float64s: its buffer seen as float64 (no copy) and the values per
+    offsets of whole float64s, in a buffer aligned for float64: its buffer seen as float64 (no copy) and the values per
     record; None for any other layout."""
     dt = table.dtype
     if table.ndim != 1 or not table.flags.c_contiguous or dt.itemsize % 8 or dt.itemsize == 0:
         return None
     if any(dt.fields[n][0] != _F8 or dt.fields[n][1] % 8 for n in dt.names):
         return None
-    return table.view(_F8), dt.itemsize // 8
+    flat = table.view(_F8)
+    # The records' own alignment is a byte: the float64 view says whether the buffer is
+    # aligned for float64 (an unaligned buffer is read field by field, converted).
+    return (flat, dt.itemsize // 8) if flat.flags.aligned else None
 
 
 def _columns(table: Any, what: str) -> list:
@@ -98,8 +101,8 @@ def _columns(table: Any, what: str) -> list:
             raise TypeError(
                 f"{what}: column {name} has dtype {arr.dtype}: navfuse needs numbers (float or int)"
             )
-        # No copy when the column is already contiguous float64 in native order.
-        out.append((name, np.ascontiguousarray(arr, dtype=_F8), 0, 1))
+        # No copy when the column is already contiguous, aligned float64 in native order.
+        out.append((name, np.require(arr, dtype=_F8, requirements=["C", "A"]), 0, 1))
     return out
 
 
