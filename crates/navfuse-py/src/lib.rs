@@ -138,11 +138,13 @@ struct Columns {
 }
 
 fn read_solution(path: &Path) -> anyhow::Result<Columns> {
-    let text = std::fs::read_to_string(path)?;
-    let mut lines = text.lines();
+    use std::io::BufRead;
+    // Line by line: the columns are the only copy of the solution held in memory.
+    let mut lines = std::io::BufReader::new(std::fs::File::open(path)?).lines();
     let names: Vec<String> = lines
         .next()
-        .unwrap_or("")
+        .transpose()?
+        .unwrap_or_default()
         .split(',')
         .map(str::to_string)
         .collect();
@@ -150,6 +152,7 @@ fn read_solution(path: &Path) -> anyhow::Result<Columns> {
     let mut floats = vec![Vec::new(); names.len()];
     let mut status = Vec::new();
     for (k, line) in lines.enumerate() {
+        let line = line?;
         for (i, cell) in line.split(',').enumerate() {
             if Some(i) == status_col {
                 status.push(cell.to_string());

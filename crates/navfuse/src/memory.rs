@@ -27,13 +27,16 @@ pub struct Column<'a> {
     values: Cow<'a, [f64]>,
     start: usize,
     stride: usize,
+    len: usize,
 }
 
 impl<'a> Column<'a> {
     /// Consecutive values, borrowed (`&[f64]`) or owned (`Vec<f64>`).
     pub fn new(values: impl Into<Cow<'a, [f64]>>) -> Self {
+        let values = values.into();
         Column {
-            values: values.into(),
+            len: values.len(),
+            values,
             start: 0,
             stride: 1,
         }
@@ -42,7 +45,8 @@ impl<'a> Column<'a> {
     /// Field `start` of records of `stride` values each, laid end to end in `values`; None
     /// when `start` is not within a record or `values` is not a whole number of records.
     pub fn strided(values: &'a [f64], start: usize, stride: usize) -> Option<Self> {
-        (start < stride && values.len().is_multiple_of(stride)).then_some(Column {
+        (start < stride && values.len().is_multiple_of(stride)).then(|| Column {
+            len: values.len() / stride,
             values: Cow::Borrowed(values),
             start,
             stride,
@@ -50,8 +54,9 @@ impl<'a> Column<'a> {
     }
 
     /// The number of rows.
+    #[inline]
     pub fn len(&self) -> usize {
-        self.values.len() / self.stride
+        self.len
     }
 
     pub fn is_empty(&self) -> bool {
@@ -59,8 +64,9 @@ impl<'a> Column<'a> {
     }
 
     /// The value of row `k` (None past the end).
+    #[inline]
     pub fn get(&self, k: usize) -> Option<f64> {
-        (k < self.len()).then(|| self.values[self.start + k * self.stride])
+        (k < self.len).then(|| self.values[self.start + k * self.stride])
     }
 }
 
@@ -93,6 +99,7 @@ impl Table<'_> {
     }
 
     /// The value of column `i` at row `k` (rows checked by [`Table::rows`]).
+    #[inline]
     fn at(&self, i: usize, k: usize) -> f64 {
         self.columns[i].1.get(k).unwrap_or(f64::NAN)
     }
@@ -116,6 +123,7 @@ impl Table<'_> {
     }
 
     /// Value of a found column at row `k`, in SI (as the CSV reader scales it).
+    #[inline]
     fn get(&self, f: Option<Found>, k: usize) -> Option<f64> {
         f.map(|f| self.at(f.index, k) * f.to_si)
     }
@@ -136,23 +144,33 @@ impl Table<'_> {
     }
 }
 
-/// IMU rates -> increments, as the CSV reader's rows (each row holding forward).
-fn imu_samples(t: &Table) -> Result<Vec<ImuSample>> {
+/// IMU rates -> increments, as the CSV reader's rows (each row holding forward): the
+/// columns checked here, the samples made one by one as the replay reads them (no buffer of
+/// samples beside the caller's arrays).
+fn imu_rows<'t>(t: &'t Table<'_>) -> Result<(usize, impl Iterator<Item = ImuSample> + Send + 't)> {
     let n = t.rows()?;
     let f = t.find(&IMU_COLS);
     t.require(&f, &IMU_COLS, 7)?;
     t.check_time(f[0], n)?;
     let mut rates = RateSampler::new(RateHold::Forward);
-    let v3 = |i: usize, k: usize| -> Vector3<f64> {
+    let time = f[0];
+    let v3 = move |i: usize, k: usize| -> Vector3<f64> {
         Vector3::new(
             t.get(f[i], k).unwrap_or(f64::NAN),
             t.get(f[i + 1], k).unwrap_or(f64::NAN),
             t.get(f[i + 2], k).unwrap_or(f64::NAN),
         )
     };
-    Ok((0..n)
-        .map(|k| rates.push(t.get(f[0], k).unwrap_or(f64::NAN), v3(1, k), v3(4, k)))
-        .collect())
+    Ok((
+        n,
+        (0..n).map(move |k| rates.push(t.get(time, k).unwrap_or(f64::NAN), v3(1, k), v3(4, k))),
+    ))
+}
+
+/// Every IMU sample at once.
+#[cfg(test)]
+fn imu_samples(t: &Table) -> Result<Vec<ImuSample>> {
+    Ok(imu_rows(t)?.1.collect())
 }
 
 /// GNSS rows -> epochs, as the CSV reader's: a NaN stands for an empty cell (an absent
@@ -273,7 +291,7 @@ pub fn replay(
         }
     }
     let wall = Instant::now();
-    let imu_all = imu_samples(imu)?;
+    let (imu_n, imu_lazy) = imu_rows(imu)?;
     let (gnss_all, gskip) = gnss_samples(gnss)?;
     if gnss_all.is_empty() && gskip.count > 0 {
         bail!(
@@ -283,13 +301,17 @@ pub fn replay(
             gskip.first.first().map_or("", String::as_str)
         );
     }
-    let imu_n = imu_all.len() as u64;
-    let imu_iter: replay::ImuIter = Box::new(imu_all.into_iter().map(Ok::<_, ReadError>));
-    let (imu_iter, imu_hz, from) = match (args.out_rate, plan.imu_rate_hz) {
-        (None, _) => (imu_iter, None, ""),
-        (Some(_), Some(hz)) => (imu_iter, Some(hz), "[imu] rate_hz in the config"),
+    let imu_n = imu_n as u64;
+    type Imu<'t> = Box<dyn Iterator<Item = Result<ImuSample, ReadError>> + Send + 't>;
+    let imu_lazy = imu_lazy.map(Ok::<_, ReadError>);
+    let (imu_iter, imu_hz, from): (Imu<'_>, _, _) = match (args.out_rate, plan.imu_rate_hz) {
+        (None, _) => (Box::new(imu_lazy), None, ""),
+        (Some(_), Some(hz)) => (Box::new(imu_lazy), Some(hz), "[imu] rate_hz in the config"),
         (Some(_), None) => {
-            let (imu, hz) = replay::measured_rate(imu_iter);
+            // `replay::measured_rate` takes the file replay's owned iterator: the samples
+            // made at once, as a file's would be read.
+            let all: replay::ImuIter = Box::new(imu_lazy.collect::<Vec<_>>().into_iter());
+            let (imu, hz) = replay::measured_rate(all);
             (imu, hz, "measured on the file's first samples")
         }
     };
