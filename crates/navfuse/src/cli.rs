@@ -18,7 +18,7 @@
 //!
 //! `--gnss-outage` keeps the name most scripts used: the windows that `evaluate` scores are
 //! the outages that `replay` made. A missing parent directory of any output, or a missing
-//! `--out-dir`, is created, the same way in every command (`crate::output::create_parents`).
+//! `--out-dir`, is created, the same way in every command (`navfuse_io::output::create_parents`).
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
@@ -78,41 +78,16 @@ pub enum InputFormat {
     Csv,
 }
 
-/// A `START:DURATION` window in the input's time base (s).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Window {
-    pub start: f64,
-    pub duration: f64,
-}
-
-impl Window {
-    pub fn contains(&self, t: f64) -> bool {
-        t >= self.start && t < self.start + self.duration
-    }
-}
-
-impl std::str::FromStr for Window {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        let (a, b) = s
-            .split_once(':')
-            .ok_or_else(|| format!("expected START:DURATION, got {s:?}"))?;
-        let start: f64 = a
-            .trim()
-            .parse()
-            .map_err(|_| format!("START is not a number: {a:?}"))?;
-        let duration: f64 = b
-            .trim()
-            .parse()
-            .map_err(|_| format!("DURATION is not a number: {b:?}"))?;
-        if !(start.is_finite() && duration.is_finite() && duration > 0.0) {
-            return Err(format!(
-                "need a finite START and a positive DURATION, got {s:?}"
-            ));
+impl From<InputFormat> for navfuse_io::TextFormat {
+    fn from(f: InputFormat) -> Self {
+        match f {
+            InputFormat::KfGins => navfuse_io::TextFormat::KfGins,
+            InputFormat::Csv => navfuse_io::TextFormat::Csv,
         }
-        Ok(Window { start, duration })
     }
 }
+
+pub use navfuse_core::Window;
 
 /// Which topic of a ROS bag is which sensor; chosen by message type when omitted.
 #[derive(Debug, Args, Clone, Default, PartialEq, Eq)]
@@ -212,82 +187,34 @@ pub struct ReplayArgs {
     /// always stored.
     #[arg(long, default_value_t = 1.0)]
     pub smooth_grid_s: f64,
-    /// Estimate the calibration states the config leaves fixed (set by `calibrate`).
-    #[arg(skip)]
-    pub calibrate: bool,
-    /// Replace the config's calibration values by these estimates and hold them fixed (the
-    /// second pass of `calibrate --apply`).
-    #[arg(skip)]
-    pub apply_calibration: Option<crate::replay::CalibrationResult>,
 }
 
 impl ReplayArgs {
-    /// Every file the replay reads, with its flag: an output must be none of them.
-    pub fn inputs(&self) -> Vec<crate::output::Named<'_>> {
-        let mut v: Vec<crate::output::Named<'_>> =
-            self.logs.iter().map(|p| ("LOG", p.as_path())).collect();
-        for (flag, p) in [
-            ("--config", &self.config),
-            ("--imu", &self.imu),
-            ("--gnss", &self.gnss),
-            ("--odo", &self.odo),
-        ] {
-            if let Some(p) = p {
-                v.push((flag, p.as_path()));
-            }
-        }
-        v
-    }
-
-    /// No inputs chosen yet, no progress bar, every option at its default: for commands
-    /// that run a replay themselves (set the inputs with struct update syntax).
-    pub fn quiet_to(out: PathBuf) -> Self {
-        ReplayArgs {
-            logs: Vec::new(),
-            config: None,
-            imu: None,
-            gnss: None,
-            odo: None,
-            format: None,
-            imu_instance: None,
-            topics: TopicArgs::default(),
-            out: Some(out),
-            with_inputs: false,
-            out_dir: None,
-            out_rate: None,
-            start: None,
-            end: None,
-            gnss_outage: Vec::new(),
-            innovations: None,
-            quiet: true,
-            smooth: false,
-            smooth_grid_s: 1.0,
+    /// The replay these flags ask for.
+    pub fn options(&self) -> navfuse_replay::ReplayOptions {
+        navfuse_replay::ReplayOptions {
+            logs: self.logs.clone(),
+            config: self.config.clone(),
+            imu: self.imu.clone(),
+            gnss: self.gnss.clone(),
+            odo: self.odo.clone(),
+            format: self.format.map(Into::into),
+            imu_instance: self.imu_instance,
+            read: self.topics.read_options(),
+            out: self.out.clone(),
+            keep_rows: false,
+            with_inputs: self.with_inputs,
+            out_dir: self.out_dir.clone(),
+            out_rate: self.out_rate,
+            start: self.start,
+            end: self.end,
+            gnss_outage: self.gnss_outage.clone(),
+            innovations: self.innovations.clone(),
+            quiet: self.quiet,
+            smooth: self.smooth,
+            smooth_grid_s: self.smooth_grid_s,
             calibrate: false,
             apply_calibration: None,
-        }
-    }
-
-    /// The solution file of a single replay.
-    pub fn out_file(&self) -> anyhow::Result<&std::path::Path> {
-        match (&self.out, &self.out_dir) {
-            (Some(p), _) => Ok(p),
-            (None, Some(_)) => anyhow::bail!(
-                "--out-dir is for several logs (or a directory of logs); give --out FILE.csv \
-                 for the solution of one replay"
-            ),
-            (None, None) => anyhow::bail!("give --out FILE.csv: the solution to write"),
-        }
-    }
-
-    /// The output directory of a batch replay: `--out-dir`, or `--out` as scripts gave it
-    /// before `--out-dir` existed.
-    pub fn batch_dir(&self) -> anyhow::Result<&std::path::Path> {
-        match (&self.out_dir, &self.out) {
-            (Some(d), _) => Ok(d),
-            (None, Some(d)) => Ok(d),
-            (None, None) => {
-                anyhow::bail!("give --out-dir DIR: each log's solution goes to DIR/NAME.csv")
-            }
         }
     }
 }
@@ -298,6 +225,15 @@ pub enum TruthFormat {
     KfGins,
     /// CSV with named columns (truth.csv).
     Csv,
+}
+
+impl From<TruthFormat> for navfuse_io::TextFormat {
+    fn from(f: TruthFormat) -> Self {
+        match f {
+            TruthFormat::KfGins => navfuse_io::TextFormat::KfGins,
+            TruthFormat::Csv => navfuse_io::TextFormat::Csv,
+        }
+    }
 }
 
 #[derive(Debug, Args)]
@@ -359,6 +295,18 @@ pub struct CompareArgs {
     /// Machine-readable output.
     #[arg(long)]
     pub json: bool,
+}
+
+impl CompareArgs {
+    pub fn options(&self) -> navfuse_replay::compare::CompareOptions {
+        navfuse_replay::compare::CompareOptions {
+            log: self.log.clone(),
+            config: self.config.clone(),
+            imu_instance: self.imu_instance,
+            out: self.out.clone(),
+            out_onboard: self.out_onboard.clone(),
+        }
+    }
 }
 
 #[derive(Debug, Subcommand)]

@@ -3,30 +3,35 @@
 
 pub mod allan;
 pub mod baseline;
-pub mod batch;
 pub mod calibrate;
 pub mod cli;
-pub mod describe;
 pub mod evaluate;
-pub mod geomag;
 pub mod imu_cal;
 pub mod live;
-pub mod logs;
-pub mod memory;
-pub mod output;
-pub mod replay;
 pub mod report;
-pub mod ros_out;
 pub mod simulate;
 
 use anyhow::Result;
 use cli::{Cli, Command};
 use std::process::ExitCode;
 
+/// On SIGINT or SIGTERM remove every temporary output and exit with 130 (the shell's code
+/// for an interrupted command), so an interrupted run leaves nothing behind. Not for `run`,
+/// which installs its own handler to stop cleanly and keep the solution it wrote.
+fn remove_temporaries_on_signal() -> Result<()> {
+    use anyhow::Context;
+    ctrlc::set_handler(|| {
+        navfuse_io::output::remove_temporaries();
+        eprintln!("interrupted: no output written");
+        std::process::exit(130);
+    })
+    .context("installing the SIGINT/SIGTERM handler")
+}
+
 /// Run one command; errors become exit code 1 in `main`.
 pub fn run(cli: Cli) -> Result<ExitCode> {
     if !matches!(cli.command, Command::Run(_)) {
-        output::remove_temporaries_on_signal()?;
+        remove_temporaries_on_signal()?;
     }
     let quiet = cli.quiet;
     match cli.command {
@@ -37,16 +42,19 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
                     || args.logs.iter().any(|p| p.is_dir())) =>
         {
             args.quiet |= quiet;
-            let rows = logs::batch(&args)?;
-            logs::print_batch(&rows, &mut std::io::stdout().lock())?;
-            batch::write_tables(args.batch_dir()?, &rows)?;
+            let opts = args.options();
+            let rows = navfuse_replay::batch::batch(&opts)?;
+            navfuse_replay::batch::print_batch(&rows, &mut std::io::stdout().lock())?;
+            navfuse_replay::batch::write_tables(opts.batch_dir()?, &rows)?;
             if rows.iter().all(|r| r.result.is_err()) {
                 anyhow::bail!("no log replayed");
             }
         }
         Command::Replay(mut args) => {
             args.quiet |= quiet;
-            let summary = replay::replay(&args)?;
+            let opts = args.options();
+            opts.out_file()?;
+            let summary = navfuse_replay::replay(&opts)?;
             summary.print(&mut std::io::stdout().lock())?;
         }
         Command::Calibrate(mut args) => {
@@ -83,28 +91,29 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             } else {
                 let plan = navfuse_config::load(&file)?;
                 println!("{}: ok", file.display());
-                println!("{}", describe::describe(&plan));
+                println!("{}", navfuse_config::describe(&plan));
             }
         }
         Command::Config(cli::ConfigCommand::Init) => {
             print!("{}", include_str!("../../../configs/template.toml"))
         }
         Command::Config(cli::ConfigCommand::FromLog { log }) => {
-            print!("{}", logs::setup_toml(&log)?)
+            print!("{}", navfuse_replay::log::setup_toml(&log)?)
         }
-        Command::Info(args) => print!("{}", logs::info(&args.log)?),
+        Command::Info(args) => print!("{}", navfuse_replay::log::info(&args.log)?),
         Command::Compare(args) => {
-            let (summary, score, per_segment) = logs::compare(&args)?;
+            let c = navfuse_replay::compare::compare(&args.options())?;
+            let (summary, score, per_segment) = (&c.summary, &c.score, c.segment_lines());
             if args.json {
                 // The JSON holds the score; partial trouble with the log still goes to stderr.
                 for w in summary.trouble() {
                     eprintln!("{w}");
                 }
-                println!("{}", serde_json::to_string_pretty(&score)?);
+                println!("{}", serde_json::to_string_pretty(score)?);
             } else {
                 summary.print(&mut std::io::stdout().lock())?;
                 println!("agreement with the onboard estimate (after alignment, mean vertical offset removed):");
-                evaluate::print(&score, &mut std::io::stdout().lock())?;
+                evaluate::print(score, &mut std::io::stdout().lock())?;
                 print!("{per_segment}");
             }
         }

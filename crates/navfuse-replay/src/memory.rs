@@ -1,12 +1,14 @@
 //! Replay of inputs held in memory (the Python package, issue 21): columns named in the one
 //! vocabulary of [`navfuse_io::columns`], turned into samples the way the CSV readers turn
 //! rows into samples, then the very pipeline of `navfuse replay --imu --gnss`
-//! ([`replay::run_pipeline`] and [`replay::check_solution`]), so that the solution CSV it
+//! (the pipeline and the no-solution check), so that the solution CSV it
 //! writes is the CLI's, byte for byte, for the same values.
 
-use crate::cli::ReplayArgs;
-use crate::replay::{self, Extent, ImuInput, Summary};
-use anyhow::{bail, Context, Result};
+use crate::error::{fail, ReplayError, Result};
+use crate::no_solution::{check_solution, ImuInput};
+use crate::pipeline::{in_span, run_pipeline, write_innovations_if_asked, Extent};
+use crate::replay::{calibration_overrides, cap_out_rate, measured_rate, ImuIter};
+use crate::{ReplayOptions, Summary};
 use nalgebra::Vector3;
 use navfuse_config::Plan;
 use navfuse_core::{GnssFix, GnssSample, ImuSample, OdoSample, Sample, VelAxes};
@@ -89,7 +91,8 @@ impl Table<'_> {
     fn rows(&self) -> Result<usize> {
         let n = self.columns.first().map_or(0, |(_, c)| c.len());
         if let Some((name, c)) = self.columns.iter().find(|(_, c)| c.len() != n) {
-            bail!(
+            fail!(
+                Input,
                 "{}: column {name} has {} rows, the first column {n}",
                 self.name,
                 c.len()
@@ -117,7 +120,12 @@ impl Table<'_> {
             .map(|i| qs[i].describe())
             .collect();
         if !missing.is_empty() {
-            bail!("{}: missing column(s) {}", self.name, missing.join(", "));
+            fail!(
+                Input,
+                "{}: missing column(s) {}",
+                self.name,
+                missing.join(", ")
+            );
         }
         Ok(())
     }
@@ -133,7 +141,8 @@ impl Table<'_> {
     fn check_time(&self, f: Option<Found>, n: usize) -> Result<()> {
         let Some(found) = f else { return Ok(()) };
         if let Some(k) = (0..n).find(|&k| !self.at(found.index, k).is_finite()) {
-            bail!(
+            fail!(
+                Input,
                 "{}: row {k}: {} is {} (times must be finite numbers)",
                 self.name,
                 found.name,
@@ -185,7 +194,8 @@ fn gnss_samples(t: &Table) -> Result<(Vec<GnssSample>, SkipLog)> {
     } else if f[16].is_some() {
         16
     } else {
-        bail!(
+        fail!(
+            Input,
             "{}: missing column(s) {}, or {}",
             t.name,
             columns::HEIGHT.describe(),
@@ -277,24 +287,31 @@ pub fn replay(
     imu: &Table,
     gnss: &Table,
     odo: Option<&Table>,
-    args: &ReplayArgs,
+    args: &ReplayOptions,
 ) -> Result<Summary> {
-    // The checks `replay::replay` makes of the options before it opens any file.
+    // The checks `replay` makes of the options before it opens any file.
     if let Some(hz) = args.out_rate {
         if !(hz.is_finite() && hz > 0.0) {
-            bail!("--out-rate must be a positive number of Hz, got {hz}");
+            fail!(
+                Options,
+                "--out-rate must be a positive number of Hz, got {hz}"
+            );
         }
     }
     if let (Some(s), Some(e)) = (args.start, args.end) {
         if s.partial_cmp(&e) != Some(std::cmp::Ordering::Less) {
-            bail!("--start {s} is not before --end {e}: the time span is empty");
+            fail!(
+                Options,
+                "--start {s} is not before --end {e}: the time span is empty"
+            );
         }
     }
     let wall = Instant::now();
     let (imu_n, imu_lazy) = imu_rows(imu)?;
     let (gnss_all, gskip) = gnss_samples(gnss)?;
     if gnss_all.is_empty() && gskip.count > 0 {
-        bail!(
+        fail!(
+            Input,
             "{}: no GNSS epoch could be read ({} rows skipped; first: {})",
             gnss.name,
             gskip.count,
@@ -308,17 +325,17 @@ pub fn replay(
         (None, _) => (Box::new(imu_lazy), None, ""),
         (Some(_), Some(hz)) => (Box::new(imu_lazy), Some(hz), "[imu] rate_hz in the config"),
         (Some(_), None) => {
-            // `replay::measured_rate` takes the file replay's owned iterator: the samples
+            // `measured_rate` takes the file replay's owned iterator: the samples
             // made at once, as a file's would be read.
-            let all: replay::ImuIter = Box::new(imu_lazy.collect::<Vec<_>>().into_iter());
-            let (imu, hz) = replay::measured_rate(all);
+            let all: ImuIter = Box::new(imu_lazy.collect::<Vec<_>>().into_iter());
+            let (imu, hz) = measured_rate(all);
             (imu, hz, "measured on the file's first samples")
         }
     };
     let (out_rate, rate_note) = imu_hz.map_or((args.out_rate, None), |hz| {
-        replay::cap_out_rate(args.out_rate, hz, from)
+        cap_out_rate(args.out_rate, hz, from)
     });
-    let args = &ReplayArgs {
+    let args = &ReplayOptions {
         out_rate,
         odo: odo.map(|t| t.name.clone().into()),
         ..args.clone()
@@ -327,18 +344,18 @@ pub fn replay(
     if odo.is_none() {
         plan.nav.odo.enabled = false;
     }
-    replay::calibration_overrides(&mut plan, args);
+    calibration_overrides(&mut plan, args);
     let mut span: Option<(f64, f64)> = None;
     if let (Some(f), Some(l)) = (imu_t(imu, 0), imu_t(imu, imu_n.saturating_sub(1) as usize)) {
         span = Some((f, l));
     }
-    let (samples, mut summary, odo_skip) = replay::in_span(&plan, args, imu_iter, gnss_all, odo);
+    let (samples, mut summary, odo_skip) = in_span(&plan, args, imu_iter, gnss_all, odo);
     summary.notes.extend(rate_note);
-    let pending = replay::run_pipeline(
+    let pending = run_pipeline(
         &plan,
         samples,
         args,
-        args.out_file()?,
+        Some(args.out_file()?),
         &mut summary,
         Extent::Samples(imu_n),
     )?;
@@ -354,9 +371,11 @@ pub fn replay(
         format: None,
         unreadable: SkipLog::default(),
     };
-    replay::check_solution(&mut summary, args, &plan, &input)?;
-    pending.commit()?;
-    replay::write_innovations_if_asked(args, &summary)?;
+    check_solution(&mut summary, args, &plan, &input)?;
+    if let Some(p) = pending {
+        p.commit()?;
+    }
+    write_innovations_if_asked(args, &summary)?;
     Ok(summary)
 }
 
@@ -367,6 +386,9 @@ fn imu_t(t: &Table, k: usize) -> Option<f64> {
     t.columns[f.index].1.get(k).map(|v| v * f.to_si)
 }
 
+/// The replay thread of a [`Stream`]: its summary and the solution still to commit.
+type Worker = std::thread::JoinHandle<Result<(Summary, Option<navfuse_io::output::Pending>)>>;
+
 /// A replay fed sample by sample from the caller's own loop (the Python `Navigator`): the
 /// pipeline of [`replay`] runs on a thread of its own, reading the samples pushed here in
 /// the order they are pushed (push each GNSS epoch before the first IMU sample at or after
@@ -374,10 +396,10 @@ fn imu_t(t: &Table, k: usize) -> Option<f64> {
 /// summary, the solution committed to `args.out`.
 pub struct Stream {
     tx: Option<std::sync::mpsc::SyncSender<Sample>>,
-    worker: Option<std::thread::JoinHandle<Result<(Summary, crate::output::Pending)>>>,
+    worker: Option<Worker>,
     rates: RateSampler,
     plan: Plan,
-    args: ReplayArgs,
+    args: ReplayOptions,
     start: Option<f64>,
     gnss_in: usize,
     gnss_excluded: usize,
@@ -391,47 +413,55 @@ const STREAM_DEPTH: usize = 4096;
 impl Stream {
     /// Start the pipeline (the options as in [`replay`]; `--out-rate` is capped at the
     /// config's `[imu] rate_hz` when it gives one).
-    pub fn start(mut plan: Plan, args: &ReplayArgs) -> Result<Stream> {
+    pub fn start(mut plan: Plan, args: &ReplayOptions) -> Result<Stream> {
         if let Some(hz) = args.out_rate {
             if !(hz.is_finite() && hz > 0.0) {
-                bail!("--out-rate must be a positive number of Hz, got {hz}");
+                fail!(
+                    Options,
+                    "--out-rate must be a positive number of Hz, got {hz}"
+                );
             }
         }
         if let (Some(s), Some(e)) = (args.start, args.end) {
             if s.partial_cmp(&e) != Some(std::cmp::Ordering::Less) {
-                bail!("--start {s} is not before --end {e}: the time span is empty");
+                fail!(
+                    Options,
+                    "--start {s} is not before --end {e}: the time span is empty"
+                );
             }
         }
         let (out_rate, rate_note) = match plan.imu_rate_hz {
-            Some(hz) => replay::cap_out_rate(args.out_rate, hz, "[imu] rate_hz in the config"),
+            Some(hz) => cap_out_rate(args.out_rate, hz, "[imu] rate_hz in the config"),
             None => (args.out_rate, None),
         };
-        let args = ReplayArgs {
+        let args = ReplayOptions {
             out_rate,
             odo: None,
             ..args.clone()
         };
         plan.nav.odo.enabled = false;
-        replay::calibration_overrides(&mut plan, &args);
+        calibration_overrides(&mut plan, &args);
         let start = args.start.or(plan.initial.as_ref().and_then(|(t, _)| *t));
         let (tx, rx) = std::sync::mpsc::sync_channel::<Sample>(STREAM_DEPTH);
         let (p, a) = (plan.clone(), args.clone());
-        let worker = std::thread::spawn(move || -> Result<(Summary, crate::output::Pending)> {
-            let mut summary = Summary {
-                notes: rate_note.into_iter().collect(),
-                ..Summary::default()
-            };
-            let samples = rx.into_iter().map(Ok::<_, ReadError>);
-            let pending = replay::run_pipeline(
-                &p,
-                samples,
-                &a,
-                a.out_file()?,
-                &mut summary,
-                Extent::Samples(0),
-            )?;
-            Ok((summary, pending))
-        });
+        let worker = std::thread::spawn(
+            move || -> Result<(Summary, Option<navfuse_io::output::Pending>)> {
+                let mut summary = Summary {
+                    notes: rate_note.into_iter().collect(),
+                    ..Summary::default()
+                };
+                let samples = rx.into_iter().map(Ok::<_, ReadError>);
+                let pending = run_pipeline(
+                    &p,
+                    samples,
+                    &a,
+                    Some(a.out_file()?),
+                    &mut summary,
+                    Extent::Samples(0),
+                )?;
+                Ok((summary, pending))
+            },
+        );
         Ok(Stream {
             tx: Some(tx),
             worker: Some(worker),
@@ -454,8 +484,8 @@ impl Stream {
         self.tx = None;
         match self.worker.take().map(|w| w.join()) {
             Some(Ok(Err(e))) => Err(e),
-            Some(Err(_)) => bail!("the replay thread panicked"),
-            _ => bail!("the stream is finished"),
+            Some(Err(_)) => fail!(Internal, "the replay thread panicked"),
+            _ => fail!(Options, "the stream is finished"),
         }
     }
 
@@ -463,7 +493,7 @@ impl Stream {
     /// CSV rows are.
     pub fn push_imu(&mut self, t: f64, w: Vector3<f64>, f: Vector3<f64>) -> Result<()> {
         if !t.is_finite() {
-            bail!("imu: time is {t} (times must be finite numbers)");
+            fail!(Input, "imu: time is {t} (times must be finite numbers)");
         }
         self.imu_span = Some(self.imu_span.map_or((t, t), |(a, _)| (a, t)));
         let s = self.rates.push(t, w, f);
@@ -478,10 +508,14 @@ impl Stream {
     /// One GNSS epoch (SI: radians, metres).
     pub fn push_gnss(&mut self, g: GnssSample) -> Result<()> {
         if !g.t_s.is_finite() {
-            bail!("gnss: time is {} (times must be finite numbers)", g.t_s);
+            fail!(
+                Input,
+                "gnss: time is {} (times must be finite numbers)",
+                g.t_s
+            );
         }
         self.gnss_in += 1;
-        if replay::keep_gnss(&self.args, self.start, g.t_s) {
+        if self.args.keep_gnss(self.start, g.t_s) {
             self.send(Sample::Gnss(g))
         } else {
             self.gnss_excluded += 1;
@@ -493,10 +527,13 @@ impl Stream {
     /// committed, the summary returned.
     pub fn finish(mut self) -> Result<Summary> {
         self.tx = None;
-        let worker = self.worker.take().context("the stream is finished")?;
+        let worker = self
+            .worker
+            .take()
+            .ok_or_else(|| ReplayError::Options("the stream is finished".into()))?;
         let (mut summary, pending) = match worker.join() {
             Ok(r) => r?,
-            Err(_) => bail!("the replay thread panicked"),
+            Err(_) => fail!(Internal, "the replay thread panicked"),
         };
         summary.wall_s = self.wall.elapsed().as_secs_f64();
         summary.gnss_in_file = self.gnss_in;
@@ -507,8 +544,10 @@ impl Stream {
             format: None,
             unreadable: SkipLog::default(),
         };
-        replay::check_solution(&mut summary, &self.args, &self.plan, &input)?;
-        pending.commit()?;
+        check_solution(&mut summary, &self.args, &self.plan, &input)?;
+        if let Some(p) = pending {
+            p.commit()?;
+        }
         Ok(summary)
     }
 }
