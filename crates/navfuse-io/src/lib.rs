@@ -10,6 +10,7 @@ pub mod innovations;
 pub mod kfgins;
 pub mod merge;
 pub mod numfmt;
+pub mod schema;
 pub mod solution;
 pub mod text;
 pub mod trajectory;

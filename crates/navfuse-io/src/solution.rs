@@ -1,74 +1,24 @@
-//! The solution CSV: the documented columns, in this order, then extra columns.
+//! The solution CSV and the JSON lines: the columns of [`crate::schema`], in its order.
 //! Values are SI except where the column name carries another unit. A value that does not
-//! exist yet (a test ratio before the first GNSS epoch) is an empty cell, never `NaN`.
+//! exist yet (a test ratio before the first GNSS epoch) is an empty cell (CSV) or `null`
+//! (JSON), never `NaN`.
 
 use crate::csvfmt;
 use crate::error::{ReadError, SkipLog};
+use crate::schema::{self, Column, Get, RowView};
 use crate::trajectory::TrajectoryRow;
 use nalgebra::Vector3;
-use navfuse_core::rotation::euler_from_quat;
-use navfuse_core::units::{DEG, DEG_PER_H};
 use std::io::Write;
 use std::path::Path;
 
-/// Column names, in file order.
-pub const COLUMNS: [&str; 34] = [
-    "time_s",
-    "lat_deg",
-    "lon_deg",
-    "height_m",
-    "vel_n_mps",
-    "vel_e_mps",
-    "vel_d_mps",
-    "roll_deg",
-    "pitch_deg",
-    "yaw_deg",
-    "accel_bias_x_mps2",
-    "accel_bias_y_mps2",
-    "accel_bias_z_mps2",
-    "gyro_bias_x_dph",
-    "gyro_bias_y_dph",
-    "gyro_bias_z_dph",
-    "pos_std_n_m",
-    "pos_std_e_m",
-    "pos_std_d_m",
-    "vel_std_n_mps",
-    "vel_std_e_mps",
-    "vel_std_d_mps",
-    "roll_std_deg",
-    "pitch_std_deg",
-    "yaw_std_deg",
-    "gnss_pos_test_ratio",
-    "gnss_vel_test_ratio",
-    "status",
-    "accel_bias_std_x_mps2",
-    "accel_bias_std_y_mps2",
-    "accel_bias_std_z_mps2",
-    "gyro_bias_std_x_dph",
-    "gyro_bias_std_y_dph",
-    "gyro_bias_std_z_dph",
-];
+/// Column names, in file order (the names of [`schema::SOLUTION`]).
+pub const COLUMNS: [&str; 34] = schema::SOLUTION_NAMES;
 
-/// Extra columns of a run that estimates calibration states (after [`COLUMNS`]). The time
-/// offset is on top of the configured `[gnss] delay_s`; the odometer scale `k` means
-/// measured = (1 + k) true; baro altitude = height + offset; the magnetometer heading offset
-/// is on top of the declination.
-pub const CAL_COLUMNS: [&str; 14] = [
-    "lever_arm_x_m",
-    "lever_arm_y_m",
-    "lever_arm_z_m",
-    "gnss_time_offset_s",
-    "odo_scale",
-    "baro_offset_m",
-    "mag_heading_offset_deg",
-    "lever_arm_std_x_m",
-    "lever_arm_std_y_m",
-    "lever_arm_std_z_m",
-    "gnss_time_offset_std_s",
-    "odo_scale_std",
-    "baro_offset_std_m",
-    "mag_heading_offset_std_deg",
-];
+/// Extra columns of a run that estimates calibration states (after [`COLUMNS`]; the names of
+/// [`schema::CALIBRATION`]). The time offset is on top of the configured `[gnss] delay_s`; the
+/// odometer scale `k` means measured = (1 + k) true; baro altitude = height + offset; the
+/// magnetometer heading offset is on top of the declination.
+pub const CAL_COLUMNS: [&str; 14] = schema::CALIBRATION_NAMES;
 
 /// Calibration values and their std, for [`CAL_COLUMNS`].
 #[derive(Clone, Copy, Debug, Default)]
@@ -141,65 +91,33 @@ impl<W: Write> SolutionWriter<W> {
     #[inline]
     fn num(&mut self, x: f64) {
         if x.is_finite() {
-            // Round away float noise below the output's meaningful resolution is not done:
-            // ryu prints the shortest string that reads back to the same f64.
+            // No rounding: ryu prints the shortest string that reads back to the same f64.
             self.line
                 .extend_from_slice(self.fmt.format_finite(x).as_bytes());
         }
         self.line.push(b',');
     }
 
+    /// The cells of `cols`, each followed by a comma.
+    #[inline(always)]
+    fn cells(&mut self, cols: &[Column], v: &RowView<'_>) {
+        for c in cols {
+            match c.get {
+                Get::Num(f) => self.num(f(v)),
+                Get::Text(f) => {
+                    self.line.extend_from_slice(f(v).as_bytes());
+                    self.line.push(b',');
+                }
+            }
+        }
+    }
+
     pub fn write(&mut self, r: &OutRow) -> std::io::Result<()> {
         self.line.clear();
-        let (roll, pitch, yaw) = euler_from_quat(&r.q_nb);
-        self.num(r.t_s);
-        self.num(r.lat_rad / DEG);
-        self.num(r.lon_rad / DEG);
-        self.num(r.height_m);
-        for x in r.v_n.iter() {
-            self.num(*x);
-        }
-        for x in [roll, pitch, yaw] {
-            self.num(x / DEG);
-        }
-        for x in r.accel_bias.iter() {
-            self.num(*x);
-        }
-        for x in r.gyro_bias.iter() {
-            self.num(*x / DEG_PER_H);
-        }
-        for x in r.pos_std_m.iter().chain(r.vel_std_mps.iter()) {
-            self.num(*x);
-        }
-        for x in r.att_std_rad.iter() {
-            self.num(*x / DEG);
-        }
-        self.num(r.gnss_pos_test_ratio);
-        self.num(r.gnss_vel_test_ratio);
-        self.line.extend_from_slice(r.status.as_bytes());
-        self.line.push(b',');
-        for x in r.accel_bias_std.iter() {
-            self.num(*x);
-        }
-        for x in r.gyro_bias_std.iter() {
-            self.num(*x / DEG_PER_H);
-        }
+        let v = RowView::new(r);
+        self.cells(&schema::SOLUTION, &v);
         if self.cal_columns {
-            let c = &r.cal;
-            for x in c.lever_arm_m.iter() {
-                self.num(*x);
-            }
-            self.num(c.gnss_time_offset_s);
-            self.num(c.odo_scale);
-            self.num(c.baro_offset_m);
-            self.num(c.mag_heading_offset_rad / DEG);
-            for x in c.lever_arm_std_m.iter() {
-                self.num(*x);
-            }
-            self.num(c.gnss_time_offset_std_s);
-            self.num(c.odo_scale_std);
-            self.num(c.baro_offset_std_m);
-            self.num(c.mag_heading_offset_std_rad / DEG);
+            self.cells(&schema::CALIBRATION, &v);
         }
         self.line.pop();
         self.line.push(b'\n');
@@ -217,6 +135,62 @@ impl<W: Write> SolutionWriter<W> {
     }
 }
 
+/// Solution rows as JSON lines: one object per row, on one line, with the CSV's column names
+/// as keys in file order and the same values (the same shortest round-trip digits); a cell the
+/// CSV leaves empty is `null`.
+pub struct JsonLineWriter {
+    fmt: ryu::Buffer,
+    calibration: bool,
+}
+
+impl JsonLineWriter {
+    /// The columns of [`SolutionWriter::with_columns`] with the same `calibration`.
+    pub fn new(calibration: bool) -> Self {
+        JsonLineWriter {
+            fmt: ryu::Buffer::new(),
+            calibration,
+        }
+    }
+
+    #[inline(always)]
+    fn cells(&mut self, cols: &[Column], v: &RowView<'_>, out: &mut Vec<u8>) {
+        for c in cols {
+            out.push(b'"');
+            out.extend_from_slice(c.name.as_bytes());
+            out.extend_from_slice(b"\":");
+            match c.get {
+                Get::Num(f) => {
+                    let x = f(v);
+                    if x.is_finite() {
+                        out.extend_from_slice(self.fmt.format_finite(x).as_bytes());
+                    } else {
+                        out.extend_from_slice(b"null");
+                    }
+                }
+                Get::Text(f) => {
+                    // The text columns hold fixed words (`status`): nothing to escape.
+                    out.push(b'"');
+                    out.extend_from_slice(f(v).as_bytes());
+                    out.push(b'"');
+                }
+            }
+            out.push(b',');
+        }
+    }
+
+    /// Append row `r` as one line (ending in a newline) to `out`.
+    pub fn write(&mut self, r: &OutRow, out: &mut Vec<u8>) {
+        let v = RowView::new(r);
+        out.push(b'{');
+        self.cells(&schema::SOLUTION, &v, out);
+        if self.calibration {
+            self.cells(&schema::CALIBRATION, &v, out);
+        }
+        out.pop();
+        out.extend_from_slice(b"}\n");
+    }
+}
+
 /// Read a solution CSV back (for evaluate and report). Any trajectory CSV of the column
 /// vocabulary reads (see [`csvfmt::read_trajectory`]).
 pub fn read(path: &Path) -> Result<(Vec<TrajectoryRow>, SkipLog), ReadError> {
@@ -226,4 +200,196 @@ pub fn read(path: &Path) -> Result<(Vec<TrajectoryRow>, SkipLog), ReadError> {
 /// [`read`] over bytes held in memory.
 pub fn read_bytes(bytes: &[u8]) -> Result<(Vec<TrajectoryRow>, SkipLog), ReadError> {
     csvfmt::read_trajectory_bytes(bytes).map(|t| (t.rows, t.skipped))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use navfuse_core::rotation::euler_from_quat;
+    use navfuse_core::units::{DEG, DEG_PER_H};
+    use proptest::prelude::*;
+
+    /// The writer as it was before the schema: every value listed by hand, in file order.
+    /// The schema-driven writer must give the same bytes.
+    fn reference_line(r: &OutRow, cal_columns: bool) -> Vec<u8> {
+        let mut line = Vec::new();
+        let mut fmt = ryu::Buffer::new();
+        let mut num = |line: &mut Vec<u8>, x: f64| {
+            if x.is_finite() {
+                line.extend_from_slice(fmt.format_finite(x).as_bytes());
+            }
+            line.push(b',');
+        };
+        let (roll, pitch, yaw) = euler_from_quat(&r.q_nb);
+        num(&mut line, r.t_s);
+        num(&mut line, r.lat_rad / DEG);
+        num(&mut line, r.lon_rad / DEG);
+        num(&mut line, r.height_m);
+        for x in r.v_n.iter() {
+            num(&mut line, *x);
+        }
+        for x in [roll, pitch, yaw] {
+            num(&mut line, x / DEG);
+        }
+        for x in r.accel_bias.iter() {
+            num(&mut line, *x);
+        }
+        for x in r.gyro_bias.iter() {
+            num(&mut line, *x / DEG_PER_H);
+        }
+        for x in r.pos_std_m.iter().chain(r.vel_std_mps.iter()) {
+            num(&mut line, *x);
+        }
+        for x in r.att_std_rad.iter() {
+            num(&mut line, *x / DEG);
+        }
+        num(&mut line, r.gnss_pos_test_ratio);
+        num(&mut line, r.gnss_vel_test_ratio);
+        line.extend_from_slice(r.status.as_bytes());
+        line.push(b',');
+        for x in r.accel_bias_std.iter() {
+            num(&mut line, *x);
+        }
+        for x in r.gyro_bias_std.iter() {
+            num(&mut line, *x / DEG_PER_H);
+        }
+        if cal_columns {
+            let c = &r.cal;
+            for x in c.lever_arm_m.iter() {
+                num(&mut line, *x);
+            }
+            num(&mut line, c.gnss_time_offset_s);
+            num(&mut line, c.odo_scale);
+            num(&mut line, c.baro_offset_m);
+            num(&mut line, c.mag_heading_offset_rad / DEG);
+            for x in c.lever_arm_std_m.iter() {
+                num(&mut line, *x);
+            }
+            num(&mut line, c.gnss_time_offset_std_s);
+            num(&mut line, c.odo_scale_std);
+            num(&mut line, c.baro_offset_std_m);
+            num(&mut line, c.mag_heading_offset_std_rad / DEG);
+        }
+        line.pop();
+        line.push(b'\n');
+        line
+    }
+
+    /// A value that is sometimes not finite, sometimes tiny or huge.
+    fn value() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            8 => -1.0e3..1.0e3f64,
+            1 => Just(f64::NAN),
+            1 => Just(f64::INFINITY),
+            1 => -1.0e-300..1.0e-300f64,
+            1 => any::<f64>(),
+        ]
+    }
+
+    fn row_from(x: &[f64], angles: [f64; 3], status: &'static str) -> OutRow {
+        let v = |k: usize| Vector3::new(x[k], x[k + 1], x[k + 2]);
+        OutRow {
+            t_s: x[0],
+            lat_rad: x[1],
+            lon_rad: x[2],
+            height_m: x[3],
+            v_n: v(4),
+            q_nb: navfuse_core::UnitQuaternion::from_euler_angles(angles[0], angles[1], angles[2]),
+            accel_bias: v(7),
+            gyro_bias: v(10),
+            pos_std_m: v(13),
+            vel_std_mps: v(16),
+            att_std_rad: v(19),
+            accel_bias_std: v(22),
+            gyro_bias_std: v(25),
+            gnss_pos_test_ratio: x[28],
+            gnss_vel_test_ratio: x[29],
+            status,
+            cal: CalOut {
+                lever_arm_m: v(30),
+                gnss_time_offset_s: x[33],
+                odo_scale: x[34],
+                baro_offset_m: x[35],
+                mag_heading_offset_rad: x[36],
+                lever_arm_std_m: v(37),
+                gnss_time_offset_std_s: x[40],
+                odo_scale_std: x[41],
+                baro_offset_std_m: x[42],
+                mag_heading_offset_std_rad: x[43],
+            },
+        }
+    }
+
+    fn rows() -> impl Strategy<Value = (OutRow, bool)> {
+        (
+            proptest::collection::vec(value(), 44),
+            [-3.2..3.2f64, -1.6..1.6f64, -3.2..3.2f64],
+            prop::sample::select(vec!["aligning", "nominal", "dead_reckoning", "degraded"]),
+            any::<bool>(),
+        )
+            .prop_map(|(x, a, s, cal)| (row_from(&x, a, s), cal))
+    }
+
+    proptest! {
+        #[test]
+        fn csv_rows_are_the_hand_listed_writer_s_bytes((r, cal) in rows()) {
+            let mut w = SolutionWriter::with_columns(Vec::new(), cal).expect("header");
+            w.write(&r).expect("write");
+            w.write(&r).expect("write");
+            let bytes = w.finish().expect("finish");
+            let header_end = bytes.iter().position(|&b| b == b'\n').expect("header") + 1;
+            let line = reference_line(&r, cal);
+            prop_assert_eq!(&bytes[header_end..header_end + line.len()], &line[..]);
+            prop_assert_eq!(&bytes[header_end + line.len()..], &line[..]);
+        }
+
+        /// A JSON line holds the CSV row: the header's names as keys, in order, and each
+        /// value the CSV cell's number (`null` for an empty cell) or text.
+        #[test]
+        fn json_lines_hold_the_csv_row((r, cal) in rows()) {
+            let mut w = SolutionWriter::with_columns(Vec::new(), cal).expect("header");
+            w.write(&r).expect("write");
+            let csv = String::from_utf8(w.finish().expect("finish")).expect("utf-8");
+            let mut lines = csv.lines();
+            let names: Vec<&str> = lines.next().expect("header").split(',').collect();
+            let cells: Vec<&str> = lines.next().expect("row").split(',').collect();
+            let mut out = Vec::new();
+            let mut j = JsonLineWriter::new(cal);
+            j.write(&r, &mut out);
+            j.write(&r, &mut out);
+            let text = String::from_utf8(out).expect("utf-8");
+            prop_assert!(text.ends_with('\n'));
+            let json: Vec<&str> = text.lines().collect();
+            prop_assert_eq!(json.len(), 2);
+            prop_assert_eq!(json[0], json[1]);
+            // Parsed by hand (this crate has no JSON parser; the live crate's test parses
+            // the same lines with serde_json): `{"k":v,...}`, no commas inside the values.
+            let body = json[0].strip_prefix('{').and_then(|b| b.strip_suffix('}'));
+            let pairs: Vec<&str> = body.expect("an object").split(',').collect();
+            prop_assert_eq!(pairs.len(), names.len());
+            for ((pair, name), cell) in pairs.iter().zip(&names).zip(&cells) {
+                let (k, v) = pair.split_once(':').expect("key:value");
+                prop_assert_eq!(k, format!("\"{name}\""));
+                let expected = if cell.is_empty() {
+                    "null".to_string()
+                } else if *name == "status" {
+                    format!("\"{cell}\"")
+                } else {
+                    cell.to_string()
+                };
+                prop_assert_eq!(v, expected);
+            }
+        }
+    }
+
+    #[test]
+    fn header_is_the_schema_s_names() {
+        for cal in [false, true] {
+            let w = SolutionWriter::with_columns(Vec::new(), cal).expect("header");
+            let text = String::from_utf8(w.finish().expect("finish")).expect("utf-8");
+            let names: Vec<&str> = schema::columns(cal).map(|c| c.name).collect();
+            assert_eq!(text, format!("{}\n", names.join(",")));
+        }
+        assert_eq!(COLUMNS.len() + CAL_COLUMNS.len(), 48);
+    }
 }

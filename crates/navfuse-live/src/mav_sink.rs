@@ -22,9 +22,11 @@ use mavlink::dialects::ardupilotmega::{
     MavEstimatorType, MavFrame, MavMessage, GLOBAL_POSITION_INT_DATA, ODOMETRY_DATA,
 };
 use mavlink::{MavHeader, MavlinkVersion};
+use nalgebra::Vector3;
 use navfuse_core::units::DEG;
 use navfuse_core::wgs84;
-use navfuse_filter::SolutionRow;
+use navfuse_io::schema::{self, Column, RowView};
+use navfuse_io::solution::OutRow;
 use std::net::{SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
 
@@ -136,13 +138,16 @@ impl MavlinkSink {
         self.header.sequence = self.header.sequence.wrapping_add(1);
     }
 
-    /// Offer one solution row; sent when the rate allows.
-    pub fn row(&mut self, r: &SolutionRow) {
+    /// Offer one solution row (and the body angular rate it was made with, rad/s); sent when
+    /// the rate allows. The fields that are a solution column in other units (position,
+    /// velocity, heading, position and velocity std) are read through the schema's accessors;
+    /// the attitude quaternion, the body velocity and the rates come from the row itself.
+    pub fn row(&mut self, r: &OutRow, rate_b_radps: &Vector3<f64>) {
         let now = Instant::now();
         if self.heartbeat.due(now) {
             self.send(&crate::mav_link::heartbeat());
         }
-        if !(r.t_s >= self.next_t && r.nav.lat_rad.is_finite()) {
+        if !(r.t_s >= self.next_t && r.lat_rad.is_finite()) {
             return;
         }
         // On the rate grid, so rows at a higher rate do not drift the send times.
@@ -151,42 +156,58 @@ impl MavlinkSink {
         } else {
             r.t_s + self.period_s
         };
-        let n = &r.nav;
         let (lat0, lon0, h0) = *self
             .origin
-            .get_or_insert((n.lat_rad, n.lon_rad, n.height_m));
-        let (_, _, yaw) = navfuse_core::rotation::euler_from_quat(&n.q_nb);
-        let time_boot_ms = (r.t_s * 1e3).max(0.0) as u32;
+            .get_or_insert((r.lat_rad, r.lon_rad, r.height_m));
+        let v = RowView::new(r);
+        // A column's value, NaN when the row has none (an empty CSV cell): the integer fields
+        // below then read 0, a covariance NaN (MAVLink's "unknown").
+        let col = |c: &Column| c.num(&v).unwrap_or(f64::NAN);
+        let time_boot_ms = (col(&schema::TIME_S) * 1e3).max(0.0) as u32;
         let cm = |v: f64| (v * 100.0).round().clamp(-32768.0, 32767.0) as i16;
+        let height_m = col(&schema::HEIGHT_M);
         let msl_m = match self.datum {
-            HeightDatum::Ellipsoid => n.height_m - self.geoid.undulation_m(n.lat_rad, n.lon_rad),
-            HeightDatum::Msl => n.height_m,
+            HeightDatum::Ellipsoid => height_m - self.geoid.undulation_m(r.lat_rad, r.lon_rad),
+            HeightDatum::Msl => height_m,
         };
+        let yaw_deg = col(&schema::YAW_DEG);
         self.send(&MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
             time_boot_ms,
-            lat: (n.lat_rad / DEG * 1e7).round() as i32,
-            lon: (n.lon_rad / DEG * 1e7).round() as i32,
+            lat: (col(&schema::LAT_DEG) * 1e7).round() as i32,
+            lon: (col(&schema::LON_DEG) * 1e7).round() as i32,
             alt: (msl_m * 1e3).round() as i32,
-            relative_alt: ((n.height_m - h0) * 1e3).round() as i32,
-            vx: cm(n.v_n.x),
-            vy: cm(n.v_n.y),
-            vz: cm(n.v_n.z),
-            hdg: ((yaw / DEG).rem_euclid(360.0) * 100.0).round() as u16 % 36000,
+            relative_alt: ((height_m - h0) * 1e3).round() as i32,
+            vx: cm(col(&schema::VEL_N_MPS)),
+            vy: cm(col(&schema::VEL_E_MPS)),
+            vz: cm(col(&schema::VEL_D_MPS)),
+            hdg: (yaw_deg.rem_euclid(360.0) * 100.0).round() as u16 % 36000,
         }));
-        let p_n = wgs84::ned_offset(lat0, lon0, h0, n.lat_rad, n.lon_rad, n.height_m);
+        let p_n = wgs84::ned_offset(lat0, lon0, h0, r.lat_rad, r.lon_rad, r.height_m);
         let (x, y, z) = (p_n.x, p_n.y, p_n.z);
-        let v_b = n.q_nb.inverse() * n.v_n;
-        let q = n.q_nb.quaternion();
+        let v_b = r.q_nb.inverse() * r.v_n;
+        let q = r.q_nb.quaternion();
         let mut pose = [0f32; 21];
         let mut vel = [0f32; 21];
         let var = |s: f64| (s * s) as f32;
+        let pos_std = [
+            schema::POS_STD_N_M,
+            schema::POS_STD_E_M,
+            schema::POS_STD_D_M,
+        ];
+        let vel_std = [
+            schema::VEL_STD_N_MPS,
+            schema::VEL_STD_E_MPS,
+            schema::VEL_STD_D_MPS,
+        ];
         for (k, &i) in UPPER_TRIANGLE_DIAG.iter().enumerate() {
             if k < 3 {
-                pose[i] = var(r.pos_std_m[k]);
-                vel[i] = var(r.vel_std_mps[k]);
+                pose[i] = var(col(&pos_std[k]));
+                vel[i] = var(col(&vel_std[k]));
             } else {
+                // Radians, not the columns' degrees.
                 pose[i] = var(r.att_std_rad[k - 3]);
-                // The rate is the corrected gyro: uncertain by the gyro-bias estimate.
+                // The rate is the corrected gyro: uncertain by the gyro-bias estimate (rad/s,
+                // not the columns' deg/h).
                 vel[i] = var(r.gyro_bias_std[k - 3]);
             }
         }
@@ -199,9 +220,9 @@ impl MavlinkSink {
             vx: v_b.x as f32,
             vy: v_b.y as f32,
             vz: v_b.z as f32,
-            rollspeed: r.rate_b_radps.x as f32,
-            pitchspeed: r.rate_b_radps.y as f32,
-            yawspeed: r.rate_b_radps.z as f32,
+            rollspeed: rate_b_radps.x as f32,
+            pitchspeed: rate_b_radps.y as f32,
+            yawspeed: rate_b_radps.z as f32,
             pose_covariance: pose,
             velocity_covariance: vel,
             frame_id: MavFrame::MAV_FRAME_LOCAL_NED,

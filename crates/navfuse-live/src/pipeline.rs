@@ -20,7 +20,7 @@ use crate::{ImuLineDecoder, LiveError, NmeaDecoder, Source};
 use navfuse_config::Plan;
 use navfuse_core::Sample;
 use navfuse_filter::{Alignment, Event, OutputRate, SolutionRow, Stats, Status};
-use navfuse_io::solution::{OutRow, SolutionWriter};
+use navfuse_io::solution::{JsonLineWriter, OutRow, SolutionWriter};
 use navfuse_session::{SegmentRecord, Session, SessionParams};
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -249,21 +249,22 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(PoisonError::into_inner)
 }
 
-/// JSON lines: rows are formatted into a reused buffer and written in one piece (then flushed)
-/// at the end of each batch of samples that one read delivered, so a row is on its way as soon
-/// as its sample is filtered, with one write per read.
+/// JSON lines (the solution CSV's columns as keys, see [`JsonLineWriter`]): rows are formatted
+/// into a reused buffer and written in one piece (then flushed) at the end of each batch of
+/// samples that one read delivered, so a row is on its way as soon as its sample is filtered,
+/// with one write per read.
 struct JsonLines<'a> {
     out: &'a mut (dyn Write + Send),
     buf: Vec<u8>,
-    fmt: ryu::Buffer,
+    writer: JsonLineWriter,
     /// A write failed: no more JSON lines (the run goes on, the CSV is the record).
     failed: bool,
 }
 
 impl JsonLines<'_> {
-    fn row(&mut self, r: &SolutionRow) {
+    fn row(&mut self, r: &OutRow) {
         if !self.failed {
-            json_row(r, &mut self.fmt, &mut self.buf);
+            self.writer.write(r, &mut self.buf);
             if self.buf.len() >= JSON_BUFFER {
                 // A long batch (the alignment's replay): out in pieces.
                 self.flush();
@@ -365,15 +366,16 @@ impl RowSinks<'_> {
         }
         self.t_last = r.t_s;
         self.status = r.status;
+        let out = navfuse_session::out_row(r);
         if let Some(j) = self.json.as_mut() {
-            j.row(r);
-        }
-        self.pending.push(navfuse_session::out_row(r));
-        if self.pending.len() >= CSV_SPILL_ROWS {
-            lock(self.csv).write_rows(&mut self.pending);
+            j.row(&out);
         }
         if let Some(m) = self.mavlink.as_mut() {
-            m.row(r);
+            m.row(&out, &r.rate_b_radps);
+        }
+        self.pending.push(out);
+        if self.pending.len() >= CSV_SPILL_ROWS {
+            lock(self.csv).write_rows(&mut self.pending);
         }
         if let Some(f) = self.foxglove.as_mut() {
             f.row(r);
@@ -607,9 +609,11 @@ fn check_out_dir(out: &Path) -> Result<(), LiveError> {
 }
 
 impl<'a> RowSinks<'a> {
-    /// The row sinks before the first row: nothing written, the state still aligning.
+    /// The row sinks before the first row: nothing written, the state still aligning. The
+    /// JSON lines carry the calibration columns when the CSV does (`calibration`).
     fn new<'w: 'a>(
         csv: &'a Mutex<CsvOut>,
+        calibration: bool,
         jsonl: Option<&'a mut (dyn Write + Send + 'w)>,
         mavlink: Option<MavlinkSink>,
         foxglove: Option<FoxgloveSink>,
@@ -620,7 +624,7 @@ impl<'a> RowSinks<'a> {
             json: jsonl.map(|out| JsonLines {
                 out,
                 buf: Vec::with_capacity(1024),
-                fmt: ryu::Buffer::new(),
+                writer: JsonLineWriter::new(calibration),
                 failed: false,
             }),
             mavlink,
@@ -905,13 +909,14 @@ fn drive<const N: usize>(
     let out: &Path = &out;
     let wall = Instant::now();
     check_out_dir(out)?;
+    let calibration = plan.nav.cal.enabled();
     let csv = Mutex::new(CsvOut {
         path: out.to_path_buf(),
-        calibration: plan.nav.cal.enabled(),
+        calibration,
         writer: None,
         err: None,
     });
-    let row_sinks = RowSinks::new(&csv, jsonl, mavlink, foxglove);
+    let row_sinks = RowSinks::new(&csv, calibration, jsonl, mavlink, foxglove);
     let core = Core::<N>::new(
         plan,
         sources.len(),
@@ -957,46 +962,6 @@ fn drive<const N: usize>(
     finish(hub, &csv, out, sources, reason, wall)
 }
 
-/// One solution row as a JSON object on one line, appended to `out`: units in the key names,
-/// as in the CSV; keys in the order serde_json's map gives them; a non-finite number is null.
-fn json_row(r: &SolutionRow, fmt: &mut ryu::Buffer, out: &mut Vec<u8>) {
-    use navfuse_core::units::DEG;
-    let (roll, pitch, yaw) = navfuse_core::rotation::euler_from_quat(&r.nav.q_nb);
-    let mut num = |out: &mut Vec<u8>, x: f64| {
-        if x.is_finite() {
-            out.extend_from_slice(fmt.format_finite(x).as_bytes());
-        } else {
-            out.extend_from_slice(b"null");
-        }
-    };
-    let mut key = |out: &mut Vec<u8>, k: &str, x: f64| {
-        out.extend_from_slice(k.as_bytes());
-        num(out, x);
-    };
-    key(out, "{\"height_m\":", r.nav.height_m);
-    key(out, ",\"lat_deg\":", r.nav.lat_rad / DEG);
-    key(out, ",\"lon_deg\":", r.nav.lon_rad / DEG);
-    for (k, [a, b, c]) in [
-        (
-            ",\"pos_std_m\":[",
-            [r.pos_std_m.x, r.pos_std_m.y, r.pos_std_m.z],
-        ),
-        (",\"rpy_deg\":[", [roll / DEG, pitch / DEG, yaw / DEG]),
-    ] {
-        key(out, k, a);
-        key(out, ",", b);
-        key(out, ",", c);
-        out.push(b']');
-    }
-    out.extend_from_slice(b",\"status\":\"");
-    out.extend_from_slice(r.status.as_str().as_bytes());
-    key(out, "\",\"t_s\":", r.t_s);
-    key(out, ",\"vel_ned_mps\":[", r.nav.v_n.x);
-    key(out, ",", r.nav.v_n.y);
-    key(out, ",", r.nav.v_n.z);
-    out.extend_from_slice(b"]}\n");
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1033,8 +998,10 @@ mod tests {
         }
     }
 
-    /// The row as it was built before: through serde_json's value type.
-    fn via_serde(r: &SolutionRow) -> serde_json::Value {
+    /// What a consumer of the JSON lines reads, computed here from the filter's row: the
+    /// values the lines carried before the schema (time, position, velocity, attitude,
+    /// position std, status), now under the CSV's column names; non-finite is null.
+    fn expected(r: &SolutionRow) -> Vec<(&'static str, serde_json::Value)> {
         let (roll, pitch, yaw) = navfuse_core::rotation::euler_from_quat(&r.nav.q_nb);
         let num = |x: f64| {
             if x.is_finite() {
@@ -1043,48 +1010,90 @@ mod tests {
                 serde_json::Value::Null
             }
         };
-        serde_json::json!({
-            "t_s": num(r.t_s),
-            "lat_deg": num(r.nav.lat_rad / DEG),
-            "lon_deg": num(r.nav.lon_rad / DEG),
-            "height_m": num(r.nav.height_m),
-            "vel_ned_mps": [num(r.nav.v_n.x), num(r.nav.v_n.y), num(r.nav.v_n.z)],
-            "rpy_deg": [num(roll / DEG), num(pitch / DEG), num(yaw / DEG)],
-            "pos_std_m": [num(r.pos_std_m.x), num(r.pos_std_m.y), num(r.pos_std_m.z)],
-            "status": r.status.as_str(),
-        })
+        vec![
+            ("time_s", num(r.t_s)),
+            ("lat_deg", num(r.nav.lat_rad / DEG)),
+            ("lon_deg", num(r.nav.lon_rad / DEG)),
+            ("height_m", num(r.nav.height_m)),
+            ("vel_n_mps", num(r.nav.v_n.x)),
+            ("vel_e_mps", num(r.nav.v_n.y)),
+            ("vel_d_mps", num(r.nav.v_n.z)),
+            ("roll_deg", num(roll / DEG)),
+            ("pitch_deg", num(pitch / DEG)),
+            ("yaw_deg", num(yaw / DEG)),
+            ("pos_std_n_m", num(r.pos_std_m.x)),
+            ("pos_std_e_m", num(r.pos_std_m.y)),
+            ("pos_std_d_m", num(r.pos_std_m.z)),
+            ("gnss_pos_test_ratio", num(r.gnss_pos_test_ratio)),
+            ("gnss_vel_test_ratio", num(r.gnss_vel_test_ratio)),
+            ("status", serde_json::json!(r.status.as_str())),
+        ]
     }
 
+    /// The JSON lines as `navfuse run` writes them (through [`JsonLines`], one write per
+    /// batch): one object per row on one line, the solution CSV's header as the keys in file
+    /// order, the filter row's values, the CSV's cells as numbers.
     #[test]
-    fn json_row_is_the_serde_json_object_on_one_line() {
-        let (mut fmt, mut out) = (ryu::Buffer::new(), Vec::new());
+    fn json_lines_are_the_csv_columns_with_the_row_s_values() {
         let rows = [
             row(0.0025, 300.0),
             row(1234.5, f64::NAN),
             row(-0.0, -1.0e-9),
         ];
-        for r in &rows {
-            json_row(r, &mut fmt, &mut out);
+        let mut sink: Vec<u8> = Vec::new();
+        {
+            let mut j = JsonLines {
+                out: &mut sink,
+                buf: Vec::new(),
+                writer: JsonLineWriter::new(false),
+                failed: false,
+            };
+            for r in &rows {
+                j.row(&navfuse_session::out_row(r));
+            }
+            j.flush();
         }
-        let text = String::from_utf8(out).expect("utf-8");
+        let mut csv = SolutionWriter::new(Vec::new()).expect("header");
+        for r in &rows {
+            csv.write(&navfuse_session::out_row(r)).expect("csv row");
+        }
+        let csv = String::from_utf8(csv.finish().expect("csv")).expect("utf-8");
+        let mut csv_lines = csv.lines();
+        let header: Vec<&str> = csv_lines.next().expect("header").split(',').collect();
+        assert_eq!(header, navfuse_io::solution::COLUMNS);
+        let text = String::from_utf8(sink).expect("utf-8");
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines.len(), rows.len());
         assert!(text.ends_with('\n'));
-        for (line, r) in lines.iter().zip(&rows) {
+        for ((line, r), csv_line) in lines.iter().zip(&rows).zip(csv_lines) {
             let v: serde_json::Value = serde_json::from_str(line).expect(line);
-            assert_eq!(v, via_serde(r), "{line}");
-            // The keys in the order serde_json wrote them.
+            for (k, x) in expected(r) {
+                assert_eq!(v[k], x, "{k} in {line}");
+            }
+            // The keys in the order they were written: the CSV's header.
             let names: Vec<&str> = line
                 .match_indices("\":")
                 .map(|(i, _)| &line[line[..i].rfind('"').map_or(0, |j| j + 1)..i])
                 .collect();
-            let expected: Vec<String> = via_serde(r)
-                .as_object()
-                .expect("object")
-                .keys()
-                .cloned()
+            assert_eq!(names, header, "{line}");
+            // Every value is the CSV cell, digit for digit (serde_json's default float parser
+            // may be 1 ulp off, so the text is compared): null for an empty cell.
+            let body = line.strip_prefix('{').and_then(|b| b.strip_suffix('}'));
+            let values: Vec<&str> = body
+                .expect("an object")
+                .split(',')
+                .map(|kv| kv.split_once(':').expect("key:value").1)
                 .collect();
-            assert_eq!(names, expected, "{line}");
+            let cells: Vec<&str> = csv_line.split(',').collect();
+            assert_eq!(values.len(), cells.len(), "{line}");
+            for ((name, cell), value) in header.iter().zip(cells).zip(values) {
+                let expected = match (cell.is_empty(), *name == "status") {
+                    (true, _) => "null".to_string(),
+                    (false, true) => format!("\"{cell}\""),
+                    (false, false) => cell.to_string(),
+                };
+                assert_eq!(value, expected, "{name} in {line}");
+            }
         }
     }
 }

@@ -461,7 +461,7 @@ fn sink_messages(
             gnss_vel_test_ratio: 0.0,
             status: navfuse_filter::Status::Nominal,
         };
-        sink.row(&row);
+        sink.row(&navfuse_session::out_row(&row), &row.rate_b_radps);
     }
     let mut gpi = Vec::new();
     let mut odo = Vec::new();

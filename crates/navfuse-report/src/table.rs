@@ -1,6 +1,7 @@
-//! The solution CSV read back column by column, every documented column included (the
-//! `status` text, the test ratios and the bias sigmas that [`navfuse_io::solution::read`]
-//! leaves out). Columns are found by any name of the column vocabulary
+//! The solution CSV read back column by column, every column of the solution schema
+//! ([`navfuse_io::schema::SOLUTION`]) included (the `status` text, the test ratios and the bias
+//! sigmas that [`navfuse_io::solution::read`] leaves out). Columns are found by any name of the
+//! column vocabulary
 //! ([`navfuse_io::columns`]: `t_s` for `time_s`, `alt_m` for `height_m`, `roll_rad` for
 //! `roll_deg`...) and converted to the solution's units; an empty cell is `NaN` here.
 
@@ -8,7 +9,7 @@ use crate::error::ReportError;
 use nalgebra::Vector3;
 use navfuse_core::units::{DEG, DEG_PER_H};
 use navfuse_io::columns;
-use navfuse_io::solution::COLUMNS;
+use navfuse_io::schema::SOLUTION;
 use navfuse_io::{SkipLog, TrajectoryRow};
 use std::path::{Path, PathBuf};
 
@@ -60,35 +61,42 @@ impl Status {
     }
 }
 
-/// Column names by role (all of them in [`COLUMNS`]; a unit test checks).
+/// Column names by role: the schema's names ([`navfuse_io::schema`]).
 pub mod names {
-    pub const TIME: &str = "time_s";
-    pub const LAT: &str = "lat_deg";
-    pub const LON: &str = "lon_deg";
-    pub const HEIGHT: &str = "height_m";
-    pub const VEL: [&str; 3] = ["vel_n_mps", "vel_e_mps", "vel_d_mps"];
-    pub const RPY: [&str; 3] = ["roll_deg", "pitch_deg", "yaw_deg"];
+    use navfuse_io::schema::*;
+
+    pub const TIME: &str = TIME_S.name;
+    pub const LAT: &str = LAT_DEG.name;
+    pub const LON: &str = LON_DEG.name;
+    pub const HEIGHT: &str = HEIGHT_M.name;
+    pub const VEL: [&str; 3] = [VEL_N_MPS.name, VEL_E_MPS.name, VEL_D_MPS.name];
+    pub const RPY: [&str; 3] = [ROLL_DEG.name, PITCH_DEG.name, YAW_DEG.name];
     pub const ACCEL_BIAS: [&str; 3] = [
-        "accel_bias_x_mps2",
-        "accel_bias_y_mps2",
-        "accel_bias_z_mps2",
+        ACCEL_BIAS_X_MPS2.name,
+        ACCEL_BIAS_Y_MPS2.name,
+        ACCEL_BIAS_Z_MPS2.name,
     ];
-    pub const GYRO_BIAS: [&str; 3] = ["gyro_bias_x_dph", "gyro_bias_y_dph", "gyro_bias_z_dph"];
-    pub const POS_STD: [&str; 3] = ["pos_std_n_m", "pos_std_e_m", "pos_std_d_m"];
-    pub const VEL_STD: [&str; 3] = ["vel_std_n_mps", "vel_std_e_mps", "vel_std_d_mps"];
-    pub const ATT_STD: [&str; 3] = ["roll_std_deg", "pitch_std_deg", "yaw_std_deg"];
-    pub const POS_TEST_RATIO: &str = "gnss_pos_test_ratio";
-    pub const VEL_TEST_RATIO: &str = "gnss_vel_test_ratio";
-    pub const STATUS: &str = "status";
+    pub const GYRO_BIAS: [&str; 3] = [
+        GYRO_BIAS_X_DPH.name,
+        GYRO_BIAS_Y_DPH.name,
+        GYRO_BIAS_Z_DPH.name,
+    ];
+    pub const POS_STD: [&str; 3] = [POS_STD_N_M.name, POS_STD_E_M.name, POS_STD_D_M.name];
+    pub const VEL_STD: [&str; 3] = [VEL_STD_N_MPS.name, VEL_STD_E_MPS.name, VEL_STD_D_MPS.name];
+    pub const ATT_STD: [&str; 3] = [ROLL_STD_DEG.name, PITCH_STD_DEG.name, YAW_STD_DEG.name];
+    pub const POS_TEST_RATIO: &str = GNSS_POS_TEST_RATIO.name;
+    pub const VEL_TEST_RATIO: &str = GNSS_VEL_TEST_RATIO.name;
+    // The `&str` shadows the glob-imported column of the same name.
+    pub const STATUS: &str = navfuse_io::schema::STATUS.name;
     pub const ACCEL_BIAS_STD: [&str; 3] = [
-        "accel_bias_std_x_mps2",
-        "accel_bias_std_y_mps2",
-        "accel_bias_std_z_mps2",
+        ACCEL_BIAS_STD_X_MPS2.name,
+        ACCEL_BIAS_STD_Y_MPS2.name,
+        ACCEL_BIAS_STD_Z_MPS2.name,
     ];
     pub const GYRO_BIAS_STD: [&str; 3] = [
-        "gyro_bias_std_x_dph",
-        "gyro_bias_std_y_dph",
-        "gyro_bias_std_z_dph",
+        GYRO_BIAS_STD_X_DPH.name,
+        GYRO_BIAS_STD_Y_DPH.name,
+        GYRO_BIAS_STD_Z_DPH.name,
     ];
 }
 
@@ -96,7 +104,7 @@ pub mod names {
 #[derive(Clone, Debug)]
 pub struct SolutionTable {
     pub path: PathBuf,
-    /// One entry per [`COLUMNS`] name: `None` when the file has no such column (and for
+    /// One entry per [`SOLUTION`] column: `None` when the file has no such column (and for
     /// `status`, which lives in [`SolutionTable::status`]).
     cols: Vec<Option<Vec<f64>>>,
     /// `None` when the file has no `status` column.
@@ -105,8 +113,9 @@ pub struct SolutionTable {
     pub skipped: SkipLog,
 }
 
+/// A column's place in [`SOLUTION`], by its name.
 fn index(name: &str) -> Option<usize> {
-    COLUMNS.iter().position(|c| *c == name)
+    SOLUTION.iter().position(|c| c.name == name)
 }
 
 impl SolutionTable {
@@ -126,15 +135,16 @@ impl SolutionTable {
                 msg: format!("cannot read the header row: {e}"),
             })?
             .clone();
-        // File column of each COLUMNS entry, and the factor to the solution's unit.
+        // File column of each schema column, and the factor to the solution's unit.
         let heads = || headers.iter().map(|h| std::str::from_utf8(h).unwrap_or(""));
-        let found: Vec<Option<(usize, f64)>> = COLUMNS
+        let found: Vec<Option<(usize, f64)>> = SOLUTION
             .iter()
+            .map(|c| c.name)
             .map(|n| match columns::by_canonical(n) {
                 Some(q) => {
                     let f = q.find(heads()).or_else(|| {
                         // An altitude on another datum stands in for the height in plots.
-                        (*n == names::HEIGHT)
+                        (n == names::HEIGHT)
                             .then(|| columns::ALT.find(heads()))
                             .flatten()
                     });
@@ -173,7 +183,7 @@ impl SolutionTable {
         let mut status = status_col.map(|_| Vec::new());
         let mut skipped = SkipLog::default();
         let mut rec = csv::ByteRecord::new();
-        let mut row = vec![f64::NAN; COLUMNS.len()];
+        let mut row = vec![f64::NAN; SOLUTION.len()];
         let required_idx: Vec<usize> = required.iter().filter_map(|n| index(n)).collect();
         loop {
             match rdr.read_byte_record(&mut rec) {
@@ -202,12 +212,12 @@ impl SolutionTable {
                     let s = std::str::from_utf8(cell).map_err(|_| "not UTF-8".to_string())?;
                     row[i] = s
                         .parse::<f64>()
-                        .map_err(|_| format!("{} is not a number: {s:?}", COLUMNS[i]))?
+                        .map_err(|_| format!("{} is not a number: {s:?}", SOLUTION[i].name))?
                         * scale[i];
                 }
                 for &i in &required_idx {
                     if !row[i].is_finite() {
-                        return Err(format!("empty {}", COLUMNS[i]));
+                        return Err(format!("empty {}", SOLUTION[i].name));
                     }
                 }
                 Ok(())
@@ -241,7 +251,7 @@ impl SolutionTable {
         self.len() == 0
     }
 
-    /// A column by its [`COLUMNS`] name; `None` when the file lacks it.
+    /// A column by its [`SOLUTION`] name; `None` when the file lacks it.
     pub fn col(&self, name: &str) -> Option<&[f64]> {
         index(name).and_then(|i| self.cols[i].as_deref())
     }
@@ -343,10 +353,10 @@ mod tests {
             all.extend(t);
         }
         for n in all {
-            assert!(index(n).is_some(), "{n} is not in solution::COLUMNS");
+            assert!(index(n).is_some(), "{n} is not in schema::SOLUTION");
         }
         assert_eq!(
-            COLUMNS.len(),
+            SOLUTION.len(),
             34,
             "a new solution column: teach the report about it"
         );
@@ -356,7 +366,8 @@ mod tests {
     fn reads_columns_status_and_empty_cells() {
         let dir = tempfile::tempdir().expect("tempdir");
         let p = dir.path().join("s.csv");
-        let mut text = COLUMNS.join(",");
+        let names: Vec<&str> = SOLUTION.iter().map(|c| c.name).collect();
+        let mut text = names.join(",");
         text.push('\n');
         for (k, st) in [
             "aligning",
@@ -368,7 +379,7 @@ mod tests {
         .iter()
         .enumerate()
         {
-            let mut cells: Vec<String> = (0..COLUMNS.len()).map(|i| format!("{i}")).collect();
+            let mut cells: Vec<String> = (0..SOLUTION.len()).map(|i| format!("{i}")).collect();
             cells[0] = format!("{}", k as f64 * 0.1);
             cells[index(names::STATUS).expect("status")] = st.to_string();
             cells[index(names::POS_TEST_RATIO).expect("ratio")] = String::new();

@@ -90,7 +90,9 @@ fn main() {
                 let Ok(v) = serde_json::from_str::<serde_json::Value>(&line) else {
                     continue;
                 };
-                if let Some(t) = v["t_s"].as_f64() {
+                // `t_s`: the JSON lines of a build before the solution schema (NAVFUSE_BIN).
+                let t = v[navfuse_io::schema::TIME_S.name].as_f64();
+                if let Some(t) = t.or_else(|| v["t_s"].as_f64()) {
                     if let Ok(mut a) = arrivals.lock() {
                         a.insert((t * 1e6).round() as i64, now);
                     }

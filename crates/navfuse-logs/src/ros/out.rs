@@ -19,6 +19,7 @@ use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 
 use navfuse_core::{UnitQuaternion, Vector3};
+use navfuse_io::schema::{self, Column};
 use serde_json::json;
 
 use super::wire::{Encoding, WireOut};
@@ -101,21 +102,41 @@ fn pose_in_frame_schema() -> serde_json::Value {
     })
 }
 
+/// The numbers of `navfuse.Status` that are solution columns: the CSV's names (and units),
+/// each with its value from a message row and the row's ZYX Euler angles (rad).
+type StatusValue = fn(&SolutionMsg, &[f64; 3]) -> f64;
+const STATUS_COLUMNS: [(Column, StatusValue); 14] = [
+    (schema::GNSS_POS_TEST_RATIO, |r, _| r.gnss_pos_test_ratio),
+    (schema::GNSS_VEL_TEST_RATIO, |r, _| r.gnss_vel_test_ratio),
+    (schema::POS_STD_N_M, |r, _| r.pos_std_m.x),
+    (schema::POS_STD_E_M, |r, _| r.pos_std_m.y),
+    (schema::POS_STD_D_M, |r, _| r.pos_std_m.z),
+    (schema::VEL_STD_N_MPS, |r, _| r.vel_std_mps.x),
+    (schema::VEL_STD_E_MPS, |r, _| r.vel_std_mps.y),
+    (schema::VEL_STD_D_MPS, |r, _| r.vel_std_mps.z),
+    (schema::ROLL_DEG, |_, a| a[0].to_degrees()),
+    (schema::PITCH_DEG, |_, a| a[1].to_degrees()),
+    (schema::YAW_DEG, |_, a| a[2].to_degrees()),
+    (schema::ROLL_STD_DEG, |r, _| r.att_std_rad.x.to_degrees()),
+    (schema::PITCH_STD_DEG, |r, _| r.att_std_rad.y.to_degrees()),
+    (schema::YAW_STD_DEG, |r, _| r.att_std_rad.z.to_degrees()),
+];
+
 fn status_schema() -> serde_json::Value {
-    let num = json!({"type": "number"});
+    let mut properties = serde_json::Map::new();
+    properties.insert("timestamp".into(), time_schema());
+    properties.insert(
+        schema::STATUS.name.into(),
+        json!({"type": "string", "enum": ["aligning", "nominal", "dead_reckoning", "degraded"]}),
+    );
+    for (c, _) in &STATUS_COLUMNS {
+        properties.insert(c.name.into(), json!({"type": "number"}));
+    }
+    properties.insert("speed_mps".into(), json!({"type": "number"}));
     json!({
         "title": "navfuse.Status",
         "type": "object",
-        "properties": {
-            "timestamp": time_schema(),
-            "status": {"type": "string", "enum": ["aligning", "nominal", "dead_reckoning", "degraded"]},
-            "gnss_pos_test_ratio": num, "gnss_vel_test_ratio": num,
-            "pos_std_n_m": num, "pos_std_e_m": num, "pos_std_d_m": num,
-            "vel_std_n_mps": num, "vel_std_e_mps": num, "vel_std_d_mps": num,
-            "roll_deg": num, "pitch_deg": num, "yaw_deg": num,
-            "roll_std_deg": num, "pitch_std_deg": num, "yaw_std_deg": num,
-            "speed_mps": num
-        }
+        "properties": properties
     })
 }
 
@@ -299,17 +320,14 @@ impl JsonMessages {
         let tf = json!({"timestamp": ts, "parent_frame_id": "map", "child_frame_id": "base_link", "translation": pos, "rotation": rot});
         let pose = json!({"timestamp": ts, "frame_id": "map", "pose": {"position": pos, "orientation": rot}});
         let (roll, pitch, yaw) = navfuse_core::rotation::euler_from_quat(&r.q_nb);
-        let st = json!({
-            "timestamp": ts, "status": r.status,
-            "gnss_pos_test_ratio": fin(r.gnss_pos_test_ratio),
-            "gnss_vel_test_ratio": fin(r.gnss_vel_test_ratio),
-            "pos_std_n_m": fin(r.pos_std_m.x), "pos_std_e_m": fin(r.pos_std_m.y), "pos_std_d_m": fin(r.pos_std_m.z),
-            "vel_std_n_mps": fin(r.vel_std_mps.x), "vel_std_e_mps": fin(r.vel_std_mps.y), "vel_std_d_mps": fin(r.vel_std_mps.z),
-            "roll_deg": fin(roll.to_degrees()), "pitch_deg": fin(pitch.to_degrees()), "yaw_deg": fin(yaw.to_degrees()),
-            "roll_std_deg": fin(r.att_std_rad.x.to_degrees()), "pitch_std_deg": fin(r.att_std_rad.y.to_degrees()),
-            "yaw_std_deg": fin(r.att_std_rad.z.to_degrees()),
-            "speed_mps": fin(r.v_n_mps.norm())
-        });
+        let mut st = serde_json::Map::new();
+        st.insert("timestamp".into(), ts);
+        st.insert(schema::STATUS.name.into(), json!(r.status));
+        for (c, value) in &STATUS_COLUMNS {
+            st.insert(c.name.into(), json!(fin(value(r, &[roll, pitch, yaw]))));
+        }
+        st.insert("speed_mps".into(), json!(fin(r.v_n_mps.norm())));
+        let st = serde_json::Value::Object(st);
         (
             [
                 fix.to_string(),
@@ -457,4 +475,54 @@ fn nav_sat_fix_cdr(r: &SolutionMsg) -> Vec<u8> {
     f.f64s(&cov);
     f.u8(2);
     f.buf
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `navfuse.Status` carries the solution CSV's names: its schema's properties are the
+    /// message's keys, and every number but the speed is a solution column of that name.
+    #[test]
+    fn status_message_keys_are_its_schema_s_and_the_csv_s_names() {
+        let r = SolutionMsg {
+            t_s: 10.0,
+            lat_rad: 0.5,
+            lon_rad: 2.0,
+            height_m: 20.0,
+            v_n_mps: Vector3::new(3.0, 4.0, 0.0),
+            q_nb: UnitQuaternion::from_euler_angles(0.1, -0.2, 2.9),
+            pos_std_m: Vector3::new(1.0, 2.0, 3.0),
+            vel_std_mps: Vector3::new(0.1, 0.2, 0.3),
+            att_std_rad: Vector3::new(0.01, 0.02, 0.03),
+            gnss_pos_test_ratio: 0.25,
+            gnss_vel_test_ratio: f64::NAN,
+            status: "nominal".into(),
+        };
+        let (msgs, _, _) = JsonMessages::default().messages(&r);
+        let st: serde_json::Value = serde_json::from_str(&msgs[3]).expect("status json");
+        let keys: Vec<&String> = st.as_object().expect("object").keys().collect();
+        let schema = status_schema();
+        let props: Vec<&String> = schema["properties"]
+            .as_object()
+            .expect("properties")
+            .keys()
+            .collect();
+        assert_eq!(keys, props);
+        for k in keys {
+            match k.as_str() {
+                "timestamp" | "speed_mps" => {}
+                "status" => assert_eq!(st[k], "nominal"),
+                name => {
+                    let c = navfuse_io::schema::by_name(name).expect(name);
+                    assert!(st[k].is_number(), "{name}");
+                    assert!(!c.unit.is_empty(), "{name}");
+                }
+            }
+        }
+        assert_eq!(st["speed_mps"], 5.0);
+        assert_eq!(st["pos_std_d_m"], 3.0);
+        assert_eq!(st["gnss_vel_test_ratio"], 0.0);
+        assert!((st["yaw_deg"].as_f64().expect("yaw") - 2.9f64.to_degrees()).abs() < 1e-9);
+    }
 }
