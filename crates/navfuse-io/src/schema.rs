@@ -531,6 +531,25 @@ mod tests {
         assert!(by_name("t_s").is_none());
     }
 
+    /// The readers' vocabulary ([`crate::columns`]) converts a column of the schema's name
+    /// with the schema's unit: what the writer writes reads back in SI.
+    #[test]
+    fn units_agree_with_the_readers_vocabulary() {
+        let mut known = 0;
+        for c in columns(true) {
+            if let Some(q) = crate::columns::by_canonical(c.name) {
+                let to_si = match c.unit {
+                    "deg" => DEG,
+                    "deg/h" => DEG_PER_H,
+                    _ => 1.0,
+                };
+                assert_eq!(q.canonical_to_si(), to_si, "{}", c.name);
+                known += 1;
+            }
+        }
+        assert!(known >= 10, "{known}");
+    }
+
     /// Every column reads its own field of the row, in its unit: the test row holds distinct
     /// values, so two columns reading the same field (or the wrong unit) would show.
     #[test]
