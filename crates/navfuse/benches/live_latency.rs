@@ -47,7 +47,7 @@ fn main() {
         "[imu]\ngyro_arw_deg_per_sqrt_h = 0.3\naccel_vrw_mps_per_sqrt_h = 0.1\n\
          gyro_bias_std_dph = 2.0\ngyro_bias_corr_time_s = 300.0\n\
          accel_bias_std_mps2 = 0.0002\naccel_bias_corr_time_s = 300.0\nrate_hz = 400.0\n\n\
-         [initial]\ntime_s = 0.0\nlat_deg = 45.0\nlon_deg = 7.0\nheight_m = 300.0\n\
+         [initial]\nlat_deg = 45.0\nlon_deg = 7.0\nheight_m = 300.0\n\
          vel_ned_mps = [0.0, 0.0, 0.0]\nroll_deg = 0.0\npitch_deg = 0.0\nyaw_deg = 30.0\n\
          pos_std_m = [1.0, 1.0, 2.0]\nvel_std_mps = [0.1, 0.1, 0.1]\natt_std_deg = [1.0, 1.0, 3.0]\n",
     )
