@@ -15,6 +15,10 @@ use navfuse::cli::{EvaluateArgs, ReplayArgs, Window};
 use navfuse::memory::Table;
 use navfuse::replay::Summary;
 use navfuse_core::units::DEG;
+use navfuse_io::schema::{
+    HEIGHT_M, LAT_DEG, LON_DEG, PITCH_DEG, ROLL_DEG, TIME_S, VEL_D_MPS, VEL_E_MPS, VEL_N_MPS,
+    YAW_DEG,
+};
 use pyo3::create_exception;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -369,18 +373,29 @@ fn read_log<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>>
     let opt = |v: Option<f64>| v.unwrap_or(f64::NAN);
     let vel = |v: Option<nalgebra::Vector3<f64>>, i: usize| v.map_or(f64::NAN, |v| v[i]);
     let small = |v: Option<u8>| v.map_or(f64::NAN, f64::from);
+    // The GNSS and onboard-estimate tables use the solution's column names (the schema's), so
+    // a log's estimate and navfuse's solution line up column for column.
     let height = match data.gnss_height_ref {
         navfuse_logs::HeightRef::Msl => "alt_m",
-        navfuse_logs::HeightRef::Ellipsoid => "height_m",
+        navfuse_logs::HeightRef::Ellipsoid => HEIGHT_M.name,
     };
     let gnss = [
-        ("time_s", g.iter().map(|x| x.t_s).collect()),
-        ("lat_deg", g.iter().map(|x| x.lat_rad / DEG).collect()),
-        ("lon_deg", g.iter().map(|x| x.lon_rad / DEG).collect()),
+        (TIME_S.name, g.iter().map(|x| x.t_s).collect()),
+        (LAT_DEG.name, g.iter().map(|x| x.lat_rad / DEG).collect()),
+        (LON_DEG.name, g.iter().map(|x| x.lon_rad / DEG).collect()),
         (height, g.iter().map(|x| x.height_m).collect()),
-        ("vel_n_mps", g.iter().map(|x| vel(x.vel_n_mps, 0)).collect()),
-        ("vel_e_mps", g.iter().map(|x| vel(x.vel_n_mps, 1)).collect()),
-        ("vel_d_mps", g.iter().map(|x| vel(x.vel_n_mps, 2)).collect()),
+        (
+            VEL_N_MPS.name,
+            g.iter().map(|x| vel(x.vel_n_mps, 0)).collect(),
+        ),
+        (
+            VEL_E_MPS.name,
+            g.iter().map(|x| vel(x.vel_n_mps, 1)).collect(),
+        ),
+        (
+            VEL_D_MPS.name,
+            g.iter().map(|x| vel(x.vel_n_mps, 2)).collect(),
+        ),
         (
             "fix_type",
             g.iter().map(|x| small(x.fix.fix_type)).collect(),
@@ -395,25 +410,37 @@ fn read_log<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>>
     let o = &data.onboard;
     let oh = match data.onboard_height_ref {
         navfuse_logs::HeightRef::Msl => "alt_m",
-        navfuse_logs::HeightRef::Ellipsoid => "height_m",
+        navfuse_logs::HeightRef::Ellipsoid => HEIGHT_M.name,
     };
     let onboard = [
-        ("time_s", o.iter().map(|x| x.t_s).collect()),
-        ("lat_deg", o.iter().map(|x| x.lat_rad / DEG).collect()),
-        ("lon_deg", o.iter().map(|x| x.lon_rad / DEG).collect()),
+        (TIME_S.name, o.iter().map(|x| x.t_s).collect()),
+        (LAT_DEG.name, o.iter().map(|x| x.lat_rad / DEG).collect()),
+        (LON_DEG.name, o.iter().map(|x| x.lon_rad / DEG).collect()),
         (oh, o.iter().map(|x| x.height_m).collect()),
-        ("vel_n_mps", o.iter().map(|x| vel(x.vel_n_mps, 0)).collect()),
-        ("vel_e_mps", o.iter().map(|x| vel(x.vel_n_mps, 1)).collect()),
-        ("vel_d_mps", o.iter().map(|x| vel(x.vel_n_mps, 2)).collect()),
         (
-            "roll_deg",
+            VEL_N_MPS.name,
+            o.iter().map(|x| vel(x.vel_n_mps, 0)).collect(),
+        ),
+        (
+            VEL_E_MPS.name,
+            o.iter().map(|x| vel(x.vel_n_mps, 1)).collect(),
+        ),
+        (
+            VEL_D_MPS.name,
+            o.iter().map(|x| vel(x.vel_n_mps, 2)).collect(),
+        ),
+        (
+            ROLL_DEG.name,
             o.iter().map(|x| opt(x.roll_rad) / DEG).collect(),
         ),
         (
-            "pitch_deg",
+            PITCH_DEG.name,
             o.iter().map(|x| opt(x.pitch_rad) / DEG).collect(),
         ),
-        ("yaw_deg", o.iter().map(|x| opt(x.yaw_rad) / DEG).collect()),
+        (
+            YAW_DEG.name,
+            o.iter().map(|x| opt(x.yaw_rad) / DEG).collect(),
+        ),
     ];
     d.set_item("onboard", float_cols(py, &onboard)?)?;
     d.set_item("vehicle", data.vehicle.clone())?;
