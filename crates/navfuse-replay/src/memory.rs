@@ -289,23 +289,7 @@ pub fn replay(
     odo: Option<&Table>,
     args: &ReplayOptions,
 ) -> Result<Summary> {
-    // The checks `replay` makes of the options before it opens any file.
-    if let Some(hz) = args.out_rate {
-        if !(hz.is_finite() && hz > 0.0) {
-            fail!(
-                Options,
-                "--out-rate must be a positive number of Hz, got {hz}"
-            );
-        }
-    }
-    if let (Some(s), Some(e)) = (args.start, args.end) {
-        if s.partial_cmp(&e) != Some(std::cmp::Ordering::Less) {
-            fail!(
-                Options,
-                "--start {s} is not before --end {e}: the time span is empty"
-            );
-        }
-    }
+    args.check()?;
     let wall = Instant::now();
     let (imu_n, imu_lazy) = imu_rows(imu)?;
     let (gnss_all, gskip) = gnss_samples(gnss)?;
@@ -414,22 +398,7 @@ impl Stream {
     /// Start the pipeline (the options as in [`replay`]; `--out-rate` is capped at the
     /// config's `[imu] rate_hz` when it gives one).
     pub fn start(mut plan: Plan, args: &ReplayOptions) -> Result<Stream> {
-        if let Some(hz) = args.out_rate {
-            if !(hz.is_finite() && hz > 0.0) {
-                fail!(
-                    Options,
-                    "--out-rate must be a positive number of Hz, got {hz}"
-                );
-            }
-        }
-        if let (Some(s), Some(e)) = (args.start, args.end) {
-            if s.partial_cmp(&e) != Some(std::cmp::Ordering::Less) {
-                fail!(
-                    Options,
-                    "--start {s} is not before --end {e}: the time span is empty"
-                );
-            }
-        }
+        args.check()?;
         let (out_rate, rate_note) = match plan.imu_rate_hz {
             Some(hz) => cap_out_rate(args.out_rate, hz, "[imu] rate_hz in the config"),
             None => (args.out_rate, None),

@@ -109,6 +109,26 @@ impl ReplayOptions {
         v
     }
 
+    /// The checks of the options every replay makes before it opens a file.
+    pub(crate) fn check(&self) -> Result<()> {
+        if let Some(hz) = self.out_rate {
+            if !(hz.is_finite() && hz > 0.0) {
+                return Err(ReplayError::Options(format!(
+                    "--out-rate must be a positive number of Hz, got {hz}"
+                )));
+            }
+        }
+        if let (Some(s), Some(e)) = (self.start, self.end) {
+            // NaN compares as no order: an empty span too.
+            if s.partial_cmp(&e) != Some(std::cmp::Ordering::Less) {
+                return Err(ReplayError::Options(format!(
+                    "--start {s} is not before --end {e}: the time span is empty"
+                )));
+            }
+        }
+        Ok(())
+    }
+
     /// The solution file of a single replay, which a replay from the command line must have.
     pub fn out_file(&self) -> Result<&Path> {
         match (&self.out, &self.out_dir) {

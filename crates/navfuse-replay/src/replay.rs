@@ -109,23 +109,7 @@ impl<R: Iterator<Item = Result<ImuSample, ReadError>>, F: Fn(&R) -> &SkipLog> It
 
 /// Run a replay and write the solution; returns the summary.
 pub fn replay(args: &ReplayOptions) -> Result<Summary> {
-    if let Some(hz) = args.out_rate {
-        if !(hz.is_finite() && hz > 0.0) {
-            fail!(
-                Options,
-                "--out-rate must be a positive number of Hz, got {hz}"
-            );
-        }
-    }
-    if let (Some(s), Some(e)) = (args.start, args.end) {
-        // NaN compares as no order: an empty span too.
-        if s.partial_cmp(&e) != Some(std::cmp::Ordering::Less) {
-            fail!(
-                Options,
-                "--start {s} is not before --end {e}: the time span is empty"
-            );
-        }
-    }
+    args.check()?;
     // Without `out` no solution file is written (the rows may be kept in memory).
     let out = match (&args.out, &args.out_dir) {
         (None, Some(_)) => Some(args.out_file()?),
