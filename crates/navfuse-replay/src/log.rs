@@ -11,7 +11,7 @@ use crate::replay::{calibration_overrides, cap_out_rate};
 use crate::{ReplayOptions, Summary};
 use navfuse_config::Plan;
 use navfuse_core::{GnssSample, Sample};
-use navfuse_io::{ReadError, TrajectoryRow};
+use navfuse_io::{Merged, ReadError, TrajectoryRow};
 use navfuse_logs::{LogData, LogFormat};
 use std::path::Path;
 
@@ -256,8 +256,9 @@ fn degrade(plan: &mut Plan, rate_hz: f64) {
     plan.align.max_bank_s = 1.0;
 }
 
-/// The samples of every segment, each segment time-ordered, chained. Aiding samples go just
-/// before the IMU sample whose interval reaches them, so the navigator can split there.
+/// The samples of every segment, each segment time-ordered by the files' merge
+/// ([`navfuse_io::Merged`]: aiding samples just before the IMU sample whose interval reaches
+/// them, so the navigator can split there), chained.
 fn samples<'a>(
     data: &'a LogData,
     imu_k: usize,
@@ -265,35 +266,18 @@ fn samples<'a>(
 ) -> impl Iterator<Item = Result<Sample, ReadError>> + 'a {
     // Raw samples: the session applies the IMU edge.
     data.segments.iter().flat_map(move |seg| {
-        let mut v: Vec<(f64, u8, Sample)> = Vec::new();
-        v.extend(
-            data.imu[imu_k].samples[seg.imu[imu_k].clone()]
-                .iter()
-                .map(|s| (s.t_s, 1, Sample::Imu(*s))),
-        );
-        v.extend(
-            data.gnss[seg.gnss.clone()]
-                .iter()
-                .filter(|g| keep(g))
-                .map(|g| (g.t_s, 0, Sample::Gnss(*g))),
-        );
-        v.extend(
-            data.mag[seg.mag.clone()]
-                .iter()
-                .map(|m| (m.t_s, 0, Sample::Mag(*m))),
-        );
-        v.extend(
-            data.baro[seg.baro.clone()]
-                .iter()
-                .map(|b| (b.t_s, 0, Sample::Baro(*b))),
-        );
-        v.extend(
-            data.odo[seg.odo.clone()]
-                .iter()
-                .map(|o| (o.t_s, 0, Sample::Odo(*o))),
-        );
-        v.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        v.into_iter().map(|(_, _, s)| Ok(s))
+        let imu = data.imu[imu_k].samples[seg.imu[imu_k].clone()]
+            .iter()
+            .map(|s| Ok(*s));
+        let mut aiding: Vec<Sample> = data.gnss[seg.gnss.clone()]
+            .iter()
+            .filter(|g| keep(g))
+            .map(|g| Sample::Gnss(*g))
+            .collect();
+        aiding.extend(data.mag[seg.mag.clone()].iter().map(|m| Sample::Mag(*m)));
+        aiding.extend(data.baro[seg.baro.clone()].iter().map(|b| Sample::Baro(*b)));
+        aiding.extend(data.odo[seg.odo.clone()].iter().map(|o| Sample::Odo(*o)));
+        Merged::with_aiding(imu, aiding)
     })
 }
 
