@@ -149,9 +149,19 @@ fn mcap_output_holds_the_solution_and_the_inputs() {
     // Topic -> (schema name, schema encoding, message encoding, messages).
     type Channel = (String, String, String, Vec<Vec<u8>>);
     let mut per_topic: std::collections::BTreeMap<String, Channel> = Default::default();
+    let mut status_enum: Vec<String> = Vec::new();
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
         let schema = m.channel.schema.as_ref().unwrap();
+        if m.channel.topic == "/navfuse/status" && status_enum.is_empty() {
+            let j: serde_json::Value = serde_json::from_slice(&schema.data).unwrap();
+            status_enum = j["properties"]["status"]["enum"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_str().unwrap().to_string())
+                .collect();
+        }
         let e = per_topic.entry(m.channel.topic.clone()).or_insert((
             schema.name.clone(),
             schema.encoding.clone(),
@@ -242,7 +252,8 @@ fn mcap_output_holds_the_solution_and_the_inputs() {
         fwd += usize::from(o.linear[0] > 0.5);
     }
     assert!(fwd > sol.len() / 2, "{fwd} of {}", sol.len());
-    // The status is plottable: test ratios are numbers on every row.
+    // The status is plottable: test ratios are numbers on every row; and every status is
+    // one its schema lists.
     for msg in per_topic["/navfuse/status"].3.iter().step_by(50) {
         let j: serde_json::Value = serde_json::from_slice(msg).unwrap();
         assert!(
@@ -250,6 +261,15 @@ fn mcap_output_holds_the_solution_and_the_inputs() {
             "{j}"
         );
     }
+    for msg in &per_topic["/navfuse/status"].3 {
+        let j: serde_json::Value = serde_json::from_slice(msg).unwrap();
+        let status = j["status"].as_str().unwrap();
+        assert!(
+            status_enum.iter().any(|s| s == status),
+            "{status} not in {status_enum:?}"
+        );
+    }
+    assert_eq!(status_enum, navfuse_io::schema::STATUS_VALUES);
 }
 
 /// The gnss-ins-sim car_mems set written as ROS bags the way a ROS driver would publish it

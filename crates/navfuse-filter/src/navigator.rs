@@ -35,6 +35,15 @@ pub enum Status {
 }
 
 impl Status {
+    /// Every status, in declaration order.
+    pub const ALL: [Status; 5] = [
+        Status::Aligning,
+        Status::Realigning,
+        Status::Nominal,
+        Status::DeadReckoning,
+        Status::Degraded,
+    ];
+
     pub fn as_str(&self) -> &'static str {
         match self {
             Status::Aligning => "aligning",

@@ -240,6 +240,15 @@ pub const GNSS_VEL_TEST_RATIO: Column = num(
     "last GNSS velocity innovation NIS over the gate threshold (> 1 rejected)",
     |v| v.out.gnss_vel_test_ratio,
 );
+/// Every value of the `status` column (the enum of the Foxglove/ROS status schema); the
+/// report's reader and the filter's names are checked against it (navfuse-report's tests).
+pub const STATUS_VALUES: [&str; 5] = [
+    "aligning",
+    "realigning",
+    "nominal",
+    "dead_reckoning",
+    "degraded",
+];
 pub const STATUS: Column = Column {
     name: "status",
     unit: "",

@@ -7,7 +7,7 @@
 use crate::error::{fail, ReplayError, Result};
 use crate::no_solution::{check_solution, ImuInput};
 use crate::pipeline::{run_pipeline, write_innovations_if_asked, Extent};
-use crate::replay::{calibration_overrides, cap_out_rate};
+use crate::replay::calibration_overrides;
 use crate::{ReplayOptions, Summary};
 use navfuse_config::Plan;
 use navfuse_core::{GnssSample, Sample};
@@ -312,11 +312,8 @@ pub fn replay_data(
     }
     calibration_overrides(&mut plan, args);
     let rate = data.imu[imu_k].nominal_rate_hz;
-    let (out_rate, rate_note) = cap_out_rate(args.out_rate, rate, "the log's nominal rate");
-    let args = &ReplayOptions {
-        out_rate,
-        ..args.clone()
-    };
+    let (args, rate_note) = args.capped_out_rate(Some(rate), "the log's nominal rate");
+    let args = &args;
     let mut summary = Summary {
         notes: rate_note.into_iter().chain(setup_notes).collect(),
         ..Summary::default()

@@ -7,7 +7,7 @@
 use crate::error::{fail, ReplayError, Result};
 use crate::no_solution::{check_solution, ImuInput};
 use crate::pipeline::{in_span, run_pipeline, write_innovations_if_asked, Extent};
-use crate::replay::{calibration_overrides, cap_out_rate, measured_rate, ImuIter};
+use crate::replay::{calibration_overrides, measured_rate, ImuIter};
 use crate::{ReplayOptions, Summary};
 use nalgebra::Vector3;
 use navfuse_config::Plan;
@@ -316,14 +316,9 @@ pub fn replay(
             (imu, hz, "measured on the file's first samples")
         }
     };
-    let (out_rate, rate_note) = imu_hz.map_or((args.out_rate, None), |hz| {
-        cap_out_rate(args.out_rate, hz, from)
-    });
-    let args = &ReplayOptions {
-        out_rate,
-        odo: odo.map(|t| t.name.clone().into()),
-        ..args.clone()
-    };
+    let (mut args, rate_note) = args.capped_out_rate(imu_hz, from);
+    args.odo = odo.map(|t| t.name.clone().into());
+    let args = &args;
     let odo = odo.map(odo_samples).transpose()?;
     if odo.is_none() {
         plan.nav.odo.enabled = false;
@@ -399,15 +394,9 @@ impl Stream {
     /// config's `[imu] rate_hz` when it gives one).
     pub fn start(mut plan: Plan, args: &ReplayOptions) -> Result<Stream> {
         args.check()?;
-        let (out_rate, rate_note) = match plan.imu_rate_hz {
-            Some(hz) => cap_out_rate(args.out_rate, hz, "[imu] rate_hz in the config"),
-            None => (args.out_rate, None),
-        };
-        let args = ReplayOptions {
-            out_rate,
-            odo: None,
-            ..args.clone()
-        };
+        let (mut args, rate_note) =
+            args.capped_out_rate(plan.imu_rate_hz, "[imu] rate_hz in the config");
+        args.odo = None;
         plan.nav.odo.enabled = false;
         calibration_overrides(&mut plan, &args);
         let start = args.start.or(plan.initial.as_ref().and_then(|(t, _)| *t));

@@ -156,6 +156,31 @@ impl ReplayOptions {
         }
     }
 
+    /// These options with `--out-rate` capped at the IMU rate `imu_hz` (found as `from`
+    /// says; when it is not known, as given), and when capped the summary's warning. A clamp
+    /// rather than an error: one `--out-rate` serves a batch of logs whose IMUs differ
+    /// (telemetry logs carry 1-4 Hz), and rows between IMU samples carry nothing of their
+    /// own (the prediction advanced to the epoch), while an unbounded rate once filled a disk
+    /// (issue 25). 1% above the rate passes, for clock jitter.
+    pub(crate) fn capped_out_rate(
+        &self,
+        imu_hz: Option<f64>,
+        from: &str,
+    ) -> (ReplayOptions, Option<String>) {
+        let mut capped = self.clone();
+        let note = match (self.out_rate, imu_hz) {
+            (Some(hz), Some(imu_hz)) if imu_hz > 0.0 && hz > imu_hz * 1.01 => {
+                capped.out_rate = Some(imu_hz);
+                Some(format!(
+                    "warning: --out-rate {hz} Hz is above the IMU rate ({from}): rows at the \
+                     IMU rate, {imu_hz:.3} Hz"
+                ))
+            }
+            _ => None,
+        };
+        (capped, note)
+    }
+
     /// Whether a GNSS epoch at `t` survives the span (from `start`) and the outages.
     pub(crate) fn keep_gnss(&self, start: Option<f64>, t: f64) -> bool {
         start.is_none_or(|s| t >= s)

@@ -200,13 +200,8 @@ fn replay_files(args: &ReplayOptions, imu_path: &Path, gnss_path: &Path) -> Resu
             (imu, hz, "measured on the file's first samples")
         }
     };
-    let (out_rate, rate_note) = imu_hz.map_or((args.out_rate, None), |hz| {
-        cap_out_rate(args.out_rate, hz, from)
-    });
-    let args = &ReplayOptions {
-        out_rate,
-        ..args.clone()
-    };
+    let (args, rate_note) = args.capped_out_rate(imu_hz, from);
+    let args = &args;
     let odo = match &args.odo {
         Some(p) => Some(csvfmt::read_odometer(p)?),
         None => None,
@@ -302,28 +297,6 @@ pub(crate) fn calibration_overrides(plan: &mut Plan, args: &ReplayOptions) {
     if plan.nav.odo.enabled {
         c.odo_scale_std
             .get_or_insert(crate::calibration::ODO_SCALE_STD);
-    }
-}
-
-/// `--out-rate` capped at the IMU rate (`imu_hz`, found as `from` says): the rate to use and,
-/// when capped, a warning for the summary. A clamp rather than an error: one `--out-rate`
-/// serves a batch of logs whose IMUs differ (telemetry logs carry 1-4 Hz), and rows between
-/// IMU samples carry nothing of their own (the prediction advanced to the epoch), while an
-/// unbounded rate once filled a disk (issue 25). 1% above the rate passes, for clock jitter.
-pub(crate) fn cap_out_rate(
-    out_hz: Option<f64>,
-    imu_hz: f64,
-    from: &str,
-) -> (Option<f64>, Option<String>) {
-    match out_hz {
-        Some(hz) if imu_hz > 0.0 && hz > imu_hz * 1.01 => (
-            Some(imu_hz),
-            Some(format!(
-                "warning: --out-rate {hz} Hz is above the IMU rate ({from}): rows at the IMU \
-                 rate, {imu_hz:.3} Hz"
-            )),
-        ),
-        _ => (out_hz, None),
     }
 }
 

@@ -328,6 +328,29 @@ impl SolutionTable {
 mod tests {
     use super::*;
 
+    /// The filter writes each status by its name, the solution schema lists those names
+    /// (the Foxglove/ROS status schema's enum is that list), and this reader knows each one:
+    /// a status added to the filter must reach all three (`realigning` once missed the enum).
+    #[test]
+    fn every_status_the_filter_writes_is_in_the_schema_and_read_back() {
+        let filter: Vec<&str> = navfuse_filter::Status::ALL
+            .iter()
+            .map(|s| s.as_str())
+            .collect();
+        assert_eq!(filter, navfuse_io::schema::STATUS_VALUES);
+        for name in navfuse_io::schema::STATUS_VALUES {
+            let s = Status::parse(name.as_bytes());
+            assert_ne!(s, Status::Other, "{name}");
+            assert_eq!(s.name(), name);
+        }
+        let read: Vec<&str> = Status::ALL
+            .iter()
+            .filter(|s| **s != Status::Other)
+            .map(|s| s.name())
+            .collect();
+        assert_eq!(read, navfuse_io::schema::STATUS_VALUES);
+    }
+
     #[test]
     fn every_role_name_is_a_solution_column() {
         let mut all = vec![

@@ -127,7 +127,7 @@ fn status_schema() -> serde_json::Value {
     properties.insert("timestamp".into(), time_schema());
     properties.insert(
         schema::STATUS.name.into(),
-        json!({"type": "string", "enum": ["aligning", "nominal", "dead_reckoning", "degraded"]}),
+        json!({"type": "string", "enum": schema::STATUS_VALUES}),
     );
     for (c, _) in &STATUS_COLUMNS {
         properties.insert(c.name.into(), json!({"type": "number"}));
