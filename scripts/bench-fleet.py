@@ -2,27 +2,27 @@
 """Fleet throughput on a LocalCluster of 1 and of 2 workers (issue 21; goal >= 1.8x).
 
 Every log in ../shared/data/logs, repeated to a batch of at least 40 (``--times``), replayed by
-``navfuse.fleet.replay_many`` on a LocalCluster of single-threaded worker processes
-(``processes=True``, 1 thread each: a task is one log on one core; the tasks release the GIL,
-and each returns only its summary row, the solution going to disk, so no array crosses the
-scheduler). What is kept out of the clock: starting the cluster, a first small batch, and each worker's first
-import of navfuse and pyarrow and its first replay (``client.run`` of one log on every
-worker before timing). Both cluster sizes are up at once and their runs alternate, ``--repeat`` times each; the
-best and the median wall time are printed with the load average (the machine is shared), the tasks' own compute
-time from Dask's task stream (so the overhead of scheduling shows), and the same batch replayed
-in this process without Dask (``fleet.replay_one`` in a loop) as the one-core reference.
-The workers' CPU time (all their threads, ``time.process_time`` on each) over the wall time
-says how many cores the cluster actually obtained: on a shared machine the wall-time speed-up
-is bounded by that, not by Dask.
+``navfuse.fleet.replay_many`` on ``fleet.local_cluster`` (single-threaded workers: threads of
+this process by default, worker processes under nannies with ``--processes``; each task
+returns only its summary row, the solution going to disk). What is kept out of the clock:
+starting the clusters, a first small batch, and each worker's first replay (``client.run`` of
+one log on every worker before each timed batch). Both cluster sizes are up at once and their
+runs alternate (1, 2, 2, 1, 1, 2, ...: neither size always goes first), ``--repeat`` times
+each, so that both see the same load from the machine's other users; the speed-up is the
+median of the per-pair ratios, with the ratio of the best times. The same batch replayed in
+this process without Dask (``fleet.replay_one`` in a loop) is the one-core reference.
 
-The serial part, which no second worker divides: the scheduler's CPU per log (its event-loop
-thread, ``time.thread_time`` through ``client.run_on_scheduler``; in a LocalCluster that thread
-also runs the nannies and this client's messages) and this whole process's CPU per log (the
-scheduler, the nannies and the client). Both clusters are ``fleet.local_cluster`` (the fleet's
-Dask settings, ``fleet.LOCAL_CLUSTER_CONFIG``); ``--dask-defaults`` makes them with Dask's
-defaults instead, for comparison.
+The timed batches run without Dask's task stream (its plugin is scheduler work per task).
+One more batch per cluster size, untimed, records it: the tasks' compute time and each
+worker's wait between two of its tasks. The CPU of every process of the cluster (this one,
+which holds the scheduler, the client, the nannies or the worker threads, and any worker
+process) over the wall time says how many cores the cluster obtained; this process's
+event-loop thread (``time.thread_time`` through ``client.run_on_scheduler``), what the
+scheduler's loop took per log. ``--dask-defaults`` makes the clusters with Dask's settings
+instead of the fleet's.
 
-Usage: python scripts/bench-fleet.py [--times 4] [--repeat 3] [--out-rate HZ] [--dask-defaults]
+Usage: python scripts/bench-fleet.py [--times 4] [--repeat 5] [--processes] [--out-rate HZ]
+       [--dask-defaults]
 """
 
 import argparse
@@ -40,37 +40,73 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def warm(log: str, out_dir: str) -> None:
-    """On a worker: the imports and one replay, outside the clock."""
-    fleet.replay_one(log, out_dir, None, None, 90000 + os.getpid() % 10000)  # one per worker
+    """On a worker: one replay outside the clock (each worker thread or process its own)."""
+    import threading
+
+    fleet.replay_one(log, out_dir, None, None, 90000 + (os.getpid() + threading.get_ident()) % 10000)
 
 
 def load() -> str:
     return "load average " + " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
+def _cpu() -> tuple:
+    return os.getpid(), time.process_time()
+
+
 def cpu_s(client) -> float:
-    """The CPU time (s) the worker processes have used so far (all their threads)."""
-    return sum(client.run(time.process_time).values())
+    """The CPU time (s) used so far by every process of the cluster: this one (scheduler,
+    client, nannies or worker threads) and each worker process, counted once."""
+    seen = dict(client.run(_cpu).values())
+    seen[os.getpid()] = time.process_time()
+    return sum(seen.values())
 
 
-def cluster(n_workers: int, defaults: bool):
-    """The fleet's LocalCluster, or (``defaults``) the same cluster with Dask's settings."""
+def cluster(n_workers: int, processes: bool, defaults: bool):
+    """The fleet's LocalCluster, or (``defaults``) the same kind with Dask's settings."""
     if not defaults:
-        return fleet.local_cluster(n_workers)
-    return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+        return fleet.local_cluster(n_workers, processes=processes)
+    return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=processes,
                         dashboard_address=None)
 
 
-def compute_s(stream) -> float:
-    """The tasks' compute time (s) in a Dask task stream."""
-    return sum(ss["stop"] - ss["start"] for t in stream for ss in t.get("startstops", ())
-               if ss.get("action") == "compute")
+def stream_stats(stream):
+    """The tasks' compute time (s) and the median wait (s) of a worker between two of its
+    tasks, from a Dask task stream."""
+    runs = {}
+    for t in stream:
+        for ss in t.get("startstops", ()):
+            if ss.get("action") == "compute":
+                runs.setdefault(t["worker"], []).append((ss["start"], ss["stop"]))
+    compute = sum(b - a for r in runs.values() for a, b in r)
+    gaps = []
+    for r in runs.values():
+        r.sort()
+        gaps += [b[0] - a[1] for a, b in zip(r, r[1:])]
+    return compute, statistics.median(gaps) if gaps else float("nan")
+
+
+def batch(client, logs, out_rate):
+    """One timed batch: wall s, CPU s of the cluster, CPU s of the event-loop thread."""
+    with tempfile.TemporaryDirectory() as out:
+        client.run(warm, logs[0], out)
+        c0 = cpu_s(client)
+        s0 = client.run_on_scheduler(time.thread_time)
+        t0 = time.perf_counter()
+        df = fleet.replay_many(logs, client=client, out_dir=out, out_rate_hz=out_rate)
+        wall = time.perf_counter() - t0
+        loop = client.run_on_scheduler(time.thread_time) - s0
+        cpu = cpu_s(client) - c0
+        assert df["error"].isna().all(), df[df["error"].notna()]
+    return wall, cpu, loop
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--times", type=int, default=4, help="repeat the shared logs this often")
-    ap.add_argument("--repeat", type=int, default=3, help="timed runs per cluster size")
+    ap.add_argument("--repeat", type=int, default=5, help="timed runs per cluster size")
+    ap.add_argument("--processes", action="store_true",
+                    help="worker processes under nannies (fleet.local_cluster(processes=True))")
     ap.add_argument("--out-rate", type=float, default=None, help="output rate (Hz)")
     ap.add_argument("--dask-defaults", action="store_true",
                     help="clusters with Dask's default settings, not the fleet's")
@@ -92,54 +128,39 @@ def main() -> None:
         print(f"no Dask, this process: best {min(walls):.2f} s, median "
               f"{statistics.median(walls):.2f} s; {load()}")
 
-    # Both clusters up at once and the runs alternated (1, 2, 1, 2, ...), so that the two
-    # sizes see the same load from the machine's other users; the speed-up is the median of
-    # the per-pair ratios, and the ratio of the best times.
-    print("Dask settings: " + ("Dask's defaults" if a.dask_defaults else
-                               "the fleet's (fleet.LOCAL_CLUSTER_CONFIG)"))
-    with cluster(1, a.dask_defaults) as c1, Client(c1) as client1, \
-            cluster(2, a.dask_defaults) as c2, Client(c2) as client2:
+    print(f"workers: {'processes' if a.processes else 'threads'}; Dask settings: "
+          + ("Dask's defaults" if a.dask_defaults else "the fleet's (fleet.LOCAL_CLUSTER_CONFIG)"))
+    with cluster(1, a.processes, a.dask_defaults) as c1, Client(c1) as client1, \
+            cluster(2, a.processes, a.dask_defaults) as c2, Client(c2) as client2:
         clients = {1: client1, 2: client2}
-        walls = {1: [], 2: []}
-        computes = {1: [], 2: []}
-        cpus = {1: [], 2: []}
-        sched = {1: [], 2: []}  # the scheduler's event-loop thread, CPU s per batch
-        here = {1: [], 2: []}  # this process (scheduler, nannies, client), CPU s per batch
-        for client in clients.values():  # this process's first batch (imports), untimed
+        walls, cpus, loops = {1: [], 2: []}, {1: [], 2: []}, {1: [], 2: []}
+        for client in clients.values():  # the first batch (imports), untimed
             with tempfile.TemporaryDirectory() as out:
                 fleet.replay_many(shared[:2], client=client, out_dir=out)
-        for _ in range(a.repeat):
-            for workers, client in clients.items():
-                with tempfile.TemporaryDirectory() as out:
-                    client.run(warm, shared[0], out)
-                    c0 = cpu_s(client)
-                    with get_task_stream(client) as ts:
-                        s0 = client.run_on_scheduler(time.thread_time)
-                        p0 = time.process_time()
-                        t0 = time.perf_counter()
-                        df = fleet.replay_many(logs, client=client, out_dir=out,
-                                               out_rate_hz=a.out_rate)
-                        walls[workers].append(time.perf_counter() - t0)
-                        here[workers].append(time.process_time() - p0)
-                        sched[workers].append(client.run_on_scheduler(time.thread_time) - s0)
-                    cpus[workers].append(cpu_s(client) - c0)
-                    computes[workers].append(compute_s(ts.data))
-                    assert df["error"].isna().all(), df[df["error"].notna()]
-        for workers in (1, 2):
-            w = walls[workers]
-            print(f"{workers} worker(s): best {min(w):.2f} s, median {statistics.median(w):.2f} s "
-                  f"({len(logs) / min(w):.1f} logs/s); tasks' wall "
-                  f"{statistics.median(computes[workers]):.2f} s, workers' CPU "
-                  f"{statistics.median(cpus[workers]):.2f} s (CPU obtained: "
-                  f"{statistics.median(cpus[workers]) / statistics.median(w):.2f} cores); "
-                  f"per log: workers' CPU {statistics.median(cpus[workers]) / len(logs) * 1e3:.1f}"
-                  f" ms, scheduler CPU {statistics.median(sched[workers]) / len(logs) * 1e3:.2f} "
-                  f"ms, this process's (scheduler, nannies, client) CPU "
-                  f"{statistics.median(here[workers]) / len(logs) * 1e3:.2f} ms")
+        for r in range(a.repeat):
+            for workers in ((1, 2) if r % 2 == 0 else (2, 1)):
+                wall, cpu, loop = batch(clients[workers], logs, a.out_rate)
+                walls[workers].append(wall)
+                cpus[workers].append(cpu)
+                loops[workers].append(loop)
+        streams = {}
+        for workers, client in clients.items():  # untimed: the task stream's view
+            with tempfile.TemporaryDirectory() as out, get_task_stream(client) as ts:
+                fleet.replay_many(logs, client=client, out_dir=out, out_rate_hz=a.out_rate)
+            streams[workers] = stream_stats(ts.data)
+    for workers in (1, 2):
+        w, c, lp = (statistics.median(x[workers]) for x in (walls, cpus, loops))
+        compute, gap = streams[workers]
+        print(f"{workers} worker(s): best {min(walls[workers]):.2f} s, median {w:.2f} s "
+              f"({len(logs) / min(walls[workers]):.1f} logs/s); cluster CPU {c:.2f} s "
+              f"({c / w:.2f} cores obtained), per log {c / len(logs) * 1e3:.1f} ms, of which "
+              f"the event-loop thread {lp / len(logs) * 1e3:.2f} ms; task stream: tasks' "
+              f"compute {compute:.2f} s, a worker's median wait between tasks {gap * 1e3:.2f} ms")
     pairs = [one / two for one, two in zip(walls[1], walls[2])]
     print(f"speed-up 2 vs 1 worker: median of {len(pairs)} alternated pairs "
           f"{statistics.median(pairs):.2f}x (pairs {', '.join(f'{p:.2f}' for p in pairs)}), "
           f"best times {min(walls[1]) / min(walls[2]):.2f}x; {load()}")
+
 
 if __name__ == "__main__":
     main()

@@ -421,9 +421,11 @@ def test_fleet_on_a_two_worker_local_cluster(tmp_path):
     assert df["error"].isna().sum() == len(logs) - 1
 
 
-def test_the_fleet_cluster_runs_with_its_settings():
-    """`fleet.local_cluster`: the scheduler and the worker processes (started by the nannies)
-    run with `LOCAL_CLUSTER_CONFIG`, not Dask's defaults: no work stealing, no profiler."""
+@pytest.mark.parametrize("processes", [False, True], ids=["threads", "processes"])
+def test_the_fleet_cluster_runs_with_its_settings(processes):
+    """`fleet.local_cluster`: the scheduler and the workers (threads of this process, or
+    processes started by nannies) run with `LOCAL_CLUSTER_CONFIG`, not Dask's defaults: no
+    work stealing, no profiler; worker threads have no memory limit to pause on."""
     import dask
     from dask.distributed import Client
     from navfuse import fleet
@@ -431,21 +433,29 @@ def test_the_fleet_cluster_runs_with_its_settings():
     def settings():
         return {k: dask.config.get(k) for k in fleet.LOCAL_CLUSTER_CONFIG}
 
-    with fleet.local_cluster(2) as cluster, Client(cluster) as client:
-        workers = client.run(settings)
-        assert len(workers) == 2
-        for got in workers.values():
-            assert got == fleet.LOCAL_CLUSTER_CONFIG
-        # The scheduler and the nannies live in this process: they read the settings when
+    def callbacks(dask_worker):
+        return {k: pc.callback_time for k, pc in dask_worker.periodic_callbacks.items()}
+
+    with fleet.local_cluster(2, processes=processes) as cluster, Client(cluster) as client:
+        # The scheduler (and the nannies) live in this process: they read the settings when
         # they were made, which their periodic callbacks show (milliseconds).
         sched = cluster.scheduler
         assert "stealing" not in sched.extensions
         assert sched.periodic_callbacks["tick"].callback_time == 250
         assert sched.periodic_callbacks["monitor"].callback_time == 5000
-        for nanny in cluster.workers.values():
-            assert nanny.periodic_callbacks["memory_monitor"].callback_time == 1000
-            assert nanny.periodic_callbacks["tick"].callback_time == 250
-        assert all(n == 1 for n in client.nthreads().values())
+        workers = client.run(callbacks)
+        assert len(workers) == 2 and all(n == 1 for n in client.nthreads().values())
+        for got in workers.values():
+            assert got["tick"] == 250 and got["monitor"] == 5000 and "profile" not in got
+        if processes:
+            for got in client.run(settings).values():
+                assert got == fleet.LOCAL_CLUSTER_CONFIG
+            for nanny in cluster.workers.values():
+                assert nanny.periodic_callbacks["memory_monitor"].callback_time == 1000
+                assert nanny.periodic_callbacks["tick"].callback_time == 250
+        else:
+            assert all(w.memory_manager.memory_limit is None for w in cluster.workers.values())
+            assert all("memory_monitor" not in got for got in workers.values())
     assert settings() != fleet.LOCAL_CLUSTER_CONFIG  # this process's config is left as it was
 
 
@@ -463,7 +473,8 @@ def test_fleet_table_equals_the_rust_batch_table(tmp_path):
     corrupt = tmp_path / "corrupt.ulg"
     corrupt.write_bytes(b"ULog\x01\x12\x35" + bytes(range(256)) * 4)
     logs.append(str(corrupt))
-    fleet.replay_many(logs, out_dir=tmp_path / "fleet", n_workers=2)
+    # Worker processes here (the other fleet test runs the default, threads).
+    fleet.replay_many(logs, out_dir=tmp_path / "fleet", n_workers=2, processes=True)
     p = subprocess.run([str(cli_binary()), "-q", "replay", *logs, "--out-dir", str(tmp_path / "cli")],
                        capture_output=True, timeout=300, text=True)
     assert p.returncode == 0, p.stderr

@@ -36,22 +36,23 @@ def _schema():
 
 #: The Dask settings of the fleet's own LocalCluster (``replay_many`` without a client, and
 #: :func:`local_cluster`): a batch of CPU-bound tasks on the machine that also hosts the
-#: scheduler, the client and the nannies (all in this process's event loop, on the same cores
-#: as the workers), so that every millisecond they spend per log is taken from a worker. Each
-#: is a documented Dask option; measured with ``scripts/bench-fleet.py`` (scheduler + client
-#: CPU per log about 4.5 ms with Dask's defaults, about 2 ms with these):
+#: scheduler and the client (and, with worker processes, the nannies), on the same cores as
+#: the workers, so that every millisecond they spend per log is taken from a worker. Each is
+#: a documented Dask option; measured with ``scripts/bench-fleet.py`` (scheduler + client CPU
+#: per log about 4.5 ms with Dask's defaults, about 2 ms with these, worker processes):
 LOCAL_CLUSTER_CONFIG = {
     # The system monitor (psutil: CPU, memory, disk and network counters) feeds the
     # dashboard's plots, which a fleet cluster does not start; Dask samples it every 500 ms in
-    # the scheduler, each nanny and each worker. A worker's memory limits read the process
-    # memory on their own, not this monitor.
+    # the scheduler, each nanny and each worker. The memory limits of worker processes read
+    # the process memory on their own, not this monitor.
     "distributed.admin.system-monitor.interval": "5s",
     "distributed.admin.system-monitor.disk": False,
     # The event-loop watchdog ("event loop unresponsive for N s" warnings, 3 s limit) ticks
     # every 20 ms in every server; 250 ms still catches a blocked loop long before the limit.
     "distributed.admin.tick.interval": "250ms",
-    # The nanny's check of its worker's memory against the terminate fraction, every 100 ms:
-    # once a second still stops a runaway worker (a log is replayed in a bounded memory).
+    # The nanny's check of its worker process's memory against the terminate fraction, every
+    # 100 ms: once a second still stops a runaway worker (a log is replayed in a bounded
+    # memory). Threads (the default) have no nanny and no limit.
     "distributed.worker.memory.monitor-interval": "1s",
     # Work stealing rebalances tasks of unknown length between busy workers; with the
     # scheduler's queue (worker-saturation) each single-threaded worker holds at most one task
@@ -62,18 +63,33 @@ LOCAL_CLUSTER_CONFIG = {
 }
 
 
-def local_cluster(n_workers: int = 2):
-    """The fleet's LocalCluster: ``n_workers`` single-threaded worker processes (a task is one
-    log on one core; the tasks release the GIL), no dashboard, :data:`LOCAL_CLUSTER_CONFIG`.
-    A cluster given by its scheduler address keeps its own settings."""
+def local_cluster(n_workers: int = 2, *, processes: bool = False):
+    """The fleet's LocalCluster: ``n_workers`` single-threaded workers (a task is one log on
+    one core), no dashboard, :data:`LOCAL_CLUSTER_CONFIG`. A cluster given by its scheduler
+    address keeps its own settings and its own kind of workers.
+
+    ``processes=False`` (the default): the workers are threads of this process, as Dask
+    advises for tasks that release the GIL (a replay holds it only to build its summary row
+    and to hand the solution to pyarrow, which releases it too). No task or row is pickled or
+    sent over a socket, and no interpreter is started per worker: on two cores a batch of
+    small logs ran about 10 % faster than on worker processes, and two workers gave 1.8x the
+    throughput of one where worker processes gave 1.7x (``scripts/bench-fleet.py``). A log
+    that raises, in Python or in Rust (a panic is an exception), is its row's error either way.
+
+    ``processes=True``: each worker its own process under a nanny, which restarts it if it
+    dies or outgrows its memory limit; its log then fails alone (``task failed: ...``) where
+    a thread's would take this process with it. Worth it for logs that could exhaust the
+    machine's memory."""
     import dask
     from dask.distributed import LocalCluster
 
-    # The nannies hand the config to the worker processes they start; the scheduler and the
-    # nannies read it when they are made.
+    # The scheduler, the nannies and the workers read the config when they are made; the
+    # nannies hand it to the worker processes they start.
     with dask.config.set(LOCAL_CLUSTER_CONFIG):
-        return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                            dashboard_address=None)
+        # No memory limit for threads: theirs would be this whole process's memory (the
+        # caller's own data included), and a worker over it pauses, with no nanny to restart.
+        return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=processes,
+                            dashboard_address=None, **({} if processes else {"memory_limit": 0}))
 
 
 _LOG_SUFFIXES = (".ulg", ".bin", ".tlog")
@@ -134,11 +150,12 @@ def replay_one(path: str, out_dir: str, config: Optional[str] = None,
 
 def replay_many(paths: Iterable[Any], config: Any = None, *, client: Any = None,
                 out_dir: Any = "navfuse-fleet", out_rate_hz: Optional[float] = None,
-                n_workers: int = 2):
+                n_workers: int = 2, processes: bool = False):
     """Replay every log (files, or directories of logs) as one Dask task each.
 
     ``client``: a ``dask.distributed.Client``, a scheduler address (``tcp://host:8786``), or
-    None for a ``LocalCluster`` of ``n_workers`` single-threaded worker processes. Writes each
+    None for :func:`local_cluster` (``n_workers`` single-threaded workers: threads of this
+    process, or worker processes with ``processes=True``). Writes each
     solution and ``summary.parquet`` to ``out_dir``; returns the summary as a DataFrame."""
     import pandas as pd
     from dask.distributed import Client, wait
@@ -149,7 +166,7 @@ def replay_many(paths: Iterable[Any], config: Any = None, *, client: Any = None,
     cfg = None if config is None else os.fspath(config)
     own = None
     if client is None:
-        own = local_cluster(n_workers)
+        own = local_cluster(n_workers, processes=processes)
         client = Client(own)
     elif isinstance(client, str):
         client = Client(client)
@@ -167,7 +184,10 @@ def replay_many(paths: Iterable[Any], config: Any = None, *, client: Any = None,
         futures = [None] * len(logs)
         for k, f in zip(order, submitted):
             futures[k] = f
-        wait(futures)
+        # On this client's own event loop: `wait` alone follows Dask's default client (the
+        # newest), and a batch given another client then saw its last result up to a tick late.
+        with client.as_current():
+            wait(futures)
         done = [f for f in futures if f.status == "finished"]
         results = dict(zip((f.key for f in done), client.gather(done)))
         rows = []
@@ -203,10 +223,12 @@ def main(argv: Optional[List[str]] = None) -> int:
     ap.add_argument("--config", help="sensor setup (TOML); the autopilot default when omitted")
     ap.add_argument("--scheduler", help="address of a Dask scheduler; a LocalCluster when omitted")
     ap.add_argument("--workers", type=int, default=2, help="LocalCluster workers (default 2)")
+    ap.add_argument("--processes", action="store_true",
+                    help="LocalCluster workers as processes under nannies, not threads")
     ap.add_argument("--out-rate", type=float, help="output rate (Hz)")
     a = ap.parse_args(argv)
     df = replay_many(a.logs, a.config, client=a.scheduler, out_dir=a.out_dir,
-                     out_rate_hz=a.out_rate, n_workers=a.workers)
+                     out_rate_hz=a.out_rate, n_workers=a.workers, processes=a.processes)
     import pandas as pd
 
     with pd.option_context("display.max_rows", None, "display.width", 200, "display.max_colwidth", 60):
