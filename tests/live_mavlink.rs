@@ -147,6 +147,15 @@ fn pymavlink_drone_mems_over_udp_meets_the_offline_accuracy() {
     assert!(asked(105.0, 5000.0), "HIGHRES_IMU at 200 Hz: {intervals:?}");
     assert!(asked(24.0, 200_000.0), "GPS_RAW_INT at 5 Hz: {intervals:?}");
     assert_eq!(num(&report, &["sent", "HIGHRES_IMU"]), 57_500.0);
+    // The link stays read while the filter is busy: when the reader itself ran the core, the
+    // alignment's replay of its buffer left the socket unread and 400-440 datagrams (an IMU
+    // gap of 1.5-2.2 s) were lost at this rate in a debug build.
+    let received: f64 = summary
+        .lines()
+        .find_map(|l| l.strip_prefix("imu samples: "))
+        .and_then(|n| n.trim().parse().ok())
+        .expect("imu samples line");
+    assert!(received >= 57_300.0, "{received} of 57500 IMU samples: {summary}");
     // And navfuse took the player's COMMAND_ACKs: no fallback was needed.
     assert!(
         summary.contains("SET_MESSAGE_INTERVAL 2 sent, 2 accepted; REQUEST_DATA_STREAM 0 sent"),

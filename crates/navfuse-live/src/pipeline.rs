@@ -35,8 +35,9 @@ pub const FLUSH_EVERY: Duration = Duration::from_secs(1);
 /// CSV rows the sample path lets wait for the once-a-second write before it writes them itself
 /// (a run faster than real time, or the alignment's replay of its buffer).
 pub const CSV_SPILL_ROWS: usize = 1024;
-/// Samples that wait for a busy core before a source thread waits for it too.
-pub const INBOX_CAPACITY: usize = 1024;
+/// Samples that wait for a busy core before a source thread waits for it too: 2 s of a
+/// 4 kHz stream, 40 s of a 200 Hz IMU (a few MB at most).
+pub const INBOX_CAPACITY: usize = 8192;
 /// JSON bytes a long batch lets gather before it writes them.
 const JSON_BUFFER: usize = 1 << 16;
 /// Buffer of the CSV file writer (bytes).
@@ -478,21 +479,23 @@ impl<const N: usize> Core<'_, N> {
 }
 
 /// The core and the samples on their way to it. A source thread puts what one read gave into
-/// the inbox and, if that held an IMU sample and the core is free, runs the inbox through the
-/// core itself (the common case: no other thread is woken). If another thread holds the core,
-/// that one takes the samples when it is done, so a reader goes back to its port at once even
-/// while the filter is busy (the alignment replaying its buffer), up to [`INBOX_CAPACITY`]
-/// waiting samples.
+/// the inbox and, if that held an IMU sample, wakes the calling thread, which runs the inbox
+/// through the core: a reader goes back to its port at once, even while the filter is busy
+/// (the alignment replaying its buffer), up to [`INBOX_CAPACITY`] waiting samples. (Readers
+/// once ran the core themselves when it was free; a link that carries every sensor, MAVLink
+/// over UDP, then went unread for as long as the alignment's replay took, and the datagrams
+/// that came meanwhile overflowed the socket's buffer: an IMU gap of 1.5-2.2 s at 20x real
+/// time in a debug build.)
 ///
 /// IMU samples pace the filter: rows come with them, so aiding samples (GNSS, baro, mag) wait
-/// for the next IMU delivery, or the calling thread's next look (at most [`TICK`]), rather than
-/// have their reader run the filter. A GNSS reader then never runs the filter and keeps up with
-/// its port; IMU samples that a GNSS epoch releases from the reorder window come out with the
-/// next IMU sample (one IMU interval more on top of the window's wait).
+/// for the next IMU delivery, or the calling thread's next look (at most [`TICK`]). IMU samples
+/// that a GNSS epoch releases from the reorder window come out with the next IMU sample (one
+/// IMU interval more on top of the window's wait).
 struct Hub<'a, const N: usize> {
     core: Mutex<Core<'a, N>>,
     inbox: Mutex<Vec<(usize, Sample)>>,
-    /// The calling thread, woken when the sample limit is reached.
+    /// The calling thread, which runs the core: woken by each IMU delivery and when the
+    /// sample limit is reached.
     caller: std::thread::Thread,
 }
 
@@ -511,8 +514,12 @@ impl<const N: usize> Hub<'_, N> {
             let imu = q[before..].iter().any(|(_, s)| matches!(s, Sample::Imu(_)));
             (imu, q.len() >= INBOX_CAPACITY)
         };
-        if imu || full {
-            self.drain(full, buf);
+        if full {
+            // The core is a whole inbox behind: this reader waits for it (and runs what came
+            // meanwhile); its port's own buffer holds what arrives until then.
+            self.drain(true, buf);
+        } else if imu {
+            self.caller.unpark();
         }
     }
 
@@ -786,7 +793,7 @@ fn watch<const N: usize>(
             let c = lock(&hub.core);
             (c.limit_reached(), c.last_rx.elapsed().as_secs_f64())
         };
-        // Samples handed over while this thread held the core are this thread's to run.
+        // This thread runs the core: the readers wake it with each IMU delivery.
         hub.drain(false, &mut buf);
         if limit {
             return "sample limit reached";
