@@ -101,6 +101,14 @@ pub trait Source: Send {
     fn ended(&self) -> bool {
         false
     }
+    /// Whether what arrives while the source goes unread is lost: a UDP socket (no flow
+    /// control, a fixed buffer of a few hundred datagrams). Such a source's thread hands its
+    /// samples to the calling thread, which runs the filter, and goes back to its port; any
+    /// other runs the filter itself when it is free (one thread wake less per sample: serial
+    /// ports and TCP hold or push back what comes while the filter is busy).
+    fn loses_unread(&self) -> bool {
+        false
+    }
     /// The source's running counters (shared with the thread that reads them).
     fn counters(&self) -> Arc<Counters>;
     /// A line for the closing summary beyond the counters, if the source has one.

@@ -183,6 +183,12 @@ fn timed_out(e: &std::io::Error) -> bool {
 }
 
 impl Link {
+    /// A UDP link (`udpin`/`udpout`): datagrams that come while it goes unread overflow the
+    /// socket's buffer and are lost.
+    pub fn is_udp(&self) -> bool {
+        matches!(self.kind, Kind::Udp { .. })
+    }
+
     /// Open (bind, listen or prepare) the link; connecting and serial opening happen lazily.
     pub fn open(
         addr: &Address,

@@ -497,6 +497,10 @@ impl Source for MavlinkSource {
         "mavlink"
     }
 
+    fn loses_unread(&self) -> bool {
+        self.link.is_udp()
+    }
+
     fn poll(&mut self) -> Result<Option<Sample>, LiveError> {
         if let Some(s) = self.ready.pop_front() {
             return Ok(Some(s));

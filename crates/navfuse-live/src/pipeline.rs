@@ -479,13 +479,15 @@ impl<const N: usize> Core<'_, N> {
 }
 
 /// The core and the samples on their way to it. A source thread puts what one read gave into
-/// the inbox and, if that held an IMU sample, wakes the calling thread, which runs the inbox
-/// through the core: a reader goes back to its port at once, even while the filter is busy
-/// (the alignment replaying its buffer), up to [`INBOX_CAPACITY`] waiting samples. (Readers
-/// once ran the core themselves when it was free; a link that carries every sensor, MAVLink
-/// over UDP, then went unread for as long as the alignment's replay took, and the datagrams
-/// that came meanwhile overflowed the socket's buffer: an IMU gap of 1.5-2.2 s at 20x real
-/// time in a debug build.)
+/// the inbox and, if that held an IMU sample and the core is free, runs the inbox through the
+/// core itself (the common case: no other thread is woken, the lowest latency). If another
+/// thread holds the core, that one takes the samples when it is done, so a reader goes back to
+/// its port at once even while the filter is busy (the alignment replaying its buffer), up to
+/// [`INBOX_CAPACITY`] waiting samples. A source that loses what comes while it goes unread
+/// ([`Source::loses_unread`], UDP) never runs the core: it wakes the calling thread, which does.
+/// (A MAVLink link over UDP, which carries every sensor, once ran the core itself and went
+/// unread for as long as the alignment's replay took: 400-440 datagrams, an IMU gap of
+/// 1.5-2.2 s, lost at 20x real time in a debug build.)
 ///
 /// IMU samples pace the filter: rows come with them, so aiding samples (GNSS, baro, mag) wait
 /// for the next IMU delivery, or the calling thread's next look (at most [`TICK`]). IMU samples
@@ -494,18 +496,20 @@ impl<const N: usize> Core<'_, N> {
 struct Hub<'a, const N: usize> {
     core: Mutex<Core<'a, N>>,
     inbox: Mutex<Vec<(usize, Sample)>>,
-    /// The calling thread, which runs the core: woken by each IMU delivery and when the
-    /// sample limit is reached.
+    /// The calling thread: woken when the sample limit is reached, and by the IMU deliveries
+    /// of sources that hand the core over ([`Source::loses_unread`]).
     caller: std::thread::Thread,
 }
 
 impl<const N: usize> Hub<'_, N> {
-    /// Hand over samples from source `src`; `buf` is the thread's own batch buffer.
+    /// Hand over samples from source `src`; `buf` is the thread's own batch buffer; with
+    /// `handoff` the calling thread runs the core, never this one (unless the inbox is full).
     fn deliver(
         &self,
         src: usize,
         samples: impl Iterator<Item = Sample>,
         buf: &mut Vec<(usize, Sample)>,
+        handoff: bool,
     ) {
         let (imu, full) = {
             let mut q = lock(&self.inbox);
@@ -518,8 +522,10 @@ impl<const N: usize> Hub<'_, N> {
             // The core is a whole inbox behind: this reader waits for it (and runs what came
             // meanwhile); its port's own buffer holds what arrives until then.
             self.drain(true, buf);
-        } else if imu {
+        } else if imu && handoff {
             self.caller.unpark();
+        } else if imu {
+            self.drain(false, buf);
         }
     }
 
@@ -574,11 +580,12 @@ fn read_source<const N: usize>(
     quit: &AtomicBool,
 ) {
     let mut buf = Vec::new();
+    let handoff = src.loses_unread();
     while !quit.load(Ordering::Relaxed) {
         match src.poll() {
             Ok(Some(s)) => {
                 let rest = std::iter::from_fn(|| src.ready());
-                hub.deliver(i, std::iter::once(s).chain(rest), &mut buf);
+                hub.deliver(i, std::iter::once(s).chain(rest), &mut buf, handoff);
             }
             Ok(None) if src.ended() => break,
             Ok(None) => {}
@@ -793,7 +800,8 @@ fn watch<const N: usize>(
             let c = lock(&hub.core);
             (c.limit_reached(), c.last_rx.elapsed().as_secs_f64())
         };
-        // This thread runs the core: the readers wake it with each IMU delivery.
+        // Samples handed over while this thread held the core, or by a source that never runs
+        // it, are this thread's to run.
         hub.drain(false, &mut buf);
         if limit {
             return "sample limit reached";
