@@ -72,8 +72,8 @@ def local_cluster(n_workers: int = 2, *, processes: bool = False):
     advises for tasks that release the GIL (a replay holds it only to build its summary row
     and to hand the solution to pyarrow, which releases it too). No task or row is pickled or
     sent over a socket, and no interpreter is started per worker: on two cores a batch of
-    small logs ran about 10 % faster than on worker processes, and two workers gave 1.8x the
-    throughput of one where worker processes gave 1.7x (``scripts/bench-fleet.py``). A log
+    small logs ran 5-15 % faster than on worker processes, and two workers gave a median 1.80x
+    the throughput of one, against 1.76x with worker processes (``scripts/bench-fleet.py``). A log
     that raises, in Python or in Rust (a panic is an exception), is its row's error either way.
 
     ``processes=True``: each worker its own process under a nanny, which restarts it if it
