@@ -155,7 +155,10 @@ fn pymavlink_drone_mems_over_udp_meets_the_offline_accuracy() {
         .find_map(|l| l.strip_prefix("imu samples: "))
         .and_then(|n| n.trim().parse().ok())
         .expect("imu samples line");
-    assert!(received >= 57_300.0, "{received} of 57500 IMU samples: {summary}");
+    assert!(
+        received >= 57_300.0,
+        "{received} of 57500 IMU samples: {summary}"
+    );
     // And navfuse took the player's COMMAND_ACKs: no fallback was needed.
     assert!(
         summary.contains("SET_MESSAGE_INTERVAL 2 sent, 2 accepted; REQUEST_DATA_STREAM 0 sent"),
