@@ -137,6 +137,56 @@ fn issue_25_simulated_files_and_their_solution_are_read_by_every_reader() {
     every_trajectory_role(&[sol, truth], &gnss, &dir);
 }
 
+/// `replay --out FILE.parquet` writes the CSV's table as Parquet: every reader takes it as the
+/// CSV (the same score to the last digit), in every trajectory role.
+#[test]
+fn a_parquet_solution_reads_as_its_csv_everywhere() {
+    let dir = scratch("roundtrip-parquet");
+    let sim = dir.join("sim");
+    navfuse_ok(&[
+        "simulate",
+        "--duration-s",
+        "40",
+        "--odo-scale",
+        "0.01",
+        "--out",
+        s(&sim),
+    ]);
+    let (gnss, truth) = (sim.join("gnss.csv"), sim.join("truth.csv"));
+    // The odometer scale estimated: the solution has the calibration columns too (all 48).
+    let config = dir.join("cal.toml");
+    let text = std::fs::read_to_string(sim.join("config.toml")).expect("config");
+    assert!(!text.contains("[calibration]"), "{text}");
+    std::fs::write(&config, text + "\n[calibration]\nodo_scale = true\n").expect("write");
+    let replay = |out: &Path| {
+        navfuse_ok(&[
+            "replay",
+            "--quiet",
+            "--config",
+            s(&config),
+            "--imu",
+            s(&sim.join("imu.csv")),
+            "--gnss",
+            s(&gnss),
+            "--odo",
+            s(&sim.join("odo.csv")),
+            "--out",
+            s(out),
+        ])
+    };
+    let (csv, parquet) = (dir.join("sol.csv"), dir.join("sol.parquet"));
+    replay(&csv);
+    replay(&parquet);
+    let bytes = std::fs::read(&parquet).expect("the Parquet solution");
+    assert!(bytes.starts_with(b"PAR1") && bytes.ends_with(b"PAR1"));
+    let header = std::fs::read_to_string(&csv).expect("csv");
+    let header = header.lines().next().expect("a header");
+    assert!(header.ends_with("mag_heading_offset_std_deg"), "{header}");
+    assert_eq!(evaluate(&parquet, &truth), evaluate(&csv, &truth));
+    assert_eq!(evaluate(&truth, &parquet), evaluate(&truth, &csv));
+    every_trajectory_role(&[parquet, truth], &gnss, &dir);
+}
+
 #[test]
 fn issue_25_compare_outputs_and_shipped_exports_are_read_by_every_reader() {
     let Some(data) = shared_data() else { return };

@@ -26,6 +26,7 @@
 //! column writer of the `parquet` crate, without arrow (a table of one row per log needs no
 //! columnar engine, and arrow would add minutes of cold compile).
 
+use crate::parquet_table::parquet_err;
 use parquet::data_type::{ByteArray, ByteArrayType, DoubleType, Int64Type};
 use parquet::file::properties::WriterProperties;
 use parquet::file::writer::SerializedFileWriter;
@@ -146,10 +147,6 @@ fn parquet_schema() -> String {
     }
     s.push('}');
     s
-}
-
-fn parquet_err(e: parquet::errors::ParquetError) -> std::io::Error {
-    std::io::Error::other(format!("writing Parquet: {e}"))
 }
 
 /// The table as Parquet (one row group).

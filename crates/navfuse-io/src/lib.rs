@@ -12,6 +12,7 @@ pub mod kfgins;
 pub mod merge;
 pub mod numfmt;
 pub mod output;
+pub mod parquet_table;
 pub mod schema;
 pub mod solution;
 pub mod text;

@@ -1,4 +1,5 @@
-//! The solution CSV and the JSON lines: the columns of [`crate::schema`], in its order.
+//! The solution CSV and the JSON lines: the columns of [`crate::schema`], in its order (the
+//! same as Parquet: [`crate::parquet_table`]).
 //! Values are SI except where the column name carries another unit. A value that does not
 //! exist yet (a test ratio before the first GNSS epoch) is an empty cell (CSV) or `null`
 //! (JSON), never `NaN`.
@@ -132,6 +133,43 @@ impl<W: Write> SolutionWriter<W> {
     pub fn finish(mut self) -> std::io::Result<W> {
         self.out.flush()?;
         Ok(self.out)
+    }
+}
+
+/// A solution file's writer: Parquet when the file's name ends in `.parquet`
+/// ([`crate::parquet_table::ParquetSolutionWriter`]), else CSV ([`SolutionWriter`]). The same
+/// columns and values either way.
+pub enum SolutionFileWriter<W: Write + Send> {
+    Csv(SolutionWriter<W>),
+    /// Boxed: its column buffers and writer state are a few hundred bytes.
+    Parquet(Box<crate::parquet_table::ParquetSolutionWriter<W>>),
+}
+
+impl<W: Write + Send> SolutionFileWriter<W> {
+    /// The writer for the file `path`, writing to `out` (the file, or its temporary).
+    pub fn for_path(path: &Path, out: W, calibration: bool) -> std::io::Result<Self> {
+        Ok(if crate::parquet_table::is_parquet_path(path) {
+            Self::Parquet(Box::new(
+                crate::parquet_table::ParquetSolutionWriter::with_columns(out, calibration)?,
+            ))
+        } else {
+            Self::Csv(SolutionWriter::with_columns(out, calibration)?)
+        })
+    }
+
+    #[inline]
+    pub fn write(&mut self, r: &OutRow) -> std::io::Result<()> {
+        match self {
+            Self::Csv(w) => w.write(r),
+            Self::Parquet(w) => w.write(r),
+        }
+    }
+
+    pub fn finish(self) -> std::io::Result<W> {
+        match self {
+            Self::Csv(w) => w.finish(),
+            Self::Parquet(w) => w.finish(),
+        }
     }
 }
 
@@ -379,6 +417,113 @@ mod tests {
                 };
                 prop_assert_eq!(v, expected);
             }
+        }
+    }
+
+    /// A solution as Parquet, read back as CSV text: the CSV writer's bytes.
+    fn parquet_as_csv(rows: &[OutRow], cal: bool) -> (Vec<u8>, Vec<u8>) {
+        let mut csv = SolutionWriter::with_columns(Vec::new(), cal).expect("header");
+        let mut pq = crate::parquet_table::ParquetSolutionWriter::with_columns(
+            tempfile::NamedTempFile::new().expect("temp"),
+            cal,
+        )
+        .expect("schema");
+        for r in rows {
+            csv.write(r).expect("write");
+            pq.write(r).expect("write");
+        }
+        let file = pq.finish().expect("finish");
+        let mut text = Vec::new();
+        std::io::Read::read_to_end(
+            &mut crate::parquet_table::ParquetAsCsv::open(file.path()).expect("open"),
+            &mut text,
+        )
+        .expect("read");
+        (csv.finish().expect("finish"), text)
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        /// Parquet holds what the CSV holds: every value to the bit (the shortest round-trip
+        /// digits of both match), a non-finite one as a null (an empty cell), the status.
+        #[test]
+        fn parquet_reads_back_as_the_csv_bytes(rows in proptest::collection::vec(rows(), 1..40)) {
+            let cal = rows[0].1;
+            let rows: Vec<OutRow> = rows.into_iter().map(|(r, _)| r).collect();
+            let (csv, text) = parquet_as_csv(&rows, cal);
+            prop_assert_eq!(String::from_utf8_lossy(&text), String::from_utf8_lossy(&csv));
+        }
+    }
+
+    #[test]
+    fn parquet_rows_span_row_groups_and_read_where_a_csv_does() {
+        use parquet::file::reader::{FileReader, SerializedFileReader};
+        let n = crate::parquet_table::ROW_GROUP_ROWS + 5;
+        let statuses = ["aligning", "nominal", "dead_reckoning", "degraded"];
+        let rows: Vec<OutRow> = (0..n)
+            .map(|k| {
+                let x: Vec<f64> = (0..44).map(|j| (k * 44 + j) as f64 * 1e-3 + 0.1).collect();
+                let mut r = row_from(&x, [0.1, -0.2, 1.3], statuses[k / 7 % 4]);
+                if k % 3 == 0 {
+                    r.gnss_pos_test_ratio = f64::NAN; // a null
+                }
+                r
+            })
+            .collect();
+        let (csv, text) = parquet_as_csv(&rows, false);
+        assert!(text == csv, "the Parquet table differs from the CSV");
+        // The file: two row groups, the schema's columns, OPTIONAL (nullable for pyarrow).
+        let dir = tempfile::tempdir().expect("dir");
+        let path = dir.path().join("sol.parquet");
+        let mut w = SolutionFileWriter::for_path(
+            &path,
+            std::fs::File::create(&path).expect("create"),
+            false,
+        )
+        .expect("schema");
+        assert!(matches!(w, SolutionFileWriter::Parquet(_)));
+        for r in &rows {
+            w.write(r).expect("write");
+        }
+        w.finish().expect("finish");
+        let reader = SerializedFileReader::new(std::fs::File::open(&path).expect("open"))
+            .expect("a Parquet file");
+        assert_eq!(reader.metadata().num_row_groups(), 2);
+        assert_eq!(reader.metadata().file_metadata().num_rows(), n as i64);
+        let descr = reader.metadata().file_metadata().schema_descr_ptr();
+        let names: Vec<&str> = descr.columns().iter().map(|c| c.name()).collect();
+        assert_eq!(names, COLUMNS);
+        assert!(descr.columns().iter().all(|c| c.max_def_level() == 1));
+        // Every reader of the column vocabulary takes it as it takes the CSV.
+        let csv_path = dir.path().join("sol.csv");
+        std::fs::write(&csv_path, &csv).expect("write");
+        let (from_pq, skip_pq) = read(&path).expect("read Parquet");
+        let (from_csv, skip_csv) = read(&csv_path).expect("read CSV");
+        assert_eq!(from_pq.len(), n);
+        assert_eq!(format!("{from_pq:?}"), format!("{from_csv:?}"));
+        assert_eq!(format!("{skip_pq:?}"), format!("{skip_csv:?}"));
+    }
+
+    #[test]
+    fn a_cut_or_foreign_parquet_file_is_a_clear_error() {
+        let dir = tempfile::tempdir().expect("dir");
+        let whole = dir.path().join("whole.parquet");
+        let mut w = crate::parquet_table::ParquetSolutionWriter::with_columns(
+            std::fs::File::create(&whole).expect("create"),
+            false,
+        )
+        .expect("schema");
+        let x: Vec<f64> = (0..44).map(|j| j as f64).collect();
+        for _ in 0..100 {
+            w.write(&row_from(&x, [0.0; 3], "nominal")).expect("write");
+        }
+        w.finish().expect("finish");
+        let bytes = std::fs::read(&whole).expect("read");
+        for cut in [4, 40, bytes.len() / 2, bytes.len() - 3] {
+            let p = dir.path().join(format!("cut{cut}.parquet"));
+            std::fs::write(&p, &bytes[..cut]).expect("write");
+            let e = read(&p).expect_err("a cut file");
+            assert!(e.to_string().contains("Parquet"), "{e}");
         }
     }
 

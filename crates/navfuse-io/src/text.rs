@@ -38,7 +38,8 @@ impl Read for Counted {
 /// Decompressed chunks in flight between the inflating thread and the reader.
 const IN_FLIGHT: usize = 4;
 
-/// Open a text file, transparently gunzipping it when it starts with the gzip magic.
+/// Open a text file, transparently gunzipping it when it starts with the gzip magic; a
+/// Parquet file reads as the CSV text of its table ([`crate::parquet_table::ParquetAsCsv`]).
 pub fn open(path: &Path) -> Result<Box<dyn BufRead + Send>, ReadError> {
     Ok(Box::new(BufReader::with_capacity(
         CHUNK,
@@ -51,10 +52,19 @@ pub fn open(path: &Path) -> Result<Box<dyn BufRead + Send>, ReadError> {
 /// already run on a thread of their own).
 fn open_unbuffered(path: &Path, threaded: bool) -> Result<Box<dyn Read + Send>, ReadError> {
     let mut f = File::open(path).map_err(|e| ReadError::io(path, e))?;
-    let mut magic = [0u8; 2];
-    let n = read_fully(&mut f, &mut magic).map_err(|e| ReadError::io(path, e))?;
+    // Two bytes, then two more only when they may start a Parquet file: a pipe's first bytes
+    // are consumed by this look (its producer starts it with a comment line).
+    let mut magic = [0u8; 4];
+    let mut n = read_fully(&mut f, &mut magic[..2]).map_err(|e| ReadError::io(path, e))?;
+    if n == 2 && magic[..2] == crate::parquet_table::MAGIC[..2] {
+        n += read_fully(&mut f, &mut magic[2..]).map_err(|e| ReadError::io(path, e))?;
+        if n == 4 && &magic == crate::parquet_table::MAGIC {
+            // A Parquet table (a solution written as Parquet): read as the CSV of that table.
+            return Ok(Box::new(crate::parquet_table::ParquetAsCsv::open(path)?));
+        }
+    }
     let f = Counted(File::open(path).map_err(|e| ReadError::io(path, e))?);
-    if n == 2 && magic == [0x1f, 0x8b] {
+    if n >= 2 && magic[..2] == [0x1f, 0x8b] {
         if threaded {
             Ok(Box::new(ThreadedGunzip::spawn(f)))
         } else {

@@ -604,6 +604,18 @@ fn write_err(out: &Path, e: std::io::Error) -> LiveError {
 
 /// Fails if the solution CSV's directory does not exist.
 fn check_out_dir(out: &Path) -> Result<(), LiveError> {
+    // A live solution is CSV, flushed as rows come (a Parquet file is complete only at its
+    // footer, which a run stopped by a signal or a power cut never writes).
+    if navfuse_io::parquet_table::is_parquet_path(out) {
+        return Err(write_err(
+            out,
+            std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                "a live solution is written as CSV, row by row: give --out FILE.csv \
+                 (a replay of the recorded run can write Parquet)",
+            ),
+        ));
+    }
     // The file itself is created at the first row; its directory is checked now so that a
     // wrong path fails before the sensors are opened.
     let dir = match out.parent() {
@@ -983,6 +995,16 @@ mod tests {
     use nalgebra::Vector3;
     use navfuse_core::strapdown::NavState;
     use navfuse_core::units::DEG;
+
+    #[test]
+    fn a_live_solution_is_csv_and_a_parquet_name_is_refused_before_the_sources_open() {
+        let dir = std::env::temp_dir();
+        for name in ["live.parquet", "LIVE.PARQUET"] {
+            let e = check_out_dir(&dir.join(name)).expect_err("Parquet refused");
+            assert!(e.to_string().contains("give --out FILE.csv"), "{e}");
+        }
+        check_out_dir(&dir.join("live.csv")).expect("a CSV is written");
+    }
 
     fn row(t_s: f64, height_m: f64) -> SolutionRow {
         let v = Vector3::new(0.25, -1.0e-7, 3.0);

@@ -628,35 +628,31 @@ impl Stream {
     }
 }
 
-/// One log of a fleet: `navfuse replay LOG --out-dir DIR` (the batch mode, for one log): its
-/// row of the batch table as a dict (`error` set, the rest None, when the log failed); the
-/// solution is `DIR/<name>.csv`.
+/// One log of a fleet: the batch replay of one log (`navfuse replay LOG --out-dir DIR`'s
+/// work for that log), its solution written to `solution` (Parquet when the name ends in
+/// `.parquet`, as the fleet's do): its row of the batch table as a dict (`error` set, the
+/// rest None, when the log failed). The GIL is released for the whole replay and write.
 #[pyfunction]
-#[pyo3(signature = (path, out_dir, config=None, out_rate_hz=None))]
+#[pyo3(signature = (path, solution, config=None, out_rate_hz=None))]
 fn batch_row<'py>(
     py: Python<'py>,
     path: PathBuf,
-    out_dir: PathBuf,
+    solution: PathBuf,
     config: Option<PathBuf>,
     out_rate_hz: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let log = path.display().to_string();
-    let rows = py
-        .detach(|| {
-            let args = ReplayOptions {
-                logs: vec![path],
-                config,
-                out: None,
-                out_dir: Some(out_dir),
-                out_rate: out_rate_hz,
-                ..ReplayOptions::quiet_to(PathBuf::new())
-            };
-            navfuse_replay::batch::batch(&args)
-        })
-        .map_err(py_err)?;
-    let Some(row) = rows.first().map(navfuse_replay::batch::summary_row) else {
-        return Err(NavfuseError::new_err(format!("{log}: no row")));
-    };
+    let row = py.detach(|| {
+        let args = ReplayOptions {
+            logs: vec![path.clone()],
+            config,
+            out: None,
+            out_rate: out_rate_hz,
+            ..ReplayOptions::quiet_to(PathBuf::new())
+        };
+        let row = navfuse_replay::batch::replay_one(&path, solution, "solution", &args);
+        navfuse_replay::batch::summary_row(&row)
+    });
     // The batch table's row (`navfuse replay LOG... --out-dir`'s summary.parquet), column
     // for column; `solution` is the fleet's own (its Parquet file).
     let d = PyDict::new(py);

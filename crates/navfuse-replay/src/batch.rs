@@ -55,36 +55,44 @@ pub fn batch(args: &ReplayOptions) -> Result<Vec<BatchRow>> {
         .par_iter()
         .zip(outs)
         .map(|(f, out)| {
-            let result = (|| {
-                let mut inputs = vec![("LOG", f.as_path())];
-                if let Some(c) = &args.config {
-                    inputs.push(("--config", c.as_path()));
-                }
-                navfuse_io::output::refuse_overwrite(&inputs, &[("--out-dir", &out)])?;
-                let data = read(f)?;
-                let a = ReplayOptions {
-                    quiet: true,
-                    keep_rows: true,
-                    ..args.clone()
-                };
-                let mut summary = replay_data(f, &data, &a, Some(&out))?;
-                let score = agreement(&data, &std::mem::take(&mut summary.kept));
-                Ok((summary, score))
-            })();
+            let row = replay_one(f, out, "--out-dir", args);
             if let Some(pb) = &bar {
                 pb.inc(1);
             }
-            BatchRow {
-                log: f.display().to_string(),
-                solution: out,
-                result,
-            }
+            row
         })
         .collect();
     if let Some(pb) = &bar {
         pb.finish_and_clear();
     }
     Ok(rows)
+}
+
+/// One log of a batch: replayed to its solution file `out` (CSV, or Parquet when its name
+/// ends in `.parquet`), scored against the log's onboard estimate. `out_flag` names the option
+/// `out` came from in the refusal to write over an input. A failure is the row's result.
+pub fn replay_one(f: &Path, out: PathBuf, out_flag: &str, args: &ReplayOptions) -> BatchRow {
+    let result = (|| {
+        let mut inputs = vec![("LOG", f)];
+        if let Some(c) = &args.config {
+            inputs.push(("--config", c.as_path()));
+        }
+        navfuse_io::output::refuse_overwrite(&inputs, &[(out_flag, &out)])?;
+        let data = read(f)?;
+        let a = ReplayOptions {
+            quiet: true,
+            keep_rows: true,
+            ..args.clone()
+        };
+        let mut summary = replay_data(f, &data, &a, Some(&out))?;
+        let score = agreement(&data, &std::mem::take(&mut summary.kept));
+        Ok((summary, score))
+    })();
+    BatchRow {
+        log: f.display().to_string(),
+        solution: out,
+        result,
+    }
 }
 
 /// Log files (by content) below `dir`, sorted.

@@ -25,7 +25,7 @@ pub struct ReplayOptions {
     pub imu_instance: Option<u32>,
     /// ROS topics, chosen by message type when not given.
     pub read: navfuse_logs::ReadOptions,
-    /// The solution file (CSV, or MCAP by its extension); none written when `None` (for the
+    /// The solution file (CSV, or Parquet or MCAP by its extension); none written when `None` (for the
     /// commands that score the rows in memory, with `keep_rows`).
     pub out: Option<PathBuf>,
     /// Keep the solution rows in the summary ([`Summary::kept`](crate::Summary::kept)).

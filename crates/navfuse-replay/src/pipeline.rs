@@ -10,7 +10,7 @@ use navfuse_core::{GnssSample, ImuSample, Sample};
 use navfuse_filter::{OutputRate, SolutionRow};
 use navfuse_io::output::{AtomicFile, Pending};
 use navfuse_io::solution::OutRow;
-use navfuse_io::solution::SolutionWriter;
+use navfuse_io::solution::SolutionFileWriter;
 use navfuse_io::{Merged, ReadError, SkipLog};
 use navfuse_session::{Session, SessionParams};
 use std::io::{BufWriter, IsTerminal};
@@ -118,7 +118,8 @@ pub(crate) fn run_pipeline(
     let mut file = match out {
         Some(out) => {
             let tmp = AtomicFile::create(out)?;
-            let writer = SolutionWriter::with_columns(
+            let writer = SolutionFileWriter::for_path(
+                out,
                 BufWriter::with_capacity(1 << 20, tmp.file()?),
                 plan.nav.cal.enabled(),
             )
@@ -222,7 +223,7 @@ fn write_innovations(
 /// Where solution rows go: the writer, counting them (smoothing, when asked, is the
 /// session's: rows come here corrected).
 struct Sink<'w> {
-    writer: Option<&'w mut SolutionWriter<BufWriter<std::fs::File>>>,
+    writer: Option<&'w mut SolutionFileWriter<BufWriter<std::fs::File>>>,
     /// The rows, when they are kept.
     kept: Option<Vec<OutRow>>,
     io_err: Option<std::io::Error>,
@@ -285,7 +286,7 @@ fn drive<const N: usize>(
     rate: OutputRate,
     samples: impl Iterator<Item = Result<Sample, ReadError>>,
     start: Option<f64>,
-    writer: Option<&mut SolutionWriter<BufWriter<std::fs::File>>>,
+    writer: Option<&mut SolutionFileWriter<BufWriter<std::fs::File>>>,
     keep_rows: bool,
     summary: &mut Summary,
     progress: Option<&(indicatif::ProgressBar, Extent)>,

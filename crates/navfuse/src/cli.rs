@@ -150,9 +150,11 @@ pub struct ReplayArgs {
     pub imu_instance: Option<u32>,
     #[command(flatten)]
     pub topics: TopicArgs,
-    /// Solution CSV to write; a name ending in `.mcap` writes the solution as MCAP for
-    /// Foxglove and ROS 2 (foxglove.LocationFix, FrameTransform, PoseInFrame, a status
-    /// message, nav_msgs/Odometry, sensor_msgs/NavSatFix).
+    /// Solution CSV to write; a name ending in `.parquet` writes the same columns and
+    /// values as Parquet (for pandas, pyarrow, DuckDB; `evaluate` and `report` read it too);
+    /// one ending in `.mcap` writes the solution as MCAP for Foxglove and ROS 2
+    /// (foxglove.LocationFix, FrameTransform, PoseInFrame, a status message,
+    /// nav_msgs/Odometry, sensor_msgs/NavSatFix).
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
     /// With `--out FILE.mcap` and a ROS bag: copy every input topic into the MCAP too.

@@ -1,7 +1,7 @@
 """Whole fleets of logs on Dask (issue 21): one task per log, each the CLI's batch replay of
-that log (``navfuse replay LOG --out-dir DIR``), its solution written as Parquet, and one
-summary table (one row per log, Parquet) returned as a pandas DataFrame. A log that fails is
-a row with its error, never a lost batch.
+that log (``navfuse replay LOG --out-dir DIR``) with its solution written as Parquet by the
+replay itself, and one summary table (one row per log, Parquet) returned as a pandas
+DataFrame. A log that fails is a row with its error, never a lost batch.
 
     python -m navfuse.fleet LOG_OR_DIR... --out-dir DIR [--config FILE] [--scheduler ADDR]
 """
@@ -69,11 +69,10 @@ def local_cluster(n_workers: int = 2, *, processes: bool = False):
     address keeps its own settings and its own kind of workers.
 
     ``processes=False`` (the default): the workers are threads of this process, as Dask
-    advises for tasks that release the GIL (a replay holds it only to build its summary row
-    and to hand the solution to pyarrow, which releases it too). No task or row is pickled or
+    advises for tasks that release the GIL (a replay, its solution's Parquet included, holds
+    it only to build its summary row). No task or row is pickled or
     sent over a socket, and no interpreter is started per worker: on two cores a batch of
-    small logs ran 5-15 % faster than on worker processes, and two workers gave a median 1.80x
-    the throughput of one, against 1.76x with worker processes (``scripts/bench-fleet.py``). A log
+    small logs ran 5-15 % faster than on worker processes (``scripts/bench-fleet.py``). A log
     that raises, in Python or in Rust (a panic is an exception), is its row's error either way.
 
     ``processes=True``: each worker its own process under a nanny, which restarts it if it
@@ -118,33 +117,15 @@ def _size(path: str) -> int:
 def replay_one(path: str, out_dir: str, config: Optional[str] = None,
                out_rate_hz: Optional[float] = None, index: int = 0) -> dict:
     """One log: its summary row. The solution goes to ``out_dir/<index>-<name>.parquet``
-    (the index keeps two logs of the same name apart)."""
-    import pyarrow.csv as pacsv
-    import pyarrow.parquet as pq
-
-    name = f"{index:05d}-{Path(path).stem}"
-    work = Path(out_dir) / ".csv" / name
+    (the index keeps two logs of the same name apart), written by the replay itself with the
+    GIL released: the columns of the CLI's solution CSV, to the bit."""
+    parquet = Path(out_dir) / f"{index:05d}-{Path(path).stem}.parquet"
     try:
-        row = _navfuse.batch_row(path, str(work), config, out_rate_hz)
+        row = _navfuse.batch_row(path, str(parquet), config, out_rate_hz)
     except Exception as e:  # the row carries any failure, never the batch
         row = {c: None for c in COLUMNS}
         row.update(log=path, warnings="", error=str(e))
-    row["solution"] = None
-    csv = work / f"{Path(path).stem}.csv"
-    if row.get("error") is None and csv.exists():
-        parquet = Path(out_dir) / f"{name}.parquet"
-        # One thread: a task is one log on one core (the workers are the parallelism).
-        table = pacsv.read_csv(csv, read_options=pacsv.ReadOptions(use_threads=False),
-                               convert_options=pacsv.ConvertOptions(
-                                   column_types={"status": "string"}, strings_can_be_null=False))
-        pq.write_table(table, parquet)
-        row["solution"] = str(parquet)
-    if csv.exists():
-        csv.unlink()
-    try:
-        work.rmdir()
-    except OSError:
-        pass
+    row["solution"] = str(parquet) if row.get("error") is None else None
     return row
 
 
@@ -158,7 +139,7 @@ def replay_many(paths: Iterable[Any], config: Any = None, *, client: Any = None,
     process, or worker processes with ``processes=True``). Writes each
     solution and ``summary.parquet`` to ``out_dir``; returns the summary as a DataFrame."""
     import pandas as pd
-    from dask.distributed import Client, wait
+    from dask.distributed import Client
 
     logs = _logs(paths)
     out = Path(out_dir)
@@ -184,16 +165,13 @@ def replay_many(paths: Iterable[Any], config: Any = None, *, client: Any = None,
         futures = [None] * len(logs)
         for k, f in zip(order, submitted):
             futures[k] = f
-        # On this client's own event loop: `wait` alone follows Dask's default client (the
-        # newest), and a batch given another client then saw its last result up to a tick late.
-        with client.as_current():
-            wait(futures)
-        done = [f for f in futures if f.status == "finished"]
-        results = dict(zip((f.key for f in done), client.gather(done)))
+        # One call waits for the batch and brings its rows: a task that raised (or lost its
+        # worker) is skipped there and given its error row below.
+        results = iter(client.gather(futures, errors="skip"))
         rows = []
         for p, f in zip(logs, futures):
-            if f.key in results:
-                rows.append(results[f.key])
+            if f.status == "finished":
+                rows.append(next(results))
                 continue
             try:  # a task that raised, or a worker lost: the row says so
                 e = f.exception()
@@ -209,11 +187,11 @@ def replay_many(paths: Iterable[Any], config: Any = None, *, client: Any = None,
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    df = pd.DataFrame(rows, columns=COLUMNS).astype({c: "Int64" for c in _INT_COLUMNS})
-    df = df.astype({c: "float64" for c in _FLOAT_COLUMNS})
-    pq.write_table(pa.Table.from_pandas(df, schema=_schema(), preserve_index=False),
-                   out / "summary.parquet")
-    return df
+    # The rows as one Arrow table of the batch table's schema, written as is; the DataFrame
+    # is that table's (integers as pandas' nullable Int64, a missing value NA or NaN).
+    table = pa.Table.from_pylist(rows, schema=_schema())
+    pq.write_table(table, out / "summary.parquet")
+    return table.to_pandas(types_mapper={pa.int64(): pd.Int64Dtype()}.get)
 
 
 def main(argv: Optional[List[str]] = None) -> int:
