@@ -10,7 +10,8 @@ one log on every worker before each timed batch). Both cluster sizes are up at o
 runs alternate (1, 2, 2, 1, 1, 2, ...: neither size always goes first), ``--repeat`` times
 each, so that both see the same load from the machine's other users; the speed-up is the
 median of the per-pair ratios, with the ratio of the best times. The same batch replayed in
-this process without Dask (``fleet.replay_one`` in a loop) is the one-core reference.
+this process without Dask, on one plain thread and on two (alternated pairs too), is the
+machine's own ceiling: what two replays side by side give on these cores.
 
 The timed batches run without Dask's task stream (its plugin is scheduler work per task).
 One more batch per cluster size, untimed, records it: the tasks' compute time and each
@@ -44,6 +45,31 @@ def warm(log: str, out_dir: str) -> None:
     import threading
 
     fleet.replay_one(log, out_dir, None, None, 90000 + (os.getpid() + threading.get_ident()) % 10000)
+
+
+def plain_threads(n: int, logs, out: str, out_rate) -> float:
+    """The batch on ``n`` plain threads of this process taking the logs in turn, without
+    Dask: wall s."""
+    import threading
+
+    todo = list(enumerate(logs))
+    lock = threading.Lock()
+
+    def run():
+        while True:
+            with lock:
+                if not todo:
+                    return
+                k, p = todo.pop(0)
+            fleet.replay_one(p, out, None, out_rate, k)
+
+    threads = [threading.Thread(target=run) for _ in range(n)]
+    t0 = time.perf_counter()
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    return time.perf_counter() - t0
 
 
 def load() -> str:
@@ -119,14 +145,15 @@ def main() -> None:
 
     with tempfile.TemporaryDirectory() as out:
         warm(shared[0], out)
-        walls = []
-        for _ in range(a.repeat):
-            t0 = time.perf_counter()
-            for k, p in enumerate(logs):
-                fleet.replay_one(p, out, None, a.out_rate, k)
-            walls.append(time.perf_counter() - t0)
-        print(f"no Dask, this process: best {min(walls):.2f} s, median "
-              f"{statistics.median(walls):.2f} s; {load()}")
+        walls = {1: [], 2: []}
+        for r in range(a.repeat):
+            for n in ((1, 2) if r % 2 == 0 else (2, 1)):
+                walls[n].append(plain_threads(n, logs, out, a.out_rate))
+        pairs = [one / two for one, two in zip(walls[1], walls[2])]
+        print(f"no Dask, this process: one thread best {min(walls[1]):.2f} s, median "
+              f"{statistics.median(walls[1]):.2f} s; two threads median "
+              f"{statistics.median(walls[2]):.2f} s, speed-up median of {len(pairs)} alternated "
+              f"pairs {statistics.median(pairs):.2f}x (the machine's own ceiling); {load()}")
 
     print(f"workers: {'processes' if a.processes else 'threads'}; Dask settings: "
           + ("Dask's defaults" if a.dask_defaults else "the fleet's (fleet.LOCAL_CLUSTER_CONFIG)"))

@@ -110,6 +110,63 @@ proptest! {
     }
 }
 
+/// A small solution as Parquet (two row groups' worth of columns, nulls, every status).
+fn parquet_solution() -> Vec<u8> {
+    use navfuse_io::solution::{CalOut, OutRow};
+    let mut w = navfuse_io::parquet_table::ParquetSolutionWriter::with_columns(Vec::new(), true)
+        .expect("schema");
+    let status = ["aligning", "nominal", "dead_reckoning", "degraded"];
+    for k in 0..40 {
+        let x = k as f64;
+        let v = nalgebra::Vector3::new(x, -x, 0.5);
+        w.write(&OutRow {
+            t_s: x * 0.01,
+            lat_rad: 0.6 + x * 1e-9,
+            lon_rad: -2.1,
+            height_m: if k % 5 == 0 { f64::NAN } else { 25.0 },
+            v_n: v,
+            q_nb: navfuse_core::UnitQuaternion::from_euler_angles(0.1, 0.2, x * 0.01),
+            accel_bias: v,
+            gyro_bias: v,
+            pos_std_m: v,
+            vel_std_mps: v,
+            att_std_rad: v,
+            accel_bias_std: v,
+            gyro_bias_std: v,
+            gnss_pos_test_ratio: f64::INFINITY,
+            gnss_vel_test_ratio: x,
+            status: status[k % 4],
+            cal: CalOut::default(),
+        })
+        .expect("row");
+    }
+    w.finish().expect("footer")
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 300, .. ProptestConfig::default() })]
+
+    /// A damaged Parquet file (bytes changed, cut) is an error or a table, never a panic or
+    /// an allocation the size a corrupt length field claims.
+    #[test]
+    fn parquet_of_mutations_never_panics(
+        flips in proptest::collection::vec((any::<usize>(), any::<u8>()), 0..8),
+        cut in any::<usize>(),
+        from_end in any::<bool>(),
+    ) {
+        let mut b = parquet_solution();
+        let n = b.len();
+        for &(i, v) in &flips {
+            // Keep the head magic so the Parquet path is the one exercised; the footer (its
+            // lengths and offsets) is where damage matters most: half the flips land there.
+            let k = if from_end { n - 1 - i % (n / 4) } else { 4 + i % (n - 4) };
+            b[k] = v;
+        }
+        b.truncate((cut % (n + 1)).max(4));
+        read_all_files(&b);
+    }
+}
+
 /// Heads of the real reference files (../shared/data), a few kB each, when present.
 fn real_heads() -> Vec<Vec<u8>> {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
