@@ -172,6 +172,14 @@ fn issue_25_compare_report_and_track_outputs_equal_to_an_input_are_refused() {
         s(&same),
     ]);
     assert_refused(&o, &["are the same file"]);
+    // The onboard estimate is CSV: a Parquet name is refused before the log is read.
+    let o = navfuse(&[
+        "compare",
+        s(&log),
+        "--out-onboard",
+        s(&dir.join("onboard.parquet")),
+    ]);
+    assert_refused(&o, &["--out-onboard", "written as CSV"]);
     let o = navfuse(&["track", s(&sol), "--out", s(&dir.join("sol.geojson"))]);
     assert_refused(&o, &["refusing to overwrite an input", "SOLUTION"]);
     let o = navfuse(&[

@@ -86,9 +86,8 @@ fn every_trajectory_role(files: &[PathBuf], gnss: &Path, dir: &Path) {
     }
 }
 
-#[test]
-fn issue_25_simulated_files_and_their_solution_are_read_by_every_reader() {
-    let dir = scratch("roundtrip-sim");
+/// A 40 s simulation with an odometer (scale error 1 %) in `dir/sim`.
+fn simulate(dir: &Path) -> PathBuf {
     let sim = dir.join("sim");
     navfuse_ok(&[
         "simulate",
@@ -99,6 +98,13 @@ fn issue_25_simulated_files_and_their_solution_are_read_by_every_reader() {
         "--out",
         s(&sim),
     ]);
+    sim
+}
+
+#[test]
+fn issue_25_simulated_files_and_their_solution_are_read_by_every_reader() {
+    let dir = scratch("roundtrip-sim");
+    let sim = simulate(&dir);
     let (imu, gnss, truth, odo) = (
         sim.join("imu.csv"),
         sim.join("gnss.csv"),
@@ -142,16 +148,7 @@ fn issue_25_simulated_files_and_their_solution_are_read_by_every_reader() {
 #[test]
 fn a_parquet_solution_reads_as_its_csv_everywhere() {
     let dir = scratch("roundtrip-parquet");
-    let sim = dir.join("sim");
-    navfuse_ok(&[
-        "simulate",
-        "--duration-s",
-        "40",
-        "--odo-scale",
-        "0.01",
-        "--out",
-        s(&sim),
-    ]);
+    let sim = simulate(&dir);
     let (gnss, truth) = (sim.join("gnss.csv"), sim.join("truth.csv"));
     // The odometer scale estimated: the solution has the calibration columns too (all 48).
     let config = dir.join("cal.toml");
@@ -182,6 +179,28 @@ fn a_parquet_solution_reads_as_its_csv_everywhere() {
     let header = std::fs::read_to_string(&csv).expect("csv");
     let header = header.lines().next().expect("a header");
     assert!(header.ends_with("mag_heading_offset_std_deg"), "{header}");
+    // The other CSV outputs refuse a Parquet name instead of writing CSV under it.
+    let inn = dir.join("innovations.parquet");
+    let o = common::navfuse(&[
+        "replay",
+        "--quiet",
+        "--config",
+        s(&config),
+        "--imu",
+        s(&sim.join("imu.csv")),
+        "--gnss",
+        s(&gnss),
+        "--out",
+        s(&dir.join("sol2.csv")),
+        "--innovations",
+        s(&inn),
+    ]);
+    assert!(
+        !o.ok && o.stderr.contains("the innovation log is CSV"),
+        "{}",
+        o.stderr
+    );
+    assert!(!inn.exists() && !dir.join("sol2.csv").exists());
     assert_eq!(evaluate(&parquet, &truth), evaluate(&csv, &truth));
     assert_eq!(evaluate(&truth, &parquet), evaluate(&truth, &csv));
     every_trajectory_role(&[parquet, truth], &gnss, &dir);

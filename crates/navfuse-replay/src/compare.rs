@@ -64,6 +64,18 @@ pub fn compare(o: &CompareOptions) -> Result<Comparison> {
             .filter_map(|(f, p)| p.as_deref().map(|p| (f, p)))
             .collect();
     navfuse_io::output::refuse_overwrite(&inputs, &outputs)?;
+    if let Some(p) = o
+        .out_onboard
+        .as_deref()
+        .filter(|p| navfuse_io::parquet_table::is_parquet_path(p))
+    {
+        fail!(
+            Options,
+            "--out-onboard {}: the onboard estimate is written as CSV (only the solution, \
+             --out, can be Parquet)",
+            p.display()
+        );
+    }
     let data = read(&o.log)?;
     // Nothing to compare with: say so before anything is replayed or written.
     if data.onboard.is_empty() {

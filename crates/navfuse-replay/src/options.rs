@@ -118,6 +118,17 @@ impl ReplayOptions {
                 )));
             }
         }
+        if let Some(p) = self
+            .innovations
+            .as_deref()
+            .filter(|p| navfuse_io::parquet_table::is_parquet_path(p))
+        {
+            return Err(ReplayError::Options(format!(
+                "--innovations {}: the innovation log is CSV (only the solution, --out, can \
+                 be Parquet)",
+                p.display()
+            )));
+        }
         if let (Some(s), Some(e)) = (self.start, self.end) {
             // NaN compares as no order: an empty span too.
             if s.partial_cmp(&e) != Some(std::cmp::Ordering::Less) {

@@ -137,7 +137,8 @@ def replay_many(paths: Iterable[Any], config: Any = None, *, client: Any = None,
     ``client``: a ``dask.distributed.Client``, a scheduler address (``tcp://host:8786``), or
     None for :func:`local_cluster` (``n_workers`` single-threaded workers: threads of this
     process, or worker processes with ``processes=True``). Writes each
-    solution and ``summary.parquet`` to ``out_dir``; returns the summary as a DataFrame."""
+    solution and ``summary.parquet`` to ``out_dir``; returns the summary as a DataFrame (that
+    table's: the integer columns as pandas' nullable Int64; a missing value is NA or NaN)."""
     import pandas as pd
     from dask.distributed import Client
 
