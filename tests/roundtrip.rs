@@ -155,25 +155,30 @@ fn a_parquet_solution_reads_as_its_csv_everywhere() {
     let text = std::fs::read_to_string(sim.join("config.toml")).expect("config");
     assert!(!text.contains("[calibration]"), "{text}");
     std::fs::write(&config, text + "\n[calibration]\nodo_scale = true\n").expect("write");
-    let replay = |out: &Path| {
-        navfuse_ok(&[
+    let (imu, odo) = (sim.join("imu.csv"), sim.join("odo.csv"));
+    let replay = |out: &Path, extra: &[&str]| {
+        let mut args = vec![
             "replay",
             "--quiet",
             "--config",
             s(&config),
             "--imu",
-            s(&sim.join("imu.csv")),
+            s(&imu),
             "--gnss",
             s(&gnss),
             "--odo",
-            s(&sim.join("odo.csv")),
+            s(&odo),
             "--out",
             s(out),
-        ])
+        ];
+        args.extend_from_slice(extra);
+        common::navfuse(&args)
     };
     let (csv, parquet) = (dir.join("sol.csv"), dir.join("sol.parquet"));
-    replay(&csv);
-    replay(&parquet);
+    for out in [&csv, &parquet] {
+        let o = replay(out, &[]);
+        assert!(o.ok, "{}", o.stderr);
+    }
     let bytes = std::fs::read(&parquet).expect("the Parquet solution");
     assert!(bytes.starts_with(b"PAR1") && bytes.ends_with(b"PAR1"));
     let header = std::fs::read_to_string(&csv).expect("csv");
@@ -181,20 +186,7 @@ fn a_parquet_solution_reads_as_its_csv_everywhere() {
     assert!(header.ends_with("mag_heading_offset_std_deg"), "{header}");
     // The other CSV outputs refuse a Parquet name instead of writing CSV under it.
     let inn = dir.join("innovations.parquet");
-    let o = common::navfuse(&[
-        "replay",
-        "--quiet",
-        "--config",
-        s(&config),
-        "--imu",
-        s(&sim.join("imu.csv")),
-        "--gnss",
-        s(&gnss),
-        "--out",
-        s(&dir.join("sol2.csv")),
-        "--innovations",
-        s(&inn),
-    ]);
+    let o = replay(&dir.join("sol2.csv"), &["--innovations", s(&inn)]);
     assert!(
         !o.ok && o.stderr.contains("the innovation log is CSV"),
         "{}",
