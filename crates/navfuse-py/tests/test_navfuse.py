@@ -421,6 +421,35 @@ def test_fleet_on_a_two_worker_local_cluster(tmp_path):
     assert df["error"].isna().sum() == len(logs) - 1
 
 
+class Crash(BaseException):
+    """What a Rust panic is in Python (pyo3's PanicException): not an `Exception`, so the
+    task itself fails, past `replay_one`'s own error row."""
+
+
+def test_a_task_that_fails_is_its_row_and_the_batch_goes_on(tmp_path, monkeypatch):
+    from navfuse import fleet
+    import pyarrow.parquet as pq
+
+    logs = [str(shared_data() / "logs" / n) for n in (
+        "ap_copter_cuavv5_a/ap_copter_cuavv5_a.bin", "px4_sitl_groundtruth/px4_sitl_groundtruth.ulg")]
+    real = fleet.replay_one
+
+    def crashing(path, *args):
+        if path == logs[0]:
+            raise Crash("a panic in the replay")
+        return real(path, *args)
+
+    monkeypatch.setattr(fleet, "replay_one", crashing)
+    df = fleet.replay_many(logs + [logs[0]], out_dir=tmp_path / "fleet", n_workers=2)
+    assert list(df["log"]) == logs + [logs[0]]
+    for k in (0, 2):
+        assert df["error"].iloc[k].startswith("task failed: a panic in the replay"), df["error"].iloc[k]
+        assert pd.isna(df["imu_samples"].iloc[k]) and pd.isna(df["solution"].iloc[k])
+    assert pd.isna(df["error"].iloc[1]) and df["imu_samples"].iloc[1] > 100
+    assert len(pq.read_table(df["solution"].iloc[1])) > 10
+    assert pq.read_table(tmp_path / "fleet" / "summary.parquet").num_rows == 3
+
+
 @pytest.mark.parametrize("processes", [False, True], ids=["threads", "processes"])
 def test_the_fleet_cluster_runs_with_its_settings(processes):
     """`fleet.local_cluster`: the scheduler and the workers (threads of this process, or

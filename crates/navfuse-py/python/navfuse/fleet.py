@@ -72,7 +72,7 @@ def local_cluster(n_workers: int = 2, *, processes: bool = False):
     advises for tasks that release the GIL (a replay, its solution's Parquet included, holds
     it only to build its summary row). No task or row is pickled or
     sent over a socket, and no interpreter is started per worker: on two cores a batch of
-    small logs ran 5-15 % faster than on worker processes (``scripts/bench-fleet.py``). A log
+    small logs ran about a third faster than on worker processes (``scripts/bench-fleet.py``). A log
     that raises, in Python or in Rust (a panic is an exception), is its row's error either way.
 
     ``processes=True``: each worker its own process under a nanny, which restarts it if it
@@ -166,13 +166,13 @@ def replay_many(paths: Iterable[Any], config: Any = None, *, client: Any = None,
         futures = [None] * len(logs)
         for k, f in zip(order, submitted):
             futures[k] = f
-        # One call waits for the batch and brings its rows: a task that raised (or lost its
-        # worker) is skipped there and given its error row below.
-        results = iter(client.gather(futures, errors="skip"))
+        # One call waits for the batch and brings its rows, by task key: a task that raised
+        # (or lost its worker) is None there and gets its error row below.
+        results = client.gather({f.key: f for f in futures}, errors="skip")
         rows = []
         for p, f in zip(logs, futures):
-            if f.status == "finished":
-                rows.append(next(results))
+            if results.get(f.key) is not None:
+                rows.append(results[f.key])
                 continue
             try:  # a task that raised, or a worker lost: the row says so
                 e = f.exception()
