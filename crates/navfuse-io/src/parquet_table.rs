@@ -7,11 +7,11 @@
 //! value) is a null, so pyarrow and pandas read the same table from either file, to the bit.
 //! The rows come one at a time: they are held per column up to [`ROW_GROUP_ROWS`] and then
 //! written as a row group, so memory stays bounded on a long log. Like the batch table, it
-//! uses the low-level column writer of the `parquet` crate, uncompressed (no arrow, no codec:
-//! the workspace builds neither).
+//! uses the low-level column writer of the `parquet` crate (no arrow), uncompressed: doubles
+//! of a filter's state barely compress, and every reader takes an uncompressed file.
 //!
-//! [`ParquetAsCsv`] reads any flat Parquet table (numbers, booleans, text) as the CSV text of
-//! the same table, one row group at a time: [`crate::text::open`] hands it to every CSV
+//! [`ParquetAsCsv`] reads any flat Parquet table (numbers, booleans, text; uncompressed,
+//! snappy, LZ4 or gzip) as the CSV text of the same table, one row group at a time: [`crate::text::open`] hands it to every CSV
 //! reader of the column vocabulary, so a Parquet solution, truth or reference reads wherever
 //! a CSV does.
 
@@ -365,9 +365,16 @@ fn quote(s: &str) -> String {
 }
 
 fn format_err(path: &Path, e: parquet::errors::ParquetError) -> ReadError {
+    let mut msg = format!("reading Parquet: {e}");
+    if msg.contains("Disabled feature") {
+        msg.push_str(
+            " (the file's compression codec: navfuse reads uncompressed, snappy, LZ4 and \
+             gzip Parquet; write it with one of those, e.g. compression=\"snappy\")",
+        );
+    }
     ReadError::Format {
         path: path.to_path_buf(),
-        msg: format!("reading Parquet: {e}"),
+        msg,
     }
 }
 
@@ -382,5 +389,60 @@ impl Read for ParquetAsCsv {
         buf[..n].copy_from_slice(&self.text[self.pos..self.pos + n]);
         self.pos += n;
         Ok(n)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use parquet::basic::{Compression, GzipLevel};
+
+    /// A two-column table written with `codec`, read back as CSV text.
+    fn round_trip(codec: Compression) -> String {
+        let schema = Arc::new(
+            parquet::schema::parser::parse_message_type(
+                "message t { OPTIONAL DOUBLE time_s; REQUIRED BYTE_ARRAY name (UTF8); }",
+            )
+            .expect("schema"),
+        );
+        let props = WriterProperties::builder().set_compression(codec).build();
+        let file = tempfile::NamedTempFile::new().expect("temp");
+        let mut w = SerializedFileWriter::new(file.reopen().expect("reopen"), schema, props.into())
+            .expect("writer");
+        let mut group = w.next_row_group().expect("group");
+        let mut col = group.next_column().expect("column").expect("time_s");
+        col.typed::<DoubleType>()
+            .write_batch(&[0.5, 1e-300], Some(&[1, 0, 1]), None)
+            .expect("write");
+        col.close().expect("close");
+        let mut col = group.next_column().expect("column").expect("name");
+        let names: Vec<ByteArray> = ["a", "b,\"c\"", "#d"].map(ByteArray::from).to_vec();
+        col.typed::<ByteArrayType>()
+            .write_batch(&names, None, None)
+            .expect("write");
+        col.close().expect("close");
+        group.close().expect("group");
+        w.close().expect("footer");
+        let mut text = String::new();
+        ParquetAsCsv::open(file.path())
+            .expect("open")
+            .read_to_string(&mut text)
+            .expect("read");
+        text
+    }
+
+    /// What pandas, pyarrow, polars and DuckDB write by default reads as navfuse's own
+    /// uncompressed file does; a null is an empty cell, text is quoted where it must be.
+    #[test]
+    fn compressed_tables_read_as_uncompressed_ones() {
+        let want = "time_s,name\n0.5,a\n,\"b,\"\"c\"\"\"\n1e-300,\"#d\"\n";
+        assert_eq!(round_trip(Compression::UNCOMPRESSED), want);
+        for codec in [
+            Compression::SNAPPY,
+            Compression::LZ4_RAW,
+            Compression::GZIP(GzipLevel::default()),
+        ] {
+            assert_eq!(round_trip(codec), want, "{codec:?}");
+        }
     }
 }
