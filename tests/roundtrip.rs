@@ -101,23 +101,19 @@ fn simulate(dir: &Path) -> PathBuf {
     sim
 }
 
-#[test]
-fn issue_25_simulated_files_and_their_solution_are_read_by_every_reader() {
-    let dir = scratch("roundtrip-sim");
-    let sim = simulate(&dir);
-    let (imu, gnss, truth, odo) = (
+/// `replay` of the simulation in `sim` (IMU, GNSS, odometer) with `config` to `out`, plus
+/// `extra` arguments.
+fn replay_sim(sim: &Path, config: &Path, out: &Path, extra: &[&str]) -> common::Output {
+    let (imu, gnss, odo) = (
         sim.join("imu.csv"),
         sim.join("gnss.csv"),
-        sim.join("truth.csv"),
         sim.join("odo.csv"),
     );
-    let sol = dir.join("sol.csv");
-    let inn = dir.join("innovations.csv");
-    navfuse_ok(&[
+    let mut args = vec![
         "replay",
         "--quiet",
         "--config",
-        s(&sim.join("config.toml")),
+        s(config),
         "--imu",
         s(&imu),
         "--gnss",
@@ -125,10 +121,30 @@ fn issue_25_simulated_files_and_their_solution_are_read_by_every_reader() {
         "--odo",
         s(&odo),
         "--out",
-        s(&sol),
-        "--innovations",
-        s(&inn),
-    ]);
+        s(out),
+    ];
+    args.extend_from_slice(extra);
+    common::navfuse(&args)
+}
+
+#[test]
+fn issue_25_simulated_files_and_their_solution_are_read_by_every_reader() {
+    let dir = scratch("roundtrip-sim");
+    let sim = simulate(&dir);
+    let (imu, gnss, truth) = (
+        sim.join("imu.csv"),
+        sim.join("gnss.csv"),
+        sim.join("truth.csv"),
+    );
+    let sol = dir.join("sol.csv");
+    let inn = dir.join("innovations.csv");
+    let o = replay_sim(
+        &sim,
+        &sim.join("config.toml"),
+        &sol,
+        &["--innovations", s(&inn)],
+    );
+    assert!(o.ok, "{}", o.stderr);
     navfuse_ok(&[
         "evaluate",
         "--solution",
@@ -155,25 +171,7 @@ fn a_parquet_solution_reads_as_its_csv_everywhere() {
     let text = std::fs::read_to_string(sim.join("config.toml")).expect("config");
     assert!(!text.contains("[calibration]"), "{text}");
     std::fs::write(&config, text + "\n[calibration]\nodo_scale = true\n").expect("write");
-    let (imu, odo) = (sim.join("imu.csv"), sim.join("odo.csv"));
-    let replay = |out: &Path, extra: &[&str]| {
-        let mut args = vec![
-            "replay",
-            "--quiet",
-            "--config",
-            s(&config),
-            "--imu",
-            s(&imu),
-            "--gnss",
-            s(&gnss),
-            "--odo",
-            s(&odo),
-            "--out",
-            s(out),
-        ];
-        args.extend_from_slice(extra);
-        common::navfuse(&args)
-    };
+    let replay = |out: &Path, extra: &[&str]| replay_sim(&sim, &config, out, extra);
     let (csv, parquet) = (dir.join("sol.csv"), dir.join("sol.parquet"));
     for out in [&csv, &parquet] {
         let o = replay(out, &[]);

@@ -644,11 +644,9 @@ fn batch_row<'py>(
     let log = path.display().to_string();
     let row = py.detach(|| {
         let args = ReplayOptions {
-            logs: vec![path.clone()],
             config,
-            out: None,
             out_rate: out_rate_hz,
-            ..ReplayOptions::quiet_to(PathBuf::new())
+            ..ReplayOptions::default()
         };
         let row = navfuse_replay::batch::replay_one(&path, solution, "solution", &args);
         navfuse_replay::batch::summary_row(&row)
