@@ -81,15 +81,9 @@ pub fn ecef_to_lla(r_e: &Vector3<f64>) -> (f64, f64, f64) {
     let lon = r_e.y.atan2(r_e.x);
     // Start from Bowring's parametric-latitude estimate, then Newton-like fixed point.
     let mut lat = r_e.z.atan2(p * (1.0 - E2));
-    let mut h = 0.0;
     for _ in 0..10 {
-        let (_, rn) = radii(lat);
-        let (s, c) = lat.sin_cos();
-        h = if c.abs() > 1e-6 {
-            p / c - rn
-        } else {
-            r_e.z / s - rn * (1.0 - E2)
-        };
+        let rn = radii(lat).1;
+        let h = height_at(r_e.z, p, lat);
         let new_lat = r_e.z.atan2(p * (1.0 - E2 * rn / (rn + h)));
         let done = (new_lat - lat).abs() < 1e-15;
         lat = new_lat;
@@ -97,7 +91,17 @@ pub fn ecef_to_lla(r_e: &Vector3<f64>) -> (f64, f64, f64) {
             break;
         }
     }
-    (lat, lon, h)
+    // The height at the final latitude, not the one before its last step: near a pole
+    // dh/dlat is about R tan(lat), so even a 1e-15 rad step moves it by micrometres.
+    (lat, lon, height_at(r_e.z, p, lat))
+}
+
+/// Height above the ellipsoid of the point at distance `p` from the polar axis and `z` above
+/// the equator plane, along the normal at geodetic latitude `lat`: `p cos + z sin - a^2/R_N`,
+/// well conditioned at every latitude (the `p / cos - R_N` form loses digits near the poles).
+fn height_at(z: f64, p: f64, lat: f64) -> f64 {
+    let (s, c) = lat.sin_cos();
+    p * c + z * s - A * A / radii(lat).1
 }
 
 /// Rotation taking ECEF vectors into NED at (lat, lon): `v_n = c_ne * v_e`.
@@ -179,6 +183,17 @@ mod tests {
         assert!((r - Vector3::new(A, 0.0, 0.0)).norm() < 1e-9);
         let r = lla_to_ecef(90.0 * DEG, 0.0, 0.0);
         assert!((r.z - B).abs() < 1e-6 && r.x.abs() < 1e-6);
+    }
+
+    /// Near a pole the height once came from the latitude before the last iteration: 1.2 um
+    /// off at this point (a proptest draw in CI).
+    #[test]
+    fn height_near_a_pole_round_trips() {
+        for (lat, h) in [(-89.69488087498858, -470.85309823816164), (89.9, 50_000.0)] {
+            let (lat2, _, h2) = ecef_to_lla(&lla_to_ecef(lat * DEG, 0.0, h));
+            assert!((h2 - h).abs() < 1e-8, "{lat}: {h2} vs {h}");
+            assert!((lat2 - lat * DEG).abs() < 1e-12);
+        }
     }
 
     #[test]
