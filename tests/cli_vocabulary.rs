@@ -121,7 +121,7 @@ fn issue_25_every_help_uses_the_canonical_flag_names() {
 
 /// 30 s level and at rest with an `[initial]` state, as CSV.
 struct Set {
-    dir: PathBuf,
+    dir: common::Scratch,
     cfg: PathBuf,
     imu: PathBuf,
     gnss: PathBuf,

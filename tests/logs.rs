@@ -97,7 +97,8 @@ fn px4_sitl_mission_agrees_with_ekf2() {
     // Yaw agrees only because the declination comes from the World Magnetic Model (the
     // default config gives none): the summary must say so.
     assert!(r <= 0.5 && p <= 0.5 && y <= 0.5, "attitude {r} {p} {y}");
-    let sol = scratch("px4-wmm").join("sol.csv");
+    let dir = scratch("px4-wmm");
+    let sol = dir.join("sol.csv");
     let out = replay_log(
         &data.join("logs/px4_sitl_mission/px4_sitl_mission.ulg"),
         &sol,

@@ -11,7 +11,7 @@ const IMU_CFG: &str = "[imu]\ngyro_arw_deg_per_sqrt_h = 0.3\naccel_vrw_mps_per_s
 const INITIAL: &str = "[initial]\nlat_deg = 37.4\nlon_deg = -122.1\nheight_m = 30\nroll_deg = 0\npitch_deg = 0\nyaw_deg = 30\n";
 
 struct Set {
-    dir: PathBuf,
+    dir: Scratch,
     cfg: PathBuf,
     imu: PathBuf,
     gnss: PathBuf,

@@ -8,6 +8,8 @@ use std::path::{Path, PathBuf};
 
 struct Set {
     name: &'static str,
+    /// Holds the files written for the set (its config without `[initial]`).
+    _dir: Option<Scratch>,
     config: PathBuf,
     format: &'static str,
     imu: PathBuf,
@@ -160,6 +162,7 @@ fn gnss_ins_sim(data: &Path, name: &'static str, starts: Vec<f64>, within: f64) 
     let config = config(&format!("gnss-ins-sim-{}.toml", name.replace('_', "-")));
     Set {
         name,
+        _dir: None,
         config,
         format: "csv",
         imu: d.join("imu.csv"),
@@ -193,6 +196,7 @@ fn kfgins(data: &Path, folder: &'static str, config_name: &str, tactical: bool) 
     Set {
         name: folder,
         config: without_initial(&config(config_name), &dir.join("config.toml")),
+        _dir: Some(dir),
         format: "kf-gins",
         imu: d.join("IMU-synth.txt.gz"),
         gnss: d.join("GNSS-synth.txt"),

@@ -33,14 +33,42 @@ pub fn config(name: &str) -> PathBuf {
     repo().join("configs").join(name)
 }
 
-/// A fresh scratch directory for one test (unique even for tests running in parallel).
-pub fn scratch(name: &str) -> PathBuf {
+/// A fresh scratch directory for one test (unique even for tests running in parallel),
+/// removed when the test passes. A failing test keeps it, and names it, to be looked at:
+/// each run of the suite writes about a gigabyte of logs and solutions.
+pub fn scratch(name: &str) -> Scratch {
     static NEXT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
     let k = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let d = std::env::temp_dir().join(format!("navfuse-test-{}-{k}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).expect("create scratch dir");
-    d
+    Scratch(d)
+}
+
+/// The directory `scratch` made; a `Path` to its users.
+pub struct Scratch(PathBuf);
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<Path> for Scratch {
+    fn as_ref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            eprintln!("scratch directory kept: {}", self.0.display());
+        } else {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
 }
 
 pub struct Output {

@@ -37,7 +37,7 @@ use navfuse_sim::{
 use rand::{Rng, SeedableRng};
 use std::fmt::Write as _;
 use std::io::{BufWriter, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
@@ -148,11 +148,12 @@ struct Outcome {
     notes: Vec<String>,
 }
 
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("navfuse-robustness-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("create scratch dir");
-    d
+/// Removed when dropped: a draw writes tens of megabytes.
+fn scratch(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("navfuse-robustness-{name}-"))
+        .tempdir()
+        .expect("create scratch dir")
 }
 
 fn write(path: &Path, f: impl FnOnce(&mut BufWriter<std::fs::File>) -> std::io::Result<()>) {
@@ -215,7 +216,8 @@ fn run_draw(draw: Draw) -> Vec<Outcome> {
         Some(GnssConfig::new(1.0, GNSS_POS_STD_M.into()).with_velocity(GNSS_VEL_STD_MPS.into()));
     cfg.seed = draw.seed;
     let sim = simulate(&cfg).expect("simulate");
-    let dir = scratch(&draw.name().replace(' ', "-"));
+    let scratch_dir = scratch(&draw.name().replace(' ', "-"));
+    let dir = scratch_dir.path();
     write(&dir.join("imu.csv"), |w| write_imu_csv(w, &sim.imu));
     write(&dir.join("gnss.csv"), |w| write_gnss_csv(w, &sim.gnss));
     write(&dir.join("truth.csv"), |w| write_truth_csv(w, &sim.truth));
