@@ -662,8 +662,10 @@ fn issue_25_evaluate_skips_non_finite_rows() {
     assert!(o.ok, "{}", o.stderr);
     assert!(o.stdout.contains("rms"), "{}", o.stdout);
     assert!(!o.stdout.contains("NaN"), "NaN printed:\n{}", o.stdout);
+    // A row without a finite position is the reader's to skip (as report's is), and named.
     assert!(
-        o.stderr.contains("1 rows with non-finite values skipped"),
+        o.stderr.contains("1 unreadable rows skipped")
+            && o.stderr.contains("lat_deg is not finite"),
         "{}",
         o.stderr
     );

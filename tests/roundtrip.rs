@@ -217,13 +217,17 @@ fn issue_25_compare_outputs_and_shipped_exports_are_read_by_every_reader() {
         "{}",
         header.lines().next().unwrap_or("")
     );
-    let v = evaluate(&csol, &onboard);
-    assert!(
-        v["vertical_note"]
-            .as_str()
-            .is_some_and(|n| n.contains("mean offset removed")),
-        "{v}"
-    );
+    // Either way round: the solution's own alt_m counts as the reference's does.
+    for (sol, reference) in [(&csol, &onboard), (&onboard, &csol)] {
+        let v = evaluate(sol, reference);
+        assert!(
+            v["vertical_note"]
+                .as_str()
+                .is_some_and(|n| n.contains("mean offset removed")),
+            "{}: {v}",
+            sol.display()
+        );
+    }
     // The autopilot's own exports: estimate.csv (t_s, alt_m, vn_mps, roll_rad...), gps.csv
     // (alt_m, nsat) and imu.csv (gx_rads, ax_mps2) in the same time base as the log.
     let estimate = d.join("estimate.csv");
@@ -247,5 +251,21 @@ fn issue_25_compare_outputs_and_shipped_exports_are_read_by_every_reader() {
     ]);
     navfuse_ok(&["baseline", "--imu", s(&imu)]);
     navfuse_ok(&["baseline", "--gnss", s(&gps)]);
+    // The report scores as evaluate does: the export's alt_m against a solution's height_m
+    // is on another datum (it was scored as an ellipsoidal height, tens of metres off).
+    let out = dir.join("report-alt");
+    navfuse_ok(&[
+        "report",
+        s(&estimate),
+        "--reference",
+        s(&esol),
+        "--out",
+        s(&out),
+    ]);
+    let html = std::fs::read_to_string(out.join("report.html")).expect("report.html");
+    assert!(
+        html.contains("mean offset removed"),
+        "the report took alt_m for a height"
+    );
     every_trajectory_role(&[csol, onboard, estimate, esol], &gps, &dir);
 }

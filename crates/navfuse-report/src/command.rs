@@ -4,7 +4,7 @@
 //! turns its arguments into [`ReportOptions`] / [`TrackOptions`] and prints the outcome.
 
 use crate::consistency;
-use crate::score::{read_reference_vertical, score_reference, score_with, RmsMax, Score};
+use crate::score::{read_reference_vertical, score_with, RmsMax, Score};
 use crate::track::{self, TrackFormat};
 use crate::{verify, Report, ReportError, ReportInput, SolutionTable, SummaryRow};
 use navfuse_io::output::{self, Named};
@@ -212,7 +212,8 @@ fn summary_rows(
     let Some(r) = reference else {
         return rows;
     };
-    let s = score_reference(&sol.trajectory(), r, None, None, &[]);
+    let other = [sol.vertical, r.vertical].contains(&navfuse_io::Vertical::OtherDatum);
+    let s = score_with(&sol.trajectory(), &r.rows, None, None, &[], other);
     if s.epochs == 0 {
         warnings.push("the solution and the reference do not overlap in time".into());
     } else {

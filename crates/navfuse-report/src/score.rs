@@ -305,24 +305,6 @@ pub fn read_reference_vertical(
     Ok(Reference { rows, vertical })
 }
 
-/// [`score`] against a reference, the vertical scored as the reference allows.
-pub fn score_reference(
-    sol: &[TrajectoryRow],
-    r: &Reference,
-    start: Option<f64>,
-    end: Option<f64>,
-    gaps: &[Window],
-) -> Score {
-    score_with(
-        sol,
-        &r.rows,
-        start,
-        end,
-        gaps,
-        r.vertical == Vertical::OtherDatum,
-    )
-}
-
 /// Whether every value a row carries is finite.
 fn finite_row(r: &TrajectoryRow) -> bool {
     let v = |x: &Option<Vector3<f64>>| x.is_none_or(|x| x.iter().all(|c| c.is_finite()));
@@ -370,11 +352,11 @@ pub struct Evaluation {
 /// Score a solution CSV against a reference, with the consistency checks.
 pub fn evaluate(o: &EvaluateOptions) -> Result<Evaluation, ReportError> {
     let mut warnings = Vec::new();
-    let navfuse_io::Trajectory {
-        rows: sol,
-        skipped,
-        vertical: sol_vertical,
-    } = navfuse_io::csvfmt::read_trajectory(&o.solution)?;
+    // One read serves the score (its trajectory rows) and the consistency checks (the test
+    // ratios and std columns): on a 56-minute drive at the IMU rate the read is most of the
+    // command's time.
+    let table = SolutionTable::read(&o.solution)?;
+    let skipped = &table.skipped;
     if skipped.count > 0 {
         warnings.push(format!(
             "{}: {} unreadable rows skipped (first: {})",
@@ -383,14 +365,19 @@ pub fn evaluate(o: &EvaluateOptions) -> Result<Evaluation, ReportError> {
             skipped.first.first().map_or("", String::as_str)
         ));
     }
-    // A row with a NaN would make every RMS NaN: score the finite rows, as report does.
-    let (sol, bad): (Vec<_>, Vec<_>) = sol.into_iter().partition(finite_row);
-    if !bad.is_empty() {
+    let mut sol = table.trajectory();
+    // A row with a NaN would make every RMS NaN: score the finite rows, as report does
+    // (in place: the rows are hundreds of megabytes at the IMU rate).
+    let (rows, first_bad) = (
+        sol.len(),
+        sol.iter().find(|r| !finite_row(r)).map(|r| r.t_s),
+    );
+    sol.retain(finite_row);
+    if let Some(t) = first_bad {
         warnings.push(format!(
-            "{}: {} rows with non-finite values skipped (first at t = {} s)",
+            "{}: {} rows with non-finite values skipped (first at t = {t} s)",
             o.solution.display(),
-            bad.len(),
-            bad[0].t_s
+            rows - sol.len(),
         ));
     }
     if sol.len() < 2 {
@@ -402,7 +389,7 @@ pub fn evaluate(o: &EvaluateOptions) -> Result<Evaluation, ReportError> {
     let reference = read_reference_vertical(&o.reference, o.reference_format)?;
     // Either side on another height datum (an onboard estimate's MSL altitude): the mean
     // vertical offset is removed.
-    let other_datum = [sol_vertical, reference.vertical].contains(&Vertical::OtherDatum);
+    let other_datum = [table.vertical, reference.vertical].contains(&Vertical::OtherDatum);
     let (start, end) = (o.start_s, o.end_s);
     let mut s = score_with(
         &sol,
@@ -417,8 +404,6 @@ pub fn evaluate(o: &EvaluateOptions) -> Result<Evaluation, ReportError> {
             "the solution and the reference do not overlap in time (after --start/--end)".into(),
         ));
     }
-    // The test ratios and std columns need the full table.
-    let table = SolutionTable::read(&o.solution)?;
     let opt = consistency::Options {
         gate_probability: o.gate_probability,
         start_s: start,

@@ -10,7 +10,7 @@ use nalgebra::Vector3;
 use navfuse_core::units::{DEG, DEG_PER_H};
 use navfuse_io::columns;
 use navfuse_io::schema::SOLUTION;
-use navfuse_io::{SkipLog, TrajectoryRow};
+use navfuse_io::{SkipLog, TrajectoryRow, Vertical};
 use std::path::{Path, PathBuf};
 
 /// The `status` column.
@@ -111,6 +111,8 @@ pub struct SolutionTable {
     pub status: Option<Vec<Status>>,
     /// Rows that could not be read (no time, a cell that is not a number).
     pub skipped: SkipLog,
+    /// What the height column holds: `height_m`, an `alt_m` on another datum, or nothing.
+    pub vertical: Vertical,
 }
 
 /// A column's place in [`SOLUTION`], by its name.
@@ -156,6 +158,13 @@ impl SolutionTable {
             })
             .collect();
         let file_col: Vec<Option<usize>> = found.iter().map(|f| f.map(|f| f.0)).collect();
+        let vertical = match index(names::HEIGHT).and_then(|i| file_col[i]) {
+            None => Vertical::None,
+            Some(c) if columns::HEIGHT.find(heads()).is_some_and(|f| f.index == c) => {
+                Vertical::Ellipsoid
+            }
+            Some(_) => Vertical::OtherDatum,
+        };
         let scale: Vec<f64> = found.iter().map(|f| f.map_or(1.0, |f| f.1)).collect();
         let required = [names::TIME, names::LAT, names::LON];
         let missing: Vec<String> = required
@@ -217,7 +226,13 @@ impl SolutionTable {
                 }
                 for &i in &required_idx {
                     if !row[i].is_finite() {
-                        return Err(format!("empty {}", SOLUTION[i].name));
+                        let cell = file_col[i].and_then(|c| rec.get(c)).unwrap_or(b"");
+                        let name = SOLUTION[i].name;
+                        return Err(if cell.is_empty() {
+                            format!("empty {name}")
+                        } else {
+                            format!("{name} is not finite: {}", String::from_utf8_lossy(cell))
+                        });
                     }
                 }
                 Ok(())
@@ -240,6 +255,7 @@ impl SolutionTable {
             cols,
             status,
             skipped,
+            vertical,
         })
     }
 
