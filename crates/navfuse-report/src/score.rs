@@ -404,6 +404,8 @@ pub fn evaluate(o: &EvaluateOptions) -> Result<Evaluation, ReportError> {
             "the solution and the reference do not overlap in time (after --start/--end)".into(),
         ));
     }
+    // Scored: the rows' memory goes before the consistency checks make their own.
+    drop(sol);
     let opt = consistency::Options {
         gate_probability: o.gate_probability,
         start_s: start,

@@ -250,6 +250,8 @@ impl SolutionTable {
                 s.push(Status::parse(rec.get(c).unwrap_or(b"")));
             }
         }
+        // The columns grew by doubling: up to half of each is spare.
+        cols.iter_mut().flatten().for_each(Vec::shrink_to_fit);
         Ok(SolutionTable {
             path: path.to_path_buf(),
             cols,
