@@ -83,7 +83,7 @@ pub fn ecef_to_lla(r_e: &Vector3<f64>) -> (f64, f64, f64) {
     let mut lat = r_e.z.atan2(p * (1.0 - E2));
     for _ in 0..10 {
         let rn = radii(lat).1;
-        let h = height_at(r_e.z, p, lat);
+        let h = height_at(r_e.z, p, lat, rn);
         let new_lat = r_e.z.atan2(p * (1.0 - E2 * rn / (rn + h)));
         let done = (new_lat - lat).abs() < 1e-15;
         lat = new_lat;
@@ -93,15 +93,16 @@ pub fn ecef_to_lla(r_e: &Vector3<f64>) -> (f64, f64, f64) {
     }
     // The height at the final latitude, not the one before its last step: near a pole
     // dh/dlat is about R tan(lat), so even a 1e-15 rad step moves it by micrometres.
-    (lat, lon, height_at(r_e.z, p, lat))
+    (lat, lon, height_at(r_e.z, p, lat, radii(lat).1))
 }
 
 /// Height above the ellipsoid of the point at distance `p` from the polar axis and `z` above
-/// the equator plane, along the normal at geodetic latitude `lat`: `p cos + z sin - a^2/R_N`,
-/// well conditioned at every latitude (the `p / cos - R_N` form loses digits near the poles).
-fn height_at(z: f64, p: f64, lat: f64) -> f64 {
+/// the equator plane, along the normal at geodetic latitude `lat` (prime-vertical radius
+/// `rn` there): `p cos + z sin - a^2/R_N`, well conditioned at every latitude (the
+/// `p / cos - R_N` form loses digits near the poles).
+fn height_at(z: f64, p: f64, lat: f64, rn: f64) -> f64 {
     let (s, c) = lat.sin_cos();
-    p * c + z * s - A * A / radii(lat).1
+    p * c + z * s - A * A / rn
 }
 
 /// Rotation taking ECEF vectors into NED at (lat, lon): `v_n = c_ne * v_e`.

@@ -11,9 +11,9 @@
 //! of a filter's state barely compress, and every reader takes an uncompressed file.
 //!
 //! [`ParquetAsCsv`] reads any flat Parquet table (numbers, booleans, text; uncompressed,
-//! snappy, LZ4 or gzip) as the CSV text of the same table, one row group at a time: [`crate::text::open`] hands it to every CSV
-//! reader of the column vocabulary, so a Parquet solution, truth or reference reads wherever
-//! a CSV does.
+//! snappy, LZ4 or gzip) as the CSV text of the same table, one row group at a time:
+//! [`crate::text::open`] hands it to every CSV reader of the column vocabulary, so a Parquet
+//! solution, truth or reference reads wherever a CSV does.
 
 use crate::error::ReadError;
 use crate::schema::{self, Get, RowView};
